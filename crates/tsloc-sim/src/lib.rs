@@ -1,0 +1,12 @@
+//! # tsloc-sim
+//!
+//! Simulation for tsloc: a seeded generator, simulated total-station measurements with the
+//! polar noise model, and site geometry (robot placement, target rings, reference designs).
+//! Every result is reproducible from its seed.
+
+pub mod geometry;
+pub mod measure;
+pub mod rng;
+pub mod study;
+
+pub use rng::SimRng;

@@ -1,0 +1,1 @@
+//! Hardware-in-the-loop and process-level tests of tsloc; the tests live in `tests/`.
