@@ -42,10 +42,8 @@ impl Scenario {
             .enumerate()
             .filter_map(|(i, p)| {
                 let mut y = truth.transform_point(p);
-                if let Some((index, offset)) = blunder {
-                    if index == i {
-                        y += offset;
-                    }
+                if let Some((_, offset)) = blunder.filter(|(index, _)| *index == i) {
+                    y += offset;
                 }
                 observe(&y, &self.noise, rng).map(|obs| PointPair::polar(*p, obs))
             })

@@ -92,9 +92,16 @@ type State = SVector<f64, 9>;
 type Kkt = SMatrix<f64, 12, 12>;
 
 const SQUARES_MAX_ITER: u32 = 100;
-const NORMS_MAX_ITER: u32 = 2000;
-const STEP_TOL: f64 = 1e-13;
-/// Floor on ‖rᵢ‖ in the sum-of-norms weights (metres).
+/// Reweighting converges linearly, slowest where residuals head for zero (a kink of Σ‖rᵢ‖).
+const NORMS_MAX_ITER: u32 = 1000;
+/// Step size (relative) at which Σ‖rᵢ‖² iterations stop: Gauss–Newton converges fast.
+const SQUARES_STEP_TOL: f64 = 1e-13;
+/// Step size (relative) at which Σ‖rᵢ‖ iterations stop: 0.1 nm on a pose of metres.
+const NORMS_STEP_TOL: f64 = 1e-10;
+/// At a kink of Σ‖rᵢ‖ reweighting crawls; a last step below this (10 nm) is still accepted
+/// when the iteration limit is reached.
+const NORMS_ACCEPT_TOL: f64 = 1e-8;
+/// Smoothing of ‖rᵢ‖ in the sum-of-norms weights, √(‖rᵢ‖² + ε²) (metres): Eq. 7 to within ε.
 const NORM_FLOOR: f64 = 1e-9;
 
 fn axes_of(x: &State) -> (Vector3<f64>, Vector3<f64>, Vector3<f64>) {
@@ -140,9 +147,9 @@ fn run(
     mut x: State,
     objective: Objective,
 ) -> Result<(State, u32), SolveError> {
-    let max_iter = match objective {
-        Objective::SumOfSquares => SQUARES_MAX_ITER,
-        Objective::SumOfNorms => NORMS_MAX_ITER,
+    let (max_iter, tolerance, accept) = match objective {
+        Objective::SumOfSquares => (SQUARES_MAX_ITER, SQUARES_STEP_TOL, SQUARES_STEP_TOL),
+        Objective::SumOfNorms => (NORMS_MAX_ITER, NORMS_STEP_TOL, NORMS_ACCEPT_TOL),
     };
     restore(&mut x)?;
     for iteration in 1..=max_iter {
@@ -154,7 +161,7 @@ fn run(
             let r = residual(&x, &p, &(pt.station - m_bar));
             let w = match objective {
                 Objective::SumOfSquares => 1.0,
-                Objective::SumOfNorms => 1.0 / r.norm().max(NORM_FLOOR),
+                Objective::SumOfNorms => 1.0 / (r.norm_squared() + NORM_FLOOR * NORM_FLOOR).sqrt(),
             };
             let mut j = SMatrix::<f64, 3, 9>::zeros();
             j.fixed_view_mut::<3, 3>(0, 0).copy_from(&Matrix3::identity());
@@ -187,7 +194,8 @@ fn run(
         }
         x += dx;
         restore(&mut x)?;
-        if dx.amax() < STEP_TOL * (1.0 + x.fixed_rows::<3>(0).amax()) {
+        let scale = 1.0 + x.fixed_rows::<3>(0).amax();
+        if dx.amax() < tolerance * scale || (iteration == max_iter && dx.amax() < accept * scale) {
             return Ok((x, iteration));
         }
     }

@@ -1,6 +1,6 @@
 //! Small SO(3) helpers: skew matrices, the exponential and logarithm maps, nearest rotation.
 
-use nalgebra::{Matrix3, Rotation3, Vector3};
+use nalgebra::{Matrix3, Rotation3, UnitQuaternion, Vector3};
 
 /// The skew-symmetric matrix `[v]×` with `[v]× w = v × w`.
 pub fn skew(v: &Vector3<f64>) -> Matrix3<f64> {
@@ -14,7 +14,16 @@ pub fn exp(omega: &Vector3<f64>) -> Rotation3<f64> {
 
 /// `Log(R)`: the rotation vector ω with `Exp([ω]×) = R`, |ω| ≤ π.
 pub fn log(rotation: &Rotation3<f64>) -> Vector3<f64> {
-    rotation.scaled_axis()
+    // Through the unit quaternion (Shepperd's method), which stays accurate near 0 and π where
+    // acos of the trace loses precision or returns NaN after rounding.
+    let q = UnitQuaternion::from_rotation_matrix(rotation);
+    let (w, v) = if q.w < 0.0 { (-q.w, -q.imag()) } else { (q.w, q.imag()) };
+    let sin_half = v.norm();
+    if sin_half < 1e-10 {
+        // θ ≈ 2·sin(θ/2)/cos(θ/2) with relative error below 1e-20.
+        return v * (2.0 / w);
+    }
+    v * (2.0 * libm::atan2(sin_half, w) / sin_half)
 }
 
 /// The rotation nearest to `m` in the Frobenius norm (SVD with the reflection fix), or `None`
