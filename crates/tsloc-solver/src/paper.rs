@@ -161,7 +161,7 @@ fn run(
             let r = residual(&x, &p, &(pt.station - m_bar));
             let w = match objective {
                 Objective::SumOfSquares => 1.0,
-                Objective::SumOfNorms => 1.0 / (r.norm_squared() + NORM_FLOOR * NORM_FLOOR).sqrt(),
+                Objective::SumOfNorms => 1.0 / libm::sqrt(r.norm_squared() + NORM_FLOOR * NORM_FLOOR),
             };
             let mut j = SMatrix::<f64, 3, 9>::zeros();
             j.fixed_view_mut::<3, 3>(0, 0).copy_from(&Matrix3::identity());

@@ -1,1 +1,9 @@
-//! x
+//! # tsloc
+//!
+//! The orchestrator of tsloc: the `tsloc solve` problem format and runner, the accuracy study,
+//! and their text and JSON renderings. The `tsloc` binary only parses arguments and calls these.
+
+pub mod problem;
+pub mod solve_command;
+pub mod study_command;
+pub mod text;

@@ -1,1 +1,125 @@
-fn main(){}
+//! The `tsloc` command: argument parsing and wiring only; the work is in the `tsloc` library.
+
+use std::io::{IsTerminal, Read, Write};
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use anyhow::{Context, Result};
+use clap::{Parser, Subcommand};
+use tsloc::problem::instrument_preset;
+use tsloc::solve_command::{outcome_json, run_all};
+use tsloc::study_command::{StudySettings, render_json, render_text, run};
+use tsloc::text::outcome_text;
+
+#[derive(Parser)]
+#[command(name = "tsloc", version, about = "Localise a mobile construction robot with a robotic total station")]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Solve registration problems: one JSON object or JSON Lines, from FILE or stdin.
+    /// Writes one JSON line per problem (default) or a readable report (--text).
+    Solve {
+        /// Input file; reads stdin when absent or "-".
+        file: Option<PathBuf>,
+        /// Write one JSON line per problem (the default).
+        #[arg(long, conflicts_with = "text")]
+        json: bool,
+        /// Write a readable report instead of JSON.
+        #[arg(long)]
+        text: bool,
+    },
+    /// Seeded Monte Carlo study of every estimator against the Cramér–Rao bound.
+    Study {
+        /// Trials per scenario.
+        #[arg(long, default_value_t = 2000)]
+        trials: usize,
+        /// Seed of the first scenario.
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// Prism/arm error, 1σ per axis, millimetres.
+        #[arg(long, default_value_t = 0.5)]
+        point_sigma_mm: f64,
+        /// Instrument preset: pos150 or ts16.
+        #[arg(long, default_value = "pos150")]
+        instrument: String,
+        /// Write JSON instead of tables.
+        #[arg(long)]
+        json: bool,
+    },
+}
+
+fn read_input(file: Option<&PathBuf>) -> Result<Vec<u8>> {
+    let mut bytes = Vec::new();
+    match file {
+        Some(path) if path.as_os_str() != "-" => {
+            bytes = std::fs::read(path).with_context(|| format!("cannot read {}", path.display()))?;
+        }
+        _ => {
+            std::io::stdin().read_to_end(&mut bytes).context("cannot read stdin")?;
+        }
+    }
+    Ok(bytes)
+}
+
+fn main() -> ExitCode {
+    match run_cli(Cli::parse()) {
+        Ok(code) => code,
+        Err(e) => {
+            eprintln!("tsloc: {e:#}");
+            ExitCode::from(2)
+        }
+    }
+}
+
+fn run_cli(cli: Cli) -> Result<ExitCode> {
+    match cli.command {
+        Command::Solve { file, json: _, text } => {
+            let input = read_input(file.as_ref())?;
+            let outcomes = run_all(&input);
+            if outcomes.is_empty() {
+                anyhow::bail!("the input holds no problem");
+            }
+            let mut out = std::io::stdout().lock();
+            for (i, outcome) in outcomes.iter().enumerate() {
+                if text {
+                    write!(out, "{}", outcome_text(i + 1, outcome))?;
+                } else {
+                    writeln!(out, "{}", outcome_json(outcome))?;
+                }
+            }
+            let failed = outcomes.iter().filter(|o| o.result.is_err()).count();
+            if failed > 0 {
+                eprintln!("tsloc: {failed} of {} problem(s) failed", outcomes.len());
+                return Ok(ExitCode::from(1));
+            }
+            Ok(ExitCode::SUCCESS)
+        }
+        Command::Study { trials, seed, point_sigma_mm, instrument, json } => {
+            let instrument = instrument_preset(&instrument)
+                .with_context(|| format!("unknown instrument {instrument:?} (expected pos150 or ts16)"))?;
+            anyhow::ensure!(
+                point_sigma_mm.is_finite() && point_sigma_mm >= 0.0,
+                "--point-sigma-mm must be a non-negative number"
+            );
+            anyhow::ensure!(trials > 0, "--trials must be at least 1");
+            let settings = StudySettings { trials, seed, point_sigma: point_sigma_mm * 1e-3, instrument };
+            let show_progress = std::io::stderr().is_terminal() || !json;
+            let report = run(settings, |line| {
+                if show_progress {
+                    eprintln!("running {line}");
+                }
+            })?;
+            let mut out = std::io::stdout().lock();
+            if json {
+                writeln!(out, "{}", render_json(&report))?;
+            } else {
+                write!(out, "{}", render_text(&report))?;
+            }
+            Ok(ExitCode::SUCCESS)
+        }
+    }
+}

@@ -1,0 +1,11 @@
+//! A `#![no_std]` binary that links every no_std crate of tsloc. If std enters their
+//! dependency graph, checking this crate fails with E0152 (duplicate `panic_impl` lang item).
+#![no_std]
+#![no_main]
+
+extern crate tsloc_solver as _;
+
+#[panic_handler]
+fn panic(_: &core::panic::PanicInfo<'_>) -> ! {
+    loop {}
+}

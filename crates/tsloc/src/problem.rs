@@ -1,0 +1,168 @@
+//! The `tsloc solve` input format: one registration problem as JSON, parsed into solver types
+//! with errors that name the field and the point.
+
+use serde::Deserialize;
+use serde_json::Value;
+use tsloc_solver::nalgebra::Vector3;
+use tsloc_solver::{InstrumentModel, Method, NoiseModel, PointPair, PolarObservation, SolverConfig, StationPoint};
+
+/// Why a problem could not be read or solved: a stable `kind` and a message for people.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct ProblemError {
+    /// `invalid-input`, `degenerate`, `capacity` or `numerical`.
+    pub kind: &'static str,
+    /// What was wrong, and where.
+    pub message: String,
+}
+
+impl ProblemError {
+    /// An `invalid-input` error.
+    pub fn invalid(message: impl Into<String>) -> Self {
+        Self { kind: "invalid-input", message: message.into() }
+    }
+}
+
+impl std::fmt::Display for ProblemError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{}: {}", self.kind, self.message)
+    }
+}
+
+impl std::error::Error for ProblemError {}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct PolarInput {
+    hz: f64,
+    v: f64,
+    sd: f64,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct PointInput {
+    robot: [f64; 3],
+    polar: Option<PolarInput>,
+    station: Option<[f64; 3]>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct InstrumentInput {
+    angle_sigma_arcsec: f64,
+    distance_sigma_mm: f64,
+    distance_sigma_ppm: f64,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct ProblemInput {
+    instrument: Value,
+    point_sigma_mm: Option<f64>,
+    method: Option<String>,
+    points: Vec<PointInput>,
+    targets: Option<Vec<[f64; 3]>>,
+    alpha_global: Option<f64>,
+    alpha_local: Option<f64>,
+    reject_blunders: Option<bool>,
+}
+
+/// A parsed registration problem, ready for the solver.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Problem {
+    /// The estimator to run.
+    pub method: Method,
+    /// Solver settings, including the noise model.
+    pub config: SolverConfig,
+    /// The point pairs, in input order.
+    pub points: Vec<PointPair>,
+    /// Robot-frame targets to map into the station frame.
+    pub targets: Vec<Vector3<f64>>,
+}
+
+/// The instrument presets by name.
+pub fn instrument_preset(name: &str) -> Option<InstrumentModel> {
+    match name {
+        "pos150" => Some(InstrumentModel::POS150),
+        "ts16" => Some(InstrumentModel::TS16),
+        _ => None,
+    }
+}
+
+fn instrument(value: Value) -> Result<InstrumentModel, ProblemError> {
+    match value {
+        Value::String(name) => instrument_preset(&name).ok_or_else(|| {
+            ProblemError::invalid(format!("instrument: unknown preset {name:?} (expected \"pos150\" or \"ts16\")"))
+        }),
+        other @ Value::Object(_) => {
+            let i: InstrumentInput = serde_path_to_error::deserialize(other)
+                .map_err(|e| ProblemError::invalid(format!("instrument.{e}")))?;
+            Ok(InstrumentModel::from_datasheet(i.angle_sigma_arcsec, i.distance_sigma_mm, i.distance_sigma_ppm))
+        }
+        _ => Err(ProblemError::invalid(
+            "instrument: expected a preset name or {angle_sigma_arcsec, distance_sigma_mm, distance_sigma_ppm}",
+        )),
+    }
+}
+
+impl Problem {
+    /// Parses one problem from JSON bytes.
+    pub fn from_json(bytes: &[u8]) -> Result<Self, ProblemError> {
+        let mut de = serde_json::Deserializer::from_slice(bytes);
+        let input: ProblemInput = serde_path_to_error::deserialize(&mut de).map_err(|e| {
+            let path = e.path().to_string();
+            let inner = e.into_inner();
+            if path == "." || path.is_empty() {
+                ProblemError::invalid(inner.to_string())
+            } else {
+                ProblemError::invalid(format!("{path}: {inner}"))
+            }
+        })?;
+        de.end().map_err(|e| ProblemError::invalid(format!("after the problem: {e}")))?;
+        Self::from_input(input)
+    }
+
+    fn from_input(input: ProblemInput) -> Result<Self, ProblemError> {
+        let method = match input.method.as_deref() {
+            None => Method::Ml,
+            Some(name) => Method::from_name(name).ok_or_else(|| {
+                let known: Vec<&str> = Method::ALL.iter().map(|m| m.name()).collect();
+                ProblemError::invalid(format!("method: unknown {name:?} (expected one of {})", known.join(", ")))
+            })?,
+        };
+        let point_sigma_mm = input.point_sigma_mm.unwrap_or(0.0);
+        let mut config = SolverConfig::new(NoiseModel::new(instrument(input.instrument)?, point_sigma_mm * 1e-3));
+        if let Some(a) = input.alpha_global {
+            config.alpha_global = a;
+        }
+        if let Some(a) = input.alpha_local {
+            config.alpha_local = a;
+        }
+        if let Some(r) = input.reject_blunders {
+            config.reject_blunders = r;
+        }
+        let points = input
+            .points
+            .into_iter()
+            .enumerate()
+            .map(|(i, p)| {
+                let station = match (p.polar, p.station) {
+                    (Some(polar), None) => StationPoint::Polar(PolarObservation::new(polar.hz, polar.v, polar.sd)),
+                    (None, Some(s)) => StationPoint::Cartesian(Vector3::from(s)),
+                    (Some(_), Some(_)) => {
+                        return Err(ProblemError::invalid(format!("points[{i}]: give either polar or station, not both")));
+                    }
+                    (None, None) => {
+                        return Err(ProblemError::invalid(format!("points[{i}]: missing polar or station")));
+                    }
+                };
+                Ok(PointPair { robot: Vector3::from(p.robot), station })
+            })
+            .collect::<Result<Vec<_>, _>>()?;
+        let targets = input.targets.unwrap_or_default().into_iter().map(Vector3::from).collect::<Vec<_>>();
+        if let Some(i) = targets.iter().position(|t| !t.iter().all(|x| x.is_finite())) {
+            return Err(ProblemError::invalid(format!("targets[{i}]: not finite")));
+        }
+        Ok(Self { method, config, points, targets })
+    }
+}

@@ -1,0 +1,149 @@
+//! `tsloc study`: the seeded Monte Carlo study behind the README's accuracy figures — each
+//! estimator against the Cramér–Rao bound on the paper's designs, and blunder identification.
+
+use serde_json::{Value, json};
+use tsloc_sim::geometry::{PAPER_DESIGN_4, PAPER_DESIGN_6, PAPER_L_LAYOUT, points, target_ring};
+use tsloc_sim::study::{AccuracyResult, BlunderResult, Scenario, accuracy, blunder};
+use tsloc_solver::{ARCSEC, InstrumentModel, Method, NoiseModel, SolveError, SolverConfig};
+
+/// The study's settings.
+#[derive(Debug, Clone, Copy)]
+pub struct StudySettings {
+    /// Monte Carlo trials per scenario.
+    pub trials: usize,
+    /// Seed of the first scenario (later scenarios use seed + k).
+    pub seed: u64,
+    /// Prism/arm σ, metres.
+    pub point_sigma: f64,
+    /// The instrument.
+    pub instrument: InstrumentModel,
+}
+
+/// One scenario's results.
+#[derive(Debug, Clone)]
+pub struct ScenarioReport {
+    /// The scenario.
+    pub scenario: Scenario,
+    /// One row per method.
+    pub rows: Vec<AccuracyResult>,
+}
+
+/// The whole study.
+#[derive(Debug, Clone)]
+pub struct StudyReport {
+    /// The settings used.
+    pub settings: StudySettings,
+    /// Accuracy scenarios.
+    pub scenarios: Vec<ScenarioReport>,
+    /// Blunder identification per ψ (degrees).
+    pub blunders: Vec<(f64, BlunderResult)>,
+}
+
+const GENERAL: [Method; 4] = [Method::Ml, Method::Kabsch, Method::PaperLeastSquares, Method::SumOfNorms];
+const THREE: [Method; 4] = [Method::Ml, Method::Kabsch, Method::ThreePoint, Method::ThreePointGramSchmidt];
+
+/// Runs the study; `progress` is called with a line before each scenario.
+pub fn run(settings: StudySettings, mut progress: impl FnMut(&str)) -> Result<StudyReport, SolveError> {
+    let noise = NoiseModel::new(settings.instrument, settings.point_sigma);
+    let config = SolverConfig::new(noise);
+    let make = |label: &str, design: &[[f64; 3]], psi: f64| Scenario {
+        label: label.to_string(),
+        design: points(design),
+        distance: 10.0,
+        psi: psi.to_radians(),
+        noise,
+        targets: target_ring(20.0, 16, 1.0),
+    };
+    let mut scenarios = Vec::new();
+    let mut seed = settings.seed;
+    for (label, design, methods) in [
+        ("paper design N=4", &PAPER_DESIGN_4[..], &GENERAL[..]),
+        ("paper design N=6", &PAPER_DESIGN_6[..], &GENERAL[..]),
+        ("three-point L, d=2.51 m", &PAPER_L_LAYOUT[..], &THREE[..]),
+    ] {
+        for psi in [90.0, 180.0] {
+            let scenario = make(&format!("{label}, psi {psi:.0} deg"), design, psi);
+            progress(&format!("{} ({} trials)", scenario.label, settings.trials));
+            let rows = accuracy(&scenario, methods, &config, settings.trials, seed)?;
+            seed += 1;
+            scenarios.push(ScenarioReport { scenario, rows });
+        }
+    }
+    let mut blunders = Vec::new();
+    for psi in [90.0, 180.0] {
+        progress(&format!("blunder 15 mm, paper design N=6, psi {psi:.0} deg ({} trials)", settings.trials));
+        let scenario = make("blunder", &PAPER_DESIGN_6, psi);
+        blunders.push((psi, blunder(&scenario, &config, 0.015, settings.trials, seed)));
+        seed += 1;
+    }
+    Ok(StudyReport { settings, scenarios, blunders })
+}
+
+/// The study as a Markdown table (the README's format).
+pub fn render_text(report: &StudyReport) -> String {
+    let mut s = format!(
+        "Monte Carlo: {} trials per scenario, seed {}, instrument {:.1}\" / {:.1} mm + {:.1} ppm, prism/arm {:.2} mm, D = 10 m, targets: ring of 16 at L = 20 m\n\n",
+        report.settings.trials,
+        report.settings.seed,
+        report.settings.instrument.angle_sigma / ARCSEC,
+        report.settings.instrument.distance_sigma_constant * 1e3,
+        report.settings.instrument.distance_sigma_ppm,
+        report.settings.point_sigma * 1e3
+    );
+    s += "| scenario | method | target RMS (mm) | √CRLB (mm) | efficiency | yaw RMS (\") | NEES mean | refused |\n";
+    s += "|---|---|---|---|---|---|---|---|\n";
+    for sc in &report.scenarios {
+        for r in &sc.rows {
+            s += &format!(
+                "| {} | {} | {:.2} | {:.2} | {:.3} | {:.1} | {:.2} | {} |\n",
+                sc.scenario.label,
+                r.method.name(),
+                r.target_rms_h * 1e3,
+                r.target_crlb_h * 1e3,
+                r.efficiency,
+                r.yaw_rms / ARCSEC,
+                r.nees_mean,
+                r.failed
+            );
+        }
+    }
+    s += "\n| blunder (15 mm, random direction, N = 6) | identified | wrong point rejected | target RMS after (mm) |\n|---|---|---|---|\n";
+    for (psi, b) in &report.blunders {
+        s += &format!(
+            "| psi {psi:.0} deg | {:.1} % | {:.1} % | {:.2} |\n",
+            100.0 * b.identified as f64 / b.trials as f64,
+            100.0 * b.wrong_rejections as f64 / b.trials as f64,
+            b.target_rms_h * 1e3
+        );
+    }
+    s
+}
+
+/// The study as JSON.
+pub fn render_json(report: &StudyReport) -> Value {
+    json!({
+        "trials": report.settings.trials,
+        "seed": report.settings.seed,
+        "point_sigma_mm": report.settings.point_sigma * 1e3,
+        "scenarios": report.scenarios.iter().map(|sc| json!({
+            "label": sc.scenario.label,
+            "methods": sc.rows.iter().map(|r| json!({
+                "method": r.method.name(),
+                "target_rms_h_mm": r.target_rms_h * 1e3,
+                "target_crlb_h_mm": r.target_crlb_h * 1e3,
+                "efficiency": r.efficiency,
+                "yaw_rms_arcsec": r.yaw_rms / ARCSEC,
+                "yaw_crlb_arcsec": r.yaw_crlb / ARCSEC,
+                "base_rms_h_mm": r.base_rms_h * 1e3,
+                "nees_mean": r.nees_mean,
+                "solved": r.solved,
+                "refused": r.failed,
+            })).collect::<Vec<_>>(),
+        })).collect::<Vec<_>>(),
+        "blunders": report.blunders.iter().map(|(psi, b)| json!({
+            "psi_deg": psi, "trials": b.trials, "identified": b.identified,
+            "wrong_rejections": b.wrong_rejections, "flagged_only": b.flagged_only,
+            "target_rms_h_mm": b.target_rms_h * 1e3,
+        })).collect::<Vec<_>>(),
+    })
+}
