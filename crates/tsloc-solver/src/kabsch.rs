@@ -12,10 +12,19 @@ pub(crate) fn weighted_kabsch(
     set: &[Prepared],
     active: &[bool],
 ) -> Result<(Rotation3<f64>, Vector3<f64>), SolveError> {
+    kabsch_with_weights(set, active, |_, pt| 1.0 / pt.cov.trace())
+}
+
+/// The same with caller-chosen scalar weights `weight(index, point)`.
+pub(crate) fn kabsch_with_weights(
+    set: &[Prepared],
+    active: &[bool],
+    weight: impl Fn(usize, &Prepared) -> f64,
+) -> Result<(Rotation3<f64>, Vector3<f64>), SolveError> {
     let mut total = 0.0;
     let (mut p_bar, mut m_bar) = (Vector3::zeros(), Vector3::zeros());
-    for (pt, _) in set.iter().zip(active).filter(|(_, a)| **a) {
-        let w = 1.0 / pt.cov.trace();
+    for (i, (pt, _)) in set.iter().zip(active).enumerate().filter(|(_, (_, a))| **a) {
+        let w = weight(i, pt);
         total += w;
         p_bar += pt.robot * w;
         m_bar += pt.station * w;
@@ -26,8 +35,8 @@ pub(crate) fn weighted_kabsch(
     p_bar /= total;
     m_bar /= total;
     let mut h = Matrix3::zeros();
-    for (pt, _) in set.iter().zip(active).filter(|(_, a)| **a) {
-        let w = 1.0 / pt.cov.trace();
+    for (i, (pt, _)) in set.iter().zip(active).enumerate().filter(|(_, (_, a))| **a) {
+        let w = weight(i, pt);
         h += (pt.station - m_bar) * (pt.robot - p_bar).transpose() * w;
     }
     let rotation = nearest_rotation(&h).ok_or(SolveError::SingularSystem)?;

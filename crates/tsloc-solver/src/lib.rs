@@ -9,7 +9,8 @@
 //!   Baarda local tests with automatic blunder rejection.
 //! * The paper's baselines (Ercan et al., ISARC 2019): [`Method::ThreePoint`] (Eq. 1–6),
 //!   [`Method::ThreePointGramSchmidt`], [`Method::PaperLeastSquares`] and
-//!   [`Method::SumOfNorms`] (Eq. 7–8 from the authors' four initial guesses).
+//!   [`Method::SumOfNorms`] (Eq. 7–8; the least-squares form from the authors' four initial
+//!   guesses, the sum of norms by majorise–minimise reweighting).
 //! * Design evaluation before measuring: [`fisher_information`], [`cramer_rao_bound`].
 //! * Propagation: [`PoseWithCovariance::transform_point`], [`PoseWithCovariance::inverse`],
 //!   [`PoseWithCovariance::compose`].
@@ -51,6 +52,7 @@ mod paper;
 mod polar;
 mod pose;
 mod registration;
+mod sum_of_norms;
 pub mod so3;
 pub mod stats;
 

@@ -1,5 +1,7 @@
 //! The paper's baselines (Ercan et al., ISARC 2019): the three-point construction (Eq. 1–6)
-//! and the arbitrary-point optimisation (Eq. 7–8) from the authors' four initial guesses.
+//! and the arbitrary-point optimisation under Eq. 8's constraints with the squared deviations
+//! the authors' published code minimises, from their four initial guesses. Eq. 7's sum of
+//! norms is in [`crate::sum_of_norms`].
 
 use nalgebra::{Matrix3, Rotation3, SMatrix, SVector, Vector3};
 
@@ -79,30 +81,12 @@ impl PaperFrame {
     }
 }
 
-/// Which objective of the arbitrary-point method.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub(crate) enum Objective {
-    /// Σ‖rᵢ‖², as the authors' published code minimises.
-    SumOfSquares,
-    /// Σ‖rᵢ‖, Eq. 7 as printed (solved by iteratively reweighted least squares).
-    SumOfNorms,
-}
-
 type State = SVector<f64, 9>;
 type Kkt = SMatrix<f64, 12, 12>;
 
-const SQUARES_MAX_ITER: u32 = 100;
-/// Reweighting converges linearly, slowest where residuals head for zero (a kink of Σ‖rᵢ‖).
-const NORMS_MAX_ITER: u32 = 1000;
-/// Step size (relative) at which Σ‖rᵢ‖² iterations stop: Gauss–Newton converges fast.
-const SQUARES_STEP_TOL: f64 = 1e-13;
-/// Step size (relative) at which Σ‖rᵢ‖ iterations stop: 0.1 nm on a pose of metres.
-const NORMS_STEP_TOL: f64 = 1e-10;
-/// At a kink of Σ‖rᵢ‖ reweighting crawls; a last step below this (10 nm) is still accepted
-/// when the iteration limit is reached.
-const NORMS_ACCEPT_TOL: f64 = 1e-8;
-/// Smoothing of ‖rᵢ‖ in the sum-of-norms weights, √(‖rᵢ‖² + ε²) (metres): Eq. 7 to within ε.
-const NORM_FLOOR: f64 = 1e-9;
+const MAX_ITER: u32 = 100;
+/// Relative step size at which the iterations stop.
+const STEP_TOL: f64 = 1e-13;
 
 fn axes_of(x: &State) -> (Vector3<f64>, Vector3<f64>, Vector3<f64>) {
     (
@@ -127,16 +111,8 @@ fn residual(x: &State, p: &Vector3<f64>, m: &Vector3<f64>) -> Vector3<f64> {
     o + ax * p.x + ay * p.y + ax.cross(&ay) * p.z - m
 }
 
-fn cost(set: &[Prepared], p_bar: &Vector3<f64>, m_bar: &Vector3<f64>, x: &State, objective: Objective) -> f64 {
-    set.iter()
-        .map(|pt| {
-            let r = residual(x, &(pt.robot - p_bar), &(pt.station - m_bar));
-            match objective {
-                Objective::SumOfSquares => r.norm_squared(),
-                Objective::SumOfNorms => r.norm(),
-            }
-        })
-        .sum()
+fn cost(set: &[Prepared], p_bar: &Vector3<f64>, m_bar: &Vector3<f64>, x: &State) -> f64 {
+    set.iter().map(|pt| residual(x, &(pt.robot - p_bar), &(pt.station - m_bar)).norm_squared()).sum()
 }
 
 /// One run of the equality-constrained Gauss–Newton (SQP) iteration from `x`.
@@ -145,32 +121,23 @@ fn run(
     p_bar: &Vector3<f64>,
     m_bar: &Vector3<f64>,
     mut x: State,
-    objective: Objective,
 ) -> Result<(State, u32), SolveError> {
-    let (max_iter, tolerance, accept) = match objective {
-        Objective::SumOfSquares => (SQUARES_MAX_ITER, SQUARES_STEP_TOL, SQUARES_STEP_TOL),
-        Objective::SumOfNorms => (NORMS_MAX_ITER, NORMS_STEP_TOL, NORMS_ACCEPT_TOL),
-    };
     restore(&mut x)?;
-    for iteration in 1..=max_iter {
+    for iteration in 1..=MAX_ITER {
         let (_, ax, ay) = axes_of(&x);
         let mut normal = SMatrix::<f64, 9, 9>::zeros();
         let mut gradient = State::zeros();
         for pt in set {
             let p = pt.robot - p_bar;
             let r = residual(&x, &p, &(pt.station - m_bar));
-            let w = match objective {
-                Objective::SumOfSquares => 1.0,
-                Objective::SumOfNorms => 1.0 / libm::sqrt(r.norm_squared() + NORM_FLOOR * NORM_FLOOR),
-            };
             let mut j = SMatrix::<f64, 3, 9>::zeros();
             j.fixed_view_mut::<3, 3>(0, 0).copy_from(&Matrix3::identity());
             j.fixed_view_mut::<3, 3>(0, 3)
                 .copy_from(&(Matrix3::identity() * p.x - skew(&ay) * p.z));
             j.fixed_view_mut::<3, 3>(0, 6)
                 .copy_from(&(Matrix3::identity() * p.y + skew(&ax) * p.z));
-            normal += j.transpose() * j * w;
-            gradient += j.transpose() * r * w;
+            normal += j.transpose() * j;
+            gradient += j.transpose() * r;
         }
         // Constraint Jacobian of (X·Y, |X|² − 1, |Y|² − 1).
         let mut kkt = Kkt::zeros();
@@ -194,12 +161,11 @@ fn run(
         }
         x += dx;
         restore(&mut x)?;
-        let scale = 1.0 + x.fixed_rows::<3>(0).amax();
-        if dx.amax() < tolerance * scale || (iteration == max_iter && dx.amax() < accept * scale) {
+        if dx.amax() < STEP_TOL * (1.0 + x.fixed_rows::<3>(0).amax()) {
             return Ok((x, iteration));
         }
     }
-    Err(SolveError::NotConverged { iterations: max_iter })
+    Err(SolveError::NotConverged { iterations: MAX_ITER })
 }
 
 fn to_pose(x: &State, p_bar: &Vector3<f64>, m_bar: &Vector3<f64>) -> Result<(Rotation3<f64>, Vector3<f64>), SolveError> {
@@ -212,10 +178,7 @@ fn to_pose(x: &State, p_bar: &Vector3<f64>, m_bar: &Vector3<f64>) -> Result<(Rot
 
 /// Eq. 8 from the authors' four initial guesses (O = 0, axes turned about z by 0°, 90°, 180°,
 /// 270°), keeping the lowest cost. Returns the pose and the total iterations.
-pub(crate) fn arbitrary_points(
-    set: &[Prepared],
-    objective: Objective,
-) -> Result<(Rotation3<f64>, Vector3<f64>, u32), SolveError> {
+pub(crate) fn arbitrary_points(set: &[Prepared]) -> Result<(Rotation3<f64>, Vector3<f64>, u32), SolveError> {
     let all = [true; crate::MAX_POINTS];
     let (p_bar, m_bar, _) = centroids(set, &all[..set.len()]);
     let mut best: Option<(f64, State)> = None;
@@ -225,10 +188,10 @@ pub(crate) fn arbitrary_points(
         let angle = quarter as f64 * core::f64::consts::FRAC_PI_2;
         let (s, c) = (libm::sin(angle), libm::cos(angle));
         let start = State::from_column_slice(&[0.0, 0.0, 0.0, c, s, 0.0, -s, c, 0.0]);
-        match run(set, &p_bar, &m_bar, start, objective) {
+        match run(set, &p_bar, &m_bar, start) {
             Ok((x, iterations)) => {
                 total_iterations += iterations;
-                let value = cost(set, &p_bar, &m_bar, &x, objective);
+                let value = cost(set, &p_bar, &m_bar, &x);
                 if best.is_none_or(|(b, _)| value < b) {
                     best = Some((value, x));
                 }
@@ -244,7 +207,6 @@ pub(crate) fn arbitrary_points(
 /// Eq. 8 from a single start near the solution (used for the linearised covariance).
 pub(crate) fn arbitrary_points_from(
     set: &[Prepared],
-    objective: Objective,
     rotation: &Rotation3<f64>,
     translation: &Vector3<f64>,
 ) -> Result<(Rotation3<f64>, Vector3<f64>), SolveError> {
@@ -256,6 +218,6 @@ pub(crate) fn arbitrary_points_from(
     start.fixed_rows_mut::<3>(0).copy_from(&o);
     start.fixed_rows_mut::<3>(3).copy_from(&r.column(0));
     start.fixed_rows_mut::<3>(6).copy_from(&r.column(1));
-    let (x, _) = run(set, &p_bar, &m_bar, start, objective)?;
+    let (x, _) = run(set, &p_bar, &m_bar, start)?;
     to_pose(&x, &p_bar, &m_bar)
 }

@@ -10,7 +10,8 @@ use crate::linearized::linearized_covariance;
 use crate::ml::{MlFit, refine, residual_covariance};
 use crate::noise::NoiseModel;
 use crate::observation::{PointPair, Prepared, PreparedSet, prepare, rotation_information_ratio};
-use crate::paper::{self, Objective};
+use crate::paper;
+use crate::sum_of_norms::{sum_of_norms, sum_of_norms_from};
 use crate::pose::{Pose, PoseWithCovariance};
 use crate::stats::chi2_sf;
 
@@ -33,7 +34,8 @@ pub enum Method {
     /// The paper's arbitrary-point method as its authors' code solves it: Σ‖rᵢ‖² under Eq. 8's
     /// constraints, from four initial guesses.
     PaperLeastSquares,
-    /// The paper's Eq. 7 as printed: Σ‖rᵢ‖ under Eq. 8's constraints, from four initial guesses.
+    /// The paper's Eq. 7 as printed: Σ‖rᵢ‖ over rigid motions (Eq. 8's constraints), by
+    /// iteratively reweighted Kabsch from the least-squares solution.
     SumOfNorms,
 }
 
@@ -236,9 +238,19 @@ pub fn solve(points: &[PointPair], method: Method, config: &SolverConfig) -> Res
     }
 }
 
-/// Local test with a pseudo-inverse of the residual covariance (rank ≤ 3).
+/// Local test with the inverse of the residual covariance, or its pseudo-inverse (rank < 3)
+/// when the point has little redundancy.
 fn local_test(residual: &Vector3<f64>, q_rr: &Matrix3<f64>) -> Option<LocalTest> {
     let sym = (q_rr + q_rr.transpose()) * 0.5;
+    if let Some(chol) = sym.cholesky() {
+        // Full rank when the pivots are well away from zero; otherwise fall through.
+        let l = chol.l_dirty();
+        let pivots = Vector3::new(l[(0, 0)], l[(1, 1)], l[(2, 2)]);
+        if pivots.min() * pivots.min() > 1e-9 * pivots.max() * pivots.max() {
+            let statistic = residual.dot(&chol.solve(residual));
+            return Some(LocalTest { statistic, dof: 3, p_value: chi2_sf(statistic, 3) });
+        }
+    }
     let eigen = nalgebra::SymmetricEigen::try_new(sym, f64::EPSILON, 200)?;
     let max = eigen.eigenvalues.max();
     if !(max > 0.0) {
@@ -344,8 +356,13 @@ fn solve_baseline(set: &PreparedSet, method: Method, config: &SolverConfig) -> R
             frame.nearest_pose()?
         }
         Method::ThreePointGramSchmidt => paper::three_point_gram_schmidt(set)?,
-        Method::PaperLeastSquares | Method::SumOfNorms => {
-            let (r, t, n) = paper::arbitrary_points(set, objective(method))?;
+        Method::PaperLeastSquares => {
+            let (r, t, n) = paper::arbitrary_points(set)?;
+            iterations = n;
+            (r, t)
+        }
+        Method::SumOfNorms => {
+            let (r, t, n) = sum_of_norms(set)?;
             iterations = n;
             (r, t)
         }
@@ -355,7 +372,8 @@ fn solve_baseline(set: &PreparedSet, method: Method, config: &SolverConfig) -> R
         Method::Kabsch => weighted_kabsch(s, active),
         Method::ThreePoint => paper::three_point_literal(s)?.nearest_pose(),
         Method::ThreePointGramSchmidt => paper::three_point_gram_schmidt(s),
-        _ => paper::arbitrary_points_from(s, objective(method), &solution.0, &solution.1),
+        Method::SumOfNorms => sum_of_norms_from(s, solution).map(|(r, t, _)| (r, t)),
+        _ => paper::arbitrary_points_from(s, &solution.0, &solution.1),
     })?;
     let pose = Pose::new(solution.0, solution.1);
     let map = |p: &Vector3<f64>| match paper_axes {
@@ -371,8 +389,4 @@ fn solve_baseline(set: &PreparedSet, method: Method, config: &SolverConfig) -> R
         points,
         iterations,
     })
-}
-
-fn objective(method: Method) -> Objective {
-    if method == Method::SumOfNorms { Objective::SumOfNorms } else { Objective::SumOfSquares }
 }

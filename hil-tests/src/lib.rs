@@ -1,1 +1,0 @@
-//! Hardware-in-the-loop and process-level tests of tsloc; the tests live in `tests/`.
