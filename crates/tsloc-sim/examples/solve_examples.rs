@@ -3,21 +3,37 @@
 
 use serde_json::{Value, json};
 use tsloc_sim::SimRng;
-use tsloc_sim::geometry::{PAPER_DESIGN_4, PAPER_DESIGN_6, PAPER_L_LAYOUT, points, robot_pose, target_ring};
+use tsloc_sim::geometry::{
+    PAPER_DESIGN_4, PAPER_DESIGN_6, PAPER_L_LAYOUT, points, robot_pose, target_ring,
+};
 use tsloc_sim::measure::observe;
 use tsloc_solver::nalgebra::Vector3;
 use tsloc_solver::{InstrumentModel, NoiseModel};
 
-fn problem(
-    design: &[[f64; 3]],
+/// One example problem to simulate.
+struct Example<'a> {
+    design: &'a [[f64; 3]],
     psi_deg: f64,
-    method: &str,
-    instrument: Value,
-    model: InstrumentModel,
+    method: &'a str,
+    /// The instrument as written in the file, and as simulated.
+    instrument: (Value, InstrumentModel),
+    /// A 15 mm gross error on this point.
     blunder: Option<usize>,
+    /// Give station coordinates instead of polar observations.
     cartesian: bool,
     seed: u64,
-) -> Value {
+}
+
+fn problem(e: Example<'_>) -> Value {
+    let Example {
+        design,
+        psi_deg,
+        method,
+        instrument: (instrument, model),
+        blunder,
+        cartesian,
+        seed,
+    } = e;
     let noise = NoiseModel::new(model, 0.5e-3);
     let pose = robot_pose(10.0, 0.3, psi_deg.to_radians());
     let mut rng = SimRng::new(seed);
@@ -39,24 +55,59 @@ fn problem(
             }
         })
         .collect();
-    let targets: Vec<[f64; 3]> = target_ring(20.0, 4, 1.0).iter().map(|q| [q.x, q.y, q.z]).collect();
+    let targets: Vec<[f64; 3]> = target_ring(20.0, 4, 1.0)
+        .iter()
+        .map(|q| [q.x, q.y, q.z])
+        .collect();
     json!({"instrument": instrument, "point_sigma_mm": 0.5, "method": method, "points": pts, "targets": targets})
 }
 
 fn main() -> std::io::Result<()> {
-    let dir = std::env::args().nth(1).unwrap_or_else(|| "examples/solve".into());
-    let pos = || json!("pos150");
-    let single = problem(&PAPER_DESIGN_4, 180.0, "ml", pos(), InstrumentModel::POS150, None, false, 1);
-    std::fs::write(format!("{dir}/paper-design-facing.json"), serde_json::to_string_pretty(&single)? + "\n")?;
-    let ts16 = json!({"angle_sigma_arcsec": 1.0, "distance_sigma_mm": 1.0, "distance_sigma_ppm": 1.5});
+    let dir = std::env::args()
+        .nth(1)
+        .unwrap_or_else(|| "examples/solve".into());
+    let pos = || (json!("pos150"), InstrumentModel::POS150);
+    let ts16 = || {
+        let spec =
+            json!({"angle_sigma_arcsec": 1.0, "distance_sigma_mm": 1.0, "distance_sigma_ppm": 1.5});
+        (spec, InstrumentModel::TS16)
+    };
+    let base = |design, psi_deg, method, seed| Example {
+        design,
+        psi_deg,
+        method,
+        instrument: pos(),
+        blunder: None,
+        cartesian: false,
+        seed,
+    };
+    let single = problem(base(&PAPER_DESIGN_4, 180.0, "ml", 1));
+    std::fs::write(
+        format!("{dir}/paper-design-facing.json"),
+        serde_json::to_string_pretty(&single)? + "\n",
+    )?;
     let lines = [
-        problem(&PAPER_DESIGN_4, 90.0, "ml", pos(), InstrumentModel::POS150, None, false, 2),
-        problem(&PAPER_DESIGN_6, 90.0, "ml", pos(), InstrumentModel::POS150, Some(3), false, 3),
-        problem(&PAPER_DESIGN_6, 90.0, "sum-of-norms", pos(), InstrumentModel::POS150, Some(3), false, 3),
-        problem(&PAPER_L_LAYOUT, 90.0, "three-point", pos(), InstrumentModel::POS150, None, false, 4),
-        problem(&PAPER_L_LAYOUT, 90.0, "three-point-gs", pos(), InstrumentModel::POS150, None, false, 4),
-        problem(&PAPER_DESIGN_4, 180.0, "paper-lsq", ts16.clone(), InstrumentModel::TS16, None, true, 5),
-        problem(&PAPER_DESIGN_4, 180.0, "kabsch", ts16, InstrumentModel::TS16, None, true, 5),
+        problem(base(&PAPER_DESIGN_4, 90.0, "ml", 2)),
+        problem(Example {
+            blunder: Some(3),
+            ..base(&PAPER_DESIGN_6, 90.0, "ml", 3)
+        }),
+        problem(Example {
+            blunder: Some(3),
+            ..base(&PAPER_DESIGN_6, 90.0, "sum-of-norms", 3)
+        }),
+        problem(base(&PAPER_L_LAYOUT, 90.0, "three-point", 4)),
+        problem(base(&PAPER_L_LAYOUT, 90.0, "three-point-gs", 4)),
+        problem(Example {
+            instrument: ts16(),
+            cartesian: true,
+            ..base(&PAPER_DESIGN_4, 180.0, "paper-lsq", 5)
+        }),
+        problem(Example {
+            instrument: ts16(),
+            cartesian: true,
+            ..base(&PAPER_DESIGN_4, 180.0, "kabsch", 5)
+        }),
     ];
     let body: String = lines.iter().map(|v| v.to_string() + "\n").collect();
     std::fs::write(format!("{dir}/batch.jsonl"), body)?;

@@ -16,7 +16,10 @@ pub fn robot_pose(distance: f64, bearing: f64, psi: f64) -> Pose<Base, Station> 
     let base = line_of_sight * distance - Vector3::z() * STATION_HEIGHT;
     // Heading of the line of sight, counter-clockwise from +x, then turned by ψ.
     let heading = line_of_sight.y.atan2(line_of_sight.x) + psi;
-    Pose::new(Rotation3::from_axis_angle(&Vector3::z_axis(), heading), base)
+    Pose::new(
+        Rotation3::from_axis_angle(&Vector3::z_axis(), heading),
+        base,
+    )
 }
 
 /// `count` robot-frame targets on a horizontal ring of radius `radius` around the base at
@@ -32,8 +35,12 @@ pub fn target_ring(radius: f64, count: usize, z: f64) -> Vec<Vector3<f64>> {
 
 /// The paper's point-selection optimum (Eq. 9–11, h = 1 m, r = 2.55 m) for N = 4, as the
 /// reference's Appendix B lists it.
-pub const PAPER_DESIGN_4: [[f64; 3]; 4] =
-    [[0.01, 2.25, 2.20], [0.01, 2.41, 0.17], [0.11, -2.26, 2.18], [0.13, -2.48, 0.43]];
+pub const PAPER_DESIGN_4: [[f64; 3]; 4] = [
+    [0.01, 2.25, 2.20],
+    [0.01, 2.41, 0.17],
+    [0.11, -2.26, 2.18],
+    [0.13, -2.48, 0.43],
+];
 
 /// The paper's point-selection optimum for N = 6 (Appendix B).
 pub const PAPER_DESIGN_6: [[f64; 3]; 6] = [
@@ -47,9 +54,13 @@ pub const PAPER_DESIGN_6: [[f64; 3]; 6] = [
 
 /// The paper's three-point L layout (§4.2) with d = 2.51 m: P1 = P2 + d·x̂, P2 the corner,
 /// P3 = P2 + d·ŷ.
-pub const PAPER_L_LAYOUT: [[f64; 3]; 3] = [[2.55, 0.01, 1.02], [0.04, 0.01, 1.02], [0.04, 2.52, 1.02]];
+pub const PAPER_L_LAYOUT: [[f64; 3]; 3] =
+    [[2.55, 0.01, 1.02], [0.04, 0.01, 1.02], [0.04, 2.52, 1.02]];
 
 /// Converts a design table into vectors.
 pub fn points(design: &[[f64; 3]]) -> Vec<Vector3<f64>> {
-    design.iter().map(|p| Vector3::new(p[0], p[1], p[2])).collect()
+    design
+        .iter()
+        .map(|p| Vector3::new(p[0], p[1], p[2]))
+        .collect()
 }

@@ -7,7 +7,11 @@ use tsloc_solver::{NoiseModel, PolarObservation};
 use crate::rng::SimRng;
 
 /// Measures the station-frame point `truth` under `noise`; `None` if it is at the origin.
-pub fn observe(truth: &Vector3<f64>, noise: &NoiseModel, rng: &mut SimRng) -> Option<PolarObservation> {
+pub fn observe(
+    truth: &Vector3<f64>,
+    noise: &NoiseModel,
+    rng: &mut SimRng,
+) -> Option<PolarObservation> {
     let offset = Vector3::new(rng.normal(), rng.normal(), rng.normal()) * noise.point_sigma;
     let exact = PolarObservation::from_cartesian(&(truth + offset))?;
     let instrument = &noise.instrument;

@@ -20,8 +20,16 @@ impl SimRng {
     /// A generator whose whole sequence is fixed by `seed`.
     pub fn new(seed: u64) -> Self {
         let mut s = seed;
-        let state = [splitmix64(&mut s), splitmix64(&mut s), splitmix64(&mut s), splitmix64(&mut s)];
-        Self { state, spare_normal: None }
+        let state = [
+            splitmix64(&mut s),
+            splitmix64(&mut s),
+            splitmix64(&mut s),
+            splitmix64(&mut s),
+        ];
+        Self {
+            state,
+            spare_normal: None,
+        }
     }
 
     /// The next 64 random bits.
@@ -45,7 +53,11 @@ impl SimRng {
 
     /// Uniform integer in [0, n); 0 when n is 0.
     pub fn below(&mut self, n: usize) -> usize {
-        if n == 0 { 0 } else { (self.uniform() * n as f64) as usize % n }
+        if n == 0 {
+            0
+        } else {
+            (self.uniform() * n as f64) as usize % n
+        }
     }
 
     /// Standard normal (Box–Muller, both values used).

@@ -4,7 +4,8 @@
 use tsloc_solver::nalgebra::{Vector3, Vector6};
 use tsloc_solver::so3::log;
 use tsloc_solver::{
-    Base, Method, NoiseModel, PointPair, Pose, SolveError, SolverConfig, Station, cramer_rao_bound, solve,
+    Base, Method, NoiseModel, PointPair, Pose, SolveError, SolverConfig, Station, cramer_rao_bound,
+    solve,
 };
 
 use crate::geometry::robot_pose;
@@ -35,7 +36,11 @@ impl Scenario {
     }
 
     /// Simulates one set of measurements; `blunder` adds a gross error to point `index`.
-    pub fn measure(&self, rng: &mut SimRng, blunder: Option<(usize, Vector3<f64>)>) -> Vec<PointPair> {
+    pub fn measure(
+        &self,
+        rng: &mut SimRng,
+        blunder: Option<(usize, Vector3<f64>)>,
+    ) -> Vec<PointPair> {
         let truth = self.truth();
         self.design
             .iter()
@@ -175,24 +180,43 @@ pub struct BlunderResult {
     pub wrong_rejections: usize,
     /// RMS horizontal target error after rejection, metres.
     pub target_rms_h: f64,
+    /// The same error for each comparison method run on the same measurements, metres.
+    pub baselines: Vec<(Method, f64)>,
 }
 
-/// Each trial puts a gross error of `magnitude` metres in a random direction on a random point.
+/// Each trial puts a gross error of `magnitude` metres in a random direction on a random point;
+/// ML with data snooping is scored, and `baselines` are run on the same measurements.
 pub fn blunder(
     scenario: &Scenario,
     config: &SolverConfig,
     magnitude: f64,
+    baselines: &[Method],
     trials: usize,
     seed: u64,
 ) -> BlunderResult {
     let truth = scenario.truth();
     let mut rng = SimRng::new(seed);
-    let (mut identified, mut flagged_only, mut wrong, mut target_sq, mut solved) = (0, 0, 0, 0.0, 0usize);
+    let (mut identified, mut flagged_only, mut wrong, mut target_sq, mut solved) =
+        (0, 0, 0, 0.0, 0usize);
+    let mut baseline_sums = vec![(0.0, 0usize); baselines.len()];
+    let target_error_sq = |result: &tsloc_solver::Registration| -> f64 {
+        let error =
+            |q: &Vector3<f64>| horizontal_sq(&(result.target(q).0 - truth.transform_point(q)));
+        scenario.targets.iter().map(error).sum()
+    };
     for _ in 0..trials {
         let index = rng.below(scenario.design.len());
         let [x, y, z] = rng.unit_vector();
         let pairs = scenario.measure(&mut rng, Some((index, Vector3::new(x, y, z) * magnitude)));
-        let Ok(result) = solve(&pairs, Method::Ml, config) else { continue };
+        for (method, (sum, n)) in baselines.iter().zip(baseline_sums.iter_mut()) {
+            if let Ok(result) = solve(&pairs, *method, config) {
+                *sum += target_error_sq(&result);
+                *n += 1;
+            }
+        }
+        let Ok(result) = solve(&pairs, Method::Ml, config) else {
+            continue;
+        };
         solved += 1;
         let rejected: Vec<usize> = result.rejected().collect();
         if rejected == [index] {
@@ -202,16 +226,19 @@ pub fn blunder(
         } else if !result.fit.passed {
             flagged_only += 1;
         }
-        for q in &scenario.targets {
-            let (y, _) = result.target(q);
-            target_sq += horizontal_sq(&(y - truth.transform_point(q)));
-        }
+        target_sq += target_error_sq(&result);
     }
+    let n_targets = scenario.targets.len().max(1);
     BlunderResult {
         trials,
         identified,
         flagged_only,
         wrong_rejections: wrong,
-        target_rms_h: (target_sq / (solved.max(1) * scenario.targets.len().max(1)) as f64).sqrt(),
+        target_rms_h: (target_sq / (solved.max(1) * n_targets) as f64).sqrt(),
+        baselines: baselines
+            .iter()
+            .zip(baseline_sums)
+            .map(|(m, (sum, n))| (*m, (sum / (n.max(1) * n_targets) as f64).sqrt()))
+            .collect(),
     }
 }

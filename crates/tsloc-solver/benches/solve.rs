@@ -9,7 +9,9 @@ use tsloc_sim::SimRng;
 use tsloc_sim::geometry::{PAPER_DESIGN_4, PAPER_DESIGN_6, PAPER_L_LAYOUT, points, robot_pose};
 use tsloc_sim::measure::observe;
 use tsloc_solver::nalgebra::Vector3;
-use tsloc_solver::{InstrumentModel, Method, NoiseModel, PointPair, SolverConfig, fisher_information, solve};
+use tsloc_solver::{
+    InstrumentModel, Method, NoiseModel, PointPair, SolverConfig, fisher_information, solve,
+};
 
 fn twelve() -> Vec<Vector3<f64>> {
     (0..12)
@@ -26,7 +28,12 @@ fn measured(design: &[Vector3<f64>], noise: &NoiseModel, seed: u64) -> Vec<Point
     let mut rng = SimRng::new(seed);
     design
         .iter()
-        .map(|p| PointPair::polar(*p, observe(&pose.transform_point(p), noise, &mut rng).expect("visible")))
+        .map(|p| {
+            PointPair::polar(
+                *p,
+                observe(&pose.transform_point(p), noise, &mut rng).expect("visible"),
+            )
+        })
         .collect()
 }
 
@@ -42,7 +49,12 @@ fn estimators(c: &mut Criterion) {
     let mut group = c.benchmark_group("solve");
     for (n, design) in &sets {
         let pairs = measured(design, &noise, 42);
-        let mut methods = vec![Method::Ml, Method::Kabsch, Method::PaperLeastSquares, Method::SumOfNorms];
+        let mut methods = vec![
+            Method::Ml,
+            Method::Kabsch,
+            Method::PaperLeastSquares,
+            Method::SumOfNorms,
+        ];
         if *n == 3 {
             methods.extend([Method::ThreePoint, Method::ThreePointGramSchmidt]);
         }

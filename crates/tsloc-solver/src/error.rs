@@ -191,9 +191,17 @@ impl fmt::Display for SolveError {
                 "point {point}: station covariance is not symmetric positive definite"
             ),
             SolveError::InvalidParameter { parameter } => {
-                write!(f, "{} is negative, out of range or not finite", parameter.name())
+                write!(
+                    f,
+                    "{} is negative, out of range or not finite",
+                    parameter.name()
+                )
             }
-            SolveError::DuplicatePoint { first, second, frame } => write!(
+            SolveError::DuplicatePoint {
+                first,
+                second,
+                frame,
+            } => write!(
                 f,
                 "points {first} and {second} coincide in the {} frame",
                 match frame {
@@ -212,7 +220,9 @@ impl fmt::Display for SolveError {
             SolveError::NotConverged { iterations } => {
                 write!(f, "solver did not converge in {iterations} iterations")
             }
-            SolveError::SingularSystem => write!(f, "singular linear system or failed decomposition"),
+            SolveError::SingularSystem => {
+                write!(f, "singular linear system or failed decomposition")
+            }
         }
     }
 }

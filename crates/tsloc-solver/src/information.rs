@@ -19,7 +19,8 @@ pub fn fisher_information(
     let mut f = Matrix6::zeros();
     for (point, p) in robot.iter().enumerate() {
         let y = pose.transform_point(p);
-        let obs = PolarObservation::from_cartesian(&y).ok_or(SolveError::NonPositiveDistance { point })?;
+        let obs = PolarObservation::from_cartesian(&y)
+            .ok_or(SolveError::NonPositiveDistance { point })?;
         let weight = noise
             .covariance(&obs)
             .cholesky()
@@ -39,6 +40,12 @@ pub fn cramer_rao_bound(
     noise: &NoiseModel,
 ) -> Result<PoseWithCovariance<Base, Station>, SolveError> {
     let f = fisher_information(pose, robot, noise)?;
-    let c = f.cholesky().ok_or(SolveError::Degenerate { ratio: 0.0, threshold: 0.0 })?.inverse();
+    let c = f
+        .cholesky()
+        .ok_or(SolveError::Degenerate {
+            ratio: 0.0,
+            threshold: 0.0,
+        })?
+        .inverse();
     Ok(PoseWithCovariance::new(*pose, c))
 }

@@ -38,7 +38,10 @@
 //! # Ok::<(), tsloc_solver::SolveError>(())
 //! ```
 #![no_std]
-#![cfg_attr(not(test), deny(clippy::unwrap_used, clippy::expect_used, clippy::panic))]
+#![cfg_attr(
+    not(test),
+    deny(clippy::unwrap_used, clippy::expect_used, clippy::panic)
+)]
 
 mod error;
 mod frames;
@@ -52,9 +55,9 @@ mod paper;
 mod polar;
 mod pose;
 mod registration;
-mod sum_of_norms;
 pub mod so3;
 pub mod stats;
+mod sum_of_norms;
 
 pub use error::{Parameter, PointFrame, Quantity, SolveError};
 pub use frames::{Base, Site, Station};

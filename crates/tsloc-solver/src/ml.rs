@@ -101,5 +101,9 @@ pub(crate) fn residual_covariance(
 ) -> Matrix3<f64> {
     let h = point_jacobian(&(rotation * pt.robot));
     let propagated = h * covariance * h.transpose();
-    if in_fit { pt.cov - propagated } else { pt.cov + propagated }
+    if in_fit {
+        pt.cov - propagated
+    } else {
+        pt.cov + propagated
+    }
 }

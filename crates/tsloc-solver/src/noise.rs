@@ -57,14 +57,22 @@ impl InstrumentModel {
     /// Checks that every parameter is finite and not negative, and the angle σ positive.
     pub fn validate(&self) -> Result<(), SolveError> {
         check(self.angle_sigma, Parameter::AngleSigma, false)?;
-        check(self.distance_sigma_constant, Parameter::DistanceSigmaConstant, false)?;
+        check(
+            self.distance_sigma_constant,
+            Parameter::DistanceSigmaConstant,
+            false,
+        )?;
         check(self.distance_sigma_ppm, Parameter::DistanceSigmaPpm, true)
     }
 }
 
 fn check(value: f64, parameter: Parameter, zero_ok: bool) -> Result<(), SolveError> {
     let ok = value.is_finite() && if zero_ok { value >= 0.0 } else { value > 0.0 };
-    if ok { Ok(()) } else { Err(SolveError::InvalidParameter { parameter }) }
+    if ok {
+        Ok(())
+    } else {
+        Err(SolveError::InvalidParameter { parameter })
+    }
 }
 
 /// The full per-point model: the instrument plus an isotropic prism/arm error.
@@ -80,12 +88,16 @@ pub struct NoiseModel {
 impl NoiseModel {
     /// A model from an instrument and a prism/arm σ in metres.
     pub const fn new(instrument: InstrumentModel, point_sigma: f64) -> Self {
-        Self { instrument, point_sigma }
+        Self {
+            instrument,
+            point_sigma,
+        }
     }
 
     /// The effective covariance of a point observed as `obs`.
     pub fn covariance(&self, obs: &PolarObservation) -> Matrix3<f64> {
-        self.instrument.covariance(obs) + Matrix3::identity() * (self.point_sigma * self.point_sigma)
+        self.instrument.covariance(obs)
+            + Matrix3::identity() * (self.point_sigma * self.point_sigma)
     }
 
     /// Checks every parameter.

@@ -2,11 +2,11 @@
 
 use nalgebra::{Matrix3, Matrix6, Vector3};
 
+use crate::MAX_POINTS;
 use crate::error::{PointFrame, Quantity, SolveError};
 use crate::noise::NoiseModel;
 use crate::polar::PolarObservation;
 use crate::pose::point_jacobian;
-use crate::MAX_POINTS;
 
 /// How the station saw a point.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -39,12 +39,18 @@ pub struct PointPair {
 impl PointPair {
     /// A pair from a robot-frame point and a polar observation.
     pub fn polar(robot: Vector3<f64>, obs: PolarObservation) -> Self {
-        Self { robot, station: StationPoint::Polar(obs) }
+        Self {
+            robot,
+            station: StationPoint::Polar(obs),
+        }
     }
 
     /// A pair from a robot-frame point and a station-frame point.
     pub fn cartesian(robot: Vector3<f64>, station: Vector3<f64>) -> Self {
-        Self { robot, station: StationPoint::Cartesian(station) }
+        Self {
+            robot,
+            station: StationPoint::Cartesian(station),
+        }
     }
 }
 
@@ -86,7 +92,10 @@ fn validate_polar(point: usize, obs: &PolarObservation) -> Result<(), SolveError
 
 fn prepare_one(index: usize, pair: &PointPair, noise: &NoiseModel) -> Result<Prepared, SolveError> {
     if !finite(&pair.robot) {
-        return Err(SolveError::NotFinite { point: index, quantity: Quantity::RobotPoint });
+        return Err(SolveError::NotFinite {
+            point: index,
+            quantity: Quantity::RobotPoint,
+        });
     }
     let (station, cov) = match pair.station {
         StationPoint::Polar(obs) => {
@@ -95,19 +104,31 @@ fn prepare_one(index: usize, pair: &PointPair, noise: &NoiseModel) -> Result<Pre
         }
         StationPoint::Cartesian(p) => {
             if !finite(&p) {
-                return Err(SolveError::NotFinite { point: index, quantity: Quantity::StationPoint });
+                return Err(SolveError::NotFinite {
+                    point: index,
+                    quantity: Quantity::StationPoint,
+                });
             }
             let obs = PolarObservation::from_cartesian(&p)
                 .ok_or(SolveError::NonPositiveDistance { point: index })?;
             validate_polar(index, &obs)?;
             (p, noise.covariance(&obs))
         }
-        StationPoint::WithCovariance { position, covariance } => {
+        StationPoint::WithCovariance {
+            position,
+            covariance,
+        } => {
             if !finite(&position) {
-                return Err(SolveError::NotFinite { point: index, quantity: Quantity::StationPoint });
+                return Err(SolveError::NotFinite {
+                    point: index,
+                    quantity: Quantity::StationPoint,
+                });
             }
             if !covariance.iter().all(|x| x.is_finite()) {
-                return Err(SolveError::NotFinite { point: index, quantity: Quantity::Covariance });
+                return Err(SolveError::NotFinite {
+                    point: index,
+                    quantity: Quantity::Covariance,
+                });
             }
             let asymmetry = (covariance - covariance.transpose()).amax();
             if asymmetry > 1e-9 * covariance.amax() {
@@ -120,7 +141,12 @@ fn prepare_one(index: usize, pair: &PointPair, noise: &NoiseModel) -> Result<Pre
         .cholesky()
         .map(|c| c.inverse())
         .ok_or(SolveError::InvalidCovariance { point: index })?;
-    Ok(Prepared { robot: pair.robot, station, cov, weight })
+    Ok(Prepared {
+        robot: pair.robot,
+        station,
+        cov,
+        weight,
+    })
 }
 
 /// Validates every point and computes its covariance; checks counts and duplicates.
@@ -131,24 +157,40 @@ pub(crate) fn prepare(
 ) -> Result<PreparedSet, SolveError> {
     noise.validate()?;
     if points.len() < 3 {
-        return Err(SolveError::TooFewPoints { count: points.len(), required: 3 });
+        return Err(SolveError::TooFewPoints {
+            count: points.len(),
+            required: 3,
+        });
     }
     if points.len() > MAX_POINTS {
-        return Err(SolveError::TooManyPoints { count: points.len(), capacity: MAX_POINTS });
+        return Err(SolveError::TooManyPoints {
+            count: points.len(),
+            capacity: MAX_POINTS,
+        });
     }
     let mut set = PreparedSet::new();
     for (index, pair) in points.iter().enumerate() {
         let prepared = prepare_one(index, pair, noise)?;
         for (first, other) in set.iter().enumerate() {
             if (other.robot - prepared.robot).norm() < duplicate_tolerance {
-                return Err(SolveError::DuplicatePoint { first, second: index, frame: PointFrame::Robot });
+                return Err(SolveError::DuplicatePoint {
+                    first,
+                    second: index,
+                    frame: PointFrame::Robot,
+                });
             }
             if (other.station - prepared.station).norm() < duplicate_tolerance {
-                return Err(SolveError::DuplicatePoint { first, second: index, frame: PointFrame::Station });
+                return Err(SolveError::DuplicatePoint {
+                    first,
+                    second: index,
+                    frame: PointFrame::Station,
+                });
             }
         }
-        set.push(prepared)
-            .map_err(|_| SolveError::TooManyPoints { count: points.len(), capacity: MAX_POINTS })?;
+        set.push(prepared).map_err(|_| SolveError::TooManyPoints {
+            count: points.len(),
+            capacity: MAX_POINTS,
+        })?;
     }
     Ok(set)
 }

@@ -25,16 +25,26 @@ pub(crate) struct PaperFrame {
 
 fn unit(v: Vector3<f64>) -> Result<Vector3<f64>, SolveError> {
     let n = v.norm();
-    if n > 0.0 && n.is_finite() { Ok(v / n) } else { Err(SolveError::SingularSystem) }
+    if n > 0.0 && n.is_finite() {
+        Ok(v / n)
+    } else {
+        Err(SolveError::SingularSystem)
+    }
 }
 
 /// Checks the L layout: P1 = P2 + d₁·x̂, P3 = P2 + d₂·ŷ in the robot frame (P2 the corner).
 fn check_l_layout(set: &[Prepared]) -> Result<(), SolveError> {
     if set.len() != 3 {
         return Err(if set.len() < 3 {
-            SolveError::TooFewPoints { count: set.len(), required: 3 }
+            SolveError::TooFewPoints {
+                count: set.len(),
+                required: 3,
+            }
         } else {
-            SolveError::TooManyPoints { count: set.len(), capacity: 3 }
+            SolveError::TooManyPoints {
+                count: set.len(),
+                capacity: 3,
+            }
         });
     }
     let corner = set[1].robot;
@@ -57,7 +67,10 @@ pub(crate) fn three_point_literal(set: &[Prepared]) -> Result<PaperFrame, SolveE
     let z = unit((m1 - m2).cross(&(m3 - m2)))?;
     let p2 = set[1].robot;
     let origin = m2 - x * p2.x - y * p2.y - z * p2.z;
-    Ok(PaperFrame { axes: Matrix3::from_columns(&[x, y, z]), origin })
+    Ok(PaperFrame {
+        axes: Matrix3::from_columns(&[x, y, z]),
+        origin,
+    })
 }
 
 /// Eq. 1–3 with Gram–Schmidt re-orthogonalisation: Ȳ ← Z̄ × X̄ after Eq. 2.
@@ -77,7 +90,10 @@ pub(crate) fn three_point_gram_schmidt(
 impl PaperFrame {
     /// The nearest proper rotation to the Eq. 4 axes, for covariance and comparisons.
     pub(crate) fn nearest_pose(&self) -> Result<(Rotation3<f64>, Vector3<f64>), SolveError> {
-        Ok((nearest_rotation(&self.axes).ok_or(SolveError::SingularSystem)?, self.origin))
+        Ok((
+            nearest_rotation(&self.axes).ok_or(SolveError::SingularSystem)?,
+            self.origin,
+        ))
     }
 }
 
@@ -112,7 +128,9 @@ fn residual(x: &State, p: &Vector3<f64>, m: &Vector3<f64>) -> Vector3<f64> {
 }
 
 fn cost(set: &[Prepared], p_bar: &Vector3<f64>, m_bar: &Vector3<f64>, x: &State) -> f64 {
-    set.iter().map(|pt| residual(x, &(pt.robot - p_bar), &(pt.station - m_bar)).norm_squared()).sum()
+    set.iter()
+        .map(|pt| residual(x, &(pt.robot - p_bar), &(pt.station - m_bar)).norm_squared())
+        .sum()
 }
 
 /// One run of the equality-constrained Gauss–Newton (SQP) iteration from `x`.
@@ -131,7 +149,8 @@ fn run(
             let p = pt.robot - p_bar;
             let r = residual(&x, &p, &(pt.station - m_bar));
             let mut j = SMatrix::<f64, 3, 9>::zeros();
-            j.fixed_view_mut::<3, 3>(0, 0).copy_from(&Matrix3::identity());
+            j.fixed_view_mut::<3, 3>(0, 0)
+                .copy_from(&Matrix3::identity());
             j.fixed_view_mut::<3, 3>(0, 3)
                 .copy_from(&(Matrix3::identity() * p.x - skew(&ay) * p.z));
             j.fixed_view_mut::<3, 3>(0, 6)
@@ -145,8 +164,10 @@ fn run(
         let mut a = SMatrix::<f64, 3, 9>::zeros();
         a.fixed_view_mut::<1, 3>(0, 3).copy_from(&ay.transpose());
         a.fixed_view_mut::<1, 3>(0, 6).copy_from(&ax.transpose());
-        a.fixed_view_mut::<1, 3>(1, 3).copy_from(&(ax.transpose() * 2.0));
-        a.fixed_view_mut::<1, 3>(2, 6).copy_from(&(ay.transpose() * 2.0));
+        a.fixed_view_mut::<1, 3>(1, 3)
+            .copy_from(&(ax.transpose() * 2.0));
+        a.fixed_view_mut::<1, 3>(2, 6)
+            .copy_from(&(ay.transpose() * 2.0));
         kkt.fixed_view_mut::<3, 9>(9, 0).copy_from(&a);
         kkt.fixed_view_mut::<9, 3>(0, 9).copy_from(&a.transpose());
         let mut rhs = SVector::<f64, 12>::zeros();
@@ -165,10 +186,16 @@ fn run(
             return Ok((x, iteration));
         }
     }
-    Err(SolveError::NotConverged { iterations: MAX_ITER })
+    Err(SolveError::NotConverged {
+        iterations: MAX_ITER,
+    })
 }
 
-fn to_pose(x: &State, p_bar: &Vector3<f64>, m_bar: &Vector3<f64>) -> Result<(Rotation3<f64>, Vector3<f64>), SolveError> {
+fn to_pose(
+    x: &State,
+    p_bar: &Vector3<f64>,
+    m_bar: &Vector3<f64>,
+) -> Result<(Rotation3<f64>, Vector3<f64>), SolveError> {
     let (o, ax, ay) = axes_of(x);
     let m = Matrix3::from_columns(&[ax, ay, ax.cross(&ay)]);
     let rotation = nearest_rotation(&m).ok_or(SolveError::SingularSystem)?;
@@ -178,7 +205,9 @@ fn to_pose(x: &State, p_bar: &Vector3<f64>, m_bar: &Vector3<f64>) -> Result<(Rot
 
 /// Eq. 8 from the authors' four initial guesses (O = 0, axes turned about z by 0°, 90°, 180°,
 /// 270°), keeping the lowest cost. Returns the pose and the total iterations.
-pub(crate) fn arbitrary_points(set: &[Prepared]) -> Result<(Rotation3<f64>, Vector3<f64>, u32), SolveError> {
+pub(crate) fn arbitrary_points(
+    set: &[Prepared],
+) -> Result<(Rotation3<f64>, Vector3<f64>, u32), SolveError> {
     let all = [true; crate::MAX_POINTS];
     let (p_bar, m_bar, _) = centroids(set, &all[..set.len()]);
     let mut best: Option<(f64, State)> = None;

@@ -43,7 +43,11 @@ impl<From, To> fmt::Debug for Pose<From, To> {
 impl<From, To> Pose<From, To> {
     /// A pose from its rotation and translation.
     pub fn new(rotation: Rotation3<f64>, translation: Vector3<f64>) -> Self {
-        Self { rotation, translation, frames: PhantomData }
+        Self {
+            rotation,
+            translation,
+            frames: PhantomData,
+        }
     }
 
     /// The identity transform.
@@ -64,7 +68,8 @@ impl<From, To> Pose<From, To> {
     /// The 4×4 homogeneous matrix.
     pub fn to_matrix(&self) -> Matrix4<f64> {
         let mut m = Matrix4::identity();
-        m.fixed_view_mut::<3, 3>(0, 0).copy_from(self.rotation.matrix());
+        m.fixed_view_mut::<3, 3>(0, 0)
+            .copy_from(self.rotation.matrix());
         m.fixed_view_mut::<3, 1>(0, 3).copy_from(&self.translation);
         m
     }
@@ -129,7 +134,8 @@ impl<From, To> fmt::Debug for PoseWithCovariance<From, To> {
 pub(crate) fn point_jacobian(rotated: &Vector3<f64>) -> nalgebra::SMatrix<f64, 3, 6> {
     let mut h = nalgebra::SMatrix::<f64, 3, 6>::zeros();
     h.fixed_view_mut::<3, 3>(0, 0).copy_from(&(-skew(rotated)));
-    h.fixed_view_mut::<3, 3>(0, 3).copy_from(&Matrix3::identity());
+    h.fixed_view_mut::<3, 3>(0, 3)
+        .copy_from(&Matrix3::identity());
     h
 }
 
@@ -144,7 +150,10 @@ impl<From, To> PoseWithCovariance<From, To> {
     pub fn transform_point(&self, q: &Vector3<f64>) -> (Vector3<f64>, Matrix3<f64>) {
         let rotated = self.pose.rotation * q;
         let h = point_jacobian(&rotated);
-        (rotated + self.pose.translation, h * self.covariance * h.transpose())
+        (
+            rotated + self.pose.translation,
+            h * self.covariance * h.transpose(),
+        )
     }
 
     /// Maps an uncertain point (covariance `q_cov` in `From`) into `To`: pose and point errors
@@ -164,7 +173,8 @@ impl<From, To> PoseWithCovariance<From, To> {
         let r_t = self.pose.rotation.inverse().into_inner();
         let mut j = Matrix6::zeros();
         j.fixed_view_mut::<3, 3>(0, 0).copy_from(&(-r_t));
-        j.fixed_view_mut::<3, 3>(3, 0).copy_from(&(-r_t * skew(&self.pose.translation)));
+        j.fixed_view_mut::<3, 3>(3, 0)
+            .copy_from(&(-r_t * skew(&self.pose.translation)));
         j.fixed_view_mut::<3, 3>(3, 3).copy_from(&(-r_t));
         PoseWithCovariance::new(self.pose.inverse(), j * self.covariance * j.transpose())
     }

@@ -11,9 +11,9 @@ use crate::ml::{MlFit, refine, residual_covariance};
 use crate::noise::NoiseModel;
 use crate::observation::{PointPair, Prepared, PreparedSet, prepare, rotation_information_ratio};
 use crate::paper;
-use crate::sum_of_norms::{sum_of_norms, sum_of_norms_from};
 use crate::pose::{Pose, PoseWithCovariance};
 use crate::stats::chi2_sf;
+use crate::sum_of_norms::{sum_of_norms, sum_of_norms_from};
 
 /// The estimators tsloc offers; the paper's methods are kept as baselines.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -108,7 +108,9 @@ impl SolverConfig {
         if !alpha_ok(self.alpha_global) || !alpha_ok(self.alpha_local) {
             return bad(Parameter::Alpha);
         }
-        if !(self.min_rotation_information_ratio >= 0.0 && self.min_rotation_information_ratio < 1.0) {
+        if !(self.min_rotation_information_ratio >= 0.0
+            && self.min_rotation_information_ratio < 1.0)
+        {
             return bad(Parameter::GeometryThreshold);
         }
         if !(self.duplicate_tolerance >= 0.0 && self.duplicate_tolerance.is_finite()) {
@@ -193,7 +195,11 @@ pub struct Registration {
 impl Registration {
     /// Indices of the points rejected as blunders.
     pub fn rejected(&self) -> impl Iterator<Item = usize> + '_ {
-        self.points.iter().enumerate().filter(|(_, p)| p.rejected).map(|(i, _)| i)
+        self.points
+            .iter()
+            .enumerate()
+            .filter(|(_, p)| p.rejected)
+            .map(|(i, _)| i)
     }
 
     /// Maps a robot-frame target into the station frame, with its 3×3 covariance.
@@ -207,7 +213,11 @@ impl Registration {
 
     /// Maps a station-frame point (covariance `y_cov`) into the robot frame: the paper's Eq. 5–6
     /// with covariance from the pose and the point.
-    pub fn station_to_robot(&self, y: &Vector3<f64>, y_cov: &Matrix3<f64>) -> (Vector3<f64>, Matrix3<f64>) {
+    pub fn station_to_robot(
+        &self,
+        y: &Vector3<f64>,
+        y_cov: &Matrix3<f64>,
+    ) -> (Vector3<f64>, Matrix3<f64>) {
         let (q, cov) = self.pose.inverse().transform_uncertain_point(y, y_cov);
         match self.paper_axes.and_then(|a| a.try_inverse()) {
             Some(inverse) => (inverse * (y - self.pose.pose.translation()), cov),
@@ -223,14 +233,23 @@ fn count(active: &[bool]) -> usize {
 /// Registers the robot base in the station frame from at least three point pairs.
 ///
 /// Never panics; degenerate or invalid input gives a typed [`SolveError`].
-pub fn solve(points: &[PointPair], method: Method, config: &SolverConfig) -> Result<Registration, SolveError> {
+pub fn solve(
+    points: &[PointPair],
+    method: Method,
+    config: &SolverConfig,
+) -> Result<Registration, SolveError> {
     config.validate()?;
     let set = prepare(points, &config.noise, config.duplicate_tolerance)?;
     let mut active_storage = [true; MAX_POINTS];
-    let active = active_storage.get_mut(..set.len()).ok_or(SolveError::SingularSystem)?;
+    let active = active_storage
+        .get_mut(..set.len())
+        .ok_or(SolveError::SingularSystem)?;
     let ratio = rotation_information_ratio(&set, active);
     if !(ratio >= config.min_rotation_information_ratio) {
-        return Err(SolveError::Degenerate { ratio, threshold: config.min_rotation_information_ratio });
+        return Err(SolveError::Degenerate {
+            ratio,
+            threshold: config.min_rotation_information_ratio,
+        });
     }
     match method {
         Method::Ml => solve_ml(&set, active, config),
@@ -248,7 +267,11 @@ fn local_test(residual: &Vector3<f64>, q_rr: &Matrix3<f64>) -> Option<LocalTest>
         let pivots = Vector3::new(l[(0, 0)], l[(1, 1)], l[(2, 2)]);
         if pivots.min() * pivots.min() > 1e-9 * pivots.max() * pivots.max() {
             let statistic = residual.dot(&chol.solve(residual));
-            return Some(LocalTest { statistic, dof: 3, p_value: chi2_sf(statistic, 3) });
+            return Some(LocalTest {
+                statistic,
+                dof: 3,
+                p_value: chi2_sf(statistic, 3),
+            });
         }
     }
     let eigen = nalgebra::SymmetricEigen::try_new(sym, f64::EPSILON, 200)?;
@@ -265,7 +288,11 @@ fn local_test(residual: &Vector3<f64>, q_rr: &Matrix3<f64>) -> Option<LocalTest>
             dof += 1;
         }
     }
-    Some(LocalTest { statistic, dof, p_value: chi2_sf(statistic, u32::from(dof)) })
+    Some(LocalTest {
+        statistic,
+        dof,
+        p_value: chi2_sf(statistic, u32::from(dof)),
+    })
 }
 
 fn residuals_fit(
@@ -282,21 +309,47 @@ fn residuals_fit(
             chi2 += (residual.transpose() * pt.weight * residual)[0];
         }
         // Capacity equals MAX_POINTS, the same bound as `set`: push cannot fail.
-        let _ = reports.push(PointReport { residual, local_test: None, redundancy: None, rejected: !is_active });
+        let _ = reports.push(PointReport {
+            residual,
+            local_test: None,
+            redundancy: None,
+            rejected: !is_active,
+        });
     }
     let dof = (3 * count(active)).saturating_sub(6) as u32;
     let p_value = chi2_sf(chi2, dof);
-    (Fit { chi2, dof, p_value, passed: p_value >= alpha }, reports)
+    (
+        Fit {
+            chi2,
+            dof,
+            p_value,
+            passed: p_value >= alpha,
+        },
+        reports,
+    )
 }
 
-fn ml_statistics(set: &[Prepared], active: &[bool], fit: &MlFit, config: &SolverConfig) -> Registration {
+fn ml_statistics(
+    set: &[Prepared],
+    active: &[bool],
+    fit: &MlFit,
+    config: &SolverConfig,
+) -> Registration {
     let pose = Pose::new(fit.rotation, fit.translation);
-    let (global, mut reports) =
-        residuals_fit(set, active, |p| pose.transform_point(p), config.alpha_global);
+    let (global, mut reports) = residuals_fit(
+        set,
+        active,
+        |p| pose.transform_point(p),
+        config.alpha_global,
+    );
     for ((report, pt), is_active) in reports.iter_mut().zip(set).zip(active) {
         let q_rr = residual_covariance(pt, &fit.rotation, &fit.covariance, *is_active);
         report.local_test = local_test(&report.residual, &q_rr);
-        report.redundancy = Some(if *is_active { (q_rr * pt.weight).trace() } else { 0.0 });
+        report.redundancy = Some(if *is_active {
+            (q_rr * pt.weight).trace()
+        } else {
+            0.0
+        });
     }
     Registration {
         method: Method::Ml,
@@ -310,7 +363,11 @@ fn ml_statistics(set: &[Prepared], active: &[bool], fit: &MlFit, config: &Solver
 
 /// ML with data snooping: while the global test fails, remove the point whose local test is
 /// most significant (if it is significant), keeping at least three points and a sound geometry.
-fn solve_ml(set: &PreparedSet, active: &mut [bool], config: &SolverConfig) -> Result<Registration, SolveError> {
+fn solve_ml(
+    set: &PreparedSet,
+    active: &mut [bool],
+    config: &SolverConfig,
+) -> Result<Registration, SolveError> {
     let mut iterations = 0;
     loop {
         let (r0, t0) = weighted_kabsch(set, active)?;
@@ -328,11 +385,15 @@ fn solve_ml(set: &PreparedSet, active: &mut [bool], config: &SolverConfig) -> Re
             .filter(|(i, _)| active.get(*i).copied().unwrap_or(false))
             .filter_map(|(i, p)| p.local_test.map(|t| (i, t.p_value)))
             .min_by(|a, b| a.1.total_cmp(&b.1));
-        let Some((index, p_value)) = worst else { return Ok(result) };
+        let Some((index, p_value)) = worst else {
+            return Ok(result);
+        };
         if p_value >= config.alpha_local {
             return Ok(result);
         }
-        let Some(slot) = active.get_mut(index) else { return Ok(result) };
+        let Some(slot) = active.get_mut(index) else {
+            return Ok(result);
+        };
         *slot = false;
         if rotation_information_ratio(set, active) < config.min_rotation_information_ratio {
             if let Some(slot) = active.get_mut(index) {
@@ -343,7 +404,11 @@ fn solve_ml(set: &PreparedSet, active: &mut [bool], config: &SolverConfig) -> Re
     }
 }
 
-fn solve_baseline(set: &PreparedSet, method: Method, config: &SolverConfig) -> Result<Registration, SolveError> {
+fn solve_baseline(
+    set: &PreparedSet,
+    method: Method,
+    config: &SolverConfig,
+) -> Result<Registration, SolveError> {
     let all = [true; MAX_POINTS];
     let active = all.get(..set.len()).ok_or(SolveError::SingularSystem)?;
     let mut paper_axes = None;

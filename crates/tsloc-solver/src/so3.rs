@@ -17,7 +17,11 @@ pub fn log(rotation: &Rotation3<f64>) -> Vector3<f64> {
     // Through the unit quaternion (Shepperd's method), which stays accurate near 0 and π where
     // acos of the trace loses precision or returns NaN after rounding.
     let q = UnitQuaternion::from_rotation_matrix(rotation);
-    let (w, v) = if q.w < 0.0 { (-q.w, -q.imag()) } else { (q.w, q.imag()) };
+    let (w, v) = if q.w < 0.0 {
+        (-q.w, -q.imag())
+    } else {
+        (q.w, q.imag())
+    };
     let sin_half = v.norm();
     if sin_half < 1e-10 {
         // θ ≈ 2·sin(θ/2)/cos(θ/2) with relative error below 1e-20.

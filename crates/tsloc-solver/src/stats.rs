@@ -108,7 +108,10 @@ mod tests {
         ];
         for (dof, alpha, expected) in table {
             let got = chi2_critical(alpha, dof);
-            assert!((got - expected).abs() < 2e-3, "dof {dof} alpha {alpha}: {got}");
+            assert!(
+                (got - expected).abs() < 2e-3,
+                "dof {dof} alpha {alpha}: {got}"
+            );
             assert!((chi2_sf(got, dof) - alpha).abs() < 1e-9);
         }
     }

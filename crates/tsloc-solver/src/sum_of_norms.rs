@@ -36,7 +36,9 @@ fn residual(pt: &Prepared, pose: &PoseRt) -> Vector3<f64> {
 }
 
 fn objective(set: &[Prepared], pose: &PoseRt) -> f64 {
-    set.iter().map(|pt| smoothed_norm(&residual(pt, pose))).sum()
+    set.iter()
+        .map(|pt| smoothed_norm(&residual(pt, pose)))
+        .sum()
 }
 
 fn reweighted(set: &[Prepared], pose: &PoseRt) -> Result<PoseRt, SolveError> {
@@ -67,15 +69,22 @@ fn newton_direction(set: &[Prepared], pose: &PoseRt) -> Option<Vector6<f64>> {
 
 fn apply(pose: &PoseRt, xi: &Vector6<f64>) -> PoseRt {
     let d_theta = Vector3::new(xi[0], xi[1], xi[2]);
-    (exp(&d_theta) * pose.0, pose.1 + Vector3::new(xi[3], xi[4], xi[5]))
+    (
+        exp(&d_theta) * pose.0,
+        pose.1 + Vector3::new(xi[3], xi[4], xi[5]),
+    )
 }
 
 fn small(xi: &Vector6<f64>) -> bool {
-    Vector3::new(xi[0], xi[1], xi[2]).norm() < STEP_ROTATION && Vector3::new(xi[3], xi[4], xi[5]).norm() < STEP_TRANSLATION
+    Vector3::new(xi[0], xi[1], xi[2]).norm() < STEP_ROTATION
+        && Vector3::new(xi[3], xi[4], xi[5]).norm() < STEP_TRANSLATION
 }
 
 /// Minimises Σ‖rᵢ‖ from `start`; returns the pose and the iterations used.
-pub(crate) fn sum_of_norms_from(set: &[Prepared], start: PoseRt) -> Result<(Rotation3<f64>, Vector3<f64>, u32), SolveError> {
+pub(crate) fn sum_of_norms_from(
+    set: &[Prepared],
+    start: PoseRt,
+) -> Result<(Rotation3<f64>, Vector3<f64>, u32), SolveError> {
     let mut pose = start;
     for _ in 0..REWEIGHTING_STEPS {
         pose = reweighted(set, &pose)?;
@@ -102,11 +111,15 @@ pub(crate) fn sum_of_norms_from(set: &[Prepared], start: PoseRt) -> Result<(Rota
             return Ok((pose.0, pose.1, REWEIGHTING_STEPS + iteration));
         }
     }
-    Err(SolveError::NotConverged { iterations: REWEIGHTING_STEPS + MAX_NEWTON })
+    Err(SolveError::NotConverged {
+        iterations: REWEIGHTING_STEPS + MAX_NEWTON,
+    })
 }
 
 /// Minimises Σ‖rᵢ‖ from the unweighted Kabsch solution.
-pub(crate) fn sum_of_norms(set: &[Prepared]) -> Result<(Rotation3<f64>, Vector3<f64>, u32), SolveError> {
+pub(crate) fn sum_of_norms(
+    set: &[Prepared],
+) -> Result<(Rotation3<f64>, Vector3<f64>, u32), SolveError> {
     let active = [true; MAX_POINTS];
     let active = active.get(..set.len()).ok_or(SolveError::SingularSystem)?;
     let start = kabsch_with_weights(set, active, |_, _| 1.0)?;

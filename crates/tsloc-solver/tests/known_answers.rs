@@ -37,6 +37,25 @@ fn exact_pairs(pose: &Pose<Base, Station>, robot: &[Vector3<f64>]) -> Vec<PointP
         .collect()
 }
 
+/// Station points `pose·p + offset(i)` with the same isotropic covariance (1 mm²) for every point.
+fn isotropic_pairs(
+    pose: &Pose<Base, Station>,
+    offset: impl Fn(usize) -> Vector3<f64>,
+) -> Vec<PointPair> {
+    let covariance = Matrix3::identity() * 1e-6;
+    design()
+        .iter()
+        .enumerate()
+        .map(|(i, p)| PointPair {
+            robot: *p,
+            station: StationPoint::WithCovariance {
+                position: pose.transform_point(p) + offset(i),
+                covariance,
+            },
+        })
+        .collect()
+}
+
 fn config() -> SolverConfig {
     SolverConfig::new(NoiseModel::new(InstrumentModel::POS150, 0.5e-3))
 }
@@ -44,21 +63,32 @@ fn config() -> SolverConfig {
 fn assert_pose_close(a: &Pose<Base, Station>, b: &Pose<Base, Station>, tol: f64) {
     let d_theta = log(&(a.rotation() * b.rotation().inverse())).norm();
     let d_t = (a.translation() - b.translation()).norm();
-    assert!(d_theta < tol && d_t < tol, "rotation diff {d_theta:e}, translation diff {d_t:e}");
+    assert!(
+        d_theta < tol && d_t < tol,
+        "rotation diff {d_theta:e}, translation diff {d_t:e}"
+    );
 }
 
 #[test]
 fn polar_convention_is_leica_e_n_h() {
     let north = PolarObservation::new(0.0, std::f64::consts::FRAC_PI_2, 10.0).to_cartesian();
     assert!((north - Vector3::new(0.0, 10.0, 0.0)).norm() < 1e-12);
-    let east = PolarObservation::new(std::f64::consts::FRAC_PI_2, std::f64::consts::FRAC_PI_2, 10.0);
+    let east = PolarObservation::new(
+        std::f64::consts::FRAC_PI_2,
+        std::f64::consts::FRAC_PI_2,
+        10.0,
+    );
     assert!((east.to_cartesian() - Vector3::new(10.0, 0.0, 0.0)).norm() < 1e-12);
     let up = PolarObservation::new(0.3, 0.0, 2.0).to_cartesian();
     assert!((up - Vector3::new(0.0, 0.0, 2.0)).norm() < 1e-12);
     // Round trip.
     let obs = PolarObservation::new(4.0, 1.7, 23.4);
     let back = PolarObservation::from_cartesian(&obs.to_cartesian()).unwrap();
-    assert!((back.hz - obs.hz).abs() < 1e-12 && (back.v - obs.v).abs() < 1e-12 && (back.sd - obs.sd).abs() < 1e-12);
+    assert!(
+        (back.hz - obs.hz).abs() < 1e-12
+            && (back.v - obs.v).abs() < 1e-12
+            && (back.sd - obs.sd).abs() < 1e-12
+    );
     assert!(PolarObservation::from_cartesian(&Vector3::zeros()).is_none());
 }
 
@@ -68,8 +98,10 @@ fn jacobian_matches_finite_differences() {
     let j = obs.jacobian();
     let h = 1e-6;
     for (k, bump) in [(0, [h, 0.0, 0.0]), (1, [0.0, h, 0.0]), (2, [0.0, 0.0, h])] {
-        let plus = PolarObservation::new(obs.hz + bump[1], obs.v + bump[2], obs.sd + bump[0]).to_cartesian();
-        let minus = PolarObservation::new(obs.hz - bump[1], obs.v - bump[2], obs.sd - bump[0]).to_cartesian();
+        let plus = PolarObservation::new(obs.hz + bump[1], obs.v + bump[2], obs.sd + bump[0])
+            .to_cartesian();
+        let minus = PolarObservation::new(obs.hz - bump[1], obs.v - bump[2], obs.sd - bump[0])
+            .to_cartesian();
         let fd = (plus - minus) / (2.0 * h);
         assert!((fd - j.column(k)).norm() < 1e-6, "column {k}");
     }
@@ -103,7 +135,12 @@ fn pos150_covariance_at_10_m_is_anisotropic_as_the_data_sheet_says() {
 #[test]
 fn every_general_method_recovers_an_exact_pose() {
     let pairs = exact_pairs(&truth(), &design());
-    for method in [Method::Ml, Method::Kabsch, Method::PaperLeastSquares, Method::SumOfNorms] {
+    for method in [
+        Method::Ml,
+        Method::Kabsch,
+        Method::PaperLeastSquares,
+        Method::SumOfNorms,
+    ] {
         let r = solve(&pairs, method, &config()).unwrap_or_else(|e| panic!("{method:?}: {e}"));
         assert_pose_close(&r.pose.pose, &truth(), 1e-8);
         assert!(r.fit.chi2 < 1e-6, "{method:?} chi2 {}", r.fit.chi2);
@@ -159,7 +196,10 @@ fn three_point_refuses_points_off_the_l_layout() {
     let four = exact_pairs(&truth(), &design()[..4]);
     assert!(matches!(
         solve(&four, Method::ThreePoint, &config()),
-        Err(SolveError::TooManyPoints { count: 4, capacity: 3 })
+        Err(SolveError::TooManyPoints {
+            count: 4,
+            capacity: 3
+        })
     ));
 }
 
@@ -167,8 +207,6 @@ fn three_point_refuses_points_off_the_l_layout() {
 fn paper_least_squares_agrees_with_kabsch_under_equal_weights() {
     // Same isotropic covariance for every point: weighted Kabsch is the unweighted one, and
     // the authors' Σ‖r‖² objective has the same minimiser.
-    let pose = truth();
-    let cov = Matrix3::identity() * 1e-6;
     let offsets = [
         Vector3::new(0.003, -0.001, 0.002),
         Vector3::new(-0.002, 0.002, 0.0),
@@ -177,28 +215,32 @@ fn paper_least_squares_agrees_with_kabsch_under_equal_weights() {
         Vector3::new(-0.001, 0.0, 0.002),
         Vector3::new(0.002, 0.001, -0.001),
     ];
-    let pairs: Vec<PointPair> = design()
-        .iter()
-        .zip(offsets)
-        .map(|(p, o)| PointPair {
-            robot: *p,
-            station: StationPoint::WithCovariance { position: pose.transform_point(p) + o, covariance: cov },
-        })
-        .collect();
+    let pairs = isotropic_pairs(&truth(), |i| offsets[i]);
     let kabsch = solve(&pairs, Method::Kabsch, &config()).unwrap();
     let lsq = solve(&pairs, Method::PaperLeastSquares, &config()).unwrap();
     let ml = solve(&pairs, Method::Ml, &config()).unwrap();
     assert_pose_close(&lsq.pose.pose, &kabsch.pose.pose, 1e-9);
     assert_pose_close(&ml.pose.pose, &kabsch.pose.pose, 1e-9);
     // Isotropic closed form: Cov(δθ) = σ² (tr S·I − S)⁻¹ with S the centred scatter of R·p.
-    let rotated: Vec<Vector3<f64>> = design().iter().map(|p| ml.pose.pose.rotation() * p).collect();
+    let rotated: Vec<Vector3<f64>> = design()
+        .iter()
+        .map(|p| ml.pose.pose.rotation() * p)
+        .collect();
     let mean = rotated.iter().sum::<Vector3<f64>>() / rotated.len() as f64;
-    let s: Matrix3<f64> = rotated.iter().map(|q| (q - mean) * (q - mean).transpose()).sum();
+    let s: Matrix3<f64> = rotated
+        .iter()
+        .map(|q| (q - mean) * (q - mean).transpose())
+        .sum();
     let expected = (Matrix3::identity() * s.trace() - s).try_inverse().unwrap() * 1e-6;
     let got = ml.pose.covariance.fixed_view::<3, 3>(0, 0).into_owned();
-    assert!((got - expected).amax() < 1e-6 * expected.amax(), "{got} vs {expected}");
+    assert!(
+        (got - expected).amax() < 1e-6 * expected.amax(),
+        "{got} vs {expected}"
+    );
     // Translation at the centroid: σ²/N.
-    let (_, at_centroid) = ml.pose.transform_point(&(ml.pose.pose.rotation().inverse() * mean));
+    let (_, at_centroid) = ml
+        .pose
+        .transform_point(&(ml.pose.pose.rotation().inverse() * mean));
     assert!((at_centroid - Matrix3::identity() * (1e-6 / 6.0)).amax() < 1e-12);
     // The linearised covariance of unweighted Kabsch equals the ML one here, up to the
     // residual-curvature terms Gauss–Newton leaves out (relative size ≈ residual / lever arm,
@@ -212,14 +254,7 @@ fn large_site_coordinates_do_not_lose_precision() {
     // A national grid: 2.6·10⁶ m east, 1.2·10⁶ m north.
     let offset = Vector3::new(2.6e6, 1.2e6, 450.0);
     let pose = truth();
-    let cov = Matrix3::identity() * 1e-6;
-    let pairs: Vec<PointPair> = design()
-        .iter()
-        .map(|p| PointPair {
-            robot: *p,
-            station: StationPoint::WithCovariance { position: pose.transform_point(p) + offset, covariance: cov },
-        })
-        .collect();
+    let pairs = isotropic_pairs(&pose, |_| offset);
     let r = solve(&pairs, Method::Ml, &config()).unwrap();
     let expected = Pose::new(*pose.rotation(), pose.translation() + offset);
     assert_pose_close(&r.pose.pose, &expected, 1e-8);
@@ -236,7 +271,10 @@ fn a_blunder_is_rejected_and_reported() {
     assert_eq!(r.fit.dof, 9);
     assert_pose_close(&r.pose.pose, &truth(), 1e-8);
     let test = r.points[3].local_test.unwrap();
-    assert!(test.p_value < 1e-6, "the rejected point fails as a prediction");
+    assert!(
+        test.p_value < 1e-6,
+        "the rejected point fails as a prediction"
+    );
     assert_eq!(r.points[3].redundancy, Some(0.0));
     // Redundancy numbers of the points used sum to 3N − 6.
     let total: f64 = r.points.iter().filter_map(|p| p.redundancy).sum();
@@ -251,12 +289,19 @@ fn a_blunder_is_rejected_and_reported() {
 #[test]
 fn degenerate_geometry_is_refused() {
     let line = |offset: f64| {
-        vec![Vector3::new(0.0, -2.0, 1.0), Vector3::new(offset, 0.0, 1.0), Vector3::new(0.0, 2.0, 1.0)]
+        vec![
+            Vector3::new(0.0, -2.0, 1.0),
+            Vector3::new(offset, 0.0, 1.0),
+            Vector3::new(0.0, 2.0, 1.0),
+        ]
     };
     for offset in [0.0, 0.005, 0.02] {
         let pairs = exact_pairs(&truth(), &line(offset));
         let err = solve(&pairs, Method::Ml, &config()).unwrap_err();
-        assert!(matches!(err, SolveError::Degenerate { .. }), "offset {offset}: {err:?}");
+        assert!(
+            matches!(err, SolveError::Degenerate { .. }),
+            "offset {offset}: {err:?}"
+        );
         assert_eq!(err.kind(), "degenerate");
     }
     let pairs = exact_pairs(&truth(), &line(0.5));
@@ -267,14 +312,30 @@ fn degenerate_geometry_is_refused() {
 fn bad_input_gets_a_typed_error_that_names_the_point() {
     let good = exact_pairs(&truth(), &design());
     let c = config();
-    assert_eq!(solve(&good[..2], Method::Ml, &c), Err(SolveError::TooFewPoints { count: 2, required: 3 }));
+    assert_eq!(
+        solve(&good[..2], Method::Ml, &c),
+        Err(SolveError::TooFewPoints {
+            count: 2,
+            required: 3
+        })
+    );
     let many: Vec<PointPair> = (0..33)
         .map(|i| {
-            let p = Vector3::new(1.0 + 0.05 * i as f64, (i as f64).sin(), 1.0 + 0.03 * i as f64);
+            let p = Vector3::new(
+                1.0 + 0.05 * i as f64,
+                (i as f64).sin(),
+                1.0 + 0.03 * i as f64,
+            );
             PointPair::cartesian(p, truth().transform_point(&p))
         })
         .collect();
-    assert_eq!(solve(&many, Method::Ml, &c), Err(SolveError::TooManyPoints { count: 33, capacity: 32 }));
+    assert_eq!(
+        solve(&many, Method::Ml, &c),
+        Err(SolveError::TooManyPoints {
+            count: 33,
+            capacity: 32
+        })
+    );
 
     let with = |index: usize, station: StationPoint| {
         let mut v = good.clone();
@@ -282,11 +343,20 @@ fn bad_input_gets_a_typed_error_that_names_the_point() {
         solve(&v, Method::Ml, &c).unwrap_err()
     };
     assert_eq!(
-        with(2, StationPoint::Polar(PolarObservation::new(f64::NAN, 1.5, 10.0))),
-        SolveError::NotFinite { point: 2, quantity: Quantity::Hz }
+        with(
+            2,
+            StationPoint::Polar(PolarObservation::new(f64::NAN, 1.5, 10.0))
+        ),
+        SolveError::NotFinite {
+            point: 2,
+            quantity: Quantity::Hz
+        }
     );
     assert_eq!(
-        with(1, StationPoint::Polar(PolarObservation::new(0.1, 1.5, -3.0))),
+        with(
+            1,
+            StationPoint::Polar(PolarObservation::new(0.1, 1.5, -3.0))
+        ),
         SolveError::NonPositiveDistance { point: 1 }
     );
     assert_eq!(
@@ -298,30 +368,56 @@ fn bad_input_gets_a_typed_error_that_names_the_point() {
         SolveError::ZenithOutOfRange { point: 4 }
     );
     assert_eq!(
-        with(0, StationPoint::Cartesian(Vector3::new(1.0, f64::INFINITY, 0.0))),
-        SolveError::NotFinite { point: 0, quantity: Quantity::StationPoint }
+        with(
+            0,
+            StationPoint::Cartesian(Vector3::new(1.0, f64::INFINITY, 0.0))
+        ),
+        SolveError::NotFinite {
+            point: 0,
+            quantity: Quantity::StationPoint
+        }
     );
     assert_eq!(
-        with(3, StationPoint::WithCovariance { position: Vector3::new(1.0, 5.0, 0.0), covariance: -Matrix3::identity() }),
+        with(
+            3,
+            StationPoint::WithCovariance {
+                position: Vector3::new(1.0, 5.0, 0.0),
+                covariance: -Matrix3::identity()
+            }
+        ),
         SolveError::InvalidCovariance { point: 3 }
     );
     let mut dup = good.clone();
     dup[4] = dup[1];
     assert_eq!(
         solve(&dup, Method::Ml, &c),
-        Err(SolveError::DuplicatePoint { first: 1, second: 4, frame: PointFrame::Robot })
+        Err(SolveError::DuplicatePoint {
+            first: 1,
+            second: 4,
+            frame: PointFrame::Robot
+        })
     );
     let mut nan_robot = good.clone();
     nan_robot[5].robot.x = f64::NAN;
     assert_eq!(
         solve(&nan_robot, Method::Ml, &c),
-        Err(SolveError::NotFinite { point: 5, quantity: Quantity::RobotPoint })
+        Err(SolveError::NotFinite {
+            point: 5,
+            quantity: Quantity::RobotPoint
+        })
     );
     let mut bad_model = c;
     bad_model.noise.point_sigma = -1.0;
-    assert!(matches!(solve(&good, Method::Ml, &bad_model), Err(SolveError::InvalidParameter { .. })));
+    assert!(matches!(
+        solve(&good, Method::Ml, &bad_model),
+        Err(SolveError::InvalidParameter { .. })
+    ));
     // Messages say what and where.
-    let msg = SolveError::NotFinite { point: 2, quantity: Quantity::Hz }.to_string();
+    let msg = SolveError::NotFinite {
+        point: 2,
+        quantity: Quantity::Hz,
+    }
+    .to_string();
     assert_eq!(msg, "point 2: horizontal direction Hz is NaN or infinite");
 }
 
@@ -333,7 +429,10 @@ fn tangent(a: &Pose<Base, Station>, b: &Pose<Base, Station>) -> Vector6<f64> {
 
 fn perturb<F, T>(pose: &Pose<F, T>, xi: &Vector6<f64>) -> Pose<F, T> {
     let d_theta = Vector3::new(xi[0], xi[1], xi[2]);
-    Pose::new(exp(&d_theta) * pose.rotation(), pose.translation() + Vector3::new(xi[3], xi[4], xi[5]))
+    Pose::new(
+        exp(&d_theta) * pose.rotation(),
+        pose.translation() + Vector3::new(xi[3], xi[4], xi[5]),
+    )
 }
 
 /// Numerical Jacobian of a pose-valued map in the (δθ, δt) convention.
@@ -364,7 +463,10 @@ fn inverse_and_composition_covariances_match_finite_differences() {
     // Composition T = B ∘ C.
     let b = PoseWithCovariance::<Base, Station>::new(truth(), Matrix6::identity() * 1e-7);
     let c = PoseWithCovariance::<Base, Base>::new(
-        Pose::new(Rotation3::from_euler_angles(0.0, 0.0, 0.7), Vector3::new(4.0, -1.0, 0.0)),
+        Pose::new(
+            Rotation3::from_euler_angles(0.0, 0.0, 0.7),
+            Vector3::new(4.0, -1.0, 0.0),
+        ),
         Matrix6::from_diagonal(&Vector6::new(4e-8, 1e-8, 9e-8, 2e-6, 1e-6, 5e-6)),
     );
     let composed = b.compose(&c);
@@ -390,7 +492,8 @@ fn point_propagation_matches_finite_differences() {
     for k in 0..6 {
         let mut e = Vector6::zeros();
         e[k] = h;
-        let d = (perturb(&pose, &e).transform_point(&q) - perturb(&pose, &-e).transform_point(&q)) / (2.0 * h);
+        let d = (perturb(&pose, &e).transform_point(&q) - perturb(&pose, &-e).transform_point(&q))
+            / (2.0 * h);
         j.set_column(k, &d);
     }
     let expected = j * cov * j.transpose();

@@ -27,8 +27,16 @@ fn ml_is_efficient_and_honest_on_the_paper_design() {
         let ml = &results[0];
         println!("{psi}: {ml:?}");
         assert_eq!(ml.failed, 0);
-        assert!(ml.efficiency <= 1.05, "psi {psi}: efficiency {}", ml.efficiency);
-        assert!((5.7..=6.3).contains(&ml.nees_mean), "psi {psi}: NEES {}", ml.nees_mean);
+        assert!(
+            ml.efficiency <= 1.05,
+            "psi {psi}: efficiency {}",
+            ml.efficiency
+        );
+        assert!(
+            (5.7..=6.3).contains(&ml.nees_mean),
+            "psi {psi}: NEES {}",
+            ml.nees_mean
+        );
     }
 }
 
@@ -37,9 +45,13 @@ fn a_15_mm_blunder_among_6_points_is_identified() {
     for (psi, seed) in [(90.0, 21), (180.0, 22)] {
         let s = scenario(&PAPER_DESIGN_6, psi);
         let config = SolverConfig::new(s.noise);
-        let r = blunder(&s, &config, 0.015, 2000, seed);
+        let r = blunder(&s, &config, 0.015, &[Method::PaperLeastSquares], 2000, seed);
         println!("{psi}: {r:?}");
         let rate = r.identified as f64 / r.trials as f64;
-        assert!(rate >= 0.95, "psi {psi}: identified in {:.1} % of trials", rate * 100.0);
+        assert!(
+            rate >= 0.95,
+            "psi {psi}: identified in {:.1} % of trials",
+            rate * 100.0
+        );
     }
 }

@@ -25,11 +25,18 @@ prop_compose! {
 }
 
 fn any_points(min: usize, max: usize) -> impl Strategy<Value = Vec<Vector3<f64>>> {
-    prop::collection::vec(prop::array::uniform3(-2.5f64..2.5), min..=max)
-        .prop_map(|v| v.into_iter().map(|p| Vector3::new(p[0], p[1], p[2] + 1.0)).collect())
+    prop::collection::vec(prop::array::uniform3(-2.5f64..2.5), min..=max).prop_map(|v| {
+        v.into_iter()
+            .map(|p| Vector3::new(p[0], p[1], p[2] + 1.0))
+            .collect()
+    })
 }
 
-fn pairs(pose: &Pose<Base, Station>, robot: &[Vector3<f64>], noise: &[[f64; 3]]) -> Option<Vec<PointPair>> {
+fn pairs(
+    pose: &Pose<Base, Station>,
+    robot: &[Vector3<f64>],
+    noise: &[[f64; 3]],
+) -> Option<Vec<PointPair>> {
     robot
         .iter()
         .zip(noise.iter().cycle())
@@ -121,17 +128,31 @@ proptest! {
 
 #[test]
 fn solving_allocates_nothing() {
-    let pose = Pose::<Base, Station>::new(Rotation3::from_euler_angles(0.0, 0.0, 1.0), Vector3::new(2.0, 10.0, -1.5));
+    let pose = Pose::<Base, Station>::new(
+        Rotation3::from_euler_angles(0.0, 0.0, 1.0),
+        Vector3::new(2.0, 10.0, -1.5),
+    );
     let robot: Vec<Vector3<f64>> = (0..12)
         .map(|i| {
             let a = i as f64 * 0.5;
             Vector3::new(1.2 + a.cos(), 2.0 * a.sin(), 0.3 + 0.2 * i as f64)
         })
         .collect();
-    let mut data = pairs(&pose, &robot, &[[0.001, -0.002, 0.0005], [0.0, 0.001, -0.001]]).unwrap();
-    data[5].station = StationPoint::Cartesian(pose.transform_point(&robot[5]) + Vector3::new(0.02, 0.0, 0.0));
+    let mut data = pairs(
+        &pose,
+        &robot,
+        &[[0.001, -0.002, 0.0005], [0.0, 0.001, -0.001]],
+    )
+    .unwrap();
+    data[5].station =
+        StationPoint::Cartesian(pose.transform_point(&robot[5]) + Vector3::new(0.02, 0.0, 0.0));
     let cfg = config();
-    for method in [Method::Ml, Method::Kabsch, Method::PaperLeastSquares, Method::SumOfNorms] {
+    for method in [
+        Method::Ml,
+        Method::Kabsch,
+        Method::PaperLeastSquares,
+        Method::SumOfNorms,
+    ] {
         let mut ok = false;
         let info = allocation_counter::measure(|| {
             ok = solve(&data, method, &cfg).is_ok();

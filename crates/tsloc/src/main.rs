@@ -12,7 +12,11 @@ use tsloc::study_command::{StudySettings, render_json, render_text, run};
 use tsloc::text::outcome_text;
 
 #[derive(Parser)]
-#[command(name = "tsloc", version, about = "Localise a mobile construction robot with a robotic total station")]
+#[command(
+    name = "tsloc",
+    version,
+    about = "Localise a mobile construction robot with a robotic total station"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,
@@ -56,10 +60,13 @@ fn read_input(file: Option<&PathBuf>) -> Result<Vec<u8>> {
     let mut bytes = Vec::new();
     match file {
         Some(path) if path.as_os_str() != "-" => {
-            bytes = std::fs::read(path).with_context(|| format!("cannot read {}", path.display()))?;
+            bytes =
+                std::fs::read(path).with_context(|| format!("cannot read {}", path.display()))?;
         }
         _ => {
-            std::io::stdin().read_to_end(&mut bytes).context("cannot read stdin")?;
+            std::io::stdin()
+                .read_to_end(&mut bytes)
+                .context("cannot read stdin")?;
         }
     }
     Ok(bytes)
@@ -77,7 +84,11 @@ fn main() -> ExitCode {
 
 fn run_cli(cli: Cli) -> Result<ExitCode> {
     match cli.command {
-        Command::Solve { file, json: _, text } => {
+        Command::Solve {
+            file,
+            json: _,
+            text,
+        } => {
             let input = read_input(file.as_ref())?;
             let outcomes = run_all(&input);
             if outcomes.is_empty() {
@@ -98,15 +109,27 @@ fn run_cli(cli: Cli) -> Result<ExitCode> {
             }
             Ok(ExitCode::SUCCESS)
         }
-        Command::Study { trials, seed, point_sigma_mm, instrument, json } => {
-            let instrument = instrument_preset(&instrument)
-                .with_context(|| format!("unknown instrument {instrument:?} (expected pos150 or ts16)"))?;
+        Command::Study {
+            trials,
+            seed,
+            point_sigma_mm,
+            instrument,
+            json,
+        } => {
+            let instrument = instrument_preset(&instrument).with_context(|| {
+                format!("unknown instrument {instrument:?} (expected pos150 or ts16)")
+            })?;
             anyhow::ensure!(
                 point_sigma_mm.is_finite() && point_sigma_mm >= 0.0,
                 "--point-sigma-mm must be a non-negative number"
             );
             anyhow::ensure!(trials > 0, "--trials must be at least 1");
-            let settings = StudySettings { trials, seed, point_sigma: point_sigma_mm * 1e-3, instrument };
+            let settings = StudySettings {
+                trials,
+                seed,
+                point_sigma: point_sigma_mm * 1e-3,
+                instrument,
+            };
             let show_progress = std::io::stderr().is_terminal() || !json;
             let report = run(settings, |line| {
                 if show_progress {

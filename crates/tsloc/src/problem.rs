@@ -4,7 +4,9 @@
 use serde::Deserialize;
 use serde_json::Value;
 use tsloc_solver::nalgebra::Vector3;
-use tsloc_solver::{InstrumentModel, Method, NoiseModel, PointPair, PolarObservation, SolverConfig, StationPoint};
+use tsloc_solver::{
+    InstrumentModel, Method, NoiseModel, PointPair, PolarObservation, SolverConfig, StationPoint,
+};
 
 /// Why a problem could not be read or solved: a stable `kind` and a message for people.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -18,7 +20,10 @@ pub struct ProblemError {
 impl ProblemError {
     /// An `invalid-input` error.
     pub fn invalid(message: impl Into<String>) -> Self {
-        Self { kind: "invalid-input", message: message.into() }
+        Self {
+            kind: "invalid-input",
+            message: message.into(),
+        }
     }
 }
 
@@ -92,12 +97,18 @@ pub fn instrument_preset(name: &str) -> Option<InstrumentModel> {
 fn instrument(value: Value) -> Result<InstrumentModel, ProblemError> {
     match value {
         Value::String(name) => instrument_preset(&name).ok_or_else(|| {
-            ProblemError::invalid(format!("instrument: unknown preset {name:?} (expected \"pos150\" or \"ts16\")"))
+            ProblemError::invalid(format!(
+                "instrument: unknown preset {name:?} (expected \"pos150\" or \"ts16\")"
+            ))
         }),
         other @ Value::Object(_) => {
             let i: InstrumentInput = serde_path_to_error::deserialize(other)
                 .map_err(|e| ProblemError::invalid(format!("instrument.{e}")))?;
-            Ok(InstrumentModel::from_datasheet(i.angle_sigma_arcsec, i.distance_sigma_mm, i.distance_sigma_ppm))
+            Ok(InstrumentModel::from_datasheet(
+                i.angle_sigma_arcsec,
+                i.distance_sigma_mm,
+                i.distance_sigma_ppm,
+            ))
         }
         _ => Err(ProblemError::invalid(
             "instrument: expected a preset name or {angle_sigma_arcsec, distance_sigma_mm, distance_sigma_ppm}",
@@ -118,7 +129,8 @@ impl Problem {
                 ProblemError::invalid(format!("{path}: {inner}"))
             }
         })?;
-        de.end().map_err(|e| ProblemError::invalid(format!("after the problem: {e}")))?;
+        de.end()
+            .map_err(|e| ProblemError::invalid(format!("after the problem: {e}")))?;
         Self::from_input(input)
     }
 
@@ -127,11 +139,17 @@ impl Problem {
             None => Method::Ml,
             Some(name) => Method::from_name(name).ok_or_else(|| {
                 let known: Vec<&str> = Method::ALL.iter().map(|m| m.name()).collect();
-                ProblemError::invalid(format!("method: unknown {name:?} (expected one of {})", known.join(", ")))
+                ProblemError::invalid(format!(
+                    "method: unknown {name:?} (expected one of {})",
+                    known.join(", ")
+                ))
             })?,
         };
         let point_sigma_mm = input.point_sigma_mm.unwrap_or(0.0);
-        let mut config = SolverConfig::new(NoiseModel::new(instrument(input.instrument)?, point_sigma_mm * 1e-3));
+        let mut config = SolverConfig::new(NoiseModel::new(
+            instrument(input.instrument)?,
+            point_sigma_mm * 1e-3,
+        ));
         if let Some(a) = input.alpha_global {
             config.alpha_global = a;
         }
@@ -147,22 +165,44 @@ impl Problem {
             .enumerate()
             .map(|(i, p)| {
                 let station = match (p.polar, p.station) {
-                    (Some(polar), None) => StationPoint::Polar(PolarObservation::new(polar.hz, polar.v, polar.sd)),
+                    (Some(polar), None) => {
+                        StationPoint::Polar(PolarObservation::new(polar.hz, polar.v, polar.sd))
+                    }
                     (None, Some(s)) => StationPoint::Cartesian(Vector3::from(s)),
                     (Some(_), Some(_)) => {
-                        return Err(ProblemError::invalid(format!("points[{i}]: give either polar or station, not both")));
+                        return Err(ProblemError::invalid(format!(
+                            "points[{i}]: give either polar or station, not both"
+                        )));
                     }
                     (None, None) => {
-                        return Err(ProblemError::invalid(format!("points[{i}]: missing polar or station")));
+                        return Err(ProblemError::invalid(format!(
+                            "points[{i}]: missing polar or station"
+                        )));
                     }
                 };
-                Ok(PointPair { robot: Vector3::from(p.robot), station })
+                Ok(PointPair {
+                    robot: Vector3::from(p.robot),
+                    station,
+                })
             })
             .collect::<Result<Vec<_>, _>>()?;
-        let targets = input.targets.unwrap_or_default().into_iter().map(Vector3::from).collect::<Vec<_>>();
-        if let Some(i) = targets.iter().position(|t| !t.iter().all(|x| x.is_finite())) {
+        let targets = input
+            .targets
+            .unwrap_or_default()
+            .into_iter()
+            .map(Vector3::from)
+            .collect::<Vec<_>>();
+        if let Some(i) = targets
+            .iter()
+            .position(|t| !t.iter().all(|x| x.is_finite()))
+        {
             return Err(ProblemError::invalid(format!("targets[{i}]: not finite")));
         }
-        Ok(Self { method, config, points, targets })
+        Ok(Self {
+            method,
+            config,
+            points,
+            targets,
+        })
     }
 }

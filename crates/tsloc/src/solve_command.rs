@@ -21,7 +21,8 @@ pub struct Outcome {
 /// Splits the input into problems: the whole input when it is exactly one JSON value (a
 /// pretty-printed object), otherwise one problem per non-blank line (JSON Lines).
 pub fn split_problems(input: &[u8]) -> Vec<(usize, &[u8])> {
-    let mut stream = serde_json::Deserializer::from_slice(input).into_iter::<serde::de::IgnoredAny>();
+    let mut stream =
+        serde_json::Deserializer::from_slice(input).into_iter::<serde::de::IgnoredAny>();
     let single = matches!(stream.next(), Some(Ok(_))) && stream.next().is_none();
     if single {
         return vec![(1, input)];
@@ -37,26 +38,48 @@ pub fn split_problems(input: &[u8]) -> Vec<(usize, &[u8])> {
 /// Parses and solves one problem.
 pub fn run_problem(line: usize, bytes: &[u8]) -> Outcome {
     match Problem::from_json(bytes) {
-        Err(e) => Outcome { line, problem: None, result: Err(e) },
+        Err(e) => Outcome {
+            line,
+            problem: None,
+            result: Err(e),
+        },
         Ok(problem) => {
-            let result = solve(&problem.points, problem.method, &problem.config)
-                .map_err(|e| ProblemError { kind: e.kind(), message: e.to_string() });
-            Outcome { line, problem: Some(problem), result }
+            let result =
+                solve(&problem.points, problem.method, &problem.config).map_err(|e| ProblemError {
+                    kind: e.kind(),
+                    message: e.to_string(),
+                });
+            Outcome {
+                line,
+                problem: Some(problem),
+                result,
+            }
         }
     }
 }
 
 /// Solves every problem of the input, in order.
 pub fn run_all(input: &[u8]) -> Vec<Outcome> {
-    split_problems(input).into_iter().map(|(line, bytes)| run_problem(line, bytes)).collect()
+    split_problems(input)
+        .into_iter()
+        .map(|(line, bytes)| run_problem(line, bytes))
+        .collect()
 }
 
 fn rows3(m: &Matrix3<f64>) -> Value {
-    json!((0..3).map(|i| (0..3).map(|j| m[(i, j)]).collect::<Vec<_>>()).collect::<Vec<_>>())
+    json!(
+        (0..3)
+            .map(|i| (0..3).map(|j| m[(i, j)]).collect::<Vec<_>>())
+            .collect::<Vec<_>>()
+    )
 }
 
 fn rows6(m: &Matrix6<f64>) -> Value {
-    json!((0..6).map(|i| (0..6).map(|j| m[(i, j)]).collect::<Vec<_>>()).collect::<Vec<_>>())
+    json!(
+        (0..6)
+            .map(|i| (0..6).map(|j| m[(i, j)]).collect::<Vec<_>>())
+            .collect::<Vec<_>>()
+    )
 }
 
 fn vec3(v: &Vector3<f64>) -> Value {
@@ -76,9 +99,13 @@ pub fn outcome_json(outcome: &Outcome) -> Value {
                           "error": format!("line {}: {}", outcome.line, e.message)});
         }
         (Some(p), Ok(r)) => (p, r),
-        (None, Ok(_)) => return json!({"ok": false, "line": outcome.line, "kind": "internal", "error": "no problem"}),
+        (None, Ok(_)) => {
+            return json!({"ok": false, "line": outcome.line, "kind": "internal", "error": "no problem"});
+        }
     };
-    let rotation = r.paper_axes.unwrap_or_else(|| r.pose.pose.rotation().into_inner());
+    let rotation = r
+        .paper_axes
+        .unwrap_or_else(|| r.pose.pose.rotation().into_inner());
     let targets: Vec<Value> = problem
         .targets
         .iter()

@@ -39,11 +39,24 @@ pub struct StudyReport {
     pub blunders: Vec<(f64, BlunderResult)>,
 }
 
-const GENERAL: [Method; 4] = [Method::Ml, Method::Kabsch, Method::PaperLeastSquares, Method::SumOfNorms];
-const THREE: [Method; 4] = [Method::Ml, Method::Kabsch, Method::ThreePoint, Method::ThreePointGramSchmidt];
+const GENERAL: [Method; 4] = [
+    Method::Ml,
+    Method::Kabsch,
+    Method::PaperLeastSquares,
+    Method::SumOfNorms,
+];
+const THREE: [Method; 4] = [
+    Method::Ml,
+    Method::Kabsch,
+    Method::ThreePoint,
+    Method::ThreePointGramSchmidt,
+];
 
 /// Runs the study; `progress` is called with a line before each scenario.
-pub fn run(settings: StudySettings, mut progress: impl FnMut(&str)) -> Result<StudyReport, SolveError> {
+pub fn run(
+    settings: StudySettings,
+    mut progress: impl FnMut(&str),
+) -> Result<StudyReport, SolveError> {
     let noise = NoiseModel::new(settings.instrument, settings.point_sigma);
     let config = SolverConfig::new(noise);
     let make = |label: &str, design: &[[f64; 3]], psi: f64| Scenario {
@@ -71,12 +84,25 @@ pub fn run(settings: StudySettings, mut progress: impl FnMut(&str)) -> Result<St
     }
     let mut blunders = Vec::new();
     for psi in [90.0, 180.0] {
-        progress(&format!("blunder 15 mm, paper design N=6, psi {psi:.0} deg ({} trials)", settings.trials));
+        progress(&format!(
+            "blunder 15 mm, paper design N=6, psi {psi:.0} deg ({} trials)",
+            settings.trials
+        ));
         let scenario = make("blunder", &PAPER_DESIGN_6, psi);
-        blunders.push((psi, blunder(&scenario, &config, 0.015, settings.trials, seed)));
+        let baselines = [
+            Method::Kabsch,
+            Method::PaperLeastSquares,
+            Method::SumOfNorms,
+        ];
+        let result = blunder(&scenario, &config, 0.015, &baselines, settings.trials, seed);
+        blunders.push((psi, result));
         seed += 1;
     }
-    Ok(StudyReport { settings, scenarios, blunders })
+    Ok(StudyReport {
+        settings,
+        scenarios,
+        blunders,
+    })
 }
 
 /// The study as a Markdown table (the README's format).
@@ -107,13 +133,19 @@ pub fn render_text(report: &StudyReport) -> String {
             );
         }
     }
-    s += "\n| blunder (15 mm, random direction, N = 6) | identified | wrong point rejected | target RMS after (mm) |\n|---|---|---|---|\n";
+    s += "\n| blunder (15 mm, random direction, N = 6) | ML identified | wrong point rejected | ML target RMS (mm) | baselines' target RMS (mm) |\n|---|---|---|---|---|\n";
     for (psi, b) in &report.blunders {
+        let baselines: Vec<String> = b
+            .baselines
+            .iter()
+            .map(|(m, rms)| format!("{} {:.2}", m.name(), rms * 1e3))
+            .collect();
         s += &format!(
-            "| psi {psi:.0} deg | {:.1} % | {:.1} % | {:.2} |\n",
+            "| psi {psi:.0} deg | {:.1} % | {:.1} % | {:.2} | {} |\n",
             100.0 * b.identified as f64 / b.trials as f64,
             100.0 * b.wrong_rejections as f64 / b.trials as f64,
-            b.target_rms_h * 1e3
+            b.target_rms_h * 1e3,
+            baselines.join(", ")
         );
     }
     s
@@ -144,6 +176,7 @@ pub fn render_json(report: &StudyReport) -> Value {
             "psi_deg": psi, "trials": b.trials, "identified": b.identified,
             "wrong_rejections": b.wrong_rejections, "flagged_only": b.flagged_only,
             "target_rms_h_mm": b.target_rms_h * 1e3,
+            "baselines": b.baselines.iter().map(|(m, rms)| json!({"method": m.name(), "target_rms_h_mm": rms * 1e3})).collect::<Vec<_>>(),
         })).collect::<Vec<_>>(),
     })
 }

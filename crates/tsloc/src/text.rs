@@ -11,7 +11,11 @@ pub fn outcome_text(index: usize, outcome: &Outcome) -> String {
     let mut s = String::new();
     let (problem, r) = match (&outcome.problem, &outcome.result) {
         (_, Err(e)) => {
-            let _ = writeln!(s, "problem {index} (line {}): FAILED [{}] {}", outcome.line, e.kind, e.message);
+            let _ = writeln!(
+                s,
+                "problem {index} (line {}): FAILED [{}] {}",
+                outcome.line, e.kind, e.message
+            );
             return s;
         }
         (Some(p), Ok(r)) => (p, r),
@@ -24,7 +28,11 @@ pub fn outcome_text(index: usize, outcome: &Outcome) -> String {
         outcome.line,
         r.method.name(),
         r.points.len(),
-        if rejected.is_empty() { String::new() } else { format!(", rejected as blunders: {rejected:?}") }
+        if rejected.is_empty() {
+            String::new()
+        } else {
+            format!(", rejected as blunders: {rejected:?}")
+        }
     );
     let t = r.pose.pose.translation();
     let c = &r.pose.covariance;
@@ -59,9 +67,15 @@ pub fn outcome_text(index: usize, outcome: &Outcome) -> String {
         r.fit.sigma0(),
         if r.fit.passed { "passed" } else { "FAILED" }
     );
-    let _ = writeln!(s, "  point   residual x / y / z (mm)         local test (p)");
+    let _ = writeln!(
+        s,
+        "  point   residual x / y / z (mm)         local test (p)"
+    );
     for (i, p) in r.points.iter().enumerate() {
-        let test = p.local_test.map(|t| format!("{:.3}", t.p_value)).unwrap_or_else(|| "-".into());
+        let test = p
+            .local_test
+            .map(|t| format!("{:.3}", t.p_value))
+            .unwrap_or_else(|| "-".into());
         let _ = writeln!(
             s,
             "  {i:>5}   {:>8.2} {:>8.2} {:>8.2}        {test}{}",

@@ -15,6 +15,16 @@ fn examples() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../examples/solve")
 }
 
+/// Runs `tsloc solve` on a shipped example with extra arguments.
+fn solve_example(name: &str, extra: &[&str]) -> Output {
+    tsloc()
+        .arg("solve")
+        .arg(examples().join(name))
+        .args(extra)
+        .output()
+        .expect("tsloc runs")
+}
+
 fn run_stdin(args: &[&str], input: &[u8]) -> Output {
     let mut child = tsloc()
         .args(args)
@@ -45,8 +55,12 @@ const GOOD: &str = r#"{"instrument":"pos150","point_sigma_mm":0.5,"points":[{"ro
 
 #[test]
 fn shipped_single_example_solves() {
-    let out = tsloc().arg("solve").arg(examples().join("paper-design-facing.json")).output().unwrap();
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let out = solve_example("paper-design-facing.json", &[]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let results = lines(&out);
     assert_eq!(results.len(), 1);
     let r = &results[0];
@@ -62,10 +76,24 @@ fn shipped_single_example_solves() {
 
 #[test]
 fn shipped_batch_solves_every_method_in_order() {
-    let out = tsloc().arg("solve").arg(examples().join("batch.jsonl")).output().unwrap();
+    let out = solve_example("batch.jsonl", &[]);
     assert!(out.status.success());
-    let methods: Vec<String> = lines(&out).iter().map(|r| r["method"].as_str().unwrap().to_string()).collect();
-    assert_eq!(methods, ["ml", "ml", "sum-of-norms", "three-point", "three-point-gs", "paper-lsq", "kabsch"]);
+    let methods: Vec<String> = lines(&out)
+        .iter()
+        .map(|r| r["method"].as_str().unwrap().to_string())
+        .collect();
+    assert_eq!(
+        methods,
+        [
+            "ml",
+            "ml",
+            "sum-of-norms",
+            "three-point",
+            "three-point-gs",
+            "paper-lsq",
+            "kabsch"
+        ]
+    );
     let results = lines(&out);
     // Line 2 carries a 15 mm blunder on point 3: ML rejects it.
     assert_eq!(results[1]["rejected"], serde_json::json!([3]));
@@ -83,40 +111,83 @@ fn bad_lines_get_error_objects_and_the_rest_still_solve() {
     let r = lines(&out);
     assert_eq!(r.len(), 5);
     assert_eq!(r[0]["ok"], true);
-    assert_eq!((r[1]["ok"].clone(), r[1]["kind"].clone(), r[1]["line"].clone()), (false.into(), "invalid-input".into(), 2.into()));
+    assert_eq!(
+        (
+            r[1]["ok"].clone(),
+            r[1]["kind"].clone(),
+            r[1]["line"].clone()
+        ),
+        (false.into(), "invalid-input".into(), 2.into())
+    );
     assert_eq!(r[2]["kind"], "degenerate");
-    assert!(r[2]["error"].as_str().unwrap().contains("0 point(s) given"), "{}", r[2]["error"]);
+    assert!(
+        r[2]["error"].as_str().unwrap().contains("0 point(s) given"),
+        "{}",
+        r[2]["error"]
+    );
     assert_eq!(r[3]["ok"], true);
     assert_eq!(r[3]["line"], Value::Null);
     assert_eq!(r[4]["kind"], "degenerate");
-    assert!(r[4]["error"].as_str().unwrap().starts_with("line 6: points are (nearly) collinear"));
+    assert!(
+        r[4]["error"]
+            .as_str()
+            .unwrap()
+            .starts_with("line 6: points are (nearly) collinear")
+    );
 }
 
 #[test]
 fn errors_name_the_field_and_the_point() {
     let cases: [(&str, &str); 8] = [
-        (r#"{"instrument":"pos150","points":[{"robot":[0,0,1],"polar":{"hz":1,"v":1.5,"sd":"x"}}]}"#, "points[0].polar.sd"),
-        (r#"{"instrument":"pos150","points":[{"robot":[0,0,1e999],"station":[1,2,3]}]}"#, "points[0].robot[2]"),
+        (
+            r#"{"instrument":"pos150","points":[{"robot":[0,0,1],"polar":{"hz":1,"v":1.5,"sd":"x"}}]}"#,
+            "points[0].polar.sd",
+        ),
+        (
+            r#"{"instrument":"pos150","points":[{"robot":[0,0,1e999],"station":[1,2,3]}]}"#,
+            "points[0].robot[2]",
+        ),
         (r#"{"instrument":"leica","points":[]}"#, "unknown preset"),
-        (r#"{"instrument":"pos150","method":"magic","points":[]}"#, "method: unknown"),
-        (r#"{"instrument":"pos150","points":[{"robot":[0,0,1]}]}"#, "points[0]: missing polar or station"),
-        (r#"{"instrument":"pos150","points":[{"robot":[0,0,1],"station":[1,2,3],"polar":{"hz":1,"v":1,"sd":1}}]}"#, "not both"),
-        (r#"{"instrument":"pos150","pointz":[]}"#, "unknown field `pointz`"),
-        (r#"{"instrument":{"angle_sigma_arcsec":-1,"distance_sigma_mm":1,"distance_sigma_ppm":1},"points":[{"robot":[2.5,0,1],"station":[2.5,10,-0.5]},{"robot":[0,2.4,1],"station":[0,12.4,-0.5]},{"robot":[0,-2.4,1.2],"station":[0,7.6,-0.3]}]}"#, "angle sigma"),
+        (
+            r#"{"instrument":"pos150","method":"magic","points":[]}"#,
+            "method: unknown",
+        ),
+        (
+            r#"{"instrument":"pos150","points":[{"robot":[0,0,1]}]}"#,
+            "points[0]: missing polar or station",
+        ),
+        (
+            r#"{"instrument":"pos150","points":[{"robot":[0,0,1],"station":[1,2,3],"polar":{"hz":1,"v":1,"sd":1}}]}"#,
+            "not both",
+        ),
+        (
+            r#"{"instrument":"pos150","pointz":[]}"#,
+            "unknown field `pointz`",
+        ),
+        (
+            r#"{"instrument":{"angle_sigma_arcsec":-1,"distance_sigma_mm":1,"distance_sigma_ppm":1},"points":[{"robot":[2.5,0,1],"station":[2.5,10,-0.5]},{"robot":[0,2.4,1],"station":[0,12.4,-0.5]},{"robot":[0,-2.4,1.2],"station":[0,7.6,-0.3]}]}"#,
+            "angle sigma",
+        ),
     ];
     for (input, expected) in cases {
         let out = run_stdin(&["solve"], input.as_bytes());
         assert_eq!(out.status.code(), Some(1), "{input}");
         let r = lines(&out);
         let msg = r[0]["error"].as_str().unwrap();
-        assert!(msg.contains(expected), "{msg:?} should mention {expected:?}");
+        assert!(
+            msg.contains(expected),
+            "{msg:?} should mention {expected:?}"
+        );
     }
 }
 
 #[test]
 fn hostile_input_never_crashes() {
     let deep = format!("{}{}", "[".repeat(100_000), "]".repeat(100_000));
-    let huge_line = format!(r#"{{"instrument":"pos150","points":[{}]}}"#, "0,".repeat(5_000_000));
+    let huge_line = format!(
+        r#"{{"instrument":"pos150","points":[{}]}}"#,
+        "0,".repeat(5_000_000)
+    );
     let inputs: Vec<Vec<u8>> = vec![
         deep.into_bytes(),
         huge_line.into_bytes(),
@@ -126,7 +197,12 @@ fn hostile_input_never_crashes() {
     ];
     for input in inputs {
         let out = run_stdin(&["solve"], &input);
-        assert_eq!(out.status.code(), Some(1), "stderr: {}", String::from_utf8_lossy(&out.stderr));
+        assert_eq!(
+            out.status.code(),
+            Some(1),
+            "stderr: {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
         for r in lines(&out) {
             assert_eq!(r["ok"], false);
             assert!(r["error"].as_str().is_some_and(|e| !e.is_empty()));
@@ -139,25 +215,38 @@ fn empty_input_and_missing_file_are_usage_errors() {
     let out = run_stdin(&["solve"], b"\n\n");
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("no problem"));
-    let out = tsloc().args(["solve", "/nonexistent/problem.json"]).output().unwrap();
+    let out = tsloc()
+        .args(["solve", "/nonexistent/problem.json"])
+        .output()
+        .unwrap();
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("/nonexistent/problem.json"));
 }
 
 #[test]
 fn text_report_is_readable() {
-    let out = tsloc().arg("solve").arg(examples().join("batch.jsonl")).arg("--text").output().unwrap();
+    let out = solve_example("batch.jsonl", &["--text"]);
     assert!(out.status.success());
     let text = String::from_utf8(out.stdout).unwrap();
-    assert!(text.contains("problem 2 (line 2): method ml, 6 points, rejected as blunders: [3]"), "{text}");
+    assert!(
+        text.contains("problem 2 (line 2): method ml, 6 points, rejected as blunders: [3]"),
+        "{text}"
+    );
     assert!(text.contains("global test passed"));
     assert!(text.contains("horizontal 1σ"));
 }
 
 #[test]
 fn study_runs_small_and_reports_json() {
-    let out = tsloc().args(["study", "--trials", "50", "--seed", "3", "--json"]).output().unwrap();
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let out = tsloc()
+        .args(["study", "--trials", "50", "--seed", "3", "--json"])
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let r: Value = serde_json::from_slice(&out.stdout).unwrap();
     assert_eq!(r["trials"], 50);
     let scenarios = r["scenarios"].as_array().unwrap();
