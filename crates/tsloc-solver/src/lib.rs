@@ -12,6 +12,8 @@
 //!   [`Method::SumOfNorms`] (Eq. 7–8; the least-squares form from the authors' four initial
 //!   guesses, the sum of norms by majorise–minimise reweighting).
 //! * Design evaluation before measuring: [`fisher_information`], [`cramer_rao_bound`].
+//! * Planning ([`plan`]): the paper's point selection and obstacle search, and a
+//!   line-of-sight-aware target-optimal design.
 //! * Propagation: [`PoseWithCovariance::transform_point`], [`PoseWithCovariance::inverse`],
 //!   [`PoseWithCovariance::compose`].
 //!
@@ -52,6 +54,7 @@ mod ml;
 mod noise;
 mod observation;
 mod paper;
+pub mod plan;
 mod polar;
 mod pose;
 mod registration;

@@ -6,6 +6,7 @@ use std::process::ExitCode;
 
 use anyhow::{Context, Result};
 use clap::{Parser, Subcommand};
+use tsloc::plan_command::{SiteFile, plan_json, plan_text, run_plan};
 use tsloc::problem::instrument_preset;
 use tsloc::solve_command::{outcome_json, run_all};
 use tsloc::study_command::{StudySettings, render_json, render_text, run};
@@ -35,6 +36,14 @@ enum Command {
         /// Write a readable report instead of JSON.
         #[arg(long)]
         text: bool,
+    },
+    /// Plan the prism positions for one setup from a site file (robot base frame).
+    Plan {
+        /// The site file (JSON).
+        site: PathBuf,
+        /// Write JSON instead of a readable report.
+        #[arg(long)]
+        json: bool,
     },
     /// Seeded Monte Carlo study of every estimator against the Cramér–Rao bound.
     Study {
@@ -106,6 +115,27 @@ fn run_cli(cli: Cli) -> Result<ExitCode> {
             if failed > 0 {
                 eprintln!("tsloc: {failed} of {} problem(s) failed", outcomes.len());
                 return Ok(ExitCode::from(1));
+            }
+            Ok(ExitCode::SUCCESS)
+        }
+        Command::Plan { site, json } => {
+            let bytes = read_input(Some(&site))?;
+            let outcome = SiteFile::from_json(&bytes).and_then(|file| run_plan(&file));
+            let mut out = std::io::stdout().lock();
+            match outcome {
+                Ok(outcome) if json => writeln!(out, "{}", plan_json(&outcome))?,
+                Ok(outcome) => write!(out, "{}", plan_text(&outcome))?,
+                Err(e) => {
+                    if json {
+                        writeln!(
+                            out,
+                            "{}",
+                            serde_json::json!({"ok": false, "kind": e.kind, "error": e.message})
+                        )?;
+                    }
+                    eprintln!("tsloc: {}: {}", site.display(), e.message);
+                    return Ok(ExitCode::from(1));
+                }
             }
             Ok(ExitCode::SUCCESS)
         }

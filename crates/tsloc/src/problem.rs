@@ -94,7 +94,25 @@ pub fn instrument_preset(name: &str) -> Option<InstrumentModel> {
     }
 }
 
-fn instrument(value: Value) -> Result<InstrumentModel, ProblemError> {
+/// Reads JSON bytes into `T`; errors name the path of the bad field.
+pub fn parse_json<T: serde::de::DeserializeOwned>(bytes: &[u8]) -> Result<T, ProblemError> {
+    let mut de = serde_json::Deserializer::from_slice(bytes);
+    let value: T = serde_path_to_error::deserialize(&mut de).map_err(|e| {
+        let path = e.path().to_string();
+        let inner = e.into_inner();
+        if path == "." || path.is_empty() {
+            ProblemError::invalid(inner.to_string())
+        } else {
+            ProblemError::invalid(format!("{path}: {inner}"))
+        }
+    })?;
+    de.end()
+        .map_err(|e| ProblemError::invalid(format!("after the value: {e}")))?;
+    Ok(value)
+}
+
+/// An instrument given as a preset name or a data-sheet object.
+pub fn parse_instrument(value: Value) -> Result<InstrumentModel, ProblemError> {
     match value {
         Value::String(name) => instrument_preset(&name).ok_or_else(|| {
             ProblemError::invalid(format!(
@@ -119,19 +137,7 @@ fn instrument(value: Value) -> Result<InstrumentModel, ProblemError> {
 impl Problem {
     /// Parses one problem from JSON bytes.
     pub fn from_json(bytes: &[u8]) -> Result<Self, ProblemError> {
-        let mut de = serde_json::Deserializer::from_slice(bytes);
-        let input: ProblemInput = serde_path_to_error::deserialize(&mut de).map_err(|e| {
-            let path = e.path().to_string();
-            let inner = e.into_inner();
-            if path == "." || path.is_empty() {
-                ProblemError::invalid(inner.to_string())
-            } else {
-                ProblemError::invalid(format!("{path}: {inner}"))
-            }
-        })?;
-        de.end()
-            .map_err(|e| ProblemError::invalid(format!("after the problem: {e}")))?;
-        Self::from_input(input)
+        Self::from_input(parse_json(bytes)?)
     }
 
     fn from_input(input: ProblemInput) -> Result<Self, ProblemError> {
@@ -147,7 +153,7 @@ impl Problem {
         };
         let point_sigma_mm = input.point_sigma_mm.unwrap_or(0.0);
         let mut config = SolverConfig::new(NoiseModel::new(
-            instrument(input.instrument)?,
+            parse_instrument(input.instrument)?,
             point_sigma_mm * 1e-3,
         ));
         if let Some(a) = input.alpha_global {

@@ -2,8 +2,12 @@
 //! estimator against the Cramér–Rao bound on the paper's designs, and blunder identification.
 
 use serde_json::{Value, json};
-use tsloc_sim::geometry::{PAPER_DESIGN_4, PAPER_DESIGN_6, PAPER_L_LAYOUT, points, target_ring};
+use tsloc_sim::geometry::{
+    PAPER_DESIGN_4, PAPER_DESIGN_6, PAPER_L_LAYOUT, STATION_HEIGHT, points, target_ring,
+};
 use tsloc_sim::study::{AccuracyResult, BlunderResult, Scenario, accuracy, blunder};
+use tsloc_solver::nalgebra::Vector3;
+use tsloc_solver::plan::{PlanError, PlanMethod, Site, Workspace, plan};
 use tsloc_solver::{ARCSEC, InstrumentModel, Method, NoiseModel, SolveError, SolverConfig};
 
 /// The study's settings.
@@ -37,6 +41,53 @@ pub struct StudyReport {
     pub scenarios: Vec<ScenarioReport>,
     /// Blunder identification per ψ (degrees).
     pub blunders: Vec<(f64, BlunderResult)>,
+    /// Predicted error of the paper's design against the target-optimal one, per heading.
+    pub planning: Vec<PlanningRow>,
+}
+
+/// One heading of the planning comparison (no Monte Carlo: predicted errors).
+#[derive(Debug, Clone, Copy)]
+pub struct PlanningRow {
+    /// Direction of the station seen from the robot, degrees from its x axis.
+    pub heading_deg: f64,
+    /// Prism/arm σ used, metres.
+    pub point_sigma: f64,
+    /// RMS predicted horizontal 1σ at the 30 m ring, paper's design, metres.
+    pub paper: f64,
+    /// The same for the target-optimal design, metres.
+    pub target_optimal: f64,
+}
+
+/// Paper vs target-optimal N = 4 design, station 10 m away in 8 directions, 16 targets on a
+/// 30 m ring, for the instrument alone and with the prism/arm term.
+pub fn planning_comparison(
+    instrument: InstrumentModel,
+    point_sigma: f64,
+) -> Result<Vec<PlanningRow>, PlanError> {
+    let targets = target_ring(30.0, 16, 1.0);
+    let mut rows = Vec::new();
+    for sigma in [0.0, point_sigma] {
+        for k in 0..8 {
+            let heading_deg = 45.0 * k as f64;
+            let a = heading_deg.to_radians();
+            let site = Site {
+                workspace: Workspace::default(),
+                station: Vector3::new(10.0 * a.cos(), 10.0 * a.sin(), STATION_HEIGHT),
+                noise: NoiseModel::new(instrument, sigma),
+                targets: &targets,
+                obstacles: &[],
+                end_effector: None,
+            };
+            let rms = |m| plan(&site, m, 4).map(|p| p.rms_horizontal_sigma);
+            rows.push(PlanningRow {
+                heading_deg,
+                point_sigma: sigma,
+                paper: rms(PlanMethod::Paper)?,
+                target_optimal: rms(PlanMethod::TargetOptimal)?,
+            });
+        }
+    }
+    Ok(rows)
 }
 
 const GENERAL: [Method; 4] = [
@@ -52,11 +103,43 @@ const THREE: [Method; 4] = [
     Method::ThreePointGramSchmidt,
 ];
 
+/// Why the study could not run (a scenario the solver or planner refuses).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum StudyError {
+    /// The solver refused a scenario's design.
+    Solve(SolveError),
+    /// The planner refused a planning comparison.
+    Plan(PlanError),
+}
+
+impl std::fmt::Display for StudyError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            StudyError::Solve(e) => write!(f, "solver: {e}"),
+            StudyError::Plan(e) => write!(f, "planner: {e}"),
+        }
+    }
+}
+
+impl std::error::Error for StudyError {}
+
+impl From<SolveError> for StudyError {
+    fn from(e: SolveError) -> Self {
+        StudyError::Solve(e)
+    }
+}
+
+impl From<PlanError> for StudyError {
+    fn from(e: PlanError) -> Self {
+        StudyError::Plan(e)
+    }
+}
+
 /// Runs the study; `progress` is called with a line before each scenario.
 pub fn run(
     settings: StudySettings,
     mut progress: impl FnMut(&str),
-) -> Result<StudyReport, SolveError> {
+) -> Result<StudyReport, StudyError> {
     let noise = NoiseModel::new(settings.instrument, settings.point_sigma);
     let config = SolverConfig::new(noise);
     let make = |label: &str, design: &[[f64; 3]], psi: f64| Scenario {
@@ -98,10 +181,13 @@ pub fn run(
         blunders.push((psi, result));
         seed += 1;
     }
+    progress("planning: paper vs target-optimal design over 8 headings");
+    let planning = planning_comparison(settings.instrument, settings.point_sigma)?;
     Ok(StudyReport {
         settings,
         scenarios,
         blunders,
+        planning,
     })
 }
 
@@ -148,6 +234,17 @@ pub fn render_text(report: &StudyReport) -> String {
             baselines.join(", ")
         );
     }
+    s += "\n| station heading (deg from robot x) | prism/arm (mm) | paper design, RMS at 30 m (mm) | target-optimal (mm) | ratio |\n|---|---|---|---|---|\n";
+    for r in &report.planning {
+        s += &format!(
+            "| {:.0} | {:.1} | {:.2} | {:.2} | {:.2} |\n",
+            r.heading_deg,
+            r.point_sigma * 1e3,
+            r.paper * 1e3,
+            r.target_optimal * 1e3,
+            r.paper / r.target_optimal
+        );
+    }
     s
 }
 
@@ -177,6 +274,10 @@ pub fn render_json(report: &StudyReport) -> Value {
             "wrong_rejections": b.wrong_rejections, "flagged_only": b.flagged_only,
             "target_rms_h_mm": b.target_rms_h * 1e3,
             "baselines": b.baselines.iter().map(|(m, rms)| json!({"method": m.name(), "target_rms_h_mm": rms * 1e3})).collect::<Vec<_>>(),
+        })).collect::<Vec<_>>(),
+        "planning": report.planning.iter().map(|r| json!({
+            "heading_deg": r.heading_deg, "point_sigma_mm": r.point_sigma * 1e3,
+            "paper_rms_mm": r.paper * 1e3, "target_optimal_rms_mm": r.target_optimal * 1e3,
         })).collect::<Vec<_>>(),
     })
 }
