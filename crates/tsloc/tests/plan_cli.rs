@@ -1,0 +1,125 @@
+//! Process-level tests of `tsloc plan`: the shipped site files, the JSON report, and bad sites.
+
+use std::path::PathBuf;
+use std::process::{Command, Output};
+
+use serde_json::Value;
+
+fn examples() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../examples/plan")
+}
+
+fn plan(path: &std::path::Path, json: bool) -> Output {
+    let mut cmd = Command::new(env!("CARGO_BIN_EXE_tsloc"));
+    cmd.arg("plan").arg(path);
+    if json {
+        cmd.arg("--json");
+    }
+    cmd.output().expect("tsloc runs")
+}
+
+fn plan_str(site: &str) -> (Output, Value) {
+    let dir = std::env::temp_dir().join(format!("tsloc-plan-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    static NEXT: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
+    let index = NEXT.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+    let path = dir.join(format!("site-{index}.json"));
+    std::fs::write(&path, site).unwrap();
+    let out = plan(&path, true);
+    let value = serde_json::from_slice(&out.stdout).unwrap_or(Value::Null);
+    (out, value)
+}
+
+#[test]
+fn shipped_sites_plan_and_beat_the_paper() {
+    for name in ["open-site-facing.json", "wall-and-columns.json"] {
+        let out = plan(&examples().join(name), true);
+        assert!(
+            out.status.success(),
+            "{name}: {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let r: Value = serde_json::from_slice(&out.stdout).unwrap();
+        assert_eq!(r["ok"], true);
+        assert_eq!(r["method"], "target-optimal");
+        let points = r["points"].as_array().unwrap();
+        assert!(points.len() >= 4);
+        assert!(
+            r["predicted"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .all(|t| t["horizontal_sigma_mm"].as_f64().unwrap() > 0.0)
+        );
+        let ours = r["rms_horizontal_sigma_mm"].as_f64().unwrap();
+        let paper = r["paper_rms_horizontal_sigma_mm"].as_f64().unwrap();
+        assert!(ours < paper, "{name}: {ours} vs paper {paper}");
+        assert!(r["rejected"]["examined"].as_u64().unwrap() > 0);
+        assert!(r["rejected"].get("line-of-sight").is_some());
+    }
+    let text = plan(&examples().join("wall-and-columns.json"), false);
+    let text = String::from_utf8(text.stdout).unwrap();
+    assert!(
+        text.contains("predicted horizontal 1σ at the targets"),
+        "{text}"
+    );
+    assert!(text.contains("line-of-sight"));
+}
+
+#[test]
+fn bad_sites_name_the_field() {
+    let site = |station: &str, extra: &str| {
+        format!(
+            r#"{{"station": {station}, "instrument": "pos150", "targets": [[20, 0, 1]]{extra}}}"#
+        )
+    };
+    let cases = [
+        (site("[0.5, 0, 1]", ""), "station: lies inside"),
+        (
+            site("[10, 0, 1.5]", r#", "workspace": {"r": 0}"#),
+            "workspace.r",
+        ),
+        (
+            site("[10, 0, 1.5]", r#", "n": 2"#),
+            "n: 2 points cannot be planned",
+        ),
+        (site("[10, 0, 1.5]", r#", "n": 1000"#), "n: 1000"),
+        (site("[10, 0, 1e999]", ""), "station"),
+        (
+            site("[10, 0, 1.5]", r#", "method": "best""#),
+            "method: unknown",
+        ),
+        (
+            site(
+                "[10, 0, 1.5]",
+                r#", "obstacles": [{"min": [1, 1, 1], "max": [0, 2, 2]}]"#,
+            ),
+            "obstacles[0]",
+        ),
+        (
+            site(
+                "[10, 0, 1.5]",
+                r#", "end_effector": {"half_extents": [-1, 0, 0]}"#,
+            ),
+            "end_effector",
+        ),
+        (
+            site(
+                "[10, 0, 1.5]",
+                r#", "obstacles": [{"min": [-9, -9, -1], "max": [9, 9, 9]}]"#,
+            ),
+            "feasible",
+        ),
+    ];
+    for (input, expected) in cases {
+        let (out, r) = plan_str(&input);
+        assert_eq!(out.status.code(), Some(1), "{input}");
+        assert_eq!(r["ok"], false);
+        let msg = r["error"].as_str().unwrap();
+        assert!(
+            msg.contains(expected),
+            "{msg:?} should mention {expected:?}"
+        );
+        assert!(String::from_utf8_lossy(&out.stderr).contains(expected));
+    }
+}
