@@ -4,6 +4,7 @@
 #![no_main]
 
 extern crate tsloc_solver as _;
+extern crate tsloc_station as _;
 
 #[panic_handler]
 fn panic(_: &core::panic::PanicInfo<'_>) -> ! {

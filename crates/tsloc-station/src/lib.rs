@@ -1,0 +1,18 @@
+//! # tsloc-station
+//!
+//! Total-station protocols for tsloc. Pure codecs: `&[u8]` in, typed values out (or bytes into
+//! the caller's buffer); no I/O, no clock, no allocation, no panic on any input. `#![no_std]`.
+//!
+//! * [`geocom`]: Leica GeoCOM ASCII — CRC-16/ARC, requests with transaction ids and the optional
+//!   CRC field, replies with quote-aware parameter tokens, and the return-code table with what
+//!   each warning means for the data that comes with it.
+//!
+//! In progress (the total-station issue): GSI-8/16, GSI Online, a non-Leica protocol, the
+//! `TotalStation` trait, drivers over embedded-io, host transports and traces.
+#![no_std]
+#![cfg_attr(
+    not(test),
+    deny(clippy::unwrap_used, clippy::expect_used, clippy::panic)
+)]
+
+pub mod geocom;
