@@ -7,7 +7,10 @@
 //!   CRC field, replies with quote-aware parameter tokens, and the return-code table with what
 //!   each warning means for the data that comes with it.
 //!
-//! In progress (the total-station issue): GSI-8/16, GSI Online, a non-Leica protocol, the
+//! * [`gsi`]: Leica GSI-8 and GSI-16 words and blocks, with whole-buffer and streaming readers.
+//! * [`framer`]: a fixed-buffer line framer for CR LF, LF and CR-only streams.
+//!
+//! In progress (the total-station issue): GSI Online, a non-Leica protocol, the
 //! `TotalStation` trait, drivers over embedded-io, host transports and traces.
 #![no_std]
 #![cfg_attr(
@@ -15,4 +18,6 @@
     deny(clippy::unwrap_used, clippy::expect_used, clippy::panic)
 )]
 
+pub mod framer;
 pub mod geocom;
+pub mod gsi;
