@@ -1,8 +1,9 @@
 //! # tsloc
 //!
-//! The orchestrator of tsloc: the `tsloc solve` problem format and runner, `tsloc plan`, the
-//! accuracy study, and their text and JSON renderings. The `tsloc` binary only parses arguments and calls these.
+//! The orchestrator of tsloc: the `tsloc solve` problem format and runner, `tsloc plan`, `tsloc gsi`,
+//! the accuracy study, and their text and JSON renderings. The `tsloc` binary only parses arguments and calls these.
 
+pub mod gsi_command;
 pub mod plan_command;
 pub mod problem;
 pub mod solve_command;

@@ -45,6 +45,14 @@ enum Command {
         #[arg(long)]
         json: bool,
     },
+    /// Decode a Leica GSI-8/GSI-16 file: one JSON line per block (--json) or a readable table.
+    Gsi {
+        /// The GSI file.
+        file: PathBuf,
+        /// Write one JSON line per block.
+        #[arg(long)]
+        json: bool,
+    },
     /// Seeded Monte Carlo study of every estimator against the Cramér–Rao bound.
     Study {
         /// Trials per scenario.
@@ -84,6 +92,13 @@ fn read_input(file: Option<&PathBuf>) -> Result<Vec<u8>> {
 fn main() -> ExitCode {
     match run_cli(Cli::parse()) {
         Ok(code) => code,
+        // A reader that stopped early (`| head`) is not an error of ours.
+        Err(e)
+            if e.downcast_ref::<std::io::Error>()
+                .is_some_and(|io| io.kind() == std::io::ErrorKind::BrokenPipe) =>
+        {
+            ExitCode::SUCCESS
+        }
         Err(e) => {
             eprintln!("tsloc: {e:#}");
             ExitCode::from(2)
@@ -136,6 +151,19 @@ fn run_cli(cli: Cli) -> Result<ExitCode> {
                     eprintln!("tsloc: {}: {}", site.display(), e.message);
                     return Ok(ExitCode::from(1));
                 }
+            }
+            Ok(ExitCode::SUCCESS)
+        }
+        Command::Gsi { file, json } => {
+            let data = read_input(Some(&file))?;
+            let (rendered, errors) = tsloc::gsi_command::decode(&data, json);
+            write!(std::io::stdout().lock(), "{rendered}")?;
+            if errors > 0 {
+                eprintln!(
+                    "tsloc: {}: {errors} block(s) could not be decoded",
+                    file.display()
+                );
+                return Ok(ExitCode::from(1));
             }
             Ok(ExitCode::SUCCESS)
         }

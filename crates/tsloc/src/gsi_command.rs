@@ -1,0 +1,91 @@
+//! `tsloc gsi`: decode a Leica GSI file, one JSON line or one table row group per block.
+
+use std::fmt::Write as _;
+
+use serde_json::{Value as Json, json};
+use tsloc_station::gsi::{Block, GsiError, Value, Word, blocks};
+
+/// The JSON of one word: index, raw text, value in SI units (or text), unit.
+pub fn word_json(w: &Word<'_>) -> Json {
+    let raw = String::from_utf8_lossy(w.raw);
+    let (value, unit) = match w.value() {
+        Some(Value::Angle(a)) => (json!(a), "rad"),
+        Some(Value::Length(l)) => (json!(l), "m"),
+        Some(Value::Number(n)) => (json!(n), "none"),
+        Some(Value::Text(t)) => (json!(t), "text"),
+        Some(Value::Missing) => (Json::Null, "missing"),
+        Some(Value::PpmPrism { ppm, prism_mm }) => {
+            (json!({"ppm": ppm, "prism_mm": prism_mm}), "ppm+mm")
+        }
+        None => (Json::Null, "undecoded"),
+    };
+    json!({"wi": w.wi, "raw": raw, "value": value, "unit": unit})
+}
+
+/// The JSON line of one block or error.
+pub fn block_json(result: &Result<Block<'_>, GsiError>) -> Json {
+    match result {
+        Ok(b) => json!({"line": b.line, "format": if b.wide { "gsi16" } else { "gsi8" },
+                        "words": b.words().map(|w| word_json(&w)).collect::<Vec<_>>()}),
+        Err(e) => json!({"line": e.line, "error": e.to_string()}),
+    }
+}
+
+fn word_text(w: &Word<'_>) -> String {
+    match w.value() {
+        Some(Value::Angle(a)) => {
+            format!("{a:.9} rad ({:.5} gon)", a * 200.0 / std::f64::consts::PI)
+        }
+        Some(Value::Length(l)) => format!("{l:.4} m"),
+        Some(Value::Number(n)) => format!("{n}"),
+        Some(Value::Text(t)) => format!("\"{t}\""),
+        Some(Value::Missing) => "(missing)".into(),
+        Some(Value::PpmPrism { ppm, prism_mm }) => format!("{ppm} ppm, prism {prism_mm} mm"),
+        None => "(undecoded)".into(),
+    }
+}
+
+/// The readable table of one block or error.
+pub fn block_text(result: &Result<Block<'_>, GsiError>) -> String {
+    let mut s = String::new();
+    match result {
+        Ok(b) => {
+            let _ = writeln!(
+                s,
+                "line {} ({})",
+                b.line,
+                if b.wide { "GSI-16" } else { "GSI-8" }
+            );
+            for w in b.words() {
+                let block = w.block.map(|n| format!(" block {n}")).unwrap_or_default();
+                let _ = writeln!(
+                    s,
+                    "  WI {:>3}{block:<11}  {:<24}  {}",
+                    w.wi,
+                    String::from_utf8_lossy(w.raw),
+                    word_text(&w)
+                );
+            }
+        }
+        Err(e) => {
+            let _ = writeln!(s, "ERROR {e}");
+        }
+    }
+    s
+}
+
+/// Decodes a whole file; returns the rendered output and the number of errors.
+pub fn decode(data: &[u8], json: bool) -> (String, usize) {
+    let mut out = String::new();
+    let mut errors = 0;
+    for result in blocks(data) {
+        errors += usize::from(result.is_err());
+        if json {
+            out += &block_json(&result).to_string();
+            out.push('\n');
+        } else {
+            out += &block_text(&result);
+        }
+    }
+    (out, errors)
+}
