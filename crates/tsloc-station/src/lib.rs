@@ -10,8 +10,11 @@
 //! * [`gsi`]: Leica GSI-8 and GSI-16 words and blocks, with whole-buffer and streaming readers.
 //! * [`framer`]: a fixed-buffer line framer for CR LF, LF and CR-only streams.
 //!
-//! In progress (the total-station issue): GSI Online, a non-Leica protocol, the
-//! `TotalStation` trait, drivers over embedded-io, host transports and traces.
+//! * [`TotalStation`]: the trait every driver implements; [`geocom::GeoCom`] is the GeoCOM
+//!   driver over `embedded_io::{Read, Write}`.
+//!
+//! In progress (the total-station issue): GSI Online, a non-Leica protocol and their drivers,
+//! host transports and traces.
 #![no_std]
 #![cfg_attr(
     not(test),
@@ -21,3 +24,9 @@
 pub mod framer;
 pub mod geocom;
 pub mod gsi;
+pub mod station;
+
+pub use station::{
+    Capabilities, Generation, InstrumentInfo, Observation, SearchWindow, Target, TotalStation,
+    Version,
+};

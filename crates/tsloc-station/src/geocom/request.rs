@@ -14,6 +14,8 @@ pub struct TransactionId(u16);
 impl TransactionId {
     /// The largest id the instrument echoes correctly.
     pub const MAX: u16 = 32767;
+    /// The id [`TransactionId::MAX`], whose successor is 1.
+    pub const MAX_ID: Self = Self(Self::MAX);
 
     /// An id, or `None` above [`TransactionId::MAX`].
     pub const fn new(id: u16) -> Option<Self> {

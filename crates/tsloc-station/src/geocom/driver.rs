@@ -1,0 +1,432 @@
+//! The GeoCOM driver: a short loop around the codec, generic over `embedded_io::{Read, Write}`.
+//!
+//! Every request carries a fresh transaction id; a reply with another id (a late answer to an
+//! earlier, timed-out request) is drained, never taken as the answer. Lines that are not GeoCOM
+//! replies (noise on the line) are skipped. A transport read that fails with
+//! `ErrorKind::TimedOut` is [`DriverError::Timeout`]; the driver stays usable afterwards.
+
+use embedded_io::{ErrorKind, Read, Write};
+
+use crate::framer::{Framed, LineFramer};
+use crate::geocom::codes::{Quality, Severity, lookup, severity};
+use crate::geocom::reply::{Reply, ReplyError, ReplyErrorKind, parse_reply};
+use crate::geocom::request::{EncodeError, Framing, Param, Request, TransactionId, encode_request};
+use crate::station::{
+    Capabilities, Generation, InstrumentInfo, Observation, SearchWindow, Target, TotalStation,
+    Version,
+};
+
+/// Longest reply line accepted.
+pub const MAX_LINE: usize = 512;
+
+/// Per-command read timeouts, milliseconds (positioning and search take seconds).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub struct Timeouts {
+    /// Ordinary queries.
+    pub default_ms: u32,
+    /// Motorised positioning.
+    pub positioning_ms: u32,
+    /// ATR fine-adjust (the instrument's own limit is 5 s).
+    pub fine_adjust_ms: u32,
+    /// Distance measurement.
+    pub measure_ms: u32,
+}
+
+impl Default for Timeouts {
+    fn default() -> Self {
+        Self {
+            default_ms: 3_000,
+            positioning_ms: 30_000,
+            fine_adjust_ms: 12_000,
+            measure_ms: 15_000,
+        }
+    }
+}
+
+/// A transport whose read timeout the driver can set per command.
+pub trait SetTimeout {
+    /// Sets the read timeout, milliseconds.
+    fn set_read_timeout(&mut self, ms: u32);
+}
+
+/// Adapts a transport that keeps one timeout of its own.
+#[derive(Debug)]
+pub struct FixedTimeout<T>(pub T);
+
+impl<T> SetTimeout for FixedTimeout<T> {
+    fn set_read_timeout(&mut self, _ms: u32) {}
+}
+impl<T: embedded_io::ErrorType> embedded_io::ErrorType for FixedTimeout<T> {
+    type Error = T::Error;
+}
+impl<T: Read> Read for FixedTimeout<T> {
+    fn read(&mut self, buf: &mut [u8]) -> Result<usize, Self::Error> {
+        self.0.read(buf)
+    }
+}
+impl<T: Write> Write for FixedTimeout<T> {
+    fn write(&mut self, buf: &[u8]) -> Result<usize, Self::Error> {
+        self.0.write(buf)
+    }
+    fn flush(&mut self) -> Result<(), Self::Error> {
+        self.0.flush()
+    }
+}
+
+/// What went wrong talking GeoCOM.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+#[non_exhaustive]
+pub enum DriverError<E> {
+    /// The transport failed.
+    Io(E),
+    /// No reply within the command's timeout.
+    Timeout {
+        /// The RPC waited for.
+        rpc: u16,
+    },
+    /// The transport was closed.
+    Closed,
+    /// The request could not be encoded.
+    Encode(EncodeError),
+    /// A reply was malformed (what, and at which byte).
+    Reply(ReplyError),
+    /// A reply line was longer than [`MAX_LINE`].
+    LineTooLong,
+    /// The communication layer reported an error (COM_RC).
+    Com {
+        /// The RPC.
+        rpc: u16,
+        /// The COM return code.
+        code: u16,
+    },
+    /// The instrument refused the call (an error return code).
+    Instrument {
+        /// The RPC.
+        rpc: u16,
+        /// The return code.
+        code: u16,
+    },
+}
+
+impl<E: core::fmt::Debug> core::fmt::Display for DriverError<E> {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        let name = |code: u16| lookup(code).map_or("unknown code", |c| c.name);
+        match self {
+            DriverError::Io(e) => write!(f, "transport error: {e:?}"),
+            DriverError::Timeout { rpc } => write!(f, "no reply to RPC {rpc} within the timeout"),
+            DriverError::Closed => write!(f, "transport closed"),
+            DriverError::Encode(e) => write!(f, "{e}"),
+            DriverError::Reply(e) => write!(f, "malformed reply: {e}"),
+            DriverError::LineTooLong => write!(f, "reply line longer than {MAX_LINE} bytes"),
+            DriverError::Com { rpc, code } => {
+                write!(f, "RPC {rpc}: communication error {code} ({})", name(*code))
+            }
+            DriverError::Instrument { rpc, code } => {
+                write!(f, "RPC {rpc}: instrument error {code} ({})", name(*code))
+            }
+        }
+    }
+}
+
+impl<E: core::fmt::Debug> core::error::Error for DriverError<E> {}
+
+/// A GeoCOM instrument on a transport.
+#[derive(Debug)]
+pub struct GeoCom<T> {
+    io: T,
+    framer: LineFramer<MAX_LINE>,
+    last_id: TransactionId,
+    framing: Framing,
+    timeouts: Timeouts,
+    drained: u32,
+}
+
+/// RPC numbers used by the driver.
+pub mod rpc {
+    /// COM_NullProc.
+    pub const NULL_PROC: u16 = 0;
+    /// COM_GetSWVersion.
+    pub const GET_GEOCOM_VERSION: u16 = 110;
+    /// CSV_GetInstrumentNo.
+    pub const GET_INSTRUMENT_NO: u16 = 5003;
+    /// CSV_GetInstrumentName.
+    pub const GET_INSTRUMENT_NAME: u16 = 5004;
+    /// CSV_GetSWVersion.
+    pub const GET_FIRMWARE_VERSION: u16 = 5034;
+    /// CSV_GetDeviceConfig.
+    pub const GET_DEVICE_CONFIG: u16 = 5035;
+    /// TMC_DoMeasure.
+    pub const DO_MEASURE: u16 = 2008;
+    /// TMC_GetSimpleMea.
+    pub const GET_SIMPLE_MEA: u16 = 2108;
+    /// AUT_MakePositioning.
+    pub const MAKE_POSITIONING: u16 = 9027;
+    /// AUT_FineAdjust.
+    pub const FINE_ADJUST: u16 = 9037;
+    /// AUT_LockIn.
+    pub const LOCK_IN: u16 = 9013;
+    /// AUS_SetUserLockState.
+    pub const SET_USER_LOCK_STATE: u16 = 18007;
+    /// BAP_SetPrismType.
+    pub const SET_PRISM_TYPE: u16 = 17008;
+    /// BAP_SetTargetType.
+    pub const SET_TARGET_TYPE: u16 = 17021;
+}
+
+impl<T, E> GeoCom<T>
+where
+    T: Read<Error = E> + Write<Error = E> + SetTimeout,
+    E: embedded_io::Error,
+{
+    /// A driver on `io` with the given framing and timeouts.
+    pub fn new(io: T, framing: Framing, timeouts: Timeouts) -> Self {
+        Self {
+            io,
+            framer: LineFramer::new(),
+            last_id: TransactionId::MAX_ID,
+            framing,
+            timeouts,
+            drained: 0,
+        }
+    }
+
+    /// Gives the transport back.
+    pub fn into_inner(self) -> T {
+        self.io
+    }
+
+    /// Late replies with a stale transaction id dropped so far.
+    pub fn drained(&self) -> u32 {
+        self.drained
+    }
+
+    /// Sends one request and waits for its reply; `decode` reads the parameters whatever the
+    /// return code, which is returned beside them. COM errors and error return codes are errors;
+    /// warnings (with data) are not.
+    pub fn call<R>(
+        &mut self,
+        rpc: u16,
+        params: &[Param<'_>],
+        timeout_ms: u32,
+        decode: impl FnOnce(&Reply<'_>) -> Result<R, ReplyError>,
+    ) -> Result<(u16, R), DriverError<E>> {
+        let id = self.last_id.next();
+        self.last_id = id;
+        let mut out = [0u8; 256];
+        let request = Request {
+            rpc,
+            transaction: Some(id),
+            params,
+        };
+        let n = encode_request(&request, &self.framing, &mut out).map_err(DriverError::Encode)?;
+        self.io.set_read_timeout(timeout_ms);
+        self.io
+            .write_all(out.get(..n).unwrap_or(&[]))
+            .map_err(DriverError::Io)?;
+        self.io.flush().map_err(DriverError::Io)?;
+        let mut byte = [0u8; 1];
+        loop {
+            match self.io.read(&mut byte) {
+                Ok(0) => return Err(DriverError::Closed),
+                Ok(_) => {}
+                Err(e) if e.kind() == ErrorKind::TimedOut => {
+                    self.framer.reset();
+                    return Err(DriverError::Timeout { rpc });
+                }
+                Err(e) => return Err(DriverError::Io(e)),
+            }
+            let line = match self.framer.push(byte[0]) {
+                Framed::Pending => continue,
+                Framed::Overflow => return Err(DriverError::LineTooLong),
+                Framed::Line(line) => line,
+            };
+            let reply = match parse_reply(line) {
+                Ok(r) => r,
+                Err(ReplyError {
+                    kind: ReplyErrorKind::WrongPrefix,
+                    ..
+                }) => continue, // noise
+                Err(e) => return Err(DriverError::Reply(e)),
+            };
+            if reply.transaction != id.get() {
+                self.drained = self.drained.saturating_add(1);
+                continue;
+            }
+            if reply.com_rc != 0 {
+                return Err(DriverError::Com {
+                    rpc,
+                    code: reply.com_rc,
+                });
+            }
+            let value = decode(&reply);
+            return match severity(reply.rc) {
+                Severity::Ok | Severity::Data(_) => {
+                    value.map(|v| (reply.rc, v)).map_err(DriverError::Reply)
+                }
+                Severity::Retry | Severity::Error => Err(DriverError::Instrument {
+                    rpc,
+                    code: reply.rc,
+                }),
+            };
+        }
+    }
+
+    fn simple(
+        &mut self,
+        rpc: u16,
+        params: &[Param<'_>],
+        timeout_ms: u32,
+    ) -> Result<(), DriverError<E>> {
+        self.call(rpc, params, timeout_ms, |_| Ok(())).map(|_| ())
+    }
+
+    fn version(&mut self, rpc: u16) -> Result<Version, DriverError<E>> {
+        let t = self.timeouts.default_ms;
+        self.call(rpc, &[], t, |r| {
+            Ok(Version {
+                release: r.param(0)?.long()?,
+                version: r.param(1)?.long()?,
+                subversion: r.param(2)?.long()?,
+            })
+        })
+        .map(|(_, v)| v)
+    }
+}
+
+/// The family from CSV_GetDeviceConfig's device class (GeoComPy's `DeviceClass` numbering).
+pub fn generation_of(device_class: i64) -> Generation {
+    match device_class {
+        0..=8 => Generation::Tps1000,
+        100..=103 => Generation::Tps1100,
+        200..=203 => Generation::Tps1200,
+        300 | 301 => Generation::Ts30,
+        500..=506 | 600..=604 | 650 | 651 => Generation::Viva,
+        _ => Generation::Unknown,
+    }
+}
+
+/// Capabilities from CSV_GetDeviceConfig's bitmask.
+pub fn capabilities_of(mask: i64) -> Capabilities {
+    Capabilities {
+        motorised: mask & 0x4 != 0,
+        atr: mask & 0x8 != 0,
+        reflectorless: mask & 0x400 != 0,
+        power_search: mask & 0x800 != 0,
+    }
+}
+
+impl<T, E> TotalStation for GeoCom<T>
+where
+    T: Read<Error = E> + Write<Error = E> + SetTimeout,
+    E: embedded_io::Error,
+{
+    type Error = DriverError<E>;
+
+    fn identify(&mut self) -> Result<InstrumentInfo, Self::Error> {
+        let t = self.timeouts.default_ms;
+        let (_, name) = self.call(rpc::GET_INSTRUMENT_NAME, &[], t, |r| {
+            let mut buf = [0u8; 128];
+            let s = r.param(0)?.string(&mut buf)?;
+            let mut name = heapless::String::<48>::new();
+            for ch in s.chars() {
+                if name.push(ch).is_err() {
+                    break;
+                }
+            }
+            Ok(name)
+        })?;
+        let (_, serial) = self.call(rpc::GET_INSTRUMENT_NO, &[], t, |r| r.param(0)?.long())?;
+        let protocol = self.version(rpc::GET_GEOCOM_VERSION)?;
+        let firmware = self.version(rpc::GET_FIRMWARE_VERSION)?;
+        let (_, (class, mask)) = self.call(rpc::GET_DEVICE_CONFIG, &[], t, |r| {
+            Ok((r.param(0)?.long()?, r.param(1)?.long()?))
+        })?;
+        Ok(InstrumentInfo {
+            name,
+            serial,
+            firmware,
+            protocol,
+            generation: generation_of(class),
+            capabilities: capabilities_of(mask),
+        })
+    }
+
+    fn set_target(&mut self, target: Target) -> Result<(), Self::Error> {
+        let t = self.timeouts.default_ms;
+        match target {
+            Target::Prism(kind) => {
+                self.simple(rpc::SET_TARGET_TYPE, &[Param::Long(0)], t)?;
+                self.simple(rpc::SET_PRISM_TYPE, &[Param::Long(i64::from(kind))], t)
+            }
+            Target::Reflectorless => self.simple(rpc::SET_TARGET_TYPE, &[Param::Long(1)], t),
+        }
+    }
+
+    fn aim(&mut self, hz: f64, v: f64) -> Result<(), Self::Error> {
+        // Hz, V, positioning mode 0 (normal), ATR mode 0 (position only), dummy 0.
+        let p = [
+            Param::Double(hz),
+            Param::Double(v),
+            Param::Long(0),
+            Param::Long(0),
+            Param::Long(0),
+        ];
+        self.simple(rpc::MAKE_POSITIONING, &p, self.timeouts.positioning_ms)
+    }
+
+    fn acquire(&mut self, window: SearchWindow) -> Result<(), Self::Error> {
+        let p = [
+            Param::Double(window.hz),
+            Param::Double(window.v),
+            Param::Long(0),
+        ];
+        self.simple(rpc::FINE_ADJUST, &p, self.timeouts.fine_adjust_ms)
+    }
+
+    fn set_lock(&mut self, on: bool) -> Result<(), Self::Error> {
+        let t = self.timeouts.default_ms;
+        self.simple(rpc::SET_USER_LOCK_STATE, &[Param::Long(i64::from(on))], t)?;
+        if on {
+            self.simple(rpc::LOCK_IN, &[], self.timeouts.fine_adjust_ms)
+        } else {
+            Ok(())
+        }
+    }
+
+    fn measure(&mut self) -> Result<Observation, Self::Error> {
+        let t = self.timeouts.measure_ms;
+        // TMC_DoMeasure(TMC_DEF_DIST = 1, TMC_AUTO_INC = 1), then TMC_GetSimpleMea(wait, TMC_AUTO_INC).
+        self.simple(rpc::DO_MEASURE, &[Param::Long(1), Param::Long(1)], t)?;
+        let wait = i64::from(t.saturating_sub(1000));
+        let (rc, (hz, v, sd)) = self.call(
+            rpc::GET_SIMPLE_MEA,
+            &[Param::Long(wait), Param::Long(1)],
+            t,
+            |r| {
+                Ok((
+                    r.param(0)?.double()?,
+                    r.param(1)?.double()?,
+                    r.param(2)?.double()?,
+                ))
+            },
+        )?;
+        let quality = match severity(rc) {
+            Severity::Data(q) => q,
+            _ => Quality::Full,
+        };
+        // An angles-only result never carries a (stale) distance.
+        let sd = (quality != Quality::AnglesOnly).then_some(sd);
+        Ok(Observation { hz, v, sd, quality })
+    }
+
+    fn abort(&mut self) -> Result<(), Self::Error> {
+        // TMC_DoMeasure(TMC_CLEAR = 3): stops and clears a running distance measurement.
+        self.simple(
+            rpc::DO_MEASURE,
+            &[Param::Long(3), Param::Long(1)],
+            self.timeouts.default_ms,
+        )
+    }
+}

@@ -1,0 +1,119 @@
+//! The `TotalStation` trait: what a localisation needs from any robotic total station, in SI
+//! units, blocking, with explicit capabilities.
+
+use crate::geocom::Quality;
+
+/// The instrument family, which decides which commands exist.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+#[non_exhaustive]
+pub enum Generation {
+    /// Leica TPS1000.
+    Tps1000,
+    /// Leica TPS1100.
+    Tps1100,
+    /// Leica TPS1200 / TPS1200+.
+    Tps1200,
+    /// Leica TS30 / TM30.
+    Ts30,
+    /// Leica Viva TPS, Nova TS50/MS50, and (by device class, unverified) Captivate TS1x.
+    Viva,
+    /// Not identified.
+    Unknown,
+}
+
+/// What the instrument can do.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub struct Capabilities {
+    /// Motorised: can aim.
+    pub motorised: bool,
+    /// Automatic target recognition: can fine-adjust onto a prism.
+    pub atr: bool,
+    /// Reflectorless distance measurement.
+    pub reflectorless: bool,
+    /// PowerSearch.
+    pub power_search: bool,
+}
+
+/// A release.version.subversion triple.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub struct Version {
+    /// Release.
+    pub release: i64,
+    /// Version.
+    pub version: i64,
+    /// Subversion.
+    pub subversion: i64,
+}
+
+/// Who the instrument is.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct InstrumentInfo {
+    /// Instrument name as it reports it (e.g. `TS16 1" R500`), truncated to 48 bytes.
+    pub name: heapless::String<48>,
+    /// Serial number.
+    pub serial: i64,
+    /// Firmware version.
+    pub firmware: Version,
+    /// Protocol (GeoCOM) version.
+    pub protocol: Version,
+    /// Family.
+    pub generation: Generation,
+    /// Capabilities.
+    pub capabilities: Capabilities,
+}
+
+/// What the instrument should measure to.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+#[non_exhaustive]
+pub enum Target {
+    /// A Leica prism type (BAP_PRISMTYPE: 0 round, 1 mini, 3 360°, 7 mini 360°, …).
+    Prism(u8),
+    /// No reflector.
+    Reflectorless,
+}
+
+/// The angular window of an ATR fine-adjust or search, radians.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SearchWindow {
+    /// Horizontal half-width.
+    pub hz: f64,
+    /// Vertical half-width.
+    pub v: f64,
+}
+
+/// One measurement: angles always, distance when the instrument had one.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Observation {
+    /// Horizontal direction, radians.
+    pub hz: f64,
+    /// Zenith angle, radians.
+    pub v: f64,
+    /// Slope distance, metres; `None` when only angles were measured.
+    pub sd: Option<f64>,
+    /// The quality the instrument attached.
+    pub quality: Quality,
+}
+
+/// A robotic total station.
+pub trait TotalStation {
+    /// The driver's error.
+    type Error;
+    /// Name, serial, firmware, generation, capabilities.
+    fn identify(&mut self) -> Result<InstrumentInfo, Self::Error>;
+    /// Sets the target (prism type or reflectorless).
+    fn set_target(&mut self, target: Target) -> Result<(), Self::Error>;
+    /// Turns the telescope to Hz, V (radians); blocks until positioned.
+    fn aim(&mut self, hz: f64, v: f64) -> Result<(), Self::Error>;
+    /// ATR fine-adjust onto the prism within `window`.
+    fn acquire(&mut self, window: SearchWindow) -> Result<(), Self::Error>;
+    /// Lock (track) the prism on or off.
+    fn set_lock(&mut self, on: bool) -> Result<(), Self::Error>;
+    /// Measures angles and distance once.
+    fn measure(&mut self) -> Result<Observation, Self::Error>;
+    /// Stops a running motion or measurement.
+    fn abort(&mut self) -> Result<(), Self::Error>;
+}

@@ -1,0 +1,269 @@
+//! The GeoCOM driver against a scripted transport that speaks the wire protocol: expected
+//! request lines, canned replies, timeouts. The script fails loudly when the driver writes
+//! something else or leaves expectations unconsumed.
+
+use std::collections::VecDeque;
+
+use tsloc_station::geocom::{
+    DriverError, Framing, GeoCom, Quality, SetTimeout, Timeouts, crc16_arc,
+};
+use tsloc_station::{Generation, SearchWindow, Target, TotalStation};
+
+#[derive(Debug)]
+enum Step {
+    /// The driver must write exactly this line (with CR LF).
+    Expect(&'static str),
+    /// The instrument sends these bytes.
+    Reply(Vec<u8>),
+    /// The transport times out on the next read.
+    Timeout,
+}
+
+type MockError = embedded_io::ErrorKind;
+
+#[derive(Debug)]
+struct Script {
+    steps: VecDeque<Step>,
+    written: Vec<u8>,
+    incoming: VecDeque<u8>,
+    timeouts: Vec<u32>,
+}
+
+impl Script {
+    fn new(steps: Vec<Step>) -> Self {
+        Self {
+            steps: steps.into(),
+            written: Vec::new(),
+            incoming: VecDeque::new(),
+            timeouts: Vec::new(),
+        }
+    }
+}
+
+impl Drop for Script {
+    fn drop(&mut self) {
+        if !std::thread::panicking() {
+            assert!(
+                self.steps.is_empty(),
+                "script left unconsumed: {:?}",
+                self.steps
+            );
+        }
+    }
+}
+
+impl embedded_io::ErrorType for Script {
+    type Error = MockError;
+}
+
+impl embedded_io::Write for Script {
+    fn write(&mut self, buf: &[u8]) -> Result<usize, MockError> {
+        self.written.extend_from_slice(buf);
+        while let Some(end) = self.written.windows(2).position(|w| w == b"\r\n") {
+            let line: Vec<u8> = self.written.drain(..end + 2).collect();
+            match self.steps.pop_front() {
+                Some(Step::Expect(expected)) => {
+                    assert_eq!(
+                        String::from_utf8_lossy(&line),
+                        expected,
+                        "driver wrote something else"
+                    )
+                }
+                other => panic!(
+                    "driver wrote {:?}, script expected {other:?}",
+                    String::from_utf8_lossy(&line)
+                ),
+            }
+        }
+        Ok(buf.len())
+    }
+    fn flush(&mut self) -> Result<(), MockError> {
+        Ok(())
+    }
+}
+
+impl embedded_io::Read for Script {
+    fn read(&mut self, buf: &mut [u8]) -> Result<usize, MockError> {
+        if self.incoming.is_empty() {
+            match self.steps.pop_front() {
+                Some(Step::Reply(bytes)) => self.incoming.extend(bytes),
+                Some(Step::Timeout) => return Err(embedded_io::ErrorKind::TimedOut),
+                Some(other) => panic!("driver read while the script expected {other:?}"),
+                None => return Ok(0),
+            }
+        }
+        let mut n = 0;
+        while n < buf.len() {
+            let Some(b) = self.incoming.pop_front() else {
+                break;
+            };
+            buf[n] = b;
+            n += 1;
+        }
+        Ok(n)
+    }
+}
+
+impl SetTimeout for Script {
+    fn set_read_timeout(&mut self, ms: u32) {
+        self.timeouts.push(ms);
+    }
+}
+
+fn reply(s: &str) -> Step {
+    Step::Reply(format!("{s}\r\n").into_bytes())
+}
+
+fn driver(steps: Vec<Step>) -> GeoCom<Script> {
+    GeoCom::new(Script::new(steps), Framing::default(), Timeouts::default())
+}
+
+#[test]
+fn identify_reads_name_serial_versions_and_device_config() {
+    let mut ts = driver(vec![
+        Step::Expect("%R1Q,5004,1:\r\n"),
+        reply("%R1P,0,1:0,\"TS16 1\\\" R500\""),
+        Step::Expect("%R1Q,5003,2:\r\n"),
+        reply("%R1P,0,2:0,1234567"),
+        Step::Expect("%R1Q,110,3:\r\n"),
+        reply("%R1P,0,3:0,1,50,0"),
+        Step::Expect("%R1Q,5034,4:\r\n"),
+        reply("%R1P,0,4:0,7,20,1"),
+        Step::Expect("%R1Q,5035,5:\r\n"),
+        reply("%R1P,0,5:0,600,3084"),
+    ]);
+    let info = ts.identify().unwrap();
+    assert_eq!(info.name.as_str(), "TS16 1\" R500");
+    assert_eq!(info.serial, 1234567);
+    assert_eq!((info.protocol.release, info.protocol.version), (1, 50));
+    assert_eq!(
+        (
+            info.firmware.release,
+            info.firmware.version,
+            info.firmware.subversion
+        ),
+        (7, 20, 1)
+    );
+    assert_eq!(info.generation, Generation::Viva);
+    // 3084 = 0x0C0C: motorised, ATR, reflectorless, PowerSearch.
+    assert!(info.capabilities.motorised && info.capabilities.atr);
+    assert!(info.capabilities.reflectorless && info.capabilities.power_search);
+}
+
+#[test]
+fn measurement_keeps_the_quality_and_drops_a_stale_distance() {
+    let mut ts = driver(vec![
+        Step::Expect("%R1Q,2008,1:1,1\r\n"),
+        reply("%R1P,0,1:0"),
+        Step::Expect("%R1Q,2108,2:14000,1\r\n"),
+        reply("%R1P,0,2:1283,1.25,1.5,10.3"),
+        Step::Expect("%R1Q,2008,3:1,1\r\n"),
+        reply("%R1P,0,3:0"),
+        Step::Expect("%R1Q,2108,4:14000,1\r\n"),
+        reply("%R1P,0,4:1285,1.25,1.5,10.3"),
+    ]);
+    let full = ts.measure().unwrap();
+    assert_eq!(
+        (full.hz, full.v, full.sd, full.quality),
+        (1.25, 1.5, Some(10.3), Quality::NotFullyCorrected)
+    );
+    let angles = ts.measure().unwrap();
+    assert_eq!((angles.sd, angles.quality), (None, Quality::AnglesOnly));
+    assert_eq!(ts.into_inner().timeouts.as_slice(), [15_000; 4]);
+}
+
+#[test]
+fn a_late_reply_is_drained_and_noise_is_skipped() {
+    let mut ts = driver(vec![
+        Step::Expect("%R1Q,9027,1:1.5,1.6,0,0,0\r\n"),
+        Step::Timeout,
+        Step::Expect("%R1Q,0,2:\r\n"),
+        // The late answer to request 1, then noise, then the answer to request 2.
+        Step::Reply(b"%R1P,0,1:0\r\n\x00\x13garbage\r\n%R1P,0,2:0\r\n".to_vec()),
+    ]);
+    assert_eq!(ts.aim(1.5, 1.6), Err(DriverError::Timeout { rpc: 9027 }));
+    ts.call(0, &[], 1000, |_| Ok(())).unwrap();
+    assert_eq!(ts.drained(), 1);
+    assert_eq!(ts.into_inner().timeouts.as_slice(), [30_000, 1000]);
+}
+
+#[test]
+fn instrument_errors_com_errors_and_bad_crc_are_typed() {
+    let mut ts = driver(vec![
+        Step::Expect("%R1Q,9037,1:0.1,0.1,0\r\n"),
+        reply("%R1P,0,1:8710"),
+        Step::Expect("%R1Q,5004,2:\r\n"),
+        reply("%R1P,3081,2:0"),
+        Step::Expect("%R1Q,5003,3:\r\n"),
+        reply("%R1P,0,3,12345:0,1"),
+        Step::Expect("%R1Q,5003,4:\r\n"),
+        Step::Reply(b"%R1P,0,4:0,1".to_vec()),
+    ]);
+    let err = ts.acquire(SearchWindow { hz: 0.1, v: 0.1 }).unwrap_err();
+    assert_eq!(
+        err,
+        DriverError::Instrument {
+            rpc: 9037,
+            code: 8710
+        }
+    );
+    assert_eq!(
+        err.to_string(),
+        "RPC 9037: instrument error 8710 (AUT_NO_TARGET)"
+    );
+    assert_eq!(
+        ts.identify().unwrap_err(),
+        DriverError::Com {
+            rpc: 5004,
+            code: 3081
+        }
+    );
+    let crc = ts.call(5003, &[], 100, |r| r.param(0)?.long()).unwrap_err();
+    assert!(
+        matches!(crc, DriverError::Reply(e) if e.offset == 9 && matches!(e.kind, tsloc_station::geocom::ReplyErrorKind::CrcMismatch { received: 12345, .. })),
+        "{crc:?}"
+    );
+    // A reply cut off and then silence: the transport closes.
+    assert_eq!(
+        ts.call(5003, &[], 100, |r| r.param(0)?.long()).unwrap_err(),
+        DriverError::Closed
+    );
+}
+
+#[test]
+fn target_lock_and_crc_framing() {
+    let crc_line = |text: &str| {
+        let (head, tail) = text.split_once(':').unwrap();
+        let crc = crc16_arc(text.as_bytes());
+        format!("{head},{crc}:{tail}\r\n")
+    };
+    let lines: Vec<String> = [
+        "%R1Q,17021,1:0",
+        "%R1Q,17008,2:3",
+        "%R1Q,18007,3:1",
+        "%R1Q,9013,4:",
+    ]
+    .iter()
+    .map(|t| crc_line(t))
+    .collect();
+    let leak = |s: String| -> &'static str { Box::leak(s.into_boxed_str()) };
+    let mut steps = Vec::new();
+    for (i, l) in lines.into_iter().enumerate() {
+        steps.push(Step::Expect(leak(format!("\n{l}"))));
+        steps.push(Step::Reply(
+            crc_line(&format!("%R1P,0,{}:0", i + 1)).into_bytes(),
+        ));
+    }
+    let script = Script::new(steps);
+    let mut ts = GeoCom::new(
+        script,
+        Framing {
+            leading_lf: true,
+            crc: true,
+            double_digits: 15,
+        },
+        Timeouts::default(),
+    );
+    ts.set_target(Target::Prism(3)).unwrap();
+    ts.set_lock(true).unwrap();
+}
