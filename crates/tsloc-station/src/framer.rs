@@ -63,6 +63,11 @@ impl<const N: usize> LineFramer<N> {
         Framed::Pending
     }
 
+    /// The line most recently returned by [`LineFramer::push`] (empty if none is complete).
+    pub fn last_line(&self) -> &[u8] {
+        if self.complete { &self.buf } else { &[] }
+    }
+
     /// Bytes of an unterminated line waiting for its end (empty right after a line).
     pub fn pending(&self) -> &[u8] {
         if self.complete || self.overflowed {

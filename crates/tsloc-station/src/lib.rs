@@ -10,11 +10,12 @@
 //! * [`gsi`]: Leica GSI-8 and GSI-16 words and blocks, with whole-buffer and streaming readers.
 //! * [`framer`]: a fixed-buffer line framer for CR LF, LF and CR-only streams.
 //!
+//! * [`gsi::GsiOnline`]: the GSI Online driver; [`sokkia::SokkiaSet`]: the Sokkia SET
+//!   measurement protocol with its byte-sum checksum.
 //! * [`TotalStation`]: the trait every driver implements; [`geocom::GeoCom`] is the GeoCOM
 //!   driver over `embedded_io::{Read, Write}`.
 //!
-//! In progress (the total-station issue): GSI Online, a non-Leica protocol and their drivers,
-//! host transports and traces.
+//! In progress (the total-station issue): host transports (serial, TCP) and traces.
 #![no_std]
 #![cfg_attr(
     not(test),
@@ -24,8 +25,11 @@
 pub mod framer;
 pub mod geocom;
 pub mod gsi;
+pub mod link;
+pub mod sokkia;
 pub mod station;
 
+pub use link::{FixedTimeout, LineLink, LinkError, ProtocolError, SetTimeout};
 pub use station::{
     Capabilities, Generation, InstrumentInfo, Observation, SearchWindow, Target, TotalStation,
     Version,

@@ -5,19 +5,16 @@
 //! replies (noise on the line) are skipped. A transport read that fails with
 //! `ErrorKind::TimedOut` is [`DriverError::Timeout`]; the driver stays usable afterwards.
 
-use embedded_io::{ErrorKind, Read, Write};
+use embedded_io::{Read, Write};
 
-use crate::framer::{Framed, LineFramer};
 use crate::geocom::codes::{Quality, Severity, lookup, severity};
 use crate::geocom::reply::{Reply, ReplyError, ReplyErrorKind, parse_reply};
 use crate::geocom::request::{EncodeError, Framing, Param, Request, TransactionId, encode_request};
+use crate::link::{LineLink, LinkError, MAX_LINE, SetTimeout};
 use crate::station::{
     Capabilities, Generation, InstrumentInfo, Observation, SearchWindow, Target, TotalStation,
     Version,
 };
-
-/// Longest reply line accepted.
-pub const MAX_LINE: usize = 512;
 
 /// Per-command read timeouts, milliseconds (positioning and search take seconds).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -41,36 +38,6 @@ impl Default for Timeouts {
             fine_adjust_ms: 12_000,
             measure_ms: 15_000,
         }
-    }
-}
-
-/// A transport whose read timeout the driver can set per command.
-pub trait SetTimeout {
-    /// Sets the read timeout, milliseconds.
-    fn set_read_timeout(&mut self, ms: u32);
-}
-
-/// Adapts a transport that keeps one timeout of its own.
-#[derive(Debug)]
-pub struct FixedTimeout<T>(pub T);
-
-impl<T> SetTimeout for FixedTimeout<T> {
-    fn set_read_timeout(&mut self, _ms: u32) {}
-}
-impl<T: embedded_io::ErrorType> embedded_io::ErrorType for FixedTimeout<T> {
-    type Error = T::Error;
-}
-impl<T: Read> Read for FixedTimeout<T> {
-    fn read(&mut self, buf: &mut [u8]) -> Result<usize, Self::Error> {
-        self.0.read(buf)
-    }
-}
-impl<T: Write> Write for FixedTimeout<T> {
-    fn write(&mut self, buf: &[u8]) -> Result<usize, Self::Error> {
-        self.0.write(buf)
-    }
-    fn flush(&mut self) -> Result<(), Self::Error> {
-        self.0.flush()
     }
 }
 
@@ -132,11 +99,21 @@ impl<E: core::fmt::Debug> core::fmt::Display for DriverError<E> {
 
 impl<E: core::fmt::Debug> core::error::Error for DriverError<E> {}
 
+impl<E> DriverError<E> {
+    fn from_link(e: LinkError<E>, rpc: u16) -> Self {
+        match e {
+            LinkError::Io(e) => DriverError::Io(e),
+            LinkError::Timeout => DriverError::Timeout { rpc },
+            LinkError::Closed => DriverError::Closed,
+            LinkError::LineTooLong => DriverError::LineTooLong,
+        }
+    }
+}
+
 /// A GeoCOM instrument on a transport.
 #[derive(Debug)]
 pub struct GeoCom<T> {
-    io: T,
-    framer: LineFramer<MAX_LINE>,
+    link: LineLink<T>,
     last_id: TransactionId,
     framing: Framing,
     timeouts: Timeouts,
@@ -183,8 +160,7 @@ where
     /// A driver on `io` with the given framing and timeouts.
     pub fn new(io: T, framing: Framing, timeouts: Timeouts) -> Self {
         Self {
-            io,
-            framer: LineFramer::new(),
+            link: LineLink::new(io),
             last_id: TransactionId::MAX_ID,
             framing,
             timeouts,
@@ -194,7 +170,7 @@ where
 
     /// Gives the transport back.
     pub fn into_inner(self) -> T {
-        self.io
+        self.link.into_inner()
     }
 
     /// Late replies with a stale transaction id dropped so far.
@@ -221,27 +197,14 @@ where
             params,
         };
         let n = encode_request(&request, &self.framing, &mut out).map_err(DriverError::Encode)?;
-        self.io.set_read_timeout(timeout_ms);
-        self.io
-            .write_all(out.get(..n).unwrap_or(&[]))
-            .map_err(DriverError::Io)?;
-        self.io.flush().map_err(DriverError::Io)?;
-        let mut byte = [0u8; 1];
+        self.link
+            .send(out.get(..n).unwrap_or(&[]), timeout_ms)
+            .map_err(|e| DriverError::from_link(e, rpc))?;
         loop {
-            match self.io.read(&mut byte) {
-                Ok(0) => return Err(DriverError::Closed),
-                Ok(_) => {}
-                Err(e) if e.kind() == ErrorKind::TimedOut => {
-                    self.framer.reset();
-                    return Err(DriverError::Timeout { rpc });
-                }
-                Err(e) => return Err(DriverError::Io(e)),
-            }
-            let line = match self.framer.push(byte[0]) {
-                Framed::Pending => continue,
-                Framed::Overflow => return Err(DriverError::LineTooLong),
-                Framed::Line(line) => line,
-            };
+            let line = self
+                .link
+                .read_line()
+                .map_err(|e| DriverError::from_link(e, rpc))?;
             let reply = match parse_reply(line) {
                 Ok(r) => r,
                 Err(ReplyError {

@@ -1,7 +1,9 @@
-//! Leica GSI-8 and GSI-16 data: words, blocks, readers.
+//! Leica GSI-8 and GSI-16 data (words, blocks, readers) and the GSI Online driver.
 
 pub mod block;
+pub mod online;
 pub mod word;
 
 pub use block::{Block, BlockReader, GsiError, GsiErrorKind, blocks};
+pub use online::{GsiOnline, OnlineReply, OnlineTimeouts, parse_online_reply};
 pub use word::{FOOT, UnitCode, Value, Word, WordError, parse_word};

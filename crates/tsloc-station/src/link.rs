@@ -1,0 +1,181 @@
+//! A line-oriented link over an `embedded_io` transport: send a request, read reply lines.
+//! Shared by every line protocol's driver.
+
+use embedded_io::{ErrorKind, Read, Write};
+
+use crate::framer::{Framed, LineFramer};
+
+/// Longest reply line accepted.
+pub const MAX_LINE: usize = 512;
+
+/// A transport whose read timeout a driver can set per command.
+pub trait SetTimeout {
+    /// Sets the read timeout, milliseconds.
+    fn set_read_timeout(&mut self, ms: u32);
+}
+
+/// Adapts a transport that keeps one timeout of its own.
+#[derive(Debug)]
+pub struct FixedTimeout<T>(pub T);
+
+impl<T> SetTimeout for FixedTimeout<T> {
+    fn set_read_timeout(&mut self, _ms: u32) {}
+}
+impl<T: embedded_io::ErrorType> embedded_io::ErrorType for FixedTimeout<T> {
+    type Error = T::Error;
+}
+impl<T: Read> Read for FixedTimeout<T> {
+    fn read(&mut self, buf: &mut [u8]) -> Result<usize, Self::Error> {
+        self.0.read(buf)
+    }
+}
+impl<T: Write> Write for FixedTimeout<T> {
+    fn write(&mut self, buf: &[u8]) -> Result<usize, Self::Error> {
+        self.0.write(buf)
+    }
+    fn flush(&mut self) -> Result<(), Self::Error> {
+        self.0.flush()
+    }
+}
+
+/// Why no line arrived.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub enum LinkError<E> {
+    /// The transport failed.
+    Io(E),
+    /// The read timed out.
+    Timeout,
+    /// The transport was closed (read returned 0).
+    Closed,
+    /// A line was longer than [`MAX_LINE`].
+    LineTooLong,
+}
+
+/// The link: a transport and a line framer.
+#[derive(Debug)]
+pub struct LineLink<T> {
+    io: T,
+    framer: LineFramer<MAX_LINE>,
+}
+
+impl<T, E> LineLink<T>
+where
+    T: Read<Error = E> + Write<Error = E> + SetTimeout,
+    E: embedded_io::Error,
+{
+    /// A link on `io`.
+    pub fn new(io: T) -> Self {
+        Self {
+            io,
+            framer: LineFramer::new(),
+        }
+    }
+
+    /// Gives the transport back.
+    pub fn into_inner(self) -> T {
+        self.io
+    }
+
+    /// Sets the read timeout and writes `bytes` completely.
+    pub fn send(&mut self, bytes: &[u8], timeout_ms: u32) -> Result<(), LinkError<E>> {
+        self.io.set_read_timeout(timeout_ms);
+        self.io.write_all(bytes).map_err(LinkError::Io)?;
+        self.io.flush().map_err(LinkError::Io)
+    }
+
+    /// Reads until a complete line (CR LF, LF or CR); after a timeout the partial line is
+    /// dropped so the next exchange starts clean.
+    pub fn read_line(&mut self) -> Result<&[u8], LinkError<E>> {
+        let mut byte = [0u8; 1];
+        loop {
+            match self.io.read(&mut byte) {
+                Ok(0) => return Err(LinkError::Closed),
+                Ok(_) => {}
+                Err(e) if e.kind() == ErrorKind::TimedOut => {
+                    self.framer.reset();
+                    return Err(LinkError::Timeout);
+                }
+                Err(e) => return Err(LinkError::Io(e)),
+            }
+            // Two-step borrow: decide on the framed result first, then hand out the line.
+            match self.framer.push(byte[0]) {
+                Framed::Pending => {}
+                Framed::Overflow => return Err(LinkError::LineTooLong),
+                Framed::Line(_) => break,
+            }
+        }
+        Ok(self.framer.last_line())
+    }
+}
+
+/// What went wrong in one exchange of a simple line protocol (GSI Online, Sokkia SET).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+#[non_exhaustive]
+pub enum ProtocolError<E> {
+    /// The link failed (transport error, timeout, closed, overlong line).
+    Link(LinkError<E>),
+    /// The protocol has no command for this operation.
+    Unsupported {
+        /// The operation asked for.
+        operation: &'static str,
+    },
+    /// The instrument answered with an error code (GSI Online `@Ennn`, Sokkia `E`).
+    Refused {
+        /// The code (0 when the protocol gives none).
+        code: u16,
+    },
+    /// The instrument answered with a warning (`@Wnnn`) where data was expected.
+    Warning {
+        /// The code.
+        code: u16,
+    },
+    /// The reply could not be read; `offset` is the byte in the line.
+    Malformed {
+        /// Zero-based byte offset.
+        offset: usize,
+    },
+    /// The reply's checksum does not match its text.
+    Checksum {
+        /// The checksum on the wire.
+        received: u16,
+        /// The checksum of the text.
+        computed: u16,
+    },
+}
+
+impl<E: core::fmt::Debug> core::fmt::Display for ProtocolError<E> {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        match self {
+            ProtocolError::Link(LinkError::Io(e)) => write!(f, "transport error: {e:?}"),
+            ProtocolError::Link(LinkError::Timeout) => write!(f, "no reply within the timeout"),
+            ProtocolError::Link(LinkError::Closed) => write!(f, "transport closed"),
+            ProtocolError::Link(LinkError::LineTooLong) => {
+                write!(f, "reply line longer than {MAX_LINE} bytes")
+            }
+            ProtocolError::Unsupported { operation } => {
+                write!(f, "the protocol cannot {operation}")
+            }
+            ProtocolError::Refused { code } => write!(f, "instrument error {code}"),
+            ProtocolError::Warning { code } => {
+                write!(f, "instrument warning {code} instead of data")
+            }
+            ProtocolError::Malformed { offset } => write!(f, "malformed reply at byte {offset}"),
+            ProtocolError::Checksum { received, computed } => {
+                write!(
+                    f,
+                    "checksum mismatch: received {received:#x}, computed {computed:#x}"
+                )
+            }
+        }
+    }
+}
+
+impl<E: core::fmt::Debug> core::error::Error for ProtocolError<E> {}
+
+impl<E> From<LinkError<E>> for ProtocolError<E> {
+    fn from(e: LinkError<E>) -> Self {
+        ProtocolError::Link(e)
+    }
+}
