@@ -15,7 +15,8 @@
 //! * [`TotalStation`]: the trait every driver implements; [`geocom::GeoCom`] is the GeoCOM
 //!   driver over `embedded_io::{Read, Write}`.
 //!
-//! In progress (the total-station issue): host transports (serial, TCP) and traces.
+//! * [`host`] (feature `std`): serial (serialport crate) and TCP transports, trace recording and
+//!   replay.
 #![no_std]
 #![cfg_attr(
     not(test),
@@ -25,6 +26,8 @@
 pub mod framer;
 pub mod geocom;
 pub mod gsi;
+#[cfg(feature = "std")]
+pub mod host;
 pub mod link;
 pub mod sokkia;
 pub mod station;

@@ -52,11 +52,17 @@ pub enum LinkError<E> {
     LineTooLong,
 }
 
-/// The link: a transport and a line framer.
+/// Bytes read from the transport at a time.
+const RX_CHUNK: usize = 64;
+
+/// The link: a transport, a receive buffer and a line framer.
 #[derive(Debug)]
 pub struct LineLink<T> {
     io: T,
     framer: LineFramer<MAX_LINE>,
+    rx: [u8; RX_CHUNK],
+    rx_len: usize,
+    rx_pos: usize,
 }
 
 impl<T, E> LineLink<T>
@@ -69,6 +75,9 @@ where
         Self {
             io,
             framer: LineFramer::new(),
+            rx: [0; RX_CHUNK],
+            rx_len: 0,
+            rx_pos: 0,
         }
     }
 
@@ -87,19 +96,26 @@ where
     /// Reads until a complete line (CR LF, LF or CR); after a timeout the partial line is
     /// dropped so the next exchange starts clean.
     pub fn read_line(&mut self) -> Result<&[u8], LinkError<E>> {
-        let mut byte = [0u8; 1];
         loop {
-            match self.io.read(&mut byte) {
-                Ok(0) => return Err(LinkError::Closed),
-                Ok(_) => {}
-                Err(e) if e.kind() == ErrorKind::TimedOut => {
-                    self.framer.reset();
-                    return Err(LinkError::Timeout);
+            if self.rx_pos >= self.rx_len {
+                self.rx_pos = 0;
+                self.rx_len = 0;
+                match self.io.read(&mut self.rx) {
+                    Ok(0) => return Err(LinkError::Closed),
+                    Ok(n) => self.rx_len = n.min(RX_CHUNK),
+                    Err(e) if e.kind() == ErrorKind::TimedOut => {
+                        self.framer.reset();
+                        return Err(LinkError::Timeout);
+                    }
+                    Err(e) => return Err(LinkError::Io(e)),
                 }
-                Err(e) => return Err(LinkError::Io(e)),
             }
+            let Some(&byte) = self.rx.get(self.rx_pos) else {
+                continue;
+            };
+            self.rx_pos += 1;
             // Two-step borrow: decide on the framed result first, then hand out the line.
-            match self.framer.push(byte[0]) {
+            match self.framer.push(byte) {
                 Framed::Pending => {}
                 Framed::Overflow => return Err(LinkError::LineTooLong),
                 Framed::Line(_) => break,

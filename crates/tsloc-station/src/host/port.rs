@@ -1,0 +1,179 @@
+//! Host transports: a serial port (serialport crate, no libudev) or a TCP socket (Bluetooth and
+//! Wi-Fi bridges), adapted to `embedded_io` with `embedded-io-adapters`, with per-command read
+//! timeouts.
+
+extern crate std;
+
+use std::boxed::Box;
+use std::io;
+use std::net::TcpStream;
+use std::string::String;
+use std::time::Duration;
+
+use embedded_io_adapters::std::FromStd;
+
+use crate::link::SetTimeout;
+
+/// Serial line settings.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct SerialSettings {
+    /// Baud rate (default 19200).
+    pub baud: u32,
+    /// Data bits, 5..=8 (default 8).
+    pub data_bits: u8,
+    /// Parity (default none).
+    pub parity: Parity,
+    /// Stop bits, 1 or 2 (default 1).
+    pub stop_bits: u8,
+}
+
+/// Serial parity.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Parity {
+    /// None.
+    None,
+    /// Even.
+    Even,
+    /// Odd.
+    Odd,
+}
+
+impl Default for SerialSettings {
+    fn default() -> Self {
+        Self {
+            baud: 19_200,
+            data_bits: 8,
+            parity: Parity::None,
+            stop_bits: 1,
+        }
+    }
+}
+
+enum Inner {
+    Serial(FromStd<Box<dyn serialport::SerialPort>>),
+    Tcp(FromStd<TcpStream>),
+}
+
+/// An open host port.
+pub struct HostPort {
+    inner: Inner,
+    name: String,
+}
+
+impl core::fmt::Debug for HostPort {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        f.debug_struct("HostPort")
+            .field("name", &self.name)
+            .finish()
+    }
+}
+
+fn invalid(msg: std::string::String) -> io::Error {
+    io::Error::new(io::ErrorKind::InvalidInput, msg)
+}
+
+impl HostPort {
+    /// Opens `spec`: a serial device path, or `tcp:HOST:PORT`.
+    pub fn open(spec: &str, settings: &SerialSettings, timeout: Duration) -> io::Result<Self> {
+        if let Some(addr) = spec.strip_prefix("tcp:") {
+            let stream = TcpStream::connect(addr)?;
+            stream.set_read_timeout(Some(timeout))?;
+            stream.set_nodelay(true)?;
+            return Ok(Self {
+                inner: Inner::Tcp(FromStd::new(stream)),
+                name: spec.into(),
+            });
+        }
+        let data_bits = match settings.data_bits {
+            5 => serialport::DataBits::Five,
+            6 => serialport::DataBits::Six,
+            7 => serialport::DataBits::Seven,
+            8 => serialport::DataBits::Eight,
+            n => return Err(invalid(std::format!("data bits must be 5 to 8, not {n}"))),
+        };
+        let stop_bits = match settings.stop_bits {
+            1 => serialport::StopBits::One,
+            2 => serialport::StopBits::Two,
+            n => return Err(invalid(std::format!("stop bits must be 1 or 2, not {n}"))),
+        };
+        let parity = match settings.parity {
+            Parity::None => serialport::Parity::None,
+            Parity::Even => serialport::Parity::Even,
+            Parity::Odd => serialport::Parity::Odd,
+        };
+        let port = serialport::new(spec, settings.baud)
+            .data_bits(data_bits)
+            .stop_bits(stop_bits)
+            .parity(parity)
+            .timeout(timeout)
+            .open()
+            .map_err(io::Error::from)?;
+        Ok(Self::from_serial(port, spec))
+    }
+
+    /// Wraps an already open serial port (for example one end of a pseudo-terminal pair).
+    pub fn from_serial(port: Box<dyn serialport::SerialPort>, name: &str) -> Self {
+        Self {
+            inner: Inner::Serial(FromStd::new(port)),
+            name: name.into(),
+        }
+    }
+
+    /// The port's name as opened.
+    pub fn name(&self) -> &str {
+        &self.name
+    }
+}
+
+impl SetTimeout for HostPort {
+    fn set_read_timeout(&mut self, ms: u32) {
+        let d = Duration::from_millis(u64::from(ms.max(1)));
+        match &mut self.inner {
+            Inner::Serial(p) => {
+                let _ = p.inner_mut().set_timeout(d);
+            }
+            Inner::Tcp(s) => {
+                let _ = s.inner_mut().set_read_timeout(Some(d));
+            }
+        }
+    }
+}
+
+impl embedded_io::ErrorType for HostPort {
+    type Error = io::Error;
+}
+
+/// A socket read timeout surfaces as `WouldBlock` on Unix: it is a timeout.
+fn timeout_kind(e: io::Error) -> io::Error {
+    if e.kind() == io::ErrorKind::WouldBlock {
+        io::Error::new(io::ErrorKind::TimedOut, e)
+    } else {
+        e
+    }
+}
+
+impl embedded_io::Read for HostPort {
+    fn read(&mut self, buf: &mut [u8]) -> Result<usize, io::Error> {
+        match &mut self.inner {
+            Inner::Serial(p) => p.read(buf),
+            Inner::Tcp(s) => s.read(buf),
+        }
+        .map_err(timeout_kind)
+    }
+}
+
+impl embedded_io::Write for HostPort {
+    fn write(&mut self, buf: &[u8]) -> Result<usize, io::Error> {
+        match &mut self.inner {
+            Inner::Serial(p) => p.write(buf),
+            Inner::Tcp(s) => s.write(buf),
+        }
+    }
+
+    fn flush(&mut self) -> Result<(), io::Error> {
+        match &mut self.inner {
+            Inner::Serial(p) => p.flush(),
+            Inner::Tcp(s) => s.flush(),
+        }
+    }
+}

@@ -1,0 +1,77 @@
+//! Golden replay of every recorded trace in fixtures/ through its driver, at every chunk size
+//! 1..=64: the decoded results must not change; a driver that writes something else fails.
+
+use std::path::PathBuf;
+
+use tsloc_station::geocom::{DriverError, Framing, GeoCom, Quality, Timeouts};
+use tsloc_station::host::{Replay, ReplayError, parse_trace};
+use tsloc_station::{Generation, TotalStation};
+
+fn fixture(name: &str) -> Vec<tsloc_station::host::TraceRecord> {
+    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("../../fixtures")
+        .join(name);
+    let text = std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    parse_trace(&text).unwrap()
+}
+
+#[test]
+fn geocom_identify_measure_replays_identically_at_every_chunk_size() {
+    let records = fixture("geocom-pty-identify-measure.trace");
+    for chunk in 1..=64 {
+        let mut ts = GeoCom::new(
+            Replay::new(records.clone(), chunk),
+            Framing::default(),
+            Timeouts::default(),
+        );
+        let info = ts
+            .identify()
+            .unwrap_or_else(|e| panic!("chunk {chunk}: {e}"));
+        assert_eq!(info.name.as_str(), "TS16 1\" R500", "chunk {chunk}");
+        assert_eq!((info.serial, info.generation), (1234567, Generation::Viva));
+        assert_eq!(
+            (
+                info.firmware.release,
+                info.firmware.version,
+                info.firmware.subversion
+            ),
+            (7, 20, 1)
+        );
+        let o = ts.measure().unwrap();
+        assert_eq!(
+            (o.hz, o.v, o.sd, o.quality),
+            (1.25, 1.5, Some(10.3), Quality::Full),
+            "chunk {chunk}"
+        );
+        assert!(
+            ts.into_inner().is_finished(),
+            "chunk {chunk}: trace not fully played"
+        );
+    }
+}
+
+#[test]
+fn a_driver_that_writes_something_else_fails_loudly() {
+    let records = fixture("geocom-pty-identify-measure.trace");
+    let mut ts = GeoCom::new(
+        Replay::new(records, 7),
+        Framing {
+            crc: true,
+            ..Framing::default()
+        },
+        Timeouts::default(),
+    );
+    let err = ts.identify().unwrap_err();
+    assert!(
+        matches!(
+            err,
+            DriverError::Io(ReplayError::WriteMismatch {
+                record: 0,
+                offset: 11,
+                expected: b':',
+                got: b','
+            })
+        ),
+        "{err:?}"
+    );
+}

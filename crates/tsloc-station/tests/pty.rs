@@ -1,0 +1,131 @@
+//! The drivers through the real serialport crate over a pseudo-terminal pair, against a
+//! device thread on the other end that speaks GeoCOM; and a recorded trace of the same exchange.
+
+use std::io::{BufRead, BufReader, Write};
+use std::thread;
+use std::time::Duration;
+
+use serialport::{SerialPort, TTYPort};
+use tsloc_station::geocom::{DriverError, Framing, GeoCom, Timeouts, parse_request};
+use tsloc_station::host::{HostPort, Recorder, parse_trace};
+use tsloc_station::{Generation, TotalStation};
+
+/// A GeoCOM device on the master end: answers by RPC, ignores RPC 9999 (to provoke a timeout).
+fn device(mut master: TTYPort) -> thread::JoinHandle<usize> {
+    master
+        .set_timeout(Duration::from_millis(100))
+        .expect("master timeout");
+    thread::spawn(move || {
+        let mut writer = master.try_clone_native().expect("clone master");
+        let mut reader = BufReader::new(master);
+        let mut served = 0;
+        let mut line = Vec::new();
+        loop {
+            if line.ends_with(b"\n") {
+                line.clear();
+            }
+            match reader.read_until(b'\n', &mut line) {
+                Ok(0) => return served,
+                Ok(_) => {}
+                Err(e) if e.kind() == std::io::ErrorKind::TimedOut => {
+                    // Keep a partial line; stop once the driver's end is gone.
+                    if writer.bytes_to_read().is_err() {
+                        return served;
+                    }
+                    continue;
+                }
+                Err(_) => return served,
+            }
+            if !line.ends_with(b"\n") {
+                continue;
+            }
+            let Ok(req) = parse_request(&line) else {
+                continue;
+            };
+            let id = req.transaction.unwrap_or(0);
+            let body = match req.rpc {
+                5004 => "0,\"TS16 1\\\" R500\"".to_string(),
+                5003 => "0,1234567".to_string(),
+                110 => "0,1,50,0".to_string(),
+                5034 => "0,7,20,1".to_string(),
+                5035 => "0,600,3084".to_string(),
+                2008 => "0".to_string(),
+                2108 => "0,1.2500000000,1.5000000000,10.3000".to_string(),
+                9999 => continue,
+                _ => "0".to_string(),
+            };
+            let _ = write!(writer, "%R1P,0,{id}:{body}\r\n");
+            let _ = writer.flush();
+            served += 1;
+        }
+    })
+}
+
+fn pair() -> (TTYPort, HostPort) {
+    let (master, slave) = TTYPort::pair().expect("pseudo-terminal pair");
+    let mut slave: Box<dyn SerialPort> = Box::new(slave);
+    slave.set_timeout(Duration::from_millis(2000)).unwrap();
+    (master, HostPort::from_serial(slave, "pty"))
+}
+
+#[test]
+fn geocom_over_a_real_pty_identifies_measures_and_survives_a_timeout() {
+    let (master, port) = pair();
+    let dev = device(master);
+    let mut ts = GeoCom::new(
+        port,
+        Framing::default(),
+        Timeouts {
+            default_ms: 2000,
+            ..Timeouts::default()
+        },
+    );
+    let info = ts.identify().unwrap();
+    assert_eq!(info.name.as_str(), "TS16 1\" R500");
+    assert_eq!(info.generation, Generation::Viva);
+    let o = ts.measure().unwrap();
+    assert_eq!((o.hz, o.v, o.sd), (1.25, 1.5, Some(10.3)));
+    // An RPC the device never answers: a timeout within the configured time, then still usable.
+    let started = std::time::Instant::now();
+    let r = ts.call(9999, &[], 300, |_| Ok(()));
+    assert!(
+        matches!(r, Err(DriverError::Timeout { rpc: 9999 })),
+        "{r:?}"
+    );
+    assert!(started.elapsed() < Duration::from_secs(2));
+    assert_eq!(ts.measure().unwrap().sd, Some(10.3));
+    drop(ts);
+    assert_eq!(dev.join().unwrap(), 9);
+}
+
+#[test]
+fn a_recorded_pty_session_replays() {
+    let (master, port) = pair();
+    let dev = device(master);
+    let mut trace = Vec::new();
+    {
+        let recorder = Recorder::new(port, &mut trace, "pty test session\nsource: tsloc-station tests/pty.rs, scripted GeoCOM device on a pseudo-terminal (not a real instrument)").unwrap();
+        let mut ts = GeoCom::new(recorder, Framing::default(), Timeouts::default());
+        ts.identify().unwrap();
+        ts.measure().unwrap();
+    }
+    let text = String::from_utf8(trace).unwrap();
+    assert!(text.starts_with("# tsloc trace v1\n# pty test session\n# source: "));
+    // `TSLOC_WRITE_FIXTURES=1 cargo test -p tsloc-station --test pty` refreshes the fixture.
+    if std::env::var_os("TSLOC_WRITE_FIXTURES").is_some() {
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("../../fixtures/geocom-pty-identify-measure.trace");
+        std::fs::write(path, &text).unwrap();
+    }
+    let records = parse_trace(&text).unwrap();
+    assert!(records.len() >= 14, "{text}");
+    // Replay the same session through a fresh driver at several chunk sizes.
+    for chunk in [1, 5, 64] {
+        let replay = tsloc_station::host::Replay::new(records.clone(), chunk);
+        let mut ts = GeoCom::new(replay, Framing::default(), Timeouts::default());
+        assert_eq!(ts.identify().unwrap().serial, 1234567);
+        assert_eq!(ts.measure().unwrap().sd, Some(10.3));
+        assert!(ts.into_inner().is_finished());
+    }
+    drop(dev);
+}
