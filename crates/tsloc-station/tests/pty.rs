@@ -6,16 +6,18 @@ use std::thread;
 use std::time::Duration;
 
 use serialport::{SerialPort, TTYPort};
-use tsloc_station::geocom::{DriverError, Framing, GeoCom, Timeouts, parse_request};
+use tsloc_sim::geocom_device::GeoComDevice;
+use tsloc_station::geocom::{DriverError, Framing, GeoCom, Timeouts};
 use tsloc_station::host::{HostPort, Recorder, parse_trace};
 use tsloc_station::{Generation, TotalStation};
 
-/// A GeoCOM device on the master end: answers by RPC, ignores RPC 9999 (to provoke a timeout).
+/// The test GeoCOM device on the master end (it ignores RPC 9999, to provoke a timeout).
 fn device(mut master: TTYPort) -> thread::JoinHandle<usize> {
     master
         .set_timeout(Duration::from_millis(100))
         .expect("master timeout");
     thread::spawn(move || {
+        let responder = GeoComDevice::default();
         let mut writer = master.try_clone_native().expect("clone master");
         let mut reader = BufReader::new(master);
         let mut served = 0;
@@ -39,22 +41,10 @@ fn device(mut master: TTYPort) -> thread::JoinHandle<usize> {
             if !line.ends_with(b"\n") {
                 continue;
             }
-            let Ok(req) = parse_request(&line) else {
+            let Some(answer) = responder.answer(&line) else {
                 continue;
             };
-            let id = req.transaction.unwrap_or(0);
-            let body = match req.rpc {
-                5004 => "0,\"TS16 1\\\" R500\"".to_string(),
-                5003 => "0,1234567".to_string(),
-                110 => "0,1,50,0".to_string(),
-                5034 => "0,7,20,1".to_string(),
-                5035 => "0,600,3084".to_string(),
-                2008 => "0".to_string(),
-                2108 => "0,1.2500000000,1.5000000000,10.3000".to_string(),
-                9999 => continue,
-                _ => "0".to_string(),
-            };
-            let _ = write!(writer, "%R1P,0,{id}:{body}\r\n");
+            let _ = writer.write_all(answer.as_bytes());
             let _ = writer.flush();
             served += 1;
         }

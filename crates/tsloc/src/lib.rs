@@ -7,5 +7,6 @@ pub mod gsi_command;
 pub mod plan_command;
 pub mod problem;
 pub mod solve_command;
+pub mod station_command;
 pub mod study_command;
 pub mod text;

@@ -9,8 +9,10 @@ use clap::{Parser, Subcommand};
 use tsloc::plan_command::{SiteFile, plan_json, plan_text, run_plan};
 use tsloc::problem::instrument_preset;
 use tsloc::solve_command::{outcome_json, run_all};
+use tsloc::station_command::{Connection, Protocol};
 use tsloc::study_command::{StudySettings, render_json, render_text, run};
 use tsloc::text::outcome_text;
+use tsloc_station::host::{Parity, SerialSettings};
 
 #[derive(Parser)]
 #[command(
@@ -53,6 +55,16 @@ enum Command {
         #[arg(long)]
         json: bool,
     },
+    /// Talk to a total station over serial or TCP.
+    Station {
+        #[command(subcommand)]
+        action: StationAction,
+    },
+    /// Work with recorded byte traces.
+    Trace {
+        #[command(subcommand)]
+        action: TraceAction,
+    },
     /// Seeded Monte Carlo study of every estimator against the Cramér–Rao bound.
     Study {
         /// Trials per scenario.
@@ -71,6 +83,90 @@ enum Command {
         #[arg(long)]
         json: bool,
     },
+}
+
+#[derive(Subcommand)]
+enum StationAction {
+    /// Name, serial, firmware, generation, capabilities.
+    Info(StationArgs),
+    /// Fine-adjust with ATR when the instrument has it, then measure once: Hz, V, slope distance.
+    Measure(StationArgs),
+}
+
+#[derive(Subcommand)]
+enum TraceAction {
+    /// Decode the exchanges of a trace recorded with --record.
+    Replay {
+        /// The trace file.
+        file: PathBuf,
+        /// One JSON line per decoded line.
+        #[arg(long)]
+        json: bool,
+    },
+}
+
+#[derive(clap::Args)]
+struct StationArgs {
+    /// Serial device (e.g. /dev/ttyUSB0) or tcp:HOST:PORT.
+    #[arg(long)]
+    port: String,
+    /// Baud rate.
+    #[arg(long, default_value_t = 19200)]
+    baud: u32,
+    /// Data bits (5-8).
+    #[arg(long, default_value_t = 8)]
+    data_bits: u8,
+    /// Parity: none, even or odd.
+    #[arg(long, default_value = "none")]
+    parity: String,
+    /// Stop bits (1 or 2).
+    #[arg(long, default_value_t = 1)]
+    stop_bits: u8,
+    /// Protocol: geocom, gsi or sokkia.
+    #[arg(long, default_value = "geocom")]
+    protocol: String,
+    /// Timeout of ordinary commands, seconds (positioning and search take longer).
+    #[arg(long, default_value_t = 3.0)]
+    timeout: f64,
+    /// Record every byte into this trace file.
+    #[arg(long)]
+    record: Option<PathBuf>,
+    /// Write JSON instead of text.
+    #[arg(long)]
+    json: bool,
+}
+
+impl StationArgs {
+    fn connection(&self) -> Result<Connection> {
+        let protocol = Protocol::from_name(&self.protocol).with_context(|| {
+            format!(
+                "unknown protocol {:?} (expected geocom, gsi or sokkia)",
+                self.protocol
+            )
+        })?;
+        let parity = match self.parity.as_str() {
+            "none" => Parity::None,
+            "even" => Parity::Even,
+            "odd" => Parity::Odd,
+            other => anyhow::bail!("unknown parity {other:?} (expected none, even or odd)"),
+        };
+        anyhow::ensure!(
+            self.timeout.is_finite() && self.timeout > 0.0,
+            "--timeout must be a positive number of seconds"
+        );
+        Ok(Connection {
+            port: self.port.clone(),
+            serial: SerialSettings {
+                baud: self.baud,
+                data_bits: self.data_bits,
+                parity,
+                stop_bits: self.stop_bits,
+            },
+            protocol,
+            timeout: std::time::Duration::from_secs_f64(self.timeout),
+            record: self.record.clone(),
+        })
+    }
 }
 
 fn read_input(file: Option<&PathBuf>) -> Result<Vec<u8>> {
@@ -165,6 +261,59 @@ fn run_cli(cli: Cli) -> Result<ExitCode> {
                 );
                 return Ok(ExitCode::from(1));
             }
+            Ok(ExitCode::SUCCESS)
+        }
+        Command::Station { action } => {
+            let (args, measure) = match &action {
+                StationAction::Info(a) => (a, false),
+                StationAction::Measure(a) => (a, true),
+            };
+            let c = args.connection()?;
+            let mut out = std::io::stdout().lock();
+            let result = if measure {
+                tsloc::station_command::measure(&c).map(|(info, o)| {
+                    if args.json {
+                        format!("{}\n", tsloc::station_command::observation_json(&o))
+                    } else {
+                        format!(
+                            "{}: {}",
+                            info.name,
+                            tsloc::station_command::observation_text(&o)
+                        )
+                    }
+                })
+            } else {
+                tsloc::station_command::info(&c).map(|info| {
+                    let j = tsloc::station_command::info_json(&info);
+                    if args.json {
+                        format!("{j}\n")
+                    } else {
+                        format!("{}\n", serde_json::to_string_pretty(&j).unwrap_or_default())
+                    }
+                })
+            };
+            match result {
+                Ok(text) => write!(out, "{text}")?,
+                Err(e) => {
+                    eprintln!("tsloc: {}: {e}", c.port);
+                    return Ok(ExitCode::from(1));
+                }
+            }
+            Ok(ExitCode::SUCCESS)
+        }
+        Command::Trace {
+            action: TraceAction::Replay { file, json },
+        } => {
+            let bytes = read_input(Some(&file))?;
+            let text = String::from_utf8(bytes)
+                .with_context(|| format!("{}: not UTF-8 text", file.display()))?;
+            let records = tsloc_station::host::parse_trace(&text)
+                .map_err(|e| anyhow::anyhow!("{}: {e}", file.display()))?;
+            write!(
+                std::io::stdout().lock(),
+                "{}",
+                tsloc::station_command::replay(&records, json)
+            )?;
             Ok(ExitCode::SUCCESS)
         }
         Command::Study {

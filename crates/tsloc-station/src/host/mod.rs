@@ -4,4 +4,4 @@ pub mod port;
 pub mod trace;
 
 pub use port::{HostPort, Parity, SerialSettings};
-pub use trace::{Direction, Recorder, Replay, ReplayError, TraceRecord, parse_trace};
+pub use trace::{Direction, Recorder, Replay, ReplayError, TraceRecord, escape, parse_trace};

@@ -1,0 +1,246 @@
+//! `tsloc station` and `tsloc trace replay`: talk to a real instrument over serial or TCP
+//! (optionally recording a trace), and decode a recorded trace.
+
+use std::fmt::Write as _;
+use std::fs::File;
+use std::io::BufWriter;
+use std::time::Duration;
+
+use serde_json::{Value, json};
+use tsloc_station::framer::{Framed, LineFramer};
+use tsloc_station::geocom::{Framing, GeoCom, Timeouts, codes, parse_reply, parse_request};
+use tsloc_station::gsi::{GsiOnline, OnlineReply, OnlineTimeouts, parse_online_reply};
+use tsloc_station::host::{Direction, HostPort, Recorder, SerialSettings, TraceRecord, escape};
+use tsloc_station::sokkia::{SokkiaSet, parse_set_reply};
+use tsloc_station::{InstrumentInfo, Observation, SearchWindow, SetTimeout, TotalStation};
+
+/// Which protocol the instrument speaks.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Protocol {
+    /// Leica GeoCOM ASCII.
+    GeoCom,
+    /// Leica GSI Online.
+    Gsi,
+    /// Sokkia SET.
+    Sokkia,
+}
+
+impl Protocol {
+    /// The protocol with this name (`geocom`, `gsi`, `sokkia`).
+    pub fn from_name(name: &str) -> Option<Self> {
+        match name {
+            "geocom" => Some(Protocol::GeoCom),
+            "gsi" => Some(Protocol::Gsi),
+            "sokkia" => Some(Protocol::Sokkia),
+            _ => None,
+        }
+    }
+}
+
+/// How to reach the instrument.
+#[derive(Debug, Clone)]
+pub struct Connection {
+    /// A serial device path or `tcp:HOST:PORT`.
+    pub port: String,
+    /// Serial settings.
+    pub serial: SerialSettings,
+    /// Protocol.
+    pub protocol: Protocol,
+    /// Default timeout.
+    pub timeout: Duration,
+    /// Record every byte into this trace file.
+    pub record: Option<std::path::PathBuf>,
+}
+
+/// The operations the commands need, with errors rendered for people.
+trait Station {
+    fn identify(&mut self) -> Result<InstrumentInfo, String>;
+    fn acquire(&mut self, window: SearchWindow) -> Result<(), String>;
+    fn measure(&mut self) -> Result<Observation, String>;
+}
+
+struct Erased<S>(S);
+
+impl<S: TotalStation> Station for Erased<S>
+where
+    S::Error: std::fmt::Display,
+{
+    fn identify(&mut self) -> Result<InstrumentInfo, String> {
+        self.0.identify().map_err(|e| e.to_string())
+    }
+    fn acquire(&mut self, window: SearchWindow) -> Result<(), String> {
+        self.0.acquire(window).map_err(|e| e.to_string())
+    }
+    fn measure(&mut self) -> Result<Observation, String> {
+        self.0.measure().map_err(|e| e.to_string())
+    }
+}
+
+fn driver<T>(io: T, c: &Connection) -> Box<dyn Station>
+where
+    T: embedded_io::Read<Error = std::io::Error>
+        + embedded_io::Write<Error = std::io::Error>
+        + SetTimeout
+        + 'static,
+{
+    let ms = u32::try_from(c.timeout.as_millis()).unwrap_or(u32::MAX);
+    match c.protocol {
+        Protocol::GeoCom => {
+            let timeouts = Timeouts {
+                default_ms: ms,
+                ..Timeouts::default()
+            };
+            Box::new(Erased(GeoCom::new(
+                io,
+                Framing {
+                    leading_lf: true,
+                    ..Framing::default()
+                },
+                timeouts,
+            )))
+        }
+        Protocol::Gsi => Box::new(Erased(GsiOnline::new(
+            io,
+            OnlineTimeouts {
+                default_ms: ms,
+                ..OnlineTimeouts::default()
+            },
+        ))),
+        Protocol::Sokkia => Box::new(Erased(SokkiaSet::new(io, ms.max(10_000)))),
+    }
+}
+
+fn open(c: &Connection) -> Result<Box<dyn Station>, String> {
+    let port =
+        HostPort::open(&c.port, &c.serial, c.timeout).map_err(|e| format!("{}: {e}", c.port))?;
+    match &c.record {
+        None => Ok(driver(port, c)),
+        Some(path) => {
+            let file = File::create(path).map_err(|e| format!("{}: {e}", path.display()))?;
+            let comment = format!("tsloc station, port {}, protocol {:?}", c.port, c.protocol);
+            let recorder =
+                Recorder::new(port, BufWriter::new(file), &comment).map_err(|e| e.to_string())?;
+            Ok(driver(recorder, c))
+        }
+    }
+}
+
+/// `tsloc station info`.
+pub fn info(c: &Connection) -> Result<InstrumentInfo, String> {
+    open(c)?.identify()
+}
+
+/// `tsloc station measure`: fine-adjust with ATR when the instrument has it, then measure once.
+pub fn measure(c: &Connection) -> Result<(InstrumentInfo, Observation), String> {
+    let mut s = open(c)?;
+    let info = s.identify()?;
+    if info.capabilities.atr {
+        s.acquire(SearchWindow { hz: 0.01, v: 0.01 })?;
+    }
+    let o = s.measure()?;
+    Ok((info, o))
+}
+
+/// The instrument as JSON.
+pub fn info_json(i: &InstrumentInfo) -> Value {
+    let v = |v: &tsloc_station::Version| format!("{}.{}.{}", v.release, v.version, v.subversion);
+    json!({"name": i.name.as_str(), "serial": i.serial, "firmware": v(&i.firmware), "protocol_version": v(&i.protocol),
+           "generation": format!("{:?}", i.generation),
+           "capabilities": {"motorised": i.capabilities.motorised, "atr": i.capabilities.atr,
+                            "reflectorless": i.capabilities.reflectorless, "power_search": i.capabilities.power_search}})
+}
+
+/// A measurement as JSON (radians, metres).
+pub fn observation_json(o: &Observation) -> Value {
+    json!({"hz": o.hz, "v": o.v, "sd": o.sd, "quality": format!("{:?}", o.quality)})
+}
+
+/// A measurement for people.
+pub fn observation_text(o: &Observation) -> String {
+    let gon = |r: f64| r * 200.0 / std::f64::consts::PI;
+    let sd =
+        o.sd.map_or("no distance".to_string(), |d| format!("{d:.4} m"));
+    format!(
+        "Hz {:.6} rad ({:.5} gon)  V {:.6} rad ({:.5} gon)  slope distance {sd}  quality {:?}\n",
+        o.hz,
+        gon(o.hz),
+        o.v,
+        gon(o.v),
+        o.quality
+    )
+}
+
+/// One decoded line of a trace.
+fn decode_line(direction: Direction, line: &[u8]) -> String {
+    match direction {
+        Direction::ToDevice => match parse_request(line) {
+            Ok(r) => format!("GeoCOM request RPC {} id {:?}", r.rpc, r.transaction),
+            Err(_) if line == b"\x11" => "Sokkia SET measure request".into(),
+            Err(_) => format!("command {:?}", String::from_utf8_lossy(line)),
+        },
+        Direction::FromDevice => {
+            if let Ok(r) = parse_reply(line) {
+                let name = codes::lookup(r.rc).map_or("unknown", |c| c.name);
+                return format!(
+                    "GeoCOM reply id {} RC {} ({name}), {} parameter(s)",
+                    r.transaction,
+                    r.rc,
+                    r.param_count()
+                );
+            }
+            if let Ok(o) = parse_set_reply(line) {
+                return format!("Sokkia SET reply: {}", observation_text(&o).trim_end());
+            }
+            match parse_online_reply(line) {
+                Ok(OnlineReply::Ack) => "GSI Online: acknowledged".into(),
+                Ok(OnlineReply::Warning(c)) => format!("GSI Online warning {c}"),
+                Ok(OnlineReply::Error(c)) => format!("GSI Online error {c}"),
+                Ok(OnlineReply::Data(b)) => format!("GSI block, {} word(s)", b.words().count()),
+                Err(_) => format!("undecoded {:?}", escape(line)),
+            }
+        }
+        Direction::Timeout => "read timed out".into(),
+    }
+}
+
+/// Decodes a trace's exchanges line by line, per direction; one JSON value or text line each.
+pub fn replay(records: &[TraceRecord], json: bool) -> String {
+    let mut framers = (LineFramer::<4096>::new(), LineFramer::<4096>::new());
+    let mut out = String::new();
+    for r in records {
+        let mut emit = |direction: Direction, line: &[u8]| {
+            let decoded = decode_line(direction, line);
+            let dir = match direction {
+                Direction::ToDevice => ">",
+                Direction::FromDevice => "<",
+                Direction::Timeout => "!",
+            };
+            if json {
+                let v = json!({"time": r.time, "direction": dir, "raw": escape(line), "decoded": decoded});
+                let _ = writeln!(out, "{v}");
+            } else {
+                let _ = writeln!(out, "{:>10.6} {dir} {:<40} {decoded}", r.time, escape(line));
+            }
+        };
+        if r.direction == Direction::Timeout {
+            emit(Direction::Timeout, b"");
+            continue;
+        }
+        let framer = if r.direction == Direction::ToDevice {
+            &mut framers.0
+        } else {
+            &mut framers.1
+        };
+        for &b in &r.bytes {
+            match framer.push(b) {
+                Framed::Line(line) if !line.is_empty() => {
+                    let line = line.to_vec();
+                    emit(r.direction, &line);
+                }
+                Framed::Overflow => emit(r.direction, b"<line too long>"),
+                _ => {}
+            }
+        }
+    }
+    out
+}

@@ -1,0 +1,129 @@
+//! `tsloc station` over real TCP on loopback against the test GeoCOM device, recording a trace
+//! that `tsloc trace replay` then decodes; and a port that does not exist.
+
+use std::io::{BufRead, BufReader, Write};
+use std::net::TcpListener;
+use std::process::Command;
+
+use serde_json::Value;
+use tsloc_sim::geocom_device::GeoComDevice;
+
+/// Serves one connection with the test device; returns the port.
+fn serve_once() -> (u16, std::thread::JoinHandle<()>) {
+    let listener = TcpListener::bind("127.0.0.1:0").unwrap();
+    let port = listener.local_addr().unwrap().port();
+    let handle = std::thread::spawn(move || {
+        let (stream, _) = listener.accept().unwrap();
+        let device = GeoComDevice::default();
+        let mut writer = stream.try_clone().unwrap();
+        let mut reader = BufReader::new(stream);
+        let mut line = Vec::new();
+        while reader.read_until(b'\n', &mut line).is_ok_and(|n| n > 0) {
+            if let Some(answer) = device.answer(&line) {
+                writer.write_all(answer.as_bytes()).unwrap();
+            }
+            line.clear();
+        }
+    });
+    (port, handle)
+}
+
+fn tsloc(args: &[&str]) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_tsloc"))
+        .args(args)
+        .output()
+        .unwrap()
+}
+
+#[test]
+fn station_info_and_measure_over_tcp_with_a_recorded_trace() {
+    let (port, dev) = serve_once();
+    let addr = format!("tcp:127.0.0.1:{port}");
+    let out = tsloc(&["station", "info", "--port", &addr, "--json"]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let info: Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(info["name"], "TS16 1\" R500");
+    assert_eq!(info["serial"], 1234567);
+    assert_eq!(info["generation"], "Viva");
+    assert_eq!(info["capabilities"]["atr"], true);
+    dev.join().unwrap();
+
+    let (port, dev) = serve_once();
+    let addr = format!("tcp:127.0.0.1:{port}");
+    let trace = std::env::temp_dir().join(format!("tsloc-station-{}.trace", std::process::id()));
+    let out = tsloc(&[
+        "station",
+        "measure",
+        "--port",
+        &addr,
+        "--json",
+        "--record",
+        trace.to_str().unwrap(),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let m: Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(
+        (m["hz"].as_f64(), m["v"].as_f64(), m["sd"].as_f64()),
+        (Some(1.25), Some(1.5), Some(10.3))
+    );
+    dev.join().unwrap();
+
+    let out = tsloc(&["trace", "replay", trace.to_str().unwrap(), "--json"]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let lines: Vec<Value> = String::from_utf8(out.stdout)
+        .unwrap()
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    // identify (5 exchanges), fine-adjust (ATR present), measure (2): 8 requests, 8 replies.
+    assert_eq!(lines.len(), 16, "{lines:?}");
+    assert!(
+        lines[0]["decoded"]
+            .as_str()
+            .unwrap()
+            .starts_with("GeoCOM request RPC 5004")
+    );
+    assert!(lines.iter().any(|l| {
+        l["decoded"]
+            .as_str()
+            .unwrap()
+            .starts_with("GeoCOM request RPC 9037")
+    }));
+    assert!(
+        lines[15]["decoded"]
+            .as_str()
+            .unwrap()
+            .contains("RC 0 (GRC_OK), 3 parameter(s)")
+    );
+}
+
+#[test]
+fn a_missing_port_and_bad_arguments_are_clear_errors() {
+    let out = tsloc(&["station", "info", "--port", "/dev/does-not-exist-tsloc"]);
+    assert_eq!(out.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("/dev/does-not-exist-tsloc"));
+    let out = tsloc(&[
+        "station",
+        "info",
+        "--port",
+        "/dev/null",
+        "--protocol",
+        "nikon",
+    ]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("unknown protocol"));
+    let out = tsloc(&["trace", "replay", "/nonexistent.trace"]);
+    assert_eq!(out.status.code(), Some(2));
+}
