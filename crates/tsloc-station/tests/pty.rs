@@ -12,12 +12,22 @@ use tsloc_station::host::{HostPort, Recorder, parse_trace};
 use tsloc_station::{Generation, TotalStation};
 
 /// The test GeoCOM device on the master end (it ignores RPC 9999, to provoke a timeout).
-fn device(mut master: TTYPort) -> thread::JoinHandle<usize> {
+fn device(master: TTYPort) -> thread::JoinHandle<usize> {
+    let geocom = GeoComDevice::default();
+    serve(master, move |line| {
+        geocom.answer(line).map(String::into_bytes)
+    })
+}
+
+/// A device on the master end: `answer` maps each request line to the reply bytes (or none).
+fn serve(
+    mut master: TTYPort,
+    answer: impl Fn(&[u8]) -> Option<Vec<u8>> + Send + 'static,
+) -> thread::JoinHandle<usize> {
     master
         .set_timeout(Duration::from_millis(100))
         .expect("master timeout");
     thread::spawn(move || {
-        let responder = GeoComDevice::default();
         let mut writer = master.try_clone_native().expect("clone master");
         let mut reader = BufReader::new(master);
         let mut served = 0;
@@ -41,10 +51,10 @@ fn device(mut master: TTYPort) -> thread::JoinHandle<usize> {
             if !line.ends_with(b"\n") {
                 continue;
             }
-            let Some(answer) = responder.answer(&line) else {
+            let Some(reply) = answer(&line) else {
                 continue;
             };
-            let _ = writer.write_all(answer.as_bytes());
+            let _ = writer.write_all(&reply);
             let _ = writer.flush();
             served += 1;
         }
@@ -118,4 +128,35 @@ fn a_recorded_pty_session_replays() {
         assert!(ts.into_inner().is_finished());
     }
     drop(dev);
+}
+
+#[test]
+fn gsi_online_and_sokkia_over_a_real_pty() {
+    let (master, port) = pair();
+    let dev = serve(master, |line| match line {
+        b"GET/I/WI13\r\n" => Some(b"*13....+00000000TCRA1105 \r\n".to_vec()),
+        b"GET/I/WI12\r\n" => Some(b"*12....+0000000000437711 \r\n".to_vec()),
+        b"GET/M/WI21/WI22/WI31\r\n" => Some(
+            b"*21.322+0000000016901313 22.322+0000000009955914 31..00+0000000000029462 \r\n"
+                .to_vec(),
+        ),
+        b"c\r\n" => Some(b"?\r\n".to_vec()),
+        _ => Some(b"@E101\r\n".to_vec()),
+    });
+    let mut ts =
+        tsloc_station::gsi::GsiOnline::new(port, tsloc_station::gsi::OnlineTimeouts::default());
+    assert_eq!(ts.identify().unwrap().name.as_str(), "TCRA1105");
+    assert_eq!(ts.measure().unwrap().sd, Some(29.462));
+    ts.abort().unwrap();
+    drop(ts);
+    assert_eq!(dev.join().unwrap(), 4);
+
+    let (master, port) = pair();
+    let dev = serve(master, |line| {
+        (line == b"\x11\r\n").then(|| b"0002624 0941455 0244103 88\r\n".to_vec())
+    });
+    let mut ts = tsloc_station::sokkia::SokkiaSet::new(port, 2000);
+    assert_eq!(ts.measure().unwrap().sd, Some(2.624));
+    drop(ts);
+    assert_eq!(dev.join().unwrap(), 1);
 }
