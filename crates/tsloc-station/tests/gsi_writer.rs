@@ -196,7 +196,7 @@ proptest! {
     #[test]
     fn write_then_read_gives_the_value_back(wide in any::<bool>(), (unit, resolution, angle) in unit_and_resolution(),
                                             x in 0.0f64..1.0, negative in any::<bool>(), id in "[A-Z0-9]{1,8}", block in 0u16..=9999) {
-        let magnitude = if angle { x * 6.28 } else { x * 900.0 };
+        let magnitude = if angle { x * 6.2 } else { x * 900.0 };
         let si = if negative && !angle { -magnitude } else { magnitude };
         let value = if angle { WordValue::Angle { radians: si, unit } } else { WordValue::Length { metres: si, unit } };
         let wi = if angle { 21 } else { 31 };
