@@ -1,0 +1,15 @@
+#!/usr/bin/env bash
+# Seeds fuzz/corpus/<target>/ from fixtures/ and the real data in ../shared (run from the repo root).
+set -euo pipefail
+cd "$(dirname "$0")/.."
+mkdir -p fuzz/corpus/{geocom_reply,geocom_request,gsi_reader,sokkia_reply}
+i=0
+grep -h ' < ' fixtures/*.trace | sed 's/^[0-9.]* < //; s/\\r\\n$//' | while read -r line; do
+  printf '%s\r\n' "$line" > "fuzz/corpus/geocom_reply/fixture-$((i++))"
+done
+grep -h ' > ' fixtures/*.trace | sed 's/^[0-9.]* > //; s/\\r\\n$//' | while read -r line; do
+  printf '%s\r\n' "$line" > "fuzz/corpus/geocom_request/fixture-$((i++))"
+done
+for f in ../shared/real-data/gsi/*.gsi; do head -c 4096 "$f" > "fuzz/corpus/gsi_reader/$(basename "$f")"; done
+printf '0002624 0941455 0244103 88\r\n' > fuzz/corpus/sokkia_reply/reference-known-answer
+printf '?\r\n' > fuzz/corpus/sokkia_reply/gsi-online-ack
