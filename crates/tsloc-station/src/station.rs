@@ -4,7 +4,7 @@
 use crate::geocom::Quality;
 
 /// The instrument family, which decides which commands exist.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
 #[non_exhaustive]
 pub enum Generation {
@@ -18,6 +18,8 @@ pub enum Generation {
     Ts30,
     /// Leica Viva TPS, Nova TS50/MS50, and (by device class, unverified) Captivate TS1x.
     Viva,
+    /// Leica Captivate (TS16, TS60, MS60); not told apart from Viva by the device class.
+    Captivate,
     /// Not identified.
     Unknown,
 }

@@ -159,3 +159,39 @@ fn target_lock_and_crc_framing() {
     ts.set_target(Target::Prism(3)).unwrap();
     ts.set_lock(true).unwrap();
 }
+
+#[test]
+fn rpcs_the_generation_lacks_are_refused_before_sending() {
+    let mut ts = driver(vec![
+        Step::Expect("%R1Q,5004,1:\r\n"),
+        reply("%R1P,0,1:0,\"TC1800\""),
+        Step::Expect("%R1Q,5003,2:\r\n"),
+        reply("%R1P,0,2:0,42"),
+        Step::Expect("%R1Q,110,3:\r\n"),
+        reply("%R1P,0,3:0,1,0,0"),
+        Step::Expect("%R1Q,5034,4:\r\n"),
+        reply("%R1P,0,4:0,2,0,0"),
+        Step::Expect("%R1Q,5035,5:\r\n"),
+        reply("%R1P,0,5:0,2,12"),
+        // TPS1000: lock through AUT_SetLockStatus, then AUT_LockIn.
+        Step::Expect("%R1Q,9020,6:1\r\n"),
+        reply("%R1P,0,6:0"),
+        Step::Expect("%R1Q,9013,7:\r\n"),
+        reply("%R1P,0,7:0"),
+    ]);
+    assert_eq!(ts.identify().unwrap().generation, Generation::Tps1000);
+    ts.set_lock(true).unwrap();
+    // BAP_SetTargetType (17021) arrived with TPS1100: nothing is sent.
+    let err = ts.set_target(Target::Prism(3)).unwrap_err();
+    assert_eq!(
+        err,
+        DriverError::Unsupported {
+            rpc: 17021,
+            generation: Generation::Tps1000
+        }
+    );
+    assert_eq!(
+        err.to_string(),
+        "RPC 17021 (BAP_SetTargetType) does not exist on Tps1000 instruments"
+    );
+}

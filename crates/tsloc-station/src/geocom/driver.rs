@@ -10,6 +10,7 @@ use embedded_io::{Read, Write};
 use crate::geocom::codes::{Quality, Severity, lookup, severity};
 use crate::geocom::reply::{Reply, ReplyError, ReplyErrorKind, parse_reply};
 use crate::geocom::request::{EncodeError, Framing, Param, Request, TransactionId, encode_request};
+use crate::geocom::rpc::{rpc_info, supports};
 use crate::link::{LineLink, LinkError, MAX_LINE, SetTimeout};
 use crate::station::{
     Capabilities, Generation, InstrumentInfo, Observation, SearchWindow, Target, TotalStation,
@@ -68,6 +69,13 @@ pub enum DriverError<E> {
         /// The COM return code.
         code: u16,
     },
+    /// The instrument's generation does not have this RPC (checked before sending).
+    Unsupported {
+        /// The RPC.
+        rpc: u16,
+        /// The instrument's generation.
+        generation: Generation,
+    },
     /// The instrument refused the call (an error return code).
     Instrument {
         /// The RPC.
@@ -90,6 +98,11 @@ impl<E: core::fmt::Debug> core::fmt::Display for DriverError<E> {
             DriverError::Com { rpc, code } => {
                 write!(f, "RPC {rpc}: communication error {code} ({})", name(*code))
             }
+            DriverError::Unsupported { rpc, generation } => write!(
+                f,
+                "RPC {rpc} ({}) does not exist on {generation:?} instruments",
+                rpc_info(*rpc).map_or("unknown", |r| r.name)
+            ),
             DriverError::Instrument { rpc, code } => {
                 write!(f, "RPC {rpc}: instrument error {code} ({})", name(*code))
             }
@@ -118,6 +131,7 @@ pub struct GeoCom<T> {
     framing: Framing,
     timeouts: Timeouts,
     drained: u32,
+    generation: Generation,
 }
 
 /// RPC numbers used by the driver.
@@ -144,8 +158,10 @@ pub mod rpc {
     pub const FINE_ADJUST: u16 = 9037;
     /// AUT_LockIn.
     pub const LOCK_IN: u16 = 9013;
-    /// AUS_SetUserLockState.
+    /// AUS_SetUserLockState (TPS1100 on).
     pub const SET_USER_LOCK_STATE: u16 = 18007;
+    /// AUT_SetLockStatus (TPS1000 only).
+    pub const SET_LOCK_STATUS_TPS1000: u16 = 9020;
     /// BAP_SetPrismType.
     pub const SET_PRISM_TYPE: u16 = 17008;
     /// BAP_SetTargetType.
@@ -165,12 +181,19 @@ where
             framing,
             timeouts,
             drained: 0,
+            generation: Generation::Unknown,
         }
     }
 
     /// Gives the transport back.
     pub fn into_inner(self) -> T {
         self.link.into_inner()
+    }
+
+    /// The generation found by the last `identify` (unknown before): RPCs it lacks are refused
+    /// before anything is sent.
+    pub fn generation(&self) -> Generation {
+        self.generation
     }
 
     /// Late replies with a stale transaction id dropped so far.
@@ -188,6 +211,12 @@ where
         timeout_ms: u32,
         decode: impl FnOnce(&Reply<'_>) -> Result<R, ReplyError>,
     ) -> Result<(u16, R), DriverError<E>> {
+        if supports(self.generation, rpc) == Some(false) {
+            return Err(DriverError::Unsupported {
+                rpc,
+                generation: self.generation,
+            });
+        }
         let id = self.last_id.next();
         self.last_id = id;
         let mut out = [0u8; 256];
@@ -306,12 +335,13 @@ where
         let (_, (class, mask)) = self.call(rpc::GET_DEVICE_CONFIG, &[], t, |r| {
             Ok((r.param(0)?.long()?, r.param(1)?.long()?))
         })?;
+        self.generation = generation_of(class);
         Ok(InstrumentInfo {
             name,
             serial,
             firmware,
             protocol,
-            generation: generation_of(class),
+            generation: self.generation,
             capabilities: capabilities_of(mask),
         })
     }
@@ -350,7 +380,13 @@ where
 
     fn set_lock(&mut self, on: bool) -> Result<(), Self::Error> {
         let t = self.timeouts.default_ms;
-        self.simple(rpc::SET_USER_LOCK_STATE, &[Param::Long(i64::from(on))], t)?;
+        // TPS1000 has AUT_SetLockStatus; later generations AUS_SetUserLockState.
+        let set = if self.generation == Generation::Tps1000 {
+            rpc::SET_LOCK_STATUS_TPS1000
+        } else {
+            rpc::SET_USER_LOCK_STATE
+        };
+        self.simple(set, &[Param::Long(i64::from(on))], t)?;
         if on {
             self.simple(rpc::LOCK_IN, &[], self.timeouts.fine_adjust_ms)
         } else {

@@ -5,6 +5,7 @@ pub mod crc;
 pub mod driver;
 pub mod reply;
 pub mod request;
+pub mod rpc;
 
 pub use codes::{CodeInfo, Quality, Severity};
 pub use crc::{crc16_arc, crc16_arc_update};
@@ -14,3 +15,4 @@ pub use request::{
     EncodeError, Framing, Param, ParsedRequest, Request, TransactionId, encode_request,
     parse_request,
 };
+pub use rpc::{Availability, RpcInfo, rpc_info, supports};
