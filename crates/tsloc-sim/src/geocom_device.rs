@@ -14,6 +14,8 @@ pub struct GeoComDevice {
     pub device_config: (i64, i64),
     /// TMC_GetSimpleMea: Hz, V (radians), slope distance (metres).
     pub measurement: (f64, f64, f64),
+    /// TMC_GetFullMeas: the instrument's time stamp of the distance, milliseconds.
+    pub distance_time_ms: i64,
     /// RPCs the device never answers (to provoke timeouts).
     pub silent: Vec<u16>,
 }
@@ -25,6 +27,7 @@ impl Default for GeoComDevice {
             serial: 1_234_567,
             device_config: (600, 0x0C0C),
             measurement: (1.25, 1.5, 10.3),
+            distance_time_ms: 81_234_567,
             silent: vec![9999],
         }
     }
@@ -46,6 +49,11 @@ impl GeoComDevice {
             5034 => "0,7,20,1".into(),
             5035 => format!("0,{},{}", self.device_config.0, self.device_config.1),
             2108 => format!("0,{hz:.10},{v:.10},{sd:.4}"),
+            // Hz, V, angle accuracy, cross and length inclination, their accuracy, distance, time.
+            2167 => format!(
+                "0,{hz:.10},{v:.10},0.0000048,0.0000012,-0.0000007,0.0000048,{sd:.4},{}",
+                self.distance_time_ms
+            ),
             _ => "0".into(),
         };
         Some(format!(

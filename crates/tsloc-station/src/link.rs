@@ -4,6 +4,7 @@
 use embedded_io::{ErrorKind, Read, Write};
 
 use crate::framer::{Framed, LineFramer};
+use crate::station::HostClock;
 
 /// Longest reply line accepted.
 pub const MAX_LINE: usize = 512;
@@ -63,6 +64,8 @@ pub struct LineLink<T> {
     rx: [u8; RX_CHUNK],
     rx_len: usize,
     rx_pos: usize,
+    clock: Option<HostClock>,
+    line_time: Option<u64>,
 }
 
 impl<T, E> LineLink<T>
@@ -78,12 +81,24 @@ where
             rx: [0; RX_CHUNK],
             rx_len: 0,
             rx_pos: 0,
+            clock: None,
+            line_time: None,
         }
     }
 
     /// Gives the transport back.
     pub fn into_inner(self) -> T {
         self.io
+    }
+
+    /// Time-stamps every line that arrives with `clock`.
+    pub fn set_clock(&mut self, clock: HostClock) {
+        self.clock = Some(clock);
+    }
+
+    /// The host time at which the last line arrived (with a clock set).
+    pub fn line_time(&self) -> Option<u64> {
+        self.line_time
     }
 
     /// Sets the read timeout and writes `bytes` completely.
@@ -121,6 +136,7 @@ where
                 Framed::Line(_) => break,
             }
         }
+        self.line_time = self.clock.map(|now| now());
         Ok(self.framer.last_line())
     }
 }

@@ -10,8 +10,8 @@ use embedded_io::{Read, Write};
 use crate::geocom::Quality;
 use crate::link::{LineLink, ProtocolError, SetTimeout};
 use crate::station::{
-    Capabilities, Generation, InstrumentInfo, Observation, SearchWindow, Target, TotalStation,
-    Version,
+    Capabilities, Generation, HostClock, InstrumentInfo, Observation, SearchWindow, Target,
+    TotalStation, Version,
 };
 
 /// The measurement request.
@@ -107,6 +107,8 @@ pub fn parse_set_reply(line: &[u8]) -> Result<Observation, SetReplyError> {
         v,
         sd: (sd > 0.0).then_some(sd),
         quality: Quality::Full,
+        instrument_time_ms: None,
+        host_time_ms: None,
     })
 }
 
@@ -133,6 +135,11 @@ where
     /// Gives the transport back.
     pub fn into_inner(self) -> T {
         self.link.into_inner()
+    }
+
+    /// Time-stamps every measurement with `clock` when its reply arrives.
+    pub fn set_clock(&mut self, clock: HostClock) {
+        self.link.set_clock(clock);
     }
 }
 
@@ -182,13 +189,17 @@ where
     fn measure(&mut self) -> Result<Observation, Self::Error> {
         self.link.send(MEASURE_REQUEST, self.measure_timeout_ms)?;
         let line = self.link.read_line()?;
-        parse_set_reply(line).map_err(|e| match e {
+        let observation = parse_set_reply(line).map_err(|e| match e {
             SetReplyError::Malformed { offset } => ProtocolError::Malformed { offset },
             SetReplyError::InstrumentError => ProtocolError::Refused { code: 0 },
             SetReplyError::Checksum { received, computed } => ProtocolError::Checksum {
                 received: u16::from(received),
                 computed: u16::from(computed),
             },
+        })?;
+        Ok(Observation {
+            host_time_ms: self.link.line_time(),
+            ..observation
         })
     }
 

@@ -98,7 +98,16 @@ pub struct Observation {
     pub sd: Option<f64>,
     /// The quality the instrument attached.
     pub quality: Quality,
+    /// The instrument's own time stamp of the distance measurement, milliseconds on its clock
+    /// (GeoCOM TMC_GetFullMeas, TPS1200 on); `None` where the protocol gives none.
+    pub instrument_time_ms: Option<i64>,
+    /// The host's clock when the reply arrived, milliseconds, from the clock given to the driver
+    /// ([`HostClock`]); `None` without one.
+    pub host_time_ms: Option<u64>,
 }
+
+/// A host clock for time-stamping measurements: milliseconds since any fixed epoch.
+pub type HostClock = fn() -> u64;
 
 /// A robotic total station.
 pub trait TotalStation {

@@ -54,7 +54,15 @@ fn measurement_keeps_the_quality_and_drops_a_stale_distance() {
         Step::Expect("%R1Q,2108,4:14000,1\r\n"),
         reply("%R1P,0,4:1285,1.25,1.5,10.3"),
     ]);
+    fn host_clock() -> u64 {
+        1_700_000_000_123
+    }
+    ts.set_clock(host_clock);
     let full = ts.measure().unwrap();
+    assert_eq!(
+        (full.host_time_ms, full.instrument_time_ms),
+        (Some(1_700_000_000_123), None)
+    );
     assert_eq!(
         (full.hz, full.v, full.sd, full.quality),
         (1.25, 1.5, Some(10.3), Quality::NotFullyCorrected)

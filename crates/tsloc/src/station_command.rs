@@ -90,24 +90,41 @@ where
                 default_ms: ms,
                 ..Timeouts::default()
             };
-            Box::new(Erased(GeoCom::new(
+            let mut d = GeoCom::new(
                 io,
                 Framing {
                     leading_lf: true,
                     ..Framing::default()
                 },
                 timeouts,
-            )))
+            );
+            d.set_clock(unix_ms);
+            Box::new(Erased(d))
         }
-        Protocol::Gsi => Box::new(Erased(GsiOnline::new(
-            io,
-            OnlineTimeouts {
-                default_ms: ms,
-                ..OnlineTimeouts::default()
-            },
-        ))),
-        Protocol::Sokkia => Box::new(Erased(SokkiaSet::new(io, ms.max(10_000)))),
+        Protocol::Gsi => {
+            let mut d = GsiOnline::new(
+                io,
+                OnlineTimeouts {
+                    default_ms: ms,
+                    ..OnlineTimeouts::default()
+                },
+            );
+            d.set_clock(unix_ms);
+            Box::new(Erased(d))
+        }
+        Protocol::Sokkia => {
+            let mut d = SokkiaSet::new(io, ms.max(10_000));
+            d.set_clock(unix_ms);
+            Box::new(Erased(d))
+        }
     }
+}
+
+/// The host clock: milliseconds since the Unix epoch.
+fn unix_ms() -> u64 {
+    std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| u64::try_from(d.as_millis()).unwrap_or(u64::MAX))
 }
 
 fn open(c: &Connection) -> Result<Box<dyn Station>, String> {
@@ -152,7 +169,8 @@ pub fn info_json(i: &InstrumentInfo) -> Value {
 
 /// A measurement as JSON (radians, metres).
 pub fn observation_json(o: &Observation) -> Value {
-    json!({"hz": o.hz, "v": o.v, "sd": o.sd, "quality": format!("{:?}", o.quality)})
+    json!({"hz": o.hz, "v": o.v, "sd": o.sd, "quality": format!("{:?}", o.quality),
+           "instrument_time_ms": o.instrument_time_ms, "host_time_ms": o.host_time_ms})
 }
 
 /// A measurement for people.

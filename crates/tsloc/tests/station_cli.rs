@@ -74,6 +74,13 @@ fn station_info_and_measure_over_tcp_with_a_recorded_trace() {
         (m["hz"].as_f64(), m["v"].as_f64(), m["sd"].as_f64()),
         (Some(1.25), Some(1.5), Some(10.3))
     );
+    assert_eq!(m["instrument_time_ms"], 81_234_567);
+    assert!(
+        m["host_time_ms"]
+            .as_u64()
+            .is_some_and(|t| t > 1_700_000_000_000),
+        "{m}"
+    );
     dev.join().unwrap();
 
     let out = tsloc(&["trace", "replay", trace.to_str().unwrap(), "--json"]);
@@ -105,7 +112,7 @@ fn station_info_and_measure_over_tcp_with_a_recorded_trace() {
         lines[15]["decoded"]
             .as_str()
             .unwrap()
-            .contains("RC 0 (GRC_OK), 3 parameter(s)")
+            .contains("RC 0 (GRC_OK), 8 parameter(s)")
     );
 }
 

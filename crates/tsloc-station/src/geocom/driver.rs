@@ -13,8 +13,8 @@ use crate::geocom::request::{EncodeError, Framing, Param, Request, TransactionId
 use crate::geocom::rpc::{rpc_info, supports};
 use crate::link::{LineLink, LinkError, MAX_LINE, SetTimeout};
 use crate::station::{
-    Capabilities, Generation, InstrumentInfo, Observation, SearchWindow, Target, TotalStation,
-    Version,
+    Capabilities, Generation, HostClock, InstrumentInfo, Observation, SearchWindow, Target,
+    TotalStation, Version,
 };
 
 /// Per-command read timeouts, milliseconds (positioning and search take seconds).
@@ -152,6 +152,8 @@ pub mod rpc {
     pub const DO_MEASURE: u16 = 2008;
     /// TMC_GetSimpleMea.
     pub const GET_SIMPLE_MEA: u16 = 2108;
+    /// TMC_GetFullMeas (TPS1200 on).
+    pub const GET_FULL_MEAS: u16 = 2167;
     /// AUT_MakePositioning.
     pub const MAKE_POSITIONING: u16 = 9027;
     /// AUT_FineAdjust.
@@ -194,6 +196,11 @@ where
     /// before anything is sent.
     pub fn generation(&self) -> Generation {
         self.generation
+    }
+
+    /// Time-stamps every measurement with `clock` when its reply arrives.
+    pub fn set_clock(&mut self, clock: HostClock) {
+        self.link.set_clock(clock);
     }
 
     /// Late replies with a stale transaction id dropped so far.
@@ -399,25 +406,42 @@ where
         // TMC_DoMeasure(TMC_DEF_DIST = 1, TMC_AUTO_INC = 1), then TMC_GetSimpleMea(wait, TMC_AUTO_INC).
         self.simple(rpc::DO_MEASURE, &[Param::Long(1), Param::Long(1)], t)?;
         let wait = i64::from(t.saturating_sub(1000));
-        let (rc, (hz, v, sd)) = self.call(
-            rpc::GET_SIMPLE_MEA,
-            &[Param::Long(wait), Param::Long(1)],
-            t,
-            |r| {
+        let params = [Param::Long(wait), Param::Long(1)];
+        // TMC_GetFullMeas (TPS1200 on) adds the instrument's time stamp of the distance.
+        let full = self.generation >= Generation::Tps1200 && self.generation != Generation::Unknown;
+        let (rc, (hz, v, sd, instrument_time_ms)) = if full {
+            self.call(rpc::GET_FULL_MEAS, &params, t, |r| {
+                Ok((
+                    r.param(0)?.double()?,
+                    r.param(1)?.double()?,
+                    r.param(6)?.double()?,
+                    Some(r.param(7)?.long()?),
+                ))
+            })?
+        } else {
+            self.call(rpc::GET_SIMPLE_MEA, &params, t, |r| {
                 Ok((
                     r.param(0)?.double()?,
                     r.param(1)?.double()?,
                     r.param(2)?.double()?,
+                    None,
                 ))
-            },
-        )?;
+            })?
+        };
         let quality = match severity(rc) {
             Severity::Data(q) => q,
             _ => Quality::Full,
         };
-        // An angles-only result never carries a (stale) distance.
-        let sd = (quality != Quality::AnglesOnly).then_some(sd);
-        Ok(Observation { hz, v, sd, quality })
+        // An angles-only result never carries a (stale) distance or its time.
+        let angles_only = quality == Quality::AnglesOnly;
+        Ok(Observation {
+            hz,
+            v,
+            sd: (!angles_only).then_some(sd),
+            quality,
+            instrument_time_ms: instrument_time_ms.filter(|_| !angles_only),
+            host_time_ms: self.link.line_time(),
+        })
     }
 
     fn abort(&mut self) -> Result<(), Self::Error> {

@@ -8,8 +8,8 @@ use crate::gsi::block::Block;
 use crate::gsi::word::Value;
 use crate::link::{LineLink, ProtocolError, SetTimeout};
 use crate::station::{
-    Capabilities, Generation, InstrumentInfo, Observation, SearchWindow, Target, TotalStation,
-    Version,
+    Capabilities, Generation, HostClock, InstrumentInfo, Observation, SearchWindow, Target,
+    TotalStation, Version,
 };
 
 /// A GSI Online reply.
@@ -89,6 +89,11 @@ where
     /// Gives the transport back.
     pub fn into_inner(self) -> T {
         self.link.into_inner()
+    }
+
+    /// Time-stamps every measurement with `clock` when its reply arrives.
+    pub fn set_clock(&mut self, clock: HostClock) {
+        self.link.set_clock(clock);
     }
 
     /// Sends `command` (CR LF added) and reads the reply; `@E` is an error, `@W` is returned.
@@ -190,31 +195,43 @@ where
     }
 
     fn measure(&mut self) -> Result<Observation, Self::Error> {
-        self.exchange(b"GET/M/WI21/WI22/WI31", self.timeouts.measure_ms, |reply| {
-            let OnlineReply::Data(block) = reply else {
-                return Err(match reply {
-                    OnlineReply::Warning(code) => ProtocolError::Warning { code },
-                    _ => ProtocolError::Malformed { offset: 0 },
-                });
-            };
-            let (mut hz, mut v, mut sd) = (None, None, None);
-            for w in block.words() {
-                match (w.wi, w.value()) {
-                    (21, Some(Value::Angle(a))) => hz = Some(a),
-                    (22, Some(Value::Angle(a))) => v = Some(a),
-                    (31, Some(Value::Length(d))) if d > 0.0 => sd = Some(d),
-                    _ => {}
+        let observation =
+            self.exchange(b"GET/M/WI21/WI22/WI31", self.timeouts.measure_ms, |reply| {
+                let OnlineReply::Data(block) = reply else {
+                    return Err(match reply {
+                        OnlineReply::Warning(code) => ProtocolError::Warning { code },
+                        _ => ProtocolError::Malformed { offset: 0 },
+                    });
+                };
+                let (mut hz, mut v, mut sd) = (None, None, None);
+                for w in block.words() {
+                    match (w.wi, w.value()) {
+                        (21, Some(Value::Angle(a))) => hz = Some(a),
+                        (22, Some(Value::Angle(a))) => v = Some(a),
+                        (31, Some(Value::Length(d))) if d > 0.0 => sd = Some(d),
+                        _ => {}
+                    }
                 }
-            }
-            let (Some(hz), Some(v)) = (hz, v) else {
-                return Err(ProtocolError::Malformed { offset: 0 });
-            };
-            let quality = if sd.is_some() {
-                Quality::Full
-            } else {
-                Quality::AnglesOnly
-            };
-            Ok(Observation { hz, v, sd, quality })
+                let (Some(hz), Some(v)) = (hz, v) else {
+                    return Err(ProtocolError::Malformed { offset: 0 });
+                };
+                let quality = if sd.is_some() {
+                    Quality::Full
+                } else {
+                    Quality::AnglesOnly
+                };
+                Ok(Observation {
+                    hz,
+                    v,
+                    sd,
+                    quality,
+                    instrument_time_ms: None,
+                    host_time_ms: None,
+                })
+            })?;
+        Ok(Observation {
+            host_time_ms: self.link.line_time(),
+            ..observation
         })
     }
 
