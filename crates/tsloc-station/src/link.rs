@@ -211,3 +211,32 @@ impl<E> From<LinkError<E>> for ProtocolError<E> {
         ProtocolError::Link(e)
     }
 }
+
+/// The `TotalStation` methods of a protocol without motorisation, ATR or target selection:
+/// each answers [`ProtocolError::Unsupported`] naming the operation.
+macro_rules! no_motion {
+    () => {
+        fn set_target(&mut self, _target: $crate::station::Target) -> Result<(), Self::Error> {
+            Err($crate::link::ProtocolError::Unsupported {
+                operation: "set the target",
+            })
+        }
+
+        fn aim(&mut self, _hz: f64, _v: f64) -> Result<(), Self::Error> {
+            Err($crate::link::ProtocolError::Unsupported { operation: "aim" })
+        }
+
+        fn acquire(&mut self, _window: $crate::station::SearchWindow) -> Result<(), Self::Error> {
+            Err($crate::link::ProtocolError::Unsupported {
+                operation: "fine-adjust onto a prism",
+            })
+        }
+
+        fn set_lock(&mut self, _on: bool) -> Result<(), Self::Error> {
+            Err($crate::link::ProtocolError::Unsupported {
+                operation: "lock onto a prism",
+            })
+        }
+    };
+}
+pub(crate) use no_motion;

@@ -9,10 +9,7 @@ use embedded_io::{Read, Write};
 
 use crate::geocom::Quality;
 use crate::link::{LineLink, ProtocolError, SetTimeout};
-use crate::station::{
-    Capabilities, Generation, HostClock, InstrumentInfo, Observation, SearchWindow, Target,
-    TotalStation, Version,
-};
+use crate::station::{HostClock, InstrumentInfo, Observation, TotalStation};
 
 /// The measurement request.
 pub const MEASURE_REQUEST: &[u8] = b"\x11\r\n";
@@ -154,37 +151,10 @@ where
     fn identify(&mut self) -> Result<InstrumentInfo, Self::Error> {
         let mut name = heapless::String::new();
         let _ = name.push_str("Sokkia SET (not identified)");
-        Ok(InstrumentInfo {
-            name,
-            serial: 0,
-            firmware: Version::default(),
-            protocol: Version::default(),
-            generation: Generation::Unknown,
-            capabilities: Capabilities::default(),
-        })
+        Ok(InstrumentInfo::named(name, 0))
     }
 
-    fn set_target(&mut self, _target: Target) -> Result<(), Self::Error> {
-        Err(ProtocolError::Unsupported {
-            operation: "set the target",
-        })
-    }
-
-    fn aim(&mut self, _hz: f64, _v: f64) -> Result<(), Self::Error> {
-        Err(ProtocolError::Unsupported { operation: "aim" })
-    }
-
-    fn acquire(&mut self, _window: SearchWindow) -> Result<(), Self::Error> {
-        Err(ProtocolError::Unsupported {
-            operation: "fine-adjust onto a prism",
-        })
-    }
-
-    fn set_lock(&mut self, _on: bool) -> Result<(), Self::Error> {
-        Err(ProtocolError::Unsupported {
-            operation: "lock onto a prism",
-        })
-    }
+    crate::link::no_motion!();
 
     fn measure(&mut self) -> Result<Observation, Self::Error> {
         self.link.send(MEASURE_REQUEST, self.measure_timeout_ms)?;

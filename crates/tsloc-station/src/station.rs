@@ -67,6 +67,21 @@ pub struct InstrumentInfo {
     pub capabilities: Capabilities,
 }
 
+impl InstrumentInfo {
+    /// An instrument known only by name and serial (protocols without version or capability
+    /// queries): versions zero, generation unknown, no capabilities.
+    pub fn named(name: heapless::String<48>, serial: i64) -> Self {
+        Self {
+            name,
+            serial,
+            firmware: Version::default(),
+            protocol: Version::default(),
+            generation: Generation::Unknown,
+            capabilities: Capabilities::default(),
+        }
+    }
+}
+
 /// What the instrument should measure to.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]

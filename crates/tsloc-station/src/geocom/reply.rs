@@ -100,6 +100,18 @@ pub fn trim_line_end(line: &[u8]) -> &[u8] {
     line.strip_suffix(b"\r").unwrap_or(line)
 }
 
+/// A header that nom could not read: a bad number at the byte where it stopped.
+pub(crate) fn bad_number(line: &[u8], e: &nom::Err<nom::error::Error<&[u8]>>) -> ReplyError {
+    let offset = match e {
+        nom::Err::Error(e) | nom::Err::Failure(e) => line.len() - e.input.len(),
+        nom::Err::Incomplete(_) => line.len(),
+    };
+    ReplyError {
+        kind: ReplyErrorKind::BadNumber,
+        offset,
+    }
+}
+
 /// Checks the CRC field that ends just before the `:` at `colon`: it covers the line with the
 /// field and its comma removed.
 pub(crate) fn check_crc(line: &[u8], colon: usize, received: u16) -> Result<(), ReplyError> {
@@ -130,16 +142,7 @@ pub fn parse_reply(line: &[u8]) -> Result<Reply<'_>, ReplyError> {
             offset: 0,
         });
     }
-    let (rest, (com_rc, transaction, crc)) = header(line).map_err(|e| {
-        let offset = match e {
-            nom::Err::Error(e) | nom::Err::Failure(e) => at(e.input),
-            nom::Err::Incomplete(_) => line.len(),
-        };
-        ReplyError {
-            kind: ReplyErrorKind::BadNumber,
-            offset,
-        }
-    })?;
+    let (rest, (com_rc, transaction, crc)) = header(line).map_err(|e| bad_number(line, &e))?;
     let colon = at(rest);
     let Some(after_colon) = rest.strip_prefix(b":") else {
         return Err(ReplyError {

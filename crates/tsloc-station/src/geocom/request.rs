@@ -4,7 +4,9 @@
 use core::fmt::Write as _;
 
 use crate::geocom::crc::crc16_arc;
-use crate::geocom::reply::{ReplyError, ReplyErrorKind, Tokens, check_crc, trim_line_end};
+use crate::geocom::reply::{
+    ReplyError, ReplyErrorKind, Tokens, bad_number, check_crc, trim_line_end,
+};
 
 /// A transaction id, 0..=32767 (the instrument overflows larger ids and ignores negative ones).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
@@ -293,16 +295,7 @@ pub fn parse_request(line: &[u8]) -> Result<ParsedRequest<'_>, ReplyError> {
             offset: 0,
         });
     }
-    let (rest, (rpc, ids)) = request_header(line).map_err(|e| {
-        let offset = match e {
-            nom::Err::Error(e) | nom::Err::Failure(e) => at(e.input),
-            nom::Err::Incomplete(_) => line.len(),
-        };
-        ReplyError {
-            kind: ReplyErrorKind::BadNumber,
-            offset,
-        }
-    })?;
+    let (rest, (rpc, ids)) = request_header(line).map_err(|e| bad_number(line, &e))?;
     let colon = at(rest);
     let Some(params) = rest.strip_prefix(b":") else {
         return Err(ReplyError {

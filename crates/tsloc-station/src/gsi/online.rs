@@ -7,10 +7,7 @@ use crate::geocom::Quality;
 use crate::gsi::block::Block;
 use crate::gsi::word::Value;
 use crate::link::{LineLink, ProtocolError, SetTimeout};
-use crate::station::{
-    Capabilities, Generation, HostClock, InstrumentInfo, Observation, SearchWindow, Target,
-    TotalStation, Version,
-};
+use crate::station::{HostClock, InstrumentInfo, Observation, TotalStation};
 
 /// A GSI Online reply.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -162,37 +159,10 @@ where
     fn identify(&mut self) -> Result<InstrumentInfo, Self::Error> {
         let name = self.text_word(13)?;
         let serial = self.text_word(12)?;
-        Ok(InstrumentInfo {
-            name,
-            serial: serial.parse().unwrap_or(0),
-            firmware: Version::default(),
-            protocol: Version::default(),
-            generation: Generation::Unknown,
-            capabilities: Capabilities::default(),
-        })
+        Ok(InstrumentInfo::named(name, serial.parse().unwrap_or(0)))
     }
 
-    fn set_target(&mut self, _target: Target) -> Result<(), Self::Error> {
-        Err(ProtocolError::Unsupported {
-            operation: "set the target",
-        })
-    }
-
-    fn aim(&mut self, _hz: f64, _v: f64) -> Result<(), Self::Error> {
-        Err(ProtocolError::Unsupported { operation: "aim" })
-    }
-
-    fn acquire(&mut self, _window: SearchWindow) -> Result<(), Self::Error> {
-        Err(ProtocolError::Unsupported {
-            operation: "fine-adjust onto a prism",
-        })
-    }
-
-    fn set_lock(&mut self, _on: bool) -> Result<(), Self::Error> {
-        Err(ProtocolError::Unsupported {
-            operation: "lock onto a prism",
-        })
-    }
+    crate::link::no_motion!();
 
     fn measure(&mut self) -> Result<Observation, Self::Error> {
         let observation =
