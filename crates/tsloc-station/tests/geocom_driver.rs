@@ -203,3 +203,46 @@ fn rpcs_the_generation_lacks_are_refused_before_sending() {
         "RPC 17021 (BAP_SetTargetType) does not exist on Tps1000 instruments"
     );
 }
+
+#[test]
+fn typed_tracking_and_setup_calls() {
+    let mut ts = driver(vec![
+        Step::Expect("%R1Q,111,1:1\r\n"),
+        reply("%R1P,0,1:5"),
+        Step::Expect("%R1Q,108,2:\r\n"),
+        reply("%R1P,0,2:0,9"),
+        Step::Expect("%R1Q,9029,3:0.1,0.05,0\r\n"),
+        reply("%R1P,0,3:8710"),
+        Step::Expect("%R1Q,18005,4:1\r\n"),
+        reply("%R1P,0,4:0"),
+        Step::Expect("%R1Q,9011,5:60.0,7.0\r\n"),
+        reply("%R1P,0,5:0"),
+        Step::Expect("%R1Q,6021,6:\r\n"),
+        reply("%R1P,0,6:0,2"),
+        Step::Expect("%R1Q,2107,7:1\r\n"),
+        reply("%R1P,0,7:1288,0.5,1.6"),
+        Step::Expect("%R1Q,2117,8:\r\n"),
+        reply("%R1P,0,8:0,0.5,1.6,33.25"),
+        Step::Expect("%R1Q,9028,9:0,0,0\r\n"),
+        reply("%R1P,0,9:0"),
+    ]);
+    ts.switch_on().unwrap(); // RC 5: already on
+    assert_eq!(ts.read_double_precision().unwrap(), 9);
+    // The driver now writes doubles with 9 decimals at most.
+    assert_eq!(
+        ts.search(SearchWindow { hz: 0.1, v: 0.05 }).unwrap_err(),
+        DriverError::Instrument {
+            rpc: 9029,
+            code: 8710
+        }
+    );
+    ts.set_atr(true).unwrap();
+    ts.set_positioning_timeout(90.0, 2.0).unwrap();
+    assert_eq!(
+        ts.lock_status().unwrap(),
+        tsloc_station::geocom::LockStatus::Prediction
+    );
+    assert_eq!(ts.angles().unwrap(), (0.5, 1.6, Quality::AnglesOnly));
+    assert_eq!(ts.quick_distance().unwrap(), (0.5, 1.6, 33.25));
+    ts.change_face().unwrap();
+}

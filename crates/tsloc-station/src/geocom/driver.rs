@@ -152,6 +152,28 @@ pub mod rpc {
     pub const DO_MEASURE: u16 = 2008;
     /// TMC_GetSimpleMea.
     pub const GET_SIMPLE_MEA: u16 = 2108;
+    /// COM_GetDoublePrecision.
+    pub const GET_DOUBLE_PRECISION: u16 = 108;
+    /// COM_SwitchOnTPS.
+    pub const SWITCH_ON: u16 = 111;
+    /// TMC_GetAngle5.
+    pub const GET_ANGLE5: u16 = 2107;
+    /// TMC_QuickDist.
+    pub const QUICK_DIST: u16 = 2117;
+    /// MOT_ReadLockStatus.
+    pub const READ_LOCK_STATUS: u16 = 6021;
+    /// AUT_SetTimeout.
+    pub const SET_TIMEOUT: u16 = 9011;
+    /// AUT_SetATRStatus (TPS1000 only).
+    pub const SET_ATR_STATUS_TPS1000: u16 = 9018;
+    /// AUT_ChangeFace.
+    pub const CHANGE_FACE: u16 = 9028;
+    /// AUT_Search.
+    pub const SEARCH: u16 = 9029;
+    /// AUT_PS_SearchWindow (TPS1200 on).
+    pub const PS_SEARCH_WINDOW: u16 = 9052;
+    /// AUS_SetUserAtrState (TPS1100 on).
+    pub const SET_USER_ATR_STATE: u16 = 18005;
     /// TMC_GetFullMeas (TPS1200 on).
     pub const GET_FULL_MEAS: u16 = 2167;
     /// AUT_MakePositioning.
@@ -291,6 +313,132 @@ where
             })
         })
         .map(|(_, v)| v)
+    }
+}
+
+/// How a lock-capable instrument is following its prism (MOT_ReadLockStatus).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub enum LockStatus {
+    /// Not locked.
+    LockedOut,
+    /// Locked onto the prism.
+    LockedIn,
+    /// Lost it; predicting its motion.
+    Prediction,
+}
+
+/// Typed calls beyond the `TotalStation` trait, for tracking and set-up workflows.
+impl<T, E> GeoCom<T>
+where
+    T: Read<Error = E> + Write<Error = E> + SetTimeout,
+    E: embedded_io::Error,
+{
+    /// COM_SwitchOnTPS in remote mode; "already on" (RC 5) counts as success.
+    pub fn switch_on(&mut self) -> Result<(), DriverError<E>> {
+        match self.simple(
+            rpc::SWITCH_ON,
+            &[Param::Long(1)],
+            self.timeouts.positioning_ms,
+        ) {
+            Err(DriverError::Instrument { code: 5, .. }) => Ok(()),
+            other => other,
+        }
+    }
+
+    /// COM_GetDoublePrecision: the decimals the instrument writes doubles with; the driver
+    /// encodes its own doubles with the same precision from then on.
+    pub fn read_double_precision(&mut self) -> Result<u8, DriverError<E>> {
+        let (_, digits) = self.call(
+            rpc::GET_DOUBLE_PRECISION,
+            &[],
+            self.timeouts.default_ms,
+            |r| r.param(0)?.long(),
+        )?;
+        let digits = u8::try_from(digits.clamp(0, 15)).unwrap_or(15);
+        self.framing.double_digits = digits;
+        Ok(digits)
+    }
+
+    /// AUT_Search: search for a prism in a window around the current direction (returns to the
+    /// start if nothing is found; then [`DriverError::Instrument`] with AUT_NO_TARGET).
+    pub fn search(&mut self, window: SearchWindow) -> Result<(), DriverError<E>> {
+        let p = [
+            Param::Double(window.hz),
+            Param::Double(window.v),
+            Param::Long(0),
+        ];
+        self.simple(rpc::SEARCH, &p, self.timeouts.positioning_ms)
+    }
+
+    /// AUT_PS_SearchWindow: PowerSearch in the configured window (TPS1200 on).
+    pub fn power_search(&mut self) -> Result<(), DriverError<E>> {
+        self.simple(rpc::PS_SEARCH_WINDOW, &[], self.timeouts.positioning_ms)
+    }
+
+    /// AUT_ChangeFace: turns the telescope to the other face.
+    pub fn change_face(&mut self) -> Result<(), DriverError<E>> {
+        let p = [Param::Long(0), Param::Long(0), Param::Long(0)];
+        self.simple(rpc::CHANGE_FACE, &p, self.timeouts.positioning_ms)
+    }
+
+    /// AUS_SetUserAtrState (AUT_SetATRStatus on TPS1000).
+    pub fn set_atr(&mut self, on: bool) -> Result<(), DriverError<E>> {
+        let set = if self.generation == Generation::Tps1000 {
+            rpc::SET_ATR_STATUS_TPS1000
+        } else {
+            rpc::SET_USER_ATR_STATE
+        };
+        self.simple(set, &[Param::Long(i64::from(on))], self.timeouts.default_ms)
+    }
+
+    /// AUT_SetTimeout: the instrument's own positioning timeout per axis, seconds (7..60).
+    pub fn set_positioning_timeout(&mut self, hz_s: f64, v_s: f64) -> Result<(), DriverError<E>> {
+        let p = [
+            Param::Double(hz_s.clamp(7.0, 60.0)),
+            Param::Double(v_s.clamp(7.0, 60.0)),
+        ];
+        self.simple(rpc::SET_TIMEOUT, &p, self.timeouts.default_ms)
+    }
+
+    /// MOT_ReadLockStatus.
+    pub fn lock_status(&mut self) -> Result<LockStatus, DriverError<E>> {
+        let (_, status) = self.call(rpc::READ_LOCK_STATUS, &[], self.timeouts.default_ms, |r| {
+            r.param(0)?.long()
+        })?;
+        Ok(match status {
+            1 => LockStatus::LockedIn,
+            2 => LockStatus::Prediction,
+            _ => LockStatus::LockedOut,
+        })
+    }
+
+    /// TMC_GetAngle5: Hz and V without a distance (radians), with the call's quality.
+    pub fn angles(&mut self) -> Result<(f64, f64, Quality), DriverError<E>> {
+        let (rc, (hz, v)) = self.call(
+            rpc::GET_ANGLE5,
+            &[Param::Long(1)],
+            self.timeouts.default_ms,
+            |r| Ok((r.param(0)?.double()?, r.param(1)?.double()?)),
+        )?;
+        let quality = match severity(rc) {
+            Severity::Data(q) => q,
+            _ => Quality::Full,
+        };
+        Ok((hz, v, quality))
+    }
+
+    /// TMC_QuickDist: starts tracking and waits for a distance; Hz, V (radians), slope
+    /// distance (metres).
+    pub fn quick_distance(&mut self) -> Result<(f64, f64, f64), DriverError<E>> {
+        let (_, v) = self.call(rpc::QUICK_DIST, &[], self.timeouts.measure_ms, |r| {
+            Ok((
+                r.param(0)?.double()?,
+                r.param(1)?.double()?,
+                r.param(2)?.double()?,
+            ))
+        })?;
+        Ok(v)
     }
 }
 
