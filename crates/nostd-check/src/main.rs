@@ -5,6 +5,7 @@
 
 extern crate tsloc_solver as _;
 extern crate tsloc_station as _;
+extern crate tsloc_robot as _;
 
 #[panic_handler]
 fn panic(_: &core::panic::PanicInfo<'_>) -> ! {

@@ -1,0 +1,16 @@
+//! # tsloc-robot
+//!
+//! Robot-controller protocols for tsloc. `#![no_std]`, no allocation, no panic on any input.
+//!
+//! * [`rtde`]: the Universal Robots RTDE codec (protocol 2): requests written into the caller's
+//!   buffer, replies and data packages read with typed values.
+//!
+//! In progress (the robot-controller issue): the primary interface, the `RobotController` trait,
+//! the UR session and client, the safety envelope.
+#![no_std]
+#![cfg_attr(
+    not(test),
+    deny(clippy::unwrap_used, clippy::expect_used, clippy::panic)
+)]
+
+pub mod rtde;
