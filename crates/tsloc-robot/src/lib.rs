@@ -5,7 +5,10 @@
 //! * [`rtde`]: the Universal Robots RTDE codec (protocol 2): requests written into the caller's
 //!   buffer, replies and data packages read with typed values.
 //!
-//! In progress (the robot-controller issue): the primary interface, the `RobotController` trait,
+//! * [`primary`]: the UR primary interface's ROBOT_STATE packet (robot mode, joints, TCP pose
+//!   and offset, kinematics), walked by sub-package size.
+//!
+//! In progress (the robot-controller issue): program-state messages, the `RobotController` trait,
 //! the UR session and client, the safety envelope.
 #![no_std]
 #![cfg_attr(
@@ -13,4 +16,5 @@
     deny(clippy::unwrap_used, clippy::expect_used, clippy::panic)
 )]
 
+pub mod primary;
 pub mod rtde;
