@@ -47,7 +47,9 @@ fn robot_state_matches_the_provenance() {
     assert_eq!(k.dh_theta, [0.0; 6]);
     let a = [0.0, -0.425, -0.3922, 0.0, 0.0, 0.0];
     let d = [0.1625, 0.0, 0.0, 0.1333, 0.0997, 0.0996];
-    let alpha = [1.570796327, 0.0, 0.0, 1.570796327, -1.570796327, 0.0];
+    // The provenance gives 1.570796327 rad: π/2 to 9 decimals.
+    let half_pi = std::f64::consts::FRAC_PI_2;
+    let alpha = [half_pi, 0.0, 0.0, half_pi, -half_pi, 0.0];
     for i in 0..6 {
         assert!(
             close(k.dh_a[i], a[i], 1e-9)
