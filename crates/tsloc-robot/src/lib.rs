@@ -8,13 +8,18 @@
 //! * [`primary`]: the UR primary interface's ROBOT_STATE packet (robot mode, joints, TCP pose
 //!   and offset, kinematics), walked by sub-package size.
 //!
+//! * [`ur_script`]: named URScript move programs and the rotation-vector ↔ quaternion
+//!   conversion; [`envelope`]: the safety envelope checked before anything is sent.
+//!
 //! In progress (the robot-controller issue): program-state messages, the `RobotController` trait,
-//! the UR session and client, the safety envelope.
+//! the UR session and client, the simulated controller.
 #![no_std]
 #![cfg_attr(
     not(test),
     deny(clippy::unwrap_used, clippy::expect_used, clippy::panic)
 )]
 
+pub mod envelope;
 pub mod primary;
 pub mod rtde;
+pub mod ur_script;
