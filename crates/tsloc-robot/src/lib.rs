@@ -11,14 +11,17 @@
 //! * [`ur_script`]: named URScript move programs and the rotation-vector ↔ quaternion
 //!   conversion; [`envelope`]: the safety envelope checked before anything is sent.
 //!
-//! In progress (the robot-controller issue): program-state messages, the `RobotController` trait,
-//! the UR session and client, the simulated controller.
+//! * [`controller`]: the `RobotController` trait, its types, and the settle statistics.
+//!
+//! In progress (the robot-controller issue): program-state messages, the UR session and client
+//! implementing the trait, the simulated controller.
 #![no_std]
 #![cfg_attr(
     not(test),
     deny(clippy::unwrap_used, clippy::expect_used, clippy::panic)
 )]
 
+pub mod controller;
 pub mod envelope;
 pub mod primary;
 pub mod rtde;

@@ -93,3 +93,49 @@ fn the_envelope_refuses_with_the_reason() {
         "target 0.922 m from the arm base is outside the 0.850 m reach"
     );
 }
+
+#[test]
+fn settle_statistics_average_translation_and_sign_aligned_quaternions() {
+    use tsloc_robot::controller::{Pose, settle_statistics};
+    let q = rotation_vector_to_quaternion([0.0, 0.0, 0.3]);
+    // q ∘ (a rad about the TCP's x axis).
+    let mul = |a: [f64; 4], b: [f64; 4]| {
+        [
+            a[0] * b[0] - a[1] * b[1] - a[2] * b[2] - a[3] * b[3],
+            a[0] * b[1] + a[1] * b[0] + a[2] * b[3] - a[3] * b[2],
+            a[0] * b[2] - a[1] * b[3] + a[2] * b[0] + a[3] * b[1],
+            a[0] * b[3] + a[1] * b[2] - a[2] * b[1] + a[3] * b[0],
+        ]
+    };
+    let tilt = |a: f64| mul(q, rotation_vector_to_quaternion([a, 0.0, 0.0]));
+    let samples = [
+        Pose {
+            translation: [1.0, 2.0, 3.0],
+            rotation: q,
+        },
+        // The same rotation with the opposite sign must not cancel.
+        Pose {
+            translation: [1.002, 2.0, 3.0],
+            rotation: q.map(|c| -c),
+        },
+        Pose {
+            translation: [1.001, 2.0, 3.0],
+            rotation: tilt(0.002),
+        },
+        Pose {
+            translation: [0.999, 2.0, 3.0],
+            rotation: tilt(-0.002),
+        },
+    ];
+    let (mean, spread) = settle_statistics(&samples).unwrap();
+    assert!((mean.translation[0] - 1.0005).abs() < 1e-12);
+    let r = quaternion_to_rotation_vector(mean.rotation).unwrap();
+    assert!((r[2] - 0.3).abs() < 1e-6 && r[0].abs() < 1e-9, "{r:?}");
+    // x: samples 0, 2, 1, −1 mm about 0.5 mm → σ = √(1.25e-6) m.
+    assert!((spread[0] - 1.25e-6f64.sqrt()).abs() < 1e-9, "{spread:?}");
+    assert_eq!((spread[1], spread[2]), (0.0, 0.0));
+    // Rotation about x: 0, 0, ±2 mrad → σ = √2 mrad (to first order).
+    assert!((spread[3] - 0.002 / 2f64.sqrt()).abs() < 1e-6, "{spread:?}");
+    assert!(spread[4] < 1e-9 && spread[5] < 1e-9, "{spread:?}");
+    assert!(settle_statistics(&[]).is_none());
+}

@@ -1,0 +1,207 @@
+//! The `RobotController` trait: what the localisation loop needs from a robot controller —
+//! blocking, SI units, orientation as a unit quaternion, frames named — and the settle
+//! statistics every implementation reports.
+
+use core::fmt;
+
+/// A pose of the TCP in the controller's base frame: metres and a unit quaternion (w, x, y, z).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Pose {
+    /// Position, metres.
+    pub translation: [f64; 3],
+    /// Orientation, unit quaternion (w, x, y, z).
+    pub rotation: [f64; 4],
+}
+
+/// Which frame a controller reports poses in.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+#[non_exhaustive]
+pub enum FrameId {
+    /// The UR controller's Base feature (ROS `base`, not `base_link`, which is turned 180° about z).
+    UrBase,
+}
+
+/// A pose with where and when it was observed.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StampedPose {
+    /// The frame the pose is in.
+    pub frame: FrameId,
+    /// The pose.
+    pub pose: Pose,
+    /// The controller's clock, seconds (RTDE `timestamp`).
+    pub controller_time: Option<f64>,
+    /// The host's clock, milliseconds.
+    pub host_time_ms: Option<u64>,
+}
+
+/// When a finished move counts as settled.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Settle {
+    /// Largest linear TCP speed, m/s.
+    pub max_speed: f64,
+    /// Largest angular TCP speed, rad/s.
+    pub max_angular_speed: f64,
+    /// Time the TCP must stay below both, milliseconds.
+    pub dwell_ms: u32,
+    /// Pose samples averaged after the dwell.
+    pub samples: u16,
+}
+
+impl Default for Settle {
+    fn default() -> Self {
+        Self {
+            max_speed: 1e-4,
+            max_angular_speed: 1e-3,
+            dwell_ms: 500,
+            samples: 10,
+        }
+    }
+}
+
+/// How to move.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Motion {
+    /// Linear TCP speed, m/s.
+    pub speed: f64,
+    /// Linear TCP acceleration, m/s².
+    pub acceleration: f64,
+    /// The settle rule.
+    pub settle: Settle,
+}
+
+/// What a move reached.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MoveReport {
+    /// The target asked for.
+    pub commanded: Pose,
+    /// The mean of the settle samples.
+    pub reached: StampedPose,
+    /// Standard deviation of the samples: x, y, z (m) and rotation about x, y, z (rad).
+    pub spread: [f64; 6],
+    /// Samples averaged.
+    pub samples: u16,
+}
+
+/// Who the controller is.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ControllerInfo {
+    /// Vendor, e.g. "Universal Robots".
+    pub vendor: &'static str,
+    /// Model, e.g. "UR5e".
+    pub model: heapless::String<32>,
+    /// Software version (major, minor, bugfix, build).
+    pub software: [u32; 4],
+    /// The TCP offset in use (x, y, z, rx, ry, rz), applied by the controller.
+    pub tcp_offset: [f64; 6],
+}
+
+/// The controller's state.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct RobotStatus {
+    /// Robot mode (UR: 7 = running).
+    pub mode: i32,
+    /// A program is running.
+    pub program_running: bool,
+    /// Raw safety status bits (UR: bit 0 normal, 2 protective stop, 5–7 e-stops, …).
+    pub safety_bits: u32,
+}
+
+/// A phase of a move, each with its own timeout and error.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub enum Phase {
+    /// Connecting.
+    Connect,
+    /// Protocol handshake and recipe setup.
+    Handshake,
+    /// Waiting for the controller to start the program.
+    Started,
+    /// Waiting for the controller to report the program finished.
+    Finished,
+    /// Waiting for the TCP to be still.
+    Settled,
+}
+
+impl fmt::Display for Phase {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(match self {
+            Phase::Connect => "connect",
+            Phase::Handshake => "handshake",
+            Phase::Started => "program start",
+            Phase::Finished => "program finish",
+            Phase::Settled => "settle",
+        })
+    }
+}
+
+/// A robot controller.
+pub trait RobotController {
+    /// The client's error.
+    type Error;
+    /// Vendor, model, software version, TCP offset in use.
+    fn info(&mut self) -> Result<ControllerInfo, Self::Error>;
+    /// Mode, program state, safety flags.
+    fn status(&mut self) -> Result<RobotStatus, Self::Error>;
+    /// The current TCP pose, stamped.
+    fn tcp_pose(&mut self) -> Result<StampedPose, Self::Error>;
+    /// Moves linearly to `target`, blocking until the controller reports the move finished and
+    /// the TCP has settled; returns the reached pose averaged over the settle samples.
+    fn move_linear(&mut self, target: &Pose, motion: &Motion) -> Result<MoveReport, Self::Error>;
+    /// Stops any motion (best effort, idempotent).
+    fn stop(&mut self) -> Result<(), Self::Error>;
+}
+
+/// Mean and spread of settle samples: mean translation, sign-aligned normalised mean
+/// quaternion, and per-axis standard deviations (translation in m; rotation as the small-angle
+/// vector of each sample relative to the mean, rad). `None` for no samples or a degenerate mean.
+pub fn settle_statistics(samples: &[Pose]) -> Option<(Pose, [f64; 6])> {
+    let first = samples.first()?;
+    let n = samples.len() as f64;
+    let mut t = [0.0; 3];
+    let mut q = [0.0; 4];
+    for s in samples {
+        for (tk, sk) in t.iter_mut().zip(s.translation) {
+            *tk += sk / n;
+        }
+        // Align the sign with the first sample: q and −q are the same rotation.
+        let dot: f64 = (0..4).map(|k| s.rotation[k] * first.rotation[k]).sum();
+        let sign = if dot < 0.0 { -1.0 } else { 1.0 };
+        for (qk, sk) in q.iter_mut().zip(s.rotation) {
+            *qk += sign * sk;
+        }
+    }
+    let norm = libm::sqrt(q.iter().map(|c| c * c).sum::<f64>());
+    if !(norm > 0.0) {
+        return None;
+    }
+    let mean_q = q.map(|c| c / norm);
+    let mut var = [0.0; 6];
+    for s in samples {
+        for ((vk, sk), tk) in var.iter_mut().zip(s.translation).zip(t) {
+            let d = sk - tk;
+            *vk += d * d / n;
+        }
+        // Relative rotation mean⁻¹ ∘ sample ≈ (1, δθ/2): δθ = 2·vector part.
+        let [w0, x0, y0, z0] = mean_q;
+        let [w1, x1, y1, z1] = s.rotation;
+        let w = w0 * w1 + x0 * x1 + y0 * y1 + z0 * z1;
+        let sign = if w < 0.0 { -1.0 } else { 1.0 };
+        let v = [
+            w0 * x1 - x0 * w1 - y0 * z1 + z0 * y1,
+            w0 * y1 + x0 * z1 - y0 * w1 - z0 * x1,
+            w0 * z1 - x0 * y1 + y0 * x1 - z0 * w1,
+        ];
+        for (vk, dk) in var.iter_mut().skip(3).zip(v) {
+            let d = 2.0 * sign * dk;
+            *vk += d * d / n;
+        }
+    }
+    Some((
+        Pose {
+            translation: t,
+            rotation: mean_q,
+        },
+        var.map(libm::sqrt),
+    ))
+}
