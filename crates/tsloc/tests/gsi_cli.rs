@@ -1,5 +1,9 @@
 //! Process-level tests of `tsloc gsi` on the real GSI files and on a malformed one.
 
+mod common;
+
+use common::{assert_success, json_lines};
+
 use std::path::PathBuf;
 use std::process::Command;
 
@@ -23,16 +27,8 @@ fn tsloc_gsi(path: &std::path::Path, json: bool) -> std::process::Output {
 #[test]
 fn real_files_decode_to_one_json_line_per_block() {
     let out = tsloc_gsi(&real("geoeasy-network.gsi"), true);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let lines: Vec<Value> = String::from_utf8(out.stdout)
-        .unwrap()
-        .lines()
-        .map(|l| serde_json::from_str(l).unwrap())
-        .collect();
+    assert_success(&out);
+    let lines: Vec<Value> = json_lines(&out);
     assert_eq!(lines.len(), 1422);
     let hz = &lines[1]["words"][1];
     assert_eq!(hz["wi"], 21);
@@ -61,11 +57,7 @@ fn malformed_file_reports_line_and_column() {
     std::fs::write(&path, b"*110001+0000000000009001 81..10+0000000698460332\r\n*110002+0000000000009002 81..10+06984\r\n").unwrap();
     let out = tsloc_gsi(&path, true);
     assert_eq!(out.status.code(), Some(1));
-    let lines: Vec<Value> = String::from_utf8(out.stdout)
-        .unwrap()
-        .lines()
-        .map(|l| serde_json::from_str(l).unwrap())
-        .collect();
+    let lines: Vec<Value> = json_lines(&out);
     assert_eq!(lines.len(), 2);
     assert_eq!(lines[1]["line"], 2);
     assert!(

@@ -1,6 +1,10 @@
 //! Process-level tests of `tsloc solve` and `tsloc study`: the real binary, real pipes, the shipped examples,
 //! and hostile input. Every bad line gets an error object naming the line; the others solve.
 
+mod common;
+
+use common::{assert_success, json_lines};
+
 use std::io::Write;
 use std::path::PathBuf;
 use std::process::{Command, Output, Stdio};
@@ -43,25 +47,13 @@ fn run_stdin(args: &[&str], input: &[u8]) -> Output {
     out
 }
 
-fn lines(out: &Output) -> Vec<Value> {
-    String::from_utf8(out.stdout.clone())
-        .expect("UTF-8 output")
-        .lines()
-        .map(|l| serde_json::from_str(l).expect("every output line is JSON"))
-        .collect()
-}
-
 const GOOD: &str = r#"{"instrument":"pos150","point_sigma_mm":0.5,"points":[{"robot":[2.5,0,1],"station":[2.5,10,-0.5]},{"robot":[0,2.4,1],"station":[0,12.4,-0.5]},{"robot":[0,-2.4,1.2],"station":[0,7.6,-0.3]},{"robot":[1,0.5,3],"station":[1,10.5,1.5]}],"targets":[[20,0,1]]}"#;
 
 #[test]
 fn shipped_single_example_solves() {
     let out = solve_example("paper-design-facing.json", &[]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let results = lines(&out);
+    assert_success(&out);
+    let results = json_lines(&out);
     assert_eq!(results.len(), 1);
     let r = &results[0];
     assert_eq!(r["ok"], true);
@@ -78,7 +70,7 @@ fn shipped_single_example_solves() {
 fn shipped_batch_solves_every_method_in_order() {
     let out = solve_example("batch.jsonl", &[]);
     assert!(out.status.success());
-    let methods: Vec<String> = lines(&out)
+    let methods: Vec<String> = json_lines(&out)
         .iter()
         .map(|r| r["method"].as_str().unwrap().to_string())
         .collect();
@@ -94,7 +86,7 @@ fn shipped_batch_solves_every_method_in_order() {
             "kabsch"
         ]
     );
-    let results = lines(&out);
+    let results = json_lines(&out);
     // Line 2 carries a 15 mm blunder on point 3: ML rejects it.
     assert_eq!(results[1]["rejected"], serde_json::json!([3]));
     assert_eq!(results[1]["global_test_passed"], true);
@@ -108,7 +100,7 @@ fn bad_lines_get_error_objects_and_the_rest_still_solve() {
     );
     let out = run_stdin(&["solve"], input.as_bytes());
     assert_eq!(out.status.code(), Some(1));
-    let r = lines(&out);
+    let r = json_lines(&out);
     assert_eq!(r.len(), 5);
     assert_eq!(r[0]["ok"], true);
     assert_eq!(
@@ -172,7 +164,7 @@ fn errors_name_the_field_and_the_point() {
     for (input, expected) in cases {
         let out = run_stdin(&["solve"], input.as_bytes());
         assert_eq!(out.status.code(), Some(1), "{input}");
-        let r = lines(&out);
+        let r = json_lines(&out);
         let msg = r[0]["error"].as_str().unwrap();
         assert!(
             msg.contains(expected),
@@ -203,7 +195,7 @@ fn hostile_input_never_crashes() {
             "stderr: {}",
             String::from_utf8_lossy(&out.stderr)
         );
-        for r in lines(&out) {
+        for r in json_lines(&out) {
             assert_eq!(r["ok"], false);
             assert!(r["error"].as_str().is_some_and(|e| !e.is_empty()));
         }
@@ -242,11 +234,7 @@ fn study_runs_small_and_reports_json() {
         .args(["study", "--trials", "50", "--seed", "3", "--json"])
         .output()
         .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    assert_success(&out);
     let r: Value = serde_json::from_slice(&out.stdout).unwrap();
     assert_eq!(r["trials"], 50);
     let scenarios = r["scenarios"].as_array().unwrap();

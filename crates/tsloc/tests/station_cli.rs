@@ -1,6 +1,10 @@
 //! `tsloc station` over real TCP on loopback against the test GeoCOM device, recording a trace
 //! that `tsloc trace replay` then decodes; and a port that does not exist.
 
+mod common;
+
+use common::{assert_success, json_lines};
+
 use std::io::{BufRead, BufReader, Write};
 use std::net::TcpListener;
 use std::process::Command;
@@ -40,11 +44,7 @@ fn station_info_and_measure_over_tcp_with_a_recorded_trace() {
     let (port, dev) = serve_once();
     let addr = format!("tcp:127.0.0.1:{port}");
     let out = tsloc(&["station", "info", "--port", &addr, "--json"]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    assert_success(&out);
     let info: Value = serde_json::from_slice(&out.stdout).unwrap();
     assert_eq!(info["name"], "TS16 1\" R500");
     assert_eq!(info["serial"], 1234567);
@@ -64,11 +64,7 @@ fn station_info_and_measure_over_tcp_with_a_recorded_trace() {
         "--record",
         trace.to_str().unwrap(),
     ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    assert_success(&out);
     let m: Value = serde_json::from_slice(&out.stdout).unwrap();
     assert_eq!(
         (m["hz"].as_f64(), m["v"].as_f64(), m["sd"].as_f64()),
@@ -84,16 +80,8 @@ fn station_info_and_measure_over_tcp_with_a_recorded_trace() {
     dev.join().unwrap();
 
     let out = tsloc(&["trace", "replay", trace.to_str().unwrap(), "--json"]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let lines: Vec<Value> = String::from_utf8(out.stdout)
-        .unwrap()
-        .lines()
-        .map(|l| serde_json::from_str(l).unwrap())
-        .collect();
+    assert_success(&out);
+    let lines: Vec<Value> = json_lines(&out);
     // identify (5 exchanges), fine-adjust (ATR present), measure (2): 8 requests, 8 replies.
     assert_eq!(lines.len(), 16, "{lines:?}");
     assert!(
