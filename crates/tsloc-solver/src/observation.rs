@@ -195,6 +195,13 @@ pub(crate) fn prepare(
     Ok(set)
 }
 
+/// Every point of a set of `n` active: a mask for the functions that take one. A set never
+/// holds more than [`MAX_POINTS`], so the mask is exactly `n` long.
+pub(crate) fn all_active(n: usize) -> &'static [bool] {
+    const ALL: [bool; MAX_POINTS] = [true; MAX_POINTS];
+    &ALL[..n.min(MAX_POINTS)]
+}
+
 /// Mean of the selected points' robot and station positions.
 pub(crate) fn centroids(set: &[Prepared], active: &[bool]) -> (Vector3<f64>, Vector3<f64>, usize) {
     let (mut p, mut m, mut n) = (Vector3::zeros(), Vector3::zeros(), 0usize);

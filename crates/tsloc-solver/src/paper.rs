@@ -6,7 +6,7 @@
 use nalgebra::{Matrix3, Rotation3, SMatrix, SVector, Vector3};
 
 use crate::error::SolveError;
-use crate::observation::{Prepared, centroids};
+use crate::observation::{Prepared, all_active, centroids};
 use crate::so3::{nearest_rotation, skew};
 
 /// Largest angle (radians) between P1 − P2 and the robot's x axis, or P3 − P2 and its y axis,
@@ -208,8 +208,7 @@ fn to_pose(
 pub(crate) fn arbitrary_points(
     set: &[Prepared],
 ) -> Result<(Rotation3<f64>, Vector3<f64>, u32), SolveError> {
-    let all = [true; crate::MAX_POINTS];
-    let (p_bar, m_bar, _) = centroids(set, &all[..set.len()]);
+    let (p_bar, m_bar, _) = centroids(set, all_active(set.len()));
     let mut best: Option<(f64, State)> = None;
     let mut total_iterations = 0;
     let mut last_error = SolveError::NotConverged { iterations: 0 };
@@ -239,8 +238,7 @@ pub(crate) fn arbitrary_points_from(
     rotation: &Rotation3<f64>,
     translation: &Vector3<f64>,
 ) -> Result<(Rotation3<f64>, Vector3<f64>), SolveError> {
-    let all = [true; crate::MAX_POINTS];
-    let (p_bar, m_bar, _) = centroids(set, &all[..set.len()]);
+    let (p_bar, m_bar, _) = centroids(set, all_active(set.len()));
     let r = rotation.matrix();
     let o = rotation * p_bar + translation - m_bar;
     let mut start = State::zeros();

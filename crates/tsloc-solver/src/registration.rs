@@ -9,7 +9,9 @@ use crate::kabsch::weighted_kabsch;
 use crate::linearized::linearized_covariance;
 use crate::ml::{MlFit, refine, residual_covariance};
 use crate::noise::NoiseModel;
-use crate::observation::{PointPair, Prepared, PreparedSet, prepare, rotation_information_ratio};
+use crate::observation::{
+    PointPair, Prepared, PreparedSet, all_active, prepare, rotation_information_ratio,
+};
 use crate::paper;
 use crate::pose::{Pose, PoseWithCovariance};
 use crate::stats::chi2_sf;
@@ -409,8 +411,7 @@ fn solve_baseline(
     method: Method,
     config: &SolverConfig,
 ) -> Result<Registration, SolveError> {
-    let all = [true; MAX_POINTS];
-    let active = all.get(..set.len()).ok_or(SolveError::SingularSystem)?;
+    let active = all_active(set.len());
     let mut paper_axes = None;
     let mut iterations = 0;
     let solution: (Rotation3<f64>, Vector3<f64>) = match method {

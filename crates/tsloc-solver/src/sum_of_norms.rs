@@ -13,7 +13,7 @@ use nalgebra::{Matrix3, Matrix6, Rotation3, Vector3, Vector6};
 use crate::MAX_POINTS;
 use crate::error::SolveError;
 use crate::kabsch::kabsch_with_weights;
-use crate::observation::Prepared;
+use crate::observation::{Prepared, all_active};
 use crate::pose::point_jacobian;
 use crate::so3::exp;
 
@@ -46,8 +46,7 @@ fn reweighted(set: &[Prepared], pose: &PoseRt) -> Result<PoseRt, SolveError> {
     for (slot, pt) in w.iter_mut().zip(set) {
         *slot = 1.0 / smoothed_norm(&residual(pt, pose));
     }
-    let active = [true; MAX_POINTS];
-    let active = active.get(..set.len()).ok_or(SolveError::SingularSystem)?;
+    let active = all_active(set.len());
     kabsch_with_weights(set, active, |i, _| w.get(i).copied().unwrap_or(0.0))
 }
 
@@ -120,8 +119,7 @@ pub(crate) fn sum_of_norms_from(
 pub(crate) fn sum_of_norms(
     set: &[Prepared],
 ) -> Result<(Rotation3<f64>, Vector3<f64>, u32), SolveError> {
-    let active = [true; MAX_POINTS];
-    let active = active.get(..set.len()).ok_or(SolveError::SingularSystem)?;
+    let active = all_active(set.len());
     let start = kabsch_with_weights(set, active, |_, _| 1.0)?;
     sum_of_norms_from(set, start)
 }
