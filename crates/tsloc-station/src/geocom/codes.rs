@@ -145,6 +145,14 @@ pub fn lookup(code: u16) -> Option<&'static CodeInfo> {
         .and_then(|i| CODES.get(i))
 }
 
+/// The quality of the data that came with `code`: a data warning's, otherwise full.
+pub fn quality_of(code: u16) -> Quality {
+    match severity(code) {
+        Severity::Data(q) => q,
+        _ => Quality::Full,
+    }
+}
+
 /// How to treat `code`; unknown codes are errors.
 pub fn severity(code: u16) -> Severity {
     lookup(code).map_or(Severity::Error, |c| c.severity)

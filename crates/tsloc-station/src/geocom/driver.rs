@@ -7,7 +7,7 @@
 
 use embedded_io::{Read, Write};
 
-use crate::geocom::codes::{Quality, Severity, lookup, severity};
+use crate::geocom::codes::{Quality, Severity, lookup, quality_of, severity};
 use crate::geocom::reply::{Reply, ReplyError, ReplyErrorKind, parse_reply};
 use crate::geocom::request::{EncodeError, Framing, Param, Request, TransactionId, encode_request};
 use crate::geocom::rpc::{rpc_info, supports};
@@ -225,6 +225,16 @@ where
         self.link.set_clock(clock);
     }
 
+    /// `preferred`, unless the RPC table says the identified generation lacks it (TPS1000's
+    /// AUT_SetATRStatus / AUT_SetLockStatus stand in for the later AUS_* calls).
+    fn rpc_or(&self, preferred: u16, fallback: u16) -> u16 {
+        if supports(self.generation, preferred) == Some(false) {
+            fallback
+        } else {
+            preferred
+        }
+    }
+
     /// Late replies with a stale transaction id dropped so far.
     pub fn drained(&self) -> u32 {
         self.drained
@@ -384,11 +394,7 @@ where
 
     /// AUS_SetUserAtrState (AUT_SetATRStatus on TPS1000).
     pub fn set_atr(&mut self, on: bool) -> Result<(), DriverError<E>> {
-        let set = if self.generation == Generation::Tps1000 {
-            rpc::SET_ATR_STATUS_TPS1000
-        } else {
-            rpc::SET_USER_ATR_STATE
-        };
+        let set = self.rpc_or(rpc::SET_USER_ATR_STATE, rpc::SET_ATR_STATUS_TPS1000);
         self.simple(set, &[Param::Long(i64::from(on))], self.timeouts.default_ms)
     }
 
@@ -421,10 +427,7 @@ where
             self.timeouts.default_ms,
             |r| Ok((r.param(0)?.double()?, r.param(1)?.double()?)),
         )?;
-        let quality = match severity(rc) {
-            Severity::Data(q) => q,
-            _ => Quality::Full,
-        };
+        let quality = quality_of(rc);
         Ok((hz, v, quality))
     }
 
@@ -535,12 +538,7 @@ where
 
     fn set_lock(&mut self, on: bool) -> Result<(), Self::Error> {
         let t = self.timeouts.default_ms;
-        // TPS1000 has AUT_SetLockStatus; later generations AUS_SetUserLockState.
-        let set = if self.generation == Generation::Tps1000 {
-            rpc::SET_LOCK_STATUS_TPS1000
-        } else {
-            rpc::SET_USER_LOCK_STATE
-        };
+        let set = self.rpc_or(rpc::SET_USER_LOCK_STATE, rpc::SET_LOCK_STATUS_TPS1000);
         self.simple(set, &[Param::Long(i64::from(on))], t)?;
         if on {
             self.simple(rpc::LOCK_IN, &[], self.timeouts.fine_adjust_ms)
@@ -556,7 +554,7 @@ where
         let wait = i64::from(t.saturating_sub(1000));
         let params = [Param::Long(wait), Param::Long(1)];
         // TMC_GetFullMeas (TPS1200 on) adds the instrument's time stamp of the distance.
-        let full = self.generation >= Generation::Tps1200 && self.generation != Generation::Unknown;
+        let full = supports(self.generation, rpc::GET_FULL_MEAS) == Some(true);
         let (rc, (hz, v, sd, instrument_time_ms)) = if full {
             self.call(rpc::GET_FULL_MEAS, &params, t, |r| {
                 Ok((
@@ -576,10 +574,7 @@ where
                 ))
             })?
         };
-        let quality = match severity(rc) {
-            Severity::Data(q) => q,
-            _ => Quality::Full,
-        };
+        let quality = quality_of(rc);
         // An angles-only result never carries a (stale) distance or its time.
         let angles_only = quality == Quality::AnglesOnly;
         Ok(Observation {
