@@ -92,6 +92,13 @@ fn target_optimal_beats_the_paper_facing_the_instrument_and_is_never_worse() {
 }
 
 #[test]
+fn criterion_indices_follow_the_check_order() {
+    for (i, c) in Criterion::ALL.iter().enumerate() {
+        assert_eq!(c.index(), i, "{c:?}");
+    }
+}
+
+#[test]
 fn same_input_same_output() {
     let targets = ring(20.0, 8);
     let obstacles = [Aabb::new(

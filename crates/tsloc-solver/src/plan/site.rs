@@ -45,6 +45,11 @@ impl Criterion {
         Criterion::LineOfSight,
     ];
 
+    /// Its position in [`Criterion::ALL`] (the declaration order).
+    pub const fn index(self) -> usize {
+        self as usize
+    }
+
     /// Stable kebab-case name.
     pub const fn name(self) -> &'static str {
         match self {
@@ -71,20 +76,13 @@ pub struct RejectionCounts {
 impl RejectionCounts {
     /// Rejections by one criterion.
     pub fn by(&self, criterion: Criterion) -> u32 {
-        let index = Criterion::ALL
-            .iter()
-            .position(|c| *c == criterion)
-            .unwrap_or(0);
-        self.rejected.get(index).copied().unwrap_or(0)
+        self.rejected.get(criterion.index()).copied().unwrap_or(0)
     }
 
     pub(crate) fn record(&mut self, outcome: Result<(), Criterion>) {
         self.examined = self.examined.saturating_add(1);
         if let Err(c) = outcome
-            && let Some(slot) = Criterion::ALL
-                .iter()
-                .position(|k| *k == c)
-                .and_then(|i| self.rejected.get_mut(i))
+            && let Some(slot) = self.rejected.get_mut(c.index())
         {
             *slot = slot.saturating_add(1);
         }

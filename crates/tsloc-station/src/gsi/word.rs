@@ -47,6 +47,21 @@ impl UnitCode {
         })
     }
 
+    /// The character written at position 6 for this code.
+    pub const fn to_char(self) -> u8 {
+        match self {
+            UnitCode::MetreMm => b'0',
+            UnitCode::FootThousandth => b'1',
+            UnitCode::Gon => b'2',
+            UnitCode::DecimalDegree => b'3',
+            UnitCode::Sexagesimal => b'4',
+            UnitCode::Mil => b'5',
+            UnitCode::MetreTenthMm => b'6',
+            UnitCode::FootTenThousandth => b'7',
+            UnitCode::MetreHundredthMm => b'8',
+        }
+    }
+
     /// Whether the code scales an angle.
     pub const fn is_angle(self) -> bool {
         matches!(

@@ -112,17 +112,7 @@ fn scaled(value: &WordValue<'_>) -> Option<(i64, u8)> {
             libm::copysign(deg * 100_000.0 + min * 1000.0 + sec_tenths, si)
         }
     };
-    let code = match unit {
-        UnitCode::MetreMm => b'0',
-        UnitCode::FootThousandth => b'1',
-        UnitCode::Gon => b'2',
-        UnitCode::DecimalDegree => b'3',
-        UnitCode::Sexagesimal => b'4',
-        UnitCode::Mil => b'5',
-        UnitCode::MetreTenthMm => b'6',
-        UnitCode::FootTenThousandth => b'7',
-        UnitCode::MetreHundredthMm => b'8',
-    };
+    let code = unit.to_char();
     (libm::fabs(n) < 9.0e18).then_some((n as i64, code))
 }
 
