@@ -107,8 +107,8 @@ pub struct RobotStatus {
     pub safety_bits: u32,
 }
 
-/// A phase of a move, each with its own timeout and error.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+/// A phase of a move, each with its own timeout and error, in the order they happen.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub enum Phase {
     /// Connecting.

@@ -1,20 +1,22 @@
 //! # tsloc-robot
 //!
-//! Robot-controller protocols for tsloc. `#![no_std]`, no allocation, no panic on any input.
+//! Robot controllers for tsloc. `#![no_std]` (the UR client needs feature `std`), no allocation
+//! in the codecs, no panic on any input.
 //!
 //! * [`rtde`]: the Universal Robots RTDE codec (protocol 2): requests written into the caller's
 //!   buffer, replies and data packages read with typed values.
 //!
 //! * [`primary`]: the UR primary interface's ROBOT_STATE packet (robot mode, joints, TCP pose
-//!   and offset, kinematics), walked by sub-package size.
+//!   and offset, kinematics, robot type), walked by sub-package size, and ROBOT_MESSAGE packets (KEY `PROGRAM_XXX_STARTED` / `_STOPPED`, errors, exceptions).
 //!
-//! * [`ur_script`]: named URScript move programs and the rotation-vector ↔ quaternion
-//!   conversion; [`envelope`]: the safety envelope checked before anything is sent.
+//! * [`ur`]: named URScript move programs and the rotation-vector ↔ quaternion conversion, the
+//!   RTDE recipe, the sans-IO move tracker (started → finished → settled), and with feature
+//!   `std` the client implementing [`controller::RobotController`].
 //!
-//! * [`controller`]: the `RobotController` trait, its types, and the settle statistics.
+//! * [`envelope`]: the safety envelope checked before anything is sent.
 //!
-//! In progress (the robot-controller issue): program-state messages, the UR session and client
-//! implementing the trait, the simulated controller.
+//! * [`controller`]: the vendor-neutral `RobotController` trait, its types, and the settle
+//!   statistics.
 #![no_std]
 #![cfg_attr(
     not(test),
@@ -25,4 +27,4 @@ pub mod controller;
 pub mod envelope;
 pub mod primary;
 pub mod rtde;
-pub mod ur_script;
+pub mod ur;

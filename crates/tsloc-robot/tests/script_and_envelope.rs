@@ -1,7 +1,7 @@
 //! URScript move programs, the rotation conversions, and the safety envelope.
 
 use tsloc_robot::envelope::{EnvelopeError, SafetyEnvelope};
-use tsloc_robot::ur_script::{
+use tsloc_robot::ur::script::{
     move_program, program_name, quaternion_to_rotation_vector, rotation_vector_to_quaternion,
 };
 

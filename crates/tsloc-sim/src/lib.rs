@@ -1,7 +1,8 @@
 //! # tsloc-sim
 //!
 //! Simulation for tsloc: a seeded generator, simulated total-station measurements with the
-//! polar noise model, site geometry, and a minimal GeoCOM device for tests (robot placement, target rings, reference designs).
+//! polar noise model, site geometry, a minimal GeoCOM device for tests (robot placement, target rings, reference designs), and a
+//! simulated Universal Robots controller on loopback TCP ([`ur`]).
 //! Every result is reproducible from its seed.
 
 pub mod geocom_device;
@@ -9,5 +10,6 @@ pub mod geometry;
 pub mod measure;
 pub mod rng;
 pub mod study;
+pub mod ur;
 
 pub use rng::SimRng;

@@ -1,9 +1,9 @@
-//! The UR primary/secondary interface (TCP 30001/30002): packets `i32 size · u8 type`; a
-//! ROBOT_STATE packet (type 16) holds sub-packages `i32 size · u8 subtype · payload`, walked by
-//! size so that unknown or longer sub-packages are skipped, never misread.
+//! ROBOT_STATE (type 16): sub-packages `i32 size · u8 subtype · payload`, walked by size so
+//! that unknown or longer sub-packages are skipped, never misread.
 //!
-//! Decoded here: ROBOT_MODE_DATA (0), JOINT_DATA (1), CARTESIAN_INFO (4) and KINEMATICS_INFO
-//! (5), in the PolyScope 5.x layouts; sub-packages shorter than their layout are errors.
+//! Decoded here: ROBOT_MODE_DATA (0), JOINT_DATA (1), CARTESIAN_INFO (4), KINEMATICS_INFO (5)
+//! and CONFIGURATION_DATA (6, robot type only), in the PolyScope 5.x layouts; sub-packages
+//! shorter than their layout are errors.
 
 use core::fmt;
 
@@ -122,6 +122,29 @@ pub struct KinematicsInfo {
     pub calibration_status: u32,
 }
 
+/// CONFIGURATION_DATA: the trailing identification fields (joint limits, defaults and the DH
+/// copy before them are skipped).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct ConfigurationData {
+    /// Masterboard version.
+    pub masterboard_version: i32,
+    /// Controller box type.
+    pub controller_box_type: i32,
+    /// Robot type.
+    pub robot_type: i32,
+    /// Robot sub-type.
+    pub robot_sub_type: i32,
+}
+
+/// The model for a configuration's robot type and sub-type, where a recording shows it:
+/// (1, 3) is the URSim 5.8 UR5e of the recorded packet. `None` for any other pair.
+pub fn model_name(config: &ConfigurationData) -> Option<&'static str> {
+    match (config.robot_type, config.robot_sub_type) {
+        (1, 3) => Some("UR5e"),
+        _ => None,
+    }
+}
+
 /// The decoded parts of one ROBOT_STATE packet.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct RobotState {
@@ -135,6 +158,8 @@ pub struct RobotState {
     pub cartesian: Option<CartesianInfo>,
     /// KINEMATICS_INFO, if present.
     pub kinematics: Option<KinematicsInfo>,
+    /// CONFIGURATION_DATA, if present.
+    pub configuration: Option<ConfigurationData>,
 }
 
 struct Reader<'a> {
@@ -160,6 +185,9 @@ impl Reader<'_> {
     fn u32(&mut self) -> u32 {
         u32::from_be_bytes(self.take())
     }
+    fn i32(&mut self) -> i32 {
+        i32::from_be_bytes(self.take())
+    }
     fn u8(&mut self) -> u8 {
         self.take::<1>()[0]
     }
@@ -183,6 +211,10 @@ const MODE_LEN: usize = 8 + 7 + 1 + 1 + 24;
 const JOINT_LEN: usize = 6 * (3 * 8 + 4 * 4 + 1);
 const CARTESIAN_LEN: usize = 12 * 8;
 const KINEMATICS_LEN: usize = 6 * 4 + 4 * 48 + 4;
+/// Joint limits (6 × 2 f64), joint speed/acceleration limits (6 × 2 f64), five defaults, DH
+/// a, d, α, θ (4 × 6 f64), then four i32.
+const CONFIGURATION_SKIP: usize = 12 * 8 + 12 * 8 + 5 * 8 + 24 * 8;
+const CONFIGURATION_LEN: usize = CONFIGURATION_SKIP + 16;
 
 fn size_at(buf: &[u8], offset: usize) -> Result<usize, PrimaryError> {
     let b = buf
@@ -279,10 +311,136 @@ pub fn decode_robot_state(buf: &[u8]) -> Result<RobotState, PrimaryError> {
                     calibration_status: r.u32(),
                 });
             }
+            6 => {
+                if let Some(e) = short(CONFIGURATION_LEN) {
+                    return Err(e);
+                }
+                r.at = CONFIGURATION_SKIP;
+                state.configuration = Some(ConfigurationData {
+                    masterboard_version: r.i32(),
+                    controller_box_type: r.i32(),
+                    robot_type: r.i32(),
+                    robot_sub_type: r.i32(),
+                });
+            }
             _ => {}
         }
         state.sub_packages += 1;
         offset += sub_size;
     }
     Ok(state)
+}
+
+/// A bounded big-endian writer over a caller's buffer; `None` once it is full.
+pub(crate) struct Writer<'b> {
+    out: &'b mut [u8],
+    len: usize,
+}
+
+impl<'b> Writer<'b> {
+    pub(crate) fn new(out: &'b mut [u8]) -> Self {
+        Self { out, len: 0 }
+    }
+
+    pub(crate) fn put(&mut self, bytes: &[u8]) -> Option<()> {
+        self.out
+            .get_mut(self.len..self.len + bytes.len())?
+            .copy_from_slice(bytes);
+        self.len += bytes.len();
+        Some(())
+    }
+
+    fn f64s(&mut self, values: &[f64]) -> Option<()> {
+        values.iter().try_for_each(|v| self.put(&v.to_be_bytes()))
+    }
+
+    /// Patches the leading `i32` size with the length written, and returns the length.
+    pub(crate) fn finish(self) -> Option<usize> {
+        let size = i32::try_from(self.len).ok()?.to_be_bytes();
+        self.out.get_mut(..4)?.copy_from_slice(&size);
+        Some(self.len)
+    }
+
+    fn sub_package(
+        &mut self,
+        subtype: u8,
+        body: impl FnOnce(&mut Self) -> Option<()>,
+    ) -> Option<()> {
+        let start = self.len;
+        self.put(&[0, 0, 0, 0, subtype])?;
+        body(self)?;
+        let size = i32::try_from(self.len - start).ok()?.to_be_bytes();
+        self.out.get_mut(start..start + 4)?.copy_from_slice(&size);
+        Some(())
+    }
+}
+
+/// Writes a ROBOT_STATE packet with the sub-packages present in `state` (the controller's side,
+/// for simulators and tests), in the layouts `decode_robot_state` reads; skipped fields are
+/// zero. Returns its length, `None` when `out` is too small.
+pub fn write_robot_state(state: &RobotState, out: &mut [u8]) -> Option<usize> {
+    let mut w = Writer::new(out);
+    w.put(&[0, 0, 0, 0, ROBOT_STATE])?;
+    if let Some(m) = &state.mode {
+        w.sub_package(0, |w| {
+            w.put(&m.timestamp.to_be_bytes())?;
+            let flags = [
+                m.real_robot_connected,
+                m.real_robot_enabled,
+                m.power_on,
+                m.emergency_stopped,
+                m.protective_stopped,
+                m.program_running,
+                m.program_paused,
+            ];
+            w.put(&flags.map(u8::from))?;
+            w.put(&[m.robot_mode as u8, m.control_mode])?;
+            w.f64s(&[
+                m.target_speed_fraction,
+                m.speed_scaling,
+                m.target_speed_fraction_limit,
+            ])
+        })?;
+    }
+    if let Some(joints) = &state.joints {
+        w.sub_package(1, |w| {
+            joints.iter().try_for_each(|j| {
+                w.f64s(&[j.q_actual, j.q_target, j.qd_actual])?;
+                w.put(&[0; 16])?;
+                w.put(&[j.mode])
+            })
+        })?;
+    }
+    if let Some(c) = &state.cartesian {
+        w.sub_package(4, |w| {
+            w.f64s(&c.tcp_pose)?;
+            w.f64s(&c.tcp_offset)
+        })?;
+    }
+    if let Some(k) = &state.kinematics {
+        w.sub_package(5, |w| {
+            k.checksum
+                .iter()
+                .try_for_each(|c| w.put(&c.to_be_bytes()))?;
+            w.f64s(&k.dh_theta)?;
+            w.f64s(&k.dh_a)?;
+            w.f64s(&k.dh_d)?;
+            w.f64s(&k.dh_alpha)?;
+            w.put(&k.calibration_status.to_be_bytes())
+        })?;
+    }
+    if let Some(c) = &state.configuration {
+        w.sub_package(6, |w| {
+            w.f64s(&[0.0; CONFIGURATION_SKIP / 8])?;
+            [
+                c.masterboard_version,
+                c.controller_box_type,
+                c.robot_type,
+                c.robot_sub_type,
+            ]
+            .iter()
+            .try_for_each(|v| w.put(&v.to_be_bytes()))
+        })?;
+    }
+    w.finish()
 }

@@ -1,0 +1,849 @@
+//! The Universal Robots client (`std`): RTDE on one TCP connection, the primary interface on
+//! another, a reader thread on each that always drains, and [`RobotController`] on top.
+//!
+//! Both readers push what they receive, in arrival order, into one bounded inbox; a move feeds
+//! that inbox to a [`MoveTracker`]. Memory stays flat however long the client runs: the inbox
+//! keeps the newest [`INBOX_CAPACITY`] items and counts what it dropped.
+
+extern crate std;
+
+use std::collections::VecDeque;
+use std::io::{Read, Write};
+use std::net::{Shutdown, TcpStream, ToSocketAddrs};
+use std::string::{String, ToString};
+use std::sync::{Arc, Condvar, Mutex, MutexGuard};
+use std::thread::JoinHandle;
+use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
+use std::vec::Vec;
+use std::{fmt, format, vec};
+
+use crate::controller::{
+    ControllerInfo, FrameId, Motion, MoveReport, Phase, Pose, RobotController, RobotStatus,
+    StampedPose,
+};
+use crate::envelope::SafetyEnvelope;
+use crate::primary::{
+    ConfigurationData, ROBOT_MESSAGE, ROBOT_STATE, RobotMessage, RobotState, decode_robot_message,
+    decode_robot_state, model_name, split_packet,
+};
+use crate::rtde::{self, FrameError, Reply, decode_reply};
+use crate::ur::prepare::{PrepareError, prepare_move};
+use crate::ur::recipe::{
+    INPUT_NAMES, OUTPUT_NAMES, OUTPUT_TYPES, ROBOT_MODE_RUNNING, SafetyState, UrSample,
+    safety_state,
+};
+use crate::ur::tracker::{
+    MoveError, MoveEvent, MoveTracker, PhaseTimeouts, Progress, expected_duration_ms,
+};
+
+/// Items the inbox keeps before it drops the oldest.
+pub const INBOX_CAPACITY: usize = 4096;
+
+/// Where the controller listens.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct UrEndpoint {
+    /// Host name or address.
+    pub host: String,
+    /// RTDE port (30004).
+    pub rtde_port: u16,
+    /// Primary interface port (30001; 30002 carries no KEY messages).
+    pub primary_port: u16,
+}
+
+impl UrEndpoint {
+    /// The standard ports on `host`.
+    pub fn new(host: &str) -> Self {
+        Self {
+            host: host.to_string(),
+            rtde_port: 30004,
+            primary_port: 30001,
+        }
+    }
+}
+
+/// Client settings.
+#[derive(Debug, Clone, PartialEq)]
+pub struct UrConfig {
+    /// Where.
+    pub endpoint: UrEndpoint,
+    /// RTDE output frequency asked for, Hz (≤ 125 on CB3, ≤ 500 on e-Series).
+    pub frequency: f64,
+    /// Connecting, per port.
+    pub connect_timeout: Duration,
+    /// Each handshake reply, and a fresh sample for `tcp_pose`.
+    pub handshake_timeout: Duration,
+    /// The phases of a move.
+    pub phases: PhaseTimeouts,
+    /// Checked before any move is sent.
+    pub envelope: SafetyEnvelope,
+}
+
+impl UrConfig {
+    /// Defaults for `endpoint`: 125 Hz, 3 s connect, 2 s handshake, the default phases and
+    /// envelope.
+    pub fn new(endpoint: UrEndpoint) -> Self {
+        Self {
+            endpoint,
+            frequency: 125.0,
+            connect_timeout: Duration::from_secs(3),
+            handshake_timeout: Duration::from_secs(2),
+            phases: PhaseTimeouts::default(),
+            envelope: SafetyEnvelope::default(),
+        }
+    }
+}
+
+/// What went wrong, and in which phase.
+#[derive(Debug)]
+#[non_exhaustive]
+pub enum UrError {
+    /// Could not connect to a port.
+    Connect {
+        /// The port.
+        port: u16,
+        /// Why.
+        source: std::io::Error,
+    },
+    /// A connection closed or failed.
+    ConnectionLost {
+        /// Which interface.
+        interface: &'static str,
+        /// The phase it was lost in.
+        phase: Phase,
+        /// What the reader saw.
+        detail: String,
+    },
+    /// No answer within a phase's timeout.
+    Timeout {
+        /// The phase.
+        phase: Phase,
+        /// Waited, ms.
+        waited_ms: u64,
+    },
+    /// The controller refused RTDE protocol 2.
+    Unsupported(String),
+    /// An RTDE input is owned by another client (`IN_USE`).
+    ResourceInUse(String),
+    /// An RTDE output name is unknown to the controller (`NOT_FOUND`).
+    NotFound(String),
+    /// The controller sent something that does not fit the protocol.
+    Protocol(String),
+    /// The robot is not ready to move: the status and why.
+    NotReady(RobotStatus, &'static str),
+    /// Refused before sending: envelope or program.
+    Refused(PrepareError),
+    /// The move failed.
+    Move(MoveError),
+}
+
+impl fmt::Display for UrError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            UrError::Connect { port, source } => {
+                write!(f, "cannot connect to port {port}: {source}")
+            }
+            UrError::ConnectionLost {
+                interface,
+                phase,
+                detail,
+            } => write!(f, "{interface} connection lost during {phase}: {detail}"),
+            UrError::Timeout { phase, waited_ms } => {
+                write!(f, "timed out waiting for {phase} after {waited_ms} ms")
+            }
+            UrError::Unsupported(what) => write!(f, "unsupported: {what}"),
+            UrError::ResourceInUse(names) => {
+                write!(f, "RTDE inputs in use by another client: {names}")
+            }
+            UrError::NotFound(names) => {
+                write!(f, "RTDE outputs unknown to the controller: {names}")
+            }
+            UrError::Protocol(what) => write!(f, "protocol error: {what}"),
+            UrError::NotReady(s, why) => write!(
+                f,
+                "robot not ready ({why}): mode {}, program running {}, safety bits {:#06x}",
+                s.mode, s.program_running, s.safety_bits
+            ),
+            UrError::Refused(e) => write!(f, "move refused, nothing sent: {e}"),
+            UrError::Move(e) => write!(f, "move failed: {e}"),
+        }
+    }
+}
+
+impl std::error::Error for UrError {
+    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+        match self {
+            UrError::Connect { source, .. } => Some(source),
+            _ => None,
+        }
+    }
+}
+
+/// A controller message kept in the inbox.
+#[derive(Debug, Clone, PartialEq)]
+enum Message {
+    Key {
+        title: String,
+        text: String,
+    },
+    RuntimeException {
+        line: i32,
+        column: i32,
+        text: String,
+    },
+    ErrorCode {
+        code: i32,
+        level: i32,
+        text: String,
+    },
+}
+
+#[derive(Debug, Clone, PartialEq)]
+enum Item {
+    Sample(UrSample),
+    Message(Message),
+}
+
+/// Counters of what the readers received.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct LinkStatistics {
+    /// RTDE data packages received.
+    pub samples: u64,
+    /// Packages missing by the controller timestamps (gaps longer than 1.5 periods).
+    pub missed_samples: u64,
+    /// Primary packets received.
+    pub primary_packets: u64,
+    /// Inbox items dropped because nobody read them.
+    pub dropped_items: u64,
+}
+
+#[derive(Debug, Default)]
+struct Inbox {
+    items: VecDeque<(u64, Item)>,
+    latest: Option<(u64, UrSample)>,
+    configuration: Option<ConfigurationData>,
+    rtde_lost: Option<String>,
+    primary_lost: Option<String>,
+    stats: LinkStatistics,
+}
+
+impl Inbox {
+    fn push(&mut self, host_ms: u64, item: Item) {
+        if self.items.len() >= INBOX_CAPACITY {
+            self.items.pop_front();
+            self.stats.dropped_items += 1;
+        }
+        self.items.push_back((host_ms, item));
+    }
+}
+
+type Shared = Arc<(Mutex<Inbox>, Condvar)>;
+
+fn lock(shared: &Shared) -> MutexGuard<'_, Inbox> {
+    // A reader thread that panicked leaves its data valid: keep using it.
+    shared.0.lock().unwrap_or_else(|p| p.into_inner())
+}
+
+/// Milliseconds since the Unix epoch.
+fn wall_ms() -> u64 {
+    SystemTime::now()
+        .duration_since(UNIX_EPOCH)
+        .map_or(0, |d| d.as_millis() as u64)
+}
+
+/// Reads whole RTDE frames from a blocking stream.
+struct FrameReader {
+    stream: TcpStream,
+    buf: Vec<u8>,
+}
+
+impl FrameReader {
+    /// The next frame; `Ok(None)` at a read timeout.
+    fn next(&mut self) -> std::io::Result<Option<Vec<u8>>> {
+        loop {
+            match rtde::split_frame(&self.buf) {
+                Ok((_, _, rest)) => {
+                    let used = self.buf.len() - rest.len();
+                    let frame = self.buf.drain(..used).collect();
+                    return Ok(Some(frame));
+                }
+                Err(FrameError::Incomplete { .. }) => {}
+                Err(e) => {
+                    return Err(std::io::Error::new(
+                        std::io::ErrorKind::InvalidData,
+                        format!("RTDE frame: {e}"),
+                    ));
+                }
+            }
+            let mut chunk = [0u8; 4096];
+            match self.stream.read(&mut chunk) {
+                Ok(0) => {
+                    return Err(std::io::Error::new(
+                        std::io::ErrorKind::UnexpectedEof,
+                        "closed by the controller",
+                    ));
+                }
+                Ok(n) => self.buf.extend_from_slice(&chunk[..n]),
+                Err(e)
+                    if matches!(
+                        e.kind(),
+                        std::io::ErrorKind::WouldBlock | std::io::ErrorKind::TimedOut
+                    ) =>
+                {
+                    return Ok(None);
+                }
+                Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {}
+                Err(e) => return Err(e),
+            }
+        }
+    }
+}
+
+/// A connected Universal Robots controller.
+#[derive(Debug)]
+pub struct UrClient {
+    config: UrConfig,
+    rtde: TcpStream,
+    primary: TcpStream,
+    shared: Shared,
+    readers: Vec<JoinHandle<()>>,
+    software: [u32; 4],
+    seq: u32,
+    epoch: Instant,
+}
+
+fn connect(endpoint: &UrEndpoint, port: u16, timeout: Duration) -> Result<TcpStream, UrError> {
+    let err = |source| UrError::Connect { port, source };
+    let addrs = (endpoint.host.as_str(), port)
+        .to_socket_addrs()
+        .map_err(err)?;
+    let mut last = std::io::Error::new(std::io::ErrorKind::NotFound, "no address");
+    for addr in addrs {
+        match TcpStream::connect_timeout(&addr, timeout) {
+            Ok(s) => {
+                let _ = s.set_nodelay(true);
+                return Ok(s);
+            }
+            Err(e) => last = e,
+        }
+    }
+    Err(err(last))
+}
+
+/// Sends one handshake request and returns its reply, skipping text messages.
+fn exchange(
+    writer: &mut TcpStream,
+    reader: &mut FrameReader,
+    buf: &mut [u8],
+    write: impl FnOnce(&mut [u8]) -> Result<usize, FrameError>,
+) -> Result<Vec<u8>, UrError> {
+    let lost = |e: std::io::Error| UrError::ConnectionLost {
+        interface: "RTDE",
+        phase: Phase::Handshake,
+        detail: e.to_string(),
+    };
+    let n = write(buf).map_err(protocol)?;
+    writer
+        .write_all(buf.get(..n).unwrap_or(&[]))
+        .map_err(lost)?;
+    let started = Instant::now();
+    loop {
+        let frame = reader.next().map_err(lost)?.ok_or(UrError::Timeout {
+            phase: Phase::Handshake,
+            waited_ms: started.elapsed().as_millis() as u64,
+        })?;
+        // Text messages may come at any time; everything else answers the request.
+        if !matches!(decode_reply(&frame), Ok((Reply::Text { .. }, _))) {
+            return Ok(frame);
+        }
+    }
+}
+
+fn protocol(what: impl fmt::Display) -> UrError {
+    UrError::Protocol(what.to_string())
+}
+
+impl UrClient {
+    /// Connects both interfaces, negotiates RTDE protocol 2, sets up the output recipe and the
+    /// claimed input, starts streaming and starts both readers.
+    pub fn connect(config: UrConfig) -> Result<Self, UrError> {
+        let rtde = connect(
+            &config.endpoint,
+            config.endpoint.rtde_port,
+            config.connect_timeout,
+        )?;
+        let primary = connect(
+            &config.endpoint,
+            config.endpoint.primary_port,
+            config.connect_timeout,
+        )?;
+        let lost = |e: std::io::Error| UrError::ConnectionLost {
+            interface: "RTDE",
+            phase: Phase::Handshake,
+            detail: e.to_string(),
+        };
+        rtde.set_read_timeout(Some(config.handshake_timeout))
+            .map_err(lost)?;
+        let mut reader = FrameReader {
+            stream: rtde.try_clone().map_err(lost)?,
+            buf: Vec::new(),
+        };
+        let mut writer = rtde.try_clone().map_err(lost)?;
+        let mut req = vec![0u8; 4096];
+        let frame = exchange(&mut writer, &mut reader, &mut req, |b| {
+            rtde::request_protocol_version(2, b)
+        })?;
+        match decode_reply(&frame).map_err(protocol)?.0 {
+            Reply::ProtocolVersion { accepted: true } => {}
+            Reply::ProtocolVersion { accepted: false } => {
+                return Err(UrError::Unsupported(
+                    "the controller refused RTDE protocol version 2".into(),
+                ));
+            }
+            other => return Err(protocol(format!("expected a version reply, got {other:?}"))),
+        }
+        let frame = exchange(
+            &mut writer,
+            &mut reader,
+            &mut req,
+            rtde::get_urcontrol_version,
+        )?;
+        let software = match decode_reply(&frame).map_err(protocol)?.0 {
+            Reply::UrControlVersion {
+                major,
+                minor,
+                bugfix,
+                build,
+            } => [major, minor, bugfix, build],
+            other => {
+                return Err(protocol(format!(
+                    "expected a URControl version, got {other:?}"
+                )));
+            }
+        };
+        let frame = exchange(&mut writer, &mut reader, &mut req, |b| {
+            rtde::setup_outputs(Some(config.frequency), OUTPUT_NAMES, b)
+        })?;
+        let output_recipe = match decode_reply(&frame).map_err(protocol)?.0 {
+            Reply::Setup {
+                outputs: true,
+                recipe_id,
+                types,
+            } => {
+                let missing = named_failures(OUTPUT_NAMES, types, "NOT_FOUND");
+                if !missing.is_empty() {
+                    return Err(UrError::NotFound(missing));
+                }
+                if recipe_id == 0 || types != OUTPUT_TYPES {
+                    return Err(protocol(format!(
+                        "output recipe refused or mistyped (id {recipe_id}, types {types})"
+                    )));
+                }
+                recipe_id
+            }
+            other => return Err(protocol(format!("expected an output setup, got {other:?}"))),
+        };
+        let frame = exchange(&mut writer, &mut reader, &mut req, |b| {
+            rtde::setup_inputs(INPUT_NAMES, b)
+        })?;
+        match decode_reply(&frame).map_err(protocol)?.0 {
+            Reply::Setup {
+                outputs: false,
+                recipe_id,
+                types,
+            } => {
+                let in_use = named_failures(INPUT_NAMES, types, "IN_USE");
+                if !in_use.is_empty() {
+                    return Err(UrError::ResourceInUse(in_use));
+                }
+                if recipe_id == 0 {
+                    return Err(protocol(format!("input recipe refused (types {types})")));
+                }
+            }
+            other => return Err(protocol(format!("expected an input setup, got {other:?}"))),
+        }
+        let frame = exchange(&mut writer, &mut reader, &mut req, rtde::start)?;
+        match decode_reply(&frame).map_err(protocol)?.0 {
+            Reply::Control {
+                start: true,
+                accepted: true,
+            } => {}
+            other => return Err(protocol(format!("start not accepted: {other:?}"))),
+        }
+        let epoch = Instant::now();
+        let shared: Shared = Arc::default();
+        reader.stream.set_read_timeout(None).map_err(lost)?;
+        let readers = vec![
+            spawn_rtde_reader(
+                reader,
+                output_recipe,
+                config.frequency,
+                shared.clone(),
+                epoch,
+            ),
+            spawn_primary_reader(
+                primary.try_clone().map_err(|e| UrError::ConnectionLost {
+                    interface: "primary",
+                    phase: Phase::Handshake,
+                    detail: e.to_string(),
+                })?,
+                shared.clone(),
+                epoch,
+            ),
+        ];
+        Ok(Self {
+            config,
+            rtde,
+            primary,
+            shared,
+            readers,
+            software,
+            seq: 0,
+            epoch,
+        })
+    }
+
+    fn now_ms(&self) -> u64 {
+        self.epoch.elapsed().as_millis() as u64
+    }
+
+    /// What the readers have counted so far.
+    pub fn statistics(&self) -> LinkStatistics {
+        lock(&self.shared).stats
+    }
+
+    /// The settings in use.
+    pub fn config(&self) -> &UrConfig {
+        &self.config
+    }
+
+    fn lost(&self, inbox: &Inbox, phase: Phase) -> Option<UrError> {
+        let (interface, detail) = match (&inbox.rtde_lost, &inbox.primary_lost) {
+            (Some(d), _) => ("RTDE", d),
+            (None, Some(d)) => ("primary", d),
+            (None, None) => return None,
+        };
+        Some(UrError::ConnectionLost {
+            interface,
+            phase,
+            detail: detail.clone(),
+        })
+    }
+
+    /// Waits up to the handshake timeout until `ready` finds what it needs in the inbox.
+    fn wait_for<T>(&self, mut ready: impl FnMut(&Inbox) -> Option<T>) -> Result<T, UrError> {
+        let deadline = Instant::now() + self.config.handshake_timeout;
+        let mut inbox = lock(&self.shared);
+        loop {
+            if let Some(found) = ready(&inbox) {
+                return Ok(found);
+            }
+            if let Some(e) = self.lost(&inbox, Phase::Handshake) {
+                return Err(e);
+            }
+            let now = Instant::now();
+            if now >= deadline {
+                return Err(UrError::Timeout {
+                    phase: Phase::Handshake,
+                    waited_ms: self.config.handshake_timeout.as_millis() as u64,
+                });
+            }
+            inbox = self
+                .shared
+                .1
+                .wait_timeout(inbox, deadline - now)
+                .unwrap_or_else(|p| p.into_inner())
+                .0;
+        }
+    }
+
+    /// A sample received after this call began.
+    fn fresh_sample(&self) -> Result<UrSample, UrError> {
+        let seen = lock(&self.shared).stats.samples;
+        self.wait_for(|inbox| {
+            inbox
+                .latest
+                .filter(|_| inbox.stats.samples > seen)
+                .map(|(_, s)| s)
+        })
+    }
+
+    fn send_script(&mut self, script: &str, phase: Phase) -> Result<(), UrError> {
+        self.primary
+            .write_all(script.as_bytes())
+            .and_then(|()| self.primary.flush())
+            .map_err(|e| UrError::ConnectionLost {
+                interface: "primary",
+                phase,
+                detail: e.to_string(),
+            })
+    }
+
+    fn run_move(&mut self, tracker: &mut MoveTracker) -> Result<MoveReport, UrError> {
+        let mut inbox = lock(&self.shared);
+        loop {
+            while let Some((t, item)) = inbox.items.pop_front() {
+                let event = match &item {
+                    Item::Sample(s) => MoveEvent::Sample(s),
+                    Item::Message(Message::Key { title, text }) => MoveEvent::Key { title, text },
+                    Item::Message(Message::RuntimeException { line, column, .. }) => {
+                        MoveEvent::RuntimeException {
+                            line: *line,
+                            column: *column,
+                        }
+                    }
+                    Item::Message(Message::ErrorCode { code, level, .. }) => MoveEvent::ErrorCode {
+                        code: *code,
+                        level: *level,
+                    },
+                };
+                if let Progress::Done(report) = tracker.on_event(event, t).map_err(UrError::Move)? {
+                    return Ok(report);
+                }
+            }
+            if let Some(e) = self.lost(&inbox, tracker.phase()) {
+                return Err(e);
+            }
+            let now = self.now_ms();
+            tracker.poll(now).map_err(UrError::Move)?;
+            inbox = self
+                .shared
+                .1
+                .wait_timeout(inbox, Duration::from_millis(20))
+                .unwrap_or_else(|p| p.into_inner())
+                .0;
+        }
+    }
+}
+
+/// The names whose type came back as `failure` (`NOT_FOUND`, `IN_USE`), comma-separated.
+fn named_failures(names: &str, types: &str, failure: &str) -> String {
+    names
+        .split(',')
+        .zip(types.split(','))
+        .filter(|(_, t)| t.trim() == failure)
+        .map(|(n, _)| n)
+        .collect::<Vec<_>>()
+        .join(",")
+}
+
+fn spawn_rtde_reader(
+    mut reader: FrameReader,
+    recipe: u8,
+    frequency: f64,
+    shared: Shared,
+    epoch: Instant,
+) -> JoinHandle<()> {
+    std::thread::spawn(move || {
+        let period = 1.0 / frequency;
+        let mut last_time: Option<f64> = None;
+        let outcome = loop {
+            let frame = match reader.next() {
+                Ok(Some(f)) => f,
+                Ok(None) => continue,
+                Err(e) => break e.to_string(),
+            };
+            let sample = match decode_reply(&frame) {
+                Ok((Reply::Data { recipe_id, values }, _)) if recipe_id == recipe => {
+                    match UrSample::decode(OUTPUT_TYPES, values) {
+                        Ok(s) => s,
+                        Err(e) => break format!("data package: {e}"),
+                    }
+                }
+                Ok(_) => continue,
+                Err(e) => break format!("RTDE frame: {e}"),
+            };
+            let t = epoch.elapsed().as_millis() as u64;
+            let mut inbox = lock(&shared);
+            inbox.stats.samples += 1;
+            if let Some(prev) = last_time {
+                let gap = ((sample.timestamp - prev) / period).round();
+                if gap > 1.5 {
+                    inbox.stats.missed_samples += gap as u64 - 1;
+                }
+            }
+            last_time = Some(sample.timestamp);
+            inbox.latest = Some((t, sample));
+            inbox.push(t, Item::Sample(sample));
+            drop(inbox);
+            shared.1.notify_all();
+        };
+        lock(&shared).rtde_lost = Some(outcome);
+        shared.1.notify_all();
+    })
+}
+
+fn spawn_primary_reader(mut stream: TcpStream, shared: Shared, epoch: Instant) -> JoinHandle<()> {
+    std::thread::spawn(move || {
+        let mut buf: Vec<u8> = Vec::new();
+        let mut chunk = vec![0u8; 8192];
+        let outcome = 'read: loop {
+            loop {
+                let (packet, used) = match split_packet(&buf) {
+                    Ok(Some((p, _))) => (p.to_vec(), p.len()),
+                    Ok(None) => break,
+                    Err(e) => break 'read format!("primary packet: {e}"),
+                };
+                buf.drain(..used);
+                let t = epoch.elapsed().as_millis() as u64;
+                let mut inbox = lock(&shared);
+                inbox.stats.primary_packets += 1;
+                match packet.get(4) {
+                    Some(&ROBOT_STATE) => {
+                        if let Ok(RobotState {
+                            configuration: Some(c),
+                            ..
+                        }) = decode_robot_state(&packet)
+                        {
+                            inbox.configuration = Some(c);
+                        }
+                    }
+                    Some(&ROBOT_MESSAGE) => {
+                        let message = match decode_robot_message(&packet) {
+                            Ok((_, _, RobotMessage::Key { title, text, .. })) => {
+                                Some(Message::Key {
+                                    title: title.to_string(),
+                                    text: text.to_string(),
+                                })
+                            }
+                            Ok((_, _, RobotMessage::RuntimeException { line, column, text })) => {
+                                Some(Message::RuntimeException {
+                                    line,
+                                    column,
+                                    text: text.to_string(),
+                                })
+                            }
+                            Ok((
+                                _,
+                                _,
+                                RobotMessage::ErrorCode {
+                                    code, level, text, ..
+                                },
+                            )) => Some(Message::ErrorCode {
+                                code,
+                                level,
+                                text: text.to_string(),
+                            }),
+                            _ => None,
+                        };
+                        if let Some(m) = message {
+                            inbox.push(t, Item::Message(m));
+                        }
+                    }
+                    _ => {}
+                }
+                drop(inbox);
+                shared.1.notify_all();
+            }
+            match stream.read(&mut chunk) {
+                Ok(0) => break "closed by the controller".to_string(),
+                Ok(n) => buf.extend_from_slice(&chunk[..n]),
+                Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {}
+                Err(e) => break e.to_string(),
+            }
+        };
+        lock(&shared).primary_lost = Some(outcome);
+        shared.1.notify_all();
+    })
+}
+
+impl RobotController for UrClient {
+    type Error = UrError;
+
+    fn info(&mut self) -> Result<ControllerInfo, UrError> {
+        let sample = self.fresh_sample()?;
+        // The primary interface reports the robot type at 10 Hz; wait for one.
+        let configuration = self.wait_for(|inbox| inbox.configuration).ok();
+        let mut model = heapless::String::new();
+        let name = match configuration {
+            Some(c) => model_name(&c)
+                .map(str::to_string)
+                .unwrap_or_else(|| format!("UR type {}/{}", c.robot_type, c.robot_sub_type)),
+            None => "UR (model not reported)".to_string(),
+        };
+        let _ = model.push_str(&name[..name.len().min(32)]);
+        Ok(ControllerInfo {
+            vendor: "Universal Robots",
+            model,
+            software: self.software,
+            tcp_offset: sample.tcp_offset,
+        })
+    }
+
+    fn status(&mut self) -> Result<RobotStatus, UrError> {
+        Ok(status_of(&self.fresh_sample()?))
+    }
+
+    fn tcp_pose(&mut self) -> Result<StampedPose, UrError> {
+        let s = self.fresh_sample()?;
+        Ok(StampedPose {
+            frame: FrameId::UrBase,
+            pose: s.pose(),
+            controller_time: Some(s.timestamp),
+            host_time_ms: Some(wall_ms()),
+        })
+    }
+
+    fn move_linear(&mut self, target: &Pose, motion: &Motion) -> Result<MoveReport, UrError> {
+        let prepared = prepare_move(&self.config.envelope, self.seq, target, motion)
+            .map_err(UrError::Refused)?;
+        let current = self.fresh_sample()?;
+        let status = status_of(&current);
+        if current.robot_mode != ROBOT_MODE_RUNNING {
+            return Err(UrError::NotReady(status, "robot mode is not RUNNING"));
+        }
+        if safety_state(current.safety_status_bits) != SafetyState::Normal {
+            return Err(UrError::NotReady(status, "a safety stop is active"));
+        }
+        let length = current
+            .pose()
+            .translation
+            .iter()
+            .zip(target.translation)
+            .map(|(a, b)| (a - b) * (a - b))
+            .sum::<f64>()
+            .sqrt();
+        let sent_ms = self.now_ms();
+        let mut tracker = MoveTracker::new(
+            &prepared.name,
+            *target,
+            motion.settle,
+            self.config.phases,
+            expected_duration_ms(length, motion.speed, motion.acceleration),
+            sent_ms,
+        )
+        .map_err(UrError::Move)?;
+        // Only what arrives after the program is sent belongs to this move.
+        lock(&self.shared).items.clear();
+        self.seq = self.seq.wrapping_add(1);
+        self.send_script(&prepared.script, Phase::Started)?;
+        let mut result = self.run_move(&mut tracker);
+        if let Ok(report) = &mut result {
+            report.reached.host_time_ms = Some(wall_ms());
+        } else if !matches!(result, Err(UrError::ConnectionLost { .. })) {
+            let _ = self.stop();
+        }
+        result
+    }
+
+    fn stop(&mut self) -> Result<(), UrError> {
+        self.send_script("def tsloc_stop():\n  stopl(1.2)\nend\n", Phase::Finished)
+    }
+}
+
+fn status_of(s: &UrSample) -> RobotStatus {
+    RobotStatus {
+        mode: s.robot_mode,
+        program_running: s.program_running(),
+        safety_bits: s.safety_status_bits,
+    }
+}
+
+impl Drop for UrClient {
+    fn drop(&mut self) {
+        let _ = self.rtde.shutdown(Shutdown::Both);
+        let _ = self.primary.shutdown(Shutdown::Both);
+        for r in self.readers.drain(..) {
+            let _ = r.join();
+        }
+    }
+}

@@ -1,0 +1,318 @@
+//! Tracking one move, sans-IO: fed the controller's KEY messages, failures and RTDE samples with
+//! the host time, it walks started → finished → settled, each phase with its own deadline, and
+//! ends with the settled pose or the reason it could not.
+//!
+//! "Finished" is the controller's `PROGRAM_XXX_STOPPED` for this program, confirmed by an RTDE
+//! sample with no program running — never the distance to the target.
+
+use core::fmt;
+
+use crate::controller::{FrameId, MoveReport, Phase, Pose, Settle, StampedPose, settle_statistics};
+use crate::primary::{PROGRAM_STARTED, PROGRAM_STOPPED};
+use crate::ur::recipe::{SafetyState, UrSample, safety_state};
+
+/// Most settle samples a move can average.
+pub const MAX_SETTLE_SAMPLES: usize = 256;
+
+/// Host-time limits of the phases of a move, milliseconds.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct PhaseTimeouts {
+    /// From sending the program to its `PROGRAM_XXX_STARTED`.
+    pub started_ms: u64,
+    /// Added to the move's expected duration (path length, speed, ramps) for its finish.
+    pub finish_margin_ms: u64,
+    /// From the finish to the last settle sample, on top of the dwell.
+    pub settle_ms: u64,
+}
+
+impl Default for PhaseTimeouts {
+    fn default() -> Self {
+        Self {
+            started_ms: 3_000,
+            finish_margin_ms: 5_000,
+            settle_ms: 5_000,
+        }
+    }
+}
+
+/// Why a move did not end settled.
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub enum MoveError {
+    /// A phase ran past its deadline.
+    Timeout {
+        /// The phase.
+        phase: Phase,
+        /// Host time waited in that phase, ms.
+        waited_ms: u64,
+    },
+    /// A protective stop during the move.
+    ProtectiveStop {
+        /// The phase it happened in.
+        phase: Phase,
+    },
+    /// An emergency stop during the move.
+    EmergencyStop {
+        /// The phase it happened in.
+        phase: Phase,
+    },
+    /// Another safety stop (raw `safety_status_bits`).
+    SafetyStop {
+        /// The phase it happened in.
+        phase: Phase,
+        /// Raw bits.
+        bits: u32,
+    },
+    /// The program raised a URScript runtime exception.
+    RuntimeException {
+        /// Line in the program.
+        line: i32,
+        /// Column.
+        column: i32,
+    },
+    /// The controller reported an error code (e.g. C210) at report level ≥ 2.
+    ControllerError {
+        /// Code.
+        code: i32,
+        /// Report level.
+        level: i32,
+    },
+    /// The settle rule asks for more samples than [`MAX_SETTLE_SAMPLES`], or none.
+    BadSettleRule,
+}
+
+impl fmt::Display for MoveError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            MoveError::Timeout { phase, waited_ms } => {
+                write!(f, "timed out waiting for {phase} after {waited_ms} ms")
+            }
+            MoveError::ProtectiveStop { phase } => write!(f, "protective stop during {phase}"),
+            MoveError::EmergencyStop { phase } => write!(f, "emergency stop during {phase}"),
+            MoveError::SafetyStop { phase, bits } => {
+                write!(
+                    f,
+                    "safety stop during {phase} (safety_status_bits {bits:#06x})"
+                )
+            }
+            MoveError::RuntimeException { line, column } => {
+                write!(
+                    f,
+                    "URScript runtime exception at line {line}, column {column}"
+                )
+            }
+            MoveError::ControllerError { code, level } => {
+                write!(f, "controller error C{code} (report level {level})")
+            }
+            MoveError::BadSettleRule => write!(
+                f,
+                "settle rule must ask for 1 to {MAX_SETTLE_SAMPLES} samples"
+            ),
+        }
+    }
+}
+
+impl core::error::Error for MoveError {}
+
+/// Something the controller said during the move.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum MoveEvent<'a> {
+    /// A primary-interface KEY message.
+    Key {
+        /// Title, e.g. `PROGRAM_XXX_STARTED`.
+        title: &'a str,
+        /// Text: the program name for program keys.
+        text: &'a str,
+    },
+    /// A runtime exception of the running program.
+    RuntimeException {
+        /// Line.
+        line: i32,
+        /// Column.
+        column: i32,
+    },
+    /// An error-code message.
+    ErrorCode {
+        /// Code.
+        code: i32,
+        /// Report level.
+        level: i32,
+    },
+    /// An RTDE sample.
+    Sample(&'a UrSample),
+}
+
+/// Where a move stands.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Progress {
+    /// Still waiting for this phase.
+    Waiting(Phase),
+    /// Settled.
+    Done(MoveReport),
+}
+
+/// Expected duration of a linear move of `length` m at `speed` m/s with `acceleration` m/s²
+/// (trapezoidal profile, or triangular when it never reaches `speed`), milliseconds.
+pub fn expected_duration_ms(length: f64, speed: f64, acceleration: f64) -> u64 {
+    let ramp_length = speed * speed / acceleration;
+    let seconds = if length >= ramp_length {
+        length / speed + speed / acceleration
+    } else {
+        2.0 * libm::sqrt(length / acceleration)
+    };
+    libm::ceil(seconds * 1000.0) as u64
+}
+
+/// The state of one move.
+#[derive(Debug, Clone)]
+pub struct MoveTracker {
+    program: heapless::String<32>,
+    commanded: Pose,
+    settle: Settle,
+    timeouts: PhaseTimeouts,
+    expected_ms: u64,
+    phase: Phase,
+    phase_since_ms: u64,
+    stop_seen: bool,
+    still_since: Option<f64>,
+    samples: heapless::Vec<Pose, MAX_SETTLE_SAMPLES>,
+    last_time: Option<f64>,
+}
+
+impl MoveTracker {
+    /// Starts tracking `program`, sent at host time `now_ms`, moving to `commanded` over
+    /// `expected_ms` (see [`expected_duration_ms`]).
+    pub fn new(
+        program: &str,
+        commanded: Pose,
+        settle: Settle,
+        timeouts: PhaseTimeouts,
+        expected_ms: u64,
+        now_ms: u64,
+    ) -> Result<Self, MoveError> {
+        if settle.samples == 0 || usize::from(settle.samples) > MAX_SETTLE_SAMPLES {
+            return Err(MoveError::BadSettleRule);
+        }
+        let mut name = heapless::String::new();
+        name.push_str(program)
+            .map_err(|_| MoveError::BadSettleRule)?;
+        Ok(Self {
+            program: name,
+            commanded,
+            settle,
+            timeouts,
+            expected_ms,
+            phase: Phase::Started,
+            phase_since_ms: now_ms,
+            stop_seen: false,
+            still_since: None,
+            samples: heapless::Vec::new(),
+            last_time: None,
+        })
+    }
+
+    /// The phase being waited for.
+    pub fn phase(&self) -> Phase {
+        self.phase
+    }
+
+    fn enter(&mut self, phase: Phase, now_ms: u64) {
+        self.phase = phase;
+        self.phase_since_ms = now_ms;
+    }
+
+    fn deadline_ms(&self) -> u64 {
+        match self.phase {
+            Phase::Finished => self.expected_ms + self.timeouts.finish_margin_ms,
+            Phase::Settled => self.timeouts.settle_ms + u64::from(self.settle.dwell_ms),
+            _ => self.timeouts.started_ms,
+        }
+    }
+
+    /// Checks the current phase's deadline at host time `now_ms`.
+    pub fn poll(&self, now_ms: u64) -> Result<Progress, MoveError> {
+        let waited_ms = now_ms.saturating_sub(self.phase_since_ms);
+        if waited_ms > self.deadline_ms() {
+            return Err(MoveError::Timeout {
+                phase: self.phase,
+                waited_ms,
+            });
+        }
+        Ok(Progress::Waiting(self.phase))
+    }
+
+    /// Feeds one event received at host time `now_ms`.
+    pub fn on_event(&mut self, event: MoveEvent<'_>, now_ms: u64) -> Result<Progress, MoveError> {
+        match event {
+            MoveEvent::Key { title, text } if text.trim() == self.program.as_str() => {
+                if title == PROGRAM_STARTED && self.phase == Phase::Started {
+                    self.enter(Phase::Finished, now_ms);
+                } else if title == PROGRAM_STOPPED && self.phase <= Phase::Finished {
+                    // A stop before its start was seen still means the program ran and ended.
+                    self.stop_seen = true;
+                    self.enter(Phase::Finished, now_ms);
+                }
+            }
+            MoveEvent::Key { .. } => {}
+            MoveEvent::RuntimeException { line, column } => {
+                return Err(MoveError::RuntimeException { line, column });
+            }
+            MoveEvent::ErrorCode { code, level } if level >= 2 => {
+                return Err(MoveError::ControllerError { code, level });
+            }
+            MoveEvent::ErrorCode { .. } => {}
+            MoveEvent::Sample(sample) => return self.on_sample(sample, now_ms),
+        }
+        self.poll(now_ms)
+    }
+
+    fn on_sample(&mut self, s: &UrSample, now_ms: u64) -> Result<Progress, MoveError> {
+        let phase = self.phase;
+        match safety_state(s.safety_status_bits) {
+            SafetyState::Normal => {}
+            SafetyState::ProtectiveStop => return Err(MoveError::ProtectiveStop { phase }),
+            SafetyState::EmergencyStop => return Err(MoveError::EmergencyStop { phase }),
+            SafetyState::Stopped(bits) => return Err(MoveError::SafetyStop { phase, bits }),
+        }
+        if self.last_time.is_some_and(|t| s.timestamp <= t) {
+            // A repeated package says nothing new about stillness.
+            return self.poll(now_ms);
+        }
+        self.last_time = Some(s.timestamp);
+        if self.phase == Phase::Finished && self.stop_seen && !s.program_running() {
+            self.enter(Phase::Settled, now_ms);
+        }
+        if self.phase == Phase::Settled {
+            let (linear, angular) = s.speeds();
+            if linear > self.settle.max_speed || angular > self.settle.max_angular_speed {
+                self.still_since = None;
+                self.samples.clear();
+                return self.poll(now_ms);
+            }
+            let since = *self.still_since.get_or_insert(s.timestamp);
+            if (s.timestamp - since) * 1000.0 >= f64::from(self.settle.dwell_ms) {
+                // Capacity is checked in `new`; a full buffer means the move is done below.
+                let _ = self.samples.push(s.pose());
+            }
+            if self.samples.len() >= usize::from(self.settle.samples) {
+                return Ok(Progress::Done(self.report(s, now_ms)));
+            }
+        }
+        self.poll(now_ms)
+    }
+
+    fn report(&self, last: &UrSample, now_ms: u64) -> MoveReport {
+        let (mean, spread) = settle_statistics(&self.samples).unwrap_or((last.pose(), [0.0; 6]));
+        MoveReport {
+            commanded: self.commanded,
+            reached: StampedPose {
+                frame: FrameId::UrBase,
+                pose: mean,
+                controller_time: Some(last.timestamp),
+                host_time_ms: Some(now_ms),
+            },
+            spread,
+            samples: self.samples.len() as u16,
+        }
+    }
+}

@@ -1,0 +1,361 @@
+//! The controller's side of the codecs (robot messages, robot state, RTDE replies) round-trips
+//! through the client's decoders; the move tracker on fabricated events; and the simulated
+//! controller answers the recorded requests of UR's own RTDE client library.
+
+use std::io::{Read, Write};
+use std::net::TcpStream;
+use std::path::PathBuf;
+use std::time::Duration;
+
+use tsloc_robot::controller::{Phase, Pose, Settle};
+use tsloc_robot::primary::{
+    CartesianInfo, PROGRAM_STARTED, PROGRAM_STOPPED, RobotMessage, RobotState,
+    decode_robot_message, decode_robot_state, model_name, split_packet, write_robot_message,
+    write_robot_state,
+};
+use tsloc_robot::rtde::{Reply, decode_reply, read_values};
+use tsloc_robot::ur::recipe::{OUTPUT_TYPES, RUNTIME_PLAYING, RUNTIME_STOPPED, UrSample};
+use tsloc_robot::ur::tracker::{MoveEvent, MoveTracker, PhaseTimeouts, Progress};
+use tsloc_sim::ur::{SimUrConfig, SimUrController};
+
+fn real(name: &str) -> Vec<u8> {
+    let p = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("../../../shared/real-data/ur")
+        .join(name);
+    std::fs::read(&p).unwrap_or_else(|e| panic!("{}: {e}", p.display()))
+}
+
+#[test]
+fn robot_messages_round_trip_and_every_prefix_is_an_error() {
+    let messages = [
+        RobotMessage::Key {
+            code: 0,
+            argument: 0,
+            title: PROGRAM_STARTED,
+            text: "tsloc_move_7",
+        },
+        RobotMessage::RuntimeException {
+            line: 2,
+            column: 3,
+            text: "movel: bad pose",
+        },
+        RobotMessage::ErrorCode {
+            code: 210,
+            argument: 0,
+            level: 3,
+            text: "C210",
+        },
+        RobotMessage::Text { text: "hello" },
+    ];
+    for m in messages {
+        let mut buf = [0u8; 256];
+        let n = write_robot_message(123_456, -2, &m, &mut buf).unwrap();
+        let (ts, source, back) = decode_robot_message(&buf[..n]).unwrap();
+        assert_eq!((ts, source, back), (123_456, -2, m));
+        for cut in 0..n {
+            assert!(decode_robot_message(&buf[..cut]).is_err(), "prefix {cut}");
+            assert!(matches!(split_packet(&buf[..cut]), Ok(None) | Err(_)));
+        }
+    }
+}
+
+#[test]
+fn the_real_packet_reports_a_ur5e_and_robot_state_round_trips() {
+    let state = decode_robot_state(&real("ursim58-ur5e-primary-robot-state.bin")).unwrap();
+    let config = state.configuration.unwrap();
+    assert_eq!((config.robot_type, config.robot_sub_type), (1, 3));
+    assert_eq!(
+        (config.masterboard_version, config.controller_box_type),
+        (6, 4)
+    );
+    assert_eq!(model_name(&config), Some("UR5e"));
+    let written = RobotState {
+        sub_packages: 4,
+        mode: state.mode,
+        joints: state.joints,
+        cartesian: Some(CartesianInfo {
+            tcp_pose: [0.1, 0.2, 0.3, 0.0, 3.1, 0.0],
+            tcp_offset: [0.0; 6],
+        }),
+        kinematics: None,
+        configuration: Some(config),
+    };
+    let mut buf = [0u8; 2048];
+    let n = write_robot_state(&written, &mut buf).unwrap();
+    assert_eq!(decode_robot_state(&buf[..n]).unwrap(), written);
+}
+
+fn sample(t: f64, x: f64, speed: f64, running: bool) -> UrSample {
+    UrSample {
+        timestamp: t,
+        actual_tcp_pose: [x, 0.0, 0.0, 0.0, 0.0, 0.0],
+        actual_tcp_speed: [speed, 0.0, 0.0, 0.0, 0.0, 0.0],
+        robot_mode: 7,
+        safety_status_bits: 1,
+        robot_status_bits: if running { 3 } else { 1 },
+        runtime_state: if running {
+            RUNTIME_PLAYING
+        } else {
+            RUNTIME_STOPPED
+        },
+        ..UrSample::default()
+    }
+}
+
+#[test]
+fn the_tracker_settles_only_after_the_controller_says_stopped() {
+    let goal = Pose {
+        translation: [0.1, 0.0, 0.0],
+        rotation: [1.0, 0.0, 0.0, 0.0],
+    };
+    let settle = Settle {
+        max_speed: 1e-4,
+        max_angular_speed: 1e-3,
+        dwell_ms: 20,
+        samples: 3,
+    };
+    let mut t = MoveTracker::new(
+        "tsloc_move_3",
+        goal,
+        settle,
+        PhaseTimeouts::default(),
+        400,
+        0,
+    )
+    .unwrap();
+    // Still and idle before the program starts: says nothing about the move.
+    let idle = sample(1.000, 0.0, 0.0, false);
+    assert_eq!(
+        t.on_event(MoveEvent::Sample(&idle), 1).unwrap(),
+        Progress::Waiting(Phase::Started)
+    );
+    // Another program's keys are ignored.
+    let other = MoveEvent::Key {
+        title: PROGRAM_STOPPED,
+        text: "tsloc_move_2",
+    };
+    assert_eq!(
+        t.on_event(other, 2).unwrap(),
+        Progress::Waiting(Phase::Started)
+    );
+    let started = MoveEvent::Key {
+        title: PROGRAM_STARTED,
+        text: "tsloc_move_3",
+    };
+    assert_eq!(
+        t.on_event(started, 3).unwrap(),
+        Progress::Waiting(Phase::Finished)
+    );
+    // Arrived (by distance) but the controller has not said so: still waiting.
+    let there = sample(1.2, 0.1, 0.0, true);
+    assert_eq!(
+        t.on_event(MoveEvent::Sample(&there), 4).unwrap(),
+        Progress::Waiting(Phase::Finished)
+    );
+    let stopped = MoveEvent::Key {
+        title: PROGRAM_STOPPED,
+        text: "tsloc_move_3",
+    };
+    t.on_event(stopped, 5).unwrap();
+    let mut time = 1.3;
+    let mut done = None;
+    // Moving fast, then still, 8 ms apart: a sample counts after 20 ms of stillness, so the
+    // 4th still sample is the first counted and the 6th completes three.
+    let still = (0.0, 0.1);
+    for (i, (speed, x)) in [(1e-2, 0.1001), still, still, still, still, still, still]
+        .into_iter()
+        .enumerate()
+    {
+        time += 0.008;
+        if let Progress::Done(r) = t
+            .on_event(MoveEvent::Sample(&sample(time, x, speed, false)), 6)
+            .unwrap()
+        {
+            assert!(done.is_none());
+            done = Some((i, r));
+        }
+    }
+    let (at, report) = done.expect("settled");
+    assert_eq!(at, 6);
+    assert_eq!(report.samples, 3);
+    assert_eq!(report.reached.pose.translation, [0.1, 0.0, 0.0]);
+}
+
+#[test]
+fn the_tracker_times_out_each_phase_with_its_own_name() {
+    let pose = Pose {
+        translation: [0.0; 3],
+        rotation: [1.0, 0.0, 0.0, 0.0],
+    };
+    let timeouts = PhaseTimeouts {
+        started_ms: 100,
+        finish_margin_ms: 50,
+        settle_ms: 70,
+    };
+    let mut t = MoveTracker::new("p", pose, Settle::default(), timeouts, 200, 1000).unwrap();
+    assert!(t.poll(1100).is_ok());
+    let e = t.poll(1101).unwrap_err().to_string();
+    assert!(e.contains("program start"), "{e}");
+    t.on_event(
+        MoveEvent::Key {
+            title: PROGRAM_STARTED,
+            text: "p",
+        },
+        1050,
+    )
+    .unwrap();
+    assert!(t.poll(1300).is_ok());
+    assert!(
+        t.poll(1301)
+            .unwrap_err()
+            .to_string()
+            .contains("program finish")
+    );
+    assert!(
+        MoveTracker::new(
+            "p",
+            pose,
+            Settle {
+                samples: 0,
+                ..Settle::default()
+            },
+            timeouts,
+            1,
+            0
+        )
+        .is_err()
+    );
+}
+
+/// Sends the recorded request (made by UR's client library) and returns the reply frame.
+fn ask(stream: &mut TcpStream, pending: &mut Vec<u8>, request: &[u8]) -> Vec<u8> {
+    stream.write_all(request).unwrap();
+    loop {
+        if let Ok((_, _, rest)) = tsloc_robot::rtde::split_frame(pending) {
+            let used = pending.len() - rest.len();
+            return pending.drain(..used).collect();
+        }
+        let mut chunk = [0u8; 4096];
+        let n = stream.read(&mut chunk).unwrap();
+        assert!(n > 0, "closed");
+        pending.extend_from_slice(&chunk[..n]);
+    }
+}
+
+#[test]
+fn the_simulator_answers_the_client_librarys_recorded_requests() {
+    let sim = SimUrController::start(SimUrConfig::default()).unwrap();
+    let mut s = TcpStream::connect(("127.0.0.1", sim.rtde_port())).unwrap();
+    s.set_read_timeout(Some(Duration::from_secs(5))).unwrap();
+    let mut pending = Vec::new();
+    let reply = ask(
+        &mut s,
+        &mut pending,
+        &real("rtde-request-protocol-version-v2.bin"),
+    );
+    assert_eq!(
+        reply,
+        real("rtde-reply-request-protocol-version-accepted.bin")
+    );
+    let reply = ask(
+        &mut s,
+        &mut pending,
+        &real("rtde-request-get-urcontrol-version.bin"),
+    );
+    assert_eq!(reply, real("rtde-reply-get-urcontrol-version-5.8.0-0.bin"));
+    let reply = ask(
+        &mut s,
+        &mut pending,
+        &real("rtde-request-setup-inputs-speed-slider.bin"),
+    );
+    assert_eq!(reply, real("rtde-reply-setup-inputs-uint32-double.bin"));
+    let reply = ask(
+        &mut s,
+        &mut pending,
+        &real("rtde-request-setup-outputs-v2-500hz-actual-q-qd.bin"),
+    );
+    let Ok((
+        Reply::Setup {
+            outputs: true,
+            recipe_id,
+            types,
+        },
+        _,
+    )) = decode_reply(&reply)
+    else {
+        panic!("{reply:?}");
+    };
+    assert_eq!(types, "VECTOR6D,VECTOR6D");
+    assert_ne!(recipe_id, 0);
+    let reply = ask(
+        &mut s,
+        &mut pending,
+        &real("rtde-request-control-package-start.bin"),
+    );
+    assert_eq!(reply, real("rtde-reply-control-package-start-accepted.bin"));
+    // Data packages of this recipe (the slot spacing is checked in the next test).
+    let mut count = 0;
+    while count < 20 {
+        let frame = ask(&mut s, &mut pending, &[]);
+        if let Ok((
+            Reply::Data {
+                recipe_id: id,
+                values,
+            },
+            _,
+        )) = decode_reply(&frame)
+        {
+            assert_eq!(id, recipe_id);
+            read_values("VECTOR6D,VECTOR6D", values, |_, _| {}).unwrap();
+            count += 1;
+        }
+    }
+    let reply = ask(
+        &mut s,
+        &mut pending,
+        &real("rtde-request-control-package-pause.bin"),
+    );
+    // Packages already in flight may come before the pause reply.
+    let mut reply = reply;
+    while !matches!(
+        decode_reply(&reply),
+        Ok((Reply::Control { start: false, .. }, _))
+    ) {
+        reply = ask(&mut s, &mut pending, &[]);
+    }
+    assert_eq!(reply, real("rtde-reply-control-package-pause-accepted.bin"));
+}
+
+#[test]
+fn the_simulator_streams_in_slots_of_the_requested_period() {
+    let sim = SimUrController::start(SimUrConfig::default()).unwrap();
+    let mut s = TcpStream::connect(("127.0.0.1", sim.rtde_port())).unwrap();
+    s.set_read_timeout(Some(Duration::from_secs(5))).unwrap();
+    let mut pending = Vec::new();
+    let mut buf = [0u8; 512];
+    let n = tsloc_robot::rtde::request_protocol_version(2, &mut buf).unwrap();
+    ask(&mut s, &mut pending, &buf[..n]);
+    let names = "timestamp,actual_TCP_pose,target_TCP_pose,actual_TCP_speed,tcp_offset,robot_mode,safety_status_bits,robot_status_bits,runtime_state";
+    let n = tsloc_robot::rtde::setup_outputs(Some(250.0), names, &mut buf).unwrap();
+    let reply = ask(&mut s, &mut pending, &buf[..n]);
+    let Ok((Reply::Setup { types, .. }, _)) = decode_reply(&reply) else {
+        panic!()
+    };
+    assert_eq!(types, OUTPUT_TYPES);
+    let n = tsloc_robot::rtde::start(&mut buf).unwrap();
+    ask(&mut s, &mut pending, &buf[..n]);
+    let mut times = Vec::new();
+    while times.len() < 30 {
+        let frame = ask(&mut s, &mut pending, &[]);
+        if let Ok((Reply::Data { values, .. }, _)) = decode_reply(&frame) {
+            times.push(UrSample::decode(OUTPUT_TYPES, values).unwrap().timestamp);
+        }
+    }
+    for w in times.windows(2) {
+        let periods = (w[1] - w[0]) / 0.004;
+        assert!(
+            periods >= 0.999 && (periods - periods.round()).abs() < 1e-6,
+            "{w:?}"
+        );
+    }
+}

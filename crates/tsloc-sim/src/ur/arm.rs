@@ -1,0 +1,415 @@
+//! The simulated arm: a trapezoidal linear move of the reported TCP, the positioning error the
+//! controller sees, the calibration error it does not, residual vibration after the stop, and
+//! the scripted faults. State is a function of the controller clock.
+
+use std::collections::VecDeque;
+
+use tsloc_robot::primary::{PROGRAM_STARTED, PROGRAM_STOPPED, RobotMessage, write_robot_message};
+use tsloc_robot::ur::recipe::{
+    ROBOT_MODE_RUNNING, RUNTIME_PLAYING, RUNTIME_STOPPED, SAFETY_NORMAL, SAFETY_PROTECTIVE_STOP,
+    STATUS_PROGRAM_RUNNING, UrSample,
+};
+use tsloc_robot::ur::script::{quaternion_to_rotation_vector, rotation_vector_to_quaternion};
+
+use crate::SimRng;
+use crate::ur::script::{Command, Program};
+
+/// How the simulated arm moves and errs.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ArmMotion {
+    /// Actual speed and acceleration as a fraction of the commanded ones (1 = as commanded).
+    pub speed_factor: f64,
+    /// 1σ per axis of where the TCP stops relative to the target, as the controller reports
+    /// it (visible to the client), metres.
+    pub reached_sigma: f64,
+    /// 1σ per axis of the prism's true position relative to the reported TCP (kinematic
+    /// calibration, compliance: invisible to the controller), metres, drawn per move.
+    pub calibration_sigma: f64,
+    /// 1σ per axis of the reported pose's jitter in each sample, metres.
+    pub settle_noise: f64,
+    /// Amplitude of the decaying vibration after the stop, metres.
+    pub residual_amplitude: f64,
+    /// Its time constant, seconds.
+    pub residual_tau: f64,
+    /// From receiving a program to starting it, seconds.
+    pub start_latency: f64,
+}
+
+impl Default for ArmMotion {
+    /// A UR5e-like arm: ±0.03 mm repeatability, 0.2 mm calibration error, 5 µm jitter, a
+    /// 0.3 mm vibration decaying over 40 ms, 20 ms start latency.
+    fn default() -> Self {
+        Self {
+            speed_factor: 1.0,
+            reached_sigma: 3e-5,
+            calibration_sigma: 2e-4,
+            settle_noise: 5e-6,
+            residual_amplitude: 3e-4,
+            residual_tau: 0.04,
+            start_latency: 0.02,
+        }
+    }
+}
+
+/// A scripted fault.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum UrFault {
+    /// Moves run at this fraction of the commanded speed and acceleration.
+    SlowMove {
+        /// Fraction.
+        factor: f64,
+    },
+    /// A protective stop halfway through the next move.
+    ProtectiveStopMidMove,
+    /// Every RTDE input setup is answered `IN_USE`.
+    RtdeInUse,
+    /// Both interfaces drop their connections halfway through the next move.
+    DisconnectMidMove,
+    /// One RTDE data package in `one_in` is not sent.
+    DropDataPackages {
+        /// Period of the drops.
+        one_in: u32,
+    },
+}
+
+#[derive(Debug, Clone)]
+struct ActiveMove {
+    name: String,
+    from: [f64; 6],
+    commanded: [f64; 6],
+    end: [f64; 6],
+    length: f64,
+    speed: f64,
+    acceleration: f64,
+    start: f64,
+    duration: f64,
+    started_sent: bool,
+}
+
+/// Distance and speed along a trapezoidal (or triangular) profile of `length` at time `t`.
+fn profile(length: f64, speed: f64, acceleration: f64, t: f64) -> (f64, f64) {
+    let ramp_t = speed / acceleration;
+    let (v_peak, ramp_t, cruise_t) = if speed * ramp_t >= length {
+        let v = (length * acceleration).sqrt();
+        (v, v / acceleration, 0.0)
+    } else {
+        (speed, ramp_t, (length - speed * ramp_t) / speed)
+    };
+    let total = 2.0 * ramp_t + cruise_t;
+    let t = t.clamp(0.0, total);
+    if t < ramp_t {
+        (0.5 * acceleration * t * t, acceleration * t)
+    } else if t < ramp_t + cruise_t {
+        let s0 = 0.5 * acceleration * ramp_t * ramp_t;
+        (s0 + v_peak * (t - ramp_t), v_peak)
+    } else {
+        let td = total - t;
+        (length - 0.5 * acceleration * td * td, acceleration * td)
+    }
+}
+
+fn profile_duration(length: f64, speed: f64, acceleration: f64) -> f64 {
+    let ramp_t = speed / acceleration;
+    if speed * ramp_t >= length {
+        2.0 * (length / acceleration).sqrt()
+    } else {
+        2.0 * ramp_t + (length - speed * ramp_t) / speed
+    }
+}
+
+/// Interpolates two UR poses by `f` in [0, 1]: straight line, normalised quaternion lerp.
+fn interpolate(a: &[f64; 6], b: &[f64; 6], f: f64) -> [f64; 6] {
+    let qa = rotation_vector_to_quaternion([a[3], a[4], a[5]]);
+    let mut qb = rotation_vector_to_quaternion([b[3], b[4], b[5]]);
+    if qa.iter().zip(qb).map(|(x, y)| x * y).sum::<f64>() < 0.0 {
+        qb = qb.map(|c| -c);
+    }
+    let q: [f64; 4] = std::array::from_fn(|k| qa[k] + f * (qb[k] - qa[k]));
+    let r = quaternion_to_rotation_vector(q).unwrap_or([a[3], a[4], a[5]]);
+    [
+        a[0] + f * (b[0] - a[0]),
+        a[1] + f * (b[1] - a[1]),
+        a[2] + f * (b[2] - a[2]),
+        r[0],
+        r[1],
+        r[2],
+    ]
+}
+
+/// The arm and its controller state.
+#[derive(Debug)]
+pub struct Arm {
+    motion: ArmMotion,
+    fault: Option<UrFault>,
+    rest: [f64; 6],
+    calibration_error: [f64; 3],
+    residual: Option<(f64, [f64; 3])>,
+    active: Option<ActiveMove>,
+    safety_bits: u32,
+    runtime_state: u32,
+    rng: SimRng,
+    messages: VecDeque<(u64, Vec<u8>)>,
+    next_message: u64,
+    /// Bumped when the interfaces must drop their connections.
+    pub disconnect_generation: u64,
+    /// Every program text received, in order.
+    pub scripts: Vec<String>,
+    /// The TCP offset reported.
+    pub tcp_offset: [f64; 6],
+}
+
+impl Arm {
+    /// An arm resting at `start` (m, rotation vector).
+    pub fn new(start: [f64; 6], motion: ArmMotion, fault: Option<UrFault>, seed: u64) -> Self {
+        Self {
+            motion,
+            fault,
+            rest: start,
+            calibration_error: [0.0; 3],
+            residual: None,
+            active: None,
+            safety_bits: SAFETY_NORMAL,
+            runtime_state: RUNTIME_STOPPED,
+            rng: SimRng::new(seed),
+            messages: VecDeque::new(),
+            next_message: 0,
+            disconnect_generation: 0,
+            scripts: Vec::new(),
+            tcp_offset: [0.0; 6],
+        }
+    }
+
+    /// The scripted fault in force.
+    pub fn fault(&self) -> Option<UrFault> {
+        self.fault
+    }
+
+    /// Replaces the scripted fault.
+    pub fn set_fault(&mut self, fault: Option<UrFault>) {
+        self.fault = fault;
+    }
+
+    /// Replaces the motion model.
+    pub fn set_motion(&mut self, motion: ArmMotion) {
+        self.motion = motion;
+    }
+
+    /// Clears a protective stop (as the operator's "unlock" does).
+    pub fn clear_stop(&mut self) {
+        self.safety_bits = SAFETY_NORMAL;
+    }
+
+    fn emit(&mut self, now: f64, message: RobotMessage<'_>) {
+        let mut buf = vec![0u8; 512];
+        let timestamp = (now * 1e6) as u64;
+        if let Some(n) = write_robot_message(timestamp, -2, &message, &mut buf) {
+            buf.truncate(n);
+            self.messages.push_back((self.next_message, buf));
+            self.next_message += 1;
+            while self.messages.len() > 256 {
+                self.messages.pop_front();
+            }
+        }
+    }
+
+    fn key(&mut self, now: f64, title: &str, name: &str) {
+        self.emit(
+            now,
+            RobotMessage::Key {
+                code: 0,
+                argument: 0,
+                title,
+                text: name,
+            },
+        );
+    }
+
+    /// Robot messages with sequence numbers at or after `from`, and the next number.
+    pub fn messages_since(&self, from: u64) -> (Vec<Vec<u8>>, u64) {
+        let out = self
+            .messages
+            .iter()
+            .filter(|(seq, _)| *seq >= from)
+            .map(|(_, m)| m.clone())
+            .collect();
+        (out, self.next_message)
+    }
+
+    /// The next message number (a new connection starts there).
+    pub fn message_cursor(&self) -> u64 {
+        self.next_message
+    }
+
+    /// Reports a program that could not be parsed as a runtime exception.
+    pub fn reject(&mut self, now: f64, line: i32, text: &str) {
+        self.emit(
+            now,
+            RobotMessage::RuntimeException {
+                line,
+                column: 1,
+                text,
+            },
+        );
+    }
+
+    /// Runs a received program (replacing a running one, as a real controller does).
+    pub fn submit(&mut self, now: f64, program: Program, text: String) {
+        self.scripts.push(text);
+        let current = self.reported(now);
+        if let Some(old) = self.active.take() {
+            self.key(now, PROGRAM_STOPPED, &old.name);
+            self.rest = current;
+            self.runtime_state = RUNTIME_STOPPED;
+        }
+        let name = program.name.unwrap_or_else(|| "<unnamed>".to_string());
+        match program.command {
+            Command::Stop => {
+                self.key(now, PROGRAM_STARTED, &name);
+                self.key(now, PROGRAM_STOPPED, &name);
+            }
+            Command::MoveLinear {
+                pose,
+                acceleration,
+                speed,
+            } => {
+                let factor = match self.fault {
+                    Some(UrFault::SlowMove { factor }) => factor,
+                    _ => 1.0,
+                } * self.motion.speed_factor;
+                let sigma = self.motion.reached_sigma;
+                let mut end = pose;
+                for e in end.iter_mut().take(3) {
+                    *e += sigma * self.rng.normal();
+                }
+                let length = (0..3)
+                    .map(|k| (end[k] - current[k]).powi(2))
+                    .sum::<f64>()
+                    .sqrt();
+                let (v, a) = (speed * factor, acceleration * factor);
+                let c = self.motion.calibration_sigma;
+                self.calibration_error = [0; 3].map(|_| c * self.rng.normal());
+                self.residual = None;
+                self.active = Some(ActiveMove {
+                    name,
+                    from: current,
+                    commanded: pose,
+                    end,
+                    length,
+                    speed: v,
+                    acceleration: a,
+                    start: now + self.motion.start_latency,
+                    duration: profile_duration(length, v, a).max(0.008),
+                    started_sent: false,
+                });
+            }
+        }
+    }
+
+    /// Advances the controller to time `now` (s): program start, faults, finish.
+    pub fn advance(&mut self, now: f64) {
+        let Some(m) = self.active.clone() else {
+            return;
+        };
+        if !m.started_sent && now >= m.start {
+            self.key(now, PROGRAM_STARTED, &m.name);
+            self.runtime_state = RUNTIME_PLAYING;
+            if let Some(a) = self.active.as_mut() {
+                a.started_sent = true;
+            }
+        }
+        let half = m.start + m.duration / 2.0;
+        match self.fault {
+            Some(UrFault::ProtectiveStopMidMove) if now >= half => {
+                self.rest = self.reported(now);
+                self.active = None;
+                self.safety_bits = SAFETY_PROTECTIVE_STOP;
+                self.runtime_state = RUNTIME_STOPPED;
+                self.key(now, PROGRAM_STOPPED, &m.name);
+                self.fault = None;
+                return;
+            }
+            Some(UrFault::DisconnectMidMove) if now >= half => {
+                self.disconnect_generation += 1;
+                self.fault = None;
+            }
+            _ => {}
+        }
+        if now >= m.start + m.duration {
+            self.rest = m.end;
+            self.active = None;
+            let amp = self.motion.residual_amplitude;
+            let dir = self.rng.unit_vector();
+            self.residual = Some((now, dir.map(|d| d * amp)));
+            self.runtime_state = RUNTIME_STOPPED;
+            self.key(now, PROGRAM_STOPPED, &m.name);
+        }
+    }
+
+    /// The pose the controller reports at `now`, without jitter, and the linear speed.
+    fn reported_with_speed(&self, now: f64) -> ([f64; 6], f64) {
+        if let Some(m) = &self.active {
+            let t = now - m.start;
+            let (s, v) = profile(m.length, m.speed, m.acceleration, t);
+            let f = if m.length > 0.0 { s / m.length } else { 1.0 };
+            let f = if t <= 0.0 { 0.0 } else { f };
+            let v = if t <= 0.0 { 0.0 } else { v };
+            return (interpolate(&m.from, &m.end, f), v);
+        }
+        let mut p = self.rest;
+        let mut speed = 0.0;
+        if let Some((t0, offset)) = self.residual {
+            let tau = self.motion.residual_tau;
+            let decay = (-(now - t0).max(0.0) / tau).exp();
+            for k in 0..3 {
+                p[k] += offset[k] * decay;
+            }
+            speed = offset.iter().map(|o| o * o).sum::<f64>().sqrt() * decay / tau;
+        }
+        (p, speed)
+    }
+
+    fn reported(&self, now: f64) -> [f64; 6] {
+        self.reported_with_speed(now).0
+    }
+
+    /// The prism's true position at rest: the reported TCP plus the calibration error.
+    pub fn true_tcp_position(&self, now: f64) -> [f64; 3] {
+        let p = self.reported(now);
+        [0, 1, 2].map(|k| p[k] + self.calibration_error[k])
+    }
+
+    /// An RTDE sample at `now`.
+    pub fn sample(&mut self, now: f64) -> UrSample {
+        let (mut pose, speed) = self.reported_with_speed(now);
+        let n = self.motion.settle_noise;
+        for p in pose.iter_mut().take(3) {
+            *p += n * self.rng.normal();
+        }
+        let direction = match &self.active {
+            Some(m) if m.length > 0.0 => [0, 1, 2].map(|k| (m.end[k] - m.from[k]) / m.length),
+            _ => self.residual.map_or([0.0; 3], |(_, o)| {
+                let norm = o.iter().map(|c| c * c).sum::<f64>().sqrt().max(1e-300);
+                o.map(|c| -c / norm)
+            }),
+        };
+        let running = self.runtime_state == RUNTIME_PLAYING;
+        UrSample {
+            timestamp: now,
+            actual_tcp_pose: pose,
+            target_tcp_pose: self.active.as_ref().map_or(self.rest, |m| m.commanded),
+            actual_tcp_speed: [
+                direction[0] * speed,
+                direction[1] * speed,
+                direction[2] * speed,
+                0.0,
+                0.0,
+                0.0,
+            ],
+            tcp_offset: self.tcp_offset,
+            robot_mode: ROBOT_MODE_RUNNING,
+            safety_status_bits: self.safety_bits,
+            robot_status_bits: 1 | if running { STATUS_PROGRAM_RUNNING } else { 0 },
+            runtime_state: self.runtime_state,
+        }
+    }
+}

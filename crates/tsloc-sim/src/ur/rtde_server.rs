@@ -1,0 +1,247 @@
+//! The simulated controller's RTDE server (protocol 2): version negotiation, the controller
+//! version, output and input recipes with the standard names and types, start/pause, and data
+//! packages at the requested frequency.
+
+use std::io::{ErrorKind, Read, Write};
+use std::net::TcpStream;
+use std::time::Duration;
+
+use tsloc_robot::rtde::{
+    FrameError, Request, RtdeValue, decode_request, write_control_reply, write_data_package,
+    write_protocol_version_reply, write_setup_reply, write_urcontrol_version_reply,
+};
+use tsloc_robot::ur::recipe::UrSample;
+
+use crate::ur::arm::UrFault;
+use crate::ur::{Controller, lock};
+
+/// The highest output frequency (e-Series), Hz.
+pub const MAX_FREQUENCY: f64 = 500.0;
+
+/// The type of a standard output variable, `None` when the controller does not know it.
+pub fn output_type(name: &str) -> Option<&'static str> {
+    Some(match name {
+        "timestamp" | "speed_scaling" | "target_speed_fraction" | "actual_execution_time" => {
+            "DOUBLE"
+        }
+        "actual_TCP_pose" | "target_TCP_pose" | "actual_TCP_speed" | "target_TCP_speed"
+        | "tcp_offset" | "actual_q" | "actual_qd" | "target_q" | "target_qd"
+        | "actual_TCP_force" => "VECTOR6D",
+        "robot_mode" | "safety_mode" | "safety_status" => "INT32",
+        "safety_status_bits" | "robot_status_bits" | "runtime_state" => "UINT32",
+        "actual_digital_input_bits" | "actual_digital_output_bits" => "UINT64",
+        n if register(n, "output_int_register_").is_some() => "INT32",
+        n if register(n, "output_double_register_").is_some() => "DOUBLE",
+        _ => return None,
+    })
+}
+
+/// The type of a standard input variable.
+pub fn input_type(name: &str) -> Option<&'static str> {
+    Some(match name {
+        "speed_slider_mask" | "standard_digital_output_mask" => "UINT32",
+        "speed_slider_fraction" => "DOUBLE",
+        n if register(n, "input_int_register_").is_some() => "INT32",
+        n if register(n, "input_double_register_").is_some() => "DOUBLE",
+        _ => return None,
+    })
+}
+
+fn register(name: &str, prefix: &str) -> Option<u32> {
+    name.strip_prefix(prefix)?
+        .parse::<u32>()
+        .ok()
+        .filter(|n| *n < 48)
+}
+
+fn output_value(name: &str, s: &UrSample) -> RtdeValue {
+    match name {
+        "timestamp" | "actual_execution_time" => RtdeValue::Double(s.timestamp),
+        "speed_scaling" | "target_speed_fraction" => RtdeValue::Double(1.0),
+        "actual_TCP_pose" => RtdeValue::Vector6(s.actual_tcp_pose),
+        "target_TCP_pose" => RtdeValue::Vector6(s.target_tcp_pose),
+        "actual_TCP_speed" | "target_TCP_speed" => RtdeValue::Vector6(s.actual_tcp_speed),
+        "tcp_offset" => RtdeValue::Vector6(s.tcp_offset),
+        "robot_mode" => RtdeValue::Int(s.robot_mode),
+        "safety_mode" | "safety_status" => RtdeValue::Int(1),
+        "safety_status_bits" => RtdeValue::Unsigned(u64::from(s.safety_status_bits)),
+        "robot_status_bits" => RtdeValue::Unsigned(u64::from(s.robot_status_bits)),
+        "runtime_state" => RtdeValue::Unsigned(u64::from(s.runtime_state)),
+        "actual_digital_input_bits" | "actual_digital_output_bits" => RtdeValue::Unsigned(0),
+        n if n.starts_with("output_int") => RtdeValue::Int(0),
+        n if n.starts_with("output_double") => RtdeValue::Double(0.0),
+        _ => RtdeValue::Vector6([0.0; 6]),
+    }
+}
+
+struct Recipe {
+    id: u8,
+    names: Vec<String>,
+    types: String,
+    period: f64,
+}
+
+/// Serves one RTDE connection until it closes, the controller shuts down, or a scripted
+/// disconnect.
+pub(crate) fn serve(mut stream: TcpStream, controller: Controller, connection: u64) {
+    let _ = stream.set_read_timeout(Some(Duration::from_millis(1)));
+    let _ = stream.set_nodelay(true);
+    let generation = lock(&controller).arm.disconnect_generation;
+    let mut buf = Vec::new();
+    let mut out = vec![0u8; 65536];
+    let mut protocol = 0u16;
+    let mut outputs: Option<Recipe> = None;
+    let mut next_recipe = 1u8;
+    let mut streaming = false;
+    let mut next_send = 0.0;
+    let mut sent = 0u64;
+    'conn: loop {
+        let mut chunk = [0u8; 4096];
+        match stream.read(&mut chunk) {
+            Ok(0) => break,
+            Ok(n) => buf.extend_from_slice(&chunk[..n]),
+            Err(e) if matches!(e.kind(), ErrorKind::WouldBlock | ErrorKind::TimedOut) => {}
+            Err(_) => break,
+        }
+        loop {
+            let (request, used) = match decode_request(&buf, protocol.max(2)) {
+                Ok((r, rest)) => (to_owned(&r), buf.len() - rest.len()),
+                Err(FrameError::Incomplete { .. }) => break,
+                Err(_) => break 'conn,
+            };
+            buf.drain(..used);
+            let n = match request {
+                Owned::ProtocolVersion(v) => {
+                    let ok = v == 2;
+                    if ok {
+                        protocol = 2;
+                    }
+                    write_protocol_version_reply(ok, &mut out)
+                }
+                Owned::UrControlVersion => {
+                    write_urcontrol_version_reply(lock(&controller).version, &mut out)
+                }
+                Owned::SetupOutputs(frequency, names) => {
+                    let f = frequency.unwrap_or(125.0);
+                    let list: Vec<String> = names.split(',').map(|s| s.trim().into()).collect();
+                    let types: Vec<&str> = list
+                        .iter()
+                        .map(|n| output_type(n).unwrap_or("NOT_FOUND"))
+                        .collect();
+                    let ok = !types.contains(&"NOT_FOUND") && f > 0.0 && f <= MAX_FREQUENCY;
+                    let id = if ok { next_recipe } else { 0 };
+                    let types = types.join(",");
+                    if ok {
+                        next_recipe = next_recipe.wrapping_add(1).max(1);
+                        outputs = Some(Recipe {
+                            id,
+                            names: list,
+                            types: types.clone(),
+                            period: 1.0 / f,
+                        });
+                    }
+                    write_setup_reply(true, id, &types, &mut out)
+                }
+                Owned::SetupInputs(names) => {
+                    let mut c = lock(&controller);
+                    let forced = c.arm.fault() == Some(UrFault::RtdeInUse);
+                    let list: Vec<String> = names.split(',').map(|s| s.trim().into()).collect();
+                    let types: Vec<&str> = list
+                        .iter()
+                        .map(|n| match input_type(n) {
+                            None => "NOT_FOUND",
+                            Some(_) if forced => "IN_USE",
+                            Some(_) if c.inputs.get(n).is_some_and(|o| *o != connection) => {
+                                "IN_USE"
+                            }
+                            Some(t) => t,
+                        })
+                        .collect();
+                    let ok = types.iter().all(|t| !matches!(*t, "NOT_FOUND" | "IN_USE"));
+                    let id = if ok { next_recipe } else { 0 };
+                    if ok {
+                        next_recipe = next_recipe.wrapping_add(1).max(1);
+                        for n in list {
+                            c.inputs.insert(n, connection);
+                        }
+                    }
+                    write_setup_reply(false, id, &types.join(","), &mut out)
+                }
+                Owned::Start => {
+                    streaming = outputs.is_some();
+                    next_send = lock(&controller).now();
+                    write_control_reply(true, streaming, &mut out)
+                }
+                Owned::Pause => {
+                    streaming = false;
+                    write_control_reply(false, true, &mut out)
+                }
+                Owned::Ignored => continue,
+            };
+            match n {
+                Ok(n) if stream.write_all(&out[..n]).is_ok() => {}
+                _ => break 'conn,
+            }
+        }
+        let mut c = lock(&controller);
+        if c.shutdown || c.arm.disconnect_generation != generation {
+            break;
+        }
+        let Some(recipe) = outputs.as_ref().filter(|_| streaming) else {
+            continue;
+        };
+        let now = c.now();
+        if now < next_send {
+            continue;
+        }
+        // Samples belong to their slot of the requested rate; a busy controller sends only
+        // the newest package and skips the periods it missed.
+        let mut slot = next_send;
+        while next_send <= now {
+            slot = next_send;
+            next_send += recipe.period;
+        }
+        sent += 1;
+        let drop_this = matches!(c.arm.fault(), Some(UrFault::DropDataPackages { one_in }) if one_in > 0 && sent.is_multiple_of(u64::from(one_in)));
+        let sample = c.arm.sample(slot);
+        drop(c);
+        if drop_this {
+            continue;
+        }
+        let values: Vec<RtdeValue> = recipe
+            .names
+            .iter()
+            .map(|n| output_value(n, &sample))
+            .collect();
+        match write_data_package(recipe.id, &recipe.types, &values, &mut out) {
+            Ok(n) if stream.write_all(&out[..n]).is_ok() => {}
+            _ => break,
+        }
+    }
+    lock(&controller)
+        .inputs
+        .retain(|_, owner| *owner != connection);
+    let _ = stream.shutdown(std::net::Shutdown::Both);
+}
+
+enum Owned {
+    ProtocolVersion(u16),
+    UrControlVersion,
+    SetupOutputs(Option<f64>, String),
+    SetupInputs(String),
+    Start,
+    Pause,
+    Ignored,
+}
+
+fn to_owned(r: &Request<'_>) -> Owned {
+    match *r {
+        Request::ProtocolVersion { version } => Owned::ProtocolVersion(version),
+        Request::UrControlVersion => Owned::UrControlVersion,
+        Request::SetupOutputs { frequency, names } => Owned::SetupOutputs(frequency, names.into()),
+        Request::SetupInputs { names } => Owned::SetupInputs(names.into()),
+        Request::Start => Owned::Start,
+        Request::Pause => Owned::Pause,
+        Request::InputData { .. } | Request::Text { .. } => Owned::Ignored,
+    }
+}
