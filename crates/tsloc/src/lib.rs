@@ -1,11 +1,13 @@
 //! # tsloc
 //!
-//! The orchestrator of tsloc: the `tsloc solve` problem format and runner, `tsloc plan`, `tsloc gsi`,
+//! The orchestrator of tsloc: the `tsloc solve` problem format and runner, `tsloc plan`, `tsloc gsi`, `tsloc station`,
+//! `tsloc robot` and `tsloc sim robot`,
 //! the accuracy study, and their text and JSON renderings. The `tsloc` binary only parses arguments and calls these.
 
 pub mod gsi_command;
 pub mod plan_command;
 pub mod problem;
+pub mod robot_command;
 pub mod solve_command;
 pub mod station_command;
 pub mod study_command;

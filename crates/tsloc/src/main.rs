@@ -65,6 +65,16 @@ enum Command {
         #[command(subcommand)]
         action: TraceAction,
     },
+    /// Talk to a robot controller.
+    Robot {
+        #[command(subcommand)]
+        action: RobotAction,
+    },
+    /// Run simulated devices in the foreground until interrupted.
+    Sim {
+        #[command(subcommand)]
+        action: SimAction,
+    },
     /// Seeded Monte Carlo study of every estimator against the Cramér–Rao bound.
     Study {
         /// Trials per scenario.
@@ -91,6 +101,93 @@ enum StationAction {
     Info(StationArgs),
     /// Fine-adjust with ATR when the instrument has it, then measure once: Hz, V, slope distance.
     Measure(StationArgs),
+}
+
+#[derive(Subcommand)]
+enum RobotAction {
+    /// Controller identity, status and the TCP pose in the base frame.
+    Pose {
+        #[command(flatten)]
+        robot: RobotArgs,
+        /// Write JSON instead of text.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Move the TCP linearly, wait for the controller's finish and the settle, report the pose.
+    Move {
+        #[command(flatten)]
+        robot: RobotArgs,
+        /// Target in the base frame: x,y,z (m),qw,qx,qy,qz.
+        #[arg(long, allow_hyphen_values = true)]
+        to: String,
+        /// TCP speed, m/s.
+        #[arg(long)]
+        speed: f64,
+        /// TCP acceleration, m/s².
+        #[arg(long, default_value_t = 1.2)]
+        acceleration: f64,
+        /// Check against the envelope and print the program; send nothing.
+        #[arg(long)]
+        dry_run: bool,
+        /// Write JSON instead of text.
+        #[arg(long)]
+        json: bool,
+    },
+}
+
+#[derive(clap::Args)]
+struct RobotArgs {
+    /// Universal Robots controller host.
+    #[arg(long)]
+    ur: String,
+    /// RTDE port.
+    #[arg(long, default_value_t = 30004)]
+    rtde_port: u16,
+    /// Primary-interface port (30001: the one that reports program start and stop).
+    #[arg(long, default_value_t = 30001)]
+    primary_port: u16,
+    /// Reach of the envelope about the arm base, metres.
+    #[arg(long, default_value_t = 0.85)]
+    reach: f64,
+    /// Lowest TCP height allowed, metres.
+    #[arg(long, default_value_t = 0.0)]
+    min_z: f64,
+    /// Highest TCP speed allowed, m/s.
+    #[arg(long, default_value_t = 0.25)]
+    max_speed: f64,
+}
+
+impl RobotArgs {
+    fn envelope(&self) -> tsloc_robot::envelope::SafetyEnvelope {
+        tsloc_robot::envelope::SafetyEnvelope {
+            reach_radius: self.reach,
+            min_z: self.min_z,
+            max_speed: self.max_speed,
+            ..Default::default()
+        }
+    }
+}
+
+#[derive(Subcommand)]
+enum SimAction {
+    /// A simulated robot controller (RTDE and primary interface on TCP).
+    Robot {
+        /// Simulate a Universal Robots controller (the only one so far).
+        #[arg(long, required = true)]
+        ur: bool,
+        /// Address to listen on.
+        #[arg(long, default_value = "127.0.0.1")]
+        host: String,
+        /// RTDE port (0 picks a free one).
+        #[arg(long, default_value_t = 30004)]
+        rtde_port: u16,
+        /// Primary-interface port (0 picks a free one).
+        #[arg(long, default_value_t = 30001)]
+        primary_port: u16,
+        /// Seed of the arm's errors.
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+    },
 }
 
 #[derive(Subcommand)]
@@ -167,6 +264,10 @@ impl StationArgs {
             record: self.record.clone(),
         })
     }
+}
+
+fn robot_config(r: &RobotArgs) -> tsloc_robot::ur::client::UrConfig {
+    tsloc::robot_command::ur_config(&r.ur, r.rtde_port, r.primary_port, r.envelope())
 }
 
 fn read_input(file: Option<&PathBuf>) -> Result<Vec<u8>> {
@@ -314,6 +415,71 @@ fn run_cli(cli: Cli) -> Result<ExitCode> {
                 "{}",
                 tsloc::station_command::replay(&records, json)
             )?;
+            Ok(ExitCode::SUCCESS)
+        }
+        Command::Robot { action } => {
+            let (robot, json, result) = match &action {
+                RobotAction::Pose { robot, json } => (
+                    robot,
+                    *json,
+                    tsloc::robot_command::pose(robot_config(robot)),
+                ),
+                RobotAction::Move {
+                    robot,
+                    to,
+                    speed,
+                    acceleration,
+                    dry_run,
+                    json,
+                } => {
+                    let target =
+                        tsloc::robot_command::parse_target(to).map_err(anyhow::Error::msg)?;
+                    let motion = tsloc::robot_command::motion(*speed, *acceleration);
+                    let result = if *dry_run {
+                        tsloc::robot_command::dry_run(&robot.envelope(), &target, &motion)
+                    } else {
+                        tsloc::robot_command::move_to(robot_config(robot), &target, &motion)
+                    };
+                    (robot, *json, result)
+                }
+            };
+            let mut out = std::io::stdout().lock();
+            match result {
+                Ok((j, _)) if json => writeln!(out, "{j}")?,
+                Ok((_, text)) => write!(out, "{text}")?,
+                Err(e) => {
+                    if json {
+                        writeln!(out, "{}", serde_json::json!({"ok": false, "error": e}))?;
+                    }
+                    eprintln!("tsloc: {}: {e}", robot.ur);
+                    return Ok(ExitCode::from(1));
+                }
+            }
+            Ok(ExitCode::SUCCESS)
+        }
+        Command::Sim {
+            action:
+                SimAction::Robot {
+                    ur: _,
+                    host,
+                    rtde_port,
+                    primary_port,
+                    seed,
+                },
+        } => {
+            let config = tsloc_sim::ur::SimUrConfig {
+                host,
+                rtde_port,
+                primary_port,
+                seed,
+                ..Default::default()
+            };
+            tsloc::robot_command::run_simulated_ur(config, |line| {
+                let mut out = std::io::stdout().lock();
+                let _ = writeln!(out, "{line}");
+                let _ = out.flush();
+            })
+            .context("cannot start the simulated controller")?;
             Ok(ExitCode::SUCCESS)
         }
         Command::Study {

@@ -3,7 +3,7 @@
 //! * [`state`]: ROBOT_STATE (type 16), walked by sub-package size; written back for simulators.
 //! * [`message`]: ROBOT_MESSAGE (type 20): text, KEY (`PROGRAM_XXX_STARTED` / `_STOPPED`),
 //!   error-code and runtime-exception messages.
-//! * [`PacketReader`]: splits a byte stream into whole packets.
+//! * [`split_packet`]: splits a byte stream into whole packets.
 
 pub mod message;
 pub mod state;

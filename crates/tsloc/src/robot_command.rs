@@ -1,0 +1,171 @@
+//! `tsloc robot pose|move` against a Universal Robots controller, and `tsloc sim robot`: the
+//! simulated controller in the foreground.
+
+use std::time::Duration;
+
+use serde_json::{Value, json};
+use tsloc_robot::controller::{
+    ControllerInfo, Motion, MoveReport, Pose, RobotController, RobotStatus, Settle, StampedPose,
+};
+use tsloc_robot::envelope::SafetyEnvelope;
+use tsloc_robot::ur::client::{UrClient, UrConfig, UrEndpoint};
+use tsloc_robot::ur::{PreparedMove, prepare_move};
+
+/// Parses `x,y,z,qw,qx,qy,qz` (metres, a quaternion normalised here); the error names the
+/// field that is wrong.
+pub fn parse_target(text: &str) -> Result<Pose, String> {
+    let fields: Vec<&str> = text.split(',').map(str::trim).collect();
+    if fields.len() != 7 {
+        return Err(format!(
+            "--to needs 7 comma-separated numbers x,y,z,qw,qx,qy,qz, got {}",
+            fields.len()
+        ));
+    }
+    let names = ["x", "y", "z", "qw", "qx", "qy", "qz"];
+    let mut v = [0.0; 7];
+    for (i, f) in fields.iter().enumerate() {
+        v[i] = f
+            .parse::<f64>()
+            .ok()
+            .filter(|x| x.is_finite())
+            .ok_or_else(|| format!("--to field {} ({f:?}) is not a finite number", names[i]))?;
+    }
+    let n = (v[3] * v[3] + v[4] * v[4] + v[5] * v[5] + v[6] * v[6]).sqrt();
+    if !(n > 1e-9) {
+        return Err("--to quaternion (qw,qx,qy,qz) is zero".into());
+    }
+    Ok(Pose {
+        translation: [v[0], v[1], v[2]],
+        rotation: [v[3] / n, v[4] / n, v[5] / n, v[6] / n],
+    })
+}
+
+/// The client configuration for a host with the given ports and envelope.
+pub fn ur_config(
+    host: &str,
+    rtde_port: u16,
+    primary_port: u16,
+    envelope: SafetyEnvelope,
+) -> UrConfig {
+    let mut c = UrConfig::new(UrEndpoint {
+        host: host.to_string(),
+        rtde_port,
+        primary_port,
+    });
+    c.envelope = envelope;
+    c
+}
+
+/// The default motion at `speed`: 1.2 m/s² and the default settle rule.
+pub fn motion(speed: f64, acceleration: f64) -> Motion {
+    Motion {
+        speed,
+        acceleration,
+        settle: Settle::default(),
+    }
+}
+
+fn pose_json(p: &Pose) -> Value {
+    json!({"translation_m": p.translation, "rotation_wxyz": p.rotation})
+}
+
+fn stamped_json(p: &StampedPose) -> Value {
+    json!({
+        "frame": format!("{:?}", p.frame),
+        "pose": pose_json(&p.pose),
+        "controller_time_s": p.controller_time,
+        "host_time_ms": p.host_time_ms,
+    })
+}
+
+fn info_json(i: &ControllerInfo, s: &RobotStatus) -> Value {
+    json!({
+        "vendor": i.vendor,
+        "model": i.model.as_str(),
+        "software": i.software,
+        "tcp_offset": i.tcp_offset,
+        "robot_mode": s.mode,
+        "program_running": s.program_running,
+        "safety_status_bits": s.safety_bits,
+    })
+}
+
+/// Reads who the controller is, its status and the TCP pose: JSON and text.
+pub fn pose(config: UrConfig) -> Result<(Value, String), String> {
+    let mut ur = UrClient::connect(config).map_err(|e| e.to_string())?;
+    let info = ur.info().map_err(|e| e.to_string())?;
+    let status = ur.status().map_err(|e| e.to_string())?;
+    let p = ur.tcp_pose().map_err(|e| e.to_string())?;
+    let j = json!({"controller": info_json(&info, &status), "tcp": stamped_json(&p)});
+    let [x, y, z] = p.pose.translation;
+    let [qw, qx, qy, qz] = p.pose.rotation;
+    let v = info.software;
+    let text = format!(
+        "{} {} (software {}.{}.{}.{}), mode {}, safety bits {:#06x}\nTCP in base: x {x:.5} y {y:.5} z {z:.5} m, q ({qw:.6}, {qx:.6}, {qy:.6}, {qz:.6})\n",
+        info.vendor, info.model, v[0], v[1], v[2], v[3], status.mode, status.safety_bits
+    );
+    Ok((j, text))
+}
+
+/// Checks a move against the envelope and writes its program, sending nothing.
+pub fn dry_run(
+    envelope: &SafetyEnvelope,
+    target: &Pose,
+    motion: &Motion,
+) -> Result<(Value, String), String> {
+    let PreparedMove { name, script } =
+        prepare_move(envelope, 0, target, motion).map_err(|e| e.to_string())?;
+    let j = json!({"dry_run": true, "program": name.as_str(), "script": script.as_str(),
+                   "target": pose_json(target), "speed": motion.speed});
+    let text = format!("dry run: within the envelope; would send\n{script}");
+    Ok((j, text))
+}
+
+/// Moves, waits for the controller's finish and the settle, and reports the reached pose.
+pub fn move_to(
+    config: UrConfig,
+    target: &Pose,
+    motion: &Motion,
+) -> Result<(Value, String), String> {
+    let mut ur = UrClient::connect(config).map_err(|e| e.to_string())?;
+    let r: MoveReport = ur.move_linear(target, motion).map_err(|e| e.to_string())?;
+    let miss: f64 = (0..3)
+        .map(|k| (r.reached.pose.translation[k] - target.translation[k]).powi(2))
+        .sum::<f64>()
+        .sqrt();
+    let j = json!({
+        "commanded": pose_json(&r.commanded),
+        "reached": stamped_json(&r.reached),
+        "spread": {"translation_m": &r.spread[..3], "rotation_rad": &r.spread[3..]},
+        "samples": r.samples,
+        "distance_from_target_m": miss,
+    });
+    let [x, y, z] = r.reached.pose.translation;
+    let text = format!(
+        "reached x {x:.5} y {y:.5} z {z:.5} m ({:.3} mm from the target), spread {:.3}/{:.3}/{:.3} mm over {} samples\n",
+        miss * 1e3,
+        r.spread[0] * 1e3,
+        r.spread[1] * 1e3,
+        r.spread[2] * 1e3,
+        r.samples
+    );
+    Ok((j, text))
+}
+
+/// Runs the simulated controller until the process is interrupted; `ready` gets the line to
+/// print once both ports listen.
+pub fn run_simulated_ur(
+    config: tsloc_sim::ur::SimUrConfig,
+    ready: impl FnOnce(String),
+) -> std::io::Result<()> {
+    let host = config.host.clone();
+    let sim = tsloc_sim::ur::SimUrController::start(config)?;
+    ready(format!(
+        "simulated UR controller: RTDE {host}:{} primary {host}:{}",
+        sim.rtde_port(),
+        sim.primary_port()
+    ));
+    loop {
+        std::thread::sleep(Duration::from_secs(3600));
+    }
+}
