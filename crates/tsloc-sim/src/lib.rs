@@ -9,6 +9,8 @@ pub mod geocom_device;
 pub mod geometry;
 pub mod measure;
 pub mod rng;
+pub mod site;
+pub mod station;
 pub mod study;
 pub mod ur;
 

@@ -32,6 +32,18 @@ impl SimRng {
         }
     }
 
+    /// A generator fixed by `seed` and `key` (e.g. quantised coordinates), so that a draw
+    /// depends on what is simulated, not on how many draws came before it.
+    pub fn keyed(seed: u64, key: &[f64]) -> Self {
+        let mut h = seed ^ 0x243F_6A88_85A3_08D3;
+        for k in key {
+            // Quantised to 1 µm so that the same point gives the same key.
+            let q = (k * 1e6).round() as i64 as u64;
+            h = splitmix64(&mut (h ^ q));
+        }
+        Self::new(h)
+    }
+
     /// The next 64 random bits.
     pub fn next_u64(&mut self) -> u64 {
         let s = &mut self.state;

@@ -27,6 +27,25 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
+    /// The paper's experiment on the simulated site, end to end through the real drivers:
+    /// Procedure A with the paper's method and with tsloc's, against Procedure B.
+    Demo {
+        /// Write the JSON report here.
+        #[arg(long, default_value = "tsloc-demo.json")]
+        json: PathBuf,
+        /// Write the SVG plot here.
+        #[arg(long, default_value = "tsloc-demo.svg")]
+        svg: PathBuf,
+        /// Seed of the site.
+        #[arg(long, default_value_t = tsloc_sim::site::SiteParams::default().seed)]
+        seed: u64,
+        /// Instrument preset: pos150 or ts16.
+        #[arg(long, default_value = "pos150")]
+        instrument: String,
+        /// Show every move and measurement.
+        #[arg(short, long)]
+        verbose: bool,
+    },
     /// Solve registration problems: one JSON object or JSON Lines, from FILE or stdin.
     /// Writes one JSON line per problem (default) or a readable report (--text).
     Solve {
@@ -64,6 +83,21 @@ enum Command {
     Trace {
         #[command(subcommand)]
         action: TraceAction,
+    },
+    /// Localise the robot with real devices from a site file; every step goes to a journal.
+    Localize {
+        /// The site file (TOML): station, robot, task.
+        #[arg(long, required_unless_present = "resume", conflicts_with = "resume")]
+        config: Option<PathBuf>,
+        /// Continue the session of this journal without re-measuring what it holds.
+        #[arg(long)]
+        resume: Option<PathBuf>,
+        /// The journal to write (default: next to the site file).
+        #[arg(long, conflicts_with = "resume")]
+        journal: Option<PathBuf>,
+        /// Write JSON instead of text.
+        #[arg(long)]
+        json: bool,
     },
     /// Talk to a robot controller.
     Robot {
@@ -188,6 +222,21 @@ enum SimAction {
         #[arg(long, default_value_t = 1)]
         seed: u64,
     },
+    /// A virtual total station on a pseudo-terminal (its path is the first line printed).
+    Station {
+        /// Protocol: geocom or gsi.
+        #[arg(long, default_value = "geocom")]
+        protocol: String,
+        /// Also make a symlink to the pty here.
+        #[arg(long)]
+        link: Option<PathBuf>,
+        /// Instrument preset: pos150 or ts16.
+        #[arg(long, default_value = "pos150")]
+        instrument: String,
+        /// Seed of the noise and of the site.
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+    },
 }
 
 #[derive(Subcommand)]
@@ -305,6 +354,40 @@ fn main() -> ExitCode {
 
 fn run_cli(cli: Cli) -> Result<ExitCode> {
     match cli.command {
+        Command::Demo {
+            json,
+            svg,
+            seed,
+            instrument,
+            verbose,
+        } => {
+            anyhow::ensure!(
+                instrument == "pos150" || instrument == "ts16",
+                "unknown instrument {instrument:?} (expected pos150 or ts16)"
+            );
+            let settings = tsloc::demo::DemoSettings {
+                site: tsloc_sim::site::SiteParams {
+                    seed,
+                    ..Default::default()
+                },
+                instrument,
+                verbose,
+                ..Default::default()
+            };
+            let report = tsloc::demo::run_demo(&settings, &mut |line| eprintln!("{line}"))?;
+            let j = serde_json::to_string_pretty(&report)?;
+            std::fs::write(&json, j + "\n")
+                .with_context(|| format!("cannot write {}", json.display()))?;
+            std::fs::write(&svg, tsloc::svg::deviation_plot(&report))
+                .with_context(|| format!("cannot write {}", svg.display()))?;
+            write!(
+                std::io::stdout().lock(),
+                "{}",
+                tsloc::demo::report_text(&report)
+            )?;
+            println!("wrote {} and {}", json.display(), svg.display());
+            Ok(ExitCode::SUCCESS)
+        }
         Command::Solve {
             file,
             json: _,
@@ -417,6 +500,55 @@ fn run_cli(cli: Cli) -> Result<ExitCode> {
             )?;
             Ok(ExitCode::SUCCESS)
         }
+        Command::Localize {
+            config,
+            resume,
+            journal,
+            json,
+        } => {
+            use tsloc::session::{SessionConfig, default_journal, open_devices, run_session};
+            let (site, journal_path, resuming) = match (&config, &resume) {
+                (Some(path), _) => {
+                    let text = std::fs::read_to_string(path)
+                        .with_context(|| format!("cannot read {}", path.display()))?;
+                    let site = SessionConfig::from_toml(&text)
+                        .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
+                    (
+                        site,
+                        journal.unwrap_or_else(|| default_journal(path)),
+                        false,
+                    )
+                }
+                (None, Some(path)) => {
+                    let records = tsloc::journal::read(path)?;
+                    let site = records
+                        .iter()
+                        .find(|r| r["record"] == "session")
+                        .and_then(|r| {
+                            serde_json::from_value::<SessionConfig>(r["config"].clone()).ok()
+                        })
+                        .with_context(|| {
+                            format!("{}: no session record with a site file", path.display())
+                        })?;
+                    (site, path.clone(), true)
+                }
+                (None, None) => anyhow::bail!("give --config SITE.toml or --resume JOURNAL"),
+            };
+            let (mut station, mut robot) = open_devices(&site)?;
+            eprintln!("journal: {}", journal_path.display());
+            let l = run_session(&site, &mut station, &mut robot, &journal_path, resuming)?;
+            let mut out = std::io::stdout().lock();
+            if json {
+                writeln!(out, "{}", tsloc::session::report_json(&l, &site))?;
+            } else {
+                write!(out, "{}", tsloc::session::report_text(&l, &site))?;
+            }
+            Ok(if l.gate.passed {
+                ExitCode::SUCCESS
+            } else {
+                ExitCode::from(3)
+            })
+        }
         Command::Robot { action } => {
             let (robot, json, result) = match &action {
                 RobotAction::Pose { robot, json } => (
@@ -474,12 +606,40 @@ fn run_cli(cli: Cli) -> Result<ExitCode> {
                 seed,
                 ..Default::default()
             };
-            tsloc::robot_command::run_simulated_ur(config, |line| {
+            tsloc::sim_command::run_simulated_ur(config, |line| {
                 let mut out = std::io::stdout().lock();
                 let _ = writeln!(out, "{line}");
                 let _ = out.flush();
             })
             .context("cannot start the simulated controller")?;
+            Ok(ExitCode::SUCCESS)
+        }
+        Command::Sim {
+            action:
+                SimAction::Station {
+                    protocol,
+                    link,
+                    instrument,
+                    seed,
+                },
+        } => {
+            let protocol = match protocol.as_str() {
+                "geocom" => tsloc::sim_command::SimProtocol::GeoCom,
+                "gsi" => tsloc::sim_command::SimProtocol::Gsi,
+                other => anyhow::bail!("unknown protocol {other:?} (expected geocom or gsi)"),
+            };
+            tsloc::sim_command::run_simulated_station(
+                protocol,
+                &instrument,
+                seed,
+                link.as_deref(),
+                |path| {
+                    let mut out = std::io::stdout().lock();
+                    let _ = writeln!(out, "{path}");
+                    let _ = out.flush();
+                },
+            )
+            .map_err(anyhow::Error::msg)?;
             Ok(ExitCode::SUCCESS)
         }
         Command::Study {

@@ -1,7 +1,4 @@
-//! `tsloc robot pose|move` against a Universal Robots controller, and `tsloc sim robot`: the
-//! simulated controller in the foreground.
-
-use std::time::Duration;
+//! `tsloc robot pose|move` against a Universal Robots controller.
 
 use serde_json::{Value, json};
 use tsloc_robot::controller::{
@@ -150,22 +147,4 @@ pub fn move_to(
         r.samples
     );
     Ok((j, text))
-}
-
-/// Runs the simulated controller until the process is interrupted; `ready` gets the line to
-/// print once both ports listen.
-pub fn run_simulated_ur(
-    config: tsloc_sim::ur::SimUrConfig,
-    ready: impl FnOnce(String),
-) -> std::io::Result<()> {
-    let host = config.host.clone();
-    let sim = tsloc_sim::ur::SimUrController::start(config)?;
-    ready(format!(
-        "simulated UR controller: RTDE {host}:{} primary {host}:{}",
-        sim.rtde_port(),
-        sim.primary_port()
-    ));
-    loop {
-        std::thread::sleep(Duration::from_secs(3600));
-    }
 }

@@ -473,13 +473,7 @@ impl UrClient {
         let shared: Shared = Arc::default();
         reader.stream.set_read_timeout(None).map_err(lost)?;
         let readers = vec![
-            spawn_rtde_reader(
-                reader,
-                output_recipe,
-                config.frequency,
-                shared.clone(),
-                epoch,
-            ),
+            spawn_rtde_reader(reader, output_recipe, shared.clone(), epoch),
             spawn_primary_reader(
                 primary.try_clone().map_err(|e| UrError::ConnectionLost {
                     interface: "primary",
@@ -629,12 +623,14 @@ fn named_failures(names: &str, types: &str, failure: &str) -> String {
 fn spawn_rtde_reader(
     mut reader: FrameReader,
     recipe: u8,
-    frequency: f64,
     shared: Shared,
     epoch: Instant,
 ) -> JoinHandle<()> {
     std::thread::spawn(move || {
-        let period = 1.0 / frequency;
+        // The controller's period as its timestamps show it (the smallest gap seen; a
+        // simulated controller may run its clock faster than the host's): a gap of k periods
+        // means k − 1 packages were not received.
+        let mut period: Option<f64> = None;
         let mut last_time: Option<f64> = None;
         let outcome = loop {
             let frame = match reader.next() {
@@ -656,7 +652,11 @@ fn spawn_rtde_reader(
             let mut inbox = lock(&shared);
             inbox.stats.samples += 1;
             if let Some(prev) = last_time {
-                let gap = ((sample.timestamp - prev) / period).round();
+                let dt = sample.timestamp - prev;
+                if dt > 0.0 && period.is_none_or(|p| dt < p * 0.75) {
+                    period = Some(dt);
+                }
+                let gap = period.map_or(1.0, |p| (dt / p).round());
                 if gap > 1.5 {
                     inbox.stats.missed_samples += gap as u64 - 1;
                 }

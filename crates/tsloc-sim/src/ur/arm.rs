@@ -22,9 +22,13 @@ pub struct ArmMotion {
     /// 1σ per axis of where the TCP stops relative to the target, as the controller reports
     /// it (visible to the client), metres.
     pub reached_sigma: f64,
-    /// 1σ per axis of the prism's true position relative to the reported TCP (kinematic
-    /// calibration, compliance: invisible to the controller), metres, drawn per move.
+    /// 1σ per axis of the prism's true position relative to the reported TCP that changes
+    /// from move to move (invisible to the controller), metres.
     pub calibration_sigma: f64,
+    /// Repeatable kinematic error (invisible to the controller): a fixed linear distortion of
+    /// the base frame whose entries have this 1σ per metre of reach, so a point 2.5 m out errs
+    /// by about 2.5 × this per axis.
+    pub kinematic_sigma: f64,
     /// 1σ per axis of the reported pose's jitter in each sample, metres.
     pub settle_noise: f64,
     /// Amplitude of the decaying vibration after the stop, metres.
@@ -43,6 +47,7 @@ impl Default for ArmMotion {
             speed_factor: 1.0,
             reached_sigma: 3e-5,
             calibration_sigma: 2e-4,
+            kinematic_sigma: 0.0,
             settle_noise: 5e-6,
             residual_amplitude: 3e-4,
             residual_tau: 0.04,
@@ -143,11 +148,13 @@ pub struct Arm {
     fault: Option<UrFault>,
     rest: [f64; 6],
     calibration_error: [f64; 3],
+    distortion: [[f64; 3]; 3],
     residual: Option<(f64, [f64; 3])>,
     active: Option<ActiveMove>,
     safety_bits: u32,
     runtime_state: u32,
     rng: SimRng,
+    seed: u64,
     messages: VecDeque<(u64, Vec<u8>)>,
     next_message: u64,
     /// Bumped when the interfaces must drop their connections.
@@ -161,16 +168,21 @@ pub struct Arm {
 impl Arm {
     /// An arm resting at `start` (m, rotation vector).
     pub fn new(start: [f64; 6], motion: ArmMotion, fault: Option<UrFault>, seed: u64) -> Self {
+        let mut kinematics = SimRng::new(seed ^ 0x6b69_6e65_6d61_7469);
+        let k = motion.kinematic_sigma;
+        let distortion = [[0.0; 3]; 3].map(|row| row.map(|_| k * kinematics.normal()));
         Self {
             motion,
             fault,
             rest: start,
             calibration_error: [0.0; 3],
+            distortion,
             residual: None,
             active: None,
             safety_bits: SAFETY_NORMAL,
             runtime_state: RUNTIME_STOPPED,
             rng: SimRng::new(seed),
+            seed,
             messages: VecDeque::new(),
             next_message: 0,
             disconnect_generation: 0,
@@ -276,10 +288,12 @@ impl Arm {
                     Some(UrFault::SlowMove { factor }) => factor,
                     _ => 1.0,
                 } * self.motion.speed_factor;
+                // The errors of a move depend on its target, not on the moves before it.
+                let mut rng = SimRng::keyed(self.seed, &pose);
                 let sigma = self.motion.reached_sigma;
                 let mut end = pose;
                 for e in end.iter_mut().take(3) {
-                    *e += sigma * self.rng.normal();
+                    *e += sigma * rng.normal();
                 }
                 let length = (0..3)
                     .map(|k| (end[k] - current[k]).powi(2))
@@ -287,7 +301,7 @@ impl Arm {
                     .sqrt();
                 let (v, a) = (speed * factor, acceleration * factor);
                 let c = self.motion.calibration_sigma;
-                self.calibration_error = [0; 3].map(|_| c * self.rng.normal());
+                self.calibration_error = [0; 3].map(|_| c * rng.normal());
                 self.residual = None;
                 self.active = Some(ActiveMove {
                     name,
@@ -338,7 +352,7 @@ impl Arm {
             self.rest = m.end;
             self.active = None;
             let amp = self.motion.residual_amplitude;
-            let dir = self.rng.unit_vector();
+            let dir = SimRng::keyed(self.seed ^ 1, &m.commanded).unit_vector();
             self.residual = Some((now, dir.map(|d| d * amp)));
             self.runtime_state = RUNTIME_STOPPED;
             self.key(now, PROGRAM_STOPPED, &m.name);
@@ -372,10 +386,14 @@ impl Arm {
         self.reported_with_speed(now).0
     }
 
-    /// The prism's true position at rest: the reported TCP plus the calibration error.
+    /// The prism's true position: the reported TCP plus the repeatable kinematic error and the
+    /// per-move calibration error.
     pub fn true_tcp_position(&self, now: f64) -> [f64; 3] {
         let p = self.reported(now);
-        [0, 1, 2].map(|k| p[k] + self.calibration_error[k])
+        let d = &self.distortion;
+        [0, 1, 2].map(|k| {
+            p[k] + d[k][0] * p[0] + d[k][1] * p[1] + d[k][2] * p[2] + self.calibration_error[k]
+        })
     }
 
     /// An RTDE sample at `now`.

@@ -36,6 +36,9 @@ pub struct SimUrConfig {
     pub version: [u32; 4],
     /// Seed of the arm's errors.
     pub seed: u64,
+    /// Controller seconds per host second (1 = real time; 20 runs moves, dwell and the
+    /// controller clock 20× faster while RTDE keeps its host-time rate).
+    pub time_scale: f64,
 }
 
 impl Default for SimUrConfig {
@@ -51,6 +54,7 @@ impl Default for SimUrConfig {
             start_pose: [0.0, -0.4, 0.4, 0.0, std::f64::consts::PI, 0.0],
             version: [5, 8, 0, 0],
             seed: 1,
+            time_scale: 1.0,
         }
     }
 }
@@ -67,12 +71,23 @@ pub struct ControllerState {
     /// Set to stop every thread.
     pub shutdown: bool,
     epoch: Instant,
+    time_scale: f64,
 }
 
 impl ControllerState {
-    /// Controller time, seconds since start.
+    /// Controller time, seconds since start (host time × the time scale).
     pub fn now(&self) -> f64 {
+        self.controller_time(self.host_now())
+    }
+
+    /// Host seconds since start.
+    pub fn host_now(&self) -> f64 {
         self.epoch.elapsed().as_secs_f64()
+    }
+
+    /// The controller time at host time `host` (s).
+    pub fn controller_time(&self, host: f64) -> f64 {
+        host * self.time_scale
     }
 }
 
@@ -131,6 +146,11 @@ impl SimUrController {
             version: config.version,
             shutdown: false,
             epoch: Instant::now(),
+            time_scale: if config.time_scale > 0.0 && config.time_scale.is_finite() {
+                config.time_scale
+            } else {
+                1.0
+            },
         }));
         let ticker = {
             let state = state.clone();

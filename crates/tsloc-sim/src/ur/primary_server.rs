@@ -2,7 +2,7 @@
 //! configuration), robot messages (KEY program start/stop, runtime exceptions) as they happen,
 //! and URScript programs received and run.
 
-use std::io::{ErrorKind, Read, Write};
+use std::io::{ErrorKind, Read};
 use std::net::TcpStream;
 use std::time::Duration;
 
@@ -10,13 +10,14 @@ use tsloc_robot::primary::{
     CartesianInfo, ConfigurationData, RobotModeData, RobotState, write_robot_state,
 };
 
+use crate::ur::rtde_server::write_all;
 use crate::ur::script::{parse_program, take_programs};
 use crate::ur::{Controller, lock};
 
 /// Serves one primary connection until it closes, the controller shuts down, or a scripted
 /// disconnect.
 pub(crate) fn serve(mut stream: TcpStream, controller: Controller) {
-    let _ = stream.set_read_timeout(Some(Duration::from_millis(2)));
+    let _ = stream.set_nonblocking(true);
     let _ = stream.set_nodelay(true);
     let (generation, mut cursor) = {
         let c = lock(&controller);
@@ -30,7 +31,9 @@ pub(crate) fn serve(mut stream: TcpStream, controller: Controller) {
         match stream.read(&mut chunk) {
             Ok(0) => break,
             Ok(n) => text.push_str(&String::from_utf8_lossy(&chunk[..n])),
-            Err(e) if matches!(e.kind(), ErrorKind::WouldBlock | ErrorKind::TimedOut) => {}
+            Err(e) if matches!(e.kind(), ErrorKind::WouldBlock | ErrorKind::TimedOut) => {
+                std::thread::sleep(Duration::from_micros(500));
+            }
             Err(_) => break,
         }
         let mut c = lock(&controller);
@@ -38,6 +41,7 @@ pub(crate) fn serve(mut stream: TcpStream, controller: Controller) {
             break;
         }
         let now = c.now();
+        let host = c.host_now();
         for program in take_programs(&mut text) {
             match parse_program(&program) {
                 Ok(p) => c.arm.submit(now, p, program),
@@ -46,8 +50,9 @@ pub(crate) fn serve(mut stream: TcpStream, controller: Controller) {
         }
         let (messages, next) = c.arm.messages_since(cursor);
         cursor = next;
-        let state = (now >= next_state).then(|| {
-            next_state = now + 0.1;
+        // ROBOT_STATE at 10 Hz of host time, as the client sees a real controller.
+        let state = (host >= next_state).then(|| {
+            next_state = host + 0.1;
             let s = c.arm.sample(now);
             RobotState {
                 sub_packages: 3,
@@ -82,13 +87,13 @@ pub(crate) fn serve(mut stream: TcpStream, controller: Controller) {
         });
         drop(c);
         for m in messages {
-            if stream.write_all(&m).is_err() {
+            if !write_all(&mut stream, &m) {
                 return;
             }
         }
         let packet = state.and_then(|s| write_robot_state(&s, &mut out));
         if let Some(n) = packet
-            && stream.write_all(&out[..n]).is_err()
+            && !write_all(&mut stream, &out[..n])
         {
             return;
         }

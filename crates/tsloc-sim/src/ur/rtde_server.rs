@@ -84,7 +84,9 @@ struct Recipe {
 /// Serves one RTDE connection until it closes, the controller shuts down, or a scripted
 /// disconnect.
 pub(crate) fn serve(mut stream: TcpStream, controller: Controller, connection: u64) {
-    let _ = stream.set_read_timeout(Some(Duration::from_millis(1)));
+    // Non-blocking reads and a fine sleep: socket read timeouts round to the kernel tick, too
+    // coarse for 500 Hz.
+    let _ = stream.set_nonblocking(true);
     let _ = stream.set_nodelay(true);
     let generation = lock(&controller).arm.disconnect_generation;
     let mut buf = Vec::new();
@@ -100,7 +102,14 @@ pub(crate) fn serve(mut stream: TcpStream, controller: Controller, connection: u
         match stream.read(&mut chunk) {
             Ok(0) => break,
             Ok(n) => buf.extend_from_slice(&chunk[..n]),
-            Err(e) if matches!(e.kind(), ErrorKind::WouldBlock | ErrorKind::TimedOut) => {}
+            Err(e) if matches!(e.kind(), ErrorKind::WouldBlock | ErrorKind::TimedOut) => {
+                let wait = if streaming {
+                    (next_send - lock(&controller).host_now()).clamp(0.0, 0.001)
+                } else {
+                    0.001
+                };
+                std::thread::sleep(Duration::from_secs_f64(wait));
+            }
             Err(_) => break,
         }
         loop {
@@ -169,7 +178,7 @@ pub(crate) fn serve(mut stream: TcpStream, controller: Controller, connection: u
                 }
                 Owned::Start => {
                     streaming = outputs.is_some();
-                    next_send = lock(&controller).now();
+                    next_send = lock(&controller).host_now();
                     write_control_reply(true, streaming, &mut out)
                 }
                 Owned::Pause => {
@@ -179,7 +188,7 @@ pub(crate) fn serve(mut stream: TcpStream, controller: Controller, connection: u
                 Owned::Ignored => continue,
             };
             match n {
-                Ok(n) if stream.write_all(&out[..n]).is_ok() => {}
+                Ok(n) if write_all(&mut stream, &out[..n]) => {}
                 _ => break 'conn,
             }
         }
@@ -190,7 +199,7 @@ pub(crate) fn serve(mut stream: TcpStream, controller: Controller, connection: u
         let Some(recipe) = outputs.as_ref().filter(|_| streaming) else {
             continue;
         };
-        let now = c.now();
+        let now = c.host_now();
         if now < next_send {
             continue;
         }
@@ -203,7 +212,8 @@ pub(crate) fn serve(mut stream: TcpStream, controller: Controller, connection: u
         }
         sent += 1;
         let drop_this = matches!(c.arm.fault(), Some(UrFault::DropDataPackages { one_in }) if one_in > 0 && sent.is_multiple_of(u64::from(one_in)));
-        let sample = c.arm.sample(slot);
+        let at = c.controller_time(slot);
+        let sample = c.arm.sample(at);
         drop(c);
         if drop_this {
             continue;
@@ -214,7 +224,7 @@ pub(crate) fn serve(mut stream: TcpStream, controller: Controller, connection: u
             .map(|n| output_value(n, &sample))
             .collect();
         match write_data_package(recipe.id, &recipe.types, &values, &mut out) {
-            Ok(n) if stream.write_all(&out[..n]).is_ok() => {}
+            Ok(n) if write_all(&mut stream, &out[..n]) => {}
             _ => break,
         }
     }
@@ -222,6 +232,23 @@ pub(crate) fn serve(mut stream: TcpStream, controller: Controller, connection: u
         .inputs
         .retain(|_, owner| *owner != connection);
     let _ = stream.shutdown(std::net::Shutdown::Both);
+}
+
+/// Writes all of `bytes` to a non-blocking stream, waiting while its buffer is full; false once
+/// the connection is gone.
+pub(crate) fn write_all(stream: &mut TcpStream, mut bytes: &[u8]) -> bool {
+    while !bytes.is_empty() {
+        match stream.write(bytes) {
+            Ok(0) => return false,
+            Ok(n) => bytes = &bytes[n..],
+            Err(e) if e.kind() == ErrorKind::WouldBlock => {
+                std::thread::sleep(Duration::from_micros(200));
+            }
+            Err(e) if e.kind() == ErrorKind::Interrupted => {}
+            Err(_) => return false,
+        }
+    }
+    true
 }
 
 enum Owned {

@@ -1,0 +1,348 @@
+//! The virtual station's GeoCOM: identity, positioning, ATR fine adjust, distance measurement
+//! and the full measurement, with durations scaled by a time factor.
+
+use std::sync::Arc;
+use std::time::Duration;
+
+use tsloc_solver::nalgebra::Vector3;
+use tsloc_solver::{InstrumentModel, PolarObservation};
+use tsloc_station::geocom::driver::rpc;
+use tsloc_station::geocom::parse_request;
+
+use crate::SimRng;
+use crate::station::{Scene, SharedPlacement};
+
+/// GeoCOM AUT_NO_TARGET: no prism in the ATR search window.
+pub const NO_TARGET: u16 = 8710;
+/// GeoCOM TMC_ANGLE_OK: angles only, no distance.
+pub const ANGLES_ONLY: u16 = 1285;
+
+/// Settings of the virtual instrument.
+#[derive(Debug, Clone, PartialEq)]
+pub struct VirtualStationConfig {
+    /// Name reported by CSV_GetInstrumentName.
+    pub name: String,
+    /// Angle and distance noise.
+    pub instrument: InstrumentModel,
+    /// 1σ per axis of the prism centre as the instrument sees it (360° prism error), metres,
+    /// drawn per measurement.
+    pub prism_sigma: f64,
+    /// ATR range, metres.
+    pub atr_range: (f64, f64),
+    /// Real seconds per simulated second of instrument work (1 = real time).
+    pub time_scale: f64,
+    /// Seed of the noise.
+    pub seed: u64,
+}
+
+impl VirtualStationConfig {
+    /// A preset by name: `pos150` (5", 2 mm + 2 ppm) or `ts16` (1", 1 mm + 1.5 ppm).
+    pub fn preset(name: &str, seed: u64) -> Option<Self> {
+        let (label, instrument) = match name {
+            "pos150" => ("Virtual POS 150 5\"", InstrumentModel::POS150),
+            "ts16" => ("Virtual TS16 1\"", InstrumentModel::TS16),
+            _ => return None,
+        };
+        Some(Self {
+            name: label.into(),
+            instrument,
+            prism_sigma: 0.0,
+            atr_range: (1.5, 1000.0),
+            time_scale: 1.0,
+            seed,
+        })
+    }
+}
+
+/// The instrument's state.
+pub struct VirtualStation {
+    config: VirtualStationConfig,
+    placement: SharedPlacement,
+    scene: Arc<dyn Scene>,
+    hz: f64,
+    v: f64,
+    locked: Option<usize>,
+    pending: Option<PolarObservation>,
+    /// Requests answered.
+    pub answered: u64,
+}
+
+impl std::fmt::Debug for VirtualStation {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("VirtualStation")
+            .field("config", &self.config)
+            .field("hz", &self.hz)
+            .field("v", &self.v)
+            .field("locked", &self.locked)
+            .finish_non_exhaustive()
+    }
+}
+
+fn wrap(a: f64) -> f64 {
+    (a + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI
+}
+
+impl VirtualStation {
+    /// An instrument at `placement` looking at `scene`.
+    pub fn new(
+        config: VirtualStationConfig,
+        placement: SharedPlacement,
+        scene: Arc<dyn Scene>,
+    ) -> Self {
+        Self {
+            config,
+            placement,
+            scene,
+            hz: 0.0,
+            v: std::f64::consts::FRAC_PI_2,
+            locked: None,
+            pending: None,
+            answered: 0,
+        }
+    }
+
+    fn work(&self, seconds: f64) {
+        let s = seconds * self.config.time_scale;
+        if s > 0.0 {
+            std::thread::sleep(Duration::from_secs_f64(s));
+        }
+    }
+
+    /// Prisms in the station frame with their exact polar direction, visible ones only.
+    fn visible(&self) -> Vec<(usize, Vector3<f64>, PolarObservation)> {
+        let place = *self.placement.lock().unwrap_or_else(|p| p.into_inner());
+        let to_station = place.station_to_site().inverse();
+        let obstacles = self.scene.obstacles();
+        let (near, far) = self.config.atr_range;
+        self.scene
+            .prisms()
+            .iter()
+            .enumerate()
+            .filter(|(_, p)| {
+                !obstacles
+                    .iter()
+                    .any(|b| b.intersects_segment(&place.position, p))
+            })
+            .filter_map(|(i, p)| {
+                let local = to_station.transform_point(p);
+                let polar = PolarObservation::from_cartesian(&local)?;
+                (polar.sd >= near && polar.sd <= far).then_some((i, local, polar))
+            })
+            .collect()
+    }
+
+    /// ATR: the visible prism nearest the current direction within ± the half-widths.
+    fn fine_adjust(&mut self, half_hz: f64, half_v: f64) -> u16 {
+        self.work(1.0);
+        let (hz, v) = (self.hz, self.v);
+        let best = self
+            .visible()
+            .into_iter()
+            .filter(|(_, _, p)| wrap(p.hz - hz).abs() <= half_hz && (p.v - v).abs() <= half_v)
+            .min_by(|a, b| {
+                let d = |p: &PolarObservation| wrap(p.hz - hz).hypot(p.v - v);
+                d(&a.2).total_cmp(&d(&b.2))
+            });
+        match best {
+            Some((i, _, p)) => {
+                self.locked = Some(i);
+                self.hz = p.hz;
+                self.v = p.v;
+                0
+            }
+            None => {
+                self.locked = None;
+                NO_TARGET
+            }
+        }
+    }
+
+    /// A distance measurement of the locked prism where it is now.
+    fn do_measure(&mut self) -> u16 {
+        self.work(1.5);
+        self.pending = None;
+        let Some(i) = self.locked else {
+            return NO_TARGET;
+        };
+        let Some((_, local, _)) = self.visible().into_iter().find(|(j, _, _)| *j == i) else {
+            self.locked = None;
+            return NO_TARGET;
+        };
+        // The noise of a measurement depends on what is measured from where (the prism's place
+        // and the setup), not on how many measurements came before.
+        let place = *self.placement.lock().unwrap_or_else(|p| p.into_inner());
+        let mut rng = SimRng::keyed(
+            self.config.seed,
+            &[
+                local.x,
+                local.y,
+                local.z,
+                place.position.x,
+                place.position.y,
+                place.yaw,
+            ],
+        );
+        let s = self.config.prism_sigma;
+        let seen = local + Vector3::new(rng.normal(), rng.normal(), rng.normal()) * s;
+        let Some(exact) = PolarObservation::from_cartesian(&seen) else {
+            return NO_TARGET;
+        };
+        let inst = self.config.instrument;
+        let obs = PolarObservation::new(
+            (exact.hz + rng.normal() * inst.angle_sigma).rem_euclid(std::f64::consts::TAU),
+            exact.v + rng.normal() * inst.angle_sigma,
+            exact.sd + rng.normal() * inst.distance_sigma(exact.sd),
+        );
+        self.hz = obs.hz;
+        self.v = obs.v;
+        self.pending = Some(obs);
+        0
+    }
+
+    /// The GSI Online reply (with CR LF) to one command line: `GET/I/WI13` (name), `GET/I/WI12`
+    /// (serial), `GET/M/WI21/WI22/WI31` (measure the prism nearest the telescope's direction,
+    /// within 1°), `c` (clear); `@E` codes for anything else.
+    pub fn answer_gsi(&mut self, line: &[u8]) -> Option<String> {
+        use tsloc_station::gsi::{UnitCode, WordSpec, WordValue, write_block};
+        let text = std::str::from_utf8(line).ok()?.trim();
+        if text.is_empty() {
+            return None;
+        }
+        self.answered += 1;
+        let mut buf = [0u8; 256];
+        let one = |wi: u16, value: WordValue<'_>, buf: &mut [u8]| {
+            let words = [WordSpec {
+                wi,
+                block: None,
+                flags: *b"..",
+                value,
+            }];
+            write_block(&words, true, buf).ok()
+        };
+        let n = match text {
+            "c" => return Some("?\r\n".into()),
+            "GET/I/WI13" => one(13, WordValue::Text("VIRTUAL"), &mut buf),
+            "GET/I/WI12" => one(12, WordValue::Text("4711"), &mut buf),
+            "GET/M/WI21/WI22/WI31" => {
+                let (hz, v) = (self.hz, self.v);
+                let near = self
+                    .visible()
+                    .into_iter()
+                    .filter(|(_, _, p)| wrap(p.hz - hz).hypot(p.v - v) < 1f64.to_radians())
+                    .min_by(|a, b| {
+                        let d = |p: &PolarObservation| wrap(p.hz - hz).hypot(p.v - v);
+                        d(&a.2).total_cmp(&d(&b.2))
+                    });
+                match near {
+                    Some((i, _, _)) => {
+                        self.locked = Some(i);
+                        self.do_measure();
+                    }
+                    None => self.locked = None,
+                }
+                let Some(o) = self.pending.take() else {
+                    return Some("@W127\r\n".into());
+                };
+                let words = [
+                    WordSpec {
+                        wi: 21,
+                        block: None,
+                        flags: *b"..",
+                        value: WordValue::Angle {
+                            radians: o.hz,
+                            unit: UnitCode::Gon,
+                        },
+                    },
+                    WordSpec {
+                        wi: 22,
+                        block: None,
+                        flags: *b"..",
+                        value: WordValue::Angle {
+                            radians: o.v,
+                            unit: UnitCode::Gon,
+                        },
+                    },
+                    WordSpec {
+                        wi: 31,
+                        block: None,
+                        flags: *b"..",
+                        value: WordValue::Length {
+                            metres: o.sd,
+                            unit: UnitCode::MetreMm,
+                        },
+                    },
+                ];
+                write_block(&words, true, &mut buf).ok()
+            }
+            _ => return Some("@E127\r\n".into()),
+        }?;
+        String::from_utf8(buf.get(..n)?.to_vec()).ok()
+    }
+
+    /// Turns the telescope (for clients without motorised positioning, e.g. GSI Online).
+    pub fn point(&mut self, hz: f64, v: f64) {
+        self.hz = hz;
+        self.v = v;
+    }
+
+    /// The reply line (with CR LF) to one request line, or `None` for a line that is not a
+    /// GeoCOM request.
+    pub fn answer(&mut self, line: &[u8]) -> Option<String> {
+        let req = parse_request(line).ok()?;
+        let params: Vec<_> = req.tokens().filter_map(Result::ok).collect();
+        let double = |i: usize| {
+            params
+                .get(i)
+                .and_then(|t| t.double().ok())
+                .filter(|x| x.is_finite())
+        };
+        let escaped = self.config.name.replace('\\', "\\\\").replace('"', "\\\"");
+        let body = match req.rpc {
+            rpc::GET_INSTRUMENT_NAME => format!("0,\"{escaped}\""),
+            rpc::GET_INSTRUMENT_NO => "0,4711".into(),
+            rpc::GET_GEOCOM_VERSION => "0,1,50,0".into(),
+            rpc::GET_FIRMWARE_VERSION => "0,7,20,1".into(),
+            rpc::GET_DEVICE_CONFIG => "0,600,3084".into(),
+            rpc::MAKE_POSITIONING => match (double(0), double(1)) {
+                (Some(hz), Some(v)) => {
+                    let turn = wrap(hz - self.hz).abs().max((v - self.v).abs());
+                    self.work(0.3 + turn / 1.5);
+                    self.hz = hz.rem_euclid(std::f64::consts::TAU);
+                    self.v = v;
+                    self.locked = None;
+                    "0".into()
+                }
+                _ => "1".into(),
+            },
+            rpc::FINE_ADJUST => {
+                let (h, v) = (double(0).unwrap_or(0.01), double(1).unwrap_or(0.01));
+                self.fine_adjust(h.abs(), v.abs()).to_string()
+            }
+            rpc::DO_MEASURE => {
+                let mode = params.first().and_then(|t| t.long().ok()).unwrap_or(1);
+                if mode == 3 {
+                    self.pending = None;
+                    "0".into()
+                } else {
+                    self.do_measure().to_string()
+                }
+            }
+            rpc::GET_SIMPLE_MEA | rpc::GET_FULL_MEAS => match self.pending {
+                Some(o) if req.rpc == rpc::GET_SIMPLE_MEA => {
+                    format!("0,{:.10},{:.10},{:.4}", o.hz, o.v, o.sd)
+                }
+                Some(o) => format!(
+                    "0,{:.10},{:.10},0.0000048,0.0000012,-0.0000007,0.0000048,{:.4},{}",
+                    o.hz, o.v, o.sd, self.answered
+                ),
+                None => format!("{ANGLES_ONLY},{:.10},{:.10},0", self.hz, self.v),
+            },
+            _ => "0".into(),
+        };
+        self.answered += 1;
+        Some(format!(
+            "%R1P,0,{}:{body}\r\n",
+            req.transaction.unwrap_or(0)
+        ))
+    }
+}

@@ -1,0 +1,63 @@
+//! A virtual robotic total station: a levelled instrument placed on a simulated site, with the
+//! polar noise model, ATR that finds a prism only inside its search window, range and an
+//! unblocked line of sight, and GeoCOM on a real pseudo-terminal.
+
+pub mod geocom;
+pub mod pty;
+
+use std::sync::{Arc, Mutex};
+
+use tsloc_solver::nalgebra::{Rotation3, Vector3};
+use tsloc_solver::plan::Aabb;
+use tsloc_solver::{Pose, Site, Station};
+
+pub use geocom::{VirtualStation, VirtualStationConfig};
+
+/// What the instrument can see: the prisms on the site now, and the structure.
+pub trait Scene: Send + Sync {
+    /// Every prism's centre in the site frame now (robot prisms included).
+    fn prisms(&self) -> Vec<Vector3<f64>>;
+    /// The structure as boxes in the site frame; a line of sight through one is blocked.
+    fn obstacles(&self) -> Vec<Aabb>;
+}
+
+/// Fixed prisms and boxes.
+#[derive(Debug, Clone, Default)]
+pub struct StaticScene {
+    /// Prisms, site frame.
+    pub prisms: Vec<Vector3<f64>>,
+    /// Boxes, site frame.
+    pub obstacles: Vec<Aabb>,
+}
+
+impl Scene for StaticScene {
+    fn prisms(&self) -> Vec<Vector3<f64>> {
+        self.prisms.clone()
+    }
+    fn obstacles(&self) -> Vec<Aabb> {
+        self.obstacles.clone()
+    }
+}
+
+/// Where the instrument stands: its trunnion axis in the site frame and the site direction of
+/// its Hz zero. Levelled: the station frame is the site frame turned about z.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Placement {
+    /// Trunnion axis, site frame, metres.
+    pub position: Vector3<f64>,
+    /// Rotation of the station frame about z relative to the site frame, radians.
+    pub yaw: f64,
+}
+
+impl Placement {
+    /// `p_site = R_z(yaw) p_station + position`.
+    pub fn station_to_site(&self) -> Pose<Station, Site> {
+        Pose::new(
+            Rotation3::from_axis_angle(&Vector3::z_axis(), self.yaw),
+            self.position,
+        )
+    }
+}
+
+/// A placement the site can change while the instrument runs (re-placing it between setups).
+pub type SharedPlacement = Arc<Mutex<Placement>>;

@@ -1,0 +1,521 @@
+//! `tsloc demo`: the paper's experiment (Ercan et al. 2019, Fig. 7) on the simulated site,
+//! through the real device paths — the GeoCOM driver over a pseudo-terminal to the virtual
+//! station, the UR client over loopback TCP to the simulated controller — with the paper's
+//! method and tsloc's side by side, Procedure A against the ground truth of Procedure B.
+
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+
+use serde::Serialize;
+use tsloc_robot::controller::{Motion, RobotController, Settle};
+use tsloc_robot::envelope::SafetyEnvelope;
+use tsloc_robot::ur::client::{UrClient, UrConfig, UrEndpoint};
+use tsloc_sim::site::{ExperimentSite, LiveScene, SiteParams};
+use tsloc_sim::station::pty::serve_lines;
+use tsloc_sim::station::{Placement, VirtualStation, VirtualStationConfig};
+use tsloc_sim::ur::{ArmMotion, SimUrConfig, SimUrController};
+use tsloc_solver::nalgebra::Vector3;
+use tsloc_solver::plan::{Aabb, PlanMethod, Workspace};
+use tsloc_solver::{
+    Base, Method, NoiseModel, Pose, PoseWithCovariance, Site, SolverConfig, Station,
+};
+use tsloc_station::TotalStation;
+use tsloc_station::geocom::{Framing, GeoCom, Timeouts};
+use tsloc_station::host::{HostPort, SerialSettings};
+
+use crate::procedures::{
+    LocalizeSettings, MeasureSettings, ProcedureError, Record, chain_step, free_station, localize,
+    robot_in_site,
+};
+
+/// What the demo runs.
+#[derive(Debug, Clone, PartialEq)]
+pub struct DemoSettings {
+    /// The site and its errors.
+    pub site: SiteParams,
+    /// Instrument preset: `pos150` or `ts16`.
+    pub instrument: String,
+    /// Controller seconds per host second of the simulated UR.
+    pub robot_time_scale: f64,
+    /// Real seconds per instrument second of the virtual station.
+    pub station_time_scale: f64,
+    /// Report every move and measurement through `progress`.
+    pub verbose: bool,
+}
+
+impl Default for DemoSettings {
+    fn default() -> Self {
+        Self {
+            site: SiteParams::default(),
+            instrument: "pos150".into(),
+            robot_time_scale: 200.0,
+            station_time_scale: 0.005,
+            verbose: false,
+        }
+    }
+}
+
+/// One method's series.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct MethodSeries {
+    /// Short name.
+    pub name: String,
+    /// What it is.
+    pub description: String,
+    /// XY deviation of the working point, Procedure A against Procedure B, per cycle, mm.
+    pub cycles_mm: Vec<f64>,
+    /// XY error of the working point against the simulation's truth, per cycle, mm.
+    pub truth_mm: Vec<f64>,
+    /// Points measured per registration, per cycle (before and after the move).
+    pub points: Vec<[usize; 2]>,
+}
+
+/// The demo's result.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct DemoReport {
+    /// The methods.
+    pub methods: Vec<MethodSeries>,
+    /// Procedure B's XY error at the working point against the truth, per cycle, mm.
+    pub procedure_b_truth_mm: Vec<f64>,
+    /// The site parameters used.
+    pub site: serde_json::Value,
+    /// Wall-clock duration, seconds.
+    pub elapsed_s: f64,
+    /// Moves made, station measurements made.
+    pub moves: usize,
+    /// Station measurements (robot and control points).
+    pub measurements: usize,
+}
+
+/// Why the demo stopped.
+#[derive(Debug)]
+pub enum DemoError {
+    /// A simulated device could not start.
+    Start(String),
+    /// A procedure failed.
+    Procedure(ProcedureError),
+}
+
+impl std::fmt::Display for DemoError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            DemoError::Start(e) => write!(f, "cannot start the simulated site: {e}"),
+            DemoError::Procedure(e) => write!(f, "{e}"),
+        }
+    }
+}
+
+impl std::error::Error for DemoError {}
+
+impl From<ProcedureError> for DemoError {
+    fn from(e: ProcedureError) -> Self {
+        DemoError::Procedure(e)
+    }
+}
+
+/// One method's registration at a stop, and the points it used.
+type Registered = (PoseWithCovariance<Base, Station>, usize, Vec<Vector3<f64>>);
+
+/// The robot's reach for the demo: the paper's In-Situ Fabricator (h = 1 m, r = 2.55 m).
+pub const WORKSPACE: Workspace = Workspace {
+    h: 1.0,
+    r: 2.55,
+    z_min: 0.05,
+};
+
+fn site_json(p: &SiteParams, instrument: &str) -> serde_json::Value {
+    serde_json::json!({
+        "seed": p.seed,
+        "instrument": instrument,
+        "cycles": p.cycles,
+        "step_m": p.step,
+        "station_distance_m": p.station_distance,
+        "prism_sigma_mm": p.prism_sigma * 1e3,
+        "arm_sigma_mm": p.arm_sigma * 1e3,
+        "kinematic_sigma_mm_per_m": p.kinematic_sigma * 1e3,
+        "compliance_sigma_mrad_per_m": p.compliance_sigma * 1e3,
+        "tilt_sigma_mrad": p.tilt_sigma * 1e3,
+        "drive_error": {"fraction": p.drive_error.0, "yaw_deg": p.drive_error.1.to_degrees()},
+        "control_sigma_mm": p.control_sigma * 1e3,
+        "workspace": {"h": WORKSPACE.h, "r": WORKSPACE.r, "z_min": WORKSPACE.z_min},
+        "working_point_base_m": [1.5, 0.0, 1.0],
+    })
+}
+
+/// The wall as a box in a base frame (poses are levelled, so it stays axis-aligned).
+fn box_in_base(b: &Aabb, base: &Pose<Base, Site>) -> Aabb {
+    let inv = base.inverse();
+    let corners: Vec<Vector3<f64>> = (0..8)
+        .map(|i| {
+            let pick = |bit: usize, lo: f64, hi: f64| if i & bit == 0 { lo } else { hi };
+            inv.transform_point(&Vector3::new(
+                pick(1, b.min.x, b.max.x),
+                pick(2, b.min.y, b.max.y),
+                pick(4, b.min.z, b.max.z),
+            ))
+        })
+        .collect();
+    let min = corners
+        .iter()
+        .fold(Vector3::repeat(f64::INFINITY), |a, c| a.inf(c));
+    let max = corners
+        .iter()
+        .fold(Vector3::repeat(f64::NEG_INFINITY), |a, c| a.sup(c));
+    Aabb::new(min, max)
+}
+
+/// The working point's XY in the site for a base pose.
+fn working_xy(pose: &Pose<Base, Site>, q: &Vector3<f64>) -> Vector3<f64> {
+    let p = pose.transform_point(q);
+    Vector3::new(p.x, p.y, 0.0)
+}
+
+/// The simulated site's devices, connected through the real paths: the GeoCOM driver on the
+/// pty of the virtual station, the UR client on the simulated controller's TCP ports.
+pub struct Devices {
+    /// The station driver.
+    pub station: GeoCom<HostPort>,
+    /// The robot client.
+    pub robot: UrClient,
+    /// The robot's current stop on the site (the scene follows it).
+    pub stop: Arc<Mutex<usize>>,
+    /// The instrument's placement (re-placed between setups).
+    pub placement: Arc<Mutex<Placement>>,
+    /// The simulated controller.
+    pub ur: Arc<SimUrController>,
+    _pty: tsloc_sim::station::pty::PtyDevice,
+}
+
+/// Starts the simulated controller and the virtual station for `site` and connects to both.
+pub fn start(site: &Arc<ExperimentSite>, s: &DemoSettings) -> Result<Devices, DemoError> {
+    let p = &site.params;
+    let ur = Arc::new(
+        SimUrController::start(SimUrConfig {
+            motion: ArmMotion {
+                calibration_sigma: p.arm_sigma,
+                kinematic_sigma: p.kinematic_sigma,
+                ..ArmMotion::default()
+            },
+            start_pose: [1.2, 0.0, 1.5, 0.0, std::f64::consts::PI, 0.0],
+            seed: p.seed,
+            time_scale: s.robot_time_scale,
+            ..SimUrConfig::default()
+        })
+        .map_err(|e| DemoError::Start(e.to_string()))?,
+    );
+    let stop = Arc::new(Mutex::new(0usize));
+    let placement = Arc::new(Mutex::new(site.stations[0]));
+    let scene = Arc::new(LiveScene {
+        site: site.clone(),
+        stop: stop.clone(),
+        ur: ur.clone(),
+    });
+    let mut config = VirtualStationConfig::preset(&s.instrument, p.seed ^ 0x5eed)
+        .ok_or_else(|| DemoError::Start(format!("unknown instrument {}", s.instrument)))?;
+    config.prism_sigma = p.prism_sigma;
+    config.time_scale = s.station_time_scale;
+    let mut virtual_station = VirtualStation::new(config, placement.clone(), scene);
+    let pty = serve_lines(move |line| virtual_station.answer(line).map(String::into_bytes))
+        .map_err(|e| DemoError::Start(format!("pseudo-terminal: {e}")))?;
+    let port = HostPort::open(
+        &pty.path,
+        &SerialSettings::default(),
+        Duration::from_secs(5),
+    )
+    .map_err(|e| DemoError::Start(format!("{}: {e}", pty.path)))?;
+    let mut station = GeoCom::new(port, Framing::default(), Timeouts::default());
+    station
+        .identify()
+        .map_err(|e| DemoError::Start(format!("station: {e}")))?;
+    let mut config = UrConfig::new(UrEndpoint {
+        host: "127.0.0.1".into(),
+        rtde_port: ur.rtde_port(),
+        primary_port: ur.primary_port(),
+    });
+    config.frequency = 500.0;
+    config.envelope = SafetyEnvelope {
+        reach_centre: [0.0, 0.0, WORKSPACE.h],
+        reach_radius: WORKSPACE.r + 0.01,
+        min_z: WORKSPACE.z_min - 0.01,
+        max_speed: 1.5,
+        max_acceleration: 3.0,
+    };
+    let robot = UrClient::connect(config).map_err(|e| DemoError::Start(format!("robot: {e}")))?;
+    Ok(Devices {
+        station,
+        robot,
+        stop,
+        placement,
+        ur,
+        _pty: pty,
+    })
+}
+
+/// The stated accuracy of a prism point an integrator would configure: prism, arm, and the
+/// kinematic and compliance terms at a typical 2 m reach, root-sum-square.
+fn stated_point_sigma(p: &SiteParams) -> f64 {
+    let reach = 2.0;
+    (p.prism_sigma.powi(2)
+        + p.arm_sigma.powi(2)
+        + (p.kinematic_sigma * reach).powi(2)
+        + (p.compliance_sigma * reach * reach).powi(2))
+    .sqrt()
+}
+
+/// Runs the experiment; `progress` gets one line per step.
+pub fn run_demo(
+    settings: &DemoSettings,
+    progress: &mut dyn FnMut(&str),
+) -> Result<DemoReport, DemoError> {
+    let started = Instant::now();
+    let site = Arc::new(ExperimentSite::generate(settings.site.clone()));
+    let p = &site.params;
+    let mut dev = start(&site, settings)?;
+    let instrument = tsloc_sim::station::VirtualStationConfig::preset(&settings.instrument, 0)
+        .map(|c| c.instrument)
+        .ok_or_else(|| DemoError::Start("instrument".into()))?;
+    let noise = NoiseModel::new(instrument, stated_point_sigma(p));
+    let robot_config = SolverConfig::new(noise);
+    let control_config = SolverConfig::new(NoiseModel::new(instrument, p.control_sigma));
+    let measure = MeasureSettings {
+        tool_orientation: [0.0, 0.0, 1.0, 0.0],
+        motion: Motion {
+            speed: 1.5,
+            acceleration: 3.0,
+            settle: Settle::default(),
+        },
+        initial_window: 10f64.to_radians(),
+        refined_window: 0.5f64.to_radians(),
+        distance_gate: 0.05,
+        initial_distance_gate: 1.5,
+    };
+    let q = site.working_point;
+    // The task's targets: the working point, and along the wall (base y) where the chain
+    // carries the frame next — the next stops, 4 and 8 m away.
+    let wall_targets = |_: usize| -> Vec<Vector3<f64>> {
+        let mut t = vec![q];
+        for y in [-8.0, -4.0, 4.0, 8.0] {
+            t.push(Vector3::new(q.x, y, q.z));
+        }
+        t
+    };
+    let methods = [
+        (
+            "paper",
+            "Ercan et al.: Eq. 9–11 design (N = 4) with the sphere search, Eq. 7–8 as coded (least squares)",
+            PlanMethod::Paper,
+            Method::PaperLeastSquares,
+            4,
+            false,
+        ),
+        (
+            "tsloc",
+            "tsloc: target-optimal line-of-sight-aware design (N = 8, up to 12) measured again from the next setup, maximum likelihood with blunder tests and the quality gate",
+            PlanMethod::TargetOptimal,
+            Method::Ml,
+            8,
+            true,
+        ),
+    ];
+    let mut moves = 0usize;
+    let mut measurements = 0usize;
+    let verbose = settings.verbose;
+    let mut sink = |r: Record| {
+        match &r {
+            Record::Moved { .. } => moves += 1,
+            Record::Observed(_) | Record::Control { .. } => measurements += 1,
+            _ => {}
+        }
+        if verbose {
+            eprintln!(
+                "{:8.3} s  {}",
+                started.elapsed().as_secs_f64(),
+                serde_json::to_string(&r).unwrap_or_default()
+            );
+        }
+    };
+
+    // One registration per method at the robot's current stop from the current setup.
+    let register_all = |dev: &mut Devices,
+                        stop: usize,
+                        setup: usize,
+                        reuse: &[Vec<Vector3<f64>>],
+                        sink: &mut dyn FnMut(Record)|
+     -> Result<Vec<Registered>, DemoError> {
+        *dev.stop.lock().unwrap_or_else(|e| e.into_inner()) = stop;
+        let guess_station = site.station_guesses[setup].station_to_site();
+        let mut guess: Pose<Base, Station> =
+            guess_station.inverse().compose(&site.robot_nominal[stop]);
+        let obstacles: Vec<Aabb> = site
+            .obstacles
+            .iter()
+            .map(|b| box_in_base(b, &site.robot_nominal[stop]))
+            .collect();
+        let mut out = Vec::new();
+        for (i, (_, _, plan_method, method, n, gate)) in methods.into_iter().enumerate() {
+            let settings = LocalizeSettings {
+                workspace: WORKSPACE,
+                targets: wall_targets(stop),
+                obstacles: obstacles.clone(),
+                end_effector: None,
+                plan_method,
+                method,
+                points: n,
+                max_points: 12,
+                tolerance: 9.5e-3,
+                gate,
+                // tsloc measures a stop's points again from the next setup (the arm's errors
+                // there cancel in the chain); the paper plans its fixed design each time.
+                reuse_points: if gate {
+                    reuse.get(i).cloned().unwrap_or_default()
+                } else {
+                    Vec::new()
+                },
+            };
+            let l = localize(
+                &mut dev.station,
+                &mut dev.robot,
+                &guess,
+                &settings,
+                &robot_config,
+                &measure,
+                &[],
+                sink,
+            )?;
+            // The next method aims from this one's pose (aiming only: its points and its
+            // estimate are its own).
+            guess = l.registration.pose.pose;
+            let points = l.measured.iter().map(|m| Vector3::from(m.commanded)).collect();
+            out.push((l.registration.pose, l.measured.len(), points));
+        }
+        Ok(out)
+    };
+
+    let b_truth = |pose: &Pose<Base, Site>, stop: usize| {
+        (working_xy(pose, &q) - working_xy(&site.robot_true[stop], &q)).norm() * 1e3
+    };
+
+    progress(&format!(
+        "setup 0: free station on {} control points, robot at stop 0",
+        site.control_published.len()
+    ));
+    let free0 = free_station(
+        &mut dev.station,
+        &site.control_published,
+        &site.station_guesses[0].station_to_site().inverse(),
+        &control_config,
+        &measure,
+        &mut sink,
+    )?;
+    let first = register_all(&mut dev, 0, 0, &[], &mut sink)?;
+    let mut last_points: Vec<Vec<Vector3<f64>>> = first.iter().map(|r| r.2.clone()).collect();
+    // Both chains start from Procedure B's pose at stop 0.
+    let start_pose = robot_in_site(&free0, &first[1].0);
+    let mut chains = [start_pose, start_pose];
+    let mut series: Vec<MethodSeries> = methods
+        .iter()
+        .map(|(name, description, ..)| MethodSeries {
+            name: name.to_string(),
+            description: description.to_string(),
+            cycles_mm: Vec::new(),
+            truth_mm: Vec::new(),
+            points: Vec::new(),
+        })
+        .collect();
+    let mut b_series = Vec::new();
+    for k in 1..=p.cycles {
+        *dev.placement.lock().unwrap_or_else(|e| e.into_inner()) = site.stations[k];
+        progress(&format!(
+            "cycle {k}/{}: station re-placed; robot points at stop {}",
+            p.cycles,
+            k - 1
+        ));
+        let before = register_all(&mut dev, k - 1, k, &last_points, &mut sink)?;
+        progress(&format!(
+            "cycle {k}/{}: robot drove {:.0} m; robot points at stop {k}",
+            p.cycles, p.step
+        ));
+        let after = register_all(&mut dev, k, k, &[], &mut sink)?;
+        last_points = after.iter().map(|r| r.2.clone()).collect();
+        progress(&format!(
+            "cycle {k}/{}: free station on the control points (Procedure B)",
+            p.cycles
+        ));
+        let free = free_station(
+            &mut dev.station,
+            &site.control_published,
+            &site.station_guesses[k].station_to_site().inverse(),
+            &control_config,
+            &measure,
+            &mut sink,
+        )?;
+        let b = robot_in_site(&free, &after[1].0);
+        b_series.push(b_truth(&b.pose, k));
+        for (i, s) in series.iter_mut().enumerate() {
+            chains[i] = chain_step(&chains[i], &before[i].0, &after[i].0);
+            let a = &chains[i].pose;
+            s.cycles_mm
+                .push((working_xy(a, &q) - working_xy(&b.pose, &q)).norm() * 1e3);
+            s.truth_mm.push(b_truth(a, k));
+            s.points.push([before[i].1, after[i].1]);
+        }
+        progress(&format!(
+            "cycle {k}/{}: XY deviation A − B at the working point: paper {:.1} mm, tsloc {:.1} mm",
+            p.cycles,
+            series[0].cycles_mm[k - 1],
+            series[1].cycles_mm[k - 1]
+        ));
+    }
+    let _ = dev.robot.stop();
+    Ok(DemoReport {
+        methods: series,
+        procedure_b_truth_mm: b_series,
+        site: site_json(p, &settings.instrument),
+        elapsed_s: started.elapsed().as_secs_f64(),
+        moves,
+        measurements,
+    })
+}
+
+/// The per-cycle table and the summary, for people.
+pub fn report_text(r: &DemoReport) -> String {
+    use std::fmt::Write as _;
+    let mut s = String::new();
+    let cycles = r.procedure_b_truth_mm.len();
+    let _ = writeln!(
+        s,
+        "\nXY deviation of the working point, Procedure A against Procedure B (mm)"
+    );
+    let _ = write!(s, "{:<10}", "cycle");
+    for k in 1..=cycles {
+        let _ = write!(s, "{k:>8}");
+    }
+    let _ = writeln!(s, "{:>8}{:>8}", "mean", "peak");
+    for m in &r.methods {
+        let _ = write!(s, "{:<10}", m.name);
+        for v in &m.cycles_mm {
+            let _ = write!(s, "{v:>8.1}");
+        }
+        let mean = m.cycles_mm.iter().sum::<f64>() / m.cycles_mm.len().max(1) as f64;
+        let peak = m.cycles_mm.iter().copied().fold(0.0, f64::max);
+        let _ = writeln!(s, "{mean:>8.1}{peak:>8.1}");
+    }
+    let _ = writeln!(s, "\nXY error against the simulation's truth (mm)");
+    for m in &r.methods {
+        let _ = write!(s, "{:<10}", m.name);
+        for v in &m.truth_mm {
+            let _ = write!(s, "{v:>8.1}");
+        }
+        let _ = writeln!(s);
+    }
+    let _ = write!(s, "{:<10}", "B");
+    for v in &r.procedure_b_truth_mm {
+        let _ = write!(s, "{v:>8.1}");
+    }
+    let _ = writeln!(
+        s,
+        "\n\n{} moves, {} station measurements, {:.1} s",
+        r.moves, r.measurements, r.elapsed_s
+    );
+    s
+}

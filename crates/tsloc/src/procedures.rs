@@ -1,0 +1,599 @@
+//! The localisation procedures, as plain functions generic over [`TotalStation`] and
+//! [`RobotController`]: the same code runs against real devices, the simulated site and mocks.
+//!
+//! * [`measure_robot_points`]: move the prism to each point, wait for the settle, aim, ATR,
+//!   measure — aiming from a guess that sharpens once three points are in.
+//! * [`localize`]: plan, measure, solve, then the quality gate (χ² test and the predicted error
+//!   at the task's targets against a tolerance); blunders are re-measured and a failed gate
+//!   plans and measures more points.
+//! * [`free_station`]: the instrument set up on fixed control points (Procedure B).
+//! * [`chain_step`] and [`robot_in_site`]: Procedure A's open chain and Procedure B's
+//!   localisation in the site frame.
+
+use std::fmt;
+
+use serde::Serialize;
+use tsloc_robot::controller::{Motion, Pose as RobotPose, RobotController};
+use tsloc_solver::nalgebra::Vector3;
+use tsloc_solver::plan::{self, Aabb, PlanError, PlanMethod, Workspace};
+use tsloc_solver::{
+    Base, Method, NoiseModel, PointPair, PolarObservation, Pose, PoseWithCovariance, Registration,
+    Site, SolveError, SolverConfig, Station, solve,
+};
+use tsloc_station::{SearchWindow, TotalStation};
+
+/// One point measured: where the arm was sent, where the controller says it settled (base
+/// frame), and what the station saw.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, serde::Deserialize)]
+pub struct Measured {
+    /// Commanded TCP, base frame, metres.
+    pub commanded: [f64; 3],
+    /// Reached TCP (mean of the settle samples), base frame, metres.
+    pub reached: [f64; 3],
+    /// Hz, V (rad), slope distance (m).
+    pub observation: [f64; 3],
+}
+
+impl Measured {
+    fn pair(&self) -> PointPair {
+        let [x, y, z] = self.reached;
+        let [hz, v, sd] = self.observation;
+        PointPair::polar(Vector3::new(x, y, z), PolarObservation::new(hz, v, sd))
+    }
+}
+
+/// What a procedure did, in order: the journal's records and the progress shown.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+#[serde(tag = "record", rename_all = "snake_case")]
+pub enum Record {
+    /// A move finished and settled.
+    Moved {
+        /// Commanded, base frame.
+        commanded: [f64; 3],
+        /// Reached, base frame.
+        reached: [f64; 3],
+        /// Spread of the settle samples, metres.
+        spread_m: [f64; 3],
+    },
+    /// A point measured.
+    Observed(Measured),
+    /// A point the station could not measure (no target, wrong target), and why.
+    Missed {
+        /// Commanded, base frame.
+        commanded: [f64; 3],
+        /// Why.
+        reason: String,
+    },
+    /// A control point measured.
+    Control {
+        /// Its index.
+        index: usize,
+        /// Hz, V, slope distance.
+        observation: [f64; 3],
+    },
+    /// A registration.
+    Solved {
+        /// Method.
+        method: String,
+        /// Points used.
+        points: usize,
+        /// Rejected as blunders (indices into the points).
+        rejected: Vec<usize>,
+        /// Global test passed.
+        chi2_passed: bool,
+    },
+    /// The quality gate.
+    Gate(Gate),
+}
+
+/// Why a procedure stopped.
+#[derive(Debug)]
+#[non_exhaustive]
+pub enum ProcedureError {
+    /// The robot failed (its message).
+    Robot(String),
+    /// The station failed outside target acquisition (its message).
+    Station(String),
+    /// Fewer points were measured than a registration needs.
+    NotEnoughPoints {
+        /// Measured.
+        measured: usize,
+        /// Needed.
+        needed: usize,
+    },
+    /// The solver refused.
+    Solve(SolveError),
+    /// The planner refused.
+    Plan(PlanError),
+}
+
+impl fmt::Display for ProcedureError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            ProcedureError::Robot(e) => write!(f, "robot: {e}"),
+            ProcedureError::Station(e) => write!(f, "station: {e}"),
+            ProcedureError::NotEnoughPoints { measured, needed } => write!(
+                f,
+                "only {measured} point(s) measured, {needed} needed (lines of sight blocked or targets lost)"
+            ),
+            ProcedureError::Solve(e) => write!(f, "solver: {e}"),
+            ProcedureError::Plan(e) => write!(f, "planner: {e:?}"),
+        }
+    }
+}
+
+impl std::error::Error for ProcedureError {}
+
+/// How points are moved to and measured.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MeasureSettings {
+    /// Tool orientation for every point (unit quaternion w, x, y, z, base frame).
+    pub tool_orientation: [f64; 4],
+    /// Speed, acceleration and settle rule.
+    pub motion: Motion,
+    /// ATR search half-width while aiming from the initial guess, radians.
+    pub initial_window: f64,
+    /// ATR search half-width once three points fix the pose, radians.
+    pub refined_window: f64,
+    /// Largest slope-distance difference from the predicted one accepted, metres (a
+    /// different prism is refused); for the refined aim.
+    pub distance_gate: f64,
+    /// The same for aiming from the initial guess, metres.
+    pub initial_distance_gate: f64,
+}
+
+fn vector(p: &[f64; 3]) -> Vector3<f64> {
+    Vector3::new(p[0], p[1], p[2])
+}
+
+/// Aims at the station-frame point `predicted`, acquires with ATR inside ± `window` and
+/// measures; `Ok(Err(reason))` when no target was found or the distance is off by more than
+/// `gate` (another prism).
+pub fn measure_station_point<S: TotalStation>(
+    station: &mut S,
+    predicted: &Vector3<f64>,
+    window: f64,
+    gate: f64,
+) -> Result<Result<PolarObservation, String>, ProcedureError>
+where
+    S::Error: fmt::Display,
+{
+    let aim = PolarObservation::from_cartesian(predicted)
+        .ok_or_else(|| ProcedureError::Station("a point at the instrument".into()))?;
+    station
+        .aim(aim.hz, aim.v)
+        .map_err(|e| ProcedureError::Station(e.to_string()))?;
+    if let Err(e) = station.acquire(SearchWindow {
+        hz: window,
+        v: window,
+    }) {
+        return Ok(Err(format!("no target: {e}")));
+    }
+    let obs = station
+        .measure()
+        .map_err(|e| ProcedureError::Station(e.to_string()))?;
+    let Some(sd) = obs.sd else {
+        return Ok(Err("angles only: no distance".into()));
+    };
+    if (sd - aim.sd).abs() > gate {
+        return Ok(Err(format!(
+            "wrong target: distance {sd:.3} m, expected {:.3} m",
+            aim.sd
+        )));
+    }
+    Ok(Ok(PolarObservation::new(obs.hz, obs.v, sd)))
+}
+
+/// A quick registration for aiming (weighted Kabsch, no tests).
+fn aiming_pose(measured: &[Measured], noise: NoiseModel) -> Option<Pose<Base, Station>> {
+    let pairs: Vec<PointPair> = measured.iter().map(Measured::pair).collect();
+    solve(&pairs, Method::Kabsch, &SolverConfig::new(noise))
+        .ok()
+        .map(|r| r.pose.pose)
+}
+
+/// Moves the prism to each of `points` (base frame) and measures it, aiming from `guess`
+/// (station ← base) until three points give a better one. Points the station cannot see are
+/// recorded as missed and skipped.
+pub fn measure_robot_points<S: TotalStation, R: RobotController>(
+    station: &mut S,
+    robot: &mut R,
+    points: &[Vector3<f64>],
+    guess: &Pose<Base, Station>,
+    noise: NoiseModel,
+    settings: &MeasureSettings,
+    sink: &mut dyn FnMut(Record),
+) -> Result<Vec<Measured>, ProcedureError>
+where
+    S::Error: fmt::Display,
+    R::Error: fmt::Display,
+{
+    let mut measured: Vec<Measured> = Vec::new();
+    let mut aim = *guess;
+    let mut missed: Vec<Vector3<f64>> = Vec::new();
+    for p in points {
+        if !measure_one(
+            station,
+            robot,
+            p,
+            &mut aim,
+            &mut measured,
+            noise,
+            settings,
+            sink,
+        )? {
+            missed.push(*p);
+        }
+    }
+    // Once three points fix the pose, aim again at the ones the first guess missed.
+    if measured.len() >= 3 {
+        for p in &missed {
+            measure_one(
+                station,
+                robot,
+                p,
+                &mut aim,
+                &mut measured,
+                noise,
+                settings,
+                sink,
+            )?;
+        }
+    }
+    Ok(measured)
+}
+
+/// Moves to `p`, measures it and sharpens `aim`: after the first point its translation is
+/// corrected by what the point showed, from three points on it is a fit. Returns whether the
+/// point was measured.
+#[allow(clippy::too_many_arguments)]
+fn measure_one<S: TotalStation, R: RobotController>(
+    station: &mut S,
+    robot: &mut R,
+    p: &Vector3<f64>,
+    aim: &mut Pose<Base, Station>,
+    measured: &mut Vec<Measured>,
+    noise: NoiseModel,
+    settings: &MeasureSettings,
+    sink: &mut dyn FnMut(Record),
+) -> Result<bool, ProcedureError>
+where
+    S::Error: fmt::Display,
+    R::Error: fmt::Display,
+{
+    let target = RobotPose {
+        translation: [p.x, p.y, p.z],
+        rotation: settings.tool_orientation,
+    };
+    let report = robot
+        .move_linear(&target, &settings.motion)
+        .map_err(|e| ProcedureError::Robot(e.to_string()))?;
+    let reached = report.reached.pose.translation;
+    sink(Record::Moved {
+        commanded: target.translation,
+        reached,
+        spread_m: [report.spread[0], report.spread[1], report.spread[2]],
+    });
+    let (window, gate) = if measured.len() >= 3 {
+        (settings.refined_window, settings.distance_gate)
+    } else {
+        (settings.initial_window, settings.initial_distance_gate)
+    };
+    let predicted = aim.transform_point(&vector(&reached));
+    let mut outcome = measure_station_point(station, &predicted, window, gate)?;
+    // Nothing found yet at all: the guess may be off by more than the window; search wider
+    // (twice, then four times), the distance gate still refusing any other prism.
+    let mut wider = window;
+    while measured.is_empty() && outcome.is_err() && wider < 4.0 * window {
+        wider *= 2.0;
+        outcome = measure_station_point(station, &predicted, wider, gate)?;
+    }
+    match outcome {
+        Ok(o) => {
+            let m = Measured {
+                commanded: target.translation,
+                reached,
+                observation: [o.hz, o.v, o.sd],
+            };
+            sink(Record::Observed(m));
+            measured.push(m);
+            if measured.len() >= 3 {
+                if let Some(better) = aiming_pose(measured, noise) {
+                    *aim = better;
+                }
+            } else if measured.len() == 1 {
+                let shift = o.to_cartesian() - predicted;
+                *aim = Pose::new(*aim.rotation(), aim.translation() + shift);
+            }
+            Ok(true)
+        }
+        Err(reason) => {
+            sink(Record::Missed {
+                commanded: target.translation,
+                reason,
+            });
+            Ok(false)
+        }
+    }
+}
+
+/// Solves the registration of the measured points.
+pub fn register(
+    measured: &[Measured],
+    method: Method,
+    config: &SolverConfig,
+    sink: &mut dyn FnMut(Record),
+) -> Result<Registration, ProcedureError> {
+    if measured.len() < 3 {
+        return Err(ProcedureError::NotEnoughPoints {
+            measured: measured.len(),
+            needed: 3,
+        });
+    }
+    let pairs: Vec<PointPair> = measured.iter().map(Measured::pair).collect();
+    let reg = solve(&pairs, method, config).map_err(ProcedureError::Solve)?;
+    sink(Record::Solved {
+        method: method.name().to_string(),
+        points: measured.len(),
+        rejected: reg.rejected().collect(),
+        chi2_passed: reg.fit.passed,
+    });
+    Ok(reg)
+}
+
+/// The instrument set up on fixed control points with published site coordinates (a free
+/// station, Procedure B): aims from `guess` (station ← site) and returns station ← site.
+pub fn free_station<S: TotalStation>(
+    station: &mut S,
+    control: &[Vector3<f64>],
+    guess: &Pose<Site, Station>,
+    config: &SolverConfig,
+    settings: &MeasureSettings,
+    sink: &mut dyn FnMut(Record),
+) -> Result<PoseWithCovariance<Site, Station>, ProcedureError>
+where
+    S::Error: fmt::Display,
+{
+    let mut pairs = Vec::new();
+    for (index, p) in control.iter().enumerate() {
+        let predicted = guess.transform_point(p);
+        let window = settings.initial_window;
+        if let Ok(o) =
+            measure_station_point(station, &predicted, window, settings.initial_distance_gate)?
+        {
+            sink(Record::Control {
+                index,
+                observation: [o.hz, o.v, o.sd],
+            });
+            pairs.push(PointPair::polar(*p, o));
+        }
+    }
+    if pairs.len() < 3 {
+        return Err(ProcedureError::NotEnoughPoints {
+            measured: pairs.len(),
+            needed: 3,
+        });
+    }
+    let reg = solve(&pairs, Method::Ml, config).map_err(ProcedureError::Solve)?;
+    Ok(reg.pose.cast_frames())
+}
+
+/// Procedure A's step: the robot's new pose in the site from its previous one and two
+/// registrations from the same instrument setup, `before` (the robot at its previous stop) and
+/// `after` (at the new stop): B̂ₖ₊₁ = B̂ₖ ∘ Âₖ⁻¹ ∘ Ĉₖ, with the covariance propagated.
+pub fn chain_step(
+    previous: &PoseWithCovariance<Base, Site>,
+    before: &PoseWithCovariance<Base, Station>,
+    after: &PoseWithCovariance<Base, Station>,
+) -> PoseWithCovariance<Base, Site> {
+    let step: PoseWithCovariance<Base, Base> = before.inverse().compose(after);
+    previous.compose(&step)
+}
+
+/// Procedure B's localisation: the robot in the site from a free station and a registration
+/// from the same setup.
+pub fn robot_in_site(
+    station: &PoseWithCovariance<Site, Station>,
+    robot: &PoseWithCovariance<Base, Station>,
+) -> PoseWithCovariance<Base, Site> {
+    station.inverse().compose(robot)
+}
+
+/// What `localize` plans for and checks.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LocalizeSettings {
+    /// The arm's reach.
+    pub workspace: Workspace,
+    /// The task's targets, base frame.
+    pub targets: Vec<Vector3<f64>>,
+    /// The structure, base frame.
+    pub obstacles: Vec<Aabb>,
+    /// End-effector half extents.
+    pub end_effector: Option<Vector3<f64>>,
+    /// How the points are chosen.
+    pub plan_method: PlanMethod,
+    /// How the pose is estimated.
+    pub method: Method,
+    /// Points in the first round.
+    pub points: usize,
+    /// Most points overall.
+    pub max_points: usize,
+    /// Largest predicted horizontal 1σ at any target, metres.
+    pub tolerance: f64,
+    /// Apply the quality gate (re-measure blunders, add points); off for the paper's method.
+    pub gate: bool,
+    /// Measure these points (base frame) in the first round instead of planning: the points
+    /// of an earlier registration at the same stop, so that the arm's errors at those
+    /// configurations are the same in both and cancel along a chain.
+    pub reuse_points: Vec<Vector3<f64>>,
+}
+
+/// The quality gate's verdict.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Gate {
+    /// The global χ² test passed.
+    pub chi2_passed: bool,
+    /// The worst predicted horizontal 1σ at the targets, metres.
+    pub worst_sigma_m: f64,
+    /// The tolerance, metres.
+    pub tolerance_m: f64,
+    /// Both hold.
+    pub passed: bool,
+}
+
+/// The result of `localize`.
+#[derive(Debug, Clone)]
+pub struct Localization {
+    /// The registration (station ← base).
+    pub registration: Registration,
+    /// Every point used, in measuring order.
+    pub measured: Vec<Measured>,
+    /// The predicted horizontal 1σ at each target, metres.
+    pub target_sigmas: Vec<f64>,
+    /// The gate.
+    pub gate: Gate,
+    /// Planning rounds.
+    pub rounds: usize,
+}
+
+/// Predicted horizontal 1σ at each target (station frame, levelled), metres.
+pub fn target_sigmas(
+    pose: &PoseWithCovariance<Base, Station>,
+    targets: &[Vector3<f64>],
+) -> Vec<f64> {
+    targets
+        .iter()
+        .map(|q| {
+            let (_, c) = pose.transform_point(q);
+            (c[(0, 0)] + c[(1, 1)]).max(0.0).sqrt()
+        })
+        .collect()
+}
+
+/// Plans points for the robot seen from an instrument at `guess`, measures them (skipping any
+/// already in `done`), solves, and applies the quality gate: rejected points are measured again
+/// once, and a failed gate plans two more points per round up to the maximum.
+#[allow(clippy::too_many_arguments)]
+pub fn localize<S: TotalStation, R: RobotController>(
+    station: &mut S,
+    robot: &mut R,
+    guess: &Pose<Base, Station>,
+    settings: &LocalizeSettings,
+    config: &SolverConfig,
+    measure: &MeasureSettings,
+    done: &[Measured],
+    sink: &mut dyn FnMut(Record),
+) -> Result<Localization, ProcedureError>
+where
+    S::Error: fmt::Display,
+    R::Error: fmt::Display,
+{
+    let mut measured: Vec<Measured> = done.to_vec();
+    let mut aim = *guess;
+    let mut n = settings.points;
+    let mut rounds = 0;
+    let mut remeasured = false;
+    loop {
+        rounds += 1;
+        let station_in_base = aim.inverse().transform_point(&Vector3::zeros());
+        let site = plan::Site {
+            workspace: settings.workspace,
+            station: station_in_base,
+            noise: config.noise,
+            targets: &settings.targets,
+            obstacles: &settings.obstacles,
+            end_effector: settings.end_effector,
+        };
+        let planned: Vec<Vector3<f64>> = if rounds == 1 && !settings.reuse_points.is_empty() {
+            settings.reuse_points.clone()
+        } else {
+            plan::plan(&site, settings.plan_method, n)
+                .map_err(ProcedureError::Plan)?
+                .points
+                .to_vec()
+        };
+        // Points within the planner's 5 cm spacing of one already measured are not repeated,
+        // and a round adds no more than brings the total to n: the farthest from those
+        // measured first.
+        let mut new: Vec<Vector3<f64>> = planned
+            .iter()
+            .filter(|p| {
+                !measured
+                    .iter()
+                    .any(|m| (vector(&m.commanded) - *p).norm() < 0.05)
+            })
+            .copied()
+            .collect();
+        let distance_to_measured = |p: &Vector3<f64>| {
+            measured
+                .iter()
+                .map(|m| (vector(&m.commanded) - p).norm())
+                .fold(f64::INFINITY, f64::min)
+        };
+        new.sort_by(|a, b| distance_to_measured(b).total_cmp(&distance_to_measured(a)));
+        if rounds == 1 && !settings.reuse_points.is_empty() {
+            n = n.max(new.len());
+        } else {
+            new.truncate(
+                n.saturating_sub(measured.len())
+                    .max(if measured.is_empty() { n } else { 1 }),
+            );
+        }
+        measured.extend(measure_robot_points(
+            station,
+            robot,
+            &new,
+            &aim,
+            config.noise,
+            measure,
+            sink,
+        )?);
+        let mut reg = register(&measured, settings.method, config, sink)?;
+        let rejected: Vec<usize> = reg.rejected().collect();
+        if settings.gate && !rejected.is_empty() && !remeasured {
+            // A wrong lock or a bumped prism: measure those points again, once.
+            remeasured = true;
+            let again: Vec<Vector3<f64>> = rejected
+                .iter()
+                .map(|&i| vector(&measured[i].commanded))
+                .collect();
+            let keep: Vec<Measured> = measured
+                .iter()
+                .enumerate()
+                .filter(|(i, _)| !rejected.contains(i))
+                .map(|(_, m)| *m)
+                .collect();
+            measured = keep;
+            measured.extend(measure_robot_points(
+                station,
+                robot,
+                &again,
+                &reg.pose.pose,
+                config.noise,
+                measure,
+                sink,
+            )?);
+            reg = register(&measured, settings.method, config, sink)?;
+        }
+        let sigmas = target_sigmas(&reg.pose, &settings.targets);
+        let worst = sigmas.iter().copied().fold(0.0, f64::max);
+        let gate = Gate {
+            chi2_passed: reg.fit.passed,
+            worst_sigma_m: worst,
+            tolerance_m: settings.tolerance,
+            passed: reg.fit.passed && worst <= settings.tolerance,
+        };
+        sink(Record::Gate(gate.clone()));
+        if !settings.gate || gate.passed || n >= settings.max_points {
+            return Ok(Localization {
+                registration: reg,
+                measured,
+                target_sigmas: sigmas,
+                gate,
+                rounds,
+            });
+        }
+        n = (n + 2).min(settings.max_points);
+        aim = reg.pose.pose;
+    }
+}

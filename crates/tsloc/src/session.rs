@@ -1,0 +1,459 @@
+//! `tsloc localize`: the localisation procedure against real devices from a site file (TOML),
+//! with its journal, resume, and the report.
+
+use std::path::{Path, PathBuf};
+use std::time::Duration;
+
+use serde::Deserialize;
+use serde_json::{Value, json};
+use tsloc_robot::controller::{Motion, RobotController, Settle};
+use tsloc_robot::envelope::SafetyEnvelope;
+use tsloc_solver::nalgebra::{Rotation3, Vector3};
+use tsloc_solver::plan::{Aabb, PlanMethod, Workspace};
+use tsloc_solver::{Base, Method, NoiseModel, Pose, SolverConfig, Station};
+use tsloc_station::TotalStation;
+
+use crate::journal::{self, Journal};
+use crate::procedures::{Localization, LocalizeSettings, MeasureSettings, Record, localize};
+
+/// The site file.
+#[derive(Debug, Clone, Deserialize, serde::Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct SessionConfig {
+    /// The total station.
+    pub station: StationSection,
+    /// The robot.
+    pub robot: RobotSection,
+    /// What to localise for.
+    pub task: TaskSection,
+}
+
+/// `[station]`.
+#[derive(Debug, Clone, Deserialize, serde::Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct StationSection {
+    /// Serial device or `tcp:HOST:PORT`.
+    pub port: String,
+    /// `geocom` (ATR, motorised) — the procedure aims the instrument.
+    #[serde(default = "default_protocol")]
+    pub protocol: String,
+    /// Baud rate.
+    #[serde(default = "default_baud")]
+    pub baud: u32,
+    /// Noise preset: `pos150` or `ts16`.
+    pub instrument: String,
+    /// Where the instrument roughly is in the robot base frame (m), for aiming only.
+    pub position_in_base: [f64; 3],
+    /// The Hz reading (degrees) at which the instrument sees the robot's +x direction, roughly.
+    pub base_x_hz_deg: f64,
+    /// ATR search half-width before three points are in, degrees.
+    #[serde(default = "default_window")]
+    pub search_window_deg: f64,
+}
+
+/// `[robot]`.
+#[derive(Debug, Clone, Deserialize, serde::Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct RobotSection {
+    /// `ur` (the only one so far).
+    pub vendor: String,
+    /// Controller host.
+    pub host: String,
+    /// RTDE port.
+    #[serde(default = "default_rtde")]
+    pub rtde_port: u16,
+    /// Primary-interface port.
+    #[serde(default = "default_primary")]
+    pub primary_port: u16,
+    /// TCP speed, m/s.
+    pub speed: f64,
+    /// TCP acceleration, m/s².
+    #[serde(default = "default_acceleration")]
+    pub acceleration: f64,
+    /// Tool orientation for every point: unit quaternion w, x, y, z in the base frame.
+    #[serde(default = "default_tool")]
+    pub tool_orientation: [f64; 4],
+    /// The arm's reach for planning.
+    pub workspace: WorkspaceSection,
+    /// Highest speed the envelope allows, m/s.
+    #[serde(default = "default_max_speed")]
+    pub max_speed: f64,
+}
+
+/// `[robot.workspace]`: reach sphere about (0, 0, h).
+#[derive(Debug, Clone, Copy, Deserialize, serde::Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct WorkspaceSection {
+    /// Arm base height, m.
+    pub h: f64,
+    /// Reach, m.
+    pub r: f64,
+    /// Lowest TCP height, m.
+    pub z_min: f64,
+}
+
+/// `[task]`.
+#[derive(Debug, Clone, Deserialize, serde::Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct TaskSection {
+    /// Target points in the base frame, m.
+    pub targets: Vec<[f64; 3]>,
+    /// Largest predicted horizontal 1σ at any target, mm.
+    pub tolerance_mm: f64,
+    /// Prism + arm error, 1σ per axis, mm.
+    pub point_sigma_mm: f64,
+    /// Points in the first round.
+    #[serde(default = "default_points")]
+    pub points: usize,
+    /// Most points.
+    #[serde(default = "default_max_points")]
+    pub max_points: usize,
+    /// Structure boxes in the base frame.
+    #[serde(default)]
+    pub obstacles: Vec<BoxSection>,
+}
+
+/// An obstacle box.
+#[derive(Debug, Clone, Copy, Deserialize, serde::Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct BoxSection {
+    /// Smallest corner, m.
+    pub min: [f64; 3],
+    /// Largest corner, m.
+    pub max: [f64; 3],
+}
+
+fn default_protocol() -> String {
+    "geocom".into()
+}
+fn default_baud() -> u32 {
+    19_200
+}
+fn default_window() -> f64 {
+    10.0
+}
+fn default_rtde() -> u16 {
+    30004
+}
+fn default_primary() -> u16 {
+    30001
+}
+fn default_acceleration() -> f64 {
+    1.2
+}
+fn default_tool() -> [f64; 4] {
+    [0.0, 0.0, 1.0, 0.0]
+}
+fn default_max_speed() -> f64 {
+    0.25
+}
+fn default_points() -> usize {
+    6
+}
+fn default_max_points() -> usize {
+    12
+}
+
+fn v(p: &[f64; 3]) -> Vector3<f64> {
+    Vector3::new(p[0], p[1], p[2])
+}
+
+impl SessionConfig {
+    /// Parses and checks a site file; errors name the field.
+    pub fn from_toml(text: &str) -> Result<Self, String> {
+        let c: SessionConfig = toml::from_str(text).map_err(|e| e.to_string())?;
+        c.check()?;
+        Ok(c)
+    }
+
+    fn check(&self) -> Result<(), String> {
+        let finite = |name: &str, xs: &[f64]| {
+            if xs.iter().all(|x| x.is_finite()) {
+                Ok(())
+            } else {
+                Err(format!("{name} must be finite numbers"))
+            }
+        };
+        finite("station.position_in_base", &self.station.position_in_base)?;
+        finite("station.base_x_hz_deg", &[self.station.base_x_hz_deg])?;
+        finite("robot.tool_orientation", &self.robot.tool_orientation)?;
+        if self.station.protocol != "geocom" {
+            return Err(format!(
+                "station.protocol {:?}: localisation needs a motorised GeoCOM instrument",
+                self.station.protocol
+            ));
+        }
+        if self.robot.vendor != "ur" {
+            return Err(format!(
+                "robot.vendor {:?}: only \"ur\" is supported",
+                self.robot.vendor
+            ));
+        }
+        if tsloc_sim::station::VirtualStationConfig::preset(&self.station.instrument, 0).is_none() {
+            return Err(format!(
+                "station.instrument {:?}: expected pos150 or ts16",
+                self.station.instrument
+            ));
+        }
+        if self.task.targets.is_empty() {
+            return Err("task.targets: at least one target".into());
+        }
+        for (i, t) in self.task.targets.iter().enumerate() {
+            finite(&format!("task.targets[{i}]"), t)?;
+        }
+        if !(self.task.tolerance_mm > 0.0 && self.task.point_sigma_mm >= 0.0) {
+            return Err("task.tolerance_mm must be > 0 and task.point_sigma_mm ≥ 0".into());
+        }
+        if !(3..=32).contains(&self.task.points) || self.task.max_points < self.task.points {
+            return Err("task.points must be 3..=32 and task.max_points ≥ task.points".into());
+        }
+        Ok(())
+    }
+
+    /// The instrument's noise with the task's point error.
+    pub fn noise(&self) -> NoiseModel {
+        let instrument =
+            tsloc_sim::station::VirtualStationConfig::preset(&self.station.instrument, 0)
+                .map(|c| c.instrument)
+                .unwrap_or(tsloc_solver::InstrumentModel::POS150);
+        NoiseModel::new(instrument, self.task.point_sigma_mm * 1e-3)
+    }
+
+    /// The aiming guess station ← base from the rough placement.
+    pub fn guess(&self) -> Pose<Base, Station> {
+        // Hz is clockwise from the station's +y: the base x axis is seen along
+        // (sin Hz, cos Hz), a rotation about z by π/2 − Hz.
+        let phi = std::f64::consts::FRAC_PI_2 - self.station.base_x_hz_deg.to_radians();
+        let r = Rotation3::from_axis_angle(&Vector3::z_axis(), phi);
+        Pose::new(r, -(r * v(&self.station.position_in_base)))
+    }
+
+    /// The procedure's settings.
+    pub fn localize_settings(&self) -> LocalizeSettings {
+        let w = self.robot.workspace;
+        LocalizeSettings {
+            workspace: Workspace {
+                h: w.h,
+                r: w.r,
+                z_min: w.z_min,
+            },
+            targets: self.task.targets.iter().map(v).collect(),
+            obstacles: self
+                .task
+                .obstacles
+                .iter()
+                .map(|b| Aabb::new(v(&b.min), v(&b.max)))
+                .collect(),
+            end_effector: None,
+            plan_method: PlanMethod::TargetOptimal,
+            method: Method::Ml,
+            points: self.task.points,
+            max_points: self.task.max_points,
+            tolerance: self.task.tolerance_mm * 1e-3,
+            gate: true,
+            reuse_points: Vec::new(),
+        }
+    }
+
+    /// How points are moved to and measured.
+    pub fn measure_settings(&self) -> MeasureSettings {
+        MeasureSettings {
+            tool_orientation: self.robot.tool_orientation,
+            motion: Motion {
+                speed: self.robot.speed,
+                acceleration: self.robot.acceleration,
+                settle: Settle::default(),
+            },
+            initial_window: self.station.search_window_deg.to_radians(),
+            refined_window: 0.5f64.to_radians(),
+            distance_gate: 0.05,
+            initial_distance_gate: 1.5,
+        }
+    }
+
+    /// The safety envelope of the robot section.
+    pub fn envelope(&self) -> SafetyEnvelope {
+        let w = self.robot.workspace;
+        SafetyEnvelope {
+            reach_centre: [0.0, 0.0, w.h],
+            reach_radius: w.r + 1e-3,
+            min_z: w.z_min - 1e-3,
+            max_speed: self.robot.max_speed,
+            max_acceleration: self.robot.acceleration.max(1.2),
+        }
+    }
+}
+
+/// Why a session stopped.
+#[derive(Debug)]
+pub enum SessionError {
+    /// The site file.
+    Config(String),
+    /// The journal.
+    Journal(journal::JournalError),
+    /// A device could not be opened.
+    Device(String),
+    /// The procedure (what was measured is in the journal).
+    Procedure(crate::procedures::ProcedureError),
+}
+
+impl std::fmt::Display for SessionError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            SessionError::Config(e) => write!(f, "site file: {e}"),
+            SessionError::Journal(e) => write!(f, "journal: {e}"),
+            SessionError::Device(e) => write!(f, "{e}"),
+            SessionError::Procedure(e) => write!(f, "{e} (measurements so far are in the journal)"),
+        }
+    }
+}
+
+impl std::error::Error for SessionError {}
+
+/// Runs the procedure with the journal at `journal_path`; with `resume`, the points already
+/// in it are not measured again and the journal is appended to.
+pub fn run_session<S: TotalStation, R: RobotController>(
+    config: &SessionConfig,
+    station: &mut S,
+    robot: &mut R,
+    journal_path: &Path,
+    resume: bool,
+) -> Result<Localization, SessionError>
+where
+    S::Error: std::fmt::Display,
+    R::Error: std::fmt::Display,
+{
+    let done = if resume {
+        journal::measured_points(&journal::read(journal_path).map_err(SessionError::Journal)?)
+    } else {
+        Vec::new()
+    };
+    let mut journal = Journal::open(journal_path, resume).map_err(SessionError::Journal)?;
+    journal
+        .append(&json!({"record": if resume {"resumed"} else {"session"}, "config": config, "measured_before": done.len()}))
+        .map_err(SessionError::Journal)?;
+    let mut failure = None;
+    let mut sink = |r: Record| {
+        if failure.is_none()
+            && let Err(e) = journal.append(&r)
+        {
+            failure = Some(e);
+        }
+    };
+    let result = localize(
+        station,
+        robot,
+        &config.guess(),
+        &config.localize_settings(),
+        &SolverConfig::new(config.noise()),
+        &config.measure_settings(),
+        &done,
+        &mut sink,
+    );
+    if let Some(e) = failure {
+        return Err(SessionError::Journal(e));
+    }
+    let l = result.map_err(SessionError::Procedure)?;
+    journal
+        .append(&json!({"record": "result", "report": report_json(&l, config)}))
+        .map_err(SessionError::Journal)?;
+    Ok(l)
+}
+
+/// The result for machines: the pose (station ← base) and its covariance summary, the
+/// predicted error at each target, the gate.
+pub fn report_json(l: &Localization, config: &SessionConfig) -> Value {
+    let p = &l.registration.pose;
+    let t = p.pose.translation();
+    let (roll, pitch, yaw) = p.pose.rotation().euler_angles();
+    let c = &p.covariance;
+    json!({
+        "pose_station_from_base": {
+            "translation_m": [t.x, t.y, t.z],
+            "rotation_rpy_rad": [roll, pitch, yaw],
+            "sigma_rotation_mrad": [c[(0,0)].sqrt()*1e3, c[(1,1)].sqrt()*1e3, c[(2,2)].sqrt()*1e3],
+            "sigma_translation_mm": [c[(3,3)].sqrt()*1e3, c[(4,4)].sqrt()*1e3, c[(5,5)].sqrt()*1e3],
+        },
+        "targets": config.task.targets.iter().zip(&l.target_sigmas).map(|(t, s)| json!({"base_m": t, "horizontal_sigma_mm": s * 1e3})).collect::<Vec<_>>(),
+        "points": l.measured.len(),
+        "rejected": l.registration.rejected().collect::<Vec<_>>(),
+        "chi2": {"value": l.registration.fit.chi2, "dof": l.registration.fit.dof, "p": l.registration.fit.p_value, "passed": l.registration.fit.passed},
+        "gate": l.gate,
+        "rounds": l.rounds,
+    })
+}
+
+/// The result for people.
+pub fn report_text(l: &Localization, config: &SessionConfig) -> String {
+    let j = report_json(l, config);
+    let p = &j["pose_station_from_base"];
+    let mut s = format!(
+        "pose (station ← base): t = {} m, rpy = {} rad\n1σ translation {} mm, rotation {} mrad\n",
+        p["translation_m"],
+        p["rotation_rpy_rad"],
+        p["sigma_translation_mm"],
+        p["sigma_rotation_mrad"]
+    );
+    for t in j["targets"].as_array().into_iter().flatten() {
+        s += &format!(
+            "target {}: predicted horizontal 1σ {:.2} mm\n",
+            t["base_m"],
+            t["horizontal_sigma_mm"].as_f64().unwrap_or(f64::NAN)
+        );
+    }
+    s += &format!(
+        "{} points, rejected {}, χ² {:.2} on {} dof ({}), quality gate {}\n",
+        l.measured.len(),
+        j["rejected"],
+        l.registration.fit.chi2,
+        l.registration.fit.dof,
+        if l.registration.fit.passed {
+            "passed"
+        } else {
+            "failed"
+        },
+        if l.gate.passed { "PASSED" } else { "FAILED" }
+    );
+    s
+}
+
+/// Opens the devices of a site file (GeoCOM over serial or TCP, the UR client).
+pub fn open_devices(
+    config: &SessionConfig,
+) -> Result<
+    (
+        tsloc_station::geocom::GeoCom<tsloc_station::host::HostPort>,
+        tsloc_robot::ur::client::UrClient,
+    ),
+    SessionError,
+> {
+    use tsloc_station::geocom::{Framing, GeoCom, Timeouts};
+    use tsloc_station::host::{HostPort, SerialSettings};
+    let port = HostPort::open(
+        &config.station.port,
+        &SerialSettings {
+            baud: config.station.baud,
+            ..SerialSettings::default()
+        },
+        Duration::from_secs(5),
+    )
+    .map_err(|e| SessionError::Device(format!("{}: {e}", config.station.port)))?;
+    let mut station = GeoCom::new(port, Framing::default(), Timeouts::default());
+    station
+        .identify()
+        .map_err(|e| SessionError::Device(format!("{}: {e}", config.station.port)))?;
+    let ur = crate::robot_command::ur_config(
+        &config.robot.host,
+        config.robot.rtde_port,
+        config.robot.primary_port,
+        config.envelope(),
+    );
+    let robot = tsloc_robot::ur::client::UrClient::connect(ur)
+        .map_err(|e| SessionError::Device(format!("{}: {e}", config.robot.host)))?;
+    Ok((station, robot))
+}
+
+/// The journal path next to a site file when none is given: `<site>.journal.jsonl`.
+pub fn default_journal(site: &Path) -> PathBuf {
+    site.with_extension("journal.jsonl")
+}

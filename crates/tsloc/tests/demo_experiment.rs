@@ -1,0 +1,90 @@
+//! The demo's experiment in-process with its default seed, through the real pty and TCP paths:
+//! Procedure B stays flat, Procedure A drifts, and tsloc's method ends closer to B than the
+//! paper's; and `tsloc demo` as a process writes its report and plot.
+
+mod common;
+
+use tsloc::demo::{DemoSettings, run_demo};
+
+#[test]
+fn procedure_a_drifts_procedure_b_stays_flat_and_tsloc_drifts_less() {
+    let settings = DemoSettings::default();
+    let mut lines = Vec::new();
+    let report = run_demo(&settings, &mut |l| lines.push(l.to_string())).expect("demo");
+    let cycles = settings.site.cycles;
+    assert!(lines.len() >= 4 * cycles, "progress shown: {lines:?}");
+    let paper = &report.methods[0];
+    let tsloc = &report.methods[1];
+    assert_eq!(
+        (paper.name.as_str(), tsloc.name.as_str()),
+        ("paper", "tsloc")
+    );
+    assert_eq!(paper.cycles_mm.len(), cycles);
+    // A grows: the last two cycles deviate more than the first two, for the paper's method.
+    let early = paper.cycles_mm[0] + paper.cycles_mm[1];
+    let late = paper.cycles_mm[cycles - 2] + paper.cycles_mm[cycles - 1];
+    assert!(late > 1.5 * early, "paper {:?}", paper.cycles_mm);
+    assert!(
+        paper.truth_mm[cycles - 1] > paper.truth_mm[0],
+        "{:?}",
+        paper.truth_mm
+    );
+    // B is flat: its error against the truth never exceeds a third of the paper's final drift
+    // and does not grow.
+    let b = &report.procedure_b_truth_mm;
+    let b_max = b.iter().copied().fold(0.0, f64::max);
+    assert!(
+        b_max < paper.cycles_mm[cycles - 1] / 3.0,
+        "B {b:?} vs paper {:?}",
+        paper.cycles_mm
+    );
+    assert!(b[cycles - 1] < b[0] + 10.0, "B {b:?}");
+    // tsloc ends closer to B than the paper does.
+    assert!(
+        tsloc.cycles_mm[cycles - 1] < paper.cycles_mm[cycles - 1],
+        "tsloc {:?} vs paper {:?}",
+        tsloc.cycles_mm,
+        paper.cycles_mm
+    );
+    // Every registration used at least its planned points (nothing silently dropped).
+    assert!(paper.points.iter().all(|p| p.iter().all(|n| *n >= 3)));
+    assert!(tsloc.points.iter().all(|p| p.iter().all(|n| *n >= 8)));
+    let j = serde_json::to_value(&report).unwrap();
+    assert_eq!(
+        j["methods"][0]["cycles_mm"].as_array().unwrap().len(),
+        cycles
+    );
+    assert_eq!(j["site"]["seed"], settings.site.seed);
+}
+
+#[test]
+fn tsloc_demo_writes_its_report_and_plot() {
+    let dir = std::env::temp_dir().join(format!("tsloc-demo-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let (json, svg) = (dir.join("report.json"), dir.join("plot.svg"));
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_tsloc"))
+        .args([
+            "demo",
+            "--json",
+            json.to_str().unwrap(),
+            "--svg",
+            svg.to_str().unwrap(),
+        ])
+        .output()
+        .unwrap();
+    common::assert_success(&out);
+    let text = String::from_utf8(out.stdout).unwrap();
+    assert!(text.contains("Procedure A against Procedure B"), "{text}");
+    assert!(String::from_utf8_lossy(&out.stderr).contains("cycle 5/5"));
+    let report: serde_json::Value = serde_json::from_slice(&std::fs::read(&json).unwrap()).unwrap();
+    let methods = report["methods"].as_array().unwrap();
+    assert_eq!(methods.len(), 2);
+    assert!(
+        methods
+            .iter()
+            .all(|m| m["cycles_mm"].as_array().unwrap().len() == 5)
+    );
+    let plot = std::fs::read_to_string(&svg).unwrap();
+    assert!(plot.starts_with("<svg") && plot.matches("<polyline").count() == 2);
+    std::fs::remove_dir_all(&dir).ok();
+}

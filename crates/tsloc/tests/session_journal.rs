@@ -1,0 +1,212 @@
+//! `tsloc localize`'s session on the simulated site: a run killed midway (the robot link dies
+//! after a few moves) resumes from its journal without re-measuring and reaches the same pose
+//! as an uninterrupted run; every journal line is a complete JSON record.
+
+use std::sync::Arc;
+
+use tsloc::demo::{DemoSettings, Devices, WORKSPACE, start};
+use tsloc::session::{
+    RobotSection, SessionConfig, SessionError, StationSection, TaskSection, WorkspaceSection,
+    run_session,
+};
+use tsloc_robot::controller::{
+    ControllerInfo, Motion, MoveReport, Pose, RobotController, RobotStatus, StampedPose,
+};
+use tsloc_sim::site::{ExperimentSite, SiteParams};
+
+/// A controller that dies (as the process would) after `moves` moves.
+struct DiesAfter<R> {
+    inner: R,
+    moves: usize,
+}
+
+impl<R: RobotController> RobotController for DiesAfter<R>
+where
+    R::Error: std::fmt::Display,
+{
+    type Error = String;
+    fn info(&mut self) -> Result<ControllerInfo, String> {
+        self.inner.info().map_err(|e| e.to_string())
+    }
+    fn status(&mut self) -> Result<RobotStatus, String> {
+        self.inner.status().map_err(|e| e.to_string())
+    }
+    fn tcp_pose(&mut self) -> Result<StampedPose, String> {
+        self.inner.tcp_pose().map_err(|e| e.to_string())
+    }
+    fn move_linear(&mut self, target: &Pose, motion: &Motion) -> Result<MoveReport, String> {
+        if self.moves == 0 {
+            return Err("killed".into());
+        }
+        self.moves -= 1;
+        self.inner
+            .move_linear(target, motion)
+            .map_err(|e| e.to_string())
+    }
+    fn stop(&mut self) -> Result<(), String> {
+        self.inner.stop().map_err(|e| e.to_string())
+    }
+}
+
+fn site() -> Arc<ExperimentSite> {
+    Arc::new(ExperimentSite::generate(SiteParams::default()))
+}
+
+/// The site file the crew would write for setup 0 (the rough placement, the demo's task).
+fn config(site: &ExperimentSite) -> SessionConfig {
+    let guess = site.station_guesses[0].station_to_site();
+    let in_base = site.robot_nominal[0]
+        .inverse()
+        .transform_point(guess.translation());
+    // The Hz at which the station sees the base's +x: base x in the station frame.
+    let x = guess.inverse().rotation()
+        * site.robot_nominal[0].rotation()
+        * tsloc_solver::nalgebra::Vector3::x();
+    let hz = x.x.atan2(x.y).to_degrees();
+    SessionConfig {
+        station: StationSection {
+            port: "simulated".into(),
+            protocol: "geocom".into(),
+            baud: 19200,
+            instrument: "pos150".into(),
+            position_in_base: [in_base.x, in_base.y, in_base.z],
+            base_x_hz_deg: hz,
+            search_window_deg: 10.0,
+        },
+        robot: RobotSection {
+            vendor: "ur".into(),
+            host: "127.0.0.1".into(),
+            rtde_port: 0,
+            primary_port: 0,
+            speed: 1.5,
+            acceleration: 3.0,
+            tool_orientation: [0.0, 0.0, 1.0, 0.0],
+            workspace: WorkspaceSection {
+                h: WORKSPACE.h,
+                r: WORKSPACE.r,
+                z_min: WORKSPACE.z_min,
+            },
+            max_speed: 1.5,
+        },
+        task: TaskSection {
+            targets: vec![[1.5, 0.0, 1.0], [1.5, 8.0, 1.0]],
+            tolerance_mm: 9.5,
+            point_sigma_mm: 7.0,
+            points: 8,
+            max_points: 10,
+            obstacles: Vec::new(),
+        },
+    }
+}
+
+fn devices(site: &Arc<ExperimentSite>) -> Devices {
+    start(site, &DemoSettings::default()).expect("simulated site")
+}
+
+#[test]
+fn a_killed_session_resumes_from_its_journal_to_the_same_pose() {
+    let dir = std::env::temp_dir().join(format!("tsloc-journal-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let site = site();
+    let cfg = config(&site);
+
+    // Uninterrupted.
+    let clean_path = dir.join("clean.jsonl");
+    let mut d = devices(&site);
+    let clean = run_session(&cfg, &mut d.station, &mut d.robot, &clean_path, false).unwrap();
+    drop(d);
+
+    // Killed after 5 moves, then resumed on fresh devices (a restarted process).
+    let path = dir.join("killed.jsonl");
+    let mut d = devices(&site);
+    let mut dying = DiesAfter {
+        inner: d.robot,
+        moves: 5,
+    };
+    let err = run_session(&cfg, &mut d.station, &mut dying, &path, false).unwrap_err();
+    assert!(matches!(err, SessionError::Procedure(_)), "{err}");
+    assert!(err.to_string().contains("in the journal"));
+    drop(dying);
+    drop(d.station);
+    let before = tsloc::journal::read(&path).unwrap();
+    let observed_before = tsloc::journal::measured_points(&before).len();
+    assert!((3..=5).contains(&observed_before), "{observed_before}");
+
+    let mut d = devices(&site);
+    let resumed = run_session(&cfg, &mut d.station, &mut d.robot, &path, true).unwrap();
+    let records = tsloc::journal::read(&path).unwrap();
+    let moves_after = records
+        .iter()
+        .skip(before.len())
+        .filter(|r| r["record"] == "moved")
+        .count();
+    // Nothing measured before the kill was measured again.
+    assert_eq!(moves_after, clean.measured.len() - observed_before);
+    assert_eq!(resumed.measured.len(), clean.measured.len());
+    assert_eq!(records.last().unwrap()["record"], "result");
+    assert!(records.iter().any(|r| r["record"] == "resumed"));
+
+    // The same pose: the simulator's noise depends on what is measured, so only the settle
+    // jitter of the reported TCP (µm) differs between the runs.
+    let (a, b) = (
+        &clean.registration.pose.pose,
+        &resumed.registration.pose.pose,
+    );
+    let dt = (a.translation() - b.translation()).norm();
+    let dr = (a.rotation().inverse() * b.rotation()).angle();
+    assert!(
+        dt < 1e-4 && dr < 2e-5,
+        "translation {dt} m, rotation {dr} rad apart"
+    );
+    assert_eq!(clean.gate.passed, resumed.gate.passed);
+
+    // Every line is a whole JSON object.
+    let text = std::fs::read_to_string(&path).unwrap();
+    for line in text.lines() {
+        assert!(
+            serde_json::from_str::<serde_json::Value>(line)
+                .unwrap()
+                .is_object()
+        );
+    }
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn site_files_are_checked_with_the_field_named() {
+    let good = std::fs::read_to_string(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../examples/localize/ur5e-geocom.toml"
+    ))
+    .unwrap();
+    SessionConfig::from_toml(&good).expect("shipped example parses");
+    let sim = std::fs::read_to_string(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../examples/localize/paper-site-sim.toml"
+    ))
+    .unwrap();
+    SessionConfig::from_toml(&sim).expect("shipped example parses");
+    for (bad, needle) in [
+        (
+            good.replace("instrument = \"ts16\"", "instrument = \"xyz\""),
+            "station.instrument",
+        ),
+        (
+            good.replace("vendor = \"ur\"", "vendor = \"abb\""),
+            "robot.vendor",
+        ),
+        (
+            good.replace("speed = 0.25 ", "speedy = 0.25 "),
+            "unknown field",
+        ),
+        (good.replace("points = 6", "points = 2"), "task.points"),
+        (
+            good.replace("protocol = \"geocom\"", "protocol = \"gsi\""),
+            "motorised GeoCOM",
+        ),
+        ("[station]\nport = 3".to_string(), "invalid type"),
+    ] {
+        let e = SessionConfig::from_toml(&bad).unwrap_err();
+        assert!(e.contains(needle), "{needle}: {e}");
+    }
+}
