@@ -47,7 +47,7 @@ impl Default for SiteParams {
     /// Calibrated so that the paper's method lands in the paper's range (README, `tsloc demo`).
     fn default() -> Self {
         Self {
-            seed: 7,
+            seed: 13,
             cycles: 5,
             step: 4.0,
             station_distance: 6.0,

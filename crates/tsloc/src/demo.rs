@@ -385,7 +385,11 @@ pub fn run_demo(
             // The next method aims from this one's pose (aiming only: its points and its
             // estimate are its own).
             guess = l.registration.pose.pose;
-            let points = l.measured.iter().map(|m| Vector3::from(m.commanded)).collect();
+            let points = l
+                .measured
+                .iter()
+                .map(|m| Vector3::from(m.commanded))
+                .collect();
             out.push((l.registration.pose, l.measured.len(), points));
         }
         Ok(out)
