@@ -48,6 +48,8 @@ impl GeoComDevice {
             110 => "0,1,50,0".into(),
             5034 => "0,7,20,1".into(),
             5035 => format!("0,{},{}", self.device_config.0, self.device_config.1),
+            // COM_GetDoublePrecision.
+            108 => "0,15".into(),
             2108 => format!("0,{hz:.10},{v:.10},{sd:.4}"),
             // Hz, V, angle accuracy, cross and length inclination, their accuracy, distance, time.
             2167 => format!(

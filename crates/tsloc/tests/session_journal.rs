@@ -4,11 +4,8 @@
 
 use std::sync::Arc;
 
-use tsloc::demo::{DemoSettings, Devices, WORKSPACE, start};
-use tsloc::session::{
-    RobotSection, SessionConfig, SessionError, StationSection, TaskSection, WorkspaceSection,
-    run_session,
-};
+use tsloc::demo::{DemoSettings, Devices, session_config as config, start};
+use tsloc::session::{SessionConfig, SessionError, run_session};
 use tsloc_robot::controller::{
     ControllerInfo, Motion, MoveReport, Pose, RobotController, RobotStatus, StampedPose,
 };
@@ -50,53 +47,6 @@ where
 
 fn site() -> Arc<ExperimentSite> {
     Arc::new(ExperimentSite::generate(SiteParams::default()))
-}
-
-/// The site file the crew would write for setup 0 (the rough placement, the demo's task).
-fn config(site: &ExperimentSite) -> SessionConfig {
-    let guess = site.station_guesses[0].station_to_site();
-    let in_base = site.robot_nominal[0]
-        .inverse()
-        .transform_point(guess.translation());
-    // The Hz at which the station sees the base's +x: base x in the station frame.
-    let x = guess.inverse().rotation()
-        * site.robot_nominal[0].rotation()
-        * tsloc_solver::nalgebra::Vector3::x();
-    let hz = x.x.atan2(x.y).to_degrees();
-    SessionConfig {
-        station: StationSection {
-            port: "simulated".into(),
-            protocol: "geocom".into(),
-            baud: 19200,
-            instrument: "pos150".into(),
-            position_in_base: [in_base.x, in_base.y, in_base.z],
-            base_x_hz_deg: hz,
-            search_window_deg: 10.0,
-        },
-        robot: RobotSection {
-            vendor: "ur".into(),
-            host: "127.0.0.1".into(),
-            rtde_port: 0,
-            primary_port: 0,
-            speed: 1.5,
-            acceleration: 3.0,
-            tool_orientation: [0.0, 0.0, 1.0, 0.0],
-            workspace: WorkspaceSection {
-                h: WORKSPACE.h,
-                r: WORKSPACE.r,
-                z_min: WORKSPACE.z_min,
-            },
-            max_speed: 1.5,
-        },
-        task: TaskSection {
-            targets: vec![[1.5, 0.0, 1.0], [1.5, 8.0, 1.0]],
-            tolerance_mm: 9.5,
-            point_sigma_mm: 7.0,
-            points: 8,
-            max_points: 10,
-            obstacles: Vec::new(),
-        },
-    }
 }
 
 fn devices(site: &Arc<ExperimentSite>) -> Devices {

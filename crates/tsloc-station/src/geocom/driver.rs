@@ -2,7 +2,7 @@
 //!
 //! Every request carries a fresh transaction id; a reply with another id (a late answer to an
 //! earlier, timed-out request) is drained, never taken as the answer. Lines that are not GeoCOM
-//! replies (noise on the line) are skipped. A transport read that fails with
+//! replies (noise on the line, also before a reply on its line) are skipped. A transport read that fails with
 //! `ErrorKind::TimedOut` is [`DriverError::Timeout`]; the driver stays usable afterwards.
 
 use embedded_io::{Read, Write};
@@ -273,7 +273,12 @@ where
                 .link
                 .read_line()
                 .map_err(|e| DriverError::from_link(e, rpc))?;
-            let reply = match parse_reply(line) {
+            // Line noise before the reply on the same line (a glitch, XON/XOFF) is dropped: the
+            // reply starts at its last `%R1P,`; errors count bytes from there.
+            let Some(start) = line.windows(5).rposition(|w| w == b"%R1P,") else {
+                continue; // noise
+            };
+            let reply = match parse_reply(line.get(start..).unwrap_or(&[])) {
                 Ok(r) => r,
                 Err(ReplyError {
                     kind: ReplyErrorKind::WrongPrefix,

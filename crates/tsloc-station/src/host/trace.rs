@@ -102,6 +102,10 @@ fn unescape(text: &str, line: usize) -> Result<Vec<u8>, String> {
 
 /// Parses a trace file; errors name the line.
 pub fn parse_trace(text: &str) -> Result<Vec<TraceRecord>, String> {
+    // A file that is not a trace (empty, or another format) is refused, not replayed as nothing.
+    if !text.trim_start().starts_with("# tsloc trace") {
+        return Err("line 1: not a tsloc trace (no '# tsloc trace v1' header)".into());
+    }
     let mut records = Vec::new();
     for (index, raw) in text.lines().enumerate() {
         let line = index + 1;
@@ -412,13 +416,26 @@ mod tests {
     #[test]
     fn escaping_round_trips_every_byte() {
         let all: Vec<u8> = (0..=255).collect();
-        let text = std::format!("0.0 > {}", escape(&all));
+        let text = std::format!("# tsloc trace v1\n0.0 > {}", escape(&all));
         let parsed = parse_trace(&text).unwrap();
         assert_eq!(parsed[0].bytes, all);
-        assert!(parse_trace("x > a").unwrap_err().contains("line 1"));
-        assert!(parse_trace("0.1 ? a").unwrap_err().contains("expected"));
         assert!(
-            parse_trace("0.1 > \\q")
+            parse_trace("x > a")
+                .unwrap_err()
+                .contains("not a tsloc trace")
+        );
+        assert!(
+            parse_trace("# tsloc trace v1\nx > a")
+                .unwrap_err()
+                .contains("line 2")
+        );
+        assert!(
+            parse_trace("# tsloc trace v1\n0.1 ? a")
+                .unwrap_err()
+                .contains("expected")
+        );
+        assert!(
+            parse_trace("# tsloc trace v1\n0.1 > \\q")
                 .unwrap_err()
                 .contains("unknown escape")
         );

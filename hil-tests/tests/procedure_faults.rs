@@ -1,0 +1,221 @@
+//! The localisation session on the simulated site (the GeoCOM driver on the virtual station's
+//! pty, the UR client on the simulated controller's TCP ports) under faults: each ends in a
+//! typed error with a clear message and a consistent journal, or is handled by the procedure.
+
+use std::sync::Arc;
+
+use hil_tests::TempDir;
+use tsloc::demo::{DemoSettings, Devices, session_config, start};
+use tsloc::procedures::{LocalizeSettings, MeasureSettings, ProcedureError, localize};
+use tsloc::session::{SessionError, run_session};
+use tsloc_sim::site::{ExperimentSite, SiteParams};
+use tsloc_sim::ur::UrFault;
+use tsloc_solver::nalgebra::Vector3;
+use tsloc_solver::{Method, SolverConfig};
+use tsloc_station::{InstrumentInfo, Observation, SearchWindow, Target, TotalStation};
+
+fn site() -> Arc<ExperimentSite> {
+    Arc::new(ExperimentSite::generate(SiteParams::default()))
+}
+
+fn devices(site: &Arc<ExperimentSite>) -> Devices {
+    start(site, &DemoSettings::default()).expect("simulated site")
+}
+
+/// Every line of the journal is a whole JSON object; returns the records.
+fn consistent_journal(path: &std::path::Path) -> Vec<serde_json::Value> {
+    let text = std::fs::read_to_string(path).unwrap();
+    text.lines()
+        .map(|l| {
+            let v: serde_json::Value = serde_json::from_str(l).expect("whole JSON line");
+            assert!(v.is_object());
+            v
+        })
+        .collect()
+}
+
+fn run_with_fault(fault: UrFault, name: &str) -> (SessionError, Vec<serde_json::Value>) {
+    let dir = TempDir::new(name);
+    let path = dir.0.join("journal.jsonl");
+    let site = site();
+    let mut d = devices(&site);
+    // Healthy for the first points, then the fault strikes on a later move.
+    let cfg = session_config(&site);
+    let ur = d.ur.clone();
+    let mut moves = 0;
+    let mut robot = FaultAfter {
+        inner: &mut d.robot,
+        moves: &mut moves,
+        after: 4,
+        arm: Box::new(move || ur.with_state(|c| c.arm.set_fault(Some(fault)))),
+    };
+    let err = run_session(&cfg, &mut d.station, &mut robot, &path, false).unwrap_err();
+    (err, consistent_journal(&path))
+}
+
+/// Arms a fault in the simulated controller before the `after`-th move.
+struct FaultAfter<'a, R> {
+    inner: &'a mut R,
+    moves: &'a mut usize,
+    after: usize,
+    arm: Box<dyn Fn()>,
+}
+
+impl<R: tsloc_robot::controller::RobotController> tsloc_robot::controller::RobotController
+    for FaultAfter<'_, R>
+{
+    type Error = R::Error;
+    fn info(&mut self) -> Result<tsloc_robot::controller::ControllerInfo, R::Error> {
+        self.inner.info()
+    }
+    fn status(&mut self) -> Result<tsloc_robot::controller::RobotStatus, R::Error> {
+        self.inner.status()
+    }
+    fn tcp_pose(&mut self) -> Result<tsloc_robot::controller::StampedPose, R::Error> {
+        self.inner.tcp_pose()
+    }
+    fn move_linear(
+        &mut self,
+        target: &tsloc_robot::controller::Pose,
+        motion: &tsloc_robot::controller::Motion,
+    ) -> Result<tsloc_robot::controller::MoveReport, R::Error> {
+        *self.moves += 1;
+        if *self.moves == self.after {
+            (self.arm)();
+        }
+        self.inner.move_linear(target, motion)
+    }
+    fn stop(&mut self) -> Result<(), R::Error> {
+        self.inner.stop()
+    }
+}
+
+#[test]
+fn the_controller_dropping_the_connection_mid_move_stops_with_the_journal_intact() {
+    let (err, journal) = run_with_fault(UrFault::DisconnectMidMove, "disconnect");
+    let text = err.to_string();
+    assert!(
+        matches!(err, SessionError::Procedure(ProcedureError::Robot(_))),
+        "{text}"
+    );
+    assert!(
+        text.contains("connection lost during program finish"),
+        "{text}"
+    );
+    assert!(text.contains("in the journal"), "{text}");
+    let observed = journal.iter().filter(|r| r["record"] == "observed").count();
+    assert_eq!(observed, 3, "the three points before the fault are kept");
+    assert_eq!(journal[0]["record"], "session");
+}
+
+#[test]
+fn a_protective_stop_mid_move_stops_with_its_own_error() {
+    let (err, journal) = run_with_fault(UrFault::ProtectiveStopMidMove, "protective");
+    let text = err.to_string();
+    assert!(
+        text.contains("protective stop during program finish"),
+        "{text}"
+    );
+    assert!(journal.iter().filter(|r| r["record"] == "observed").count() == 3);
+    assert!(journal.iter().all(|r| r["record"] != "result"));
+}
+
+/// A station whose `n`-th measurement locked a reflector 50 mm beside the prism (inside the
+/// ATR window and the distance gate, so only the solver's tests can catch it), through the real
+/// driver otherwise.
+struct WrongLockOnce<'a, S> {
+    inner: &'a mut S,
+    count: usize,
+    at: usize,
+}
+
+impl<S: TotalStation> TotalStation for WrongLockOnce<'_, S> {
+    type Error = S::Error;
+    fn identify(&mut self) -> Result<InstrumentInfo, S::Error> {
+        self.inner.identify()
+    }
+    fn set_target(&mut self, target: Target) -> Result<(), S::Error> {
+        self.inner.set_target(target)
+    }
+    fn aim(&mut self, hz: f64, v: f64) -> Result<(), S::Error> {
+        self.inner.aim(hz, v)
+    }
+    fn acquire(&mut self, window: SearchWindow) -> Result<(), S::Error> {
+        self.inner.acquire(window)
+    }
+    fn set_lock(&mut self, on: bool) -> Result<(), S::Error> {
+        self.inner.set_lock(on)
+    }
+    fn measure(&mut self) -> Result<Observation, S::Error> {
+        let mut o = self.inner.measure()?;
+        self.count += 1;
+        if self.count == self.at {
+            o.hz += 0.05 / o.sd.unwrap_or(1.0);
+        }
+        Ok(o)
+    }
+    fn abort(&mut self) -> Result<(), S::Error> {
+        self.inner.abort()
+    }
+}
+
+#[test]
+fn a_blunder_point_is_rejected_and_measured_again() {
+    let dir = TempDir::new("blunder");
+    let path = dir.0.join("journal.jsonl");
+    let site = site();
+    let mut d = devices(&site);
+    let cfg = session_config(&site);
+    let mut station = WrongLockOnce {
+        inner: &mut d.station,
+        count: 0,
+        at: 6,
+    };
+    let l = run_session(&cfg, &mut station, &mut d.robot, &path, false).unwrap();
+    let journal = consistent_journal(&path);
+    let solves: Vec<&serde_json::Value> =
+        journal.iter().filter(|r| r["record"] == "solved").collect();
+    let first_rejected = solves[0]["rejected"].as_array().unwrap();
+    assert_eq!(first_rejected.len(), 1, "{solves:?}");
+    assert_eq!(first_rejected[0], 5, "the sixth point");
+    // The same commanded point was measured again, and the final fit keeps every point.
+    let observed: Vec<&serde_json::Value> = journal
+        .iter()
+        .filter(|r| r["record"] == "observed")
+        .collect();
+    let sixth = &observed[5]["commanded"];
+    assert!(observed[6..].iter().any(|o| &o["commanded"] == sixth));
+    assert_eq!(l.registration.rejected().count(), 0);
+    assert!(l.registration.fit.passed);
+}
+
+#[test]
+fn a_geometry_the_solver_refuses_is_a_typed_error() {
+    let site = site();
+    let mut d = devices(&site);
+    let cfg = session_config(&site);
+    let mut settings: LocalizeSettings = cfg.localize_settings();
+    // Three points on one line through the arm's reach.
+    settings.reuse_points = vec![
+        Vector3::new(1.0, -1.0, 1.0),
+        Vector3::new(1.0, 0.0, 1.0),
+        Vector3::new(1.0, 1.0, 1.0),
+    ];
+    settings.gate = false;
+    settings.points = 3;
+    settings.method = Method::Ml;
+    let measure: MeasureSettings = cfg.measure_settings();
+    let err = localize(
+        &mut d.station,
+        &mut d.robot,
+        &cfg.guess(),
+        &settings,
+        &SolverConfig::new(cfg.noise()),
+        &measure,
+        &[],
+        &mut |_| {},
+    )
+    .unwrap_err();
+    assert!(matches!(err, ProcedureError::Solve(_)), "{err}");
+    assert!(err.to_string().contains("collinear"), "{err}");
+}
