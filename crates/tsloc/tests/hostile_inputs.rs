@@ -47,7 +47,7 @@ fn hostile() -> Vec<(&'static str, Vec<u8>)> {
     ]
 }
 
-fn check(args: &[&str], file: &PathBuf, label: &str) {
+fn check(args: &[&str], file: &std::path::Path, label: &str) {
     let out = Command::new(env!("CARGO_BIN_EXE_tsloc"))
         .args(args)
         .output()
