@@ -211,33 +211,19 @@ where
     let mut measured: Vec<Measured> = Vec::new();
     let mut aim = *guess;
     let mut missed: Vec<Vector3<f64>> = Vec::new();
+    let mut one =
+        |p: &Vector3<f64>, aim: &mut Pose<Base, Station>, measured: &mut Vec<Measured>| {
+            measure_one(station, robot, p, aim, measured, noise, settings, sink)
+        };
     for p in points {
-        if !measure_one(
-            station,
-            robot,
-            p,
-            &mut aim,
-            &mut measured,
-            noise,
-            settings,
-            sink,
-        )? {
+        if !one(p, &mut aim, &mut measured)? {
             missed.push(*p);
         }
     }
     // Once three points fix the pose, aim again at the ones the first guess missed.
     if measured.len() >= 3 {
         for p in &missed {
-            measure_one(
-                station,
-                robot,
-                p,
-                &mut aim,
-                &mut measured,
-                noise,
-                settings,
-                sink,
-            )?;
+            one(p, &mut aim, &mut measured)?;
         }
     }
     Ok(measured)

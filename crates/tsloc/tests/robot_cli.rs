@@ -16,6 +16,22 @@ fn tsloc(args: &[&str]) -> std::process::Output {
         .expect("run tsloc")
 }
 
+/// `tsloc robot <sub> --ur 127.0.0.1 --rtde-port R --primary-port P <extra…>`.
+fn robot(sub: &str, rtde: &str, primary: &str, extra: &[&str]) -> std::process::Output {
+    let mut args = vec![
+        "robot",
+        sub,
+        "--ur",
+        "127.0.0.1",
+        "--rtde-port",
+        rtde,
+        "--primary-port",
+        primary,
+    ];
+    args.extend_from_slice(extra);
+    tsloc(&args)
+}
+
 fn ports(sim: &SimUrController) -> (String, String) {
     (sim.rtde_port().to_string(), sim.primary_port().to_string())
 }
@@ -24,33 +40,14 @@ fn ports(sim: &SimUrController) -> (String, String) {
 fn robot_pose_reports_the_controller_and_the_tcp() {
     let sim = SimUrController::start(SimUrConfig::default()).unwrap();
     let (r, p) = ports(&sim);
-    let out = tsloc(&[
-        "robot",
-        "pose",
-        "--ur",
-        "127.0.0.1",
-        "--rtde-port",
-        &r,
-        "--primary-port",
-        &p,
-        "--json",
-    ]);
+    let out = robot("pose", &r, &p, &["--json"]);
     assert_success(&out);
     let j = &json_lines(&out)[0];
     assert_eq!(j["controller"]["model"], "UR5e");
     assert_eq!(j["controller"]["software"][0], 5);
     let y = j["tcp"]["pose"]["translation_m"][1].as_f64().unwrap();
     assert!((y + 0.4).abs() < 1e-3, "{j}");
-    let text = tsloc(&[
-        "robot",
-        "pose",
-        "--ur",
-        "127.0.0.1",
-        "--rtde-port",
-        &r,
-        "--primary-port",
-        &p,
-    ]);
+    let text = robot("pose", &r, &p, &[]);
     assert_success(&text);
     let text = String::from_utf8(text.stdout).unwrap();
     assert!(
@@ -63,18 +60,10 @@ fn robot_pose_reports_the_controller_and_the_tcp() {
 fn robot_move_reaches_the_target_and_a_dry_run_sends_nothing() {
     let sim = SimUrController::start(SimUrConfig::default()).unwrap();
     let (r, p) = ports(&sim);
-    let base = [
-        "robot",
+    let dry = robot(
         "move",
-        "--ur",
-        "127.0.0.1",
-        "--rtde-port",
         &r,
-        "--primary-port",
         &p,
-    ];
-    let dry = [
-        &base[..],
         &[
             "--to",
             "0.05,-0.45,0.35,0,0,1,0",
@@ -83,9 +72,8 @@ fn robot_move_reaches_the_target_and_a_dry_run_sends_nothing() {
             "--dry-run",
             "--json",
         ],
-    ]
-    .concat();
-    let out = tsloc(&dry);
+    );
+    let out = dry;
     assert_success(&out);
     let j = &json_lines(&out)[0];
     assert_eq!(j["dry_run"], true);
@@ -96,26 +84,30 @@ fn robot_move_reaches_the_target_and_a_dry_run_sends_nothing() {
             .contains("movel(p[0.050000,-0.450000,0.350000,")
     );
     // Out of reach: refused with the reason, nothing sent, exit code 1.
-    let far = [
-        &base[..],
+    let far = robot(
+        "move",
+        &r,
+        &p,
         &["--to", "2,0,0.3,0,0,1,0", "--speed", "0.1", "--dry-run"],
-    ]
-    .concat();
-    let out = tsloc(&far);
+    );
+    let out = far;
     assert_eq!(out.status.code(), Some(1));
     assert!(String::from_utf8_lossy(&out.stderr).contains("outside the 0.850 m reach"));
-    let fast = [
-        &base[..],
+    let fast = robot(
+        "move",
+        &r,
+        &p,
         &["--to", "0.05,-0.45,0.35,0,0,1,0", "--speed", "1.0"],
-    ]
-    .concat();
-    let out = tsloc(&fast);
+    );
+    let out = fast;
     assert_eq!(out.status.code(), Some(1));
     assert!(String::from_utf8_lossy(&out.stderr).contains("speed 1 m/s is not in (0, 0.25] m/s"));
     assert!(sim.scripts().is_empty());
 
-    let real = [
-        &base[..],
+    let real = robot(
+        "move",
+        &r,
+        &p,
         &[
             "--to",
             "0.05,-0.45,0.35,0,0,1,0",
@@ -123,9 +115,8 @@ fn robot_move_reaches_the_target_and_a_dry_run_sends_nothing() {
             "0.2",
             "--json",
         ],
-    ]
-    .concat();
-    let out = tsloc(&real);
+    );
+    let out = real;
     assert_success(&out);
     let j = &json_lines(&out)[0];
     assert!(j["distance_from_target_m"].as_f64().unwrap() < 2e-4, "{j}");
@@ -191,17 +182,7 @@ fn sim_robot_serves_until_killed() {
             .to_string()
     };
     let (r, p) = (port_after("RTDE "), port_after("primary "));
-    let out = tsloc(&[
-        "robot",
-        "pose",
-        "--ur",
-        "127.0.0.1",
-        "--rtde-port",
-        &r,
-        "--primary-port",
-        &p,
-        "--json",
-    ]);
+    let out = robot("pose", &r, &p, &["--json"]);
     child.kill().unwrap();
     child.wait().unwrap();
     assert_success(&out);

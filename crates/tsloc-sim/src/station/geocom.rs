@@ -131,18 +131,25 @@ impl VirtualStation {
             .collect()
     }
 
+    /// The visible prism nearest the telescope's direction among those `inside` accepts.
+    fn nearest_visible(
+        &self,
+        inside: impl Fn(&PolarObservation) -> bool,
+    ) -> Option<(usize, Vector3<f64>, PolarObservation)> {
+        let (hz, v) = (self.hz, self.v);
+        let off = |p: &PolarObservation| wrap(p.hz - hz).hypot(p.v - v);
+        self.visible()
+            .into_iter()
+            .filter(|(_, _, p)| inside(p))
+            .min_by(|a, b| off(&a.2).total_cmp(&off(&b.2)))
+    }
+
     /// ATR: the visible prism nearest the current direction within ± the half-widths.
     fn fine_adjust(&mut self, half_hz: f64, half_v: f64) -> u16 {
         self.work(1.0);
         let (hz, v) = (self.hz, self.v);
-        let best = self
-            .visible()
-            .into_iter()
-            .filter(|(_, _, p)| wrap(p.hz - hz).abs() <= half_hz && (p.v - v).abs() <= half_v)
-            .min_by(|a, b| {
-                let d = |p: &PolarObservation| wrap(p.hz - hz).hypot(p.v - v);
-                d(&a.2).total_cmp(&d(&b.2))
-            });
+        let best =
+            self.nearest_visible(|p| wrap(p.hz - hz).abs() <= half_hz && (p.v - v).abs() <= half_v);
         match best {
             Some((i, _, p)) => {
                 self.locked = Some(i);
@@ -225,14 +232,8 @@ impl VirtualStation {
             "GET/I/WI12" => one(12, WordValue::Text("4711"), &mut buf),
             "GET/M/WI21/WI22/WI31" => {
                 let (hz, v) = (self.hz, self.v);
-                let near = self
-                    .visible()
-                    .into_iter()
-                    .filter(|(_, _, p)| wrap(p.hz - hz).hypot(p.v - v) < 1f64.to_radians())
-                    .min_by(|a, b| {
-                        let d = |p: &PolarObservation| wrap(p.hz - hz).hypot(p.v - v);
-                        d(&a.2).total_cmp(&d(&b.2))
-                    });
+                let near =
+                    self.nearest_visible(|p| wrap(p.hz - hz).hypot(p.v - v) < 1f64.to_radians());
                 match near {
                     Some((i, _, _)) => {
                         self.locked = Some(i);
