@@ -1,0 +1,71 @@
+//! `tsloc sim station` as a process: the pty path on its first line, a symlink with `--link`,
+//! and `tsloc station info|measure` talking to it over GeoCOM and GSI Online.
+
+mod common;
+
+use std::io::{BufRead, BufReader};
+use std::process::{Command, Stdio};
+
+use common::{assert_success, json_lines};
+
+fn tsloc(args: &[&str]) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_tsloc"))
+        .args(args)
+        .output()
+        .unwrap()
+}
+
+#[test]
+fn the_virtual_station_serves_geocom_and_gsi_on_a_pty() {
+    let dir = std::env::temp_dir().join(format!("tsloc-sim-station-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    for protocol in ["geocom", "gsi"] {
+        let link = dir.join(format!("tty-{protocol}"));
+        let mut child = Command::new(env!("CARGO_BIN_EXE_tsloc"))
+            .args(["sim", "station", "--protocol", protocol, "--link"])
+            .arg(&link)
+            .stdout(Stdio::piped())
+            .spawn()
+            .unwrap();
+        let mut first = String::new();
+        BufReader::new(child.stdout.take().unwrap())
+            .read_line(&mut first)
+            .unwrap();
+        assert!(first.starts_with("/dev/pts/"), "{first}");
+        assert_eq!(
+            std::fs::read_link(&link).unwrap().to_str().unwrap(),
+            first.trim()
+        );
+        let port = link.to_str().unwrap();
+        let info = tsloc(&[
+            "station",
+            "info",
+            "--port",
+            port,
+            "--protocol",
+            protocol,
+            "--json",
+        ]);
+        let measure = tsloc(&[
+            "station",
+            "measure",
+            "--port",
+            port,
+            "--protocol",
+            protocol,
+            "--json",
+        ]);
+        child.kill().unwrap();
+        child.wait().unwrap();
+        assert_success(&info);
+        assert_success(&measure);
+        let o = &json_lines(&measure)[0];
+        // The telescope starts on the robot's prism about 7.5 m away.
+        let sd = o["sd"].as_f64().unwrap();
+        assert!(sd > 5.0 && sd < 10.0, "{protocol}: {o}");
+        if protocol == "geocom" {
+            assert_eq!(json_lines(&info)[0]["name"], "Virtual POS 150 5\"");
+        }
+    }
+    std::fs::remove_dir_all(&dir).ok();
+}
