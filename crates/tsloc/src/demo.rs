@@ -124,7 +124,9 @@ pub const WORKSPACE: Workspace = Workspace {
     z_min: 0.05,
 };
 
-fn site_json(p: &SiteParams, instrument: &str) -> serde_json::Value {
+fn site_json(site: &ExperimentSite, instrument: &str) -> serde_json::Value {
+    let p = &site.params;
+    let q = site.working_point;
     serde_json::json!({
         "seed": p.seed,
         "instrument": instrument,
@@ -139,7 +141,7 @@ fn site_json(p: &SiteParams, instrument: &str) -> serde_json::Value {
         "drive_error": {"fraction": p.drive_error.0, "yaw_deg": p.drive_error.1.to_degrees()},
         "control_sigma_mm": p.control_sigma * 1e3,
         "workspace": {"h": WORKSPACE.h, "r": WORKSPACE.r, "z_min": WORKSPACE.z_min},
-        "working_point_base_m": [1.5, 0.0, 1.0],
+        "working_point_base_m": [q.x, q.y, q.z],
     })
 }
 
@@ -272,9 +274,8 @@ pub fn run_demo(
     let site = Arc::new(ExperimentSite::generate(settings.site.clone()));
     let p = &site.params;
     let mut dev = start(&site, settings)?;
-    let instrument = tsloc_sim::station::VirtualStationConfig::preset(&settings.instrument, 0)
-        .map(|c| c.instrument)
-        .ok_or_else(|| DemoError::Start("instrument".into()))?;
+    let instrument = crate::problem::instrument_preset(&settings.instrument)
+        .ok_or_else(|| DemoError::Start(format!("unknown instrument {}", settings.instrument)))?;
     let noise = NoiseModel::new(instrument, stated_point_sigma(p));
     let robot_config = SolverConfig::new(noise);
     let control_config = SolverConfig::new(NoiseModel::new(instrument, p.control_sigma));
@@ -475,7 +476,7 @@ pub fn run_demo(
     Ok(DemoReport {
         methods: series,
         procedure_b_truth_mm: b_series,
-        site: site_json(p, &settings.instrument),
+        site: site_json(&site, &settings.instrument),
         elapsed_s: started.elapsed().as_secs_f64(),
         moves,
         measurements,

@@ -530,6 +530,9 @@ fn run_cli(cli: Cli) -> Result<ExitCode> {
                         .with_context(|| {
                             format!("{}: no session record with a site file", path.display())
                         })?;
+                    site.validate().map_err(|e| {
+                        anyhow::anyhow!("{}: the journal's site file: {e}", path.display())
+                    })?;
                     (site, path.clone(), true)
                 }
                 (None, None) => anyhow::bail!("give --config SITE.toml or --resume JOURNAL"),

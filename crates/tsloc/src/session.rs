@@ -162,11 +162,12 @@ impl SessionConfig {
     /// Parses and checks a site file; errors name the field.
     pub fn from_toml(text: &str) -> Result<Self, String> {
         let c: SessionConfig = toml::from_str(text).map_err(|e| e.to_string())?;
-        c.check()?;
+        c.validate()?;
         Ok(c)
     }
 
-    fn check(&self) -> Result<(), String> {
+    /// Checks every field a site file must get right; the error names the field.
+    pub fn validate(&self) -> Result<(), String> {
         let finite = |name: &str, xs: &[f64]| {
             if xs.iter().all(|x| x.is_finite()) {
                 Ok(())
@@ -189,7 +190,7 @@ impl SessionConfig {
                 self.robot.vendor
             ));
         }
-        if tsloc_sim::station::VirtualStationConfig::preset(&self.station.instrument, 0).is_none() {
+        if crate::problem::instrument_preset(&self.station.instrument).is_none() {
             return Err(format!(
                 "station.instrument {:?}: expected pos150 or ts16",
                 self.station.instrument
@@ -212,10 +213,9 @@ impl SessionConfig {
 
     /// The instrument's noise with the task's point error.
     pub fn noise(&self) -> NoiseModel {
-        let instrument =
-            tsloc_sim::station::VirtualStationConfig::preset(&self.station.instrument, 0)
-                .map(|c| c.instrument)
-                .unwrap_or(tsloc_solver::InstrumentModel::POS150);
+        // `validate` refused any other name.
+        let instrument = crate::problem::instrument_preset(&self.station.instrument)
+            .unwrap_or(tsloc_solver::InstrumentModel::POS150);
         NoiseModel::new(instrument, self.task.point_sigma_mm * 1e-3)
     }
 

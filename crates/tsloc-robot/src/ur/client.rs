@@ -760,7 +760,11 @@ impl RobotController for UrClient {
                 .unwrap_or_else(|| format!("UR type {}/{}", c.robot_type, c.robot_sub_type)),
             None => "UR (model not reported)".to_string(),
         };
-        let _ = model.push_str(&name[..name.len().min(32)]);
+        for c in name.chars() {
+            if model.push(c).is_err() {
+                break;
+            }
+        }
         Ok(ControllerInfo {
             vendor: "Universal Robots",
             model,
