@@ -3,18 +3,8 @@
 
 mod common;
 
-use std::io::{BufRead, BufReader};
-use std::process::{Command, Stdio};
-
-use common::{assert_success, json_lines};
+use common::{assert_success, json_lines, spawn_first_line, tsloc};
 use tsloc_sim::ur::{SimUrConfig, SimUrController};
-
-fn tsloc(args: &[&str]) -> std::process::Output {
-    Command::new(env!("CARGO_BIN_EXE_tsloc"))
-        .args(args)
-        .output()
-        .expect("run tsloc")
-}
 
 /// `tsloc robot <sub> --ur 127.0.0.1 --rtde-port R --primary-port P <extra…>`.
 fn robot(sub: &str, rtde: &str, primary: &str, extra: &[&str]) -> std::process::Output {
@@ -60,7 +50,7 @@ fn robot_pose_reports_the_controller_and_the_tcp() {
 fn robot_move_reaches_the_target_and_a_dry_run_sends_nothing() {
     let sim = SimUrController::start(SimUrConfig::default()).unwrap();
     let (r, p) = ports(&sim);
-    let dry = robot(
+    let out = robot(
         "move",
         &r,
         &p,
@@ -73,7 +63,6 @@ fn robot_move_reaches_the_target_and_a_dry_run_sends_nothing() {
             "--json",
         ],
     );
-    let out = dry;
     assert_success(&out);
     let j = &json_lines(&out)[0];
     assert_eq!(j["dry_run"], true);
@@ -84,27 +73,25 @@ fn robot_move_reaches_the_target_and_a_dry_run_sends_nothing() {
             .contains("movel(p[0.050000,-0.450000,0.350000,")
     );
     // Out of reach: refused with the reason, nothing sent, exit code 1.
-    let far = robot(
+    let out = robot(
         "move",
         &r,
         &p,
         &["--to", "2,0,0.3,0,0,1,0", "--speed", "0.1", "--dry-run"],
     );
-    let out = far;
     assert_eq!(out.status.code(), Some(1));
     assert!(String::from_utf8_lossy(&out.stderr).contains("outside the 0.850 m reach"));
-    let fast = robot(
+    let out = robot(
         "move",
         &r,
         &p,
         &["--to", "0.05,-0.45,0.35,0,0,1,0", "--speed", "1.0"],
     );
-    let out = fast;
     assert_eq!(out.status.code(), Some(1));
     assert!(String::from_utf8_lossy(&out.stderr).contains("speed 1 m/s is not in (0, 0.25] m/s"));
     assert!(sim.scripts().is_empty());
 
-    let real = robot(
+    let out = robot(
         "move",
         &r,
         &p,
@@ -116,7 +103,6 @@ fn robot_move_reaches_the_target_and_a_dry_run_sends_nothing() {
             "--json",
         ],
     );
-    let out = real;
     assert_success(&out);
     let j = &json_lines(&out)[0];
     assert!(j["distance_from_target_m"].as_f64().unwrap() < 2e-4, "{j}");
@@ -153,23 +139,15 @@ fn bad_targets_name_the_wrong_field() {
 
 #[test]
 fn sim_robot_serves_until_killed() {
-    let mut child = Command::new(env!("CARGO_BIN_EXE_tsloc"))
-        .args([
-            "sim",
-            "robot",
-            "--ur",
-            "--rtde-port",
-            "0",
-            "--primary-port",
-            "0",
-        ])
-        .stdout(Stdio::piped())
-        .spawn()
-        .unwrap();
-    let mut line = String::new();
-    BufReader::new(child.stdout.take().unwrap())
-        .read_line(&mut line)
-        .unwrap();
+    let (mut child, line) = spawn_first_line([
+        "sim",
+        "robot",
+        "--ur",
+        "--rtde-port",
+        "0",
+        "--primary-port",
+        "0",
+    ]);
     // "simulated UR controller: RTDE 127.0.0.1:P primary 127.0.0.1:Q"
     let port_after = |key: &str| -> String {
         let rest = &line[line.find(key).unwrap() + key.len()..];

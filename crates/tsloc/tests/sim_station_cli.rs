@@ -3,17 +3,7 @@
 
 mod common;
 
-use std::io::{BufRead, BufReader};
-use std::process::{Command, Stdio};
-
-use common::{assert_success, json_lines};
-
-fn tsloc(args: &[&str]) -> std::process::Output {
-    Command::new(env!("CARGO_BIN_EXE_tsloc"))
-        .args(args)
-        .output()
-        .unwrap()
-}
+use common::{assert_success, json_lines, spawn_first_line, tsloc};
 
 #[test]
 fn the_virtual_station_serves_geocom_and_gsi_on_a_pty() {
@@ -21,16 +11,12 @@ fn the_virtual_station_serves_geocom_and_gsi_on_a_pty() {
     std::fs::create_dir_all(&dir).unwrap();
     for protocol in ["geocom", "gsi"] {
         let link = dir.join(format!("tty-{protocol}"));
-        let mut child = Command::new(env!("CARGO_BIN_EXE_tsloc"))
-            .args(["sim", "station", "--protocol", protocol, "--link"])
-            .arg(&link)
-            .stdout(Stdio::piped())
-            .spawn()
-            .unwrap();
-        let mut first = String::new();
-        BufReader::new(child.stdout.take().unwrap())
-            .read_line(&mut first)
-            .unwrap();
+        let (mut child, first) = spawn_first_line(
+            ["sim", "station", "--protocol", protocol, "--link"]
+                .map(std::ffi::OsString::from)
+                .into_iter()
+                .chain([link.clone().into_os_string()]),
+        );
         assert!(first.starts_with("/dev/pts/"), "{first}");
         assert_eq!(
             std::fs::read_link(&link).unwrap().to_str().unwrap(),

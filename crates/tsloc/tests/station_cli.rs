@@ -3,11 +3,10 @@
 
 mod common;
 
-use common::{assert_success, json_lines};
+use common::{assert_success, json_lines, tsloc};
 
 use std::io::{BufRead, BufReader, Write};
 use std::net::TcpListener;
-use std::process::Command;
 
 use serde_json::Value;
 use tsloc_sim::geocom_device::GeoComDevice;
@@ -30,13 +29,6 @@ fn serve_once() -> (u16, std::thread::JoinHandle<()>) {
         }
     });
     (port, handle)
-}
-
-fn tsloc(args: &[&str]) -> std::process::Output {
-    Command::new(env!("CARGO_BIN_EXE_tsloc"))
-        .args(args)
-        .output()
-        .unwrap()
 }
 
 #[test]

@@ -22,3 +22,31 @@ pub fn assert_success(out: &Output) {
         String::from_utf8_lossy(&out.stderr)
     );
 }
+
+/// Runs the `tsloc` binary with `args` to completion.
+pub fn tsloc(args: &[&str]) -> Output {
+    std::process::Command::new(env!("CARGO_BIN_EXE_tsloc"))
+        .args(args)
+        .output()
+        .expect("run tsloc")
+}
+
+/// Starts the `tsloc` binary with `args` and returns it with the first line it printed (a
+/// foreground simulator announces where it listens there).
+pub fn spawn_first_line<I, S>(args: I) -> (std::process::Child, String)
+where
+    I: IntoIterator<Item = S>,
+    S: AsRef<std::ffi::OsStr>,
+{
+    use std::io::BufRead;
+    let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_tsloc"))
+        .args(args)
+        .stdout(std::process::Stdio::piped())
+        .spawn()
+        .expect("start tsloc");
+    let mut line = String::new();
+    std::io::BufReader::new(child.stdout.take().expect("piped stdout"))
+        .read_line(&mut line)
+        .expect("first line");
+    (child, line)
+}
