@@ -227,3 +227,48 @@ fn an_unmet_expectation_fails_the_script() {
     let err = dev.finish().unwrap_err();
     assert!(err.contains("got RPC 108 instead"), "{err}");
 }
+
+/// A device that never ends its reply, for about four seconds: bytes trickling in with no line
+/// end, endless noise lines, or replies with stale transaction ids.
+fn endless(kind: &str) -> Step {
+    match kind {
+        "trickle" => Step::ReplyBytewise("x".repeat(200), 20),
+        "noise" => Step::ReplyBytewise("noise\r\n".repeat(80), 7),
+        _ => Step::ReplyBytewise("%R1P,0,9999:0,15\r\n".repeat(30), 7),
+    }
+}
+
+#[test]
+fn a_command_deadline_bounds_trickling_noise_and_stale_replies() {
+    // The command's 400 ms deadline holds however the device keeps the line busy; without it
+    // each of these held the command for the device's whole 4 s.
+    for kind in ["trickle", "noise", "stale"] {
+        for tcp in [false, true] {
+            let script = Script::new()
+                .then(Step::Request(rpc::GET_DOUBLE_PRECISION))
+                .then(endless(kind));
+            let dev = if tcp {
+                ScriptedDevice::on_tcp(script)
+            } else {
+                ScriptedDevice::on_pty(script, None)
+            }
+            .unwrap();
+            let mut ts = driver(&dev.address, Framing::default());
+            let started = Instant::now();
+            let err = ts.read_double_precision().unwrap_err();
+            let took = started.elapsed();
+            eprintln!("{kind} over {}: {err} after {took:?}", if tcp { "TCP" } else { "pty" });
+            assert!(
+                matches!(err, DriverError::Timeout { .. }),
+                "{kind}/{tcp}: {err}"
+            );
+            assert!(
+                took < Duration::from_secs(2),
+                "{kind} over tcp={tcp} held the 400 ms command for {took:?}"
+            );
+            // The device is still sending: leave it (its script fails on the closed line).
+            drop(ts);
+            drop(dev);
+        }
+    }
+}

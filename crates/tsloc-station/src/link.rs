@@ -9,9 +9,12 @@ use crate::station::HostClock;
 /// Longest reply line accepted.
 pub const MAX_LINE: usize = 512;
 
-/// A transport whose read timeout a driver can set per command.
+/// A transport whose deadline a driver sets per command.
 pub trait SetTimeout {
-    /// Sets the read timeout, milliseconds.
+    /// Starts the command's deadline: reads fail with a `TimedOut` error once `ms`
+    /// milliseconds have passed since this call, however many bytes arrive in between (the
+    /// host ports do this; a transport that only has a per-read timeout bounds each read, not
+    /// the command).
     fn set_read_timeout(&mut self, ms: u32);
 }
 

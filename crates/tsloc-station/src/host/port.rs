@@ -1,6 +1,8 @@
 //! Host transports: a serial port (serialport crate, no libudev) or a TCP socket (Bluetooth and
-//! Wi-Fi bridges), adapted to `embedded_io` with `embedded-io-adapters`, with per-command read
-//! timeouts.
+//! Wi-Fi bridges), adapted to `embedded_io` with `embedded-io-adapters`, with per-command
+//! deadlines: [`SetTimeout::set_read_timeout`] starts the command's deadline, and every read
+//! after it waits only for what is left of it, so a device that trickles bytes, sends endless
+//! lines or noise cannot hold a command past its timeout.
 
 extern crate std;
 
@@ -8,7 +10,7 @@ use std::boxed::Box;
 use std::io;
 use std::net::TcpStream;
 use std::string::String;
-use std::time::Duration;
+use std::time::{Duration, Instant};
 
 use embedded_io_adapters::std::FromStd;
 
@@ -58,6 +60,7 @@ enum Inner {
 pub struct HostPort {
     inner: Inner,
     name: String,
+    deadline: Option<Instant>,
 }
 
 impl core::fmt::Debug for HostPort {
@@ -82,6 +85,7 @@ impl HostPort {
             return Ok(Self {
                 inner: Inner::Tcp(FromStd::new(stream)),
                 name: spec.into(),
+                deadline: None,
             });
         }
         let data_bits = match settings.data_bits {
@@ -116,6 +120,7 @@ impl HostPort {
         Self {
             inner: Inner::Serial(FromStd::new(port)),
             name: name.into(),
+            deadline: None,
         }
     }
 
@@ -126,15 +131,31 @@ impl HostPort {
 }
 
 impl SetTimeout for HostPort {
+    /// Starts the deadline of a command: reads fail with `TimedOut` once `ms` have passed.
     fn set_read_timeout(&mut self, ms: u32) {
-        let d = Duration::from_millis(u64::from(ms.max(1)));
+        self.deadline = Some(Instant::now() + Duration::from_millis(u64::from(ms.max(1))));
+    }
+}
+
+impl HostPort {
+    /// Gives the transport what is left of the deadline as its read timeout; `TimedOut` once
+    /// nothing is left.
+    fn arm_read_timeout(&mut self) -> io::Result<()> {
+        let Some(deadline) = self.deadline else {
+            return Ok(());
+        };
+        let left = deadline.saturating_duration_since(Instant::now());
+        if left.is_zero() {
+            return Err(io::Error::new(
+                io::ErrorKind::TimedOut,
+                "the command's deadline has passed",
+            ));
+        }
+        // A zero timeout means "wait forever" to sockets: never hand one down.
+        let left = left.max(Duration::from_millis(1));
         match &mut self.inner {
-            Inner::Serial(p) => {
-                let _ = p.inner_mut().set_timeout(d);
-            }
-            Inner::Tcp(s) => {
-                let _ = s.inner_mut().set_read_timeout(Some(d));
-            }
+            Inner::Serial(p) => p.inner_mut().set_timeout(left).map_err(io::Error::from),
+            Inner::Tcp(s) => s.inner_mut().set_read_timeout(Some(left)),
         }
     }
 }
@@ -154,6 +175,7 @@ fn timeout_kind(e: io::Error) -> io::Error {
 
 impl embedded_io::Read for HostPort {
     fn read(&mut self, buf: &mut [u8]) -> Result<usize, io::Error> {
+        self.arm_read_timeout()?;
         match &mut self.inner {
             Inner::Serial(p) => p.read(buf),
             Inner::Tcp(s) => s.read(buf),

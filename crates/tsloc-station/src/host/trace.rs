@@ -159,11 +159,13 @@ impl<T, W: std::io::Write> Recorder<T, W> {
         })
     }
 
-    fn record(&mut self, direction: &str, body: &str) {
+    /// Writes and flushes one record (nothing measured is lost); a trace that cannot be
+    /// written fails the transport, so the command fails instead of leaving an empty trace.
+    fn record(&mut self, direction: &str, body: &str) -> std::io::Result<()> {
         let t = self.start.elapsed().as_secs_f64();
-        // Nothing measured is lost: every record is flushed as it is written.
-        let _ = writeln!(self.sink, "{t:.6} {direction} {body}");
-        let _ = self.sink.flush();
+        writeln!(self.sink, "{t:.6} {direction} {body}")
+            .and_then(|()| self.sink.flush())
+            .map_err(|e| std::io::Error::new(e.kind(), std::format!("cannot write the trace: {e}")))
     }
 
     /// Ends the recording and gives the transport and the sink back.
@@ -176,19 +178,22 @@ impl<T: embedded_io::ErrorType, W> embedded_io::ErrorType for Recorder<T, W> {
     type Error = T::Error;
 }
 
-impl<T: Read, W: std::io::Write> Read for Recorder<T, W> {
+impl<T: Read, W: std::io::Write> Read for Recorder<T, W>
+where
+    T::Error: From<std::io::Error>,
+{
     fn read(&mut self, buf: &mut [u8]) -> Result<usize, Self::Error> {
         match self.inner.read(buf) {
             Ok(n) => {
                 if n > 0 {
                     let body = escape(buf.get(..n).unwrap_or(&[]));
-                    self.record("<", &body);
+                    self.record("<", &body)?;
                 }
                 Ok(n)
             }
             Err(e) => {
                 if embedded_io::Error::kind(&e) == ErrorKind::TimedOut {
-                    self.record("!", "timeout");
+                    self.record("!", "timeout")?;
                 }
                 Err(e)
             }
@@ -196,11 +201,14 @@ impl<T: Read, W: std::io::Write> Read for Recorder<T, W> {
     }
 }
 
-impl<T: Write, W: std::io::Write> Write for Recorder<T, W> {
+impl<T: Write, W: std::io::Write> Write for Recorder<T, W>
+where
+    T::Error: From<std::io::Error>,
+{
     fn write(&mut self, buf: &[u8]) -> Result<usize, Self::Error> {
         let n = self.inner.write(buf)?;
         let body = escape(buf.get(..n).unwrap_or(&[]));
-        self.record(">", &body);
+        self.record(">", &body)?;
         Ok(n)
     }
 
