@@ -1,6 +1,67 @@
 //! The safety envelope: every target is checked before any command leaves the client.
+//!
+//! The envelope's own limits are checked too, against the ranges below, so that no value given
+//! on a command line or in a site file (NaN, ±∞, negative, huge) can open it: an envelope that
+//! is not valid refuses every move. Nothing is clamped.
 
 use core::fmt;
+
+/// Largest reach radius an envelope may have, metres (the largest arms on construction sites
+/// reach about 3–4 m).
+pub const MAX_REACH: f64 = 5.0;
+/// Largest distance of the reach centre from the base-frame origin, per axis, metres.
+pub const MAX_CENTRE_OFFSET: f64 = 10.0;
+/// Largest |min_z|, metres.
+pub const MAX_FLOOR_OFFSET: f64 = 10.0;
+/// Largest speed limit an envelope may have, m/s.
+pub const MAX_SPEED: f64 = 2.0;
+/// Largest acceleration limit an envelope may have, m/s².
+pub const MAX_ACCELERATION: f64 = 15.0;
+
+/// One limit of the envelope.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub enum Limit {
+    /// A coordinate of [`SafetyEnvelope::reach_centre`].
+    ReachCentre,
+    /// [`SafetyEnvelope::reach_radius`].
+    ReachRadius,
+    /// [`SafetyEnvelope::min_z`].
+    MinZ,
+    /// [`SafetyEnvelope::max_speed`].
+    MaxSpeed,
+    /// [`SafetyEnvelope::max_acceleration`].
+    MaxAcceleration,
+}
+
+impl Limit {
+    /// The limit's name as people and files call it.
+    pub const fn name(self) -> &'static str {
+        match self {
+            Limit::ReachCentre => "reach centre",
+            Limit::ReachRadius => "reach",
+            Limit::MinZ => "lowest TCP height",
+            Limit::MaxSpeed => "speed limit",
+            Limit::MaxAcceleration => "acceleration limit",
+        }
+    }
+
+    /// The range the limit must lie in: (low, high], or [low, high] where `low_inclusive`.
+    pub const fn range(self) -> (f64, f64, bool) {
+        match self {
+            Limit::ReachCentre => (-MAX_CENTRE_OFFSET, MAX_CENTRE_OFFSET, true),
+            Limit::ReachRadius => (0.0, MAX_REACH, false),
+            Limit::MinZ => (-MAX_FLOOR_OFFSET, MAX_FLOOR_OFFSET, true),
+            Limit::MaxSpeed => (0.0, MAX_SPEED, false),
+            Limit::MaxAcceleration => (0.0, MAX_ACCELERATION, false),
+        }
+    }
+
+    fn admits(self, value: f64) -> bool {
+        let (low, high, low_inclusive) = self.range();
+        value <= high && (value > low || (low_inclusive && value >= low))
+    }
+}
 
 /// Limits a move must respect, in the controller base frame.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -34,6 +95,20 @@ impl Default for SafetyEnvelope {
 #[derive(Debug, Clone, Copy, PartialEq)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub enum EnvelopeError {
+    /// A limit of the envelope itself is NaN, infinite or outside its documented range.
+    InvalidLimit {
+        /// Which.
+        limit: Limit,
+        /// Its value.
+        value: f64,
+    },
+    /// The floor is above the top of the reach sphere: no target could pass.
+    Empty {
+        /// The lowest height, metres.
+        min_z: f64,
+        /// The top of the reach sphere, metres.
+        top: f64,
+    },
     /// A coordinate, speed or acceleration is NaN or infinite.
     NotFinite,
     /// The target is farther from the reach centre than the radius.
@@ -69,6 +144,19 @@ pub enum EnvelopeError {
 impl fmt::Display for EnvelopeError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
+            EnvelopeError::InvalidLimit { limit, value } => {
+                let (low, high, inclusive) = limit.range();
+                let open = if inclusive { '[' } else { '(' };
+                write!(
+                    f,
+                    "the envelope's {} {value} is not in {open}{low}, {high}]",
+                    limit.name()
+                )
+            }
+            EnvelopeError::Empty { min_z, top } => write!(
+                f,
+                "the envelope is empty: the lowest height {min_z:.3} m is above the top of the reach, {top:.3} m"
+            ),
             EnvelopeError::NotFinite => write!(f, "target or motion is NaN or infinite"),
             EnvelopeError::OutOfReach { distance, limit } => {
                 write!(
@@ -95,13 +183,41 @@ impl fmt::Display for EnvelopeError {
 impl core::error::Error for EnvelopeError {}
 
 impl SafetyEnvelope {
-    /// Checks a linear move to `target` (m) at `speed` and `acceleration`.
+    /// Checks the envelope's own limits against their documented ranges ([`Limit::range`]).
+    pub fn validate(&self) -> Result<(), EnvelopeError> {
+        let limits = [
+            (Limit::ReachCentre, self.reach_centre[0]),
+            (Limit::ReachCentre, self.reach_centre[1]),
+            (Limit::ReachCentre, self.reach_centre[2]),
+            (Limit::ReachRadius, self.reach_radius),
+            (Limit::MinZ, self.min_z),
+            (Limit::MaxSpeed, self.max_speed),
+            (Limit::MaxAcceleration, self.max_acceleration),
+        ];
+        for (limit, value) in limits {
+            if !limit.admits(value) {
+                return Err(EnvelopeError::InvalidLimit { limit, value });
+            }
+        }
+        let top = self.reach_centre[2] + self.reach_radius;
+        if self.min_z > top {
+            return Err(EnvelopeError::Empty {
+                min_z: self.min_z,
+                top,
+            });
+        }
+        Ok(())
+    }
+
+    /// Checks a linear move to `target` (m) at `speed` and `acceleration`; an envelope that is
+    /// not [valid](Self::validate) refuses every move.
     pub fn check(
         &self,
         target: [f64; 3],
         speed: f64,
         acceleration: f64,
     ) -> Result<(), EnvelopeError> {
+        self.validate()?;
         if !target
             .iter()
             .chain([speed, acceleration].iter())

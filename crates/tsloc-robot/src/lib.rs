@@ -27,4 +27,6 @@ pub mod controller;
 pub mod envelope;
 pub mod primary;
 pub mod rtde;
+#[cfg(feature = "std")]
+pub mod stop;
 pub mod ur;

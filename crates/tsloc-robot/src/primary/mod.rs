@@ -13,7 +13,7 @@ pub use message::{
     write_robot_message,
 };
 pub use state::{
-    CartesianInfo, ConfigurationData, Joint, KinematicsInfo, PrimaryError, ROBOT_STATE,
+    CartesianInfo, ConfigurationData, Joint, KinematicsInfo, MAX_PACKET, PrimaryError, ROBOT_STATE,
     RobotModeData, RobotState, decode_robot_state, model_name, packet_header, write_robot_state,
 };
 

@@ -24,6 +24,12 @@ pub enum PrimaryError {
         /// Byte offset of the size field.
         offset: usize,
     },
+    /// A packet announces more than [`MAX_PACKET`] bytes: no controller sends that, and
+    /// nothing is allocated for it.
+    TooLarge {
+        /// The announced size.
+        size: usize,
+    },
     /// A known sub-package is shorter than its layout.
     ShortSubPackage {
         /// Its subtype.
@@ -40,6 +46,10 @@ impl fmt::Display for PrimaryError {
                 write!(f, "incomplete packet: {needed} bytes needed")
             }
             PrimaryError::BadSize { offset } => write!(f, "bad size field at byte {offset}"),
+            PrimaryError::TooLarge { size } => write!(
+                f,
+                "a packet of {size} bytes announced, more than the {MAX_PACKET} a controller sends"
+            ),
             PrimaryError::ShortSubPackage { subtype, offset } => {
                 write!(
                     f,
@@ -227,9 +237,17 @@ fn size_at(buf: &[u8], offset: usize) -> Result<usize, PrimaryError> {
         .ok_or(PrimaryError::BadSize { offset })
 }
 
-/// Reads a packet header: its total size and type.
+/// Largest primary-interface packet accepted, bytes. ROBOT_STATE is about 1.1–1.5 kB (the
+/// recorded URSim 5.8 packet: see fixtures/), and ur_modern_driver reads every packet into a
+/// 4 kB buffer; global-variable and text messages are longer, so 16× that leaves room.
+pub const MAX_PACKET: usize = 64 * 1024;
+
+/// Reads a packet header: its total size (at most [`MAX_PACKET`]) and type.
 pub fn packet_header(buf: &[u8]) -> Result<(usize, u8), PrimaryError> {
     let size = size_at(buf, 0)?;
+    if size > MAX_PACKET {
+        return Err(PrimaryError::TooLarge { size });
+    }
     let kind = *buf.get(4).ok_or(PrimaryError::Incomplete { needed: 5 })?;
     Ok((size, kind))
 }

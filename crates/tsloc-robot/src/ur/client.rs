@@ -27,6 +27,7 @@ use crate::primary::{
     decode_robot_state, model_name, split_packet,
 };
 use crate::rtde::{self, FrameError, Reply, decode_reply};
+use crate::stop::StopRequest;
 use crate::ur::prepare::{PrepareError, prepare_move};
 use crate::ur::recipe::{
     INPUT_NAMES, OUTPUT_NAMES, OUTPUT_TYPES, ROBOT_MODE_RUNNING, SafetyState, UrSample,
@@ -35,6 +36,9 @@ use crate::ur::recipe::{
 use crate::ur::tracker::{
     MoveError, MoveEvent, MoveTracker, PhaseTimeouts, Progress, expected_duration_ms,
 };
+
+/// How long an interrupted move waits for the arm to come to rest after `stopl`.
+pub const STOP_SETTLE_TIMEOUT: Duration = Duration::from_secs(2);
 
 /// Items the inbox keeps before it drops the oldest.
 pub const INBOX_CAPACITY: usize = 4096;
@@ -76,6 +80,9 @@ pub struct UrConfig {
     pub phases: PhaseTimeouts,
     /// Checked before any move is sent.
     pub envelope: SafetyEnvelope,
+    /// When raised, a running move is stopped (`stopl`) and ends in [`UrError::Interrupted`],
+    /// and no further move is sent.
+    pub stop: Option<StopRequest>,
 }
 
 impl UrConfig {
@@ -89,6 +96,7 @@ impl UrConfig {
             handshake_timeout: Duration::from_secs(2),
             phases: PhaseTimeouts::default(),
             envelope: SafetyEnvelope::default(),
+            stop: None,
         }
     }
 }
@@ -134,6 +142,13 @@ pub enum UrError {
     Refused(PrepareError),
     /// The move failed.
     Move(MoveError),
+    /// A stop was requested: the move was stopped (or never sent).
+    Interrupted {
+        /// The phase the move was in.
+        phase: Phase,
+        /// Whether the arm was seen at rest (TCP speed below 1 mm/s) after the stop.
+        at_rest: bool,
+    },
 }
 
 impl fmt::Display for UrError {
@@ -165,6 +180,15 @@ impl fmt::Display for UrError {
             ),
             UrError::Refused(e) => write!(f, "move refused, nothing sent: {e}"),
             UrError::Move(e) => write!(f, "move failed: {e}"),
+            UrError::Interrupted { phase, at_rest } => write!(
+                f,
+                "interrupted during {phase}: the arm was stopped{}",
+                if *at_rest {
+                    " and is at rest"
+                } else {
+                    ", but was not seen at rest"
+                }
+            ),
         }
     }
 }
@@ -572,6 +596,35 @@ impl UrClient {
             })
     }
 
+    fn stop_requested(&self) -> bool {
+        self.config
+            .stop
+            .as_ref()
+            .is_some_and(StopRequest::is_raised)
+    }
+
+    /// Waits up to `timeout` for a sample with the TCP at rest (below 1 mm/s).
+    fn wait_at_rest(&self, timeout: Duration) -> bool {
+        let deadline = Instant::now() + timeout;
+        let mut inbox = lock(&self.shared);
+        loop {
+            let still = inbox.latest.is_some_and(|(_, s)| {
+                let v = &s.actual_tcp_speed;
+                (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt() < 1e-3
+            });
+            let now = Instant::now();
+            if still || now >= deadline || inbox.rtde_lost.is_some() {
+                return still;
+            }
+            inbox = self
+                .shared
+                .1
+                .wait_timeout(inbox, deadline - now)
+                .unwrap_or_else(|p| p.into_inner())
+                .0;
+        }
+    }
+
     fn run_move(&mut self, tracker: &mut MoveTracker) -> Result<MoveReport, UrError> {
         let mut inbox = lock(&self.shared);
         loop {
@@ -596,6 +649,12 @@ impl UrClient {
             }
             if let Some(e) = self.lost(&inbox, tracker.phase()) {
                 return Err(e);
+            }
+            if self.stop_requested() {
+                return Err(UrError::Interrupted {
+                    phase: tracker.phase(),
+                    at_rest: false,
+                });
             }
             let now = self.now_ms();
             tracker.poll(now).map_err(UrError::Move)?;
@@ -790,6 +849,12 @@ impl RobotController for UrClient {
     fn move_linear(&mut self, target: &Pose, motion: &Motion) -> Result<MoveReport, UrError> {
         let prepared = prepare_move(&self.config.envelope, self.seq, target, motion)
             .map_err(UrError::Refused)?;
+        if self.stop_requested() {
+            return Err(UrError::Interrupted {
+                phase: Phase::Started,
+                at_rest: true,
+            });
+        }
         let current = self.fresh_sample()?;
         let status = status_of(&current);
         if current.robot_mode != ROBOT_MODE_RUNNING {
@@ -821,10 +886,16 @@ impl RobotController for UrClient {
         self.seq = self.seq.wrapping_add(1);
         self.send_script(&prepared.script, Phase::Started)?;
         let mut result = self.run_move(&mut tracker);
-        if let Ok(report) = &mut result {
-            report.reached.host_time_ms = Some(wall_ms());
-        } else if !matches!(result, Err(UrError::ConnectionLost { .. })) {
-            let _ = self.stop();
+        match &mut result {
+            Ok(report) => report.reached.host_time_ms = Some(wall_ms()),
+            Err(UrError::ConnectionLost { .. }) => {}
+            Err(UrError::Interrupted { at_rest, .. }) => {
+                let _ = self.stop();
+                *at_rest = self.wait_at_rest(STOP_SETTLE_TIMEOUT);
+            }
+            Err(_) => {
+                let _ = self.stop();
+            }
         }
         result
     }
