@@ -180,10 +180,33 @@ pub enum ProtocolError<E> {
     },
 }
 
-impl<E: core::fmt::Debug> core::fmt::Display for ProtocolError<E> {
+/// A transport error in words, from its kind (the transport's own error type may have no
+/// readable text, and its `Debug` form is not for people).
+pub fn transport_error_text(kind: ErrorKind) -> &'static str {
+    match kind {
+        ErrorKind::NotFound => "the device was not found",
+        ErrorKind::PermissionDenied => "permission denied",
+        ErrorKind::ConnectionRefused => "the connection was refused",
+        ErrorKind::ConnectionReset => "the connection was reset by the device",
+        ErrorKind::ConnectionAborted => "the connection was aborted",
+        ErrorKind::NotConnected => "not connected",
+        ErrorKind::BrokenPipe => "the line is broken (the device or the other end went away)",
+        ErrorKind::TimedOut => "timed out",
+        ErrorKind::Interrupted => "interrupted",
+        ErrorKind::OutOfMemory => "out of memory",
+        ErrorKind::InvalidInput | ErrorKind::InvalidData => "invalid data on the line",
+        ErrorKind::WriteZero => "the device accepted no more bytes",
+        ErrorKind::Unsupported => "the transport does not support this",
+        _ => "an I/O error of the transport",
+    }
+}
+
+impl<E: embedded_io::Error> core::fmt::Display for ProtocolError<E> {
     fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
         match self {
-            ProtocolError::Link(LinkError::Io(e)) => write!(f, "transport error: {e:?}"),
+            ProtocolError::Link(LinkError::Io(e)) => {
+                write!(f, "transport error: {}", transport_error_text(e.kind()))
+            }
             ProtocolError::Link(LinkError::Timeout) => write!(f, "no reply within the timeout"),
             ProtocolError::Link(LinkError::Closed) => write!(f, "transport closed"),
             ProtocolError::Link(LinkError::LineTooLong) => {
@@ -207,7 +230,7 @@ impl<E: core::fmt::Debug> core::fmt::Display for ProtocolError<E> {
     }
 }
 
-impl<E: core::fmt::Debug> core::error::Error for ProtocolError<E> {}
+impl<E: embedded_io::Error> core::error::Error for ProtocolError<E> {}
 
 impl<E> From<LinkError<E>> for ProtocolError<E> {
     fn from(e: LinkError<E>) -> Self {

@@ -1,5 +1,7 @@
 //! RTDE requests (client → controller) and replies (controller → client), protocol version 2.
 
+use core::fmt;
+
 use crate::rtde::frame::{FrameError, MessageType, split_frame, write_frame};
 
 /// Longest comma-separated name list RTDE accepts, bytes.
@@ -126,6 +128,42 @@ pub enum Reply<'a> {
         /// The values, big-endian, in recipe order.
         values: &'a [u8],
     },
+}
+
+impl fmt::Display for Reply<'_> {
+    /// The reply in words, for messages about an unexpected one.
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Reply::ProtocolVersion { accepted } => write!(
+                f,
+                "a protocol version reply ({})",
+                if *accepted { "accepted" } else { "refused" }
+            ),
+            Reply::UrControlVersion {
+                major,
+                minor,
+                bugfix,
+                build,
+            } => write!(f, "URControl version {major}.{minor}.{bugfix}.{build}"),
+            Reply::Setup {
+                outputs, recipe_id, ..
+            } => write!(
+                f,
+                "an {} setup reply (recipe {recipe_id})",
+                if *outputs { "output" } else { "input" }
+            ),
+            Reply::Control { start, accepted } => write!(
+                f,
+                "a {} reply ({})",
+                if *start { "start" } else { "pause" },
+                if *accepted { "accepted" } else { "refused" }
+            ),
+            Reply::Text { message, level, .. } => {
+                write!(f, "a text message (level {level}): \"{message}\"")
+            }
+            Reply::Data { recipe_id, .. } => write!(f, "a data package (recipe {recipe_id})"),
+        }
+    }
 }
 
 fn bad(offset: usize) -> FrameError {

@@ -423,7 +423,7 @@ impl UrClient {
                     "the controller refused RTDE protocol version 2".into(),
                 ));
             }
-            other => return Err(protocol(format!("expected a version reply, got {other:?}"))),
+            other => return Err(protocol(format!("expected a version reply, got {other}"))),
         }
         let frame = exchange(
             &mut writer,
@@ -440,7 +440,7 @@ impl UrClient {
             } => [major, minor, bugfix, build],
             other => {
                 return Err(protocol(format!(
-                    "expected a URControl version, got {other:?}"
+                    "expected a URControl version, got {other}"
                 )));
             }
         };
@@ -464,7 +464,7 @@ impl UrClient {
                 }
                 recipe_id
             }
-            other => return Err(protocol(format!("expected an output setup, got {other:?}"))),
+            other => return Err(protocol(format!("expected an output setup, got {other}"))),
         };
         let frame = exchange(&mut writer, &mut reader, &mut req, |b| {
             rtde::setup_inputs(INPUT_NAMES, b)
@@ -483,7 +483,7 @@ impl UrClient {
                     return Err(protocol(format!("input recipe refused (types {types})")));
                 }
             }
-            other => return Err(protocol(format!("expected an input setup, got {other:?}"))),
+            other => return Err(protocol(format!("expected an input setup, got {other}"))),
         }
         let frame = exchange(&mut writer, &mut reader, &mut req, rtde::start)?;
         match decode_reply(&frame).map_err(protocol)?.0 {
@@ -491,7 +491,7 @@ impl UrClient {
                 start: true,
                 accepted: true,
             } => {}
-            other => return Err(protocol(format!("start not accepted: {other:?}"))),
+            other => return Err(protocol(format!("start not accepted: {other}"))),
         }
         let epoch = Instant::now();
         let shared: Shared = Arc::default();

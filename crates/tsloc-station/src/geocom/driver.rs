@@ -85,11 +85,15 @@ pub enum DriverError<E> {
     },
 }
 
-impl<E: core::fmt::Debug> core::fmt::Display for DriverError<E> {
+impl<E: embedded_io::Error> core::fmt::Display for DriverError<E> {
     fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
         let name = |code: u16| lookup(code).map_or("unknown code", |c| c.name);
         match self {
-            DriverError::Io(e) => write!(f, "transport error: {e:?}"),
+            DriverError::Io(e) => write!(
+                f,
+                "transport error: {}",
+                crate::link::transport_error_text(e.kind())
+            ),
             DriverError::Timeout { rpc } => write!(f, "no reply to RPC {rpc} within the timeout"),
             DriverError::Closed => write!(f, "transport closed"),
             DriverError::Encode(e) => write!(f, "{e}"),
@@ -110,7 +114,7 @@ impl<E: core::fmt::Debug> core::fmt::Display for DriverError<E> {
     }
 }
 
-impl<E: core::fmt::Debug> core::error::Error for DriverError<E> {}
+impl<E: embedded_io::Error> core::error::Error for DriverError<E> {}
 
 impl<E> DriverError<E> {
     fn from_link(e: LinkError<E>, rpc: u16) -> Self {

@@ -27,20 +27,30 @@ pub enum GsiErrorKind {
     LineTooLong,
     /// The input has bytes but no block at all.
     NoBlocks,
+    /// A word was read but its value cannot be decoded (an unknown unit code, data that is
+    /// not a number).
+    UndecodableWord {
+        /// Its word index.
+        wi: u16,
+    },
 }
 
 impl core::fmt::Display for GsiError {
     fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
-        let what = match self.kind {
+        write!(f, "line {}, column {}: ", self.line, self.column)?;
+        match self.kind {
             GsiErrorKind::Word(WordError::Length) => {
-                "word is neither 15 (GSI-8) nor 23 (GSI-16) characters"
+                write!(f, "word is neither 15 (GSI-8) nor 23 (GSI-16) characters")
             }
-            GsiErrorKind::Word(WordError::WordIndex) => "bad word index",
-            GsiErrorKind::Word(WordError::Sign) => "sign is not + or -",
-            GsiErrorKind::LineTooLong => "line too long",
-            GsiErrorKind::NoBlocks => "no GSI block in a non-empty input",
-        };
-        write!(f, "line {}, column {}: {what}", self.line, self.column)
+            GsiErrorKind::Word(WordError::WordIndex) => write!(f, "bad word index"),
+            GsiErrorKind::Word(WordError::Sign) => write!(f, "sign is not + or -"),
+            GsiErrorKind::LineTooLong => write!(f, "line too long"),
+            GsiErrorKind::NoBlocks => write!(f, "no GSI block in a non-empty input"),
+            GsiErrorKind::UndecodableWord { wi } => write!(
+                f,
+                "the value of word WI {wi} cannot be decoded (unknown unit or not a number)"
+            ),
+        }
     }
 }
 
@@ -109,11 +119,16 @@ impl<'a> Block<'a> {
         })
     }
 
-    /// The block's words, in order.
-    pub fn words(&self) -> impl Iterator<Item = Word<'a>> + 'a {
+    /// The block's words, in order, with the 0-based byte column each starts at.
+    pub fn words_with_columns(&self) -> impl Iterator<Item = (usize, Word<'a>)> + 'a {
         let wide = self.wide;
         self.raw_words()
-            .filter_map(move |(_, w)| parse_word(w, wide).ok())
+            .filter_map(move |(column, w)| parse_word(w, wide).ok().map(|w| (column, w)))
+    }
+
+    /// The block's words, in order.
+    pub fn words(&self) -> impl Iterator<Item = Word<'a>> + 'a {
+        self.words_with_columns().map(|(_, w)| w)
     }
 }
 
