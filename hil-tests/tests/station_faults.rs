@@ -257,7 +257,10 @@ fn a_command_deadline_bounds_trickling_noise_and_stale_replies() {
             let started = Instant::now();
             let err = ts.read_double_precision().unwrap_err();
             let took = started.elapsed();
-            eprintln!("{kind} over {}: {err} after {took:?}", if tcp { "TCP" } else { "pty" });
+            eprintln!(
+                "{kind} over {}: {err} after {took:?}",
+                if tcp { "TCP" } else { "pty" }
+            );
             assert!(
                 matches!(err, DriverError::Timeout { .. }),
                 "{kind}/{tcp}: {err}"

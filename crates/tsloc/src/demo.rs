@@ -9,6 +9,7 @@ use std::time::{Duration, Instant};
 use serde::Serialize;
 use tsloc_robot::controller::{Motion, RobotController, Settle};
 use tsloc_robot::envelope::SafetyEnvelope;
+use tsloc_robot::stop::StopRequest;
 use tsloc_robot::ur::client::{UrClient, UrConfig, UrEndpoint};
 use tsloc_sim::site::{ExperimentSite, LiveScene, SiteParams};
 use tsloc_sim::station::pty::serve_lines;
@@ -24,8 +25,8 @@ use tsloc_station::geocom::{Framing, GeoCom, Timeouts};
 use tsloc_station::host::{HostPort, SerialSettings};
 
 use crate::procedures::{
-    LocalizeSettings, MeasureSettings, ProcedureError, Record, chain_step, free_station, localize,
-    robot_in_site,
+    LocalizeSettings, MeasureSettings, ProcedureError, Record, Sink, StoppableSink, chain_step,
+    free_station, localize, robot_in_site,
 };
 use crate::session::{RobotSection, SessionConfig, StationSection, TaskSection, WorkspaceSection};
 
@@ -42,6 +43,8 @@ pub struct DemoSettings {
     pub station_time_scale: f64,
     /// Report every move and measurement through `progress`.
     pub verbose: bool,
+    /// Raised (by a signal), the demo stops the arm and ends before its next device command.
+    pub stop: Option<StopRequest>,
 }
 
 impl Default for DemoSettings {
@@ -52,6 +55,7 @@ impl Default for DemoSettings {
             robot_time_scale: 200.0,
             station_time_scale: 0.005,
             verbose: false,
+            stop: None,
         }
     }
 }
@@ -236,6 +240,7 @@ pub fn start(site: &Arc<ExperimentSite>, s: &DemoSettings) -> Result<Devices, De
         primary_port: ur.primary_port(),
     });
     config.frequency = 500.0;
+    config.stop = s.stop.clone();
     config.envelope = SafetyEnvelope {
         reach_centre: [0.0, 0.0, WORKSPACE.h],
         reach_radius: WORKSPACE.r + 0.01,
@@ -322,7 +327,7 @@ pub fn run_demo(
     let mut moves = 0usize;
     let mut measurements = 0usize;
     let verbose = settings.verbose;
-    let mut sink = |r: Record| {
+    let keep = |r: Record| {
         match &r {
             Record::Moved { .. } => moves += 1,
             Record::Observed(_) | Record::Control { .. } => measurements += 1,
@@ -336,13 +341,17 @@ pub fn run_demo(
             );
         }
     };
+    let mut sink = StoppableSink {
+        keep,
+        stop: settings.stop.clone(),
+    };
 
     // One registration per method at the robot's current stop from the current setup.
     let register_all = |dev: &mut Devices,
                         stop: usize,
                         setup: usize,
                         reuse: &[Vec<Vector3<f64>>],
-                        sink: &mut dyn FnMut(Record)|
+                        sink: &mut dyn Sink|
      -> Result<Vec<Registered>, DemoError> {
         *dev.stop.lock().unwrap_or_else(|e| e.into_inner()) = stop;
         let guess_station = site.station_guesses[setup].station_to_site();
@@ -560,6 +569,7 @@ pub fn session_config(site: &ExperimentSite) -> SessionConfig {
                 z_min: WORKSPACE.z_min,
             },
             max_speed: 1.5,
+            max_acceleration: 3.0,
         },
         task: TaskSection {
             targets: vec![[1.5, 0.0, 1.0], [1.5, 8.0, 1.0]],

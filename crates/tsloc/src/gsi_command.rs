@@ -3,7 +3,7 @@
 use std::fmt::Write as _;
 
 use serde_json::{Value as Json, json};
-use tsloc_station::gsi::{Block, GsiError, Value, Word, blocks};
+use tsloc_station::gsi::{Block, GsiError, GsiErrorKind, Value, Word, blocks};
 
 /// The JSON of one word: index, raw text, value in SI units (or text), unit.
 pub fn word_json(w: &Word<'_>) -> Json {
@@ -74,11 +74,31 @@ pub fn block_text(result: &Result<Block<'_>, GsiError>) -> String {
     s
 }
 
-/// Decodes a whole file; returns the rendered output and the number of errors.
+/// The first word of a block whose value cannot be decoded, as an error with its place.
+fn undecodable(block: &Block<'_>) -> Option<GsiError> {
+    block
+        .words_with_columns()
+        .find(|(_, w)| w.value().is_none())
+        .map(|(column, w)| GsiError {
+            line: block.line,
+            column,
+            kind: GsiErrorKind::UndecodableWord { wi: w.wi },
+        })
+}
+
+/// Decodes a whole file; returns the rendered output and the number of errors. A block with
+/// a word whose value cannot be decoded is an error naming the word's line and column.
 pub fn decode(data: &[u8], json: bool) -> (String, usize) {
     let mut out = String::new();
     let mut errors = 0;
     for result in blocks(data) {
+        let result = match result {
+            Ok(b) => match undecodable(&b) {
+                Some(e) => Err(e),
+                None => Ok(b),
+            },
+            Err(e) => Err(e),
+        };
         errors += usize::from(result.is_err());
         if json {
             out += &block_json(&result).to_string();

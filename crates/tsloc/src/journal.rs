@@ -1,9 +1,13 @@
-//! The session journal: JSON Lines, one record per line, each flushed and fsynced before the
-//! procedure goes on, so a crash or a pulled cable loses nothing already measured; and reading
-//! it back to resume.
+//! The session journal: JSON Lines, one record per line, each written, flushed and fsynced
+//! before the procedure goes on, so a crash or a pulled cable loses nothing already measured;
+//! and reading it back to resume.
+//!
+//! Every record carries `seq`, 1, 2, 3, … in file order, so a duplicated, lost or reordered
+//! line is found on reading. A process that died while writing leaves a torn last line (no
+//! line end): [`repair`] cuts it off before anything is appended, and says so.
 
 use std::fs::{File, OpenOptions};
-use std::io::{BufRead, BufReader, Write};
+use std::io::{Read, Seek, SeekFrom, Write};
 use std::path::{Path, PathBuf};
 
 use serde::Serialize;
@@ -11,26 +15,55 @@ use serde_json::Value;
 
 use crate::procedures::Measured;
 
+/// Largest journal read back, bytes (a session writes a few hundred records of < 1 kB).
+pub const MAX_JOURNAL_BYTES: u64 = 64 * 1024 * 1024;
+
+/// Where journal lines go: written, then made durable.
+pub trait DurableWrite: Write + Send {
+    /// Makes everything written so far durable (fsync for a file).
+    fn sync(&mut self) -> std::io::Result<()>;
+}
+
+impl DurableWrite for File {
+    fn sync(&mut self) -> std::io::Result<()> {
+        self.sync_data()
+    }
+}
+
 /// An open journal, appending.
-#[derive(Debug)]
 pub struct Journal {
-    file: File,
+    out: Box<dyn DurableWrite>,
     path: PathBuf,
+    next_seq: u64,
     /// Records written by this process.
     pub written: usize,
+    failed: bool,
+}
+
+impl std::fmt::Debug for Journal {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Journal")
+            .field("path", &self.path)
+            .field("next_seq", &self.next_seq)
+            .field("written", &self.written)
+            .field("failed", &self.failed)
+            .finish()
+    }
 }
 
 /// What went wrong with a journal, and where.
 #[derive(Debug)]
 pub enum JournalError {
-    /// The file could not be opened, written or synced.
+    /// The file could not be opened, read, written or synced.
     Io {
         /// The journal.
         path: PathBuf,
+        /// What was being done.
+        doing: &'static str,
         /// Why.
         source: std::io::Error,
     },
-    /// A line is not a JSON object (1-based line number).
+    /// A line is not a record (1-based line number).
     Malformed {
         /// The journal.
         path: PathBuf,
@@ -39,105 +72,337 @@ pub enum JournalError {
         /// Why.
         reason: String,
     },
+    /// A journal exists where a new session would write one.
+    Exists {
+        /// The journal.
+        path: PathBuf,
+    },
+    /// The journal is larger than [`MAX_JOURNAL_BYTES`].
+    TooLarge {
+        /// The journal.
+        path: PathBuf,
+        /// Its size, bytes.
+        bytes: u64,
+    },
+    /// An earlier write failed: nothing more is written.
+    Failed {
+        /// The journal.
+        path: PathBuf,
+    },
 }
 
 impl std::fmt::Display for JournalError {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match self {
-            JournalError::Io { path, source } => write!(f, "{}: {source}", path.display()),
+            JournalError::Io {
+                path,
+                doing,
+                source,
+            } => write!(f, "{}: cannot {doing}: {source}", path.display()),
             JournalError::Malformed { path, line, reason } => {
                 write!(f, "{}:{line}: {reason}", path.display())
             }
+            JournalError::Exists { path } => write!(
+                f,
+                "{} already holds a session's journal: continue it with --resume {}, or give --overwrite-journal to replace it",
+                path.display(),
+                path.display()
+            ),
+            JournalError::TooLarge { path, bytes } => write!(
+                f,
+                "{}: {bytes} bytes, more than the {MAX_JOURNAL_BYTES} a journal may have",
+                path.display()
+            ),
+            JournalError::Failed { path } => write!(
+                f,
+                "{}: an earlier write failed, nothing more is written",
+                path.display()
+            ),
         }
     }
 }
 
 impl std::error::Error for JournalError {}
 
+fn io_error(path: &Path, doing: &'static str) -> impl FnOnce(std::io::Error) -> JournalError {
+    let path = path.to_path_buf();
+    move |source| JournalError::Io {
+        path,
+        doing,
+        source,
+    }
+}
+
 impl Journal {
-    /// Creates (or, resuming, appends to) the journal at `path`.
-    pub fn open(path: &Path, append: bool) -> Result<Self, JournalError> {
+    /// Creates a new journal at `path`. An existing non-empty file is refused unless
+    /// `overwrite`: a new session never destroys another's measurements silently.
+    pub fn create(path: &Path, overwrite: bool) -> Result<Self, JournalError> {
+        let exists = std::fs::metadata(path)
+            .map(|m| m.len() > 0)
+            .unwrap_or(false);
+        if exists && !overwrite {
+            return Err(JournalError::Exists { path: path.into() });
+        }
         let file = OpenOptions::new()
             .create(true)
             .write(true)
-            .append(append)
-            .truncate(!append)
+            .truncate(true)
             .open(path)
-            .map_err(|source| JournalError::Io {
-                path: path.into(),
-                source,
-            })?;
-        Ok(Self {
-            file,
-            path: path.into(),
-            written: 0,
-        })
+            .map_err(io_error(path, "create the journal"))?;
+        Ok(Self::from_writer(path, Box::new(file), 1))
     }
 
-    /// Appends one record and makes it durable (write, flush, fsync) before returning.
+    /// Opens `path` to append after its records (read with [`read`] and [`repair`]ed first),
+    /// continuing the sequence at `next_seq`.
+    pub fn append_to(path: &Path, next_seq: u64) -> Result<Self, JournalError> {
+        let file = OpenOptions::new()
+            .append(true)
+            .open(path)
+            .map_err(io_error(path, "open the journal to append"))?;
+        Ok(Self::from_writer(path, Box::new(file), next_seq))
+    }
+
+    /// A journal named `path` writing into `out` (a file, or a test's failing writer).
+    pub fn from_writer(path: &Path, out: Box<dyn DurableWrite>, next_seq: u64) -> Self {
+        Self {
+            out,
+            path: path.into(),
+            next_seq,
+            written: 0,
+            failed: false,
+        }
+    }
+
+    /// The journal's path.
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+
+    /// Appends one record (an object; `seq` is added) and makes it durable (write, flush,
+    /// fsync) before returning. After a failure every later append fails too.
     pub fn append(&mut self, record: &impl Serialize) -> Result<(), JournalError> {
-        let io = |source| JournalError::Io {
-            path: self.path.clone(),
-            source,
+        if self.failed {
+            return Err(JournalError::Failed {
+                path: self.path.clone(),
+            });
+        }
+        let mut value = serde_json::to_value(record)
+            .map_err(|e| io_error(&self.path, "encode a record")(std::io::Error::other(e)))?;
+        let Value::Object(fields) = &mut value else {
+            return Err(io_error(&self.path, "encode a record")(
+                std::io::Error::other("a journal record must be an object"),
+            ));
         };
-        let mut line =
-            serde_json::to_vec(record).map_err(|e| io(std::io::Error::other(e.to_string())))?;
+        let mut ordered = serde_json::Map::new();
+        ordered.insert("seq".into(), self.next_seq.into());
+        ordered.append(fields);
+        let mut line = serde_json::to_vec(&Value::Object(ordered))
+            .map_err(|e| io_error(&self.path, "encode a record")(std::io::Error::other(e)))?;
         line.push(b'\n');
-        self.file.write_all(&line).map_err(io)?;
-        self.file.flush().map_err(io)?;
-        self.file.sync_data().map_err(io)?;
+        let result = self
+            .out
+            .write_all(&line)
+            .map_err(io_error(&self.path, "write the journal"))
+            .and_then(|()| {
+                self.out
+                    .flush()
+                    .map_err(io_error(&self.path, "flush the journal"))
+            })
+            .and_then(|()| {
+                self.out
+                    .sync()
+                    .map_err(io_error(&self.path, "fsync the journal"))
+            });
+        if result.is_err() {
+            self.failed = true;
+        }
+        result?;
+        self.next_seq += 1;
         self.written += 1;
         Ok(())
     }
 }
 
-/// Every record of a journal. A torn last line (the process died while writing it) is
-/// skipped; any other bad line is an error naming it.
-pub fn read(path: &Path) -> Result<Vec<Value>, JournalError> {
-    let file = File::open(path).map_err(|source| JournalError::Io {
-        path: path.into(),
-        source,
-    })?;
-    let lines: Vec<String> = BufReader::new(file)
-        .lines()
-        .collect::<Result<_, _>>()
-        .map_err(|source| JournalError::Io {
-            path: path.into(),
-            source,
-        })?;
-    let last = lines.len();
-    let mut records = Vec::new();
-    for (i, line) in lines.iter().enumerate() {
-        if line.trim().is_empty() {
-            continue;
-        }
-        match serde_json::from_str::<Value>(line) {
-            Ok(v) if v.is_object() => records.push(v),
-            Ok(_) => {
-                return Err(JournalError::Malformed {
-                    path: path.into(),
-                    line: i + 1,
-                    reason: "not a JSON object".into(),
-                });
-            }
-            Err(_) if i + 1 == last => {}
-            Err(e) => {
-                return Err(JournalError::Malformed {
-                    path: path.into(),
-                    line: i + 1,
-                    reason: e.to_string(),
-                });
-            }
-        }
-    }
-    Ok(records)
+/// What [`repair`] did to a journal's tail.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum Repair {
+    /// The file ended with a complete line.
+    None,
+    /// A complete last record had no line end: one was written.
+    AddedLineEnd,
+    /// A torn last record was cut off.
+    CutTornRecord {
+        /// Its 1-based line number.
+        line: usize,
+        /// Bytes removed.
+        bytes: usize,
+    },
 }
 
-/// The points a journal says were measured (its `observed` records), in order.
-pub fn measured_points(records: &[Value]) -> Vec<Measured> {
+impl std::fmt::Display for Repair {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Repair::None => write!(f, "the journal ends cleanly"),
+            Repair::AddedLineEnd => write!(f, "added the missing line end of the last record"),
+            Repair::CutTornRecord { line, bytes } => write!(
+                f,
+                "cut off the torn record at line {line} ({bytes} bytes, the process died while writing it)"
+            ),
+        }
+    }
+}
+
+fn read_bounded(path: &Path) -> Result<Vec<u8>, JournalError> {
+    let file = File::open(path).map_err(io_error(path, "open the journal"))?;
+    let bytes = file
+        .metadata()
+        .map_err(io_error(path, "read the journal"))?
+        .len();
+    if bytes > MAX_JOURNAL_BYTES {
+        return Err(JournalError::TooLarge {
+            path: path.into(),
+            bytes,
+        });
+    }
+    let mut data = Vec::new();
+    file.take(MAX_JOURNAL_BYTES + 1)
+        .read_to_end(&mut data)
+        .map_err(io_error(path, "read the journal"))?;
+    Ok(data)
+}
+
+/// Every record of a journal, in order. A torn last line (no line end; the process died while
+/// writing it) is left out; a bad line anywhere else, a sequence number out of order (a
+/// duplicated or lost record) or a line that is not a JSON object is an error naming the line.
+pub fn read(path: &Path) -> Result<Vec<Value>, JournalError> {
+    let data = read_bounded(path)?;
+    parse(path, &data).map(|(records, _)| records)
+}
+
+/// Parses journal bytes: the records, and the byte length of the complete lines (where a torn
+/// tail begins).
+fn parse(path: &Path, data: &[u8]) -> Result<(Vec<Value>, usize), JournalError> {
+    let malformed = |line: usize, reason: String| JournalError::Malformed {
+        path: path.into(),
+        line,
+        reason,
+    };
+    let mut records = Vec::new();
+    let mut start = 0;
+    let mut line_no = 0;
+    let mut expected_seq: Option<u64> = None;
+    while start < data.len() {
+        line_no += 1;
+        let end = data[start..].iter().position(|&b| b == b'\n');
+        let Some(len) = end else {
+            // No line end: the tail the process was writing when it died.
+            return Ok((records, start));
+        };
+        let line = &data[start..start + len];
+        start += len + 1;
+        let text = std::str::from_utf8(line)
+            .map_err(|e| malformed(line_no, format!("not UTF-8 text: {e}")))?;
+        if text.trim().is_empty() {
+            continue;
+        }
+        let value: Value = serde_json::from_str(text)
+            .map_err(|e| malformed(line_no, format!("not a JSON record: {e}")))?;
+        if !value.is_object() {
+            return Err(malformed(line_no, "not a JSON object".into()));
+        }
+        if value.get("record").and_then(Value::as_str).is_none() {
+            return Err(malformed(line_no, "no \"record\" kind".into()));
+        }
+        let want = expected_seq.unwrap_or(1);
+        match value.get("seq").and_then(Value::as_u64) {
+            Some(seq) if seq == want => expected_seq = Some(want + 1),
+            Some(seq) => {
+                let what = if seq < want {
+                    "a duplicated or repeated record"
+                } else {
+                    "records are missing before it"
+                };
+                return Err(malformed(
+                    line_no,
+                    format!("record number {seq} where {want} was expected: {what}"),
+                ));
+            }
+            None => return Err(malformed(line_no, "no record number (\"seq\")".into())),
+        }
+        records.push(value);
+    }
+    Ok((records, start))
+}
+
+/// The sequence number the next record of a journal holding `records` gets.
+pub fn next_seq(records: &[Value]) -> u64 {
+    records
+        .last()
+        .and_then(|r| r.get("seq"))
+        .and_then(Value::as_u64)
+        .map_or(1, |s| s + 1)
+}
+
+/// Reads a journal to resume it and mends a torn tail before anything is appended: a last
+/// record without its line end gets one when it is whole, and is cut off when it is torn.
+pub fn repair(path: &Path) -> Result<(Vec<Value>, Repair), JournalError> {
+    let data = read_bounded(path)?;
+    let (mut records, complete) = parse(path, &data)?;
+    if complete == data.len() {
+        return Ok((records, Repair::None));
+    }
+    let tail = &data[complete..];
+    let line = data[..complete].iter().filter(|&&b| b == b'\n').count() + 1;
+    let whole = std::str::from_utf8(tail)
+        .ok()
+        .and_then(|t| serde_json::from_str::<Value>(t).ok())
+        .filter(|v| v.get("seq").and_then(Value::as_u64) == Some(next_seq(&records)));
+    let mut file = OpenOptions::new()
+        .write(true)
+        .open(path)
+        .map_err(io_error(path, "open the journal to repair it"))?;
+    let repair = if let Some(record) = whole {
+        file.seek(SeekFrom::End(0))
+            .and_then(|_| file.write_all(b"\n"))
+            .map_err(io_error(path, "repair the journal"))?;
+        records.push(record);
+        Repair::AddedLineEnd
+    } else {
+        file.set_len(complete as u64)
+            .map_err(io_error(path, "cut the torn record"))?;
+        Repair::CutTornRecord {
+            line,
+            bytes: tail.len(),
+        }
+    };
+    file.sync_data()
+        .map_err(io_error(path, "fsync the repaired journal"))?;
+    Ok((records, repair))
+}
+
+/// The points a journal says were measured (its `observed` records), in order; a record that
+/// does not decode is an error naming its line.
+pub fn measured_points(path: &Path, records: &[Value]) -> Result<Vec<Measured>, JournalError> {
     records
         .iter()
-        .filter(|r| r.get("record").and_then(Value::as_str) == Some("observed"))
-        .filter_map(|r| serde_json::from_value(r.clone()).ok())
+        .enumerate()
+        .filter(|(_, r)| r.get("record").and_then(Value::as_str) == Some("observed"))
+        .map(|(i, r)| {
+            serde_json::from_value::<Measured>(r.clone()).map_err(|e| JournalError::Malformed {
+                path: path.into(),
+                line: line_of(records, i),
+                reason: format!("observed record: {e}"),
+            })
+        })
         .collect()
+}
+
+/// The 1-based line of the `index`-th record (records are one per line, blank lines aside;
+/// the sequence number is the line in files tsloc writes).
+fn line_of(records: &[Value], index: usize) -> usize {
+    records
+        .get(index)
+        .and_then(|r| r.get("seq"))
+        .and_then(Value::as_u64)
+        .map_or(index + 1, |s| s as usize)
 }

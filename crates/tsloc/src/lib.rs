@@ -11,6 +11,7 @@
 
 pub mod demo;
 pub mod gsi_command;
+pub mod interrupt;
 pub mod journal;
 pub mod plan_command;
 pub mod problem;

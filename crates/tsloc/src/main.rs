@@ -6,9 +6,10 @@ use std::process::ExitCode;
 
 use anyhow::{Context, Result};
 use clap::{Parser, Subcommand};
+use tsloc::interrupt::SignalStop;
 use tsloc::plan_command::{SiteFile, plan_json, plan_text, run_plan};
 use tsloc::problem::instrument_preset;
-use tsloc::solve_command::{outcome_json, run_all};
+use tsloc::solve_command::{outcome_json, solve_stream};
 use tsloc::station_command::{Connection, Protocol};
 use tsloc::study_command::{StudySettings, render_json, render_text, run};
 use tsloc::text::outcome_text;
@@ -95,6 +96,21 @@ enum Command {
         /// The journal to write (default: next to the site file).
         #[arg(long, conflicts_with = "resume")]
         journal: Option<PathBuf>,
+        /// Replace an existing journal (without it, an existing journal is refused).
+        #[arg(long, conflicts_with = "resume")]
+        overwrite_journal: bool,
+        /// The station's port instead of the site file's (e.g. a re-enumerated adapter).
+        #[arg(long)]
+        station_port: Option<String>,
+        /// The robot controller's host instead of the site file's.
+        #[arg(long)]
+        robot_host: Option<String>,
+        /// The controller's RTDE port instead of the site file's.
+        #[arg(long)]
+        rtde_port: Option<u16>,
+        /// The controller's primary-interface port instead of the site file's.
+        #[arg(long)]
+        primary_port: Option<u16>,
         /// Write JSON instead of text.
         #[arg(long)]
         json: bool,
@@ -189,16 +205,26 @@ struct RobotArgs {
     /// Highest TCP speed allowed, m/s.
     #[arg(long, default_value_t = 0.25)]
     max_speed: f64,
+    /// Highest TCP acceleration allowed, m/s².
+    #[arg(long, default_value_t = 1.2)]
+    max_acceleration: f64,
 }
 
 impl RobotArgs {
-    fn envelope(&self) -> tsloc_robot::envelope::SafetyEnvelope {
-        tsloc_robot::envelope::SafetyEnvelope {
+    /// The envelope of the command line, refused (a usage error) when a limit is not finite
+    /// or outside its documented range.
+    fn envelope(&self) -> Result<tsloc_robot::envelope::SafetyEnvelope> {
+        let envelope = tsloc_robot::envelope::SafetyEnvelope {
             reach_radius: self.reach,
             min_z: self.min_z,
             max_speed: self.max_speed,
+            max_acceleration: self.max_acceleration,
             ..Default::default()
-        }
+        };
+        envelope
+            .validate()
+            .map_err(|e| anyhow::anyhow!("--reach/--min-z/--max-speed/--max-acceleration: {e}"))?;
+        Ok(envelope)
     }
 }
 
@@ -297,8 +323,9 @@ impl StationArgs {
             other => anyhow::bail!("unknown parity {other:?} (expected none, even or odd)"),
         };
         anyhow::ensure!(
-            self.timeout.is_finite() && self.timeout > 0.0,
-            "--timeout must be a positive number of seconds"
+            self.timeout.is_finite() && self.timeout > 0.0 && self.timeout <= MAX_TIMEOUT_S,
+            "--timeout {} must be a number of seconds in (0, {MAX_TIMEOUT_S}]",
+            self.timeout
         );
         Ok(Connection {
             port: self.port.clone(),
@@ -315,28 +342,109 @@ impl StationArgs {
     }
 }
 
-fn robot_config(r: &RobotArgs) -> tsloc_robot::ur::client::UrConfig {
-    tsloc::robot_command::ur_config(&r.ur, r.rtde_port, r.primary_port, r.envelope())
+/// Longest `--timeout`, seconds (an hour; a command's deadline, not a session's).
+const MAX_TIMEOUT_S: f64 = 3600.0;
+
+fn robot_config(
+    r: &RobotArgs,
+    stop: Option<&SignalStop>,
+) -> Result<tsloc_robot::ur::client::UrConfig> {
+    let mut config =
+        tsloc::robot_command::ur_config(&r.ur, r.rtde_port, r.primary_port, r.envelope()?);
+    config.stop = stop.map(SignalStop::request);
+    Ok(config)
 }
 
+/// Largest input file read whole (GSI files, traces, site files, a single solve problem),
+/// bytes; larger inputs are refused before more is read. `tsloc solve` streams JSON Lines of
+/// any length, each line at most [`tsloc::solve_command::MAX_PROBLEM_BYTES`].
+const MAX_INPUT_BYTES: u64 = 32 * 1024 * 1024;
+
+/// Reads `file` (stdin when absent or "-"), at most [`MAX_INPUT_BYTES`].
 fn read_input(file: Option<&PathBuf>) -> Result<Vec<u8>> {
+    let (name, reader): (String, Box<dyn Read>) = match file {
+        Some(path) if path.as_os_str() != "-" => (
+            path.display().to_string(),
+            Box::new(
+                std::fs::File::open(path)
+                    .with_context(|| format!("cannot read {}", path.display()))?,
+            ),
+        ),
+        _ => ("stdin".into(), Box::new(std::io::stdin().lock())),
+    };
     let mut bytes = Vec::new();
-    match file {
-        Some(path) if path.as_os_str() != "-" => {
-            bytes =
-                std::fs::read(path).with_context(|| format!("cannot read {}", path.display()))?;
-        }
-        _ => {
-            std::io::stdin()
-                .read_to_end(&mut bytes)
-                .context("cannot read stdin")?;
-        }
+    reader
+        .take(MAX_INPUT_BYTES + 1)
+        .read_to_end(&mut bytes)
+        .with_context(|| format!("cannot read {name}"))?;
+    if bytes.len() as u64 > MAX_INPUT_BYTES {
+        return Err(fail(
+            exit::CONTENT,
+            anyhow::anyhow!("{name}: larger than the {MAX_INPUT_BYTES} bytes an input may have"),
+        ));
     }
     Ok(bytes)
 }
 
+/// Reads a UTF-8 text file, at most [`MAX_INPUT_BYTES`].
+fn read_text(path: &PathBuf) -> Result<String> {
+    String::from_utf8(read_input(Some(path))?).map_err(|e| {
+        fail(
+            exit::CONTENT,
+            anyhow::anyhow!(
+                "{}: not UTF-8 text (byte {} is not)",
+                path.display(),
+                e.utf8_error().valid_up_to()
+            ),
+        )
+    })
+}
+
+/// Exit codes, the same for every command (the README has the table).
+mod exit {
+    /// Bad content in an input, or a result refused (a failed problem, an envelope refusal).
+    pub(crate) const CONTENT: u8 = 1;
+    /// A usage error, or a file or device that could not be read, written or reached.
+    pub(crate) const USAGE_OR_IO: u8 = 2;
+    /// The localisation's quality gate failed.
+    pub(crate) const GATE: u8 = 3;
+}
+
+/// Whether the command line asks for JSON output (then errors are JSON objects too).
+fn json_requested(cli: &Cli) -> bool {
+    match &cli.command {
+        Command::Demo { .. } => false,
+        Command::Solve { text, .. } => !text,
+        Command::Plan { json, .. }
+        | Command::Gsi { json, .. }
+        | Command::Localize { json, .. }
+        | Command::Study { json, .. }
+        | Command::Trace {
+            action: TraceAction::Replay { json, .. },
+        } => *json,
+        Command::Station { action } => match action {
+            StationAction::Info(a) | StationAction::Measure(a) => a.json,
+        },
+        Command::Robot { action } => match action {
+            RobotAction::Pose { json, .. } | RobotAction::Move { json, .. } => *json,
+        },
+        Command::Sim { .. } => false,
+    }
+}
+
+/// Prints a failure: a sentence on stderr, and with `--json` a JSON object on stdout.
+fn report_failure(json: bool, code: u8, message: &str) {
+    if json {
+        let j = serde_json::json!({"ok": false, "exit_code": code, "error": message});
+        let _ = writeln!(std::io::stdout().lock(), "{j}");
+    }
+    eprintln!("tsloc: {message}");
+}
+
 fn main() -> ExitCode {
-    match run_cli(Cli::parse()) {
+    let cli = Cli::parse();
+    let json = json_requested(&cli);
+    match run_cli(cli) {
         Ok(code) => code,
         // A reader that stopped early (`| head`) is not an error of ours.
         Err(e)
@@ -346,9 +454,51 @@ fn main() -> ExitCode {
             ExitCode::SUCCESS
         }
         Err(e) => {
-            eprintln!("tsloc: {e:#}");
-            ExitCode::from(2)
+            let (code, e) = match e.downcast::<Failure>() {
+                Ok(f) => (f.code, f.error),
+                Err(e) => (exit::USAGE_OR_IO, e),
+            };
+            report_failure(json, code, &format!("{e:#}"));
+            ExitCode::from(code)
         }
+    }
+}
+
+/// An error with an exit code other than [`exit::USAGE_OR_IO`].
+#[derive(Debug)]
+struct Failure {
+    code: u8,
+    error: anyhow::Error,
+}
+
+impl std::fmt::Display for Failure {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{:#}", self.error)
+    }
+}
+
+impl std::error::Error for Failure {}
+
+/// Fails with `code`.
+fn fail(code: u8, error: impl Into<anyhow::Error>) -> anyhow::Error {
+    anyhow::Error::new(Failure {
+        code,
+        error: error.into(),
+    })
+}
+
+/// Fails with 130 / 143 when a stop signal came, else with `code`.
+fn fail_or_interrupted(
+    stop: &SignalStop,
+    code: u8,
+    error: impl Into<anyhow::Error>,
+) -> anyhow::Error {
+    match stop.exit_code() {
+        Some(signal_code) => fail(
+            signal_code,
+            anyhow::anyhow!("stopped by {}: {:#}", stop.signal_name(), error.into()),
+        ),
+        None => fail(code, error),
     }
 }
 
@@ -365,6 +515,7 @@ fn run_cli(cli: Cli) -> Result<ExitCode> {
                 instrument == "pos150" || instrument == "ts16",
                 "unknown instrument {instrument:?} (expected pos150 or ts16)"
             );
+            let stop = SignalStop::install().context("cannot install the signal handlers")?;
             let settings = tsloc::demo::DemoSettings {
                 site: tsloc_sim::site::SiteParams {
                     seed,
@@ -372,9 +523,11 @@ fn run_cli(cli: Cli) -> Result<ExitCode> {
                 },
                 instrument,
                 verbose,
+                stop: Some(stop.request()),
                 ..Default::default()
             };
-            let report = tsloc::demo::run_demo(&settings, &mut |line| eprintln!("{line}"))?;
+            let report = tsloc::demo::run_demo(&settings, &mut |line| eprintln!("{line}"))
+                .map_err(|e| fail_or_interrupted(&stop, exit::CONTENT, e))?;
             let j = serde_json::to_string_pretty(&report)?;
             std::fs::write(&json, j + "\n")
                 .with_context(|| format!("cannot write {}", json.display()))?;
@@ -393,23 +546,30 @@ fn run_cli(cli: Cli) -> Result<ExitCode> {
             json: _,
             text,
         } => {
-            let input = read_input(file.as_ref())?;
-            let outcomes = run_all(&input);
-            if outcomes.is_empty() {
+            let reader: Box<dyn std::io::BufRead> = match &file {
+                Some(path) if path.as_os_str() != "-" => Box::new(std::io::BufReader::new(
+                    std::fs::File::open(path)
+                        .with_context(|| format!("cannot read {}", path.display()))?,
+                )),
+                _ => Box::new(std::io::stdin().lock()),
+            };
+            let mut out = std::io::stdout().lock();
+            let mut index = 0;
+            let (total, failed) = solve_stream(reader, |outcome| {
+                index += 1;
+                if text {
+                    write!(out, "{}", outcome_text(index, outcome))
+                } else {
+                    writeln!(out, "{}", outcome_json(outcome))
+                }
+            })
+            .context("cannot read the problems or write the results")?;
+            if total == 0 {
                 anyhow::bail!("the input holds no problem");
             }
-            let mut out = std::io::stdout().lock();
-            for (i, outcome) in outcomes.iter().enumerate() {
-                if text {
-                    write!(out, "{}", outcome_text(i + 1, outcome))?;
-                } else {
-                    writeln!(out, "{}", outcome_json(outcome))?;
-                }
-            }
-            let failed = outcomes.iter().filter(|o| o.result.is_err()).count();
             if failed > 0 {
-                eprintln!("tsloc: {failed} of {} problem(s) failed", outcomes.len());
-                return Ok(ExitCode::from(1));
+                eprintln!("tsloc: {failed} of {total} problem(s) failed");
+                return Ok(ExitCode::from(exit::CONTENT));
             }
             Ok(ExitCode::SUCCESS)
         }
@@ -421,15 +581,10 @@ fn run_cli(cli: Cli) -> Result<ExitCode> {
                 Ok(outcome) if json => writeln!(out, "{}", plan_json(&outcome))?,
                 Ok(outcome) => write!(out, "{}", plan_text(&outcome))?,
                 Err(e) => {
-                    if json {
-                        writeln!(
-                            out,
-                            "{}",
-                            serde_json::json!({"ok": false, "kind": e.kind, "error": e.message})
-                        )?;
-                    }
-                    eprintln!("tsloc: {}: {}", site.display(), e.message);
-                    return Ok(ExitCode::from(1));
+                    return Err(fail(
+                        exit::CONTENT,
+                        anyhow::anyhow!("{}: {} ({})", site.display(), e.message, e.kind),
+                    ));
                 }
             }
             Ok(ExitCode::SUCCESS)
@@ -439,11 +594,10 @@ fn run_cli(cli: Cli) -> Result<ExitCode> {
             let (rendered, errors) = tsloc::gsi_command::decode(&data, json);
             write!(std::io::stdout().lock(), "{rendered}")?;
             if errors > 0 {
-                eprintln!(
-                    "tsloc: {}: {errors} block(s) could not be decoded",
-                    file.display()
-                );
-                return Ok(ExitCode::from(1));
+                return Err(fail(
+                    exit::CONTENT,
+                    anyhow::anyhow!("{}: {errors} block(s) could not be decoded", file.display()),
+                ));
             }
             Ok(ExitCode::SUCCESS)
         }
@@ -479,8 +633,7 @@ fn run_cli(cli: Cli) -> Result<ExitCode> {
             match result {
                 Ok(text) => write!(out, "{text}")?,
                 Err(e) => {
-                    eprintln!("tsloc: {}: {e}", c.port);
-                    return Ok(ExitCode::from(1));
+                    return Err(fail(exit::CONTENT, anyhow::anyhow!("{}: {e}", c.port)));
                 }
             }
             Ok(ExitCode::SUCCESS)
@@ -488,11 +641,9 @@ fn run_cli(cli: Cli) -> Result<ExitCode> {
         Command::Trace {
             action: TraceAction::Replay { file, json },
         } => {
-            let bytes = read_input(Some(&file))?;
-            let text = String::from_utf8(bytes)
-                .with_context(|| format!("{}: not UTF-8 text", file.display()))?;
+            let text = read_text(&file)?;
             let records = tsloc_station::host::parse_trace(&text)
-                .map_err(|e| anyhow::anyhow!("{}: {e}", file.display()))?;
+                .map_err(|e| fail(exit::CONTENT, anyhow::anyhow!("{}: {e}", file.display())))?;
             write!(
                 std::io::stdout().lock(),
                 "{}",
@@ -504,42 +655,86 @@ fn run_cli(cli: Cli) -> Result<ExitCode> {
             config,
             resume,
             journal,
+            overwrite_journal,
+            station_port,
+            robot_host,
+            rtde_port,
+            primary_port,
             json,
         } => {
-            use tsloc::session::{SessionConfig, default_journal, open_devices, run_session};
-            let (site, journal_path, resuming) = match (&config, &resume) {
+            use tsloc::session::{
+                JournalMode, SessionConfig, SessionControl, default_journal, open_devices,
+                open_journal, run_with_journal,
+            };
+            let (mut site, journal_path, mode) = match (&config, &resume) {
                 (Some(path), _) => {
-                    let text = std::fs::read_to_string(path)
-                        .with_context(|| format!("cannot read {}", path.display()))?;
+                    let text = read_text(path)?;
                     let site = SessionConfig::from_toml(&text)
                         .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
                     (
                         site,
                         journal.unwrap_or_else(|| default_journal(path)),
-                        false,
+                        JournalMode::New {
+                            overwrite: overwrite_journal,
+                        },
                     )
                 }
                 (None, Some(path)) => {
                     let records = tsloc::journal::read(path)?;
-                    let site = records
+                    let session = records
                         .iter()
-                        .find(|r| r["record"] == "session")
-                        .and_then(|r| {
-                            serde_json::from_value::<SessionConfig>(r["config"].clone()).ok()
-                        })
+                        .rev()
+                        .find(|r| r["record"] == "session" || r["record"] == "resumed")
                         .with_context(|| {
                             format!("{}: no session record with a site file", path.display())
                         })?;
-                    site.validate().map_err(|e| {
+                    let site = serde_json::from_value::<SessionConfig>(session["config"].clone())
+                        .map_err(|e| {
                         anyhow::anyhow!("{}: the journal's site file: {e}", path.display())
                     })?;
-                    (site, path.clone(), true)
+                    (site, path.clone(), JournalMode::Resume)
                 }
                 (None, None) => anyhow::bail!("give --config SITE.toml or --resume JOURNAL"),
             };
-            let (mut station, mut robot) = open_devices(&site)?;
-            eprintln!("journal: {}", journal_path.display());
-            let l = run_session(&site, &mut station, &mut robot, &journal_path, resuming)?;
+            // New device addresses (a re-enumerated port, a restarted controller); the site
+            // and the task stay those of the site file or the journal.
+            if let Some(port) = station_port {
+                site.station.port = port;
+            }
+            if let Some(host) = robot_host {
+                site.robot.host = host;
+            }
+            if let Some(port) = rtde_port {
+                site.robot.rtde_port = port;
+            }
+            if let Some(port) = primary_port {
+                site.robot.primary_port = port;
+            }
+            site.validate()
+                .map_err(|e| anyhow::anyhow!("{}: site file: {e}", journal_path.display()))?;
+            let stop = SignalStop::install().context("cannot install the signal handlers")?;
+            // The journal first: a session that cannot write it never moves anything.
+            let mut opened = open_journal(&journal_path, mode)?;
+            if opened.repair != tsloc::journal::Repair::None {
+                eprintln!("journal: {}: {}", journal_path.display(), opened.repair);
+            }
+            let (mut station, mut robot) = open_devices(&site, Some(stop.request()))?;
+            eprintln!(
+                "journal: {} ({} point(s) measured before)",
+                journal_path.display(),
+                opened.done.len()
+            );
+            let mut progress = |r: &tsloc::procedures::Record| {
+                if let Some(line) = tsloc::session::progress_line(r) {
+                    eprintln!("{line}");
+                }
+            };
+            let mut control = SessionControl {
+                stop: Some(stop.request()),
+                progress: &mut progress,
+            };
+            let l = run_with_journal(&site, &mut station, &mut robot, &mut opened, &mut control)
+                .map_err(|e| fail_or_interrupted(&stop, exit::CONTENT, e))?;
             let mut out = std::io::stdout().lock();
             if json {
                 writeln!(out, "{}", tsloc::session::report_json(&l, &site))?;
@@ -549,7 +744,7 @@ fn run_cli(cli: Cli) -> Result<ExitCode> {
             Ok(if l.gate.passed {
                 ExitCode::SUCCESS
             } else {
-                ExitCode::from(3)
+                ExitCode::from(exit::GATE)
             })
         }
         Command::Robot { action } => {
@@ -557,7 +752,7 @@ fn run_cli(cli: Cli) -> Result<ExitCode> {
                 RobotAction::Pose { robot, json } => (
                     robot,
                     *json,
-                    tsloc::robot_command::pose(robot_config(robot)),
+                    tsloc::robot_command::pose(robot_config(robot, None)?),
                 ),
                 RobotAction::Move {
                     robot,
@@ -569,11 +764,23 @@ fn run_cli(cli: Cli) -> Result<ExitCode> {
                 } => {
                     let target =
                         tsloc::robot_command::parse_target(to).map_err(anyhow::Error::msg)?;
+                    let envelope = robot.envelope()?;
                     let motion = tsloc::robot_command::motion(*speed, *acceleration);
                     let result = if *dry_run {
-                        tsloc::robot_command::dry_run(&robot.envelope(), &target, &motion)
+                        tsloc::robot_command::dry_run(&envelope, &target, &motion)
                     } else {
-                        tsloc::robot_command::move_to(robot_config(robot), &target, &motion)
+                        let stop =
+                            SignalStop::install().context("cannot install the signal handlers")?;
+                        let config = robot_config(robot, Some(&stop))?;
+                        let result = tsloc::robot_command::move_to(config, &target, &motion);
+                        if let Err(e) = &result {
+                            return Err(fail_or_interrupted(
+                                &stop,
+                                exit::CONTENT,
+                                anyhow::anyhow!("{}: {e}", robot.ur),
+                            ));
+                        }
+                        result
                     };
                     (robot, *json, result)
                 }
@@ -582,13 +789,7 @@ fn run_cli(cli: Cli) -> Result<ExitCode> {
             match result {
                 Ok((j, _)) if json => writeln!(out, "{j}")?,
                 Ok((_, text)) => write!(out, "{text}")?,
-                Err(e) => {
-                    if json {
-                        writeln!(out, "{}", serde_json::json!({"ok": false, "error": e}))?;
-                    }
-                    eprintln!("tsloc: {}: {e}", robot.ur);
-                    return Ok(ExitCode::from(1));
-                }
+                Err(e) => return Err(fail(exit::CONTENT, anyhow::anyhow!("{}: {e}", robot.ur))),
             }
             Ok(ExitCode::SUCCESS)
         }
@@ -609,13 +810,14 @@ fn run_cli(cli: Cli) -> Result<ExitCode> {
                 seed,
                 ..Default::default()
             };
-            tsloc::sim_command::run_simulated_ur(config, |line| {
+            let stop = SignalStop::install().context("cannot install the signal handlers")?;
+            tsloc::sim_command::run_simulated_ur(config, &stop.request(), |line| {
                 let mut out = std::io::stdout().lock();
                 let _ = writeln!(out, "{line}");
                 let _ = out.flush();
             })
             .context("cannot start the simulated controller")?;
-            Ok(ExitCode::SUCCESS)
+            Ok(ExitCode::from(stop.exit_code().unwrap_or(0)))
         }
         Command::Sim {
             action:
@@ -631,11 +833,13 @@ fn run_cli(cli: Cli) -> Result<ExitCode> {
                 "gsi" => tsloc::sim_command::SimProtocol::Gsi,
                 other => anyhow::bail!("unknown protocol {other:?} (expected geocom or gsi)"),
             };
+            let stop = SignalStop::install().context("cannot install the signal handlers")?;
             tsloc::sim_command::run_simulated_station(
                 protocol,
                 &instrument,
                 seed,
                 link.as_deref(),
+                &stop.request(),
                 |path| {
                     let mut out = std::io::stdout().lock();
                     let _ = writeln!(out, "{path}");
@@ -643,7 +847,7 @@ fn run_cli(cli: Cli) -> Result<ExitCode> {
                 },
             )
             .map_err(anyhow::Error::msg)?;
-            Ok(ExitCode::SUCCESS)
+            Ok(ExitCode::from(stop.exit_code().unwrap_or(0)))
         }
         Command::Study {
             trials,

@@ -72,6 +72,9 @@ struct ProblemInput {
     reject_blunders: Option<bool>,
 }
 
+/// Most targets a problem may map into the station frame.
+pub const MAX_TARGETS: usize = 1024;
+
 /// A parsed registration problem, ready for the solver.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Problem {
@@ -94,7 +97,85 @@ pub fn instrument_preset(name: &str) -> Option<InstrumentModel> {
     }
 }
 
-/// Reads JSON bytes into `T`; errors name the path of the bad field.
+/// Walks one JSON value and fails on the first object that repeats a key, at any depth; the
+/// error names the key's path (`points[2].robot`). serde_json keeps the last of duplicate keys
+/// silently, so a problem could otherwise be read differently than it was written.
+struct UniqueKeys {
+    path: String,
+}
+
+impl<'de> serde::de::DeserializeSeed<'de> for UniqueKeys {
+    type Value = ();
+    fn deserialize<D: serde::Deserializer<'de>>(self, d: D) -> Result<(), D::Error> {
+        d.deserialize_any(self)
+    }
+}
+
+impl<'de> serde::de::Visitor<'de> for UniqueKeys {
+    type Value = ();
+    fn expecting(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "a JSON value")
+    }
+    fn visit_bool<E>(self, _: bool) -> Result<(), E> {
+        Ok(())
+    }
+    fn visit_i64<E>(self, _: i64) -> Result<(), E> {
+        Ok(())
+    }
+    fn visit_u64<E>(self, _: u64) -> Result<(), E> {
+        Ok(())
+    }
+    fn visit_f64<E>(self, _: f64) -> Result<(), E> {
+        Ok(())
+    }
+    fn visit_str<E>(self, _: &str) -> Result<(), E> {
+        Ok(())
+    }
+    fn visit_unit<E>(self) -> Result<(), E> {
+        Ok(())
+    }
+    fn visit_seq<A: serde::de::SeqAccess<'de>>(self, mut seq: A) -> Result<(), A::Error> {
+        let mut i = 0;
+        while seq
+            .next_element_seed(UniqueKeys {
+                path: format!("{}[{i}]", self.path),
+            })?
+            .is_some()
+        {
+            i += 1;
+        }
+        Ok(())
+    }
+    fn visit_map<A: serde::de::MapAccess<'de>>(self, mut map: A) -> Result<(), A::Error> {
+        let mut seen = std::collections::HashSet::new();
+        while let Some(key) = map.next_key::<String>()? {
+            let path = if self.path.is_empty() {
+                key.clone()
+            } else {
+                format!("{}.{key}", self.path)
+            };
+            if !seen.insert(key) {
+                return Err(serde::de::Error::custom(format!("{path}: duplicate key")));
+            }
+            map.next_value_seed(UniqueKeys { path })?;
+        }
+        Ok(())
+    }
+}
+
+/// Fails when any object in the JSON `bytes` repeats a key, naming its path.
+pub fn reject_duplicate_keys(bytes: &[u8]) -> Result<(), ProblemError> {
+    use serde::de::DeserializeSeed as _;
+    let mut de = serde_json::Deserializer::from_slice(bytes);
+    UniqueKeys {
+        path: String::new(),
+    }
+    .deserialize(&mut de)
+    .map_err(|e| ProblemError::invalid(e.to_string()))
+}
+
+/// Reads JSON bytes into `T`; errors name the path of the bad field, and a key repeated at any
+/// level is refused.
 pub fn parse_json<T: serde::de::DeserializeOwned>(bytes: &[u8]) -> Result<T, ProblemError> {
     let mut de = serde_json::Deserializer::from_slice(bytes);
     let value: T = serde_path_to_error::deserialize(&mut de).map_err(|e| {
@@ -108,6 +189,7 @@ pub fn parse_json<T: serde::de::DeserializeOwned>(bytes: &[u8]) -> Result<T, Pro
     })?;
     de.end()
         .map_err(|e| ProblemError::invalid(format!("after the value: {e}")))?;
+    reject_duplicate_keys(bytes)?;
     Ok(value)
 }
 
@@ -198,6 +280,15 @@ impl Problem {
             .into_iter()
             .map(Vector3::from)
             .collect::<Vec<_>>();
+        if targets.len() > MAX_TARGETS {
+            return Err(ProblemError {
+                kind: "capacity",
+                message: format!(
+                    "targets: {} targets, a problem takes at most {MAX_TARGETS}",
+                    targets.len()
+                ),
+            });
+        }
         if let Some(i) = targets
             .iter()
             .position(|t| !t.iter().all(|x| x.is_finite()))

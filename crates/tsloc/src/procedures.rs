@@ -14,6 +14,7 @@ use std::fmt;
 
 use serde::Serialize;
 use tsloc_robot::controller::{Motion, Pose as RobotPose, RobotController};
+use tsloc_robot::stop::StopRequest;
 use tsloc_solver::nalgebra::Vector3;
 use tsloc_solver::plan::{self, Aabb, PlanError, PlanMethod, Workspace};
 use tsloc_solver::{
@@ -86,6 +87,56 @@ pub enum Record {
     Gate(Gate),
 }
 
+/// Where a procedure's records go (the journal, the progress shown) and whether it may go on.
+///
+/// A record that cannot be kept stops the procedure before its next command to any device;
+/// [`Sink::checkpoint`] is asked before every such command, so a stop request ends the
+/// procedure there. Any `FnMut(Record)` closure is a sink that keeps everything and never stops.
+pub trait Sink {
+    /// Keeps one record; an error stops the procedure.
+    fn record(&mut self, record: Record) -> Result<(), ProcedureError>;
+    /// Asked before every command to a device; an error (a stop was requested) ends the
+    /// procedure.
+    fn checkpoint(&mut self) -> Result<(), ProcedureError> {
+        Ok(())
+    }
+}
+
+impl<F: FnMut(Record)> Sink for F {
+    fn record(&mut self, record: Record) -> Result<(), ProcedureError> {
+        self(record);
+        Ok(())
+    }
+}
+
+/// A sink that hands every record to `keep` and stops the procedure once `stop` is raised.
+#[derive(Debug)]
+pub struct StoppableSink<F> {
+    /// Gets every record.
+    pub keep: F,
+    /// Checked before every device command.
+    pub stop: Option<StopRequest>,
+}
+
+impl<F: FnMut(Record)> Sink for StoppableSink<F> {
+    fn record(&mut self, record: Record) -> Result<(), ProcedureError> {
+        (self.keep)(record);
+        Ok(())
+    }
+
+    fn checkpoint(&mut self) -> Result<(), ProcedureError> {
+        check_stop(self.stop.as_ref())
+    }
+}
+
+/// `Err(Interrupted)` when `stop` is raised.
+pub fn check_stop(stop: Option<&StopRequest>) -> Result<(), ProcedureError> {
+    match stop {
+        Some(s) if s.is_raised() => Err(ProcedureError::Interrupted),
+        _ => Ok(()),
+    }
+}
+
 /// Why a procedure stopped.
 #[derive(Debug)]
 #[non_exhaustive]
@@ -105,6 +156,10 @@ pub enum ProcedureError {
     Solve(SolveError),
     /// The planner refused.
     Plan(PlanError),
+    /// A record could not be kept (the journal failed): nothing more was sent to a device.
+    Journal(String),
+    /// A stop was requested (a signal): nothing more was sent to a device.
+    Interrupted,
 }
 
 impl fmt::Display for ProcedureError {
@@ -117,7 +172,13 @@ impl fmt::Display for ProcedureError {
                 "only {measured} point(s) measured, {needed} needed (lines of sight blocked or targets lost)"
             ),
             ProcedureError::Solve(e) => write!(f, "solver: {e}"),
-            ProcedureError::Plan(e) => write!(f, "planner: {e:?}"),
+            ProcedureError::Plan(e) => write!(f, "planner: {e}"),
+            ProcedureError::Journal(e) => {
+                write!(f, "journal: {e}; stopped before the next command")
+            }
+            ProcedureError::Interrupted => {
+                write!(f, "interrupted: stopped before the next command")
+            }
         }
     }
 }
@@ -192,6 +253,25 @@ fn aiming_pose(measured: &[Measured], noise: NoiseModel) -> Option<Pose<Base, St
         .map(|r| r.pose.pose)
 }
 
+/// The aim sharpened by the points measured so far: from three points on a fit; with one or
+/// two, `aim` shifted so that it predicts the first point where it was seen.
+pub fn sharpened_aim(
+    aim: &Pose<Base, Station>,
+    measured: &[Measured],
+    noise: NoiseModel,
+) -> Pose<Base, Station> {
+    if measured.len() >= 3 {
+        return aiming_pose(measured, noise).unwrap_or(*aim);
+    }
+    let Some(first) = measured.first() else {
+        return *aim;
+    };
+    let [hz, v, sd] = first.observation;
+    let seen = PolarObservation::new(hz, v, sd).to_cartesian();
+    let shift = seen - aim.transform_point(&vector(&first.reached));
+    Pose::new(*aim.rotation(), aim.translation() + shift)
+}
+
 /// Moves the prism to each of `points` (base frame) and measures it, aiming from `guess`
 /// (station ← base) until three points give a better one. Points the station cannot see are
 /// recorded as missed and skipped.
@@ -202,7 +282,7 @@ pub fn measure_robot_points<S: TotalStation, R: RobotController>(
     guess: &Pose<Base, Station>,
     noise: NoiseModel,
     settings: &MeasureSettings,
-    sink: &mut dyn FnMut(Record),
+    sink: &mut dyn Sink,
 ) -> Result<Vec<Measured>, ProcedureError>
 where
     S::Error: fmt::Display,
@@ -241,7 +321,7 @@ fn measure_one<S: TotalStation, R: RobotController>(
     measured: &mut Vec<Measured>,
     noise: NoiseModel,
     settings: &MeasureSettings,
-    sink: &mut dyn FnMut(Record),
+    sink: &mut dyn Sink,
 ) -> Result<bool, ProcedureError>
 where
     S::Error: fmt::Display,
@@ -251,27 +331,30 @@ where
         translation: [p.x, p.y, p.z],
         rotation: settings.tool_orientation,
     };
+    sink.checkpoint()?;
     let report = robot
         .move_linear(&target, &settings.motion)
         .map_err(|e| ProcedureError::Robot(e.to_string()))?;
     let reached = report.reached.pose.translation;
-    sink(Record::Moved {
+    sink.record(Record::Moved {
         commanded: target.translation,
         reached,
         spread_m: [report.spread[0], report.spread[1], report.spread[2]],
-    });
+    })?;
     let (window, gate) = if measured.len() >= 3 {
         (settings.refined_window, settings.distance_gate)
     } else {
         (settings.initial_window, settings.initial_distance_gate)
     };
     let predicted = aim.transform_point(&vector(&reached));
+    sink.checkpoint()?;
     let mut outcome = measure_station_point(station, &predicted, window, gate)?;
     // Nothing found yet at all: the guess may be off by more than the window; search wider
     // (twice, then four times), the distance gate still refusing any other prism.
     let mut wider = window;
     while measured.is_empty() && outcome.is_err() && wider < 4.0 * window {
         wider *= 2.0;
+        sink.checkpoint()?;
         outcome = measure_station_point(station, &predicted, wider, gate)?;
     }
     match outcome {
@@ -281,23 +364,18 @@ where
                 reached,
                 observation: [o.hz, o.v, o.sd],
             };
-            sink(Record::Observed(m));
+            sink.record(Record::Observed(m))?;
             measured.push(m);
-            if measured.len() >= 3 {
-                if let Some(better) = aiming_pose(measured, noise) {
-                    *aim = better;
-                }
-            } else if measured.len() == 1 {
-                let shift = o.to_cartesian() - predicted;
-                *aim = Pose::new(*aim.rotation(), aim.translation() + shift);
+            if measured.len() >= 3 || measured.len() == 1 {
+                *aim = sharpened_aim(aim, measured, noise);
             }
             Ok(true)
         }
         Err(reason) => {
-            sink(Record::Missed {
+            sink.record(Record::Missed {
                 commanded: target.translation,
                 reason,
-            });
+            })?;
             Ok(false)
         }
     }
@@ -308,7 +386,7 @@ pub fn register(
     measured: &[Measured],
     method: Method,
     config: &SolverConfig,
-    sink: &mut dyn FnMut(Record),
+    sink: &mut dyn Sink,
 ) -> Result<Registration, ProcedureError> {
     if measured.len() < 3 {
         return Err(ProcedureError::NotEnoughPoints {
@@ -318,12 +396,12 @@ pub fn register(
     }
     let pairs: Vec<PointPair> = measured.iter().map(Measured::pair).collect();
     let reg = solve(&pairs, method, config).map_err(ProcedureError::Solve)?;
-    sink(Record::Solved {
+    sink.record(Record::Solved {
         method: method.name().to_string(),
         points: measured.len(),
         rejected: reg.rejected().collect(),
         chi2_passed: reg.fit.passed,
-    });
+    })?;
     Ok(reg)
 }
 
@@ -335,7 +413,7 @@ pub fn free_station<S: TotalStation>(
     guess: &Pose<Site, Station>,
     config: &SolverConfig,
     settings: &MeasureSettings,
-    sink: &mut dyn FnMut(Record),
+    sink: &mut dyn Sink,
 ) -> Result<PoseWithCovariance<Site, Station>, ProcedureError>
 where
     S::Error: fmt::Display,
@@ -344,13 +422,14 @@ where
     for (index, p) in control.iter().enumerate() {
         let predicted = guess.transform_point(p);
         let window = settings.initial_window;
+        sink.checkpoint()?;
         if let Ok(o) =
             measure_station_point(station, &predicted, window, settings.initial_distance_gate)?
         {
-            sink(Record::Control {
+            sink.record(Record::Control {
                 index,
                 observation: [o.hz, o.v, o.sd],
-            });
+            })?;
             pairs.push(PointPair::polar(*p, o));
         }
     }
@@ -468,20 +547,27 @@ pub fn localize<S: TotalStation, R: RobotController>(
     config: &SolverConfig,
     measure: &MeasureSettings,
     done: &[Measured],
-    sink: &mut dyn FnMut(Record),
+    sink: &mut dyn Sink,
 ) -> Result<Localization, ProcedureError>
 where
     S::Error: fmt::Display,
     R::Error: fmt::Display,
 {
     let mut measured: Vec<Measured> = done.to_vec();
-    let mut aim = *guess;
-    let mut n = settings.points;
+    // A resumed session plans its first round as the interrupted one did (from the guess),
+    // so it goes on with the same points, but aims from what its journal holds, however few
+    // points that is; the total stays within the maximum.
+    let mut plan_from = *guess;
+    let mut aim = sharpened_aim(guess, done, config.noise);
+    let mut n = settings
+        .points
+        .max(done.len())
+        .min(settings.max_points.max(settings.points));
     let mut rounds = 0;
     let mut remeasured = false;
     loop {
         rounds += 1;
-        let station_in_base = aim.inverse().transform_point(&Vector3::zeros());
+        let station_in_base = plan_from.inverse().transform_point(&Vector3::zeros());
         let site = plan::Site {
             workspace: settings.workspace,
             station: station_in_base,
@@ -520,9 +606,11 @@ where
         if rounds == 1 && !settings.reuse_points.is_empty() {
             n = n.max(new.len());
         } else {
+            let room = settings.max_points.saturating_sub(measured.len());
             new.truncate(
                 n.saturating_sub(measured.len())
-                    .max(if measured.is_empty() { n } else { 1 }),
+                    .max(if measured.is_empty() { n } else { 1 })
+                    .min(room),
             );
         }
         measured.extend(measure_robot_points(
@@ -569,7 +657,7 @@ where
             tolerance_m: settings.tolerance,
             passed: reg.fit.passed && worst <= settings.tolerance,
         };
-        sink(Record::Gate(gate.clone()));
+        sink.record(Record::Gate(gate.clone()))?;
         if !settings.gate || gate.passed || n >= settings.max_points {
             return Ok(Localization {
                 registration: reg,
@@ -581,5 +669,6 @@ where
         }
         n = (n + 2).min(settings.max_points);
         aim = reg.pose.pose;
+        plan_from = aim;
     }
 }

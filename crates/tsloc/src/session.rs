@@ -7,14 +7,18 @@ use std::time::Duration;
 use serde::Deserialize;
 use serde_json::{Value, json};
 use tsloc_robot::controller::{Motion, RobotController, Settle};
-use tsloc_robot::envelope::SafetyEnvelope;
+use tsloc_robot::envelope::{EnvelopeError, Limit, SafetyEnvelope};
+use tsloc_robot::stop::StopRequest;
 use tsloc_solver::nalgebra::{Rotation3, Vector3};
 use tsloc_solver::plan::{Aabb, PlanMethod, Workspace};
 use tsloc_solver::{Base, Method, NoiseModel, Pose, SolverConfig, Station};
 use tsloc_station::TotalStation;
 
 use crate::journal::{self, Journal};
-use crate::procedures::{Localization, LocalizeSettings, MeasureSettings, Record, localize};
+use crate::procedures::{
+    Localization, LocalizeSettings, MeasureSettings, Measured, ProcedureError, Record, Sink,
+    check_stop, localize,
+};
 
 /// The site file.
 #[derive(Debug, Clone, Deserialize, serde::Serialize)]
@@ -78,6 +82,9 @@ pub struct RobotSection {
     /// Highest speed the envelope allows, m/s.
     #[serde(default = "default_max_speed")]
     pub max_speed: f64,
+    /// Highest acceleration the envelope allows, m/s².
+    #[serde(default = "default_max_acceleration")]
+    pub max_acceleration: f64,
 }
 
 /// `[robot.workspace]`: reach sphere about (0, 0, h).
@@ -147,6 +154,9 @@ fn default_tool() -> [f64; 4] {
 fn default_max_speed() -> f64 {
     0.25
 }
+fn default_max_acceleration() -> f64 {
+    1.2
+}
 fn default_points() -> usize {
     6
 }
@@ -202,11 +212,87 @@ impl SessionConfig {
         for (i, t) in self.task.targets.iter().enumerate() {
             finite(&format!("task.targets[{i}]"), t)?;
         }
-        if !(self.task.tolerance_mm > 0.0 && self.task.point_sigma_mm >= 0.0) {
-            return Err("task.tolerance_mm must be > 0 and task.point_sigma_mm ≥ 0".into());
+        use tsloc_solver::plan::{MAX_OBSTACLES, MAX_PLAN_POINTS, MAX_TARGETS};
+        if self.task.targets.len() > MAX_TARGETS {
+            return Err(format!(
+                "task.targets: {} targets, the planner takes at most {MAX_TARGETS}",
+                self.task.targets.len()
+            ));
         }
-        if !(3..=32).contains(&self.task.points) || self.task.max_points < self.task.points {
-            return Err("task.points must be 3..=32 and task.max_points ≥ task.points".into());
+        if self.task.obstacles.len() > MAX_OBSTACLES {
+            return Err(format!(
+                "task.obstacles: {} boxes, the planner takes at most {MAX_OBSTACLES}",
+                self.task.obstacles.len()
+            ));
+        }
+        for (i, b) in self.task.obstacles.iter().enumerate() {
+            finite(&format!("task.obstacles[{i}].min"), &b.min)?;
+            finite(&format!("task.obstacles[{i}].max"), &b.max)?;
+        }
+        if !(self.task.tolerance_mm.is_finite() && self.task.tolerance_mm > 0.0) {
+            return Err(format!(
+                "task.tolerance_mm {} must be a positive number",
+                self.task.tolerance_mm
+            ));
+        }
+        if !(self.task.point_sigma_mm.is_finite() && self.task.point_sigma_mm >= 0.0) {
+            return Err(format!(
+                "task.point_sigma_mm {} must be a non-negative number",
+                self.task.point_sigma_mm
+            ));
+        }
+        if !(3..=MAX_PLAN_POINTS).contains(&self.task.points) {
+            return Err(format!(
+                "task.points {} must be 3..={MAX_PLAN_POINTS} (the planner's capacity)",
+                self.task.points
+            ));
+        }
+        if !(self.task.points..=MAX_PLAN_POINTS).contains(&self.task.max_points) {
+            return Err(format!(
+                "task.max_points {} must be task.points ({})..={MAX_PLAN_POINTS}",
+                self.task.max_points, self.task.points
+            ));
+        }
+        let window = self.station.search_window_deg;
+        if !(window.is_finite() && window > 0.0 && window <= 180.0) {
+            return Err(format!(
+                "station.search_window_deg {window} must be in (0, 180] degrees"
+            ));
+        }
+        let q = self.robot.tool_orientation;
+        let norm = q.iter().map(|c| c * c).sum::<f64>().sqrt();
+        if (norm - 1.0).abs() > 1e-3 {
+            return Err(format!(
+                "robot.tool_orientation has norm {norm:.6}: it must be a unit quaternion w, x, y, z"
+            ));
+        }
+        let w = self.robot.workspace;
+        finite("robot.workspace", &[w.h, w.r, w.z_min])?;
+        self.envelope().validate().map_err(|e| {
+            let field = match e {
+                EnvelopeError::InvalidLimit { limit, .. } => match limit {
+                    Limit::ReachCentre => "robot.workspace.h",
+                    Limit::ReachRadius => "robot.workspace.r",
+                    Limit::MinZ => "robot.workspace.z_min",
+                    Limit::MaxSpeed => "robot.max_speed",
+                    Limit::MaxAcceleration => "robot.max_acceleration",
+                },
+                _ => "robot.workspace.z_min",
+            };
+            format!("{field}: {e}")
+        })?;
+        let r = &self.robot;
+        if !(r.speed > 0.0 && r.speed <= r.max_speed) {
+            return Err(format!(
+                "robot.speed {} m/s must be in (0, robot.max_speed = {}] m/s",
+                r.speed, r.max_speed
+            ));
+        }
+        if !(r.acceleration > 0.0 && r.acceleration <= r.max_acceleration) {
+            return Err(format!(
+                "robot.acceleration {} m/s² must be in (0, robot.max_acceleration = {}] m/s²",
+                r.acceleration, r.max_acceleration
+            ));
         }
         Ok(())
     }
@@ -279,7 +365,7 @@ impl SessionConfig {
             reach_radius: w.r + 1e-3,
             min_z: w.z_min - 1e-3,
             max_speed: self.robot.max_speed,
-            max_acceleration: self.robot.acceleration.max(1.2),
+            max_acceleration: self.robot.max_acceleration,
         }
     }
 }
@@ -310,8 +396,88 @@ impl std::fmt::Display for SessionError {
 
 impl std::error::Error for SessionError {}
 
+/// How a session starts its journal.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum JournalMode {
+    /// A new journal; an existing one is refused unless `overwrite`.
+    New {
+        /// Replace an existing journal.
+        overwrite: bool,
+    },
+    /// Continue an existing journal: its torn tail is repaired, its points are not measured
+    /// again.
+    Resume,
+}
+
+/// A journal opened for a session: where it stands and what it already holds.
+#[derive(Debug)]
+pub struct OpenedJournal {
+    /// The journal, appending.
+    pub journal: Journal,
+    /// The points it holds (resuming).
+    pub done: Vec<Measured>,
+    /// What was mended at its tail (resuming).
+    pub repair: journal::Repair,
+    /// Whether this continues an earlier session.
+    pub resumed: bool,
+}
+
+/// Opens (or creates) the journal at `path` for a session.
+pub fn open_journal(path: &Path, mode: JournalMode) -> Result<OpenedJournal, SessionError> {
+    match mode {
+        JournalMode::New { overwrite } => Ok(OpenedJournal {
+            journal: Journal::create(path, overwrite).map_err(SessionError::Journal)?,
+            done: Vec::new(),
+            repair: journal::Repair::None,
+            resumed: false,
+        }),
+        JournalMode::Resume => {
+            let (records, repair) = journal::repair(path).map_err(SessionError::Journal)?;
+            let done = journal::measured_points(path, &records).map_err(SessionError::Journal)?;
+            Ok(OpenedJournal {
+                journal: Journal::append_to(path, journal::next_seq(&records))
+                    .map_err(SessionError::Journal)?,
+                done,
+                repair,
+                resumed: true,
+            })
+        }
+    }
+}
+
+/// What a running session is told and tells: a stop request checked before every device
+/// command, and every record as it is journalled (for progress).
+pub struct SessionControl<'a> {
+    /// Raised by a signal: the procedure stops before its next device command.
+    pub stop: Option<StopRequest>,
+    /// Shown every record after it is journalled.
+    pub progress: &'a mut dyn FnMut(&Record),
+}
+
+/// The journal as the procedure's sink: a record that cannot be made durable, or a raised
+/// stop request, ends the procedure before its next device command.
+struct JournalSink<'a, 'b> {
+    journal: &'a mut Journal,
+    control: &'a mut SessionControl<'b>,
+}
+
+impl Sink for JournalSink<'_, '_> {
+    fn record(&mut self, record: Record) -> Result<(), ProcedureError> {
+        self.journal
+            .append(&record)
+            .map_err(|e| ProcedureError::Journal(e.to_string()))?;
+        (self.control.progress)(&record);
+        Ok(())
+    }
+
+    fn checkpoint(&mut self) -> Result<(), ProcedureError> {
+        check_stop(self.control.stop.as_ref())
+    }
+}
+
 /// Runs the procedure with the journal at `journal_path`; with `resume`, the points already
-/// in it are not measured again and the journal is appended to.
+/// in it are not measured again and the journal is appended to (a new journal refuses to
+/// replace an existing one).
 pub fn run_session<S: TotalStation, R: RobotController>(
     config: &SessionConfig,
     station: &mut S,
@@ -323,41 +489,82 @@ where
     S::Error: std::fmt::Display,
     R::Error: std::fmt::Display,
 {
-    let done = if resume {
-        journal::measured_points(&journal::read(journal_path).map_err(SessionError::Journal)?)
+    let mode = if resume {
+        JournalMode::Resume
     } else {
-        Vec::new()
+        JournalMode::New { overwrite: false }
     };
-    let mut journal = Journal::open(journal_path, resume).map_err(SessionError::Journal)?;
-    journal
-        .append(&json!({"record": if resume {"resumed"} else {"session"}, "config": config, "measured_before": done.len()}))
-        .map_err(SessionError::Journal)?;
-    let mut failure = None;
-    let mut sink = |r: Record| {
-        if failure.is_none()
-            && let Err(e) = journal.append(&r)
-        {
-            failure = Some(e);
+    let mut opened = open_journal(journal_path, mode)?;
+    let mut quiet = |_: &Record| {};
+    let mut control = SessionControl {
+        stop: None,
+        progress: &mut quiet,
+    };
+    run_with_journal(config, station, robot, &mut opened, &mut control)
+}
+
+/// Runs the procedure into an opened journal. Every record is durable before the next device
+/// command; a journal failure or a stop request ends the procedure there. Stopping for any
+/// reason, the arm is told to stop and the instrument to abort, and what happened is
+/// journalled when the journal still takes it.
+pub fn run_with_journal<S: TotalStation, R: RobotController>(
+    config: &SessionConfig,
+    station: &mut S,
+    robot: &mut R,
+    opened: &mut OpenedJournal,
+    control: &mut SessionControl<'_>,
+) -> Result<Localization, SessionError>
+where
+    S::Error: std::fmt::Display,
+    R::Error: std::fmt::Display,
+{
+    let journal = &mut opened.journal;
+    let head = if opened.resumed {
+        json!({"record": "resumed", "config": config, "measured_before": opened.done.len(),
+               "repair": opened.repair.to_string()})
+    } else {
+        json!({"record": "session", "config": config})
+    };
+    journal.append(&head).map_err(SessionError::Journal)?;
+    let result = {
+        let mut sink = JournalSink { journal, control };
+        localize(
+            station,
+            robot,
+            &config.guess(),
+            &config.localize_settings(),
+            &SolverConfig::new(config.noise()),
+            &config.measure_settings(),
+            &opened.done,
+            &mut sink,
+        )
+    };
+    let interrupted = control.stop.as_ref().is_some_and(StopRequest::is_raised);
+    let result = match result {
+        Err(_) if interrupted => Err(ProcedureError::Interrupted),
+        other => other,
+    };
+    match result {
+        Ok(l) => {
+            opened
+                .journal
+                .append(&json!({"record": "result", "report": report_json(&l, config)}))
+                .map_err(SessionError::Journal)?;
+            Ok(l)
         }
-    };
-    let result = localize(
-        station,
-        robot,
-        &config.guess(),
-        &config.localize_settings(),
-        &SolverConfig::new(config.noise()),
-        &config.measure_settings(),
-        &done,
-        &mut sink,
-    );
-    if let Some(e) = failure {
-        return Err(SessionError::Journal(e));
+        Err(e) => {
+            // Whatever stopped the procedure, nothing keeps moving.
+            let robot_stop = robot.stop().err().map(|e| e.to_string());
+            let station_abort = station.abort().err().map(|e| e.to_string());
+            let _ = opened.journal.append(&json!({
+                "record": if matches!(e, ProcedureError::Interrupted) {"interrupted"} else {"stopped"},
+                "error": e.to_string(),
+                "robot_stop_error": robot_stop,
+                "station_abort_error": station_abort,
+            }));
+            Err(SessionError::Procedure(e))
+        }
     }
-    let l = result.map_err(SessionError::Procedure)?;
-    journal
-        .append(&json!({"record": "result", "report": report_json(&l, config)}))
-        .map_err(SessionError::Journal)?;
-    Ok(l)
 }
 
 /// The result for machines: the pose (station ← base) and its covariance summary, the
@@ -417,9 +624,41 @@ pub fn report_text(l: &Localization, config: &SessionConfig) -> String {
     s
 }
 
-/// Opens the devices of a site file (GeoCOM over serial or TCP, the UR client).
+/// One line of progress for people, for the records that mark a step.
+pub fn progress_line(record: &Record) -> Option<String> {
+    match record {
+        Record::Moved { commanded, .. } => Some(format!(
+            "moved to ({:.3}, {:.3}, {:.3}) m",
+            commanded[0], commanded[1], commanded[2]
+        )),
+        Record::Observed(m) => Some(format!(
+            "  measured: Hz {:.4}°, V {:.4}°, {:.4} m",
+            m.observation[0].to_degrees(),
+            m.observation[1].to_degrees(),
+            m.observation[2]
+        )),
+        Record::Missed { reason, .. } => Some(format!("  missed: {reason}")),
+        Record::Solved {
+            points, rejected, ..
+        } => Some(format!(
+            "solved with {points} point(s), {} rejected",
+            rejected.len()
+        )),
+        Record::Gate(g) => Some(format!(
+            "quality gate {}: worst predicted 1σ {:.2} mm (tolerance {:.2} mm)",
+            if g.passed { "passed" } else { "not passed" },
+            g.worst_sigma_m * 1e3,
+            g.tolerance_m * 1e3
+        )),
+        Record::Control { .. } => None,
+    }
+}
+
+/// Opens the devices of a site file (GeoCOM over serial or TCP, the UR client, which stops
+/// its move when `stop` is raised).
 pub fn open_devices(
     config: &SessionConfig,
+    stop: Option<StopRequest>,
 ) -> Result<
     (
         tsloc_station::geocom::GeoCom<tsloc_station::host::HostPort>,
@@ -448,6 +687,7 @@ pub fn open_devices(
         config.robot.primary_port,
         config.envelope(),
     );
+    let ur = tsloc_robot::ur::client::UrConfig { stop, ..ur };
     let robot = tsloc_robot::ur::client::UrClient::connect(ur)
         .map_err(|e| SessionError::Device(format!("{}: {e}", config.robot.host)))?;
     Ok((station, robot))

@@ -35,6 +35,24 @@ pub fn split_problems(input: &[u8]) -> Vec<(usize, &[u8])> {
         .collect()
 }
 
+/// Refuses a registration whose mapping of a target is not finite (a target so far away that
+/// its station coordinates or covariance overflow): a number that cannot be computed is an
+/// error, never a `null` in a result marked ok.
+fn finite_targets(problem: &Problem, r: Registration) -> Result<Registration, ProblemError> {
+    for (i, q) in problem.targets.iter().enumerate() {
+        let (y, cov) = r.target(q);
+        if !(y.iter().all(|v| v.is_finite()) && cov.iter().all(|v| v.is_finite())) {
+            return Err(ProblemError {
+                kind: "numerical",
+                message: format!(
+                    "targets[{i}]: its station coordinates or covariance cannot be computed (not finite)"
+                ),
+            });
+        }
+    }
+    Ok(r)
+}
+
 /// Parses and solves one problem.
 pub fn run_problem(line: usize, bytes: &[u8]) -> Outcome {
     match Problem::from_json(bytes) {
@@ -44,16 +62,87 @@ pub fn run_problem(line: usize, bytes: &[u8]) -> Outcome {
             result: Err(e),
         },
         Ok(problem) => {
-            let result =
-                solve(&problem.points, problem.method, &problem.config).map_err(|e| ProblemError {
+            let result = solve(&problem.points, problem.method, &problem.config)
+                .map_err(|e| ProblemError {
                     kind: e.kind(),
                     message: e.to_string(),
-                });
+                })
+                .and_then(|r| finite_targets(&problem, r));
             Outcome {
                 line,
                 problem: Some(problem),
                 result,
             }
+        }
+    }
+}
+
+/// Longest problem read, bytes: a single JSON object, or one line of JSON Lines (a problem
+/// holds at most 32 points and 1 024 targets, well under this).
+pub const MAX_PROBLEM_BYTES: usize = 1 << 20;
+
+/// Solves the problems of `input` as they are read and hands each outcome to `emit`, in
+/// order; memory stays bounded whatever the input's length. An input of at most
+/// [`MAX_PROBLEM_BYTES`] is split as [`split_problems`] does (one object or JSON Lines); a longer
+/// one must be JSON Lines, and a line longer than [`MAX_PROBLEM_BYTES`] is an error outcome for
+/// that line (its bytes are skipped, not kept). Returns the number of problems and of failures.
+pub fn solve_stream(
+    input: impl std::io::BufRead,
+    mut emit: impl FnMut(&Outcome) -> std::io::Result<()>,
+) -> std::io::Result<(usize, usize)> {
+    use std::io::{BufRead as _, Read as _};
+    let mut input = input;
+    let mut head = Vec::new();
+    (&mut input)
+        .take(MAX_PROBLEM_BYTES as u64 + 1)
+        .read_to_end(&mut head)?;
+    let mut counts = (0, 0);
+    let mut deliver = |outcome: Outcome| {
+        counts.0 += 1;
+        counts.1 += usize::from(outcome.result.is_err());
+        emit(&outcome)
+    };
+    if head.len() <= MAX_PROBLEM_BYTES {
+        for (line, bytes) in split_problems(&head) {
+            deliver(run_problem(line, bytes))?;
+        }
+        return Ok(counts);
+    }
+    let mut reader = std::io::Cursor::new(head).chain(input);
+    let mut line = 0usize;
+    let mut buf = Vec::new();
+    loop {
+        buf.clear();
+        let n = (&mut reader)
+            .take(MAX_PROBLEM_BYTES as u64 + 1)
+            .read_until(b'\n', &mut buf)?;
+        if n == 0 {
+            return Ok(counts);
+        }
+        line += 1;
+        if buf.len() > MAX_PROBLEM_BYTES && buf.last() != Some(&b'\n') {
+            // Skip the rest of the overlong line without keeping it.
+            let mut skipped = Vec::new();
+            loop {
+                skipped.clear();
+                let m = (&mut reader)
+                    .take(64 * 1024)
+                    .read_until(b'\n', &mut skipped)?;
+                if m == 0 || skipped.last() == Some(&b'\n') {
+                    break;
+                }
+            }
+            deliver(Outcome {
+                line,
+                problem: None,
+                result: Err(ProblemError::invalid(format!(
+                    "longer than the {MAX_PROBLEM_BYTES} bytes a problem may have"
+                ))),
+            })?;
+            continue;
+        }
+        if buf.iter().any(|b| !b.is_ascii_whitespace()) {
+            deliver(run_problem(line, &buf))?;
         }
     }
 }

@@ -10,7 +10,9 @@ use serde_json::{Value, json};
 use tsloc_station::framer::{Framed, LineFramer};
 use tsloc_station::geocom::{Framing, GeoCom, Timeouts, codes, parse_reply, parse_request};
 use tsloc_station::gsi::{GsiOnline, OnlineReply, OnlineTimeouts, parse_online_reply};
-use tsloc_station::host::{Direction, HostPort, Recorder, SerialSettings, TraceRecord, escape};
+use tsloc_station::host::{
+    Direction, Explain, HostPort, Recorder, SerialSettings, TraceRecord, escape,
+};
 use tsloc_station::sokkia::{SokkiaSet, parse_set_reply};
 use tsloc_station::{InstrumentInfo, Observation, SearchWindow, SetTimeout, TotalStation};
 
@@ -63,16 +65,16 @@ struct Erased<S>(S);
 
 impl<S: TotalStation> Station for Erased<S>
 where
-    S::Error: std::fmt::Display,
+    S::Error: Explain,
 {
     fn identify(&mut self) -> Result<InstrumentInfo, String> {
-        self.0.identify().map_err(|e| e.to_string())
+        self.0.identify().map_err(|e| e.explain())
     }
     fn acquire(&mut self, window: SearchWindow) -> Result<(), String> {
-        self.0.acquire(window).map_err(|e| e.to_string())
+        self.0.acquire(window).map_err(|e| e.explain())
     }
     fn measure(&mut self) -> Result<Observation, String> {
-        self.0.measure().map_err(|e| e.to_string())
+        self.0.measure().map_err(|e| e.explain())
     }
 }
 
@@ -192,9 +194,12 @@ pub fn observation_text(o: &Observation) -> String {
 fn decode_line(direction: Direction, line: &[u8]) -> String {
     match direction {
         Direction::ToDevice => match parse_request(line) {
-            Ok(r) => format!("GeoCOM request RPC {} id {:?}", r.rpc, r.transaction),
+            Ok(r) => match r.transaction {
+                Some(id) => format!("GeoCOM request RPC {} id {id}", r.rpc),
+                None => format!("GeoCOM request RPC {} without an id", r.rpc),
+            },
             Err(_) if line == b"\x11" => "Sokkia SET measure request".into(),
-            Err(_) => format!("command {:?}", String::from_utf8_lossy(line)),
+            Err(_) => format!("command \"{}\"", escape(line)),
         },
         Direction::FromDevice => {
             if let Ok(r) = parse_reply(line) {
@@ -214,7 +219,7 @@ fn decode_line(direction: Direction, line: &[u8]) -> String {
                 Ok(OnlineReply::Warning(c)) => format!("GSI Online warning {c}"),
                 Ok(OnlineReply::Error(c)) => format!("GSI Online error {c}"),
                 Ok(OnlineReply::Data(b)) => format!("GSI block, {} word(s)", b.words().count()),
-                Err(_) => format!("undecoded {:?}", escape(line)),
+                Err(_) => format!("not a reply of a known protocol: \"{}\"", escape(line)),
             }
         }
         Direction::Timeout => "read timed out".into(),
@@ -224,24 +229,17 @@ fn decode_line(direction: Direction, line: &[u8]) -> String {
 /// Decodes a trace's exchanges line by line, per direction; one JSON value or text line each.
 pub fn replay(records: &[TraceRecord], json: bool) -> String {
     let mut framers = (LineFramer::<4096>::new(), LineFramer::<4096>::new());
-    let mut out = String::new();
+    let mut out = ReplayOutput {
+        text: String::new(),
+        json,
+    };
+    let mut last_time = 0.0;
     for r in records {
-        let mut emit = |direction: Direction, line: &[u8]| {
-            let decoded = decode_line(direction, line);
-            let dir = match direction {
-                Direction::ToDevice => ">",
-                Direction::FromDevice => "<",
-                Direction::Timeout => "!",
-            };
-            if json {
-                let v = json!({"time": r.time, "direction": dir, "raw": escape(line), "decoded": decoded});
-                let _ = writeln!(out, "{v}");
-            } else {
-                let _ = writeln!(out, "{:>10.6} {dir} {:<40} {decoded}", r.time, escape(line));
-            }
-        };
+        last_time = r.time;
         if r.direction == Direction::Timeout {
-            emit(Direction::Timeout, b"");
+            // The driver drops a partial line at a timeout: so does the replay, showing it.
+            out.partial(r.time, Direction::FromDevice, &mut framers.1);
+            out.line(r.time, Direction::Timeout, b"", false);
             continue;
         }
         let framer = if r.direction == Direction::ToDevice {
@@ -253,12 +251,59 @@ pub fn replay(records: &[TraceRecord], json: bool) -> String {
             match framer.push(b) {
                 Framed::Line(line) if !line.is_empty() => {
                     let line = line.to_vec();
-                    emit(r.direction, &line);
+                    out.line(r.time, r.direction, &line, false);
                 }
-                Framed::Overflow => emit(r.direction, b"<line too long>"),
+                Framed::Overflow => out.line(r.time, r.direction, b"<line too long>", false),
                 _ => {}
             }
         }
     }
-    out
+    out.partial(last_time, Direction::ToDevice, &mut framers.0);
+    out.partial(last_time, Direction::FromDevice, &mut framers.1);
+    out.text
+}
+
+/// The replay's rendering, one JSON value or text line per decoded line.
+struct ReplayOutput {
+    text: String,
+    json: bool,
+}
+
+impl ReplayOutput {
+    fn line(&mut self, time: f64, direction: Direction, line: &[u8], partial: bool) {
+        let decoded = if partial {
+            format!(
+                "no line end: {} byte(s) that never became a line",
+                line.len()
+            )
+        } else {
+            decode_line(direction, line)
+        };
+        let dir = match direction {
+            Direction::ToDevice => ">",
+            Direction::FromDevice => "<",
+            Direction::Timeout => "!",
+        };
+        if self.json {
+            let v = json!({"time": time, "direction": dir, "raw": escape(line), "decoded": decoded,
+                           "partial": partial});
+            let _ = writeln!(self.text, "{v}");
+        } else {
+            let _ = writeln!(
+                self.text,
+                "{time:>10.6} {dir} {:<40} {decoded}",
+                escape(line)
+            );
+        }
+    }
+
+    /// Shows the bytes a framer holds without a line end (a trickling device, a torn reply)
+    /// instead of dropping them, and empties it.
+    fn partial(&mut self, time: f64, direction: Direction, framer: &mut LineFramer<4096>) {
+        if !framer.pending().is_empty() {
+            let pending = framer.pending().to_vec();
+            self.line(time, direction, &pending, true);
+        }
+        framer.reset();
+    }
 }

@@ -58,8 +58,11 @@ fn malformed_file_reports_line_and_column() {
     let out = tsloc_gsi(&path, true);
     assert_eq!(out.status.code(), Some(1));
     let lines: Vec<Value> = json_lines(&out);
-    assert_eq!(lines.len(), 2);
+    // Two blocks, then the command's error object.
+    assert_eq!(lines.len(), 3);
     assert_eq!(lines[1]["line"], 2);
+    assert_eq!(lines[2]["ok"], false);
+    assert_eq!(lines[2]["exit_code"], 1);
     assert!(
         lines[1]["error"]
             .as_str()

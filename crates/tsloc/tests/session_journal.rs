@@ -79,7 +79,9 @@ fn a_killed_session_resumes_from_its_journal_to_the_same_pose() {
     drop(dying);
     drop(d.station);
     let before = tsloc::journal::read(&path).unwrap();
-    let observed_before = tsloc::journal::measured_points(&before).len();
+    let observed_before = tsloc::journal::measured_points(&path, &before)
+        .unwrap()
+        .len();
     assert!((3..=5).contains(&observed_before), "{observed_before}");
 
     let mut d = devices(&site);

@@ -1,0 +1,591 @@
+//! Safety and data integrity of the `tsloc` command under hostile input and signals, as a
+//! hostile user would try it: limits that would open the envelope are usage errors before
+//! anything connects; SIGINT and SIGTERM stop a moving arm; no session replaces another's
+//! journal; every failure is reported (a trace that cannot be written, a link that is not
+//! ours, out-of-range numbers); memory stays bounded on endless or oversized input; errors
+//! are sentences, and JSON objects with `--json`.
+
+mod common;
+
+use std::io::{Read, Write};
+use std::process::{Command, Output, Stdio};
+use std::time::{Duration, Instant};
+
+use common::{json_lines, spawn_first_line, tsloc};
+use tsloc_sim::ur::{SimUrConfig, SimUrController};
+
+fn stderr(out: &Output) -> String {
+    String::from_utf8_lossy(&out.stderr).into_owned()
+}
+
+fn temp_dir(name: &str) -> std::path::PathBuf {
+    let d = std::env::temp_dir().join(format!("tsloc-safety-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn robot_args<'a>(sub: &'a str, rtde: &'a str, primary: &'a str) -> Vec<&'a str> {
+    vec![
+        "robot",
+        sub,
+        "--ur",
+        "127.0.0.1",
+        "--rtde-port",
+        rtde,
+        "--primary-port",
+        primary,
+    ]
+}
+
+#[test]
+fn limits_that_would_open_the_envelope_are_usage_errors() {
+    // Nothing listens on port 9: a usage error must come before any connection attempt.
+    for (flag, value, needle) in [
+        ("--reach", "nan", "reach"),
+        ("--reach", "inf", "reach"),
+        ("--reach=-1", "", "reach"),
+        ("--min-z", "nan", "lowest TCP height"),
+        ("--max-speed", "inf", "speed limit"),
+        ("--max-speed", "50", "speed limit"),
+        ("--max-acceleration", "1000000", "acceleration limit"),
+    ] {
+        for dry in [true, false] {
+            let mut args = robot_args("move", "9", "9");
+            args.extend(["--to", "0.3,0,0.3,0,0,1,0", "--speed", "0.1", flag]);
+            if !value.is_empty() {
+                args.push(value);
+            }
+            if dry {
+                args.push("--dry-run");
+            }
+            let out = tsloc(&args);
+            let err = stderr(&out);
+            assert_eq!(out.status.code(), Some(2), "{flag} {value}: {err}");
+            assert!(
+                err.contains(needle) && err.contains("envelope"),
+                "{flag} {value}: {err}"
+            );
+            assert!(
+                !err.contains("connect"),
+                "{flag} {value} reached the network: {err}"
+            );
+        }
+    }
+    // A move outside a valid envelope is a refused result (1), also before connecting.
+    let mut args = robot_args("move", "9", "9");
+    args.extend(["--to", "3,0,0.3,0,0,1,0", "--speed", "0.1", "--dry-run"]);
+    let out = tsloc(&args);
+    assert_eq!(out.status.code(), Some(1), "{}", stderr(&out));
+    assert!(stderr(&out).contains("outside the 0.850 m reach"));
+}
+
+fn ur5e_site() -> String {
+    std::fs::read_to_string(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../examples/localize/ur5e-geocom.toml"
+    ))
+    .unwrap()
+}
+
+#[test]
+fn a_site_file_cannot_open_the_envelope_and_is_checked_before_any_device() {
+    let dir = temp_dir("site");
+    for (from, to, needle) in [
+        (
+            "acceleration = 1.2             # m/s²",
+            "acceleration = 1000000.0",
+            "robot.acceleration",
+        ),
+        (
+            "speed = 0.25                   # m/s",
+            "speed = 50.0",
+            "robot.speed",
+        ),
+        ("max_speed = 0.25 ", "max_speed = inf ", "robot.max_speed"),
+        (
+            "max_acceleration = 1.2 ",
+            "max_acceleration = nan ",
+            "robot.max_acceleration",
+        ),
+    ] {
+        let site = ur5e_site();
+        assert!(site.contains(from), "{from}");
+        let path = dir.join("site.toml");
+        std::fs::write(&path, site.replace(from, to)).unwrap();
+        let out = tsloc(&["localize", "--config", path.to_str().unwrap()]);
+        let err = stderr(&out);
+        assert_eq!(out.status.code(), Some(2), "{needle}: {err}");
+        assert!(err.contains(needle), "{needle}: {err}");
+        assert!(
+            !dir.join("site.journal.jsonl").exists(),
+            "a journal was started"
+        );
+    }
+}
+
+#[test]
+fn an_existing_journal_is_never_replaced_without_the_flag() {
+    let dir = temp_dir("existing-journal");
+    let site = dir.join("site.toml");
+    std::fs::write(&site, ur5e_site()).unwrap();
+    let journal = dir.join("site.journal.jsonl");
+    std::fs::write(&journal, "measured points of an earlier session\n").unwrap();
+    let out = tsloc(&["localize", "--config", site.to_str().unwrap(), "--json"]);
+    let err = stderr(&out);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("--resume") && err.contains("--overwrite-journal"),
+        "{err}"
+    );
+    assert_eq!(json_lines(&out)[0]["ok"], false);
+    assert_eq!(
+        std::fs::read_to_string(&journal).unwrap(),
+        "measured points of an earlier session\n"
+    );
+}
+
+/// Starts `tsloc robot move` towards a far target at 0.1 m/s, sends `signal` once the arm has
+/// moved 30 mm, and returns (exit code, stderr, stop distance m, stop time s, distance left to
+/// the target m).
+fn interrupt_a_move(signal: &str) -> (Option<i32>, String, f64, f64, f64) {
+    let sim = SimUrController::start(SimUrConfig::default()).unwrap();
+    let (r, p) = (sim.rtde_port().to_string(), sim.primary_port().to_string());
+    let target = [0.4, 0.3, 0.4];
+    let start = sim.true_tcp_position();
+    let mut args = robot_args("move", &r, &p);
+    args.extend(["--to", "0.4,0.3,0.4,0,0,1,0", "--speed", "0.1"]);
+    let mut child = Command::new(env!("CARGO_BIN_EXE_tsloc"))
+        .args(&args)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let dist = |a: [f64; 3], b: [f64; 3]| (0..3).map(|k| (a[k] - b[k]).powi(2)).sum::<f64>().sqrt();
+    let guard = Instant::now();
+    while dist(sim.true_tcp_position(), start) < 0.03 {
+        assert!(
+            guard.elapsed() < Duration::from_secs(20),
+            "the arm never moved"
+        );
+        std::thread::sleep(Duration::from_millis(2));
+    }
+    let at_signal = sim.true_tcp_position();
+    let signalled = Instant::now();
+    Command::new("kill")
+        .args([signal, &child.id().to_string()])
+        .status()
+        .unwrap();
+    // The arm at rest: the last change of its position, once it has not changed for 200 ms.
+    let (mut last, mut last_change) = (at_signal, 0.0);
+    let rest_time = loop {
+        std::thread::sleep(Duration::from_millis(1));
+        let now = sim.true_tcp_position();
+        let t = signalled.elapsed().as_secs_f64();
+        if dist(now, last) > 1e-7 {
+            (last, last_change) = (now, t);
+        } else if t - last_change > 0.2 {
+            break last_change;
+        }
+        assert!(
+            guard.elapsed() < Duration::from_secs(20),
+            "the arm never stopped"
+        );
+    };
+    let rest = last;
+    let status = child.wait().unwrap();
+    let mut err = String::new();
+    child
+        .stderr
+        .take()
+        .unwrap()
+        .read_to_string(&mut err)
+        .unwrap();
+    assert!(
+        sim.scripts().iter().any(|s| s.contains("stopl(")),
+        "no stopl sent: {:?}",
+        sim.scripts()
+    );
+    // The controller is released: another client gets the pose at once.
+    let pose = tsloc(&robot_args("pose", &r, &p));
+    assert!(pose.status.success(), "{}", stderr(&pose));
+    (
+        status.code(),
+        err,
+        dist(rest, at_signal),
+        rest_time,
+        dist(rest, target),
+    )
+}
+
+#[test]
+fn sigint_and_sigterm_stop_a_moving_arm_and_release_the_controller() {
+    for (signal, code) in [("-INT", 130), ("-TERM", 143)] {
+        let (status, err, distance, time, left) = interrupt_a_move(signal);
+        eprintln!(
+            "{signal}: stopped {:.1} mm after the signal, at rest within {:.0} ms, {:.0} mm short of the target",
+            distance * 1e3,
+            time * 1e3,
+            left * 1e3
+        );
+        assert_eq!(status, Some(code), "{signal}: {err}");
+        assert!(
+            err.contains("interrupted") && err.contains("stopped"),
+            "{err}"
+        );
+        // At 0.1 m/s the arm goes on ~2.5 mm per 25 ms of latency; the move had 776 mm left.
+        assert!(
+            distance < 0.02,
+            "{signal}: went on {distance} m after the signal"
+        );
+        assert!(left > 0.5, "{signal}: the move finished");
+    }
+}
+
+#[test]
+fn sigint_stops_the_demo() {
+    let dir = temp_dir("demo-sigint");
+    let mut child = Command::new(env!("CARGO_BIN_EXE_tsloc"))
+        .args(["demo", "--json"])
+        .arg(dir.join("d.json"))
+        .arg("--svg")
+        .arg(dir.join("d.svg"))
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(Duration::from_millis(1500));
+    Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .unwrap();
+    let status = child.wait().unwrap();
+    let mut err = String::new();
+    child
+        .stderr
+        .take()
+        .unwrap()
+        .read_to_string(&mut err)
+        .unwrap();
+    assert_eq!(status.code(), Some(130), "{err}");
+    assert!(
+        err.contains("SIGINT") && err.contains("interrupted"),
+        "{err}"
+    );
+    assert!(
+        !dir.join("d.json").exists(),
+        "a report of an interrupted run was written"
+    );
+}
+
+#[test]
+fn out_of_range_numbers_are_usage_errors_not_panics() {
+    for timeout in ["2e19", "nan", "-1", "0", "1e308"] {
+        let flag = format!("--timeout={timeout}");
+        let out = tsloc(&["station", "info", "--port", "/dev/null", &flag]);
+        assert_eq!(
+            out.status.code(),
+            Some(2),
+            "--timeout {timeout}: {}",
+            stderr(&out)
+        );
+        assert!(stderr(&out).contains("--timeout"), "{}", stderr(&out));
+    }
+    let out = tsloc(&robot_args("pose", "99999", "30001"));
+    assert_eq!(out.status.code(), Some(2));
+    assert!(!stderr(&out).contains("panicked"));
+}
+
+#[test]
+fn a_trace_that_cannot_be_written_fails_the_command() {
+    let (mut sim, path) = spawn_first_line(["sim", "station"]);
+    let out = tsloc(&[
+        "station",
+        "info",
+        "--port",
+        path.trim(),
+        "--record",
+        "/dev/full",
+    ]);
+    let _ = sim.kill();
+    let _ = sim.wait();
+    let err = stderr(&out);
+    assert_ne!(out.status.code(), Some(0), "{err}");
+    assert!(err.contains("trace"), "{err}");
+}
+
+#[test]
+fn sim_station_link_never_replaces_a_file_and_removes_its_own_link() {
+    let dir = temp_dir("link");
+    let precious = dir.join("precious.txt");
+    std::fs::write(&precious, "keep me").unwrap();
+    let out = tsloc(&["sim", "station", "--link", precious.to_str().unwrap()]);
+    assert_eq!(out.status.code(), Some(2), "{}", stderr(&out));
+    assert!(stderr(&out).contains("refusing"), "{}", stderr(&out));
+    assert_eq!(std::fs::read_to_string(&precious).unwrap(), "keep me");
+
+    let link = dir.join("tty");
+    let (mut child, first) = spawn_first_line(["sim", "station", "--link", link.to_str().unwrap()]);
+    assert_eq!(
+        std::fs::read_link(&link).unwrap().to_str().unwrap(),
+        first.trim()
+    );
+    Command::new("kill")
+        .args(["-TERM", &child.id().to_string()])
+        .status()
+        .unwrap();
+    let status = child.wait().unwrap();
+    assert_eq!(status.code(), Some(143));
+    assert!(
+        std::fs::symlink_metadata(&link).is_err(),
+        "the link was left behind"
+    );
+}
+
+/// Runs `tsloc args` with `input` on stdin under a 1 GiB address-space limit and returns the
+/// output and its peak resident memory in kB (from /usr/bin/time, when the machine has it).
+fn bounded(args: &[&str], input: Option<Vec<u8>>) -> (Output, Option<u64>) {
+    let dir = temp_dir(&format!("rss-{}", args.join("-").replace('/', "_")));
+    let rss_file = dir.join("rss");
+    let have_time = std::path::Path::new("/usr/bin/time").exists();
+    let mut cmd = if have_time {
+        let mut c = Command::new("/usr/bin/time");
+        c.arg("-f").arg("%M").arg("-o").arg(&rss_file).arg("sh");
+        c
+    } else {
+        Command::new("sh")
+    };
+    cmd.args([
+        "-c",
+        "ulimit -v 1048576; exec \"$0\" \"$@\"",
+        env!("CARGO_BIN_EXE_tsloc"),
+    ])
+    .args(args)
+    .stdin(Stdio::piped())
+    .stdout(Stdio::piped())
+    .stderr(Stdio::piped());
+    let mut child = cmd.spawn().unwrap();
+    let mut stdin = child.stdin.take().unwrap();
+    let writer = std::thread::spawn(move || {
+        if let Some(bytes) = input {
+            let _ = stdin.write_all(&bytes);
+        }
+    });
+    let out = child.wait_with_output().unwrap();
+    writer.join().unwrap();
+    let rss = std::fs::read_to_string(&rss_file)
+        .ok()
+        .and_then(|s| s.lines().last()?.trim().parse().ok());
+    (out, rss)
+}
+
+/// A fake primary interface that announces a 2 GB packet and then streams zeros.
+fn hostile_primary() -> u16 {
+    let listener = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
+    let port = listener.local_addr().unwrap().port();
+    std::thread::spawn(move || {
+        if let Ok((mut s, _)) = listener.accept() {
+            let _ = s.write_all(&[0x7f, 0xff, 0xff, 0xf0, 16]);
+            let zeros = vec![0u8; 1 << 20];
+            for _ in 0..256 {
+                if s.write_all(&zeros).is_err() {
+                    break;
+                }
+            }
+        }
+    });
+    port
+}
+
+#[test]
+fn memory_stays_bounded_on_hostile_input() {
+    let sim = SimUrController::start(SimUrConfig::default()).unwrap();
+    let rtde = sim.rtde_port().to_string();
+    let primary = hostile_primary().to_string();
+    let zeros = vec![0u8; 100 << 20];
+    let many_targets = format!(
+        "{{\"instrument\":\"pos150\",\"points\":[{{\"robot\":[0,0,0],\"station\":[1,0,0]}}],\"targets\":[{}]}}\n",
+        vec!["[1,2,3]"; 2000].join(",")
+    );
+    /// Name, arguments, stdin, what the error must say.
+    type Case<'a> = (&'a str, Vec<&'a str>, Option<Vec<u8>>, &'a str);
+    let cases: Vec<Case<'_>> = vec![
+        (
+            "gsi /dev/zero",
+            vec!["gsi", "/dev/zero"],
+            None,
+            "larger than",
+        ),
+        (
+            "trace replay /dev/zero",
+            vec!["trace", "replay", "/dev/zero"],
+            None,
+            "larger than",
+        ),
+        (
+            "solve, 100 MiB without a line end",
+            vec!["solve"],
+            Some(zeros),
+            "problem(s) failed",
+        ),
+        (
+            "solve, 2 000 targets",
+            vec!["solve"],
+            Some(many_targets.into_bytes()),
+            "problem(s) failed",
+        ),
+        (
+            "robot pose, a 2 GB primary packet",
+            vec![
+                "robot",
+                "pose",
+                "--ur",
+                "127.0.0.1",
+                "--rtde-port",
+                &rtde,
+                "--primary-port",
+                &primary,
+            ],
+            None,
+            "more than the 65536",
+        ),
+    ];
+    for (name, args, input, needle) in cases {
+        let (out, rss) = bounded(&args, input);
+        let err = stderr(&out);
+        eprintln!(
+            "{name}: exit {:?}, peak RSS {} kB",
+            out.status.code(),
+            rss.map_or("?".into(), |r| r.to_string())
+        );
+        assert!(
+            out.status.code().is_some_and(|c| c == 1 || c == 2),
+            "{name}: {err}"
+        );
+        assert!(err.contains(needle), "{name}: {err}");
+        if let Some(kb) = rss {
+            assert!(kb < 160 * 1024, "{name}: peak RSS {kb} kB");
+        }
+    }
+}
+
+#[test]
+fn errors_are_sentences_and_json_objects_with_json() {
+    let dir = temp_dir("errors");
+    let bad = dir.join("bad.json");
+    std::fs::write(
+        &bad,
+        "{\"instrument\": \"pos150\", \"instrument\": \"ts16\"}",
+    )
+    .unwrap();
+    let out = tsloc(&["plan", bad.to_str().unwrap(), "--json"]);
+    let j = &json_lines(&out)[0];
+    assert_eq!(j["ok"], false, "{j}");
+    assert!(
+        j["error"]
+            .as_str()
+            .unwrap()
+            .contains("duplicate field `instrument`"),
+        "{j}"
+    );
+    // Duplicate keys inside a problem, at any depth, and a target too far to map.
+    let input = concat!(
+        "{\"instrument\":{\"angle_sigma_arcsec\":1,\"angle_sigma_arcsec\":2,\"distance_sigma_mm\":1,\"distance_sigma_ppm\":1},\"points\":[]}\n",
+        "{\"instrument\":\"pos150\",\"points\":[{\"robot\":[0,0,0],\"robot\":[1,0,0],\"station\":[0,0,0]}]}\n",
+    );
+    let path = dir.join("dup.jsonl");
+    std::fs::write(&path, input).unwrap();
+    let out = tsloc(&["solve", path.to_str().unwrap()]);
+    let lines = json_lines(&out);
+    assert!(
+        lines[0]["error"]
+            .as_str()
+            .unwrap()
+            .contains("instrument.angle_sigma_arcsec: duplicate key"),
+        "{}",
+        lines[0]
+    );
+    assert!(
+        lines[1]["error"]
+            .as_str()
+            .unwrap()
+            .contains("duplicate field `robot`"),
+        "{}",
+        lines[1]
+    );
+    // Robot, station and trace failures: no Rust debug text, a JSON object with --json.
+    let out = tsloc(&[
+        "robot",
+        "pose",
+        "--ur",
+        "127.0.0.1",
+        "--rtde-port",
+        "9",
+        "--primary-port",
+        "9",
+        "--json",
+    ]);
+    assert_eq!(out.status.code(), Some(1));
+    let j = &json_lines(&out)[0];
+    assert_eq!(j["ok"], false);
+    assert_eq!(j["exit_code"], 1);
+    let out = tsloc(&["station", "info", "--port", "/nonexistent/tty", "--json"]);
+    let j = &json_lines(&out)[0];
+    assert_eq!(j["ok"], false, "{j}");
+    for text in [stderr(&out), j["error"].to_string()] {
+        for debug in ["Some(", "Custom {", "kind:", "None }"] {
+            assert!(!text.contains(debug), "debug text {debug:?} in {text}");
+        }
+    }
+}
+
+#[test]
+fn an_undecodable_gsi_word_is_an_error_with_its_place() {
+    let dir = temp_dir("gsi");
+    let path = dir.join("bad.gsi");
+    // WI 81 whose data holds a letter.
+    std::fs::write(
+        &path,
+        b"*110001+0000000000009001 81..10+00000006984X0332\r\n",
+    )
+    .unwrap();
+    let out = tsloc(&["gsi", path.to_str().unwrap(), "--json"]);
+    assert_eq!(out.status.code(), Some(1), "{}", stderr(&out));
+    let lines = json_lines(&out);
+    let e = lines[0]["error"].as_str().unwrap();
+    assert!(
+        e.contains("line 1, column 25") && e.contains("WI 81"),
+        "{e}"
+    );
+}
+
+#[test]
+fn trace_replay_shows_bytes_that_never_got_a_line_end() {
+    let dir = temp_dir("trace");
+    let path = dir.join("t.trace");
+    std::fs::write(
+        &path,
+        "# tsloc trace v1\n0.000100 > %R1Q,5003:\\r\\n\n0.010000 < %R1P,0,0:0,\n0.400000 ! timeout\n",
+    )
+    .unwrap();
+    let out = tsloc(&["trace", "replay", path.to_str().unwrap(), "--json"]);
+    let lines = json_lines(&out);
+    let partial: Vec<_> = lines.iter().filter(|l| l["partial"] == true).collect();
+    assert_eq!(partial.len(), 1, "{lines:?}");
+    assert!(
+        partial[0]["decoded"]
+            .as_str()
+            .unwrap()
+            .contains("no line end")
+    );
+    assert!(
+        lines[0]["decoded"].as_str().unwrap().contains("id"),
+        "{}",
+        lines[0]
+    );
+    assert!(
+        !lines[0]["decoded"].as_str().unwrap().contains("Some("),
+        "{}",
+        lines[0]
+    );
+}
