@@ -266,3 +266,32 @@ fn nothing_listening_is_a_connect_error_naming_the_port() {
     assert!(matches!(err, UrError::Connect { .. }), "{err}");
     assert!(err.to_string().contains(&port.to_string()));
 }
+
+#[test]
+fn the_simulator_closes_a_client_that_never_ends_its_program() {
+    use std::io::{Read, Write};
+    let sim = SimUrController::start(SimUrConfig::default()).unwrap();
+    let mut s = std::net::TcpStream::connect(("127.0.0.1", sim.primary_port())).unwrap();
+    s.set_read_timeout(Some(std::time::Duration::from_secs(10)))
+        .unwrap();
+    let chunk = vec![b'x'; 64 * 1024];
+    let mut sent = 0usize;
+    // More than the 1 MiB of unfinished program the simulator keeps: it closes the connection.
+    while sent < 64 << 20 && s.write_all(&chunk).is_ok() {
+        sent += chunk.len();
+    }
+    let mut buf = [0u8; 65536];
+    let closed = loop {
+        match s.read(&mut buf) {
+            Ok(0) => break true,
+            Ok(_) => continue, // ROBOT_STATE packets before the close
+            Err(e) if e.kind() == std::io::ErrorKind::ConnectionReset => break true,
+            Err(_) => break false,
+        }
+    };
+    assert!(closed, "still open after {sent} bytes");
+    assert!(
+        sent < 64 << 20,
+        "the simulator took {sent} bytes without closing"
+    );
+}

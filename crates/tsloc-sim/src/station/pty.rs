@@ -36,6 +36,9 @@ impl Drop for PtyDevice {
     }
 }
 
+/// Longest request line the virtual device keeps while waiting for its line end, bytes.
+const MAX_REQUEST_LINE: usize = 4096;
+
 /// Opens a pty pair and answers every line written to the slave with `answer(line)` (no reply
 /// for `None`), on a thread, until stopped.
 pub fn serve_lines(
@@ -70,6 +73,10 @@ pub fn serve_lines(
                 }
             }
             if !line.ends_with(b"\n") {
+                // A request longer than any instrument takes is dropped, not kept growing.
+                if line.len() > MAX_REQUEST_LINE {
+                    line.clear();
+                }
                 continue;
             }
             if let Some(reply) = answer(&line) {

@@ -14,6 +14,9 @@ use crate::ur::rtde_server::write_all;
 use crate::ur::script::{parse_program, take_programs};
 use crate::ur::{Controller, lock};
 
+/// Longest unfinished program text kept for a client, bytes; past it the connection is closed.
+const MAX_PENDING_SCRIPT: usize = 1 << 20;
+
 /// Serves one primary connection until it closes, the controller shuts down, or a scripted
 /// disconnect.
 pub(crate) fn serve(mut stream: TcpStream, controller: Controller) {
@@ -30,7 +33,13 @@ pub(crate) fn serve(mut stream: TcpStream, controller: Controller) {
         let mut chunk = [0u8; 4096];
         match stream.read(&mut chunk) {
             Ok(0) => break,
-            Ok(n) => text.push_str(&String::from_utf8_lossy(&chunk[..n])),
+            Ok(n) => {
+                text.push_str(&String::from_utf8_lossy(&chunk[..n]));
+                // A client that never ends its program cannot grow the simulator without bound.
+                if text.len() > MAX_PENDING_SCRIPT {
+                    break;
+                }
+            }
             Err(e) if matches!(e.kind(), ErrorKind::WouldBlock | ErrorKind::TimedOut) => {
                 std::thread::sleep(Duration::from_micros(500));
             }
