@@ -3,21 +3,12 @@
 
 mod common;
 
-use common::{assert_success, json_lines, spawn_first_line, tsloc};
+use common::{assert_success, json_lines, robot_args, spawn_first_line, tsloc};
 use tsloc_sim::ur::{SimUrConfig, SimUrController};
 
 /// `tsloc robot <sub> --ur 127.0.0.1 --rtde-port R --primary-port P <extra…>`.
 fn robot(sub: &str, rtde: &str, primary: &str, extra: &[&str]) -> std::process::Output {
-    let mut args = vec![
-        "robot",
-        sub,
-        "--ur",
-        "127.0.0.1",
-        "--rtde-port",
-        rtde,
-        "--primary-port",
-        primary,
-    ];
+    let mut args = robot_args(sub, rtde, primary);
     args.extend_from_slice(extra);
     tsloc(&args)
 }

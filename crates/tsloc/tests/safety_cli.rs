@@ -11,7 +11,7 @@ use std::io::{Read, Write};
 use std::process::{Command, Output, Stdio};
 use std::time::{Duration, Instant};
 
-use common::{json_lines, spawn_first_line, tsloc};
+use common::{json_lines, robot_args, spawn_first_line, tsloc, tsloc_on_file};
 use tsloc_sim::ur::{SimUrConfig, SimUrController};
 
 fn stderr(out: &Output) -> String {
@@ -23,19 +23,6 @@ fn temp_dir(name: &str) -> std::path::PathBuf {
     let _ = std::fs::remove_dir_all(&d);
     std::fs::create_dir_all(&d).unwrap();
     d
-}
-
-fn robot_args<'a>(sub: &'a str, rtde: &'a str, primary: &'a str) -> Vec<&'a str> {
-    vec![
-        "robot",
-        sub,
-        "--ur",
-        "127.0.0.1",
-        "--rtde-port",
-        rtde,
-        "--primary-port",
-        primary,
-    ]
 }
 
 #[test]
@@ -78,6 +65,25 @@ fn limits_that_would_open_the_envelope_are_usage_errors() {
     let out = tsloc(&args);
     assert_eq!(out.status.code(), Some(1), "{}", stderr(&out));
     assert!(stderr(&out).contains("outside the 0.850 m reach"));
+}
+
+/// Sends `signal` (`-INT`, `-TERM`) to `child`.
+fn send(signal: &str, child: &std::process::Child) {
+    let sent = Command::new("kill")
+        .args([signal, &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(sent.success(), "kill {signal}");
+}
+
+/// Waits for `child` and returns its status and what it wrote on stderr.
+fn wait_with_stderr(child: &mut std::process::Child) -> (std::process::ExitStatus, String) {
+    let status = child.wait().unwrap();
+    let mut err = String::new();
+    if let Some(mut e) = child.stderr.take() {
+        e.read_to_string(&mut err).unwrap();
+    }
+    (status, err)
 }
 
 fn ur5e_site() -> String {
@@ -172,10 +178,7 @@ fn interrupt_a_move(signal: &str) -> (Option<i32>, String, f64, f64, f64) {
     }
     let at_signal = sim.true_tcp_position();
     let signalled = Instant::now();
-    Command::new("kill")
-        .args([signal, &child.id().to_string()])
-        .status()
-        .unwrap();
+    send(signal, &child);
     // The arm at rest: the last change of its position, once it has not changed for 200 ms.
     let (mut last, mut last_change) = (at_signal, 0.0);
     let rest_time = loop {
@@ -193,14 +196,7 @@ fn interrupt_a_move(signal: &str) -> (Option<i32>, String, f64, f64, f64) {
         );
     };
     let rest = last;
-    let status = child.wait().unwrap();
-    let mut err = String::new();
-    child
-        .stderr
-        .take()
-        .unwrap()
-        .read_to_string(&mut err)
-        .unwrap();
+    let (status, err) = wait_with_stderr(&mut child);
     assert!(
         sim.scripts().iter().any(|s| s.contains("stopl(")),
         "no stopl sent: {:?}",
@@ -255,18 +251,8 @@ fn sigint_stops_the_demo() {
         .spawn()
         .unwrap();
     std::thread::sleep(Duration::from_millis(1500));
-    Command::new("kill")
-        .args(["-INT", &child.id().to_string()])
-        .status()
-        .unwrap();
-    let status = child.wait().unwrap();
-    let mut err = String::new();
-    child
-        .stderr
-        .take()
-        .unwrap()
-        .read_to_string(&mut err)
-        .unwrap();
+    send("-INT", &child);
+    let (status, err) = wait_with_stderr(&mut child);
     assert_eq!(status.code(), Some(130), "{err}");
     assert!(
         err.contains("SIGINT") && err.contains("interrupted"),
@@ -330,10 +316,7 @@ fn sim_station_link_never_replaces_a_file_and_removes_its_own_link() {
         std::fs::read_link(&link).unwrap().to_str().unwrap(),
         first.trim()
     );
-    Command::new("kill")
-        .args(["-TERM", &child.id().to_string()])
-        .status()
-        .unwrap();
+    send("-TERM", &child);
     let status = child.wait().unwrap();
     assert_eq!(status.code(), Some(143));
     assert!(
@@ -472,13 +455,13 @@ fn memory_stays_bounded_on_hostile_input() {
 #[test]
 fn errors_are_sentences_and_json_objects_with_json() {
     let dir = temp_dir("errors");
-    let bad = dir.join("bad.json");
-    std::fs::write(
-        &bad,
-        "{\"instrument\": \"pos150\", \"instrument\": \"ts16\"}",
-    )
-    .unwrap();
-    let out = tsloc(&["plan", bad.to_str().unwrap(), "--json"]);
+    let out = tsloc_on_file(
+        &dir,
+        "bad.json",
+        b"{\"instrument\": \"pos150\", \"instrument\": \"ts16\"}",
+        &["plan"],
+        &["--json"],
+    );
     let j = &json_lines(&out)[0];
     assert_eq!(j["ok"], false, "{j}");
     assert!(
@@ -489,13 +472,19 @@ fn errors_are_sentences_and_json_objects_with_json() {
         "{j}"
     );
     // Duplicate keys inside a problem, at any depth, and a target too far to map.
-    let input = concat!(
-        "{\"instrument\":{\"angle_sigma_arcsec\":1,\"angle_sigma_arcsec\":2,\"distance_sigma_mm\":1,\"distance_sigma_ppm\":1},\"points\":[]}\n",
-        "{\"instrument\":\"pos150\",\"points\":[{\"robot\":[0,0,0],\"robot\":[1,0,0],\"station\":[0,0,0]}]}\n",
+    let batch = std::fs::read_to_string(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../examples/solve/batch.jsonl"
+    ))
+    .unwrap();
+    let mut far: serde_json::Value = serde_json::from_str(batch.lines().next().unwrap()).unwrap();
+    far["targets"] = serde_json::json!([[1e300, 0.0, 0.0]]);
+    let input = format!(
+        "{}\n{}\n{far}\n",
+        "{\"instrument\":{\"angle_sigma_arcsec\":1,\"angle_sigma_arcsec\":2,\"distance_sigma_mm\":1,\"distance_sigma_ppm\":1},\"points\":[]}",
+        "{\"instrument\":\"pos150\",\"points\":[{\"robot\":[0,0,0],\"robot\":[1,0,0],\"station\":[0,0,0]}]}",
     );
-    let path = dir.join("dup.jsonl");
-    std::fs::write(&path, input).unwrap();
-    let out = tsloc(&["solve", path.to_str().unwrap()]);
+    let out = tsloc_on_file(&dir, "dup.jsonl", input.as_bytes(), &["solve"], &[]);
     let lines = json_lines(&out);
     assert!(
         lines[0]["error"]
@@ -513,18 +502,17 @@ fn errors_are_sentences_and_json_objects_with_json() {
         "{}",
         lines[1]
     );
+    assert_eq!(lines[2]["ok"], false, "{}", lines[2]);
+    assert_eq!(lines[2]["kind"], "numerical", "{}", lines[2]);
+    assert!(
+        lines[2]["error"].as_str().unwrap().contains("targets[0]"),
+        "{}",
+        lines[2]
+    );
     // Robot, station and trace failures: no Rust debug text, a JSON object with --json.
-    let out = tsloc(&[
-        "robot",
-        "pose",
-        "--ur",
-        "127.0.0.1",
-        "--rtde-port",
-        "9",
-        "--primary-port",
-        "9",
-        "--json",
-    ]);
+    let mut args = robot_args("pose", "9", "9");
+    args.push("--json");
+    let out = tsloc(&args);
     assert_eq!(out.status.code(), Some(1));
     let j = &json_lines(&out)[0];
     assert_eq!(j["ok"], false);
@@ -541,15 +529,14 @@ fn errors_are_sentences_and_json_objects_with_json() {
 
 #[test]
 fn an_undecodable_gsi_word_is_an_error_with_its_place() {
-    let dir = temp_dir("gsi");
-    let path = dir.join("bad.gsi");
     // WI 81 whose data holds a letter.
-    std::fs::write(
-        &path,
+    let out = tsloc_on_file(
+        &temp_dir("gsi"),
+        "bad.gsi",
         b"*110001+0000000000009001 81..10+00000006984X0332\r\n",
-    )
-    .unwrap();
-    let out = tsloc(&["gsi", path.to_str().unwrap(), "--json"]);
+        &["gsi"],
+        &["--json"],
+    );
     assert_eq!(out.status.code(), Some(1), "{}", stderr(&out));
     let lines = json_lines(&out);
     let e = lines[0]["error"].as_str().unwrap();
@@ -561,14 +548,13 @@ fn an_undecodable_gsi_word_is_an_error_with_its_place() {
 
 #[test]
 fn trace_replay_shows_bytes_that_never_got_a_line_end() {
-    let dir = temp_dir("trace");
-    let path = dir.join("t.trace");
-    std::fs::write(
-        &path,
-        "# tsloc trace v1\n0.000100 > %R1Q,5003:\\r\\n\n0.010000 < %R1P,0,0:0,\n0.400000 ! timeout\n",
-    )
-    .unwrap();
-    let out = tsloc(&["trace", "replay", path.to_str().unwrap(), "--json"]);
+    let out = tsloc_on_file(
+        &temp_dir("trace"),
+        "t.trace",
+        b"# tsloc trace v1\n0.000100 > %R1Q,5003:\\r\\n\n0.010000 < %R1P,0,0:0,\n0.400000 ! timeout\n",
+        &["trace", "replay"],
+        &["--json"],
+    );
     let lines = json_lines(&out);
     let partial: Vec<_> = lines.iter().filter(|l| l["partial"] == true).collect();
     assert_eq!(partial.len(), 1, "{lines:?}");

@@ -50,3 +50,34 @@ where
         .expect("first line");
     (child, line)
 }
+
+/// The arguments of `tsloc robot <sub> --ur 127.0.0.1 --rtde-port R --primary-port P`.
+pub fn robot_args<'a>(sub: &'a str, rtde: &'a str, primary: &'a str) -> Vec<&'a str> {
+    vec![
+        "robot",
+        sub,
+        "--ur",
+        "127.0.0.1",
+        "--rtde-port",
+        rtde,
+        "--primary-port",
+        primary,
+    ]
+}
+
+/// Writes `contents` to `dir/name` and runs `tsloc` with `args` and that file's path
+/// appended, then `after`.
+pub fn tsloc_on_file(
+    dir: &std::path::Path,
+    name: &str,
+    contents: &[u8],
+    args: &[&str],
+    after: &[&str],
+) -> Output {
+    let path = dir.join(name);
+    std::fs::write(&path, contents).expect("write the input file");
+    let mut all: Vec<&str> = args.to_vec();
+    all.push(path.to_str().expect("UTF-8 path"));
+    all.extend_from_slice(after);
+    tsloc(&all)
+}
