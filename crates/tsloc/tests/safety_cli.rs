@@ -179,23 +179,31 @@ fn interrupt_a_move(signal: &str) -> (Option<i32>, String, f64, f64, f64) {
     let at_signal = sim.true_tcp_position();
     let signalled = Instant::now();
     send(signal, &child);
-    // The arm at rest: the last change of its position, once it has not changed for 200 ms.
-    let (mut last, mut last_change) = (at_signal, 0.0);
-    let rest_time = loop {
+    // Sample the arm until its position has not changed for 200 ms; the stop time is when it
+    // came within 0.1 mm of where it rests for good (the settling vibration aside).
+    let mut samples = vec![(0.0, at_signal)];
+    let mut last_change = 0.0;
+    loop {
         std::thread::sleep(Duration::from_millis(1));
         let now = sim.true_tcp_position();
         let t = signalled.elapsed().as_secs_f64();
-        if dist(now, last) > 1e-7 {
-            (last, last_change) = (now, t);
+        if dist(now, samples.last().unwrap().1) > 1e-7 {
+            last_change = t;
         } else if t - last_change > 0.2 {
-            break last_change;
+            break;
         }
+        samples.push((t, now));
         assert!(
             guard.elapsed() < Duration::from_secs(20),
             "the arm never stopped"
         );
-    };
-    let rest = last;
+    }
+    let rest = samples.last().unwrap().1;
+    let rest_time = samples
+        .iter()
+        .rev()
+        .find(|(_, p)| dist(*p, rest) > 1e-4)
+        .map_or(0.0, |(t, _)| *t);
     let (status, err) = wait_with_stderr(&mut child);
     assert!(
         sim.scripts().iter().any(|s| s.contains("stopl(")),
@@ -219,7 +227,7 @@ fn sigint_and_sigterm_stop_a_moving_arm_and_release_the_controller() {
     for (signal, code) in [("-INT", 130), ("-TERM", 143)] {
         let (status, err, distance, time, left) = interrupt_a_move(signal);
         eprintln!(
-            "{signal}: stopped {:.1} mm after the signal, at rest within {:.0} ms, {:.0} mm short of the target",
+            "{signal}: stopped {:.1} mm after the signal, within 0.1 mm of rest {:.0} ms after it, {:.0} mm short of the target",
             distance * 1e3,
             time * 1e3,
             left * 1e3

@@ -89,6 +89,8 @@ struct ActiveMove {
     start: f64,
     duration: f64,
     started_sent: bool,
+    /// A `stopl`: braking from this speed at `acceleration` along `from` → `end`.
+    braking_from: Option<f64>,
 }
 
 /// Distance and speed along a trapezoidal (or triangular) profile of `length` at time `t`.
@@ -267,7 +269,12 @@ impl Arm {
     /// Runs a received program (replacing a running one, as a real controller does).
     pub fn submit(&mut self, now: f64, program: Program, text: String) {
         self.scripts.push(text);
-        let current = self.reported(now);
+        let (current, speed_now) = self.reported_with_speed(now);
+        let moving = self
+            .active
+            .as_ref()
+            .filter(|m| m.length > 0.0 && speed_now > 0.0)
+            .map(|m| [0, 1, 2].map(|k| (m.end[k] - m.from[k]) / m.length));
         if let Some(old) = self.active.take() {
             self.key(now, PROGRAM_STOPPED, &old.name);
             self.rest = current;
@@ -275,7 +282,32 @@ impl Arm {
         }
         let name = program.name.unwrap_or_else(|| "<unnamed>".to_string());
         match program.command {
-            Command::Stop => {
+            // A real controller brakes along the path at the given deceleration: the tool goes
+            // on v²/2a before it rests.
+            Command::Stop { deceleration } if moving.is_some() => {
+                let direction = moving.unwrap_or([0.0; 3]);
+                let length = speed_now * speed_now / (2.0 * deceleration);
+                let mut end = current;
+                for k in 0..3 {
+                    end[k] += direction[k] * length;
+                }
+                self.key(now, PROGRAM_STARTED, &name);
+                self.runtime_state = RUNTIME_PLAYING;
+                self.active = Some(ActiveMove {
+                    name,
+                    from: current,
+                    commanded: end,
+                    end,
+                    length,
+                    speed: speed_now,
+                    acceleration: deceleration,
+                    start: now,
+                    duration: speed_now / deceleration,
+                    started_sent: true,
+                    braking_from: Some(speed_now),
+                });
+            }
+            Command::Stop { .. } => {
                 self.key(now, PROGRAM_STARTED, &name);
                 self.key(now, PROGRAM_STOPPED, &name);
             }
@@ -314,6 +346,7 @@ impl Arm {
                     start: now + self.motion.start_latency,
                     duration: profile_duration(length, v, a).max(0.008),
                     started_sent: false,
+                    braking_from: None,
                 });
             }
         }
@@ -363,7 +396,16 @@ impl Arm {
     fn reported_with_speed(&self, now: f64) -> ([f64; 6], f64) {
         if let Some(m) = &self.active {
             let t = now - m.start;
-            let (s, v) = profile(m.length, m.speed, m.acceleration, t);
+            let (s, v) = match m.braking_from {
+                Some(v0) => {
+                    let t = t.clamp(0.0, m.duration);
+                    (
+                        v0 * t - 0.5 * m.acceleration * t * t,
+                        v0 - m.acceleration * t,
+                    )
+                }
+                None => profile(m.length, m.speed, m.acceleration, t),
+            };
             let f = if m.length > 0.0 { s / m.length } else { 1.0 };
             let f = if t <= 0.0 { 0.0 } else { f };
             let v = if t <= 0.0 { 0.0 } else { v };
@@ -429,5 +471,48 @@ impl Arm {
             robot_status_bits: 1 | if running { STATUS_PROGRAM_RUNNING } else { 0 },
             runtime_state: self.runtime_state,
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::ur::script::parse_program;
+
+    fn still() -> ArmMotion {
+        ArmMotion {
+            reached_sigma: 0.0,
+            calibration_sigma: 0.0,
+            kinematic_sigma: 0.0,
+            residual_amplitude: 0.0,
+            settle_noise: 0.0,
+            ..ArmMotion::default()
+        }
+    }
+
+    #[test]
+    fn stopl_brakes_along_the_path_over_v_squared_over_2a() {
+        let start = [0.0, -0.4, 0.4, 0.0, std::f64::consts::PI, 0.0];
+        let mut arm = Arm::new(start, still(), None, 1);
+        let go = "def m():\n  movel(p[0.4,0.3,0.4,0,3.14159,0], a=1.2, v=0.1)\nend\n";
+        arm.submit(0.0, parse_program(go).unwrap(), go.into());
+        // Well into the cruise at 0.1 m/s.
+        let t = 2.0;
+        arm.advance(t);
+        let (at_stop, v) = arm.reported_with_speed(t);
+        assert!((v - 0.1).abs() < 1e-9, "{v}");
+        let stop = "def s():\n  stopl(1.2)\nend\n";
+        arm.submit(t, parse_program(stop).unwrap(), stop.into());
+        for k in 1..=200 {
+            arm.advance(t + f64::from(k) * 0.001);
+        }
+        let (rest, v) = arm.reported_with_speed(t + 0.2);
+        let d = (0..3)
+            .map(|k| (rest[k] - at_stop[k]).powi(2))
+            .sum::<f64>()
+            .sqrt();
+        assert!(v.abs() < 1e-12, "{v}");
+        assert!((d - 0.1 * 0.1 / 2.4).abs() < 1e-9, "braked over {d} m");
+        assert!(arm.active.is_none());
     }
 }

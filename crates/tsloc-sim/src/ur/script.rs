@@ -13,8 +13,11 @@ pub enum Command {
         /// Speed, m/s.
         speed: f64,
     },
-    /// `stopl(a)`.
-    Stop,
+    /// `stopl(a)`: decelerate the tool to rest at `a` m/s².
+    Stop {
+        /// Deceleration, m/s².
+        deceleration: f64,
+    },
 }
 
 /// A parsed program: its name (`None` for a bare statement) and command.
@@ -108,8 +111,17 @@ pub fn parse_program(text: &str) -> Result<Program, (i32, String)> {
                 acceleration: get("a", 1.2)?,
                 speed: get("v", 0.25)?,
             });
-        } else if l.starts_with("stopl(") {
-            command = Some(Command::Stop);
+        } else if let Some(args) = l.strip_prefix("stopl(") {
+            let a = args.trim_end().trim_end_matches(')');
+            let a = a.strip_prefix("a=").unwrap_or(a);
+            let deceleration = number(a).map_err(|e| (line_no, e))?;
+            if !(deceleration > 0.0) {
+                return Err((
+                    line_no,
+                    format!("stopl needs a positive deceleration, not {a}"),
+                ));
+            }
+            command = Some(Command::Stop { deceleration });
         } else {
             return Err((line_no, format!("unsupported statement: {l}")));
         }
