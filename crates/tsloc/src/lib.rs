@@ -10,6 +10,7 @@
 //! binary only parses arguments and calls these.
 
 pub mod demo;
+pub mod failure;
 pub mod gsi_command;
 pub mod interrupt;
 pub mod journal;

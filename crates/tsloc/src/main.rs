@@ -487,6 +487,15 @@ fn fail(code: u8, error: impl Into<anyhow::Error>) -> anyhow::Error {
     })
 }
 
+/// The exit code of a device command's failure: 2 when the device could not be reached, 1
+/// when it failed or refused.
+fn device_code(e: &tsloc::failure::DeviceFailure) -> u8 {
+    match e {
+        tsloc::failure::DeviceFailure::Unreachable(_) => exit::USAGE_OR_IO,
+        tsloc::failure::DeviceFailure::Failed(_) => exit::CONTENT,
+    }
+}
+
 /// Fails with 130 / 143 when a stop signal came, else with `code`.
 fn fail_or_interrupted(
     stop: &SignalStop,
@@ -633,7 +642,7 @@ fn run_cli(cli: Cli) -> Result<ExitCode> {
             match result {
                 Ok(text) => write!(out, "{text}")?,
                 Err(e) => {
-                    return Err(fail(exit::CONTENT, anyhow::anyhow!("{}: {e}", c.port)));
+                    return Err(fail(device_code(&e), anyhow::anyhow!("{}: {e}", c.port)));
                 }
             }
             Ok(ExitCode::SUCCESS)
@@ -734,7 +743,13 @@ fn run_cli(cli: Cli) -> Result<ExitCode> {
                 progress: &mut progress,
             };
             let l = run_with_journal(&site, &mut station, &mut robot, &mut opened, &mut control)
-                .map_err(|e| fail_or_interrupted(&stop, exit::CONTENT, e))?;
+                .map_err(|e| {
+                    let code = match e {
+                        tsloc::session::SessionError::Procedure(_) => exit::CONTENT,
+                        _ => exit::USAGE_OR_IO,
+                    };
+                    fail_or_interrupted(&stop, code, e)
+                })?;
             let mut out = std::io::stdout().lock();
             if json {
                 writeln!(out, "{}", tsloc::session::report_json(&l, &site))?;
@@ -776,7 +791,7 @@ fn run_cli(cli: Cli) -> Result<ExitCode> {
                         if let Err(e) = &result {
                             return Err(fail_or_interrupted(
                                 &stop,
-                                exit::CONTENT,
+                                device_code(e),
                                 anyhow::anyhow!("{}: {e}", robot.ur),
                             ));
                         }
@@ -789,7 +804,9 @@ fn run_cli(cli: Cli) -> Result<ExitCode> {
             match result {
                 Ok((j, _)) if json => writeln!(out, "{j}")?,
                 Ok((_, text)) => write!(out, "{text}")?,
-                Err(e) => return Err(fail(exit::CONTENT, anyhow::anyhow!("{}: {e}", robot.ur))),
+                Err(e) => {
+                    return Err(fail(device_code(&e), anyhow::anyhow!("{}: {e}", robot.ur)));
+                }
             }
             Ok(ExitCode::SUCCESS)
         }

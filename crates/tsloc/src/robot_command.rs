@@ -5,7 +5,9 @@ use tsloc_robot::controller::{
     ControllerInfo, Motion, MoveReport, Pose, RobotController, RobotStatus, Settle, StampedPose,
 };
 use tsloc_robot::envelope::SafetyEnvelope;
-use tsloc_robot::ur::client::{UrClient, UrConfig, UrEndpoint};
+use tsloc_robot::ur::client::{UrClient, UrConfig, UrEndpoint, UrError};
+
+use crate::failure::DeviceFailure;
 use tsloc_robot::ur::{PreparedMove, prepare_move};
 
 /// Parses `x,y,z,qw,qx,qy,qz` (metres, a quaternion normalised here); the error names the
@@ -87,12 +89,25 @@ fn info_json(i: &ControllerInfo, s: &RobotStatus) -> Value {
     })
 }
 
+/// Connects; a controller that cannot be reached is told apart from one that fails the
+/// handshake.
+fn connect(config: UrConfig) -> Result<UrClient, DeviceFailure> {
+    UrClient::connect(config).map_err(|e| match e {
+        UrError::Connect { .. } => DeviceFailure::Unreachable(e.to_string()),
+        other => failed(other),
+    })
+}
+
+fn failed(e: UrError) -> DeviceFailure {
+    DeviceFailure::Failed(e.to_string())
+}
+
 /// Reads who the controller is, its status and the TCP pose: JSON and text.
-pub fn pose(config: UrConfig) -> Result<(Value, String), String> {
-    let mut ur = UrClient::connect(config).map_err(|e| e.to_string())?;
-    let info = ur.info().map_err(|e| e.to_string())?;
-    let status = ur.status().map_err(|e| e.to_string())?;
-    let p = ur.tcp_pose().map_err(|e| e.to_string())?;
+pub fn pose(config: UrConfig) -> Result<(Value, String), DeviceFailure> {
+    let mut ur = connect(config)?;
+    let info = ur.info().map_err(failed)?;
+    let status = ur.status().map_err(failed)?;
+    let p = ur.tcp_pose().map_err(failed)?;
     let j = json!({"controller": info_json(&info, &status), "tcp": stamped_json(&p)});
     let [x, y, z] = p.pose.translation;
     let [qw, qx, qy, qz] = p.pose.rotation;
@@ -109,9 +124,9 @@ pub fn dry_run(
     envelope: &SafetyEnvelope,
     target: &Pose,
     motion: &Motion,
-) -> Result<(Value, String), String> {
-    let PreparedMove { name, script } =
-        prepare_move(envelope, 0, target, motion).map_err(|e| e.to_string())?;
+) -> Result<(Value, String), DeviceFailure> {
+    let PreparedMove { name, script } = prepare_move(envelope, 0, target, motion)
+        .map_err(|e| DeviceFailure::Failed(e.to_string()))?;
     let j = json!({"dry_run": true, "program": name.as_str(), "script": script.as_str(),
                    "target": pose_json(target), "speed": motion.speed});
     let text = format!("dry run: within the envelope; would send\n{script}");
@@ -123,9 +138,9 @@ pub fn move_to(
     config: UrConfig,
     target: &Pose,
     motion: &Motion,
-) -> Result<(Value, String), String> {
-    let mut ur = UrClient::connect(config).map_err(|e| e.to_string())?;
-    let r: MoveReport = ur.move_linear(target, motion).map_err(|e| e.to_string())?;
+) -> Result<(Value, String), DeviceFailure> {
+    let mut ur = connect(config)?;
+    let r: MoveReport = ur.move_linear(target, motion).map_err(failed)?;
     let miss: f64 = (0..3)
         .map(|k| (r.reached.pose.translation[k] - target.translation[k]).powi(2))
         .sum::<f64>()

@@ -8,6 +8,8 @@ use std::time::Duration;
 
 use serde_json::{Value, json};
 use tsloc_station::framer::{Framed, LineFramer};
+
+use crate::failure::DeviceFailure;
 use tsloc_station::geocom::{Framing, GeoCom, Timeouts, codes, parse_reply, parse_request};
 use tsloc_station::gsi::{GsiOnline, OnlineReply, OnlineTimeouts, parse_online_reply};
 use tsloc_station::host::{
@@ -129,35 +131,38 @@ fn unix_ms() -> u64 {
         .map_or(0, |d| u64::try_from(d.as_millis()).unwrap_or(u64::MAX))
 }
 
-fn open(c: &Connection) -> Result<Box<dyn Station>, String> {
-    let port =
-        HostPort::open(&c.port, &c.serial, c.timeout).map_err(|e| format!("{}: {e}", c.port))?;
+fn open(c: &Connection) -> Result<Box<dyn Station>, DeviceFailure> {
+    let port = HostPort::open(&c.port, &c.serial, c.timeout)
+        .map_err(|e| DeviceFailure::Unreachable(format!("{}: {e}", c.port)))?;
     match &c.record {
         None => Ok(driver(port, c)),
         Some(path) => {
-            let file = File::create(path).map_err(|e| format!("{}: {e}", path.display()))?;
+            let file = File::create(path)
+                .map_err(|e| DeviceFailure::Unreachable(format!("{}: {e}", path.display())))?;
             let comment = format!("tsloc station, port {}, protocol {:?}", c.port, c.protocol);
-            let recorder =
-                Recorder::new(port, BufWriter::new(file), &comment).map_err(|e| e.to_string())?;
+            let recorder = Recorder::new(port, BufWriter::new(file), &comment)
+                .map_err(|e| DeviceFailure::Unreachable(format!("{}: {e}", path.display())))?;
             Ok(driver(recorder, c))
         }
     }
 }
 
 /// `tsloc station info`.
-pub fn info(c: &Connection) -> Result<InstrumentInfo, String> {
-    open(c)?.identify()
+pub fn info(c: &Connection) -> Result<InstrumentInfo, DeviceFailure> {
+    open(c)?.identify().map_err(DeviceFailure::Failed)
 }
 
 /// `tsloc station measure`: fine-adjust with ATR when the instrument has it, then measure once.
-pub fn measure(c: &Connection) -> Result<(InstrumentInfo, Observation), String> {
+pub fn measure(c: &Connection) -> Result<(InstrumentInfo, Observation), DeviceFailure> {
     let mut s = open(c)?;
-    let info = s.identify()?;
-    if info.capabilities.atr {
-        s.acquire(SearchWindow { hz: 0.01, v: 0.01 })?;
-    }
-    let o = s.measure()?;
-    Ok((info, o))
+    let exchange = |s: &mut Box<dyn Station>| {
+        let info = s.identify()?;
+        if info.capabilities.atr {
+            s.acquire(SearchWindow { hz: 0.01, v: 0.01 })?;
+        }
+        Ok((info, s.measure()?))
+    };
+    exchange(&mut s).map_err(DeviceFailure::Failed)
 }
 
 /// The instrument as JSON.

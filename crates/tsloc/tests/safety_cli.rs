@@ -517,15 +517,17 @@ fn errors_are_sentences_and_json_objects_with_json() {
         "{}",
         lines[2]
     );
-    // Robot, station and trace failures: no Rust debug text, a JSON object with --json.
+    // Robot and station failures: no Rust debug text, a JSON object with --json; a device
+    // that cannot be reached is 2, one that answers wrongly 1.
     let mut args = robot_args("pose", "9", "9");
     args.push("--json");
     let out = tsloc(&args);
-    assert_eq!(out.status.code(), Some(1));
+    assert_eq!(out.status.code(), Some(2), "{}", stderr(&out));
     let j = &json_lines(&out)[0];
     assert_eq!(j["ok"], false);
-    assert_eq!(j["exit_code"], 1);
+    assert_eq!(j["exit_code"], 2);
     let out = tsloc(&["station", "info", "--port", "/nonexistent/tty", "--json"]);
+    assert_eq!(out.status.code(), Some(2), "{}", stderr(&out));
     let j = &json_lines(&out)[0];
     assert_eq!(j["ok"], false, "{j}");
     for text in [stderr(&out), j["error"].to_string()] {
