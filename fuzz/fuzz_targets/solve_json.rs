@@ -1,10 +1,12 @@
-//! `tsloc solve` input (JSON object or JSON Lines) through parsing, validation and the solver.
+//! `tsloc solve` input (JSON object or JSON Lines) through the streaming reader the command
+//! uses, parsing, validation, the solver and the JSON rendering.
 #![no_main]
 
 use libfuzzer_sys::fuzz_target;
 
 fuzz_target!(|data: &[u8]| {
-    for outcome in tsloc::solve_command::run_all(data) {
-        let _ = tsloc::solve_command::outcome_json(&outcome);
-    }
+    let _ = tsloc::solve_command::solve_stream(data, |outcome| {
+        let _ = tsloc::solve_command::outcome_json(outcome);
+        Ok(())
+    });
 });

@@ -147,7 +147,8 @@ pub fn solve_stream(
     }
 }
 
-/// Solves every problem of the input, in order.
+/// Solves every problem of an input held in memory, in order (the command streams with
+/// [`solve_stream`] instead).
 pub fn run_all(input: &[u8]) -> Vec<Outcome> {
     split_problems(input)
         .into_iter()
