@@ -19,12 +19,15 @@ pub struct SignalStop {
 }
 
 impl SignalStop {
-    /// Installs the handlers. A second signal while stopping is not fatal: the stop that is
-    /// under way (bounded in time) finishes first.
+    /// Installs the handlers. The first signal raises the stop request; a second one, while
+    /// the stop is under way, ends the process at once with 128 + its number (for an operator
+    /// who will not wait for a device's timeout; the arm was told to stop at the first).
     pub fn install() -> std::io::Result<Self> {
         let flag = Arc::new(AtomicBool::new(false));
         let signal = Arc::new(AtomicUsize::new(0));
         for sig in STOP_SIGNALS {
+            // Runs before the flag is set: it exits only when an earlier signal set it.
+            signal_hook::flag::register_conditional_shutdown(sig, 128 + sig, Arc::clone(&flag))?;
             signal_hook::flag::register_usize(sig, Arc::clone(&signal), sig as usize)?;
             signal_hook::flag::register(sig, Arc::clone(&flag))?;
         }

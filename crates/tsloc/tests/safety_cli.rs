@@ -585,3 +585,33 @@ fn trace_replay_shows_bytes_that_never_got_a_line_end() {
         lines[0]
     );
 }
+
+#[test]
+fn a_second_signal_ends_the_process_at_once() {
+    // A controller that accepts both connections and never answers: the handshake waits its
+    // 2 s. The first SIGINT raises the stop; the second ends the process before that.
+    let rtde = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
+    let primary = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
+    let (r, p) = (
+        rtde.local_addr().unwrap().port().to_string(),
+        primary.local_addr().unwrap().port().to_string(),
+    );
+    let mut args = robot_args("move", &r, &p);
+    args.extend(["--to", "0.3,0,0.3,0,0,1,0", "--speed", "0.1"]);
+    let mut child = Command::new(env!("CARGO_BIN_EXE_tsloc"))
+        .args(&args)
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let _held = rtde.accept().unwrap();
+    std::thread::sleep(Duration::from_millis(100));
+    send("-INT", &child);
+    std::thread::sleep(Duration::from_millis(100));
+    send("-INT", &child);
+    let (status, err) = wait_with_stderr(&mut child);
+    assert_eq!(status.code(), Some(130), "{err}");
+    assert!(
+        !err.contains("timed out"),
+        "waited for the handshake: {err}"
+    );
+}
