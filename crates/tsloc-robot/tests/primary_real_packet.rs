@@ -6,7 +6,7 @@ use tsloc_robot::primary::{PrimaryError, ROBOT_STATE, decode_robot_state, packet
 
 fn packet() -> Vec<u8> {
     let path = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-        .join("../../../shared/real-data/ur/ursim58-ur5e-primary-robot-state.bin");
+        .join("../../fixtures/real/ur/ursim58-ur5e-primary-robot-state.bin");
     std::fs::read(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
 }
 

@@ -1,4 +1,4 @@
-//! The RTDE frames in ../shared/real-data/ur/ (Universal Robots client library test data):
+//! The RTDE frames in fixtures/real/ur/ (Universal Robots client library test data):
 //! replies decode to the values PROVENANCE.md states, and our requests are byte-identical to the
 //! library's serialised ones.
 
@@ -11,7 +11,7 @@ use tsloc_robot::rtde::{
 
 fn real(name: &str) -> Vec<u8> {
     let path = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-        .join("../../../shared/real-data/ur")
+        .join("../../fixtures/real/ur")
         .join(name);
     std::fs::read(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
 }

@@ -20,7 +20,7 @@ use tsloc_sim::ur::{SimUrConfig, SimUrController};
 
 fn real(name: &str) -> Vec<u8> {
     let p = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-        .join("../../../shared/real-data/ur")
+        .join("../../fixtures/real/ur")
         .join(name);
     std::fs::read(&p).unwrap_or_else(|e| panic!("{}: {e}", p.display()))
 }

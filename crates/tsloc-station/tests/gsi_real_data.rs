@@ -1,4 +1,4 @@
-//! The real GSI files in ../shared/real-data/gsi/ decode completely, values checked by hand
+//! The real GSI files in fixtures/real/gsi/ decode completely, values checked by hand
 //! against the files, at every chunk size through the streaming reader; plus the documented
 //! edge cases.
 
@@ -10,7 +10,7 @@ use tsloc_station::gsi::{
 
 fn real(name: &str) -> Vec<u8> {
     let path = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-        .join("../../../shared/real-data/gsi")
+        .join("../../fixtures/real/gsi")
         .join(name);
     std::fs::read(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
 }

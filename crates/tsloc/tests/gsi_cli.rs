@@ -11,7 +11,7 @@ use serde_json::Value;
 
 fn real(name: &str) -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-        .join("../../../shared/real-data/gsi")
+        .join("../../fixtures/real/gsi")
         .join(name)
 }
 
