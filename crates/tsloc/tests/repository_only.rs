@@ -27,8 +27,8 @@ fn sources(dir: &Path, out: &mut Vec<PathBuf>) {
     }
 }
 
-/// How many directories above the repository root a relative path literal on `line` of a
-/// file at `depth` directories below the root climbs, if it climbs out.
+/// Whether a relative path literal on `line`, in a file whose paths are relative to a folder
+/// `depth` levels below the repository root, climbs out of the repository.
 fn escapes(line: &str, depth: usize) -> bool {
     line.split('"').skip(1).step_by(2).any(|literal| {
         let ups = literal.split('/').take_while(|s| *s == "..").count();
@@ -58,9 +58,10 @@ fn no_source_reads_outside_the_repository() {
             .position(|c| c.as_os_str() == "tests" || c.as_os_str() == "src")
             .unwrap_or(relative.components().count() - 1);
         for (i, line) in text.lines().enumerate() {
-            if line.contains("shared/real-data") || line.contains("../shared") {
-                offenders.push(format!("{}:{}: {}", relative.display(), i + 1, line.trim()));
-            } else if escapes(line, manifest_depth) {
+            let outside = line.contains("shared/real-data")
+                || line.contains("../shared")
+                || escapes(line, manifest_depth);
+            if outside {
                 offenders.push(format!("{}:{}: {}", relative.display(), i + 1, line.trim()));
             }
         }
