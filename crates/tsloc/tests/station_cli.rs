@@ -98,8 +98,9 @@ fn station_info_and_measure_over_tcp_with_a_recorded_trace() {
 
 #[test]
 fn a_missing_port_and_bad_arguments_are_clear_errors() {
+    // A port that cannot be opened is an I/O error (2), like a missing file.
     let out = tsloc(&["station", "info", "--port", "/dev/does-not-exist-tsloc"]);
-    assert_eq!(out.status.code(), Some(1));
+    assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("/dev/does-not-exist-tsloc"));
     let out = tsloc(&[
         "station",
