@@ -246,3 +246,79 @@ fn typed_tracking_and_setup_calls() {
     assert_eq!(ts.quick_distance().unwrap(), (0.5, 1.6, 33.25));
     ts.change_face().unwrap();
 }
+
+/// The five identify exchanges of a Viva instrument (device class 600), ids 1–5.
+fn identify_viva() -> Vec<Step> {
+    vec![
+        Step::Expect("%R1Q,5004,1:\r\n"),
+        reply("%R1P,0,1:0,\"TS16\""),
+        Step::Expect("%R1Q,5003,2:\r\n"),
+        reply("%R1P,0,2:0,1"),
+        Step::Expect("%R1Q,110,3:\r\n"),
+        reply("%R1P,0,3:0,1,50,0"),
+        Step::Expect("%R1Q,5034,4:\r\n"),
+        reply("%R1P,0,4:0,7,20,1"),
+        Step::Expect("%R1Q,5035,5:\r\n"),
+        reply("%R1P,0,5:0,600,3084"),
+    ]
+}
+
+#[test]
+fn the_full_measurement_distance_time_is_a_double_in_any_form() {
+    // TMC_GetFullMeas's dDistTime is a double (GeoComPy float, DMPACK REAL64): an integer, a
+    // decimal and an exponent form all read, rounded to whole milliseconds.
+    let mut steps = identify_viva();
+    let forms = ["81234567", "81234567.4", "8.1234568E+07", "8.1234567e7"];
+    let ids = ["6", "7", "8", "9", "10", "11", "12", "13"];
+    let mut lines = Vec::new();
+    for (k, form) in forms.iter().enumerate() {
+        let (m, f) = (ids[2 * k], ids[2 * k + 1]);
+        lines.push((
+            format!("%R1Q,2008,{m}:1,1\r\n"),
+            format!("%R1P,0,{m}:0"),
+            format!("%R1Q,2167,{f}:14000,1\r\n"),
+            format!("%R1P,0,{f}:0,1.25,1.5,0.0000048,0.0000012,-0.0000007,0.0000048,10.3,{form}"),
+        ));
+    }
+    let lines: &'static [(String, String, String, String)] = Box::leak(lines.into_boxed_slice());
+    for (a, b, c, d) in lines {
+        steps.extend([
+            Step::Expect(a.as_str()),
+            reply(b.as_str()),
+            Step::Expect(c.as_str()),
+            reply(d.as_str()),
+        ]);
+    }
+    let mut ts = driver(steps);
+    assert_eq!(ts.identify().unwrap().generation, Generation::Viva);
+    let got: Vec<Option<i64>> = (0..4)
+        .map(|_| ts.measure().unwrap().instrument_time_ms)
+        .collect();
+    assert_eq!(
+        got,
+        [
+            Some(81_234_567),
+            Some(81_234_567),
+            Some(81_234_568),
+            Some(81_234_567)
+        ]
+    );
+}
+
+#[test]
+fn abort_stops_the_measurement_program_with_tmc_stop() {
+    // TMC_DoMeasure(TMC_STOP = 0); TMC_CLEAR (3) would only clear the data.
+    let mut ts = driver(vec![
+        Step::Expect("%R1Q,2008,1:0,1\r\n"),
+        reply("%R1P,0,1:0"),
+    ]);
+    ts.abort().unwrap();
+}
+
+#[test]
+fn device_class_350_is_a_tdra6000() {
+    assert_eq!(
+        tsloc_station::geocom::driver::generation_of(350),
+        Generation::Ts30
+    );
+}

@@ -63,6 +63,7 @@ pub struct VirtualStation {
     v: f64,
     locked: Option<usize>,
     pending: Option<PolarObservation>,
+    switched_on: std::time::Instant,
     /// Requests answered.
     pub answered: u64,
 }
@@ -97,8 +98,14 @@ impl VirtualStation {
             v: std::f64::consts::FRAC_PI_2,
             locked: None,
             pending: None,
+            switched_on: std::time::Instant::now(),
             answered: 0,
         }
+    }
+
+    /// The instrument's clock: milliseconds since it was switched on, as its time stamps are.
+    fn clock_ms(&self) -> f64 {
+        self.switched_on.elapsed().as_secs_f64() * 1e3
     }
 
     fn work(&self, seconds: f64) {
@@ -320,23 +327,39 @@ impl VirtualStation {
                 self.fine_adjust(h.abs(), v.abs()).to_string()
             }
             rpc::DO_MEASURE => {
-                let mode = params.first().and_then(|t| t.long().ok()).unwrap_or(1);
-                if mode == 3 {
-                    self.pending = None;
-                    "0".into()
-                } else {
-                    self.do_measure().to_string()
+                // TMC_DoMeasure starts the measurement program and answers RC_OK whether or not
+                // a prism is in view; a failure shows in the next TMC_GetSimpleMea /
+                // TMC_GetFullMeas. TMC_STOP (0) stops a running program, TMC_CLEAR (3) clears
+                // the data.
+                match params.first().and_then(|t| t.long().ok()).unwrap_or(1) {
+                    0 => {}
+                    3 => self.pending = None,
+                    _ => {
+                        self.do_measure();
+                    }
                 }
+                "0".into()
             }
             rpc::GET_SIMPLE_MEA | rpc::GET_FULL_MEAS => match self.pending {
                 Some(o) if req.rpc == rpc::GET_SIMPLE_MEA => {
                     format!("0,{:.10},{:.10},{:.4}", o.hz, o.v, o.sd)
                 }
+                // TMC_GetFullMeas: Hz, V, angle accuracy, cross and length inclination, their
+                // accuracy, slope distance, and the distance time in ms as a double.
                 Some(o) => format!(
-                    "0,{:.10},{:.10},0.0000048,0.0000012,-0.0000007,0.0000048,{:.4},{}",
-                    o.hz, o.v, o.sd, self.answered
+                    "0,{:.10},{:.10},0.0000048,0.0000012,-0.0000007,0.0000048,{:.4},{:.1}",
+                    o.hz,
+                    o.v,
+                    o.sd,
+                    self.clock_ms()
                 ),
-                None => format!("{ANGLES_ONLY},{:.10},{:.10},0", self.hz, self.v),
+                None if req.rpc == rpc::GET_SIMPLE_MEA => {
+                    format!("{ANGLES_ONLY},{:.10},{:.10},0.0000", self.hz, self.v)
+                }
+                None => format!(
+                    "{ANGLES_ONLY},{:.10},{:.10},0.0000048,0.0000012,-0.0000007,0.0000048,0.0000,0.0",
+                    self.hz, self.v
+                ),
             },
             _ => "0".into(),
         };
@@ -345,5 +368,61 @@ impl VirtualStation {
             "%R1P,0,{}:{body}\r\n",
             req.transaction.unwrap_or(0)
         ))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::station::{Placement, StaticScene};
+
+    /// A station at the origin with one prism 10 m along +y (Hz 0, V 90°).
+    fn station() -> VirtualStation {
+        let mut config = VirtualStationConfig::preset("ts16", 1).unwrap();
+        config.time_scale = 0.0;
+        let scene = Arc::new(StaticScene {
+            prisms: vec![Vector3::new(0.0, 10.0, 0.0)],
+            obstacles: Vec::new(),
+        });
+        let placement = Arc::new(std::sync::Mutex::new(Placement {
+            position: Vector3::zeros(),
+            yaw: 0.0,
+        }));
+        VirtualStation::new(config, placement, scene)
+    }
+
+    fn ask(s: &mut VirtualStation, request: &str) -> Vec<String> {
+        let reply = s.answer(request.as_bytes()).unwrap();
+        let body = reply.trim_end().split_once(':').unwrap().1.to_string();
+        body.split(',').map(str::to_string).collect()
+    }
+
+    #[test]
+    fn do_measure_starts_without_a_prism_and_the_failure_shows_in_the_result() {
+        let mut s = station();
+        // Pointing away from the prism: TMC_DoMeasure still answers RC_OK.
+        assert_eq!(ask(&mut s, "%R1Q,9027,1:3.14159,1.5708,0,0,0\r\n"), ["0"]);
+        assert_eq!(ask(&mut s, "%R1Q,2008,2:1,1\r\n"), ["0"]);
+        // TMC_GetFullMeas: 1285 (angles only) with all eight parameters.
+        let full = ask(&mut s, "%R1Q,2167,3:5000,1\r\n");
+        assert_eq!(full[0], "1285");
+        assert_eq!(full.len(), 9, "{full:?}");
+        let simple = ask(&mut s, "%R1Q,2108,4:5000,1\r\n");
+        assert_eq!((simple[0].as_str(), simple.len()), ("1285", 4));
+    }
+
+    #[test]
+    fn the_full_measurement_writes_the_distance_time_as_a_double() {
+        let mut s = station();
+        assert_eq!(ask(&mut s, "%R1Q,9027,1:0,1.5708,0,0,0\r\n"), ["0"]);
+        assert_eq!(ask(&mut s, "%R1Q,9037,2:0.01,0.01,0\r\n"), ["0"]);
+        assert_eq!(ask(&mut s, "%R1Q,2008,3:1,1\r\n"), ["0"]);
+        let full = ask(&mut s, "%R1Q,2167,4:5000,1\r\n");
+        assert_eq!(full[0], "0");
+        assert_eq!(full.len(), 9);
+        let sd: f64 = full[7].parse().unwrap();
+        assert!((sd - 10.0).abs() < 0.01, "{sd}");
+        assert!(full[8].contains('.'), "distance time {}", full[8]);
+        full[8].parse::<f64>().unwrap();
     }
 }

@@ -8,7 +8,7 @@
 use embedded_io::{Read, Write};
 
 use crate::geocom::codes::{Quality, Severity, lookup, quality_of, severity};
-use crate::geocom::reply::{Reply, ReplyError, ReplyErrorKind, parse_reply};
+use crate::geocom::reply::{Reply, ReplyError, ReplyErrorKind, Token, parse_reply};
 use crate::geocom::request::{EncodeError, Framing, Param, Request, TransactionId, encode_request};
 use crate::geocom::rpc::{rpc_info, supports};
 use crate::link::{LineLink, LinkError, MAX_LINE, SetTimeout};
@@ -454,13 +454,29 @@ where
     }
 }
 
+/// TMC_GetFullMeas's `dDistTime`, the instrument's time of the distance measurement in ms: a
+/// double on the wire (GeoComPy types it float, DMPACK REAL64), written as an integer, a decimal
+/// or with an exponent; rounded to whole milliseconds.
+fn distance_time_ms(token: &Token<'_>) -> Result<i64, ReplyError> {
+    let ms = token.double()?;
+    if ms.abs() < 9.0e15 {
+        Ok(libm::round(ms) as i64)
+    } else {
+        Err(ReplyError {
+            kind: ReplyErrorKind::BadParameter,
+            offset: token.offset,
+        })
+    }
+}
+
 /// The family from CSV_GetDeviceConfig's device class (GeoComPy's `DeviceClass` numbering).
 pub fn generation_of(device_class: i64) -> Generation {
     match device_class {
         0..=8 => Generation::Tps1000,
         100..=103 => Generation::Tps1100,
         200..=203 => Generation::Tps1200,
-        300 | 301 => Generation::Ts30,
+        // 350: TDRA6000 (GeoComPy's CLASS_TDRA, 0.5"), built on the TS30 platform.
+        300 | 301 | 350 => Generation::Ts30,
         500..=506 | 600..=604 | 650 | 651 => Generation::Viva,
         _ => Generation::Unknown,
     }
@@ -570,7 +586,7 @@ where
                     r.param(0)?.double()?,
                     r.param(1)?.double()?,
                     r.param(6)?.double()?,
-                    Some(r.param(7)?.long()?),
+                    Some(distance_time_ms(&r.param(7)?)?),
                 ))
             })?
         } else {
@@ -597,10 +613,11 @@ where
     }
 
     fn abort(&mut self) -> Result<(), Self::Error> {
-        // TMC_DoMeasure(TMC_CLEAR = 3): stops and clears a running distance measurement.
+        // TMC_DoMeasure(TMC_STOP = 0) stops a running measurement program (TMC_CLEAR = 3 only
+        // clears the data; GeoComPy's TMC_MEASURE_PRG).
         self.simple(
             rpc::DO_MEASURE,
-            &[Param::Long(3), Param::Long(1)],
+            &[Param::Long(0), Param::Long(1)],
             self.timeouts.default_ms,
         )
     }

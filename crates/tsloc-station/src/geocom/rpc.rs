@@ -12,6 +12,8 @@ pub enum Availability {
     Since(Generation),
     /// This generation only.
     Only(Generation),
+    /// From the first generation through the second (removed after it).
+    Through(Generation, Generation),
 }
 
 /// One RPC.
@@ -25,7 +27,7 @@ pub struct RpcInfo {
     pub availability: Availability,
 }
 
-use Availability::{Only, Since};
+use Availability::{Only, Since, Through};
 use Generation::{Tps1000 as G1000, Tps1100 as G1100, Tps1200 as G1200, Viva};
 
 const fn r(number: u16, name: &'static str, availability: Availability) -> RpcInfo {
@@ -95,10 +97,10 @@ pub const RPCS: &[RpcInfo] = &[
     r(9011, "AUT_SetTimeout", Since(G1000)),
     r(9012, "AUT_ReadTimeout", Since(G1000)),
     r(9013, "AUT_LockIn", Since(G1000)),
-    r(9018, "AUT_SetATRStatus", Only(G1000)),
-    r(9019, "AUT_GetATRStatus", Only(G1000)),
-    r(9020, "AUT_SetLockStatus", Only(G1000)),
-    r(9021, "AUT_GetLockStatus", Only(G1000)),
+    r(9018, "AUT_SetATRStatus", Through(G1000, G1100)),
+    r(9019, "AUT_GetATRStatus", Through(G1000, G1100)),
+    r(9020, "AUT_SetLockStatus", Through(G1000, G1100)),
+    r(9021, "AUT_GetLockStatus", Through(G1000, G1100)),
     r(9027, "AUT_MakePositioning", Since(G1000)),
     r(9028, "AUT_ChangeFace", Since(G1000)),
     r(9029, "AUT_Search", Since(G1000)),
@@ -163,6 +165,7 @@ pub fn supports(generation: Generation, number: u16) -> Option<bool> {
     rpc_info(number).map(|r| match r.availability {
         Availability::Since(first) => g >= first,
         Availability::Only(only) => g == only,
+        Availability::Through(first, last) => g >= first && g <= last,
     })
 }
 
@@ -175,6 +178,12 @@ mod tests {
         assert!(RPCS.windows(2).all(|w| w[0].number < w[1].number));
         assert_eq!(supports(Generation::Tps1000, 9020), Some(true));
         assert_eq!(supports(Generation::Tps1200, 9020), Some(false));
+        // Deprecated on TPS1100 (from 1.04) but still there; removed from TPS1200 on
+        // (GeoComPy: versionremoved GeoCom-TPS1200).
+        for n in 9018..=9021 {
+            assert_eq!(supports(Generation::Tps1100, n), Some(true), "{n}");
+            assert_eq!(supports(Generation::Ts30, n), Some(false), "{n}");
+        }
         assert_eq!(supports(Generation::Tps1000, 18007), Some(false));
         assert_eq!(supports(Generation::Tps1100, 18007), Some(true));
         assert_eq!(supports(Generation::Tps1100, 2167), Some(false));
