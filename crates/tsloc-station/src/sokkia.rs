@@ -1,9 +1,11 @@
 //! Sokkia SET measurement protocol: the host sends DC1 (0x11); the instrument answers
-//! `<SD mm> <V dddmmss> <Hz dddmmss> <ck>` where `ck` is the byte sum of everything before it
-//! (the blank included) mod 256, as two hex digits. `E` in a field marks an error.
+//! `<SD mm> <V dddmmss> <Hz dddmmss>`, followed, when the instrument's checksum output is on, by
+//! `<ck>`: the byte sum of everything before it (the blank included) mod 256, as two hex digits.
+//! `E` in a field marks an error.
 //!
 //! Known answer (reference §6.2): `0002624 0941455 0244103 88` = 2.624 m, V 94°14'55",
-//! Hz 24°41'03". The request is sent as DC1 CR LF, as the public edm-arch driver does.
+//! Hz 24°41'03"; edm-arch's live driver reads the three-field form without a checksum. The
+//! request is a bare DC1 by default, as edm-arch sends it; DC1 CR LF is an option.
 
 use embedded_io::{Read, Write};
 
@@ -11,8 +13,29 @@ use crate::geocom::Quality;
 use crate::link::{LineLink, ProtocolError, SetTimeout};
 use crate::station::{HostClock, InstrumentInfo, Observation, TotalStation};
 
-/// The measurement request.
-pub const MEASURE_REQUEST: &[u8] = b"\x11\r\n";
+/// The measurement request: a bare DC1.
+pub const MEASURE_REQUEST: &[u8] = b"\x11";
+
+/// How the measurement request is framed.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub enum RequestFraming {
+    /// DC1 alone (edm-arch's driver; the default).
+    #[default]
+    BareDc1,
+    /// DC1 CR LF, for interfaces that wait for a line end.
+    Dc1CrLf,
+}
+
+impl RequestFraming {
+    /// The request bytes.
+    pub const fn bytes(self) -> &'static [u8] {
+        match self {
+            RequestFraming::BareDc1 => MEASURE_REQUEST,
+            RequestFraming::Dc1CrLf => b"\x11\r\n",
+        }
+    }
+}
 
 /// The byte sum of `text` mod 256.
 pub fn checksum(text: &[u8]) -> u8 {
@@ -39,30 +62,40 @@ pub enum SetReplyError {
     },
 }
 
-/// Parses a SET reply into an observation (angles in radians, distance in metres).
+/// Parses a SET reply into an observation (angles in radians, distance in metres): three
+/// fields, or four when the instrument appends its checksum, which is then checked.
 pub fn parse_set_reply(line: &[u8]) -> Result<Observation, SetReplyError> {
     let line = line.strip_suffix(b" ").unwrap_or(line);
-    let ck_start = line
-        .iter()
-        .rposition(|b| *b == b' ')
-        .ok_or(SetReplyError::Malformed { offset: 0 })?
-        + 1;
-    let (text, ck) = (
-        line.get(..ck_start).unwrap_or(&[]),
-        line.get(ck_start..).unwrap_or(&[]),
-    );
-    if line.contains(&b'E') && !ck.contains(&b'E') {
-        return Err(SetReplyError::InstrumentError);
-    }
-    let received = core::str::from_utf8(ck)
-        .ok()
-        .filter(|s| s.len() == 2)
-        .and_then(|s| u8::from_str_radix(s, 16).ok())
-        .ok_or(SetReplyError::Malformed { offset: ck_start })?;
-    let computed = checksum(text);
-    if received != computed {
-        return Err(SetReplyError::Checksum { received, computed });
-    }
+    let fields_on_line = line.split(|b| *b == b' ').filter(|f| !f.is_empty()).count();
+    let text = if fields_on_line == 4 {
+        let ck_start = line
+            .iter()
+            .rposition(|b| *b == b' ')
+            .ok_or(SetReplyError::Malformed { offset: 0 })?
+            + 1;
+        let (text, ck) = (
+            line.get(..ck_start).unwrap_or(&[]),
+            line.get(ck_start..).unwrap_or(&[]),
+        );
+        if text.contains(&b'E') {
+            return Err(SetReplyError::InstrumentError);
+        }
+        let received = core::str::from_utf8(ck)
+            .ok()
+            .filter(|s| s.len() == 2)
+            .and_then(|s| u8::from_str_radix(s, 16).ok())
+            .ok_or(SetReplyError::Malformed { offset: ck_start })?;
+        let computed = checksum(text);
+        if received != computed {
+            return Err(SetReplyError::Checksum { received, computed });
+        }
+        text
+    } else {
+        if line.contains(&b'E') {
+            return Err(SetReplyError::InstrumentError);
+        }
+        line
+    };
     let mut fields = [(0usize, &b""[..]); 3];
     let mut count = 0;
     let mut offset = 0;
@@ -114,6 +147,7 @@ pub fn parse_set_reply(line: &[u8]) -> Result<Observation, SetReplyError> {
 pub struct SokkiaSet<T> {
     link: LineLink<T>,
     measure_timeout_ms: u32,
+    framing: RequestFraming,
 }
 
 impl<T, E> SokkiaSet<T>
@@ -126,7 +160,13 @@ where
         Self {
             link: LineLink::new(io),
             measure_timeout_ms,
+            framing: RequestFraming::default(),
         }
+    }
+
+    /// Frames the measurement request as `framing` (a bare DC1 by default).
+    pub fn set_request_framing(&mut self, framing: RequestFraming) {
+        self.framing = framing;
     }
 
     /// Gives the transport back.
@@ -157,7 +197,8 @@ where
     crate::link::no_motion!();
 
     fn measure(&mut self) -> Result<Observation, Self::Error> {
-        self.link.send(MEASURE_REQUEST, self.measure_timeout_ms)?;
+        self.link
+            .send(self.framing.bytes(), self.measure_timeout_ms)?;
         let line = self.link.read_line()?;
         let observation = parse_set_reply(line).map_err(|e| match e {
             SetReplyError::Malformed { offset } => ProtocolError::Malformed { offset },
@@ -190,6 +231,25 @@ mod tests {
         let deg = |d: f64, m: f64, s: f64| (d + m / 60.0 + s / 3600.0).to_radians();
         assert!((o.v - deg(94.0, 14.0, 55.0)).abs() < 1e-12);
         assert!((o.hz - deg(24.0, 41.0, 3.0)).abs() < 1e-12);
+    }
+
+    #[test]
+    fn the_three_field_reply_without_a_checksum_reads_too() {
+        // The instrument's checksum output switched off: edm-arch reads exactly three fields.
+        for line in [&b"0002624 0941455 0244103"[..], b"0002624 0941455 0244103 "] {
+            let o = parse_set_reply(line).unwrap();
+            assert_eq!(o.sd, Some(2.624));
+            let with = parse_set_reply(b"0002624 0941455 0244103 88").unwrap();
+            assert_eq!((o.hz, o.v), (with.hz, with.v));
+        }
+        assert_eq!(
+            parse_set_reply(b"0002624 E E"),
+            Err(SetReplyError::InstrumentError)
+        );
+        assert_eq!(
+            parse_set_reply(b"0002624 0941455"),
+            Err(SetReplyError::Malformed { offset: 0 })
+        );
     }
 
     #[test]

@@ -57,13 +57,15 @@ fn gsi_online_identifies_measures_and_aborts() {
 
 #[test]
 fn sokkia_set_measures_and_checks_the_checksum() {
+    // A bare DC1 by default (edm-arch's driver); the checksum form and, below, the form
+    // without a checksum.
     let mut ts = SokkiaSet::new(
         Script::new(vec![
-            Step::Expect("\u{11}\r\n"),
+            Step::Expect("\u{11}"),
             reply("0002624 0941455 0244103 88"),
-            Step::Expect("\u{11}\r\n"),
+            Step::Expect("\u{11}"),
             reply("0002624 0941455 0244103 89"),
-            Step::Expect("\u{11}\r\n"),
+            Step::Expect("\u{11}"),
             Step::Reply(b"0002624 09414".to_vec()),
         ]),
         10_000,
@@ -84,4 +86,15 @@ fn sokkia_set_measures_and_checks_the_checksum() {
         ts.identify().unwrap().name.as_str(),
         "Sokkia SET (not identified)"
     );
+
+    // DC1 CR LF framing, and the three-field reply of an instrument with its checksum off.
+    let mut ts = SokkiaSet::new(
+        Script::new(vec![
+            Step::Expect("\u{11}\r\n"),
+            reply("0002624 0941455 0244103"),
+        ]),
+        10_000,
+    );
+    ts.set_request_framing(tsloc_station::sokkia::RequestFraming::Dc1CrLf);
+    assert_eq!(ts.measure().unwrap().sd, Some(2.624));
 }

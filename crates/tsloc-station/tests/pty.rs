@@ -156,6 +156,8 @@ fn gsi_online_and_sokkia_over_a_real_pty() {
         (line == b"\x11\r\n").then(|| b"0002624 0941455 0244103 88\r\n".to_vec())
     });
     let mut ts = tsloc_station::sokkia::SokkiaSet::new(port, 2000);
+    // The line-based test device waits for a line end.
+    ts.set_request_framing(tsloc_station::sokkia::RequestFraming::Dc1CrLf);
     assert_eq!(ts.measure().unwrap().sd, Some(2.624));
     drop(ts);
     assert_eq!(dev.join().unwrap(), 1);

@@ -253,6 +253,11 @@ pub fn replay(records: &[TraceRecord], json: bool) -> String {
             &mut framers.1
         };
         for &b in &r.bytes {
+            // A Sokkia SET request is a bare DC1: a whole request on its own.
+            if r.direction == Direction::ToDevice && b == 0x11 && framer.pending().is_empty() {
+                out.line(r.time, r.direction, b"\x11", false);
+                continue;
+            }
             match framer.push(b) {
                 Framed::Line(line) if !line.is_empty() => {
                     let line = line.to_vec();

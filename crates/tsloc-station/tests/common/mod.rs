@@ -76,6 +76,13 @@ impl embedded_io::Write for Script {
                 ),
             }
         }
+        // A Sokkia SET request is a bare DC1, a whole request without a line end.
+        if self.written == b"\x11"
+            && matches!(self.steps.front(), Some(Step::Expect(e)) if *e == "\u{11}")
+        {
+            self.written.clear();
+            self.steps.pop_front();
+        }
         Ok(buf.len())
     }
     fn flush(&mut self) -> Result<(), MockError> {
