@@ -41,7 +41,7 @@ fn robot_state_matches_the_provenance() {
     for (got, want) in c.tcp_pose.iter().zip(pose) {
         assert!(close(*got, want, 5e-6), "{got} vs {want}");
     }
-    assert_eq!(c.tcp_offset, [0.0; 6]);
+    assert_eq!(c.tcp_offset, Some([0.0; 6]));
     let k = s.kinematics.unwrap();
     assert_eq!(k.checksum, [u32::MAX; 6]);
     assert_eq!(k.dh_theta, [0.0; 6]);

@@ -75,10 +75,11 @@ fn the_real_packet_reports_a_ur5e_and_robot_state_round_trips() {
         joints: state.joints,
         cartesian: Some(CartesianInfo {
             tcp_pose: [0.1, 0.2, 0.3, 0.0, 3.1, 0.0],
-            tcp_offset: [0.0; 6],
+            tcp_offset: Some([0.0; 6]),
         }),
         kinematics: None,
         configuration: Some(config),
+        skipped_short: 0,
     };
     let mut buf = [0u8; 2048];
     let n = write_robot_state(&written, &mut buf).unwrap();
@@ -358,4 +359,133 @@ fn the_simulator_streams_in_slots_of_the_requested_period() {
             "{w:?}"
         );
     }
+}
+
+/// A ROBOT_MESSAGE packet built by hand from the UR client library's layout, not our writer.
+fn hand_built_message(message_type: u8, body: &[u8]) -> Vec<u8> {
+    let mut p = Vec::new();
+    p.extend_from_slice(&[0, 0, 0, 0, 20]);
+    p.extend_from_slice(&123_456u64.to_be_bytes());
+    p.push(12); // source
+    p.push(message_type);
+    p.extend_from_slice(body);
+    let size = (p.len() as i32).to_be_bytes();
+    p[..4].copy_from_slice(&size);
+    p
+}
+
+#[test]
+fn an_error_code_message_has_its_text_after_a_u32_data_type_and_a_u32_data() {
+    // i32 code · i32 argument · i32 report level · u32 data type · u32 data · text: the text
+    // starts at body byte 20 (UR client library, error_code_message.h at 886d9e2).
+    let mut body = Vec::new();
+    body.extend_from_slice(&210i32.to_be_bytes());
+    body.extend_from_slice(&0i32.to_be_bytes());
+    body.extend_from_slice(&3i32.to_be_bytes());
+    body.extend_from_slice(&0u32.to_be_bytes());
+    body.extend_from_slice(&0u32.to_be_bytes());
+    body.extend_from_slice(b"Primary interface is read-only");
+    let packet = hand_built_message(6, &body);
+    let (_, source, message) = decode_robot_message(&packet).unwrap();
+    assert_eq!(source, 12);
+    assert_eq!(
+        message,
+        RobotMessage::ErrorCode {
+            code: 210,
+            argument: 0,
+            level: 3,
+            text: "Primary interface is read-only",
+        }
+    );
+    // Our writer (the simulator's) lays it out the same way.
+    let mut out = [0u8; 256];
+    let n = write_robot_message(123_456, 12, &message, &mut out).unwrap();
+    assert_eq!(&out[..n], &packet[..]);
+}
+
+#[test]
+fn developer_levels_never_fail_a_move_and_c210_always_does() {
+    use tsloc_robot::ur::tracker::{MoveError, fails_move};
+    for level in 128..=133 {
+        assert!(!fails_move(100, level), "DEVL level {level}");
+    }
+    assert!(!fails_move(100, 0) && !fails_move(100, 1));
+    assert!(fails_move(100, 2) && fails_move(100, 4) && fails_move(100, 5));
+    for level in [0, 1, 2, 129] {
+        assert!(fails_move(210, level), "C210 at level {level}");
+    }
+    let t0 = 0;
+    let mut tracker = MoveTracker::new(
+        "tsloc_move_0",
+        Pose {
+            translation: [0.0; 3],
+            rotation: [1.0, 0.0, 0.0, 0.0],
+        },
+        Settle::default(),
+        PhaseTimeouts::default(),
+        1000,
+        t0,
+    )
+    .unwrap();
+    assert!(
+        tracker
+            .on_event(
+                MoveEvent::ErrorCode {
+                    code: 1001,
+                    level: 130
+                },
+                5
+            )
+            .is_ok()
+    );
+    let err = tracker
+        .on_event(
+            MoveEvent::ErrorCode {
+                code: 210,
+                level: 1,
+            },
+            6,
+        )
+        .unwrap_err();
+    assert_eq!(err, MoveError::RemoteControlOff);
+    assert!(err.to_string().contains("Remote Control"), "{err}");
+}
+
+#[test]
+fn older_sub_package_layouts_are_read_or_skipped_never_the_whole_packet() {
+    // A CB3 < 3.2 CARTESIAN_INFO (pose only), a sub-type 5 of another layout (before 3.6), and
+    // the CONFIGURATION_DATA after them, which must still be read.
+    let real = real("ursim58-ur5e-primary-robot-state.bin");
+    let full = decode_robot_state(&real).unwrap();
+    let mut p = vec![0, 0, 0, 0, 16];
+    let sub = |p: &mut Vec<u8>, kind: u8, payload: &[u8]| {
+        p.extend_from_slice(&((payload.len() + 5) as i32).to_be_bytes());
+        p.push(kind);
+        p.extend_from_slice(payload);
+    };
+    let pose: Vec<u8> = [0.1f64, 0.2, 0.3, 0.0, 3.1, 0.0]
+        .iter()
+        .flat_map(|v| v.to_be_bytes())
+        .collect();
+    sub(&mut p, 4, &pose);
+    sub(&mut p, 5, &[0u8; 40]);
+    // The recorded packet's configuration sub-package, copied as it is.
+    let mut at = 5;
+    while at < real.len() {
+        let size = i32::from_be_bytes(real[at..at + 4].try_into().unwrap()) as usize;
+        if real[at + 4] == 6 {
+            p.extend_from_slice(&real[at..at + size]);
+        }
+        at += size;
+    }
+    let size = (p.len() as i32).to_be_bytes();
+    p[..4].copy_from_slice(&size);
+    let state = decode_robot_state(&p).unwrap();
+    let c = state.cartesian.unwrap();
+    assert_eq!(c.tcp_pose, [0.1, 0.2, 0.3, 0.0, 3.1, 0.0]);
+    assert_eq!(c.tcp_offset, None);
+    assert_eq!(state.kinematics, None);
+    assert_eq!(state.skipped_short, 1);
+    assert_eq!(state.configuration, full.configuration);
+    assert_eq!(model_name(&state.configuration.unwrap()), Some("UR5e"));
 }

@@ -2,7 +2,9 @@
 //! i8 source · i8 message type · body`. Field order after the UR client library
 //! (`src/primary/robot_message/*.cpp`): KEY = `i32 code · i32 argument · u8 title length ·
 //! title · text`; RUNTIME_EXCEPTION = `i32 line · i32 column · text`; ERROR_CODE =
-//! `i32 code · i32 argument · i32 report level · u8 data type · u32 data · text`; TEXT = text.
+//! `i32 code · i32 argument · i32 report level · u32 data type · u32 data · text` (the text at
+//! body byte 20: the client library reads the data type as a u32 since commit 886d9e2, after
+//! an earlier u8 that put it at 17); TEXT = text.
 
 use crate::primary::state::PrimaryError;
 
@@ -107,7 +109,7 @@ pub fn decode_robot_message(buf: &[u8]) -> Result<(u64, i8, RobotMessage<'_>), P
             code: i32_at(body, 0).ok_or(short)?,
             argument: i32_at(body, 4).ok_or(short)?,
             level: i32_at(body, 8).ok_or(short)?,
-            text: text(body.get(17..).ok_or(short)?),
+            text: text(body.get(20..).ok_or(short)?),
         },
         RUNTIME_EXCEPTION => RobotMessage::RuntimeException {
             line: i32_at(body, 0).ok_or(short)?,
@@ -162,7 +164,8 @@ pub fn write_robot_message(
             w.put(&code.to_be_bytes())?;
             w.put(&argument.to_be_bytes())?;
             w.put(&level.to_be_bytes())?;
-            w.put(&[0, 0, 0, 0, 0])?;
+            // u32 data type, u32 data.
+            w.put(&[0; 8])?;
             w.put(text.as_bytes())?;
         }
         RobotMessage::RuntimeException { line, column, text } => {

@@ -111,8 +111,9 @@ pub struct Joint {
 pub struct CartesianInfo {
     /// TCP pose in the controller base.
     pub tcp_pose: [f64; 6],
-    /// Active TCP offset from the flange.
-    pub tcp_offset: [f64; 6],
+    /// Active TCP offset from the flange; `None` from CB3 software before 3.2, whose layout
+    /// ends after the pose.
+    pub tcp_offset: Option<[f64; 6]>,
 }
 
 /// KINEMATICS_INFO: the DH parameters the controller uses.
@@ -170,6 +171,9 @@ pub struct RobotState {
     pub kinematics: Option<KinematicsInfo>,
     /// CONFIGURATION_DATA, if present.
     pub configuration: Option<ConfigurationData>,
+    /// Known sub-packages shorter than the layout decoded here (older software, or a sub-type
+    /// number that meant something else then), skipped rather than failing the packet.
+    pub skipped_short: usize,
 }
 
 struct Reader<'a> {
@@ -220,6 +224,7 @@ impl Reader<'_> {
 const MODE_LEN: usize = 8 + 7 + 1 + 1 + 24;
 const JOINT_LEN: usize = 6 * (3 * 8 + 4 * 4 + 1);
 const CARTESIAN_LEN: usize = 12 * 8;
+const CARTESIAN_POSE_LEN: usize = 6 * 8;
 const KINEMATICS_LEN: usize = 6 * 4 + 4 * 48 + 4;
 /// Joint limits (6 × 2 f64), joint speed/acceleration limits (6 × 2 f64), five defaults, DH
 /// a, d, α, θ (4 × 6 f64), then four i32.
@@ -267,15 +272,10 @@ pub fn decode_robot_state(buf: &[u8]) -> Result<RobotState, PrimaryError> {
             .ok_or(PrimaryError::BadSize { offset })?;
         let subtype = *sub.get(4).ok_or(PrimaryError::BadSize { offset })?;
         let payload = sub.get(5..).unwrap_or(&[]);
-        let short = |need: usize| {
-            (payload.len() < need).then_some(PrimaryError::ShortSubPackage { subtype, offset })
-        };
+        let long_enough = |need: usize| payload.len() >= need;
         let mut r = Reader { b: payload, at: 0 };
         match subtype {
-            0 => {
-                if let Some(e) = short(MODE_LEN) {
-                    return Err(e);
-                }
+            0 if long_enough(MODE_LEN) => {
                 state.mode = Some(RobotModeData {
                     timestamp: u64::from_be_bytes(r.take()),
                     real_robot_connected: r.bool(),
@@ -292,10 +292,7 @@ pub fn decode_robot_state(buf: &[u8]) -> Result<RobotState, PrimaryError> {
                     target_speed_fraction_limit: r.f64(),
                 });
             }
-            1 => {
-                if let Some(e) = short(JOINT_LEN) {
-                    return Err(e);
-                }
+            1 if long_enough(JOINT_LEN) => {
                 state.joints = Some(core::array::from_fn(|_| {
                     let (q_actual, q_target, qd_actual) = (r.f64(), r.f64(), r.f64());
                     let _currents_voltage_temperatures = [r.f32(), r.f32(), r.f32(), r.f32()];
@@ -307,19 +304,16 @@ pub fn decode_robot_state(buf: &[u8]) -> Result<RobotState, PrimaryError> {
                     }
                 }));
             }
-            4 => {
-                if let Some(e) = short(CARTESIAN_LEN) {
-                    return Err(e);
-                }
+            // CB3 before 3.2: the pose without the TCP offset.
+            4 if long_enough(CARTESIAN_POSE_LEN) => {
+                let tcp_pose = r.f64x6();
+                let tcp_offset = long_enough(CARTESIAN_LEN).then(|| r.f64x6());
                 state.cartesian = Some(CartesianInfo {
-                    tcp_pose: r.f64x6(),
-                    tcp_offset: r.f64x6(),
+                    tcp_pose,
+                    tcp_offset,
                 });
             }
-            5 => {
-                if let Some(e) = short(KINEMATICS_LEN) {
-                    return Err(e);
-                }
+            5 if long_enough(KINEMATICS_LEN) => {
                 state.kinematics = Some(KinematicsInfo {
                     checksum: [r.u32(), r.u32(), r.u32(), r.u32(), r.u32(), r.u32()],
                     dh_theta: r.f64x6(),
@@ -329,10 +323,7 @@ pub fn decode_robot_state(buf: &[u8]) -> Result<RobotState, PrimaryError> {
                     calibration_status: r.u32(),
                 });
             }
-            6 => {
-                if let Some(e) = short(CONFIGURATION_LEN) {
-                    return Err(e);
-                }
+            6 if long_enough(CONFIGURATION_LEN) => {
                 r.at = CONFIGURATION_SKIP;
                 state.configuration = Some(ConfigurationData {
                     masterboard_version: r.i32(),
@@ -341,6 +332,9 @@ pub fn decode_robot_state(buf: &[u8]) -> Result<RobotState, PrimaryError> {
                     robot_sub_type: r.i32(),
                 });
             }
+            // A known sub-package in a shorter, older layout (before 3.6 sub-type 5 was not
+            // KINEMATICS_INFO): skipped, the rest of the packet still read.
+            0 | 1 | 4 | 5 | 6 => state.skipped_short += 1,
             _ => {}
         }
         state.sub_packages += 1;
@@ -432,7 +426,7 @@ pub fn write_robot_state(state: &RobotState, out: &mut [u8]) -> Option<usize> {
     if let Some(c) = &state.cartesian {
         w.sub_package(4, |w| {
             w.f64s(&c.tcp_pose)?;
-            w.f64s(&c.tcp_offset)
+            c.tcp_offset.map_or(Some(()), |o| w.f64s(&o))
         })?;
     }
     if let Some(k) = &state.kinematics {

@@ -79,6 +79,19 @@ pub enum MoveError {
     },
     /// The settle rule asks for more samples than [`MAX_SETTLE_SAMPLES`], or none.
     BadSettleRule,
+    /// C210: the primary interface refuses programs (the controller is not in remote control,
+    /// or the primary client interface service is off).
+    RemoteControlOff,
+}
+
+/// C210, "primary interface is read-only, scripts cannot be executed".
+pub const C210_READ_ONLY: i32 = 210;
+
+/// Whether an error code ends a move: C210 always (no program of ours will run); otherwise a
+/// report level of warning (2) or worse, never the developer levels DEVL_* (128–133) the
+/// controller logs for its own developers (UR client library, `ReportLevel`).
+pub fn fails_move(code: i32, level: i32) -> bool {
+    code == C210_READ_ONLY || (2..128).contains(&level)
 }
 
 impl fmt::Display for MoveError {
@@ -104,6 +117,10 @@ impl fmt::Display for MoveError {
             MoveError::ControllerError { code, level } => {
                 write!(f, "controller error C{code} (report level {level})")
             }
+            MoveError::RemoteControlOff => write!(
+                f,
+                "controller error C210: the primary interface refuses programs; switch the teach pendant to Remote Control (e-Series) and enable the Primary Client Interface under Settings → Security → Services"
+            ),
             MoveError::BadSettleRule => write!(
                 f,
                 "settle rule must ask for 1 to {MAX_SETTLE_SAMPLES} samples"
@@ -257,8 +274,12 @@ impl MoveTracker {
             MoveEvent::RuntimeException { line, column } => {
                 return Err(MoveError::RuntimeException { line, column });
             }
-            MoveEvent::ErrorCode { code, level } if level >= 2 => {
-                return Err(MoveError::ControllerError { code, level });
+            MoveEvent::ErrorCode { code, level } if fails_move(code, level) => {
+                return Err(if code == C210_READ_ONLY {
+                    MoveError::RemoteControlOff
+                } else {
+                    MoveError::ControllerError { code, level }
+                });
             }
             MoveEvent::ErrorCode { .. } => {}
             MoveEvent::Sample(sample) => return self.on_sample(sample, now_ms),

@@ -83,7 +83,7 @@ pub(crate) fn serve(mut stream: TcpStream, controller: Controller) {
                 joints: None,
                 cartesian: Some(CartesianInfo {
                     tcp_pose: s.actual_tcp_pose,
-                    tcp_offset: s.tcp_offset,
+                    tcp_offset: Some(s.tcp_offset),
                 }),
                 kinematics: None,
                 configuration: Some(ConfigurationData {
@@ -92,6 +92,7 @@ pub(crate) fn serve(mut stream: TcpStream, controller: Controller) {
                     robot_type: 1,
                     robot_sub_type: 3,
                 }),
+                skipped_short: 0,
             }
         });
         drop(c);
