@@ -295,3 +295,26 @@ fn the_simulator_closes_a_client_that_never_ends_its_program() {
         "the simulator took {sent} bytes without closing"
     );
 }
+
+#[test]
+fn the_output_frequency_is_checked_against_the_controller_version_before_it_is_sent() {
+    // A CB3 (URControl 3.15) streams at most 125 Hz, an e-Series 500 Hz.
+    let cb3 = SimUrController::start(SimUrConfig {
+        version: [3, 15, 0, 0],
+        ..SimUrConfig::default()
+    })
+    .unwrap();
+    let mut c = config(&cb3);
+    c.frequency = 500.0;
+    let err = UrClient::connect(c.clone()).unwrap_err();
+    assert!(matches!(err, UrError::Unsupported(_)), "{err}");
+    assert!(err.to_string().contains("at most 125 Hz"), "{err}");
+    c.frequency = 125.0;
+    drop(UrClient::connect(c).expect("125 Hz on a CB3"));
+    let e = sim(None);
+    let mut c = config(&e);
+    c.frequency = 501.0;
+    assert!(UrClient::connect(c.clone()).is_err());
+    c.frequency = 500.0;
+    drop(UrClient::connect(c).expect("500 Hz on an e-Series"));
+}

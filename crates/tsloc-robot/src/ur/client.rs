@@ -444,6 +444,13 @@ impl UrClient {
                 )));
             }
         };
+        let limit = max_frequency(software[0]);
+        if !(config.frequency > 0.0 && config.frequency <= limit) {
+            return Err(UrError::Unsupported(format!(
+                "RTDE output frequency {} Hz: URControl {}.{} streams at most {limit} Hz (CB3 125 Hz, e-Series from 5.0 500 Hz)",
+                config.frequency, software[0], software[1]
+            )));
+        }
         let frame = exchange(&mut writer, &mut reader, &mut req, |b| {
             rtde::setup_outputs(Some(config.frequency), OUTPUT_NAMES, b)
         })?;
@@ -666,6 +673,13 @@ impl UrClient {
                 .0;
         }
     }
+}
+
+/// The highest RTDE output frequency of a controller by its URControl major version: 125 Hz
+/// before 5.0 (CB3), 500 Hz on e-Series (the UR client library's CB3_MAX_FREQUENCY and
+/// URE_MAX_FREQUENCY).
+pub fn max_frequency(major: u32) -> f64 {
+    if major >= 5 { 500.0 } else { 125.0 }
 }
 
 /// The names whose type came back as `failure` (`NOT_FOUND`, `IN_USE`), comma-separated.
