@@ -219,3 +219,112 @@ fn a_geometry_the_solver_refuses_is_a_typed_error() {
     assert!(matches!(err, ProcedureError::Solve(_)), "{err}");
     assert!(err.to_string().contains("collinear"), "{err}");
 }
+
+/// The station through the real driver, whose `at`-th acquisition fails with `error` instead
+/// (a lost link, a timeout, or a genuine miss).
+struct AcquireFailsOnce<'a> {
+    inner: &'a mut tsloc_station::geocom::GeoCom<tsloc_station::host::HostPort>,
+    count: usize,
+    at: usize,
+    error: tsloc_station::geocom::DriverError<std::io::Error>,
+}
+
+type GeoComError = tsloc_station::geocom::DriverError<std::io::Error>;
+
+impl TotalStation for AcquireFailsOnce<'_> {
+    type Error = GeoComError;
+    fn identify(&mut self) -> Result<InstrumentInfo, GeoComError> {
+        self.inner.identify()
+    }
+    fn set_target(&mut self, target: Target) -> Result<(), GeoComError> {
+        self.inner.set_target(target)
+    }
+    fn aim(&mut self, hz: f64, v: f64) -> Result<(), GeoComError> {
+        self.inner.aim(hz, v)
+    }
+    fn acquire(&mut self, window: SearchWindow) -> Result<(), GeoComError> {
+        self.count += 1;
+        if self.count == self.at {
+            return Err(match &self.error {
+                tsloc_station::geocom::DriverError::Timeout { rpc } => {
+                    tsloc_station::geocom::DriverError::Timeout { rpc: *rpc }
+                }
+                tsloc_station::geocom::DriverError::Instrument { rpc, code } => {
+                    tsloc_station::geocom::DriverError::Instrument {
+                        rpc: *rpc,
+                        code: *code,
+                    }
+                }
+                _ => tsloc_station::geocom::DriverError::Closed,
+            });
+        }
+        self.inner.acquire(window)
+    }
+    fn set_lock(&mut self, on: bool) -> Result<(), GeoComError> {
+        self.inner.set_lock(on)
+    }
+    fn measure(&mut self) -> Result<Observation, GeoComError> {
+        self.inner.measure()
+    }
+    fn abort(&mut self) -> Result<(), GeoComError> {
+        self.inner.abort()
+    }
+}
+
+#[test]
+fn a_lost_link_during_acquisition_stops_the_procedure_and_only_a_real_miss_is_a_missed_point() {
+    use tsloc_station::geocom::DriverError;
+    let site = site();
+    let cfg = session_config(&site);
+    for (error, lost) in [
+        (DriverError::Timeout { rpc: 9037 }, true),
+        (DriverError::Closed, true),
+        (
+            DriverError::Instrument {
+                rpc: 9037,
+                code: 8710,
+            },
+            false,
+        ),
+    ] {
+        let what = error.to_string();
+        let dir = TempDir::new("acquire-fails");
+        let path = dir.0.join("journal.jsonl");
+        let mut d = devices(&site);
+        let mut station = AcquireFailsOnce {
+            inner: &mut d.station,
+            count: 0,
+            at: 4,
+            error,
+        };
+        let result = run_session(&cfg, &mut station, &mut d.robot, &path, false);
+        let journal = consistent_journal(&path);
+        let missed = journal.iter().filter(|r| r["record"] == "missed").count();
+        if lost {
+            let err = result.unwrap_err();
+            assert!(
+                matches!(err, SessionError::Procedure(ProcedureError::Station(_))),
+                "{what}: {err}"
+            );
+            assert_eq!(missed, 0, "{what}: recorded as a missed point");
+            let last = journal.last().unwrap();
+            assert_eq!(last["record"], "stopped", "{what}: {last}");
+            assert!(
+                last["error"].as_str().unwrap().contains(&what),
+                "{what}: {last}"
+            );
+            assert_eq!(
+                journal.iter().filter(|r| r["record"] == "observed").count(),
+                3,
+                "{what}"
+            );
+        } else {
+            assert!(
+                result.is_ok(),
+                "{what}: {:?}",
+                result.err().map(|e| e.to_string())
+            );
+            assert!(missed >= 1, "{what}: the miss was not recorded");
+        }
+    }
+}

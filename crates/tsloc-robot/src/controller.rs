@@ -135,6 +135,35 @@ impl fmt::Display for Phase {
     }
 }
 
+/// What kind of failure a controller error is, whatever the vendor: what generic code acts on.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+#[non_exhaustive]
+pub enum RobotFailureKind {
+    /// A phase passed its deadline.
+    Timeout,
+    /// A connection could not be made or was lost.
+    Link,
+    /// The controller sent something that does not fit its protocol.
+    Garbled,
+    /// Refused before anything moved: the envelope, or the robot not ready.
+    Refused,
+    /// A protective, emergency or other safety stop.
+    SafetyStop,
+    /// The controller or the program faulted (an error code, a runtime exception).
+    Fault,
+    /// The controller lacks what was asked (a protocol version, an output, a frequency).
+    Unsupported,
+    /// Stopped on request (a signal).
+    Interrupted,
+}
+
+/// A controller client's error that tells its [`RobotFailureKind`].
+pub trait RobotError: fmt::Display {
+    /// The kind of failure.
+    fn kind(&self) -> RobotFailureKind;
+}
+
 /// A robot controller.
 pub trait RobotController {
     /// The client's error.

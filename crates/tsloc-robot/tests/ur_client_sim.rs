@@ -318,3 +318,29 @@ fn the_output_frequency_is_checked_against_the_controller_version_before_it_is_s
     c.frequency = 500.0;
     drop(UrClient::connect(c).expect("500 Hz on an e-Series"));
 }
+
+#[test]
+fn every_client_error_has_a_vendor_neutral_kind() {
+    use tsloc_robot::controller::{RobotError, RobotFailureKind as K};
+    // A port nobody listens on: Link.
+    let mut c = config(&sim(None));
+    c.endpoint.rtde_port = 9;
+    assert_eq!(UrClient::connect(c).unwrap_err().kind(), K::Link);
+    // A protective stop mid-move: SafetyStop; the envelope: Refused.
+    let s = sim(Some(UrFault::ProtectiveStopMidMove));
+    let mut ur = UrClient::connect(config(&s)).unwrap();
+    let motion = Motion {
+        speed: 0.25,
+        acceleration: 1.2,
+        settle: Settle::default(),
+    };
+    let err = ur
+        .move_linear(&target(0.05, -0.45, 0.35), &motion)
+        .unwrap_err();
+    assert_eq!(err.kind(), K::SafetyStop, "{err}");
+    let err = ur
+        .move_linear(&target(3.0, 0.0, 0.35), &motion)
+        .unwrap_err();
+    assert_eq!(err.kind(), K::Refused, "{err}");
+    assert_eq!(UrError::Move(MoveError::RemoteControlOff).kind(), K::Fault);
+}

@@ -180,6 +180,23 @@ pub enum ProtocolError<E> {
     },
 }
 
+impl<E: embedded_io::Error> crate::station::StationError for ProtocolError<E> {
+    fn kind(&self) -> crate::station::FailureKind {
+        use crate::station::FailureKind;
+        match self {
+            ProtocolError::Link(LinkError::Timeout) => FailureKind::Timeout,
+            ProtocolError::Link(LinkError::Io(_) | LinkError::Closed) => FailureKind::Link,
+            ProtocolError::Link(LinkError::LineTooLong)
+            | ProtocolError::Malformed { .. }
+            | ProtocolError::Checksum { .. } => FailureKind::Garbled,
+            ProtocolError::Unsupported { .. } => FailureKind::Unsupported,
+            ProtocolError::Refused { code } | ProtocolError::Warning { code } => {
+                FailureKind::Refused { code: *code }
+            }
+        }
+    }
+}
+
 /// A transport error in words, from its kind (the transport's own error type may have no
 /// readable text, and its `Debug` form is not for people).
 pub fn transport_error_text(kind: ErrorKind) -> &'static str {

@@ -121,6 +121,36 @@ pub struct Observation {
     pub host_time_ms: Option<u64>,
 }
 
+/// What kind of failure a station error is, whatever the protocol: what generic code (the
+/// procedures) acts on.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+#[non_exhaustive]
+pub enum FailureKind {
+    /// No reply within the command's deadline.
+    Timeout,
+    /// The transport failed or closed, or the instrument's communication layer reported an
+    /// error: the link is gone or unreliable.
+    Link,
+    /// A reply could not be read (malformed, overlong, wrong checksum).
+    Garbled,
+    /// The instrument refused the command with this code.
+    Refused {
+        /// The instrument's return or error code (0 when the protocol gives none).
+        code: u16,
+    },
+    /// No target was found where one was searched for: a genuine miss.
+    NoTarget,
+    /// The instrument or protocol has no such command.
+    Unsupported,
+}
+
+/// A station driver's error that tells its [`FailureKind`].
+pub trait StationError: core::fmt::Display {
+    /// The kind of failure.
+    fn kind(&self) -> FailureKind;
+}
+
 /// A host clock for time-stamping measurements: milliseconds since any fixed epoch.
 pub type HostClock = fn() -> u64;
 

@@ -21,7 +21,7 @@ use tsloc_solver::{
     Base, Method, NoiseModel, PointPair, PolarObservation, Pose, PoseWithCovariance, Registration,
     Site, SolveError, SolverConfig, Station, solve,
 };
-use tsloc_station::{SearchWindow, TotalStation};
+use tsloc_station::{FailureKind, SearchWindow, StationError, TotalStation};
 
 /// One point measured: where the arm was sent, where the controller says it settled (base
 /// frame), and what the station saw.
@@ -217,18 +217,22 @@ pub fn measure_station_point<S: TotalStation>(
     gate: f64,
 ) -> Result<Result<PolarObservation, String>, ProcedureError>
 where
-    S::Error: fmt::Display,
+    S::Error: StationError,
 {
     let aim = PolarObservation::from_cartesian(predicted)
         .ok_or_else(|| ProcedureError::Station("a point at the instrument".into()))?;
     station
         .aim(aim.hz, aim.v)
         .map_err(|e| ProcedureError::Station(e.to_string()))?;
-    if let Err(e) = station.acquire(SearchWindow {
+    // Only a genuine miss is a missed point; a lost link, a timeout or a garbled reply during
+    // acquisition ends the procedure with that error.
+    match station.acquire(SearchWindow {
         hz: window,
         v: window,
     }) {
-        return Ok(Err(format!("no target: {e}")));
+        Ok(()) => {}
+        Err(e) if e.kind() == FailureKind::NoTarget => return Ok(Err(format!("no target: {e}"))),
+        Err(e) => return Err(ProcedureError::Station(e.to_string())),
     }
     let obs = station
         .measure()
@@ -285,7 +289,7 @@ pub fn measure_robot_points<S: TotalStation, R: RobotController>(
     sink: &mut dyn Sink,
 ) -> Result<Vec<Measured>, ProcedureError>
 where
-    S::Error: fmt::Display,
+    S::Error: StationError,
     R::Error: fmt::Display,
 {
     let mut measured: Vec<Measured> = Vec::new();
@@ -324,7 +328,7 @@ fn measure_one<S: TotalStation, R: RobotController>(
     sink: &mut dyn Sink,
 ) -> Result<bool, ProcedureError>
 where
-    S::Error: fmt::Display,
+    S::Error: StationError,
     R::Error: fmt::Display,
 {
     let target = RobotPose {
@@ -416,7 +420,7 @@ pub fn free_station<S: TotalStation>(
     sink: &mut dyn Sink,
 ) -> Result<PoseWithCovariance<Site, Station>, ProcedureError>
 where
-    S::Error: fmt::Display,
+    S::Error: StationError,
 {
     let mut pairs = Vec::new();
     for (index, p) in control.iter().enumerate() {
@@ -550,7 +554,7 @@ pub fn localize<S: TotalStation, R: RobotController>(
     sink: &mut dyn Sink,
 ) -> Result<Localization, ProcedureError>
 where
-    S::Error: fmt::Display,
+    S::Error: StationError,
     R::Error: fmt::Display,
 {
     let mut measured: Vec<Measured> = done.to_vec();

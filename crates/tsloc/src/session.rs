@@ -486,7 +486,7 @@ pub fn run_session<S: TotalStation, R: RobotController>(
     resume: bool,
 ) -> Result<Localization, SessionError>
 where
-    S::Error: std::fmt::Display,
+    S::Error: tsloc_station::StationError,
     R::Error: std::fmt::Display,
 {
     let mode = if resume {
@@ -515,7 +515,7 @@ pub fn run_with_journal<S: TotalStation, R: RobotController>(
     control: &mut SessionControl<'_>,
 ) -> Result<Localization, SessionError>
 where
-    S::Error: std::fmt::Display,
+    S::Error: tsloc_station::StationError,
     R::Error: std::fmt::Display,
 {
     let journal = &mut opened.journal;

@@ -193,6 +193,29 @@ impl fmt::Display for UrError {
     }
 }
 
+impl crate::controller::RobotError for UrError {
+    fn kind(&self) -> crate::controller::RobotFailureKind {
+        use crate::controller::RobotFailureKind as K;
+        use crate::ur::tracker::MoveError as M;
+        match self {
+            UrError::Connect { .. } | UrError::ConnectionLost { .. } => K::Link,
+            UrError::Timeout { .. } | UrError::Move(M::Timeout { .. }) => K::Timeout,
+            UrError::Unsupported(_) | UrError::NotFound(_) | UrError::ResourceInUse(_) => {
+                K::Unsupported
+            }
+            UrError::Protocol(_) => K::Garbled,
+            UrError::NotReady(..) | UrError::Refused(_) | UrError::Move(M::BadSettleRule) => {
+                K::Refused
+            }
+            UrError::Move(
+                M::ProtectiveStop { .. } | M::EmergencyStop { .. } | M::SafetyStop { .. },
+            ) => K::SafetyStop,
+            UrError::Move(_) => K::Fault,
+            UrError::Interrupted { .. } => K::Interrupted,
+        }
+    }
+}
+
 impl std::error::Error for UrError {
     fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
         match self {

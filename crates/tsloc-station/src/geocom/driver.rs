@@ -85,6 +85,30 @@ pub enum DriverError<E> {
     },
 }
 
+/// The return codes that mean no prism was found where one was searched for.
+const NO_TARGET_CODES: [u16; 4] = [
+    517,  // ATA_NO_TARGETS
+    8710, // AUT_NO_TARGET
+    8711, // AUT_MULTIPLE_TARGETS
+    8725, // AUT_NO_LOCK
+];
+
+impl<E: embedded_io::Error> crate::station::StationError for DriverError<E> {
+    fn kind(&self) -> crate::station::FailureKind {
+        use crate::station::FailureKind;
+        match self {
+            DriverError::Timeout { .. } => FailureKind::Timeout,
+            DriverError::Io(_) | DriverError::Closed | DriverError::Com { .. } => FailureKind::Link,
+            DriverError::Reply(_) | DriverError::LineTooLong => FailureKind::Garbled,
+            DriverError::Encode(_) | DriverError::Unsupported { .. } => FailureKind::Unsupported,
+            DriverError::Instrument { code, .. } if NO_TARGET_CODES.contains(code) => {
+                FailureKind::NoTarget
+            }
+            DriverError::Instrument { code, .. } => FailureKind::Refused { code: *code },
+        }
+    }
+}
+
 impl<E: embedded_io::Error> core::fmt::Display for DriverError<E> {
     fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
         let name = |code: u16| lookup(code).map_or("unknown code", |c| c.name);
