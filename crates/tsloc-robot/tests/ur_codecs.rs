@@ -489,3 +489,66 @@ fn older_sub_package_layouts_are_read_or_skipped_never_the_whole_packet() {
     assert_eq!(state.configuration, full.configuration);
     assert_eq!(model_name(&state.configuration.unwrap()), Some("UR5e"));
 }
+
+#[test]
+fn the_simulator_knows_every_standard_output_and_streams_them_all() {
+    use tsloc_sim::ur::rtde_variables::{input_type, output_names, output_type};
+    let names: Vec<&str> = output_names().collect();
+    assert!(names.len() >= 75, "{}", names.len());
+    for n in [
+        "target_qdd",
+        "joint_temperatures",
+        "joint_mode",
+        "actual_tool_accelerometer",
+        "actual_main_voltage",
+        "standard_analog_input0",
+        "payload_cog",
+        "elbow_position",
+    ] {
+        assert!(output_type(n).is_some(), "{n}");
+    }
+    assert_eq!(output_type("output_bit_register_127"), Some("BOOL"));
+    assert_eq!(output_type("input_double_register_47"), Some("DOUBLE"));
+    assert_eq!(output_type("output_int_register_48"), None);
+    assert_eq!(output_type("actual_q_typo"), None);
+    assert_eq!(input_type("standard_analog_output_0"), Some("DOUBLE"));
+    assert_eq!(input_type("actual_q"), None);
+
+    // One recipe with every non-register output, at 125 Hz: the types come back, and the data
+    // packages decode with them.
+    let sim = SimUrController::start(SimUrConfig::default()).unwrap();
+    let mut s = TcpStream::connect(("127.0.0.1", sim.rtde_port())).unwrap();
+    s.set_read_timeout(Some(Duration::from_secs(5))).unwrap();
+    let mut pending = Vec::new();
+    let mut buf = [0u8; 4096];
+    let n = tsloc_robot::rtde::request_protocol_version(2, &mut buf).unwrap();
+    ask(&mut s, &mut pending, &buf[..n]);
+    let list = names.join(",");
+    let n = tsloc_robot::rtde::setup_outputs(Some(125.0), &list, &mut buf).unwrap();
+    let reply = ask(&mut s, &mut pending, &buf[..n]);
+    let Ok((
+        Reply::Setup {
+            recipe_id, types, ..
+        },
+        _,
+    )) = decode_reply(&reply)
+    else {
+        panic!("{reply:?}")
+    };
+    assert_ne!(recipe_id, 0, "{types}");
+    assert!(!types.contains("NOT_FOUND"), "{types}");
+    let types = types.to_string();
+    assert_eq!(types.split(',').count(), names.len());
+    let n = tsloc_robot::rtde::start(&mut buf).unwrap();
+    ask(&mut s, &mut pending, &buf[..n]);
+    let mut packages = 0;
+    while packages < 5 {
+        let frame = ask(&mut s, &mut pending, &[]);
+        if let Ok((Reply::Data { values, .. }, _)) = decode_reply(&frame) {
+            let mut seen = 0;
+            read_values(&types, values, |_, _| seen += 1).unwrap();
+            assert_eq!(seen, names.len());
+            packages += 1;
+        }
+    }
+}

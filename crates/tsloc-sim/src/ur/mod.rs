@@ -5,6 +5,7 @@
 pub mod arm;
 pub mod primary_server;
 pub mod rtde_server;
+pub mod rtde_variables;
 pub mod script;
 
 use std::collections::HashMap;

@@ -10,69 +10,13 @@ use tsloc_robot::rtde::{
     FrameError, Request, RtdeValue, decode_request, write_control_reply, write_data_package,
     write_protocol_version_reply, write_setup_reply, write_urcontrol_version_reply,
 };
-use tsloc_robot::ur::recipe::UrSample;
 
 use crate::ur::arm::UrFault;
+use crate::ur::rtde_variables::{input_type, output_type, output_value};
 use crate::ur::{Controller, lock};
 
 /// The highest output frequency (e-Series), Hz.
 pub const MAX_FREQUENCY: f64 = 500.0;
-
-/// The type of a standard output variable, `None` when the controller does not know it.
-pub fn output_type(name: &str) -> Option<&'static str> {
-    Some(match name {
-        "timestamp" | "speed_scaling" | "target_speed_fraction" | "actual_execution_time" => {
-            "DOUBLE"
-        }
-        "actual_TCP_pose" | "target_TCP_pose" | "actual_TCP_speed" | "target_TCP_speed"
-        | "tcp_offset" | "actual_q" | "actual_qd" | "target_q" | "target_qd"
-        | "actual_TCP_force" => "VECTOR6D",
-        "robot_mode" | "safety_mode" | "safety_status" => "INT32",
-        "safety_status_bits" | "robot_status_bits" | "runtime_state" => "UINT32",
-        "actual_digital_input_bits" | "actual_digital_output_bits" => "UINT64",
-        n if register(n, "output_int_register_").is_some() => "INT32",
-        n if register(n, "output_double_register_").is_some() => "DOUBLE",
-        _ => return None,
-    })
-}
-
-/// The type of a standard input variable.
-pub fn input_type(name: &str) -> Option<&'static str> {
-    Some(match name {
-        "speed_slider_mask" | "standard_digital_output_mask" => "UINT32",
-        "speed_slider_fraction" => "DOUBLE",
-        n if register(n, "input_int_register_").is_some() => "INT32",
-        n if register(n, "input_double_register_").is_some() => "DOUBLE",
-        _ => return None,
-    })
-}
-
-fn register(name: &str, prefix: &str) -> Option<u32> {
-    name.strip_prefix(prefix)?
-        .parse::<u32>()
-        .ok()
-        .filter(|n| *n < 48)
-}
-
-fn output_value(name: &str, s: &UrSample) -> RtdeValue {
-    match name {
-        "timestamp" | "actual_execution_time" => RtdeValue::Double(s.timestamp),
-        "speed_scaling" | "target_speed_fraction" => RtdeValue::Double(1.0),
-        "actual_TCP_pose" => RtdeValue::Vector6(s.actual_tcp_pose),
-        "target_TCP_pose" => RtdeValue::Vector6(s.target_tcp_pose),
-        "actual_TCP_speed" | "target_TCP_speed" => RtdeValue::Vector6(s.actual_tcp_speed),
-        "tcp_offset" => RtdeValue::Vector6(s.tcp_offset),
-        "robot_mode" => RtdeValue::Int(s.robot_mode),
-        "safety_mode" | "safety_status" => RtdeValue::Int(1),
-        "safety_status_bits" => RtdeValue::Unsigned(u64::from(s.safety_status_bits)),
-        "robot_status_bits" => RtdeValue::Unsigned(u64::from(s.robot_status_bits)),
-        "runtime_state" => RtdeValue::Unsigned(u64::from(s.runtime_state)),
-        "actual_digital_input_bits" | "actual_digital_output_bits" => RtdeValue::Unsigned(0),
-        n if n.starts_with("output_int") => RtdeValue::Int(0),
-        n if n.starts_with("output_double") => RtdeValue::Double(0.0),
-        _ => RtdeValue::Vector6([0.0; 6]),
-    }
-}
 
 struct Recipe {
     id: u8,
