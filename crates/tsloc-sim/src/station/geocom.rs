@@ -151,6 +151,27 @@ impl VirtualStation {
             .min_by(|a, b| off(&a.2).total_cmp(&off(&b.2)))
     }
 
+    /// AUT_Search: turns the telescope onto the visible prism nearest the current direction
+    /// within ± the search ranges (the ATR then sees it; fine adjustment comes next), or
+    /// returns to where it was with AUT_NO_TARGET.
+    fn search(&mut self, half_hz: f64, half_v: f64) -> u16 {
+        let (hz, v) = (self.hz, self.v);
+        let best =
+            self.nearest_visible(|p| wrap(p.hz - hz).abs() <= half_hz && (p.v - v).abs() <= half_v);
+        let turn = best.as_ref().map_or(half_hz.max(half_v), |(_, _, p)| {
+            wrap(p.hz - hz).abs().max((p.v - v).abs())
+        });
+        self.work(0.5 + turn / 0.5);
+        match best {
+            Some((_, _, p)) => {
+                self.hz = p.hz;
+                self.v = p.v;
+                0
+            }
+            None => NO_TARGET,
+        }
+    }
+
     /// ATR: the visible prism nearest the current direction within ± the half-widths.
     fn fine_adjust(&mut self, half_hz: f64, half_v: f64) -> u16 {
         self.work(1.0);
@@ -322,6 +343,13 @@ impl VirtualStation {
                 }
                 _ => "1".into(),
             },
+            rpc::GET_DOUBLE_PRECISION => "0,15".into(),
+            // TMC_GetAngle5: Hz, V where the telescope points.
+            rpc::GET_ANGLE5 => format!("0,{:.10},{:.10}", self.hz, self.v),
+            rpc::SEARCH => {
+                let (h, v) = (double(0).unwrap_or(0.1), double(1).unwrap_or(0.1));
+                self.search(h.abs(), v.abs()).to_string()
+            }
             rpc::FINE_ADJUST => {
                 let (h, v) = (double(0).unwrap_or(0.01), double(1).unwrap_or(0.01));
                 self.fine_adjust(h.abs(), v.abs()).to_string()
