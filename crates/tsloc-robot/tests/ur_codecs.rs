@@ -552,3 +552,34 @@ fn the_simulator_knows_every_standard_output_and_streams_them_all() {
         }
     }
 }
+
+#[test]
+fn every_model_the_configuration_reports_has_its_name() {
+    use tsloc_robot::primary::ConfigurationData;
+    let name = |robot_type, robot_sub_type| {
+        model_name(&ConfigurationData {
+            masterboard_version: 6,
+            controller_box_type: 4,
+            robot_type,
+            robot_sub_type,
+        })
+    };
+    let e = [
+        (1, "UR5e"),
+        (2, "UR10e"),
+        (3, "UR3e"),
+        (4, "UR16e"),
+        (7, "UR20"),
+        (8, "UR30"),
+        (9, "UR15"),
+    ];
+    for (t, n) in e {
+        assert_eq!(name(t, 3), Some(n), "type {t}");
+    }
+    assert_eq!(name(1, 2), Some("UR5"));
+    assert_eq!(name(2, 2), Some("UR10"));
+    assert_eq!(name(3, 2), Some("UR3"));
+    assert_eq!(name(6, 3), Some("UR8 Long"));
+    assert_eq!(name(12, 3), Some("UR10g-1750"));
+    assert_eq!(name(42, 3), None);
+}

@@ -147,13 +147,32 @@ pub struct ConfigurationData {
     pub robot_sub_type: i32,
 }
 
-/// The model for a configuration's robot type and sub-type, where a recording shows it:
-/// (1, 3) is the URSim 5.8 UR5e of the recorded packet. `None` for any other pair.
+/// The model for a configuration's robot type and sub-type. Robot types as the UR client
+/// library maps them from the wire (`ur/datatypes.h`, `robotTypeFromWire`): 1 UR5, 2 UR10,
+/// 3 UR3, 4 UR16, 5 UR18, 6 UR8 Long, 7 UR20, 8 UR30, 9 UR15, 12 UR10g-1750, 13 UR17g-1300,
+/// 14 UR18g-950. Sub-type 3 marks the e-Series (the recorded URSim 5.8 UR5e reports (1, 3)),
+/// so UR3/UR5/UR10 with it are the e models, and a UR16 is always a UR16e. `None` for a type
+/// not in that table.
 pub fn model_name(config: &ConfigurationData) -> Option<&'static str> {
-    match (config.robot_type, config.robot_sub_type) {
-        (1, 3) => Some("UR5e"),
-        _ => None,
-    }
+    let e_series = config.robot_sub_type == 3;
+    Some(match (config.robot_type, e_series) {
+        (1, true) => "UR5e",
+        (1, false) => "UR5",
+        (2, true) => "UR10e",
+        (2, false) => "UR10",
+        (3, true) => "UR3e",
+        (3, false) => "UR3",
+        (4, _) => "UR16e",
+        (5, _) => "UR18",
+        (6, _) => "UR8 Long",
+        (7, _) => "UR20",
+        (8, _) => "UR30",
+        (9, _) => "UR15",
+        (12, _) => "UR10g-1750",
+        (13, _) => "UR17g-1300",
+        (14, _) => "UR18g-950",
+        _ => return None,
+    })
 }
 
 /// The decoded parts of one ROBOT_STATE packet.
