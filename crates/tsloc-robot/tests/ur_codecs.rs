@@ -583,3 +583,28 @@ fn every_model_the_configuration_reports_has_its_name() {
     assert_eq!(name(12, 3), Some("UR10g-1750"));
     assert_eq!(name(42, 3), None);
 }
+
+#[test]
+fn an_empty_name_from_a_trailing_comma_names_nothing() {
+    // ur_rtde ends its output list with a comma; the controller takes the names before it.
+    let sim = SimUrController::start(SimUrConfig::default()).unwrap();
+    let mut s = TcpStream::connect(("127.0.0.1", sim.rtde_port())).unwrap();
+    s.set_read_timeout(Some(Duration::from_secs(5))).unwrap();
+    let mut pending = Vec::new();
+    let mut buf = [0u8; 512];
+    let n = tsloc_robot::rtde::request_protocol_version(2, &mut buf).unwrap();
+    ask(&mut s, &mut pending, &buf[..n]);
+    let n = tsloc_robot::rtde::setup_outputs(Some(500.0), "timestamp,actual_q,", &mut buf).unwrap();
+    let reply = ask(&mut s, &mut pending, &buf[..n]);
+    let Ok((
+        Reply::Setup {
+            recipe_id, types, ..
+        },
+        _,
+    )) = decode_reply(&reply)
+    else {
+        panic!("{reply:?}")
+    };
+    assert_ne!(recipe_id, 0);
+    assert_eq!(types, "DOUBLE,VECTOR6D");
+}

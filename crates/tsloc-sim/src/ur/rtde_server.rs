@@ -76,7 +76,13 @@ pub(crate) fn serve(mut stream: TcpStream, controller: Controller, connection: u
                 }
                 Owned::SetupOutputs(frequency, names) => {
                     let f = frequency.unwrap_or(125.0);
-                    let list: Vec<String> = names.split(',').map(|s| s.trim().into()).collect();
+                    // A trailing comma (ur_rtde sends one) names nothing, as on the controller.
+                    let list: Vec<String> = names
+                        .split(',')
+                        .map(str::trim)
+                        .filter(|s| !s.is_empty())
+                        .map(Into::into)
+                        .collect();
                     let types: Vec<&str> = list
                         .iter()
                         .map(|n| output_type(n).unwrap_or("NOT_FOUND"))
@@ -98,7 +104,12 @@ pub(crate) fn serve(mut stream: TcpStream, controller: Controller, connection: u
                 Owned::SetupInputs(names) => {
                     let mut c = lock(&controller);
                     let forced = c.arm.fault() == Some(UrFault::RtdeInUse);
-                    let list: Vec<String> = names.split(',').map(|s| s.trim().into()).collect();
+                    let list: Vec<String> = names
+                        .split(',')
+                        .map(str::trim)
+                        .filter(|s| !s.is_empty())
+                        .map(Into::into)
+                        .collect();
                     let types: Vec<&str> = list
                         .iter()
                         .map(|n| match input_type(n) {
