@@ -327,15 +327,23 @@ fn the_simulator_answers_the_client_librarys_recorded_requests() {
     assert_eq!(reply, real("rtde-reply-control-package-pause-accepted.bin"));
 }
 
-#[test]
-fn the_simulator_streams_in_slots_of_the_requested_period() {
+/// A simulated controller and an RTDE connection to it that has agreed on protocol 2: the
+/// controller (kept alive), the stream and its pending bytes.
+fn rtde_session() -> (SimUrController, TcpStream, Vec<u8>) {
     let sim = SimUrController::start(SimUrConfig::default()).unwrap();
     let mut s = TcpStream::connect(("127.0.0.1", sim.rtde_port())).unwrap();
     s.set_read_timeout(Some(Duration::from_secs(5))).unwrap();
     let mut pending = Vec::new();
-    let mut buf = [0u8; 512];
+    let mut buf = [0u8; 16];
     let n = tsloc_robot::rtde::request_protocol_version(2, &mut buf).unwrap();
     ask(&mut s, &mut pending, &buf[..n]);
+    (sim, s, pending)
+}
+
+#[test]
+fn the_simulator_streams_in_slots_of_the_requested_period() {
+    let (_sim, mut s, mut pending) = rtde_session();
+    let mut buf = [0u8; 512];
     let names = "timestamp,actual_TCP_pose,target_TCP_pose,actual_TCP_speed,tcp_offset,robot_mode,safety_status_bits,robot_status_bits,runtime_state";
     let n = tsloc_robot::rtde::setup_outputs(Some(250.0), names, &mut buf).unwrap();
     let reply = ask(&mut s, &mut pending, &buf[..n]);
@@ -516,13 +524,8 @@ fn the_simulator_knows_every_standard_output_and_streams_them_all() {
 
     // One recipe with every non-register output, at 125 Hz: the types come back, and the data
     // packages decode with them.
-    let sim = SimUrController::start(SimUrConfig::default()).unwrap();
-    let mut s = TcpStream::connect(("127.0.0.1", sim.rtde_port())).unwrap();
-    s.set_read_timeout(Some(Duration::from_secs(5))).unwrap();
-    let mut pending = Vec::new();
+    let (_sim, mut s, mut pending) = rtde_session();
     let mut buf = [0u8; 4096];
-    let n = tsloc_robot::rtde::request_protocol_version(2, &mut buf).unwrap();
-    ask(&mut s, &mut pending, &buf[..n]);
     let list = names.join(",");
     let n = tsloc_robot::rtde::setup_outputs(Some(125.0), &list, &mut buf).unwrap();
     let reply = ask(&mut s, &mut pending, &buf[..n]);
@@ -587,13 +590,8 @@ fn every_model_the_configuration_reports_has_its_name() {
 #[test]
 fn an_empty_name_from_a_trailing_comma_names_nothing() {
     // ur_rtde ends its output list with a comma; the controller takes the names before it.
-    let sim = SimUrController::start(SimUrConfig::default()).unwrap();
-    let mut s = TcpStream::connect(("127.0.0.1", sim.rtde_port())).unwrap();
-    s.set_read_timeout(Some(Duration::from_secs(5))).unwrap();
-    let mut pending = Vec::new();
+    let (_sim, mut s, mut pending) = rtde_session();
     let mut buf = [0u8; 512];
-    let n = tsloc_robot::rtde::request_protocol_version(2, &mut buf).unwrap();
-    ask(&mut s, &mut pending, &buf[..n]);
     let n = tsloc_robot::rtde::setup_outputs(Some(500.0), "timestamp,actual_q,", &mut buf).unwrap();
     let reply = ask(&mut s, &mut pending, &buf[..n]);
     let Ok((

@@ -12,18 +12,10 @@ fn driver(steps: Vec<Step>) -> GeoCom<Script> {
 
 #[test]
 fn identify_reads_name_serial_versions_and_device_config() {
-    let mut ts = driver(vec![
-        Step::Expect("%R1Q,5004,1:\r\n"),
-        reply("%R1P,0,1:0,\"TS16 1\\\" R500\""),
-        Step::Expect("%R1Q,5003,2:\r\n"),
-        reply("%R1P,0,2:0,1234567"),
-        Step::Expect("%R1Q,110,3:\r\n"),
-        reply("%R1P,0,3:0,1,50,0"),
-        Step::Expect("%R1Q,5034,4:\r\n"),
-        reply("%R1P,0,4:0,7,20,1"),
-        Step::Expect("%R1Q,5035,5:\r\n"),
-        reply("%R1P,0,5:0,600,3084"),
-    ]);
+    let mut ts = driver(identify_viva(
+        "%R1P,0,1:0,\"TS16 1\\\" R500\"",
+        "%R1P,0,2:0,1234567",
+    ));
     let info = ts.identify().unwrap();
     assert_eq!(info.name.as_str(), "TS16 1\" R500");
     assert_eq!(info.serial, 1234567);
@@ -247,13 +239,14 @@ fn typed_tracking_and_setup_calls() {
     ts.change_face().unwrap();
 }
 
-/// The five identify exchanges of a Viva instrument (device class 600), ids 1–5.
-fn identify_viva() -> Vec<Step> {
+/// The five identify exchanges of a Viva instrument (device class 600), ids 1–5, with the
+/// name and serial replies given.
+fn identify_viva(name_reply: &'static str, serial_reply: &'static str) -> Vec<Step> {
     vec![
         Step::Expect("%R1Q,5004,1:\r\n"),
-        reply("%R1P,0,1:0,\"TS16\""),
+        reply(name_reply),
         Step::Expect("%R1Q,5003,2:\r\n"),
-        reply("%R1P,0,2:0,1"),
+        reply(serial_reply),
         Step::Expect("%R1Q,110,3:\r\n"),
         reply("%R1P,0,3:0,1,50,0"),
         Step::Expect("%R1Q,5034,4:\r\n"),
@@ -267,7 +260,7 @@ fn identify_viva() -> Vec<Step> {
 fn the_full_measurement_distance_time_is_a_double_in_any_form() {
     // TMC_GetFullMeas's dDistTime is a double (GeoComPy float, DMPACK REAL64): an integer, a
     // decimal and an exponent form all read, rounded to whole milliseconds.
-    let mut steps = identify_viva();
+    let mut steps = identify_viva("%R1P,0,1:0,\"TS16\"", "%R1P,0,2:0,1");
     let forms = ["81234567", "81234567.4", "8.1234568E+07", "8.1234567e7"];
     let ids = ["6", "7", "8", "9", "10", "11", "12", "13"];
     let mut lines = Vec::new();

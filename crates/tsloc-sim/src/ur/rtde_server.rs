@@ -18,6 +18,17 @@ use crate::ur::{Controller, lock};
 /// The highest output frequency (e-Series), Hz.
 pub const MAX_FREQUENCY: f64 = 500.0;
 
+/// The names of a setup request; a trailing comma (ur_rtde sends one) names nothing, as on
+/// the controller.
+fn name_list(names: &str) -> Vec<String> {
+    names
+        .split(',')
+        .map(str::trim)
+        .filter(|s| !s.is_empty())
+        .map(Into::into)
+        .collect()
+}
+
 struct Recipe {
     id: u8,
     names: Vec<String>,
@@ -76,13 +87,7 @@ pub(crate) fn serve(mut stream: TcpStream, controller: Controller, connection: u
                 }
                 Owned::SetupOutputs(frequency, names) => {
                     let f = frequency.unwrap_or(125.0);
-                    // A trailing comma (ur_rtde sends one) names nothing, as on the controller.
-                    let list: Vec<String> = names
-                        .split(',')
-                        .map(str::trim)
-                        .filter(|s| !s.is_empty())
-                        .map(Into::into)
-                        .collect();
+                    let list = name_list(&names);
                     let types: Vec<&str> = list
                         .iter()
                         .map(|n| output_type(n).unwrap_or("NOT_FOUND"))
@@ -104,12 +109,7 @@ pub(crate) fn serve(mut stream: TcpStream, controller: Controller, connection: u
                 Owned::SetupInputs(names) => {
                     let mut c = lock(&controller);
                     let forced = c.arm.fault() == Some(UrFault::RtdeInUse);
-                    let list: Vec<String> = names
-                        .split(',')
-                        .map(str::trim)
-                        .filter(|s| !s.is_empty())
-                        .map(Into::into)
-                        .collect();
+                    let list = name_list(&names);
                     let types: Vec<&str> = list
                         .iter()
                         .map(|n| match input_type(n) {
