@@ -19,8 +19,18 @@ use tsloc_robot::controller::{
     ControllerInfo, Motion, MoveReport, Pose, RobotController, RobotStatus, StampedPose,
 };
 use tsloc_robot::stop::StopRequest;
+use tsloc_robot::ur::client::UrError;
 use tsloc_sim::site::{ExperimentSite, SiteParams};
 use tsloc_station::{InstrumentInfo, Observation, SearchWindow, Target, TotalStation};
+
+/// The error a killed process leaves: the link to the controller gone.
+fn killed() -> UrError {
+    UrError::ConnectionLost {
+        interface: "primary",
+        phase: tsloc_robot::controller::Phase::Started,
+        detail: "killed".into(),
+    }
+}
 
 fn site() -> Arc<ExperimentSite> {
     Arc::new(ExperimentSite::generate(SiteParams::default()))
@@ -85,35 +95,31 @@ struct Watched<R> {
     inner: R,
     alarm: Alarm,
     moves: usize,
-    die_after: Option<usize>,
+    die_after: Option<(usize, fn() -> UrError)>,
     raise_during: Option<(usize, StopRequest)>,
 }
 
-impl<R: RobotController> RobotController for Watched<R>
-where
-    R::Error: std::fmt::Display,
-{
-    type Error = String;
-    fn info(&mut self) -> Result<ControllerInfo, String> {
-        self.inner.info().map_err(|e| e.to_string())
+impl<R: RobotController<Error = UrError>> RobotController for Watched<R> {
+    type Error = UrError;
+    fn info(&mut self) -> Result<ControllerInfo, UrError> {
+        self.inner.info()
     }
-    fn status(&mut self) -> Result<RobotStatus, String> {
-        self.inner.status().map_err(|e| e.to_string())
+    fn status(&mut self) -> Result<RobotStatus, UrError> {
+        self.inner.status()
     }
-    fn tcp_pose(&mut self) -> Result<StampedPose, String> {
-        self.inner.tcp_pose().map_err(|e| e.to_string())
+    fn tcp_pose(&mut self) -> Result<StampedPose, UrError> {
+        self.inner.tcp_pose()
     }
-    fn move_linear(&mut self, target: &Pose, motion: &Motion) -> Result<MoveReport, String> {
+    fn move_linear(&mut self, target: &Pose, motion: &Motion) -> Result<MoveReport, UrError> {
         self.alarm.command();
         self.alarm.moves.fetch_add(1, Ordering::SeqCst);
-        if self.die_after == Some(self.moves) {
-            return Err("killed".into());
+        if let Some((n, error)) = self.die_after
+            && n == self.moves
+        {
+            return Err(error());
         }
         self.moves += 1;
-        let report = self
-            .inner
-            .move_linear(target, motion)
-            .map_err(|e| e.to_string());
+        let report = self.inner.move_linear(target, motion);
         if let Some((n, stop)) = &self.raise_during
             && *n == self.moves
         {
@@ -122,8 +128,8 @@ where
         }
         report
     }
-    fn stop(&mut self) -> Result<(), String> {
-        self.inner.stop().map_err(|e| e.to_string())
+    fn stop(&mut self) -> Result<(), UrError> {
+        self.inner.stop()
     }
 }
 
@@ -170,7 +176,7 @@ fn run(
     site: &Arc<ExperimentSite>,
     opened: &mut OpenedJournal,
     alarm: &Alarm,
-    die_after: Option<usize>,
+    die_after: Option<(usize, fn() -> UrError)>,
     stop: Option<(usize, StopRequest)>,
 ) -> Result<usize, SessionError> {
     let d = devices(site);
@@ -304,7 +310,7 @@ fn a_torn_tail_is_cut_off_and_resume_after_resume_finishes_the_session() {
     let path = dir.0.join("journal.jsonl");
     let alarm = Alarm::default();
     let mut opened = open_journal(&path, JournalMode::New { overwrite: false }).unwrap();
-    run(&site, &mut opened, &alarm, Some(4), None).unwrap_err();
+    run(&site, &mut opened, &alarm, Some((4, killed)), None).unwrap_err();
     drop(opened);
     // The process died while writing a record.
     let tear = |path: &std::path::Path| {
@@ -320,7 +326,7 @@ fn a_torn_tail_is_cut_off_and_resume_after_resume_finishes_the_session() {
     );
     let before = opened.done.len();
     assert!(before >= 3, "{before}");
-    run(&site, &mut opened, &alarm, Some(2), None).unwrap_err();
+    run(&site, &mut opened, &alarm, Some((2, killed)), None).unwrap_err();
     drop(opened);
     tear(&path);
     let mut opened = open_journal(&path, JournalMode::Resume).unwrap();
@@ -434,7 +440,7 @@ fn a_resume_with_one_point_aims_from_it_and_keeps_the_maximum() {
     let path = dir.0.join("journal.jsonl");
     let alarm = Alarm::default();
     let mut opened = open_journal(&path, JournalMode::New { overwrite: false }).unwrap();
-    run(&site, &mut opened, &alarm, Some(1), None).unwrap_err();
+    run(&site, &mut opened, &alarm, Some((1, killed)), None).unwrap_err();
     drop(opened);
     let mut opened = open_journal(&path, JournalMode::Resume).unwrap();
     assert_eq!(opened.done.len(), 1);
@@ -442,4 +448,28 @@ fn a_resume_with_one_point_aims_from_it_and_keeps_the_maximum() {
     assert!(points <= session_config(&site).task.max_points);
     let records = journal::read(&path).unwrap();
     assert_eq!(records.last().unwrap()["record"], "result");
+}
+
+#[test]
+fn a_move_the_controller_reports_interrupted_ends_the_procedure_as_interrupted() {
+    // The robot's failure kind is acted on: an interrupted move is an interrupted procedure,
+    // not a robot fault.
+    fn interrupted() -> UrError {
+        UrError::Interrupted {
+            phase: tsloc_robot::controller::Phase::Finished,
+            at_rest: true,
+        }
+    }
+    let site = site();
+    let dir = TempDir::new("journal-robot-interrupted");
+    let path = dir.0.join("journal.jsonl");
+    let alarm = Alarm::default();
+    let mut opened = open_journal(&path, JournalMode::New { overwrite: false }).unwrap();
+    let err = run(&site, &mut opened, &alarm, Some((2, interrupted)), None).unwrap_err();
+    assert!(
+        matches!(err, SessionError::Procedure(ProcedureError::Interrupted)),
+        "{err}"
+    );
+    let records = journal::read(&path).unwrap();
+    assert_eq!(records.last().unwrap()["record"], "interrupted");
 }

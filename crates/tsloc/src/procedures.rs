@@ -13,7 +13,9 @@
 use std::fmt;
 
 use serde::Serialize;
-use tsloc_robot::controller::{Motion, Pose as RobotPose, RobotController};
+use tsloc_robot::controller::{
+    Motion, Pose as RobotPose, RobotController, RobotError, RobotFailureKind,
+};
 use tsloc_robot::stop::StopRequest;
 use tsloc_solver::nalgebra::Vector3;
 use tsloc_solver::plan::{self, Aabb, PlanError, PlanMethod, Workspace};
@@ -290,7 +292,7 @@ pub fn measure_robot_points<S: TotalStation, R: RobotController>(
 ) -> Result<Vec<Measured>, ProcedureError>
 where
     S::Error: StationError,
-    R::Error: fmt::Display,
+    R::Error: RobotError,
 {
     let mut measured: Vec<Measured> = Vec::new();
     let mut aim = *guess;
@@ -329,7 +331,7 @@ fn measure_one<S: TotalStation, R: RobotController>(
 ) -> Result<bool, ProcedureError>
 where
     S::Error: StationError,
-    R::Error: fmt::Display,
+    R::Error: RobotError,
 {
     let target = RobotPose {
         translation: [p.x, p.y, p.z],
@@ -338,7 +340,11 @@ where
     sink.checkpoint()?;
     let report = robot
         .move_linear(&target, &settings.motion)
-        .map_err(|e| ProcedureError::Robot(e.to_string()))?;
+        .map_err(|e| match e.kind() {
+            // The move was stopped on request: the procedure ends as interrupted.
+            RobotFailureKind::Interrupted => ProcedureError::Interrupted,
+            _ => ProcedureError::Robot(e.to_string()),
+        })?;
     let reached = report.reached.pose.translation;
     sink.record(Record::Moved {
         commanded: target.translation,
@@ -555,7 +561,7 @@ pub fn localize<S: TotalStation, R: RobotController>(
 ) -> Result<Localization, ProcedureError>
 where
     S::Error: StationError,
-    R::Error: fmt::Display,
+    R::Error: RobotError,
 {
     let mut measured: Vec<Measured> = done.to_vec();
     // A resumed session plans its first round as the interrupted one did (from the guess),

@@ -487,7 +487,7 @@ pub fn run_session<S: TotalStation, R: RobotController>(
 ) -> Result<Localization, SessionError>
 where
     S::Error: tsloc_station::StationError,
-    R::Error: std::fmt::Display,
+    R::Error: tsloc_robot::controller::RobotError,
 {
     let mode = if resume {
         JournalMode::Resume
@@ -516,7 +516,7 @@ pub fn run_with_journal<S: TotalStation, R: RobotController>(
 ) -> Result<Localization, SessionError>
 where
     S::Error: tsloc_station::StationError,
-    R::Error: std::fmt::Display,
+    R::Error: tsloc_robot::controller::RobotError,
 {
     let journal = &mut opened.journal;
     let head = if opened.resumed {

@@ -9,6 +9,7 @@ use tsloc::session::{SessionConfig, SessionError, run_session};
 use tsloc_robot::controller::{
     ControllerInfo, Motion, MoveReport, Pose, RobotController, RobotStatus, StampedPose,
 };
+use tsloc_robot::ur::client::UrError;
 use tsloc_sim::site::{ExperimentSite, SiteParams};
 
 /// A controller that dies (as the process would) after `moves` moves.
@@ -17,31 +18,35 @@ struct DiesAfter<R> {
     moves: usize,
 }
 
-impl<R: RobotController> RobotController for DiesAfter<R>
-where
-    R::Error: std::fmt::Display,
-{
-    type Error = String;
-    fn info(&mut self) -> Result<ControllerInfo, String> {
-        self.inner.info().map_err(|e| e.to_string())
+impl<R: RobotController<Error = UrError>> RobotController for DiesAfter<R> {
+    type Error = UrError;
+    fn info(&mut self) -> Result<ControllerInfo, UrError> {
+        self.inner.info()
     }
-    fn status(&mut self) -> Result<RobotStatus, String> {
-        self.inner.status().map_err(|e| e.to_string())
+    fn status(&mut self) -> Result<RobotStatus, UrError> {
+        self.inner.status()
     }
-    fn tcp_pose(&mut self) -> Result<StampedPose, String> {
-        self.inner.tcp_pose().map_err(|e| e.to_string())
+    fn tcp_pose(&mut self) -> Result<StampedPose, UrError> {
+        self.inner.tcp_pose()
     }
-    fn move_linear(&mut self, target: &Pose, motion: &Motion) -> Result<MoveReport, String> {
+    fn move_linear(&mut self, target: &Pose, motion: &Motion) -> Result<MoveReport, UrError> {
         if self.moves == 0 {
-            return Err("killed".into());
+            return Err(killed());
         }
         self.moves -= 1;
-        self.inner
-            .move_linear(target, motion)
-            .map_err(|e| e.to_string())
+        self.inner.move_linear(target, motion)
     }
-    fn stop(&mut self) -> Result<(), String> {
-        self.inner.stop().map_err(|e| e.to_string())
+    fn stop(&mut self) -> Result<(), UrError> {
+        self.inner.stop()
+    }
+}
+
+/// The error a killed process leaves: the link to the controller gone.
+fn killed() -> UrError {
+    UrError::ConnectionLost {
+        interface: "primary",
+        phase: tsloc_robot::controller::Phase::Started,
+        detail: "killed".into(),
     }
 }
 
