@@ -615,3 +615,43 @@ fn a_second_signal_ends_the_process_at_once() {
         "waited for the handshake: {err}"
     );
 }
+
+#[test]
+fn a_resume_takes_new_device_addresses_and_keeps_the_site_and_task() {
+    // A journal whose session was on another port: the resume opens the port given on the
+    // command line (here one that does not exist, so it stops there, before any motion).
+    let dir = temp_dir("resume-address");
+    let site: serde_json::Value = {
+        let text = ur5e_site();
+        let parsed: toml::Value = toml::from_str(&text).unwrap();
+        serde_json::to_value(parsed).unwrap()
+    };
+    let journal = dir.join("j.jsonl");
+    std::fs::write(
+        &journal,
+        format!(
+            "{}\n",
+            serde_json::json!({"seq": 1, "record": "session", "config": site})
+        ),
+    )
+    .unwrap();
+    let out = tsloc(&[
+        "localize",
+        "--resume",
+        journal.to_str().unwrap(),
+        "--station-port",
+        "/dev/tsloc-replugged-adapter",
+        "--json",
+    ]);
+    let err = stderr(&out);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(err.contains("/dev/tsloc-replugged-adapter"), "{err}");
+    assert_eq!(json_lines(&out)[0]["ok"], false);
+    // Nothing was journalled: the resume stopped when the new port would not open.
+    let text = std::fs::read_to_string(&journal).unwrap();
+    assert_eq!(
+        text.lines().count(),
+        1,
+        "nothing is journalled before the devices open"
+    );
+}
