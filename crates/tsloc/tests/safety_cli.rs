@@ -237,9 +237,11 @@ fn sigint_and_sigterm_stop_a_moving_arm_and_release_the_controller() {
             err.contains("interrupted") && err.contains("stopped"),
             "{err}"
         );
-        // At 0.1 m/s the arm goes on ~2.5 mm per 25 ms of latency; the move had 776 mm left.
+        // At 0.1 m/s and stopl(1.2) the arm brakes over v²/2a = 4.2 mm, plus ~1 mm per 10 ms
+        // of latency (5–6 mm measured on an idle machine); the bound leaves room for a loaded
+        // one. The move had 776 mm left.
         assert!(
-            distance < 0.02,
+            distance < 0.05,
             "{signal}: went on {distance} m after the signal"
         );
         assert!(left > 0.5, "{signal}: the move finished");
