@@ -243,6 +243,18 @@ impl SafetyEnvelope {
                 limit: self.min_z,
             });
         }
+        self.motion_within(speed, acceleration)
+    }
+
+    /// Checks a speed and an acceleration alone (as a site file gives them, before any target):
+    /// the envelope must be [valid](Self::validate), both positive and within its limits.
+    pub fn check_motion(&self, speed: f64, acceleration: f64) -> Result<(), EnvelopeError> {
+        self.validate()?;
+        self.motion_within(speed, acceleration)
+    }
+
+    /// Speed and acceleration in (0, limit]; NaN is refused by the comparisons.
+    fn motion_within(&self, speed: f64, acceleration: f64) -> Result<(), EnvelopeError> {
         if !(speed > 0.0 && speed <= self.max_speed) {
             return Err(EnvelopeError::Speed {
                 requested: speed,

@@ -268,32 +268,24 @@ impl SessionConfig {
         }
         let w = self.robot.workspace;
         finite("robot.workspace", &[w.h, w.r, w.z_min])?;
-        self.envelope().validate().map_err(|e| {
-            let field = match e {
-                EnvelopeError::InvalidLimit { limit, .. } => match limit {
-                    Limit::ReachCentre => "robot.workspace.h",
-                    Limit::ReachRadius => "robot.workspace.r",
-                    Limit::MinZ => "robot.workspace.z_min",
-                    Limit::MaxSpeed => "robot.max_speed",
-                    Limit::MaxAcceleration => "robot.max_acceleration",
-                },
-                _ => "robot.workspace.z_min",
-            };
-            format!("{field}: {e}")
-        })?;
         let r = &self.robot;
-        if !(r.speed > 0.0 && r.speed <= r.max_speed) {
-            return Err(format!(
-                "robot.speed {} m/s must be in (0, robot.max_speed = {}] m/s",
-                r.speed, r.max_speed
-            ));
-        }
-        if !(r.acceleration > 0.0 && r.acceleration <= r.max_acceleration) {
-            return Err(format!(
-                "robot.acceleration {} m/s² must be in (0, robot.max_acceleration = {}] m/s²",
-                r.acceleration, r.max_acceleration
-            ));
-        }
+        self.envelope()
+            .check_motion(r.speed, r.acceleration)
+            .map_err(|e| {
+                let field = match e {
+                    EnvelopeError::InvalidLimit { limit, .. } => match limit {
+                        Limit::ReachCentre => "robot.workspace.h",
+                        Limit::ReachRadius => "robot.workspace.r",
+                        Limit::MinZ => "robot.workspace.z_min",
+                        Limit::MaxSpeed => "robot.max_speed",
+                        Limit::MaxAcceleration => "robot.max_acceleration",
+                    },
+                    EnvelopeError::Speed { .. } => "robot.speed",
+                    EnvelopeError::Acceleration { .. } => "robot.acceleration",
+                    _ => "robot.workspace.z_min",
+                };
+                format!("{field}: {e}")
+            })?;
         Ok(())
     }
 
