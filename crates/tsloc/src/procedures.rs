@@ -567,7 +567,6 @@ where
     // A resumed session plans its first round as the interrupted one did (from the guess),
     // so it goes on with the same points, but aims from what its journal holds, however few
     // points that is; the total stays within the maximum.
-    let mut plan_from = *guess;
     let mut aim = sharpened_aim(guess, done, config.noise);
     let mut n = settings
         .points
@@ -577,6 +576,7 @@ where
     let mut remeasured = false;
     loop {
         rounds += 1;
+        let plan_from = if rounds == 1 { guess } else { &aim };
         let station_in_base = plan_from.inverse().transform_point(&Vector3::zeros());
         let site = plan::Site {
             workspace: settings.workspace,
@@ -679,6 +679,5 @@ where
         }
         n = (n + 2).min(settings.max_points);
         aim = reg.pose.pose;
-        plan_from = aim;
     }
 }
