@@ -345,14 +345,19 @@ impl StationArgs {
 /// Longest `--timeout`, seconds (an hour; a command's deadline, not a session's).
 const MAX_TIMEOUT_S: f64 = 3600.0;
 
+/// SIGINT and SIGTERM as a stop request for the command that installs them.
+fn install_signals() -> Result<SignalStop> {
+    SignalStop::install().context("cannot install the signal handlers")
+}
+
 fn robot_config(
     r: &RobotArgs,
+    envelope: tsloc_robot::envelope::SafetyEnvelope,
     stop: Option<&SignalStop>,
-) -> Result<tsloc_robot::ur::client::UrConfig> {
-    let mut config =
-        tsloc::robot_command::ur_config(&r.ur, r.rtde_port, r.primary_port, r.envelope()?);
+) -> tsloc_robot::ur::client::UrConfig {
+    let mut config = tsloc::robot_command::ur_config(&r.ur, r.rtde_port, r.primary_port, envelope);
     config.stop = stop.map(SignalStop::request);
-    Ok(config)
+    config
 }
 
 /// Largest input file read whole (GSI files, traces, site files, a single solve problem),
@@ -360,18 +365,23 @@ fn robot_config(
 /// any length, each line at most [`tsloc::solve_command::MAX_PROBLEM_BYTES`].
 const MAX_INPUT_BYTES: u64 = 32 * 1024 * 1024;
 
-/// Reads `file` (stdin when absent or "-"), at most [`MAX_INPUT_BYTES`].
-fn read_input(file: Option<&PathBuf>) -> Result<Vec<u8>> {
-    let (name, reader): (String, Box<dyn Read>) = match file {
+/// Opens `file` (stdin when absent or "-") with the name messages give it.
+fn open_input(file: Option<&PathBuf>) -> Result<(String, Box<dyn std::io::BufRead>)> {
+    Ok(match file {
         Some(path) if path.as_os_str() != "-" => (
             path.display().to_string(),
-            Box::new(
+            Box::new(std::io::BufReader::new(
                 std::fs::File::open(path)
                     .with_context(|| format!("cannot read {}", path.display()))?,
-            ),
+            )),
         ),
         _ => ("stdin".into(), Box::new(std::io::stdin().lock())),
-    };
+    })
+}
+
+/// Reads `file` (stdin when absent or "-"), at most [`MAX_INPUT_BYTES`].
+fn read_input(file: Option<&PathBuf>) -> Result<Vec<u8>> {
+    let (name, reader) = open_input(file)?;
     let mut bytes = Vec::new();
     reader
         .take(MAX_INPUT_BYTES + 1)
@@ -524,7 +534,7 @@ fn run_cli(cli: Cli) -> Result<ExitCode> {
                 instrument == "pos150" || instrument == "ts16",
                 "unknown instrument {instrument:?} (expected pos150 or ts16)"
             );
-            let stop = SignalStop::install().context("cannot install the signal handlers")?;
+            let stop = install_signals()?;
             let settings = tsloc::demo::DemoSettings {
                 site: tsloc_sim::site::SiteParams {
                     seed,
@@ -555,13 +565,7 @@ fn run_cli(cli: Cli) -> Result<ExitCode> {
             json: _,
             text,
         } => {
-            let reader: Box<dyn std::io::BufRead> = match &file {
-                Some(path) if path.as_os_str() != "-" => Box::new(std::io::BufReader::new(
-                    std::fs::File::open(path)
-                        .with_context(|| format!("cannot read {}", path.display()))?,
-                )),
-                _ => Box::new(std::io::stdin().lock()),
-            };
+            let (_, reader) = open_input(file.as_ref())?;
             let mut out = std::io::stdout().lock();
             let mut index = 0;
             let (total, failed) = solve_stream(reader, |outcome| {
@@ -721,7 +725,7 @@ fn run_cli(cli: Cli) -> Result<ExitCode> {
             }
             site.validate()
                 .map_err(|e| anyhow::anyhow!("{}: site file: {e}", journal_path.display()))?;
-            let stop = SignalStop::install().context("cannot install the signal handlers")?;
+            let stop = install_signals()?;
             // The journal first: a session that cannot write it never moves anything.
             let mut opened = open_journal(&journal_path, mode)?;
             if opened.repair != tsloc::journal::Repair::None {
@@ -763,11 +767,12 @@ fn run_cli(cli: Cli) -> Result<ExitCode> {
             })
         }
         Command::Robot { action } => {
-            let (robot, json, result) = match &action {
+            let (robot, json, stop, result) = match &action {
                 RobotAction::Pose { robot, json } => (
                     robot,
                     *json,
-                    tsloc::robot_command::pose(robot_config(robot, None)?),
+                    None,
+                    tsloc::robot_command::pose(robot_config(robot, robot.envelope()?, None)),
                 ),
                 RobotAction::Move {
                     robot,
@@ -781,23 +786,15 @@ fn run_cli(cli: Cli) -> Result<ExitCode> {
                         tsloc::robot_command::parse_target(to).map_err(anyhow::Error::msg)?;
                     let envelope = robot.envelope()?;
                     let motion = tsloc::robot_command::motion(*speed, *acceleration);
-                    let result = if *dry_run {
-                        tsloc::robot_command::dry_run(&envelope, &target, &motion)
+                    if *dry_run {
+                        let result = tsloc::robot_command::dry_run(&envelope, &target, &motion);
+                        (robot, *json, None, result)
                     } else {
-                        let stop =
-                            SignalStop::install().context("cannot install the signal handlers")?;
-                        let config = robot_config(robot, Some(&stop))?;
+                        let stop = install_signals()?;
+                        let config = robot_config(robot, envelope, Some(&stop));
                         let result = tsloc::robot_command::move_to(config, &target, &motion);
-                        if let Err(e) = &result {
-                            return Err(fail_or_interrupted(
-                                &stop,
-                                device_code(e),
-                                anyhow::anyhow!("{}: {e}", robot.ur),
-                            ));
-                        }
-                        result
-                    };
-                    (robot, *json, result)
+                        (robot, *json, Some(stop), result)
+                    }
                 }
             };
             let mut out = std::io::stdout().lock();
@@ -805,7 +802,12 @@ fn run_cli(cli: Cli) -> Result<ExitCode> {
                 Ok((j, _)) if json => writeln!(out, "{j}")?,
                 Ok((_, text)) => write!(out, "{text}")?,
                 Err(e) => {
-                    return Err(fail(device_code(&e), anyhow::anyhow!("{}: {e}", robot.ur)));
+                    let code = device_code(&e);
+                    let error = anyhow::anyhow!("{}: {e}", robot.ur);
+                    return Err(match &stop {
+                        Some(stop) => fail_or_interrupted(stop, code, error),
+                        None => fail(code, error),
+                    });
                 }
             }
             Ok(ExitCode::SUCCESS)
@@ -827,7 +829,7 @@ fn run_cli(cli: Cli) -> Result<ExitCode> {
                 seed,
                 ..Default::default()
             };
-            let stop = SignalStop::install().context("cannot install the signal handlers")?;
+            let stop = install_signals()?;
             tsloc::sim_command::run_simulated_ur(config, &stop.request(), |line| {
                 let mut out = std::io::stdout().lock();
                 let _ = writeln!(out, "{line}");
@@ -850,7 +852,7 @@ fn run_cli(cli: Cli) -> Result<ExitCode> {
                 "gsi" => tsloc::sim_command::SimProtocol::Gsi,
                 other => anyhow::bail!("unknown protocol {other:?} (expected geocom or gsi)"),
             };
-            let stop = SignalStop::install().context("cannot install the signal handlers")?;
+            let stop = install_signals()?;
             tsloc::sim_command::run_simulated_station(
                 protocol,
                 &instrument,
