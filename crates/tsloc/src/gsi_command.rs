@@ -92,13 +92,7 @@ pub fn decode(data: &[u8], json: bool) -> (String, usize) {
     let mut out = String::new();
     let mut errors = 0;
     for result in blocks(data) {
-        let result = match result {
-            Ok(b) => match undecodable(&b) {
-                Some(e) => Err(e),
-                None => Ok(b),
-            },
-            Err(e) => Err(e),
-        };
+        let result = result.and_then(|b| undecodable(&b).map_or(Ok(b), Err));
         errors += usize::from(result.is_err());
         if json {
             out += &block_json(&result).to_string();

@@ -173,11 +173,6 @@ impl Journal {
         }
     }
 
-    /// The journal's path.
-    pub fn path(&self) -> &Path {
-        &self.path
-    }
-
     /// Appends one record (an object; `seq` is added) and makes it durable (write, flush,
     /// fsync) before returning. After a failure every later append fails too.
     pub fn append(&mut self, record: &impl Serialize) -> Result<(), JournalError> {

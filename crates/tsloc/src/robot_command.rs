@@ -6,9 +6,9 @@ use tsloc_robot::controller::{
 };
 use tsloc_robot::envelope::SafetyEnvelope;
 use tsloc_robot::ur::client::{UrClient, UrConfig, UrEndpoint, UrError};
+use tsloc_robot::ur::{PreparedMove, prepare_move};
 
 use crate::failure::DeviceFailure;
-use tsloc_robot::ur::{PreparedMove, prepare_move};
 
 /// Parses `x,y,z,qw,qx,qy,qz` (metres, a quaternion normalised here); the error names the
 /// field that is wrong.

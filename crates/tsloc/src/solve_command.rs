@@ -147,15 +147,6 @@ pub fn solve_stream(
     }
 }
 
-/// Solves every problem of an input held in memory, in order (the command streams with
-/// [`solve_stream`] instead).
-pub fn run_all(input: &[u8]) -> Vec<Outcome> {
-    split_problems(input)
-        .into_iter()
-        .map(|(line, bytes)| run_problem(line, bytes))
-        .collect()
-}
-
 fn rows3(m: &Matrix3<f64>) -> Value {
     json!(
         (0..3)

@@ -8,8 +8,6 @@ use std::time::Duration;
 
 use serde_json::{Value, json};
 use tsloc_station::framer::{Framed, LineFramer};
-
-use crate::failure::DeviceFailure;
 use tsloc_station::geocom::{Framing, GeoCom, Timeouts, codes, parse_reply, parse_request};
 use tsloc_station::gsi::{GsiOnline, OnlineReply, OnlineTimeouts, parse_online_reply};
 use tsloc_station::host::{
@@ -17,6 +15,8 @@ use tsloc_station::host::{
 };
 use tsloc_station::sokkia::{SokkiaSet, parse_set_reply};
 use tsloc_station::{InstrumentInfo, Observation, SearchWindow, SetTimeout, TotalStation};
+
+use crate::failure::DeviceFailure;
 
 /// Which protocol the instrument speaks.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
