@@ -9,12 +9,12 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 
 use hil_tests::TempDir;
-use tsloc::demo::{DemoSettings, Devices, session_config, start};
 use tsloc::journal::{self, DurableWrite, Journal, JournalError, Repair};
 use tsloc::procedures::ProcedureError;
 use tsloc::session::{
     JournalMode, OpenedJournal, SessionControl, SessionError, open_journal, run_with_journal,
 };
+use tsloc_cli::demo::{DemoSettings, Devices, session_config, start};
 use tsloc_robot::controller::{
     ControllerInfo, Motion, MoveReport, Pose, RobotController, RobotStatus, StampedPose,
 };
@@ -37,7 +37,7 @@ fn site() -> Arc<ExperimentSite> {
 }
 
 fn devices(site: &Arc<ExperimentSite>) -> Devices {
-    start(site, &DemoSettings::default()).expect("simulated site")
+    start(&site.params, &DemoSettings::default()).expect("simulated site")
 }
 
 /// Raised once the journal has failed; every device command after it is counted.
@@ -196,6 +196,7 @@ fn run(
     let mut control = SessionControl {
         stop: stop.map(|(_, s)| s),
         progress: &mut quiet,
+        overlap: true,
     };
     run_with_journal(&cfg, &mut station, &mut robot, opened, &mut control).map(|l| l.measured.len())
 }
@@ -249,7 +250,7 @@ fn a_failed_journal_write_or_fsync_stops_before_the_next_device_command() {
                 "{what} failure at call {fail_at}: a device got a command after it"
             );
             // What was written stays readable: the records before the failure.
-            let records = journal::read(&path).unwrap();
+            let records = journal::read(&path).unwrap().entries;
             let expected = if fail_sync { fail_at } else { fail_at - 1 };
             assert_eq!(records.len(), expected, "{what} at {fail_at}");
         }
@@ -277,7 +278,7 @@ fn a_full_tmpfs_stops_the_session_with_the_journal_readable() {
     // The file system fills up mid-session; the journal's failure is the alarm.
     let err = run(&site, &mut opened, &alarm, None, None).unwrap_err();
     let text = err.to_string();
-    let records = journal::read(&path);
+    let records = journal::read(&path).map(|c| c.entries);
     drop(opened);
     let unmounted = std::process::Command::new("umount")
         .arg(&mount)
@@ -290,8 +291,8 @@ fn a_full_tmpfs_stops_the_session_with_the_journal_readable() {
     );
     assert!(text.contains("No space left on device"), "{text}");
     let records = records.unwrap();
-    let moved = records.iter().filter(|r| r["record"] == "moved").count();
-    let observed = records.iter().filter(|r| r["record"] == "observed").count();
+    let moved = records.iter().filter(|r| r.kind() == "moved").count();
+    let observed = records.iter().filter(|r| r.kind() == "observed").count();
     eprintln!(
         "4 KiB tmpfs: {} records kept ({moved} moves, {observed} points) before ENOSPC",
         records.len()
@@ -337,14 +338,11 @@ fn a_torn_tail_is_cut_off_and_resume_after_resume_finishes_the_session() {
     let cfg = session_config(&site);
     assert!(points <= cfg.task.max_points, "{points} points");
     // The journal reads back whole, numbered without a gap, ending in the result.
-    let records = journal::read(&path).unwrap();
-    assert_eq!(records.last().unwrap()["record"], "result");
-    assert_eq!(
-        records.iter().filter(|r| r["record"] == "resumed").count(),
-        2
-    );
+    let records = journal::read(&path).unwrap().entries;
+    assert_eq!(records.last().unwrap().kind(), "result");
+    assert_eq!(records.iter().filter(|r| r.kind() == "resumed").count(), 2);
     for (i, r) in records.iter().enumerate() {
-        assert_eq!(r["seq"], i + 1);
+        assert_eq!(r.seq, i as u64 + 1);
     }
 }
 
@@ -354,7 +352,10 @@ fn a_whole_last_record_without_its_line_end_is_kept() {
     let path = dir.0.join("journal.jsonl");
     std::fs::write(
         &path,
-        "{\"seq\":1,\"record\":\"session\"}\n{\"seq\":2,\"record\":\"moved\"}",
+        concat!(
+            "{\"seq\":1,\"record\":\"gate\",\"chi2_passed\":true,\"worst_sigma_m\":0.004,\"tolerance_m\":0.0095,\"passed\":true}\n",
+            "{\"seq\":2,\"record\":\"missed\",\"commanded\":[1.0,0.0,1.0],\"reason\":\"no target\"}"
+        ),
     )
     .unwrap();
     let (records, repair) = journal::repair(&path).unwrap();
@@ -367,22 +368,34 @@ fn a_whole_last_record_without_its_line_end_is_kept() {
 fn a_duplicated_or_corrupt_record_is_an_error_naming_its_line() {
     let dir = TempDir::new("journal-dup");
     let path = dir.0.join("journal.jsonl");
-    let good = "{\"seq\":1,\"record\":\"session\"}\n{\"seq\":2,\"record\":\"moved\"}\n";
-    std::fs::write(&path, format!("{good}{{\"seq\":2,\"record\":\"moved\"}}\n")).unwrap();
+    let missed = |seq: u64| {
+        format!(
+            "{{\"seq\":{seq},\"record\":\"missed\",\"commanded\":[1.0,0.0,1.0],\"reason\":\"no target\"}}\n"
+        )
+    };
+    let good = format!("{}{}", missed(1), missed(2));
+    std::fs::write(&path, format!("{good}{}", missed(2))).unwrap();
     let err = open_journal(&path, JournalMode::Resume)
         .unwrap_err()
         .to_string();
     assert!(err.contains("journal.jsonl:3"), "{err}");
     assert!(err.contains("duplicated"), "{err}");
-    std::fs::write(
-        &path,
-        format!("{{\"seq\":1,\"record\":\"session\"}}\n{{oops\n{good}"),
-    )
-    .unwrap();
+    std::fs::write(&path, format!("{}{{oops\n{good}", missed(1))).unwrap();
     let err = open_journal(&path, JournalMode::Resume)
         .unwrap_err()
         .to_string();
     assert!(err.contains("journal.jsonl:2"), "{err}");
+    // Every record is read into its type: an unknown kind, a field too many or a session
+    // record without its site file is an error naming the line, never skipped.
+    for bad in [
+        "{\"seq\":2,\"record\":\"teleported\"}",
+        "{\"seq\":2,\"record\":\"missed\",\"commanded\":[1.0,0.0,1.0],\"reason\":\"x\",\"extra\":1}",
+        "{\"seq\":2,\"record\":\"session\"}",
+    ] {
+        std::fs::write(&path, format!("{}{bad}\n{}", missed(1), missed(3))).unwrap();
+        let err = journal::read(&path).unwrap_err().to_string();
+        assert!(err.contains("journal.jsonl:2"), "{bad}: {err}");
+    }
     std::fs::write(
         &path,
         "{\"seq\":1,\"record\":\"observed\",\"commanded\":[1,2]}\n",
@@ -427,10 +440,10 @@ fn a_stop_request_mid_move_ends_the_procedure_before_the_next_command() {
         "{err}"
     );
     assert_eq!(alarm.commands_after.load(Ordering::SeqCst), 0);
-    let records = journal::read(&path).unwrap();
+    let records = journal::read(&path).unwrap().entries;
     let last = records.last().unwrap();
-    assert_eq!(last["record"], "interrupted", "{last}");
-    assert_eq!(records.iter().filter(|r| r["record"] == "moved").count(), 3);
+    assert_eq!(last.kind(), "interrupted", "{last:?}");
+    assert_eq!(records.iter().filter(|r| r.kind() == "moved").count(), 3);
 }
 
 #[test]
@@ -446,8 +459,8 @@ fn a_resume_with_one_point_aims_from_it_and_keeps_the_maximum() {
     assert_eq!(opened.done.len(), 1);
     let points = run(&site, &mut opened, &alarm, None, None).unwrap();
     assert!(points <= session_config(&site).task.max_points);
-    let records = journal::read(&path).unwrap();
-    assert_eq!(records.last().unwrap()["record"], "result");
+    let records = journal::read(&path).unwrap().entries;
+    assert_eq!(records.last().unwrap().kind(), "result");
 }
 
 #[test]
@@ -470,6 +483,6 @@ fn a_move_the_controller_reports_interrupted_ends_the_procedure_as_interrupted()
         matches!(err, SessionError::Procedure(ProcedureError::Interrupted)),
         "{err}"
     );
-    let records = journal::read(&path).unwrap();
-    assert_eq!(records.last().unwrap()["record"], "interrupted");
+    let records = journal::read(&path).unwrap().entries;
+    assert_eq!(records.last().unwrap().kind(), "interrupted");
 }

@@ -5,9 +5,9 @@
 use std::sync::Arc;
 
 use hil_tests::TempDir;
-use tsloc::demo::{DemoSettings, Devices, session_config, start};
 use tsloc::procedures::{LocalizeSettings, MeasureSettings, ProcedureError, localize};
 use tsloc::session::{SessionError, run_session};
+use tsloc_cli::demo::{DemoSettings, Devices, session_config, start};
 use tsloc_sim::site::{ExperimentSite, SiteParams};
 use tsloc_sim::ur::UrFault;
 use tsloc_solver::nalgebra::Vector3;
@@ -19,7 +19,7 @@ fn site() -> Arc<ExperimentSite> {
 }
 
 fn devices(site: &Arc<ExperimentSite>) -> Devices {
-    start(site, &DemoSettings::default()).expect("simulated site")
+    start(&site.params, &DemoSettings::default()).expect("simulated site")
 }
 
 /// Every line of the journal is a whole JSON object; returns the records.
@@ -41,7 +41,7 @@ fn run_with_fault(fault: UrFault, name: &str) -> (SessionError, Vec<serde_json::
     let mut d = devices(&site);
     // Healthy for the first points, then the fault strikes on a later move.
     let cfg = session_config(&site);
-    let ur = d.ur.clone();
+    let ur = d.site.controller().clone();
     let mut moves = 0;
     let mut robot = FaultAfter {
         inner: &mut d.robot,

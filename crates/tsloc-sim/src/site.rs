@@ -90,6 +90,17 @@ pub struct ExperimentSite {
     pub wall: Aabb,
 }
 
+/// The rough setup a crew writes into a site file: where the instrument is in the robot's
+/// base frame and the Hz at which it sees the base's +x, from its guessed placement and the
+/// robot's planned stop (never the truth).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RoughSetup {
+    /// The instrument's trunnion axis in the base frame, metres.
+    pub position_in_base: [f64; 3],
+    /// The Hz (degrees) of the base's +x direction.
+    pub base_x_hz_deg: f64,
+}
+
 /// Height of the trunnion axis above the floor, metres.
 pub const TRUNNION_HEIGHT: f64 = 1.5;
 
@@ -175,6 +186,21 @@ impl ExperimentSite {
             working_point: Vector3::new(1.5, 0.0, 1.0),
             wall,
         }
+    }
+
+    /// The rough setup of instrument setup `setup` with the robot at stop `stop`, as a crew
+    /// writes it into a site file: from the guessed placement and the planned stop (never the
+    /// truth). `None` for a setup or stop the site does not have.
+    pub fn rough_setup(&self, setup: usize, stop: usize) -> Option<RoughSetup> {
+        let guess = self.station_guesses.get(setup)?.station_to_site();
+        let robot = self.robot_nominal.get(stop)?;
+        let in_base = robot.inverse().transform_point(guess.translation());
+        // The base x axis in the station frame; Hz is clockwise from the station's +y.
+        let x = guess.inverse().rotation() * robot.rotation() * Vector3::x();
+        Some(RoughSetup {
+            position_in_base: [in_base.x, in_base.y, in_base.z],
+            base_x_hz_deg: x.x.atan2(x.y).to_degrees().rem_euclid(360.0),
+        })
     }
 
     /// Where a prism at `p` in the base frame really is when the robot stands at stop `k`: the

@@ -5,15 +5,131 @@
 //! Every record carries `seq`, 1, 2, 3, … in file order, so a duplicated, lost or reordered
 //! line is found on reading. A process that died while writing leaves a torn last line (no
 //! line end): [`repair`] cuts it off before anything is appended, and says so.
+//!
+//! Every line is read back into the type it was written from ([`Entry`]: the procedure's
+//! [`Record`]s and the session's [`SessionRecord`]s); a line that does not decode is an error
+//! naming it, never skipped.
 
 use std::fs::{File, OpenOptions};
 use std::io::{Read, Seek, SeekFrom, Write};
 use std::path::{Path, PathBuf};
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use serde_json::Value;
 
-use crate::procedures::Measured;
+use crate::procedures::{Measured, Record};
+use crate::session::SessionConfig;
+
+/// The session's own records, around the procedure's.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(tag = "record", rename_all = "snake_case", deny_unknown_fields)]
+pub enum SessionRecord {
+    /// A session began with this site file.
+    Session {
+        /// The site file (with any device addresses given on the command line).
+        config: SessionConfig,
+    },
+    /// A session continued the journal.
+    Resumed {
+        /// The site file.
+        config: SessionConfig,
+        /// Points the journal held.
+        measured_before: usize,
+        /// What was mended at its tail.
+        repair: String,
+    },
+    /// The localisation's report.
+    Result {
+        /// The report, as `tsloc localize --json` prints it.
+        report: Value,
+    },
+    /// The procedure failed; the arm was stopped and the instrument aborted.
+    Stopped {
+        /// Why.
+        error: String,
+        /// Stopping the arm failed, and why.
+        robot_stop_error: Option<String>,
+        /// Aborting the instrument failed, and why.
+        station_abort_error: Option<String>,
+    },
+    /// A stop was requested (a signal); the arm was stopped and the instrument aborted.
+    Interrupted {
+        /// What the procedure said.
+        error: String,
+        /// Stopping the arm failed, and why.
+        robot_stop_error: Option<String>,
+        /// Aborting the instrument failed, and why.
+        station_abort_error: Option<String>,
+    },
+}
+
+impl SessionRecord {
+    const KINDS: [&'static str; 5] = ["session", "resumed", "result", "stopped", "interrupted"];
+
+    /// The site file of a `session` or `resumed` record.
+    pub fn config(&self) -> Option<&SessionConfig> {
+        match self {
+            SessionRecord::Session { config } | SessionRecord::Resumed { config, .. } => {
+                Some(config)
+            }
+            _ => None,
+        }
+    }
+}
+
+/// What one journal line records.
+#[derive(Debug, Clone)]
+pub enum JournalRecord {
+    /// A step of the procedure.
+    Procedure(Record),
+    /// The session around it (boxed: it holds the whole site file).
+    Session(Box<SessionRecord>),
+}
+
+/// One journal line read back.
+#[derive(Debug, Clone)]
+pub struct Entry {
+    /// Its sequence number.
+    pub seq: u64,
+    /// Its 1-based line in the file.
+    pub line: usize,
+    /// What it records.
+    pub record: JournalRecord,
+}
+
+impl Entry {
+    /// The record's kind, as the `record` field names it (`moved`, `observed`, `session`, …).
+    pub fn kind(&self) -> &'static str {
+        match &self.record {
+            JournalRecord::Procedure(r) => match r {
+                Record::Planned { .. } => "planned",
+                Record::Moved { .. } => "moved",
+                Record::Observed(_) => "observed",
+                Record::Missed { .. } => "missed",
+                Record::Control { .. } => "control",
+                Record::Solved { .. } => "solved",
+                Record::Gate(_) => "gate",
+            },
+            JournalRecord::Session(s) => match s.as_ref() {
+                SessionRecord::Session { .. } => "session",
+                SessionRecord::Resumed { .. } => "resumed",
+                SessionRecord::Result { .. } => "result",
+                SessionRecord::Stopped { .. } => "stopped",
+                SessionRecord::Interrupted { .. } => "interrupted",
+            },
+        }
+    }
+}
+
+/// A journal read back: its entries and, when the process died while writing, the torn last
+/// line left out.
+#[derive(Debug, Clone)]
+pub struct Contents {
+    /// Every complete record, in order.
+    pub entries: Vec<Entry>,
+    /// The torn last line (no line end), left out: its line and length in bytes.
+    pub torn: Option<(usize, usize)>,
+}
 
 /// Largest journal read back, bytes (a session writes a few hundred records of < 1 kB).
 pub const MAX_JOURNAL_BYTES: u64 = 64 * 1024 * 1024;
@@ -269,14 +385,37 @@ fn read_bounded(path: &Path) -> Result<Vec<u8>, JournalError> {
 /// Every record of a journal, in order. A torn last line (no line end; the process died while
 /// writing it) is left out; a bad line anywhere else, a sequence number out of order (a
 /// duplicated or lost record) or a line that is not a JSON object is an error naming the line.
-pub fn read(path: &Path) -> Result<Vec<Value>, JournalError> {
+pub fn read(path: &Path) -> Result<Contents, JournalError> {
     let data = read_bounded(path)?;
-    parse(path, &data).map(|(records, _)| records)
+    let (entries, complete) = parse(path, &data)?;
+    let torn = (complete < data.len()).then(|| {
+        let line = data[..complete].iter().filter(|&&b| b == b'\n').count() + 1;
+        (line, data.len() - complete)
+    });
+    Ok(Contents { entries, torn })
+}
+
+/// Decodes one record (its `seq` taken off) into the type it was written from.
+fn decode(value: Value) -> Result<JournalRecord, String> {
+    let kind = value
+        .get("record")
+        .and_then(Value::as_str)
+        .ok_or("no \"record\" kind")?
+        .to_string();
+    if SessionRecord::KINDS.contains(&kind.as_str()) {
+        serde_json::from_value(value)
+            .map(|r| JournalRecord::Session(Box::new(r)))
+            .map_err(|e| format!("{kind} record: {e}"))
+    } else {
+        serde_json::from_value(value)
+            .map(JournalRecord::Procedure)
+            .map_err(|e| format!("{kind} record: {e}"))
+    }
 }
 
 /// Parses journal bytes: the records, and the byte length of the complete lines (where a torn
 /// tail begins).
-fn parse(path: &Path, data: &[u8]) -> Result<(Vec<Value>, usize), JournalError> {
+fn parse(path: &Path, data: &[u8]) -> Result<(Vec<Entry>, usize), JournalError> {
     let malformed = |line: usize, reason: String| JournalError::Malformed {
         path: path.into(),
         line,
@@ -300,16 +439,17 @@ fn parse(path: &Path, data: &[u8]) -> Result<(Vec<Value>, usize), JournalError> 
         if text.trim().is_empty() {
             continue;
         }
-        let value: Value = serde_json::from_str(text)
+        let mut value: Value = serde_json::from_str(text)
             .map_err(|e| malformed(line_no, format!("not a JSON record: {e}")))?;
-        if !value.is_object() {
+        let Some(fields) = value.as_object_mut() else {
             return Err(malformed(line_no, "not a JSON object".into()));
-        }
-        if value.get("record").and_then(Value::as_str).is_none() {
+        };
+        if fields.get("record").and_then(Value::as_str).is_none() {
             return Err(malformed(line_no, "no \"record\" kind".into()));
         }
+        let seq = fields.remove("seq");
         let want = expected_seq.unwrap_or(1);
-        match value.get("seq").and_then(Value::as_u64) {
+        match seq.as_ref().and_then(Value::as_u64) {
             Some(seq) if seq == want => expected_seq = Some(want + 1),
             Some(seq) => {
                 let what = if seq < want {
@@ -324,23 +464,24 @@ fn parse(path: &Path, data: &[u8]) -> Result<(Vec<Value>, usize), JournalError> 
             }
             None => return Err(malformed(line_no, "no record number (\"seq\")".into())),
         }
-        records.push(value);
+        let record = decode(value).map_err(|reason| malformed(line_no, reason))?;
+        records.push(Entry {
+            seq: want,
+            line: line_no,
+            record,
+        });
     }
     Ok((records, start))
 }
 
 /// The sequence number the next record of a journal holding `records` gets.
-pub fn next_seq(records: &[Value]) -> u64 {
-    records
-        .last()
-        .and_then(|r| r.get("seq"))
-        .and_then(Value::as_u64)
-        .map_or(1, |s| s + 1)
+pub fn next_seq(records: &[Entry]) -> u64 {
+    records.last().map_or(1, |r| r.seq + 1)
 }
 
 /// Reads a journal to resume it and mends a torn tail before anything is appended: a last
 /// record without its line end gets one when it is whole, and is cut off when it is torn.
-pub fn repair(path: &Path) -> Result<(Vec<Value>, Repair), JournalError> {
+pub fn repair(path: &Path) -> Result<(Vec<Entry>, Repair), JournalError> {
     let data = read_bounded(path)?;
     let (mut records, complete) = parse(path, &data)?;
     if complete == data.len() {
@@ -348,10 +489,17 @@ pub fn repair(path: &Path) -> Result<(Vec<Value>, Repair), JournalError> {
     }
     let tail = &data[complete..];
     let line = data[..complete].iter().filter(|&&b| b == b'\n').count() + 1;
+    // A whole last record: a JSON object with the next sequence number that decodes.
+    let seq = next_seq(&records);
     let whole = std::str::from_utf8(tail)
         .ok()
         .and_then(|t| serde_json::from_str::<Value>(t).ok())
-        .filter(|v| v.get("seq").and_then(Value::as_u64) == Some(next_seq(&records)));
+        .filter(|v| v.get("seq").and_then(Value::as_u64) == Some(seq))
+        .and_then(|mut v| {
+            v.as_object_mut()?.remove("seq");
+            decode(v).ok()
+        })
+        .map(|record| Entry { seq, line, record });
     let mut file = OpenOptions::new()
         .write(true)
         .open(path)
@@ -375,29 +523,21 @@ pub fn repair(path: &Path) -> Result<(Vec<Value>, Repair), JournalError> {
     Ok((records, repair))
 }
 
-/// The points a journal says were measured (its `observed` records), in order; a record that
-/// does not decode is an error naming its line.
-pub fn measured_points(path: &Path, records: &[Value]) -> Result<Vec<Measured>, JournalError> {
-    records
+/// The points a journal says were measured (its `observed` records), in order.
+pub fn measured_points(entries: &[Entry]) -> Vec<Measured> {
+    entries
         .iter()
-        .enumerate()
-        .filter(|(_, r)| r.get("record").and_then(Value::as_str) == Some("observed"))
-        .map(|(i, r)| {
-            serde_json::from_value::<Measured>(r.clone()).map_err(|e| JournalError::Malformed {
-                path: path.into(),
-                line: line_of(records, i),
-                reason: format!("observed record: {e}"),
-            })
+        .filter_map(|e| match &e.record {
+            JournalRecord::Procedure(Record::Observed(m)) => Some(*m),
+            _ => None,
         })
         .collect()
 }
 
-/// The 1-based line of the `index`-th record (records are one per line, blank lines aside;
-/// the sequence number is the line in files tsloc writes).
-fn line_of(records: &[Value], index: usize) -> usize {
-    records
-        .get(index)
-        .and_then(|r| r.get("seq"))
-        .and_then(Value::as_u64)
-        .map_or(index + 1, |s| s as usize)
+/// The site file of the last `session` or `resumed` record.
+pub fn last_config(entries: &[Entry]) -> Option<&SessionConfig> {
+    entries.iter().rev().find_map(|e| match &e.record {
+        JournalRecord::Session(s) => s.config(),
+        JournalRecord::Procedure(_) => None,
+    })
 }

@@ -88,15 +88,6 @@ pub struct Problem {
     pub targets: Vec<Vector3<f64>>,
 }
 
-/// The instrument presets by name.
-pub fn instrument_preset(name: &str) -> Option<InstrumentModel> {
-    match name {
-        "pos150" => Some(InstrumentModel::POS150),
-        "ts16" => Some(InstrumentModel::TS16),
-        _ => None,
-    }
-}
-
 /// Walks one JSON value and fails on the first object that repeats a key, at any depth; the
 /// error names the key's path (`points[2].robot`). serde_json keeps the last of duplicate keys
 /// silently, so a problem could otherwise be read differently than it was written.
@@ -196,11 +187,13 @@ pub fn parse_json<T: serde::de::DeserializeOwned>(bytes: &[u8]) -> Result<T, Pro
 /// An instrument given as a preset name or a data-sheet object.
 pub fn parse_instrument(value: Value) -> Result<InstrumentModel, ProblemError> {
     match value {
-        Value::String(name) => instrument_preset(&name).ok_or_else(|| {
-            ProblemError::invalid(format!(
-                "instrument: unknown preset {name:?} (expected \"pos150\" or \"ts16\")"
-            ))
-        }),
+        Value::String(name) => crate::choice::Instrument::from_name(&name)
+            .map(crate::choice::Instrument::model)
+            .ok_or_else(|| {
+                ProblemError::invalid(format!(
+                    "instrument: unknown preset {name:?} (expected \"pos150\" or \"ts16\")"
+                ))
+            }),
         other @ Value::Object(_) => {
             let i: InstrumentInput = serde_path_to_error::deserialize(other)
                 .map_err(|e| ProblemError::invalid(format!("instrument.{e}")))?;

@@ -46,9 +46,18 @@ impl Measured {
 }
 
 /// What a procedure did, in order: the journal's records and the progress shown.
-#[derive(Debug, Clone, PartialEq, Serialize)]
-#[serde(tag = "record", rename_all = "snake_case")]
+#[derive(Debug, Clone, PartialEq, Serialize, serde::Deserialize)]
+#[serde(tag = "record", rename_all = "snake_case", deny_unknown_fields)]
 pub enum Record {
+    /// The points a round is about to measure (base frame), in order.
+    Planned {
+        /// The planning round (1, 2, …).
+        round: usize,
+        /// Measuring again the points the blunder tests rejected.
+        remeasure: bool,
+        /// The points, base frame, metres.
+        points: Vec<[f64; 3]>,
+    },
     /// A move finished and settled.
     Moved {
         /// Commanded, base frame.
@@ -203,6 +212,10 @@ pub struct MeasureSettings {
     pub distance_gate: f64,
     /// The same for aiming from the initial guess, metres.
     pub initial_distance_gate: f64,
+    /// Turn the instrument to where the next point will be while the arm moves there, so that
+    /// only ATR and the measurement are left once it has settled; `false` is the strictly
+    /// sequential order (move, settle, then aim, ATR, measure).
+    pub overlap: bool,
 }
 
 fn vector(p: &[f64; 3]) -> Vector3<f64> {
@@ -221,11 +234,30 @@ pub fn measure_station_point<S: TotalStation>(
 where
     S::Error: StationError,
 {
-    let aim = PolarObservation::from_cartesian(predicted)
-        .ok_or_else(|| ProcedureError::Station("a point at the instrument".into()))?;
+    let aim = polar(predicted)?;
     station
         .aim(aim.hz, aim.v)
         .map_err(|e| ProcedureError::Station(e.to_string()))?;
+    acquire_and_measure(station, aim.sd, window, gate)
+}
+
+/// The direction and distance of a station-frame point, refused at the instrument itself.
+fn polar(p: &Vector3<f64>) -> Result<PolarObservation, ProcedureError> {
+    PolarObservation::from_cartesian(p)
+        .ok_or_else(|| ProcedureError::Station("a point at the instrument".into()))
+}
+
+/// From where the telescope points: ATR inside ± `window`, then the measurement, refused when
+/// the distance is off `expected_sd` by more than `gate`.
+fn acquire_and_measure<S: TotalStation>(
+    station: &mut S,
+    expected_sd: f64,
+    window: f64,
+    gate: f64,
+) -> Result<Result<PolarObservation, String>, ProcedureError>
+where
+    S::Error: StationError,
+{
     // Only a genuine miss is a missed point; a lost link, a timeout or a garbled reply during
     // acquisition ends the procedure with that error.
     match station.acquire(SearchWindow {
@@ -242,10 +274,9 @@ where
     let Some(sd) = obs.sd else {
         return Ok(Err("angles only: no distance".into()));
     };
-    if (sd - aim.sd).abs() > gate {
+    if (sd - expected_sd).abs() > gate {
         return Ok(Err(format!(
-            "wrong target: distance {sd:.3} m, expected {:.3} m",
-            aim.sd
+            "wrong target: distance {sd:.3} m, expected {expected_sd:.3} m"
         )));
     }
     Ok(Ok(PolarObservation::new(obs.hz, obs.v, sd)))
@@ -281,7 +312,7 @@ pub fn sharpened_aim(
 /// Moves the prism to each of `points` (base frame) and measures it, aiming from `guess`
 /// (station ← base) until three points give a better one. Points the station cannot see are
 /// recorded as missed and skipped.
-pub fn measure_robot_points<S: TotalStation, R: RobotController>(
+pub fn measure_robot_points<S: TotalStation + Send, R: RobotController>(
     station: &mut S,
     robot: &mut R,
     points: &[Vector3<f64>],
@@ -319,7 +350,7 @@ where
 /// corrected by what the point showed, from three points on it is a fit. Returns whether the
 /// point was measured.
 #[allow(clippy::too_many_arguments)]
-fn measure_one<S: TotalStation, R: RobotController>(
+fn measure_one<S: TotalStation + Send, R: RobotController>(
     station: &mut S,
     robot: &mut R,
     p: &Vector3<f64>,
@@ -338,13 +369,13 @@ where
         rotation: settings.tool_orientation,
     };
     sink.checkpoint()?;
-    let report = robot
-        .move_linear(&target, &settings.motion)
-        .map_err(|e| match e.kind() {
-            // The move was stopped on request: the procedure ends as interrupted.
-            RobotFailureKind::Interrupted => ProcedureError::Interrupted,
-            _ => ProcedureError::Robot(e.to_string()),
-        })?;
+    // Overlapped, the instrument turns to where the point will be while the arm moves.
+    let turn_to = if settings.overlap {
+        Some(polar(&aim.transform_point(p))?)
+    } else {
+        None
+    };
+    let report = move_while_turning(station, robot, &target, &settings.motion, turn_to)?;
     let reached = report.reached.pose.translation;
     sink.record(Record::Moved {
         commanded: target.translation,
@@ -358,7 +389,14 @@ where
     };
     let predicted = aim.transform_point(&vector(&reached));
     sink.checkpoint()?;
-    let mut outcome = measure_station_point(station, &predicted, window, gate)?;
+    let mut outcome = match turn_to {
+        // Where the arm settled is within a tenth of the ATR window of where the telescope
+        // turned: only the fine adjustment is left.
+        Some(turned) if angle_between(&turned, &polar(&predicted)?) <= 0.1 * window => {
+            acquire_and_measure(station, polar(&predicted)?.sd, window, gate)?
+        }
+        _ => measure_station_point(station, &predicted, window, gate)?,
+    };
     // Nothing found yet at all: the guess may be off by more than the window; search wider
     // (twice, then four times), the distance gate still refusing any other prism.
     let mut wider = window;
@@ -389,6 +427,53 @@ where
             Ok(false)
         }
     }
+}
+
+/// The larger of the Hz and V differences of two directions, radians.
+fn angle_between(a: &PolarObservation, b: &PolarObservation) -> f64 {
+    let hz = (a.hz - b.hz + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU)
+        - std::f64::consts::PI;
+    hz.abs().max((a.v - b.v).abs())
+}
+
+/// Moves the arm to `target`; with `turn_to`, the instrument turns there at the same time (on
+/// a scoped thread, joined before returning whatever happened, so nothing is left running).
+/// The move's own stop handling is untouched: a stop request ends it while the instrument
+/// finishes its turn.
+fn move_while_turning<S: TotalStation + Send, R: RobotController>(
+    station: &mut S,
+    robot: &mut R,
+    target: &RobotPose,
+    motion: &Motion,
+    turn_to: Option<PolarObservation>,
+) -> Result<tsloc_robot::controller::MoveReport, ProcedureError>
+where
+    S::Error: StationError,
+    R::Error: RobotError,
+{
+    let robot_error = |e: R::Error| match e.kind() {
+        // The move was stopped on request: the procedure ends as interrupted.
+        RobotFailureKind::Interrupted => ProcedureError::Interrupted,
+        _ => ProcedureError::Robot(e.to_string()),
+    };
+    let Some(turn) = turn_to else {
+        return robot.move_linear(target, motion).map_err(robot_error);
+    };
+    let (moved, turned) = std::thread::scope(|scope| {
+        let turning = scope.spawn(|| {
+            station
+                .aim(turn.hz, turn.v)
+                .map_err(|e| ProcedureError::Station(e.to_string()))
+        });
+        let moved = robot.move_linear(target, motion).map_err(robot_error);
+        let turned = turning
+            .join()
+            .unwrap_or_else(|_| Err(ProcedureError::Station("the turn panicked".into())));
+        (moved, turned)
+    });
+    let report = moved?;
+    turned?;
+    Ok(report)
 }
 
 /// Solves the registration of the measured points.
@@ -504,7 +589,7 @@ pub struct LocalizeSettings {
 }
 
 /// The quality gate's verdict.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, serde::Deserialize)]
 pub struct Gate {
     /// The global χ² test passed.
     pub chi2_passed: bool,
@@ -549,7 +634,7 @@ pub fn target_sigmas(
 /// already in `done`), solves, and applies the quality gate: rejected points are measured again
 /// once, and a failed gate plans two more points per round up to the maximum.
 #[allow(clippy::too_many_arguments)]
-pub fn localize<S: TotalStation, R: RobotController>(
+pub fn localize<S: TotalStation + Send, R: RobotController>(
     station: &mut S,
     robot: &mut R,
     guess: &Pose<Base, Station>,
@@ -623,6 +708,11 @@ where
                     .min(room),
             );
         }
+        sink.record(Record::Planned {
+            round: rounds,
+            remeasure: false,
+            points: new.iter().map(|p| [p.x, p.y, p.z]).collect(),
+        })?;
         measured.extend(measure_robot_points(
             station,
             robot,
@@ -648,6 +738,11 @@ where
                 .map(|(_, m)| *m)
                 .collect();
             measured = keep;
+            sink.record(Record::Planned {
+                round: rounds,
+                remeasure: true,
+                points: again.iter().map(|p| [p.x, p.y, p.z]).collect(),
+            })?;
             measured.extend(measure_robot_points(
                 station,
                 robot,

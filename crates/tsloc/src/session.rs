@@ -2,7 +2,6 @@
 //! with its journal, resume, and the report.
 
 use std::path::{Path, PathBuf};
-use std::time::Duration;
 
 use serde::Deserialize;
 use serde_json::{Value, json};
@@ -14,7 +13,8 @@ use tsloc_solver::plan::{Aabb, PlanMethod, Workspace};
 use tsloc_solver::{Base, Method, NoiseModel, Pose, SolverConfig, Station};
 use tsloc_station::TotalStation;
 
-use crate::journal::{self, Journal};
+use crate::choice::{Instrument, Protocol, Vendor};
+use crate::journal::{self, Journal, SessionRecord};
 use crate::procedures::{
     Localization, LocalizeSettings, MeasureSettings, Measured, ProcedureError, Record, Sink,
     check_stop, localize,
@@ -40,12 +40,12 @@ pub struct StationSection {
     pub port: String,
     /// `geocom` (ATR, motorised) — the procedure aims the instrument.
     #[serde(default = "default_protocol")]
-    pub protocol: String,
+    pub protocol: Protocol,
     /// Baud rate.
     #[serde(default = "default_baud")]
     pub baud: u32,
     /// Noise preset: `pos150` or `ts16`.
-    pub instrument: String,
+    pub instrument: Instrument,
     /// Where the instrument roughly is in the robot base frame (m), for aiming only.
     pub position_in_base: [f64; 3],
     /// The Hz reading (degrees) at which the instrument sees the robot's +x direction, roughly.
@@ -60,7 +60,7 @@ pub struct StationSection {
 #[serde(deny_unknown_fields)]
 pub struct RobotSection {
     /// `ur` (the only one so far).
-    pub vendor: String,
+    pub vendor: Vendor,
     /// Controller host.
     pub host: String,
     /// RTDE port.
@@ -130,8 +130,8 @@ pub struct BoxSection {
     pub max: [f64; 3],
 }
 
-fn default_protocol() -> String {
-    "geocom".into()
+fn default_protocol() -> Protocol {
+    Protocol::Geocom
 }
 fn default_baud() -> u32 {
     19_200
@@ -188,22 +188,10 @@ impl SessionConfig {
         finite("station.position_in_base", &self.station.position_in_base)?;
         finite("station.base_x_hz_deg", &[self.station.base_x_hz_deg])?;
         finite("robot.tool_orientation", &self.robot.tool_orientation)?;
-        if self.station.protocol != "geocom" {
+        if self.station.protocol != Protocol::Geocom {
             return Err(format!(
                 "station.protocol {:?}: localisation needs a motorised GeoCOM instrument",
-                self.station.protocol
-            ));
-        }
-        if self.robot.vendor != "ur" {
-            return Err(format!(
-                "robot.vendor {:?}: only \"ur\" is supported",
-                self.robot.vendor
-            ));
-        }
-        if crate::problem::instrument_preset(&self.station.instrument).is_none() {
-            return Err(format!(
-                "station.instrument {:?}: expected pos150 or ts16",
-                self.station.instrument
+                self.station.protocol.name()
             ));
         }
         if self.task.targets.is_empty() {
@@ -291,10 +279,10 @@ impl SessionConfig {
 
     /// The instrument's noise with the task's point error.
     pub fn noise(&self) -> NoiseModel {
-        // `validate` refused any other name.
-        let instrument = crate::problem::instrument_preset(&self.station.instrument)
-            .unwrap_or(tsloc_solver::InstrumentModel::POS150);
-        NoiseModel::new(instrument, self.task.point_sigma_mm * 1e-3)
+        NoiseModel::new(
+            self.station.instrument.model(),
+            self.task.point_sigma_mm * 1e-3,
+        )
     }
 
     /// The aiming guess station ← base from the rough placement.
@@ -346,6 +334,7 @@ impl SessionConfig {
             refined_window: 0.5f64.to_radians(),
             distance_gate: 0.05,
             initial_distance_gate: 1.5,
+            overlap: true,
         }
     }
 
@@ -425,7 +414,7 @@ pub fn open_journal(path: &Path, mode: JournalMode) -> Result<OpenedJournal, Ses
         }),
         JournalMode::Resume => {
             let (records, repair) = journal::repair(path).map_err(SessionError::Journal)?;
-            let done = journal::measured_points(path, &records).map_err(SessionError::Journal)?;
+            let done = journal::measured_points(&records);
             Ok(OpenedJournal {
                 journal: Journal::append_to(path, journal::next_seq(&records))
                     .map_err(SessionError::Journal)?,
@@ -444,6 +433,8 @@ pub struct SessionControl<'a> {
     pub stop: Option<StopRequest>,
     /// Shown every record after it is journalled.
     pub progress: &'a mut dyn FnMut(&Record),
+    /// Turn the instrument while the arm moves (see [`MeasureSettings::overlap`]).
+    pub overlap: bool,
 }
 
 /// The journal as the procedure's sink: a record that cannot be made durable, or a raised
@@ -470,7 +461,7 @@ impl Sink for JournalSink<'_, '_> {
 /// Runs the procedure with the journal at `journal_path`; with `resume`, the points already
 /// in it are not measured again and the journal is appended to (a new journal refuses to
 /// replace an existing one).
-pub fn run_session<S: TotalStation, R: RobotController>(
+pub fn run_session<S: TotalStation + Send, R: RobotController>(
     config: &SessionConfig,
     station: &mut S,
     robot: &mut R,
@@ -491,6 +482,7 @@ where
     let mut control = SessionControl {
         stop: None,
         progress: &mut quiet,
+        overlap: true,
     };
     run_with_journal(config, station, robot, &mut opened, &mut control)
 }
@@ -499,7 +491,7 @@ where
 /// command; a journal failure or a stop request ends the procedure there. Stopping for any
 /// reason, the arm is told to stop and the instrument to abort, and what happened is
 /// journalled when the journal still takes it.
-pub fn run_with_journal<S: TotalStation, R: RobotController>(
+pub fn run_with_journal<S: TotalStation + Send, R: RobotController>(
     config: &SessionConfig,
     station: &mut S,
     robot: &mut R,
@@ -512,13 +504,22 @@ where
 {
     let journal = &mut opened.journal;
     let head = if opened.resumed {
-        json!({"record": "resumed", "config": config, "measured_before": opened.done.len(),
-               "repair": opened.repair.to_string()})
+        SessionRecord::Resumed {
+            config: config.clone(),
+            measured_before: opened.done.len(),
+            repair: opened.repair.to_string(),
+        }
     } else {
-        json!({"record": "session", "config": config})
+        SessionRecord::Session {
+            config: config.clone(),
+        }
     };
     journal.append(&head).map_err(SessionError::Journal)?;
     let result = {
+        let measure = MeasureSettings {
+            overlap: control.overlap,
+            ..config.measure_settings()
+        };
         let mut sink = JournalSink { journal, control };
         localize(
             station,
@@ -526,7 +527,7 @@ where
             &config.guess(),
             &config.localize_settings(),
             &SolverConfig::new(config.noise()),
-            &config.measure_settings(),
+            &measure,
             &opened.done,
             &mut sink,
         )
@@ -540,7 +541,9 @@ where
         Ok(l) => {
             opened
                 .journal
-                .append(&json!({"record": "result", "report": report_json(&l, config)}))
+                .append(&SessionRecord::Result {
+                    report: report_json(&l, config),
+                })
                 .map_err(SessionError::Journal)?;
             Ok(l)
         }
@@ -548,12 +551,23 @@ where
             // Whatever stopped the procedure, nothing keeps moving.
             let robot_stop = robot.stop().err().map(|e| e.to_string());
             let station_abort = station.abort().err().map(|e| e.to_string());
-            let _ = opened.journal.append(&json!({
-                "record": if matches!(e, ProcedureError::Interrupted) {"interrupted"} else {"stopped"},
-                "error": e.to_string(),
-                "robot_stop_error": robot_stop,
-                "station_abort_error": station_abort,
-            }));
+            let (error, robot_stop_error, station_abort_error) =
+                (e.to_string(), robot_stop, station_abort);
+            let _ = opened
+                .journal
+                .append(&if matches!(e, ProcedureError::Interrupted) {
+                    SessionRecord::Interrupted {
+                        error,
+                        robot_stop_error,
+                        station_abort_error,
+                    }
+                } else {
+                    SessionRecord::Stopped {
+                        error,
+                        robot_stop_error,
+                        station_abort_error,
+                    }
+                });
             Err(SessionError::Procedure(e))
         }
     }
@@ -619,6 +633,19 @@ pub fn report_text(l: &Localization, config: &SessionConfig) -> String {
 /// One line of progress for people, for the records that mark a step.
 pub fn progress_line(record: &Record) -> Option<String> {
     match record {
+        Record::Planned {
+            round,
+            remeasure,
+            points,
+        } => Some(format!(
+            "round {round}: {} {} point(s)",
+            if *remeasure {
+                "measuring again"
+            } else {
+                "measuring"
+            },
+            points.len()
+        )),
         Record::Moved { commanded, .. } => Some(format!(
             "moved to ({:.3}, {:.3}, {:.3}) m",
             commanded[0], commanded[1], commanded[2]
@@ -644,45 +671,6 @@ pub fn progress_line(record: &Record) -> Option<String> {
         )),
         Record::Control { .. } => None,
     }
-}
-
-/// Opens the devices of a site file (GeoCOM over serial or TCP, the UR client, which stops
-/// its move when `stop` is raised).
-pub fn open_devices(
-    config: &SessionConfig,
-    stop: Option<StopRequest>,
-) -> Result<
-    (
-        tsloc_station::geocom::GeoCom<tsloc_station::host::HostPort>,
-        tsloc_robot::ur::client::UrClient,
-    ),
-    SessionError,
-> {
-    use tsloc_station::geocom::{Framing, GeoCom, Timeouts};
-    use tsloc_station::host::{HostPort, SerialSettings};
-    let port = HostPort::open(
-        &config.station.port,
-        &SerialSettings {
-            baud: config.station.baud,
-            ..SerialSettings::default()
-        },
-        Duration::from_secs(5),
-    )
-    .map_err(|e| SessionError::Device(format!("{}: {e}", config.station.port)))?;
-    let mut station = GeoCom::new(port, Framing::default(), Timeouts::default());
-    station
-        .identify()
-        .map_err(|e| SessionError::Device(format!("{}: {e}", config.station.port)))?;
-    let ur = crate::robot_command::ur_config(
-        &config.robot.host,
-        config.robot.rtde_port,
-        config.robot.primary_port,
-        config.envelope(),
-    );
-    let ur = tsloc_robot::ur::client::UrConfig { stop, ..ur };
-    let robot = tsloc_robot::ur::client::UrClient::connect(ur)
-        .map_err(|e| SessionError::Device(format!("{}: {e}", config.robot.host)))?;
-    Ok((station, robot))
 }
 
 /// The journal path next to a site file when none is given: `<site>.journal.jsonl`.

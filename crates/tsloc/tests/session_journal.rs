@@ -4,8 +4,8 @@
 
 use std::sync::Arc;
 
-use tsloc::demo::{DemoSettings, Devices, session_config as config, start};
 use tsloc::session::{SessionConfig, SessionError, run_session};
+use tsloc_cli::demo::{DemoSettings, Devices, session_config as config, start};
 use tsloc_robot::controller::{
     ControllerInfo, Motion, MoveReport, Pose, RobotController, RobotStatus, StampedPose,
 };
@@ -55,7 +55,7 @@ fn site() -> Arc<ExperimentSite> {
 }
 
 fn devices(site: &Arc<ExperimentSite>) -> Devices {
-    start(site, &DemoSettings::default()).expect("simulated site")
+    start(&site.params, &DemoSettings::default()).expect("simulated site")
 }
 
 #[test]
@@ -83,25 +83,23 @@ fn a_killed_session_resumes_from_its_journal_to_the_same_pose() {
     assert!(err.to_string().contains("in the journal"));
     drop(dying);
     drop(d.station);
-    let before = tsloc::journal::read(&path).unwrap();
-    let observed_before = tsloc::journal::measured_points(&path, &before)
-        .unwrap()
-        .len();
+    let before = tsloc::journal::read(&path).unwrap().entries;
+    let observed_before = tsloc::journal::measured_points(&before).len();
     assert!((3..=5).contains(&observed_before), "{observed_before}");
 
     let mut d = devices(&site);
     let resumed = run_session(&cfg, &mut d.station, &mut d.robot, &path, true).unwrap();
-    let records = tsloc::journal::read(&path).unwrap();
+    let records = tsloc::journal::read(&path).unwrap().entries;
     let moves_after = records
         .iter()
         .skip(before.len())
-        .filter(|r| r["record"] == "moved")
+        .filter(|r| r.kind() == "moved")
         .count();
     // Nothing measured before the kill was measured again.
     assert_eq!(moves_after, clean.measured.len() - observed_before);
     assert_eq!(resumed.measured.len(), clean.measured.len());
-    assert_eq!(records.last().unwrap()["record"], "result");
-    assert!(records.iter().any(|r| r["record"] == "resumed"));
+    assert_eq!(records.last().unwrap().kind(), "result");
+    assert!(records.iter().any(|r| r.kind() == "resumed"));
 
     // The same pose: the simulator's noise depends on what is measured, so only the settle
     // jitter of the reported TCP (µm) differs between the runs.
@@ -146,11 +144,11 @@ fn site_files_are_checked_with_the_field_named() {
     for (bad, needle) in [
         (
             good.replace("instrument = \"ts16\"", "instrument = \"xyz\""),
-            "station.instrument",
+            "unknown variant `xyz`, expected `pos150` or `ts16`",
         ),
         (
             good.replace("vendor = \"ur\"", "vendor = \"abb\""),
-            "robot.vendor",
+            "unknown variant `abb`, expected `ur`",
         ),
         (
             good.replace("speed = 0.25 ", "speedy = 0.25 "),

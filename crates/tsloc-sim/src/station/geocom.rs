@@ -36,21 +36,17 @@ pub struct VirtualStationConfig {
 }
 
 impl VirtualStationConfig {
-    /// A preset by name: `pos150` (5", 2 mm + 2 ppm) or `ts16` (1", 1 mm + 1.5 ppm).
-    pub fn preset(name: &str, seed: u64) -> Option<Self> {
-        let (label, instrument) = match name {
-            "pos150" => ("Virtual POS 150 5\"", InstrumentModel::POS150),
-            "ts16" => ("Virtual TS16 1\"", InstrumentModel::TS16),
-            _ => return None,
-        };
-        Some(Self {
-            name: label.into(),
+    /// An instrument reporting `name`, with `instrument`'s noise, no prism error, an ATR
+    /// range of 1.5–1000 m, at real time.
+    pub fn new(name: impl Into<String>, instrument: InstrumentModel, seed: u64) -> Self {
+        Self {
+            name: name.into(),
             instrument,
             prism_sigma: 0.0,
             atr_range: (1.5, 1000.0),
             time_scale: 1.0,
             seed,
-        })
+        }
     }
 }
 
@@ -406,7 +402,7 @@ mod tests {
 
     /// A station at the origin with one prism 10 m along +y (Hz 0, V 90°).
     fn station() -> VirtualStation {
-        let mut config = VirtualStationConfig::preset("ts16", 1).unwrap();
+        let mut config = VirtualStationConfig::new("Virtual TS16", InstrumentModel::TS16, 1);
         config.time_scale = 0.0;
         let scene = Arc::new(StaticScene {
             prisms: vec![Vector3::new(0.0, 10.0, 0.0)],

@@ -8,7 +8,7 @@ use tsloc_solver::NoiseModel;
 use tsloc_solver::nalgebra::Vector3;
 use tsloc_solver::plan::{Aabb, Criterion, Plan, PlanMethod, Site, Workspace, plan};
 
-use crate::problem::{ProblemError, parse_instrument, parse_json};
+use tsloc::problem::{ProblemError, parse_instrument, parse_json};
 
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields)]

@@ -4,13 +4,17 @@
 
 mod common;
 
-use tsloc::demo::{DemoSettings, run_demo};
+use tsloc_cli::demo::{DemoSettings, DemoStep, run_demo};
 
 #[test]
 fn procedure_a_drifts_procedure_b_stays_flat_and_tsloc_drifts_less() {
     let settings = DemoSettings::default();
     let mut lines = Vec::new();
-    let report = run_demo(&settings, &mut |l| lines.push(l.to_string())).expect("demo");
+    let report = run_demo(&settings, &mut |step| {
+        let (DemoStep::Doing(l) | DemoStep::CycleDone(l)) = step;
+        lines.push(l.to_string())
+    })
+    .expect("demo");
     let cycles = settings.site.cycles;
     assert!(lines.len() >= 4 * cycles, "progress shown: {lines:?}");
     let paper = &report.methods[0];

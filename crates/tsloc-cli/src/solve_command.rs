@@ -5,7 +5,7 @@ use serde_json::{Value, json};
 use tsloc_solver::nalgebra::{Matrix3, Matrix6, Vector3};
 use tsloc_solver::{Registration, solve};
 
-use crate::problem::{Problem, ProblemError};
+use tsloc::problem::{Problem, ProblemError};
 
 /// The outcome of one input problem.
 #[derive(Debug, Clone)]

@@ -3,18 +3,17 @@
 //! station, the UR client over loopback TCP to the simulated controller — with the paper's
 //! method and tsloc's side by side, Procedure A against the ground truth of Procedure B.
 
-use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 use serde::Serialize;
+use tsloc::choice::{Instrument, Protocol, Vendor};
+use tsloc::devices::ur_config;
 use tsloc_robot::controller::{Motion, RobotController, Settle};
 use tsloc_robot::envelope::SafetyEnvelope;
 use tsloc_robot::stop::StopRequest;
-use tsloc_robot::ur::client::{UrClient, UrConfig, UrEndpoint};
-use tsloc_sim::site::{ExperimentSite, LiveScene, SiteParams};
-use tsloc_sim::station::pty::serve_lines;
-use tsloc_sim::station::{Placement, VirtualStation, VirtualStationConfig};
-use tsloc_sim::ur::{ArmMotion, SimUrConfig, SimUrController};
+use tsloc_robot::ur::client::UrClient;
+use tsloc_sim::live::{LiveSite, LiveSiteConfig};
+use tsloc_sim::site::{ExperimentSite, RoughSetup, SiteParams};
 use tsloc_solver::nalgebra::Vector3;
 use tsloc_solver::plan::{Aabb, PlanMethod, Workspace};
 use tsloc_solver::{
@@ -24,23 +23,22 @@ use tsloc_station::TotalStation;
 use tsloc_station::geocom::{Framing, GeoCom, Timeouts};
 use tsloc_station::host::{HostPort, SerialSettings};
 
-use crate::procedures::{
+use tsloc::procedures::{
     LocalizeSettings, MeasureSettings, ProcedureError, Record, Sink, StoppableSink, chain_step,
     free_station, localize, robot_in_site,
 };
-use crate::session::{RobotSection, SessionConfig, StationSection, TaskSection, WorkspaceSection};
+use tsloc::session::{RobotSection, SessionConfig, StationSection, TaskSection, WorkspaceSection};
 
 /// What the demo runs.
 #[derive(Debug, Clone, PartialEq)]
 pub struct DemoSettings {
     /// The site and its errors.
     pub site: SiteParams,
-    /// Instrument preset: `pos150` or `ts16`.
-    pub instrument: String,
-    /// Controller seconds per host second of the simulated UR.
-    pub robot_time_scale: f64,
-    /// Real seconds per instrument second of the virtual station.
-    pub station_time_scale: f64,
+    /// Instrument preset.
+    pub instrument: Instrument,
+    /// Device seconds per real second of the simulated site (the arm's motion and the
+    /// instrument's work alike).
+    pub speed: f64,
     /// Report every move and measurement through `progress`.
     pub verbose: bool,
     /// Raised (by a signal), the demo stops the arm and ends before its next device command.
@@ -51,9 +49,8 @@ impl Default for DemoSettings {
     fn default() -> Self {
         Self {
             site: SiteParams::default(),
-            instrument: "pos150".into(),
-            robot_time_scale: 200.0,
-            station_time_scale: 0.005,
+            instrument: Instrument::Pos150,
+            speed: 200.0,
             verbose: false,
             stop: None,
         }
@@ -128,12 +125,12 @@ pub const WORKSPACE: Workspace = Workspace {
     z_min: 0.05,
 };
 
-fn site_json(site: &ExperimentSite, instrument: &str) -> serde_json::Value {
+fn site_json(site: &ExperimentSite, instrument: Instrument) -> serde_json::Value {
     let p = &site.params;
     let q = site.working_point;
     serde_json::json!({
         "seed": p.seed,
-        "instrument": instrument,
+        "instrument": instrument.name(),
         "cycles": p.cycles,
         "step_m": p.step,
         "station_distance_m": p.station_distance,
@@ -184,78 +181,55 @@ pub struct Devices {
     pub station: GeoCom<HostPort>,
     /// The robot client.
     pub robot: UrClient,
-    /// The robot's current stop on the site (the scene follows it).
-    pub stop: Arc<Mutex<usize>>,
-    /// The instrument's placement (re-placed between setups).
-    pub placement: Arc<Mutex<Placement>>,
-    /// The simulated controller.
-    pub ur: Arc<SimUrController>,
-    _pty: tsloc_sim::station::pty::PtyDevice,
+    /// The coupled site they talk to (re-place the station, drive the robot, read the truth).
+    pub site: LiveSite,
 }
 
-/// Starts the simulated controller and the virtual station for `site` and connects to both.
-pub fn start(site: &Arc<ExperimentSite>, s: &DemoSettings) -> Result<Devices, DemoError> {
-    let p = &site.params;
-    let ur = Arc::new(
-        SimUrController::start(SimUrConfig {
-            motion: ArmMotion {
-                calibration_sigma: p.arm_sigma,
-                kinematic_sigma: p.kinematic_sigma,
-                ..ArmMotion::default()
-            },
-            start_pose: [1.2, 0.0, 1.5, 0.0, std::f64::consts::PI, 0.0],
-            seed: p.seed,
-            time_scale: s.robot_time_scale,
-            ..SimUrConfig::default()
-        })
-        .map_err(|e| DemoError::Start(e.to_string()))?,
-    );
-    let stop = Arc::new(Mutex::new(0usize));
-    let placement = Arc::new(Mutex::new(site.stations[0]));
-    let scene = Arc::new(LiveScene {
-        site: site.clone(),
-        stop: stop.clone(),
-        ur: ur.clone(),
-    });
-    let mut config = VirtualStationConfig::preset(&s.instrument, p.seed ^ 0x5eed)
-        .ok_or_else(|| DemoError::Start(format!("unknown instrument {}", s.instrument)))?;
-    config.prism_sigma = p.prism_sigma;
-    config.time_scale = s.station_time_scale;
-    let mut virtual_station = VirtualStation::new(config, placement.clone(), scene);
-    let pty = serve_lines(move |line| virtual_station.answer(line).map(String::into_bytes))
-        .map_err(|e| DemoError::Start(format!("pseudo-terminal: {e}")))?;
+/// The simulated site's configuration for `params` and the demo's settings, on free loopback
+/// ports.
+pub fn live_config(params: &SiteParams, s: &DemoSettings) -> LiveSiteConfig {
+    LiveSiteConfig {
+        site: params.clone(),
+        speed: s.speed,
+        rtde_port: 0,
+        primary_port: 0,
+        ..LiveSiteConfig::new((s.instrument.virtual_name().into(), s.instrument.model()))
+    }
+}
+
+/// Starts the coupled simulated site for `params` and connects to both of its devices.
+pub fn start(params: &SiteParams, s: &DemoSettings) -> Result<Devices, DemoError> {
+    let site =
+        LiveSite::start(&live_config(params, s)).map_err(|e| DemoError::Start(e.to_string()))?;
     let port = HostPort::open(
-        &pty.path,
+        site.station_path(),
         &SerialSettings::default(),
         Duration::from_secs(5),
     )
-    .map_err(|e| DemoError::Start(format!("{}: {e}", pty.path)))?;
+    .map_err(|e| DemoError::Start(format!("{}: {e}", site.station_path())))?;
     let mut station = GeoCom::new(port, Framing::default(), Timeouts::default());
     station
         .identify()
         .map_err(|e| DemoError::Start(format!("station: {e}")))?;
-    let mut config = UrConfig::new(UrEndpoint {
-        host: "127.0.0.1".into(),
-        rtde_port: ur.rtde_port(),
-        primary_port: ur.primary_port(),
-    });
+    let mut config = ur_config(
+        "127.0.0.1",
+        site.rtde_port(),
+        site.primary_port(),
+        SafetyEnvelope {
+            reach_centre: [0.0, 0.0, WORKSPACE.h],
+            reach_radius: WORKSPACE.r + 0.01,
+            min_z: WORKSPACE.z_min - 0.01,
+            max_speed: 1.5,
+            max_acceleration: 3.0,
+        },
+    );
     config.frequency = 500.0;
     config.stop = s.stop.clone();
-    config.envelope = SafetyEnvelope {
-        reach_centre: [0.0, 0.0, WORKSPACE.h],
-        reach_radius: WORKSPACE.r + 0.01,
-        min_z: WORKSPACE.z_min - 0.01,
-        max_speed: 1.5,
-        max_acceleration: 3.0,
-    };
     let robot = UrClient::connect(config).map_err(|e| DemoError::Start(format!("robot: {e}")))?;
     Ok(Devices {
         station,
         robot,
-        stop,
-        placement,
-        ur,
-        _pty: pty,
+        site,
     })
 }
 
@@ -270,17 +244,25 @@ fn stated_point_sigma(p: &SiteParams) -> f64 {
     .sqrt()
 }
 
-/// Runs the experiment; `progress` gets one line per step.
+/// What the demo tells as it runs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum DemoStep<'a> {
+    /// A step begins.
+    Doing(&'a str),
+    /// A repositioning cycle ended, with its deviations.
+    CycleDone(&'a str),
+}
+
+/// Runs the experiment; `progress` hears of every step and every cycle done.
 pub fn run_demo(
     settings: &DemoSettings,
-    progress: &mut dyn FnMut(&str),
+    progress: &mut dyn FnMut(DemoStep<'_>),
 ) -> Result<DemoReport, DemoError> {
     let started = Instant::now();
-    let site = Arc::new(ExperimentSite::generate(settings.site.clone()));
+    let mut dev = start(&settings.site, settings)?;
+    let site = dev.site.site.clone();
     let p = &site.params;
-    let mut dev = start(&site, settings)?;
-    let instrument = crate::problem::instrument_preset(&settings.instrument)
-        .ok_or_else(|| DemoError::Start(format!("unknown instrument {}", settings.instrument)))?;
+    let instrument = settings.instrument.model();
     let noise = NoiseModel::new(instrument, stated_point_sigma(p));
     let robot_config = SolverConfig::new(noise);
     let control_config = SolverConfig::new(NoiseModel::new(instrument, p.control_sigma));
@@ -295,6 +277,7 @@ pub fn run_demo(
         refined_window: 0.5f64.to_radians(),
         distance_gate: 0.05,
         initial_distance_gate: 1.5,
+        overlap: true,
     };
     let q = site.working_point;
     // The task's targets: the working point, and along the wall (base y) where the chain
@@ -353,7 +336,7 @@ pub fn run_demo(
                         reuse: &[Vec<Vector3<f64>>],
                         sink: &mut dyn Sink|
      -> Result<Vec<Registered>, DemoError> {
-        *dev.stop.lock().unwrap_or_else(|e| e.into_inner()) = stop;
+        dev.site.drive_robot(stop).map_err(DemoError::Start)?;
         let guess_station = site.station_guesses[setup].station_to_site();
         let mut guess: Pose<Base, Station> =
             guess_station.inverse().compose(&site.robot_nominal[stop]);
@@ -410,10 +393,10 @@ pub fn run_demo(
         (working_xy(pose, &q) - working_xy(&site.robot_true[stop], &q)).norm() * 1e3
     };
 
-    progress(&format!(
+    progress(DemoStep::Doing(&format!(
         "setup 0: free station on {} control points, robot at stop 0",
         site.control_published.len()
-    ));
+    )));
     let free0 = free_station(
         &mut dev.station,
         &site.control_published,
@@ -439,23 +422,23 @@ pub fn run_demo(
         .collect();
     let mut b_series = Vec::new();
     for k in 1..=p.cycles {
-        *dev.placement.lock().unwrap_or_else(|e| e.into_inner()) = site.stations[k];
-        progress(&format!(
+        dev.site.place_station(k).map_err(DemoError::Start)?;
+        progress(DemoStep::Doing(&format!(
             "cycle {k}/{}: station re-placed; robot points at stop {}",
             p.cycles,
             k - 1
-        ));
+        )));
         let before = register_all(&mut dev, k - 1, k, &last_points, &mut sink)?;
-        progress(&format!(
+        progress(DemoStep::Doing(&format!(
             "cycle {k}/{}: robot drove {:.0} m; robot points at stop {k}",
             p.cycles, p.step
-        ));
+        )));
         let after = register_all(&mut dev, k, k, &[], &mut sink)?;
         last_points = after.iter().map(|r| r.2.clone()).collect();
-        progress(&format!(
+        progress(DemoStep::Doing(&format!(
             "cycle {k}/{}: free station on the control points (Procedure B)",
             p.cycles
-        ));
+        )));
         let free = free_station(
             &mut dev.station,
             &site.control_published,
@@ -474,18 +457,18 @@ pub fn run_demo(
             s.truth_mm.push(b_truth(a, k));
             s.points.push([before[i].1, after[i].1]);
         }
-        progress(&format!(
+        progress(DemoStep::CycleDone(&format!(
             "cycle {k}/{}: XY deviation A − B at the working point: paper {:.1} mm, tsloc {:.1} mm",
             p.cycles,
             series[0].cycles_mm[k - 1],
             series[1].cycles_mm[k - 1]
-        ));
+        )));
     }
     let _ = dev.robot.stop();
     Ok(DemoReport {
         methods: series,
         procedure_b_truth_mm: b_series,
-        site: site_json(&site, &settings.instrument),
+        site: site_json(&site, settings.instrument),
         elapsed_s: started.elapsed().as_secs_f64(),
         moves,
         measurements,
@@ -535,28 +518,26 @@ pub fn report_text(r: &DemoReport) -> String {
     s
 }
 
-/// The site file a crew would write for the simulated site's setup 0: the rough placement
-/// for aiming, the demo's robot and a task at the working point and 8 m along the wall.
+/// The site file a crew would write for the simulated site's setup 0 with the robot at stop 0:
+/// the rough placement for aiming, the demo's robot and a task at the working point and 8 m
+/// along the wall.
 pub fn session_config(site: &ExperimentSite) -> SessionConfig {
-    let guess = site.station_guesses[0].station_to_site();
-    let in_base = site.robot_nominal[0]
-        .inverse()
-        .transform_point(guess.translation());
-    // The Hz at which the station sees the base's +x: base x in the station frame.
-    let x = guess.inverse().rotation() * site.robot_nominal[0].rotation() * Vector3::x();
-    let hz = x.x.atan2(x.y).to_degrees();
+    let rough = site.rough_setup(0, 0).unwrap_or(RoughSetup {
+        position_in_base: [0.0; 3],
+        base_x_hz_deg: 0.0,
+    });
     SessionConfig {
         station: StationSection {
             port: "simulated".into(),
-            protocol: "geocom".into(),
+            protocol: Protocol::Geocom,
             baud: 19200,
-            instrument: "pos150".into(),
-            position_in_base: [in_base.x, in_base.y, in_base.z],
-            base_x_hz_deg: hz,
+            instrument: Instrument::Pos150,
+            position_in_base: rough.position_in_base,
+            base_x_hz_deg: rough.base_x_hz_deg,
             search_window_deg: 10.0,
         },
         robot: RobotSection {
-            vendor: "ur".into(),
+            vendor: Vendor::Ur,
             host: "127.0.0.1".into(),
             rtde_port: 0,
             primary_port: 0,

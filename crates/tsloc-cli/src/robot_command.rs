@@ -5,7 +5,7 @@ use tsloc_robot::controller::{
     ControllerInfo, Motion, MoveReport, Pose, RobotController, RobotStatus, Settle, StampedPose,
 };
 use tsloc_robot::envelope::SafetyEnvelope;
-use tsloc_robot::ur::client::{UrClient, UrConfig, UrEndpoint, UrError};
+use tsloc_robot::ur::client::{UrClient, UrConfig, UrError};
 use tsloc_robot::ur::{PreparedMove, prepare_move};
 
 use crate::failure::DeviceFailure;
@@ -37,22 +37,6 @@ pub fn parse_target(text: &str) -> Result<Pose, String> {
         translation: [v[0], v[1], v[2]],
         rotation: [v[3] / n, v[4] / n, v[5] / n, v[6] / n],
     })
-}
-
-/// The client configuration for a host with the given ports and envelope.
-pub fn ur_config(
-    host: &str,
-    rtde_port: u16,
-    primary_port: u16,
-    envelope: SafetyEnvelope,
-) -> UrConfig {
-    let mut c = UrConfig::new(UrEndpoint {
-        host: host.to_string(),
-        rtde_port,
-        primary_port,
-    });
-    c.envelope = envelope;
-    c
 }
 
 /// The default motion at `speed`: 1.2 m/s² and the default settle rule.

@@ -1,18 +1,20 @@
 //! The `tsloc` command: argument parsing and wiring only; the work is in the `tsloc` library.
 
-use std::io::{IsTerminal, Read, Write};
+use std::io::{Read, Write};
 use std::path::PathBuf;
 use std::process::ExitCode;
 
 use anyhow::{Context, Result};
 use clap::{Parser, Subcommand};
-use tsloc::interrupt::SignalStop;
-use tsloc::plan_command::{SiteFile, plan_json, plan_text, run_plan};
-use tsloc::problem::instrument_preset;
-use tsloc::solve_command::{outcome_json, solve_stream};
-use tsloc::station_command::{Connection, Protocol};
-use tsloc::study_command::{StudySettings, render_json, render_text, run};
-use tsloc::text::outcome_text;
+use tsloc::choice::{Instrument, Protocol};
+use tsloc_cli::interrupt::SignalStop;
+use tsloc_cli::plan_command::{SiteFile, plan_json, plan_text, run_plan};
+use tsloc_cli::progress::{Progress, ProgressMode, show_record};
+use tsloc_cli::sim_command::SimProtocol;
+use tsloc_cli::solve_command::{outcome_json, solve_stream};
+use tsloc_cli::station_command::Connection;
+use tsloc_cli::study_command::{StudySettings, render_json, render_text, run};
+use tsloc_cli::text::outcome_text;
 use tsloc_station::host::{Parity, SerialSettings};
 
 #[derive(Parser)]
@@ -40,9 +42,9 @@ enum Command {
         /// Seed of the site.
         #[arg(long, default_value_t = tsloc_sim::site::SiteParams::default().seed)]
         seed: u64,
-        /// Instrument preset: pos150 or ts16.
-        #[arg(long, default_value = "pos150")]
-        instrument: String,
+        /// Instrument preset.
+        #[arg(long, value_enum, default_value_t = Instrument::Pos150)]
+        instrument: Instrument,
         /// Show every move and measurement.
         #[arg(short, long)]
         verbose: bool,
@@ -111,7 +113,11 @@ enum Command {
         /// The controller's primary-interface port instead of the site file's.
         #[arg(long)]
         primary_port: Option<u16>,
-        /// Write JSON instead of text.
+        /// Strictly sequential: the instrument turns only once the arm has settled (the
+        /// baseline; by default it turns to the next point while the arm moves).
+        #[arg(long)]
+        no_overlap: bool,
+        /// Write JSON instead of text (the result on stdout, progress as JSON lines on stderr).
         #[arg(long)]
         json: bool,
     },
@@ -136,9 +142,9 @@ enum Command {
         /// Prism/arm error, 1σ per axis, millimetres.
         #[arg(long, default_value_t = 0.5)]
         point_sigma_mm: f64,
-        /// Instrument preset: pos150 or ts16.
-        #[arg(long, default_value = "pos150")]
-        instrument: String,
+        /// Instrument preset.
+        #[arg(long, value_enum, default_value_t = Instrument::Pos150)]
+        instrument: Instrument,
         /// Write JSON instead of tables.
         #[arg(long)]
         json: bool,
@@ -250,18 +256,53 @@ enum SimAction {
     },
     /// A virtual total station on a pseudo-terminal (its path is the first line printed).
     Station {
-        /// Protocol: geocom or gsi.
-        #[arg(long, default_value = "geocom")]
-        protocol: String,
+        /// Protocol.
+        #[arg(long, value_enum, default_value_t = SimProtocol::Geocom)]
+        protocol: SimProtocol,
         /// Also make a symlink to the pty here.
         #[arg(long)]
         link: Option<PathBuf>,
-        /// Instrument preset: pos150 or ts16.
-        #[arg(long, default_value = "pos150")]
-        instrument: String,
+        /// Instrument preset.
+        #[arg(long, value_enum, default_value_t = Instrument::Pos150)]
+        instrument: Instrument,
         /// Seed of the noise and of the site.
         #[arg(long, default_value_t = 1)]
         seed: u64,
+    },
+    /// The coupled simulated site `tsloc localize` runs against: the virtual station (on a
+    /// pseudo-terminal, its path the first line printed) and the simulated UR controller over
+    /// one site, the prism on the arm's TCP the one the station sees. Reads commands on stdin:
+    /// place K, drive K, status, help, quit.
+    Site {
+        /// Seed of the site (placements, the robot's errors, the noise).
+        #[arg(long, default_value_t = tsloc_sim::site::SiteParams::default().seed)]
+        seed: u64,
+        /// Instrument preset.
+        #[arg(long, value_enum, default_value_t = Instrument::Pos150)]
+        instrument: Instrument,
+        /// Device seconds per real second (1 = real time: positioning, ATR, measurement and
+        /// the arm's motion at their real speeds; 10 runs every duration ten times faster).
+        #[arg(long, default_value_t = 1.0)]
+        time_scale: f64,
+        /// Also make a symlink to the station's pty here.
+        #[arg(long)]
+        link: Option<PathBuf>,
+        /// Also serve the station on this TCP port, as a serial-to-network bridge would (0 picks
+        /// a free one).
+        #[arg(long)]
+        station_tcp: Option<u16>,
+        /// Address the controller and the station's TCP bridge listen on.
+        #[arg(long, default_value = "127.0.0.1")]
+        host: String,
+        /// RTDE port (0 picks a free one).
+        #[arg(long, default_value_t = 30004)]
+        rtde_port: u16,
+        /// Primary-interface port (0 picks a free one).
+        #[arg(long, default_value_t = 30001)]
+        primary_port: u16,
+        /// Print JSON lines instead of text (after the first line, the pty path).
+        #[arg(long)]
+        json: bool,
     },
 }
 
@@ -294,9 +335,9 @@ struct StationArgs {
     /// Stop bits (1 or 2).
     #[arg(long, default_value_t = 1)]
     stop_bits: u8,
-    /// Protocol: geocom, gsi or sokkia.
-    #[arg(long, default_value = "geocom")]
-    protocol: String,
+    /// Protocol.
+    #[arg(long, value_enum, default_value_t = Protocol::Geocom)]
+    protocol: Protocol,
     /// Timeout of ordinary commands, seconds (positioning and search take longer).
     #[arg(long, default_value_t = 3.0)]
     timeout: f64,
@@ -310,12 +351,7 @@ struct StationArgs {
 
 impl StationArgs {
     fn connection(&self) -> Result<Connection> {
-        let protocol = Protocol::from_name(&self.protocol).with_context(|| {
-            format!(
-                "unknown protocol {:?} (expected geocom, gsi or sokkia)",
-                self.protocol
-            )
-        })?;
+        let protocol = self.protocol;
         let parity = match self.parity.as_str() {
             "none" => Parity::None,
             "even" => Parity::Even,
@@ -355,14 +391,14 @@ fn robot_config(
     envelope: tsloc_robot::envelope::SafetyEnvelope,
     stop: Option<&SignalStop>,
 ) -> tsloc_robot::ur::client::UrConfig {
-    let mut config = tsloc::robot_command::ur_config(&r.ur, r.rtde_port, r.primary_port, envelope);
+    let mut config = tsloc::devices::ur_config(&r.ur, r.rtde_port, r.primary_port, envelope);
     config.stop = stop.map(SignalStop::request);
     config
 }
 
 /// Largest input file read whole (GSI files, traces, site files, a single solve problem),
 /// bytes; larger inputs are refused before more is read. `tsloc solve` streams JSON Lines of
-/// any length, each line at most [`tsloc::solve_command::MAX_PROBLEM_BYTES`].
+/// any length, each line at most [`tsloc_cli::solve_command::MAX_PROBLEM_BYTES`].
 const MAX_INPUT_BYTES: u64 = 32 * 1024 * 1024;
 
 /// Opens `file` (stdin when absent or "-") with the name messages give it.
@@ -499,10 +535,10 @@ fn fail(code: u8, error: impl Into<anyhow::Error>) -> anyhow::Error {
 
 /// The exit code of a device command's failure: 2 when the device could not be reached, 1
 /// when it failed or refused.
-fn device_code(e: &tsloc::failure::DeviceFailure) -> u8 {
+fn device_code(e: &tsloc_cli::failure::DeviceFailure) -> u8 {
     match e {
-        tsloc::failure::DeviceFailure::Unreachable(_) => exit::USAGE_OR_IO,
-        tsloc::failure::DeviceFailure::Failed(_) => exit::CONTENT,
+        tsloc_cli::failure::DeviceFailure::Unreachable(_) => exit::USAGE_OR_IO,
+        tsloc_cli::failure::DeviceFailure::Failed(_) => exit::CONTENT,
     }
 }
 
@@ -530,12 +566,8 @@ fn run_cli(cli: Cli) -> Result<ExitCode> {
             instrument,
             verbose,
         } => {
-            anyhow::ensure!(
-                instrument == "pos150" || instrument == "ts16",
-                "unknown instrument {instrument:?} (expected pos150 or ts16)"
-            );
             let stop = install_signals()?;
-            let settings = tsloc::demo::DemoSettings {
+            let settings = tsloc_cli::demo::DemoSettings {
                 site: tsloc_sim::site::SiteParams {
                     seed,
                     ..Default::default()
@@ -545,17 +577,26 @@ fn run_cli(cli: Cli) -> Result<ExitCode> {
                 stop: Some(stop.request()),
                 ..Default::default()
             };
-            let report = tsloc::demo::run_demo(&settings, &mut |line| eprintln!("{line}"))
-                .map_err(|e| fail_or_interrupted(&stop, exit::CONTENT, e))?;
+            let mut shown = Progress::new(
+                ProgressMode::for_stderr(false),
+                "cycles",
+                settings.site.cycles as u64,
+            );
+            let report = tsloc_cli::demo::run_demo(&settings, &mut |step| match step {
+                tsloc_cli::demo::DemoStep::Doing(line) => shown.step(line),
+                tsloc_cli::demo::DemoStep::CycleDone(line) => shown.advance(line),
+            });
+            shown.finish();
+            let report = report.map_err(|e| fail_or_interrupted(&stop, exit::CONTENT, e))?;
             let j = serde_json::to_string_pretty(&report)?;
             std::fs::write(&json, j + "\n")
                 .with_context(|| format!("cannot write {}", json.display()))?;
-            std::fs::write(&svg, tsloc::svg::deviation_plot(&report))
+            std::fs::write(&svg, tsloc_cli::svg::deviation_plot(&report))
                 .with_context(|| format!("cannot write {}", svg.display()))?;
             write!(
                 std::io::stdout().lock(),
                 "{}",
-                tsloc::demo::report_text(&report)
+                tsloc_cli::demo::report_text(&report)
             )?;
             println!("wrote {} and {}", json.display(), svg.display());
             Ok(ExitCode::SUCCESS)
@@ -604,7 +645,7 @@ fn run_cli(cli: Cli) -> Result<ExitCode> {
         }
         Command::Gsi { file, json } => {
             let data = read_input(Some(&file))?;
-            let (rendered, errors) = tsloc::gsi_command::decode(&data, json);
+            let (rendered, errors) = tsloc_cli::gsi_command::decode(&data, json);
             write!(std::io::stdout().lock(), "{rendered}")?;
             if errors > 0 {
                 return Err(fail(
@@ -622,20 +663,20 @@ fn run_cli(cli: Cli) -> Result<ExitCode> {
             let c = args.connection()?;
             let mut out = std::io::stdout().lock();
             let result = if measure {
-                tsloc::station_command::measure(&c).map(|(info, o)| {
+                tsloc_cli::station_command::measure(&c).map(|(info, o)| {
                     if args.json {
-                        format!("{}\n", tsloc::station_command::observation_json(&o))
+                        format!("{}\n", tsloc_cli::station_command::observation_json(&o))
                     } else {
                         format!(
                             "{}: {}",
                             info.name,
-                            tsloc::station_command::observation_text(&o)
+                            tsloc_cli::station_command::observation_text(&o)
                         )
                     }
                 })
             } else {
-                tsloc::station_command::info(&c).map(|info| {
-                    let j = tsloc::station_command::info_json(&info);
+                tsloc_cli::station_command::info(&c).map(|info| {
+                    let j = tsloc_cli::station_command::info_json(&info);
                     if args.json {
                         format!("{j}\n")
                     } else {
@@ -660,7 +701,7 @@ fn run_cli(cli: Cli) -> Result<ExitCode> {
             write!(
                 std::io::stdout().lock(),
                 "{}",
-                tsloc::station_command::replay(&records, json)
+                tsloc_cli::station_command::replay(&records, json)
             )?;
             Ok(ExitCode::SUCCESS)
         }
@@ -673,11 +714,12 @@ fn run_cli(cli: Cli) -> Result<ExitCode> {
             robot_host,
             rtde_port,
             primary_port,
+            no_overlap,
             json,
         } => {
             use tsloc::session::{
-                JournalMode, SessionConfig, SessionControl, default_journal, open_devices,
-                open_journal, run_with_journal,
+                JournalMode, SessionConfig, SessionControl, default_journal, open_journal,
+                run_with_journal,
             };
             let (mut site, journal_path, mode) = match (&config, &resume) {
                 (Some(path), _) => {
@@ -693,18 +735,12 @@ fn run_cli(cli: Cli) -> Result<ExitCode> {
                     )
                 }
                 (None, Some(path)) => {
-                    let records = tsloc::journal::read(path)?;
-                    let session = records
-                        .iter()
-                        .rev()
-                        .find(|r| r["record"] == "session" || r["record"] == "resumed")
+                    let contents = tsloc::journal::read(path)?;
+                    let site = tsloc::journal::last_config(&contents.entries)
                         .with_context(|| {
                             format!("{}: no session record with a site file", path.display())
-                        })?;
-                    let site = serde_json::from_value::<SessionConfig>(session["config"].clone())
-                        .map_err(|e| {
-                        anyhow::anyhow!("{}: the journal's site file: {e}", path.display())
-                    })?;
+                        })?
+                        .clone();
                     (site, path.clone(), JournalMode::Resume)
                 }
                 (None, None) => anyhow::bail!("give --config SITE.toml or --resume JOURNAL"),
@@ -728,32 +764,39 @@ fn run_cli(cli: Cli) -> Result<ExitCode> {
             let stop = install_signals()?;
             // The journal first: a session that cannot write it never moves anything.
             let mut opened = open_journal(&journal_path, mode)?;
+            let mut shown = Progress::new(ProgressMode::for_stderr(json), "points", 0);
             if opened.repair != tsloc::journal::Repair::None {
-                eprintln!("journal: {}: {}", journal_path.display(), opened.repair);
+                shown.note(format!(
+                    "journal: {}: {}",
+                    journal_path.display(),
+                    opened.repair
+                ));
             }
-            let (mut station, mut robot) = open_devices(&site, Some(stop.request()))?;
-            eprintln!(
+            shown.step("connecting to the station and the robot");
+            let (mut station, mut robot) =
+                tsloc::devices::open_devices(&site, Some(stop.request()))?;
+            shown.note(format!(
                 "journal: {} ({} point(s) measured before)",
                 journal_path.display(),
                 opened.done.len()
-            );
-            let mut progress = |r: &tsloc::procedures::Record| {
-                if let Some(line) = tsloc::session::progress_line(r) {
-                    eprintln!("{line}");
-                }
-            };
+            ));
+            let mut progress = |r: &tsloc::procedures::Record| show_record(&mut shown, r);
             let mut control = SessionControl {
                 stop: Some(stop.request()),
                 progress: &mut progress,
+                overlap: !no_overlap,
             };
-            let l = run_with_journal(&site, &mut station, &mut robot, &mut opened, &mut control)
-                .map_err(|e| {
-                    let code = match e {
-                        tsloc::session::SessionError::Procedure(_) => exit::CONTENT,
-                        _ => exit::USAGE_OR_IO,
-                    };
-                    fail_or_interrupted(&stop, code, e)
-                })?;
+            let result =
+                run_with_journal(&site, &mut station, &mut robot, &mut opened, &mut control);
+            drop(control);
+            shown.finish();
+            let l = result.map_err(|e| {
+                let code = match e {
+                    tsloc::session::SessionError::Procedure(_) => exit::CONTENT,
+                    _ => exit::USAGE_OR_IO,
+                };
+                fail_or_interrupted(&stop, code, e)
+            })?;
             let mut out = std::io::stdout().lock();
             if json {
                 writeln!(out, "{}", tsloc::session::report_json(&l, &site))?;
@@ -772,7 +815,7 @@ fn run_cli(cli: Cli) -> Result<ExitCode> {
                     robot,
                     *json,
                     None,
-                    tsloc::robot_command::pose(robot_config(robot, robot.envelope()?, None)),
+                    tsloc_cli::robot_command::pose(robot_config(robot, robot.envelope()?, None)),
                 ),
                 RobotAction::Move {
                     robot,
@@ -783,16 +826,16 @@ fn run_cli(cli: Cli) -> Result<ExitCode> {
                     json,
                 } => {
                     let target =
-                        tsloc::robot_command::parse_target(to).map_err(anyhow::Error::msg)?;
+                        tsloc_cli::robot_command::parse_target(to).map_err(anyhow::Error::msg)?;
                     let envelope = robot.envelope()?;
-                    let motion = tsloc::robot_command::motion(*speed, *acceleration);
+                    let motion = tsloc_cli::robot_command::motion(*speed, *acceleration);
                     if *dry_run {
-                        let result = tsloc::robot_command::dry_run(&envelope, &target, &motion);
+                        let result = tsloc_cli::robot_command::dry_run(&envelope, &target, &motion);
                         (robot, *json, None, result)
                     } else {
                         let stop = install_signals()?;
                         let config = robot_config(robot, envelope, Some(&stop));
-                        let result = tsloc::robot_command::move_to(config, &target, &motion);
+                        let result = tsloc_cli::robot_command::move_to(config, &target, &motion);
                         (robot, *json, Some(stop), result)
                     }
                 }
@@ -830,7 +873,7 @@ fn run_cli(cli: Cli) -> Result<ExitCode> {
                 ..Default::default()
             };
             let stop = install_signals()?;
-            tsloc::sim_command::run_simulated_ur(config, &stop.request(), |line| {
+            tsloc_cli::sim_command::run_simulated_ur(config, &stop.request(), |line| {
                 let mut out = std::io::stdout().lock();
                 let _ = writeln!(out, "{line}");
                 let _ = out.flush();
@@ -847,15 +890,10 @@ fn run_cli(cli: Cli) -> Result<ExitCode> {
                     seed,
                 },
         } => {
-            let protocol = match protocol.as_str() {
-                "geocom" => tsloc::sim_command::SimProtocol::GeoCom,
-                "gsi" => tsloc::sim_command::SimProtocol::Gsi,
-                other => anyhow::bail!("unknown protocol {other:?} (expected geocom or gsi)"),
-            };
             let stop = install_signals()?;
-            tsloc::sim_command::run_simulated_station(
+            tsloc_cli::sim_command::run_simulated_station(
                 protocol,
-                &instrument,
+                instrument,
                 seed,
                 link.as_deref(),
                 &stop.request(),
@@ -868,6 +906,48 @@ fn run_cli(cli: Cli) -> Result<ExitCode> {
             .map_err(anyhow::Error::msg)?;
             Ok(ExitCode::from(stop.exit_code().unwrap_or(0)))
         }
+        Command::Sim {
+            action:
+                SimAction::Site {
+                    seed,
+                    instrument,
+                    time_scale,
+                    link,
+                    station_tcp,
+                    host,
+                    rtde_port,
+                    primary_port,
+                    json,
+                },
+        } => {
+            anyhow::ensure!(
+                time_scale.is_finite() && time_scale > 0.0 && time_scale <= 1000.0,
+                "--time-scale {time_scale} must be in (0, 1000]"
+            );
+            let options = tsloc_cli::sim_command::SimSiteOptions {
+                config: tsloc_sim::live::LiveSiteConfig {
+                    site: tsloc_sim::site::SiteParams {
+                        seed,
+                        ..Default::default()
+                    },
+                    speed: time_scale,
+                    host,
+                    rtde_port,
+                    primary_port,
+                    station_tcp,
+                    ..tsloc_sim::live::LiveSiteConfig::new((
+                        instrument.virtual_name().into(),
+                        instrument.model(),
+                    ))
+                },
+                link,
+                json,
+            };
+            let stop = install_signals()?;
+            tsloc_cli::sim_command::run_simulated_site(&options, &stop.request())
+                .map_err(|e| fail(exit::USAGE_OR_IO, anyhow::Error::msg(e)))?;
+            Ok(ExitCode::from(stop.exit_code().unwrap_or(0)))
+        }
         Command::Study {
             trials,
             seed,
@@ -875,9 +955,7 @@ fn run_cli(cli: Cli) -> Result<ExitCode> {
             instrument,
             json,
         } => {
-            let instrument = instrument_preset(&instrument).with_context(|| {
-                format!("unknown instrument {instrument:?} (expected pos150 or ts16)")
-            })?;
+            let instrument = instrument.model();
             anyhow::ensure!(
                 point_sigma_mm.is_finite() && point_sigma_mm >= 0.0,
                 "--point-sigma-mm must be a non-negative number"
@@ -889,12 +967,23 @@ fn run_cli(cli: Cli) -> Result<ExitCode> {
                 point_sigma: point_sigma_mm * 1e-3,
                 instrument,
             };
-            let show_progress = std::io::stderr().is_terminal() || !json;
+            let mut shown = Progress::new(
+                ProgressMode::for_stderr(json),
+                "steps",
+                tsloc_cli::study_command::STUDY_STEPS,
+            );
+            let mut previous: Option<String> = None;
             let report = run(settings, |line| {
-                if show_progress {
-                    eprintln!("running {line}");
+                if let Some(done) = previous.replace(line.to_string()) {
+                    shown.advance(done);
                 }
-            })?;
+                shown.step(line);
+            });
+            if let (Ok(_), Some(done)) = (&report, previous) {
+                shown.advance(done);
+            }
+            shown.finish();
+            let report = report?;
             let mut out = std::io::stdout().lock();
             if json {
                 writeln!(out, "{}", render_json(&report))?;

@@ -16,30 +16,9 @@ use tsloc_station::host::{
 use tsloc_station::sokkia::{SokkiaSet, parse_set_reply};
 use tsloc_station::{InstrumentInfo, Observation, SearchWindow, SetTimeout, TotalStation};
 
+use tsloc::choice::Protocol;
+
 use crate::failure::DeviceFailure;
-
-/// Which protocol the instrument speaks.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Protocol {
-    /// Leica GeoCOM ASCII.
-    GeoCom,
-    /// Leica GSI Online.
-    Gsi,
-    /// Sokkia SET.
-    Sokkia,
-}
-
-impl Protocol {
-    /// The protocol with this name (`geocom`, `gsi`, `sokkia`).
-    pub fn from_name(name: &str) -> Option<Self> {
-        match name {
-            "geocom" => Some(Protocol::GeoCom),
-            "gsi" => Some(Protocol::Gsi),
-            "sokkia" => Some(Protocol::Sokkia),
-            _ => None,
-        }
-    }
-}
 
 /// How to reach the instrument.
 #[derive(Debug, Clone)]
@@ -89,7 +68,7 @@ where
 {
     let ms = u32::try_from(c.timeout.as_millis()).unwrap_or(u32::MAX);
     match c.protocol {
-        Protocol::GeoCom => {
+        Protocol::Geocom => {
             let timeouts = Timeouts {
                 default_ms: ms,
                 ..Timeouts::default()

@@ -135,7 +135,11 @@ impl From<PlanError> for StudyError {
     }
 }
 
-/// Runs the study; `progress` is called with a line before each scenario.
+/// The steps [`run`] announces: six accuracy scenarios, two blunder studies, the planning
+/// comparison.
+pub const STUDY_STEPS: u64 = 9;
+
+/// Runs the study; `progress` is called with a line before each of its [`STUDY_STEPS`] steps.
 pub fn run(
     settings: StudySettings,
     mut progress: impl FnMut(&str),

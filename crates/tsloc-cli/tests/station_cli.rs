@@ -111,7 +111,10 @@ fn a_missing_port_and_bad_arguments_are_clear_errors() {
         "nikon",
     ]);
     assert_eq!(out.status.code(), Some(2));
-    assert!(String::from_utf8_lossy(&out.stderr).contains("unknown protocol"));
+    assert!(
+        String::from_utf8_lossy(&out.stderr)
+            .contains("invalid value 'nikon' for '--protocol <PROTOCOL>'")
+    );
     let out = tsloc(&["trace", "replay", "/nonexistent.trace"]);
     assert_eq!(out.status.code(), Some(2));
 }

@@ -1,0 +1,381 @@
+//! `tsloc sim robot`, `tsloc sim station` and `tsloc sim site`: the simulated devices in the
+//! foreground, for any client to talk to.
+
+use std::path::{Path, PathBuf};
+use std::sync::{Arc, Mutex};
+use std::time::Duration;
+
+use serde_json::{Value, json};
+use tsloc::choice::Instrument;
+use tsloc_robot::stop::StopRequest;
+use tsloc_sim::live::{LiveSite, LiveSiteConfig};
+use tsloc_sim::site::{ExperimentSite, SiteParams};
+use tsloc_sim::station::pty::serve_lines;
+use tsloc_sim::station::{StaticScene, VirtualStation, VirtualStationConfig};
+use tsloc_sim::ur::{SimUrConfig, SimUrController};
+
+/// Waits until `stop` is raised (a signal), polling every 50 ms.
+fn until_stopped(stop: &StopRequest) {
+    while !stop.is_raised() {
+        std::thread::sleep(Duration::from_millis(50));
+    }
+}
+
+/// A symlink to a pseudo-terminal that this process made, removed when dropped (if it still
+/// points there).
+#[derive(Debug)]
+pub struct PtyLink {
+    link: PathBuf,
+    target: PathBuf,
+}
+
+impl PtyLink {
+    /// Links `link` to `target`. An existing path is replaced only when it is a stale link of
+    /// this kind (a symlink to a pseudo-terminal that no longer exists); anything else, a regular
+    /// file above all, is refused and left as it is.
+    pub fn create(link: &Path, target: &str) -> Result<Self, String> {
+        match std::fs::symlink_metadata(link) {
+            Ok(meta) if meta.file_type().is_symlink() => {
+                let points_to = std::fs::read_link(link)
+                    .map_err(|e| format!("cannot read the link {}: {e}", link.display()))?;
+                let pty_like = points_to.starts_with("/dev/pts/");
+                if !pty_like || points_to.exists() {
+                    return Err(format!(
+                        "{} already links to {}, which is not a stale pseudo-terminal: choose another --link path or remove it",
+                        link.display(),
+                        points_to.display()
+                    ));
+                }
+                std::fs::remove_file(link).map_err(|e| {
+                    format!("cannot replace the stale link {}: {e}", link.display())
+                })?;
+            }
+            Ok(_) => {
+                return Err(format!(
+                    "{} exists and is not a link: refusing to replace it (choose another --link path)",
+                    link.display()
+                ));
+            }
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => {}
+            Err(e) => return Err(format!("cannot check {}: {e}", link.display())),
+        }
+        std::os::unix::fs::symlink(target, link)
+            .map_err(|e| format!("cannot link {}: {e}", link.display()))?;
+        Ok(Self {
+            link: link.to_path_buf(),
+            target: PathBuf::from(target),
+        })
+    }
+}
+
+impl Drop for PtyLink {
+    fn drop(&mut self) {
+        if std::fs::read_link(&self.link).is_ok_and(|t| t == self.target) {
+            let _ = std::fs::remove_file(&self.link);
+        }
+    }
+}
+
+/// Runs the simulated UR controller until `stop` is raised; `ready` gets the line to print
+/// once both ports listen.
+pub fn run_simulated_ur(
+    config: SimUrConfig,
+    stop: &StopRequest,
+    ready: impl FnOnce(String),
+) -> std::io::Result<()> {
+    let host = config.host.clone();
+    let sim = SimUrController::start(config)?;
+    ready(format!(
+        "simulated UR controller: RTDE {host}:{} primary {host}:{}",
+        sim.rtde_port(),
+        sim.primary_port()
+    ));
+    until_stopped(stop);
+    Ok(())
+}
+
+/// Which protocol the virtual station speaks.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum SimProtocol {
+    /// GeoCOM ASCII.
+    Geocom,
+    /// GSI Online.
+    Gsi,
+}
+
+/// Runs the virtual station of the demo site's first setup (its control prisms and a prism
+/// at the robot's working point in view) on a pseudo-terminal until `stop` is raised. `ready`
+/// gets the pty path first; with `link`, a symlink to it is made there (see [`PtyLink`]) and
+/// removed on the way out.
+pub fn run_simulated_station(
+    protocol: SimProtocol,
+    instrument: Instrument,
+    seed: u64,
+    link: Option<&Path>,
+    stop: &StopRequest,
+    ready: impl FnOnce(String),
+) -> Result<(), String> {
+    let config = VirtualStationConfig::new(instrument.virtual_name(), instrument.model(), seed);
+    let site = ExperimentSite::generate(SiteParams {
+        seed,
+        ..SiteParams::default()
+    });
+    let mut prisms = site.control_true.clone();
+    let robot_prism = site.robot_true[0].transform_point(&site.working_point);
+    prisms.push(robot_prism);
+    let scene = Arc::new(StaticScene {
+        prisms,
+        obstacles: site.obstacles.clone(),
+    });
+    let placement = Arc::new(Mutex::new(site.stations[0]));
+    // The telescope starts on the robot's prism, as an operator would leave it.
+    let local = site.stations[0]
+        .station_to_site()
+        .inverse()
+        .transform_point(&robot_prism);
+    let mut station = VirtualStation::new(config, placement, scene);
+    if let Some(p) = tsloc_solver::PolarObservation::from_cartesian(&local) {
+        station.point(p.hz, p.v);
+    }
+    let device = serve_lines(move |line| {
+        match protocol {
+            SimProtocol::Geocom => station.answer(line),
+            SimProtocol::Gsi => station.answer_gsi(line),
+        }
+        .map(String::into_bytes)
+    })
+    .map_err(|e| format!("cannot open a pseudo-terminal: {e}"))?;
+    let _link = link
+        .map(|link| PtyLink::create(link, &device.path))
+        .transpose()?;
+    ready(device.path.clone());
+    until_stopped(stop);
+    Ok(())
+}
+
+/// A command to the running simulated site, one per line on its standard input.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum SiteCommand {
+    /// `place K`: re-place the instrument at setup K.
+    Place(usize),
+    /// `drive K`: drive the robot base to stop K (the arm keeps its pose in the base frame).
+    Drive(usize),
+    /// `status`: the setup, the stop, the rough setup for a site file and the truth.
+    Status,
+    /// `help`: the commands.
+    Help,
+    /// `quit`: stop the simulated site.
+    Quit,
+}
+
+/// The commands `tsloc sim site` reads on its standard input.
+pub const SITE_COMMANDS: &str = "commands: place K (re-place the instrument at setup K), drive K (drive the robot to stop K), status, help, quit";
+
+impl SiteCommand {
+    /// Parses one line; the error says what is wrong.
+    pub fn parse(line: &str) -> Result<Self, String> {
+        let words: Vec<&str> = line.split_whitespace().collect();
+        let number = |w: Option<&&str>, what: &str| -> Result<usize, String> {
+            w.ok_or_else(|| format!("{what} needs a number"))?
+                .parse::<usize>()
+                .map_err(|_| format!("{what}: {:?} is not a number", w.copied().unwrap_or("")))
+        };
+        let command = match words.first().copied() {
+            Some("place") => SiteCommand::Place(number(words.get(1), "place")?),
+            Some("drive") => SiteCommand::Drive(number(words.get(1), "drive")?),
+            Some("status") => SiteCommand::Status,
+            Some("help") => SiteCommand::Help,
+            Some("quit") => SiteCommand::Quit,
+            Some(other) => return Err(format!("unknown command {other:?}; {SITE_COMMANDS}")),
+            None => return Err(SITE_COMMANDS.into()),
+        };
+        let expected = match command {
+            SiteCommand::Place(_) | SiteCommand::Drive(_) => 2,
+            _ => 1,
+        };
+        if words.len() > expected {
+            return Err(format!("{:?} takes {} word(s)", words[0], expected));
+        }
+        Ok(command)
+    }
+}
+
+/// The site's state for `status` and after every change: the setup and stop, the rough setup
+/// a site file for them would hold, and the truth a localisation should find.
+pub fn site_status(site: &LiveSite) -> Value {
+    let rough = site.rough_setup();
+    let truth = site.true_pose();
+    let t = truth.translation();
+    let (roll, pitch, yaw) = truth.rotation().euler_angles();
+    let prism = site.prism_in_site();
+    json!({
+        "setup": site.setup(),
+        "stop": site.stop(),
+        "setups": site.site.stations.len(),
+        "stops": site.stops(),
+        "site_file": {
+            "position_in_base": rough.position_in_base,
+            "base_x_hz_deg": rough.base_x_hz_deg,
+        },
+        "truth_station_from_base": {
+            "translation_m": [t.x, t.y, t.z],
+            "rotation_rpy_rad": [roll, pitch, yaw],
+        },
+        "prism_site_m": [prism.x, prism.y, prism.z],
+        "station_requests": site.station_requests(),
+    })
+}
+
+/// The status for people.
+pub fn site_status_text(status: &Value) -> String {
+    let f = |v: &Value| {
+        v.as_array()
+            .into_iter()
+            .flatten()
+            .map(|x| format!("{:.4}", x.as_f64().unwrap_or(f64::NAN)))
+            .collect::<Vec<_>>()
+            .join(", ")
+    };
+    format!(
+        "setup {} of 0..{}, robot at stop {} of 0..{}\n  site file: position_in_base = [{}], base_x_hz_deg = {:.3}\n  truth (station <- base): t = [{}] m, rpy = [{}] rad",
+        status["setup"],
+        status["setups"].as_u64().unwrap_or(1).saturating_sub(1),
+        status["stop"],
+        status["stops"].as_u64().unwrap_or(1).saturating_sub(1),
+        f(&status["site_file"]["position_in_base"]),
+        status["site_file"]["base_x_hz_deg"]
+            .as_f64()
+            .unwrap_or(f64::NAN),
+        f(&status["truth_station_from_base"]["translation_m"]),
+        f(&status["truth_station_from_base"]["rotation_rpy_rad"]),
+    )
+}
+
+/// Applies one command line to the site: the reply (JSON) and whether to quit.
+pub fn apply_site_command(site: &LiveSite, line: &str) -> (Value, bool) {
+    let outcome = SiteCommand::parse(line).and_then(|command| match command {
+        SiteCommand::Place(k) => site.place_station(k).map(|()| (command, false)),
+        SiteCommand::Drive(k) => site.drive_robot(k).map(|()| (command, false)),
+        SiteCommand::Status | SiteCommand::Help => Ok((command, false)),
+        SiteCommand::Quit => Ok((command, true)),
+    });
+    match outcome {
+        Ok((SiteCommand::Help, _)) => (json!({"ok": true, "help": SITE_COMMANDS}), false),
+        Ok((SiteCommand::Quit, _)) => (json!({"ok": true, "quit": true}), true),
+        Ok(_) => (json!({"ok": true, "status": site_status(site)}), false),
+        Err(e) => (json!({"ok": false, "error": e}), false),
+    }
+}
+
+/// A reply for people.
+pub fn site_reply_text(reply: &Value) -> String {
+    if let Some(e) = reply["error"].as_str() {
+        return format!("error: {e}");
+    }
+    if let Some(h) = reply["help"].as_str() {
+        return h.to_string();
+    }
+    if reply["quit"] == true {
+        return "stopping".into();
+    }
+    site_status_text(&reply["status"])
+}
+
+/// Where `tsloc sim site` listens and what it prints.
+#[derive(Debug, Clone)]
+pub struct SimSiteOptions {
+    /// The site's configuration.
+    pub config: LiveSiteConfig,
+    /// A symlink to the station's pty.
+    pub link: Option<PathBuf>,
+    /// Replies as JSON lines.
+    pub json: bool,
+}
+
+/// Runs the coupled simulated site until `stop` is raised or `quit` is read: prints the
+/// station's pty path first, then where everything listens and the status; reads
+/// [`SiteCommand`]s on stdin and answers each on stdout.
+pub fn run_simulated_site(options: &SimSiteOptions, stop: &StopRequest) -> Result<(), String> {
+    use std::io::Write as _;
+    let site = Arc::new(
+        LiveSite::start(&options.config)
+            .map_err(|e| format!("cannot start the simulated site: {e}"))?,
+    );
+    let _link = options
+        .link
+        .as_deref()
+        .map(|link| PtyLink::create(link, site.station_path()))
+        .transpose()?;
+    let json = options.json;
+    let say = move |v: &Value, text: String| {
+        let mut out = std::io::stdout().lock();
+        let _ = if json {
+            writeln!(out, "{v}")
+        } else {
+            writeln!(out, "{text}")
+        };
+        let _ = out.flush();
+    };
+    {
+        let mut out = std::io::stdout().lock();
+        let _ = writeln!(out, "{}", site.station_path());
+        let _ = out.flush();
+    }
+    let host = &options.config.host;
+    let listening = json!({
+        "station_pty": site.station_path(),
+        "station_link": options.link.as_ref().map(|l| l.display().to_string()),
+        "station_tcp": site.station_tcp_port().map(|p| format!("{host}:{p}")),
+        "rtde": format!("{host}:{}", site.rtde_port()),
+        "primary": format!("{host}:{}", site.primary_port()),
+        "speed": options.config.speed,
+        "seed": options.config.site.seed,
+    });
+    let mut text = format!(
+        "simulated site (seed {}, time scale {}): station on {}{}{}, UR controller RTDE {host}:{} primary {host}:{}",
+        options.config.site.seed,
+        options.config.speed,
+        site.station_path(),
+        options
+            .link
+            .as_ref()
+            .map(|l| format!(" (link {})", l.display()))
+            .unwrap_or_default(),
+        site.station_tcp_port()
+            .map(|p| format!(" and tcp:{host}:{p}"))
+            .unwrap_or_default(),
+        site.rtde_port(),
+        site.primary_port(),
+    );
+    text += &format!(
+        "\n{SITE_COMMANDS}\n{}",
+        site_status_text(&site_status(&site))
+    );
+    say(
+        &json!({"listening": listening, "status": site_status(&site)}),
+        text,
+    );
+    let quit = stop.clone();
+    let control = site.clone();
+    // Standard input ends (a background job, /dev/null): the site keeps running until stopped.
+    std::thread::spawn(move || {
+        let mut line = String::new();
+        let stdin = std::io::stdin();
+        loop {
+            line.clear();
+            match stdin.read_line(&mut line) {
+                Ok(0) | Err(_) => return,
+                Ok(_) if line.trim().is_empty() => continue,
+                Ok(_) => {}
+            }
+            let (reply, done) = apply_site_command(&control, &line);
+            say(&reply, site_reply_text(&reply));
+            if done {
+                quit.raise();
+                return;
+            }
+        }
+    });
+    until_stopped(stop);
+    Ok(())
+}

@@ -1,0 +1,252 @@
+//! `tsloc localize` with the shipped example against `tsloc sim site`, as the README shows it:
+//! two processes, the real pty and the real TCP ports; and a session killed with SIGKILL
+//! part-way, resumed to a passed gate with nothing measured twice.
+
+use std::io::{BufRead, BufReader, Write};
+use std::path::{Path, PathBuf};
+use std::process::{Child, ChildStdin, Command, Stdio};
+use std::time::{Duration, Instant};
+
+use serde_json::Value;
+use tsloc::journal::{self, JournalRecord};
+use tsloc::procedures::Record;
+
+/// A running `tsloc sim site`, killed when dropped.
+struct SimSite {
+    child: Child,
+    control: ChildStdin,
+    lines: std::sync::mpsc::Receiver<String>,
+    link: PathBuf,
+    rtde: u16,
+    primary: u16,
+    /// The truth station ← base the site started with (translation, metres).
+    truth: [f64; 3],
+}
+
+impl SimSite {
+    fn start(dir: &Path, time_scale: &str) -> Self {
+        let link = dir.join("station");
+        let mut child = Command::new(env!("CARGO_BIN_EXE_tsloc"))
+            .args([
+                "sim",
+                "site",
+                "--rtde-port",
+                "0",
+                "--primary-port",
+                "0",
+                "--json",
+            ])
+            .args(["--time-scale", time_scale, "--link"])
+            .arg(&link)
+            .stdin(Stdio::piped())
+            .stdout(Stdio::piped())
+            .spawn()
+            .expect("start tsloc sim site");
+        let control = child.stdin.take().expect("piped stdin");
+        let out = BufReader::new(child.stdout.take().expect("piped stdout"));
+        let (tx, lines) = std::sync::mpsc::channel();
+        std::thread::spawn(move || {
+            for line in out.lines().map_while(Result::ok) {
+                if tx.send(line).is_err() {
+                    return;
+                }
+            }
+        });
+        let next = |lines: &std::sync::mpsc::Receiver<String>| {
+            lines
+                .recv_timeout(Duration::from_secs(20))
+                .expect("a line from tsloc sim site")
+        };
+        let pty = next(&lines);
+        assert!(pty.starts_with("/dev/pts/"), "first line {pty}");
+        let ready: Value = serde_json::from_str(&next(&lines)).expect("JSON ready line");
+        let port = |key: &str| -> u16 {
+            ready["listening"][key]
+                .as_str()
+                .and_then(|a| a.rsplit(':').next())
+                .and_then(|p| p.parse().ok())
+                .unwrap_or_else(|| panic!("no {key} in {ready}"))
+        };
+        let t = &ready["status"]["truth_station_from_base"]["translation_m"];
+        let truth = [0, 1, 2].map(|i| t[i].as_f64().expect("truth"));
+        assert_eq!(std::fs::read_link(&link).unwrap(), PathBuf::from(&pty));
+        Self {
+            rtde: port("rtde"),
+            primary: port("primary"),
+            child,
+            control,
+            lines,
+            link,
+            truth,
+        }
+    }
+
+    /// Sends one control command and returns its reply.
+    fn command(&mut self, line: &str) -> Value {
+        writeln!(self.control, "{line}").expect("write a command");
+        let reply = self
+            .lines
+            .recv_timeout(Duration::from_secs(10))
+            .expect("a reply");
+        serde_json::from_str(&reply).expect("a JSON reply")
+    }
+
+    /// `tsloc localize` with the device addresses of this site.
+    fn localize(&self, args: &[&str]) -> Command {
+        let mut c = Command::new(env!("CARGO_BIN_EXE_tsloc"));
+        c.arg("localize")
+            .arg("--station-port")
+            .arg(&self.link)
+            .args(["--rtde-port", &self.rtde.to_string()])
+            .args(["--primary-port", &self.primary.to_string()])
+            .args(args);
+        c
+    }
+}
+
+impl Drop for SimSite {
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
+fn temp_dir(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("tsloc-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+fn example() -> String {
+    concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../examples/localize/paper-site-sim.toml"
+    )
+    .into()
+}
+
+/// The commanded points of every `observed` record, in journal order.
+fn observed(path: &Path) -> Vec<[f64; 3]> {
+    journal::measured_points(&journal::read(path).expect("journal").entries)
+        .iter()
+        .map(|m| m.commanded)
+        .collect()
+}
+
+#[test]
+fn the_shipped_example_localises_against_the_simulated_site() {
+    let dir = temp_dir("sim-site-example");
+    let mut site = SimSite::start(&dir, "20");
+    let status = site.command("status");
+    assert_eq!(status["status"]["setup"], 0, "{status}");
+    let journal_path = dir.join("journal.jsonl");
+    let out = site
+        .localize(&["--config", &example(), "--json", "--journal"])
+        .arg(&journal_path)
+        .output()
+        .expect("run tsloc localize");
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{stderr}");
+    let report: Value = serde_json::from_slice(&out.stdout).expect("one JSON result");
+    assert_eq!(report["gate"]["passed"], true, "{report}");
+    // Progress came as JSON lines on stderr, point by point.
+    let progress: Vec<Value> = stderr
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap_or_else(|e| panic!("{e}: {l}")))
+        .collect();
+    let done = progress
+        .iter()
+        .filter(|p| p["progress"]["event"] == "done")
+        .count();
+    assert_eq!(done as u64, report["points"].as_u64().unwrap(), "{stderr}");
+    // The pose is the site's truth within its predicted uncertainty (5σ per axis; the base
+    // compliance bends the arm's points, which the truth leaves out).
+    let t = &report["pose_station_from_base"]["translation_m"];
+    let sigma = &report["pose_station_from_base"]["sigma_translation_mm"];
+    for i in 0..3 {
+        let error_mm = (t[i].as_f64().unwrap() - site.truth[i]).abs() * 1e3;
+        let s = sigma[i].as_f64().unwrap();
+        assert!(
+            error_mm < 5.0 * s + 2.0,
+            "axis {i}: {error_mm:.1} mm, 1σ {s:.1} mm"
+        );
+    }
+    // The journal reads back typed, from the session record to the result.
+    let entries = journal::read(&journal_path).unwrap().entries;
+    assert_eq!(entries.first().unwrap().kind(), "session");
+    assert_eq!(entries.last().unwrap().kind(), "result");
+    assert!(
+        entries
+            .iter()
+            .any(|e| matches!(e.record, JournalRecord::Procedure(Record::Planned { .. })))
+    );
+    // Driving the robot on changes what the station sees: the truth moves with it.
+    let moved = site.command("drive 1");
+    assert_eq!(moved["status"]["stop"], 1, "{moved}");
+    let refused = site.command("drive 99");
+    assert_eq!(refused["ok"], false, "{refused}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn a_session_killed_with_sigkill_resumes_to_a_passed_gate_measuring_nothing_twice() {
+    let dir = temp_dir("sim-site-kill");
+    let site = SimSite::start(&dir, "10");
+    let journal_path = dir.join("journal.jsonl");
+    let mut first = site
+        .localize(&["--config", &example(), "--journal"])
+        .arg(&journal_path)
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .expect("start tsloc localize");
+    // Killed without warning once a few points are in the journal.
+    let started = Instant::now();
+    loop {
+        let text = std::fs::read_to_string(&journal_path).unwrap_or_default();
+        if text.matches("\"record\":\"observed\"").count() >= 3 {
+            break;
+        }
+        assert!(
+            started.elapsed() < Duration::from_secs(120),
+            "no points after 2 min"
+        );
+        assert!(first.try_wait().unwrap().is_none(), "ended before the kill");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    first.kill().expect("SIGKILL");
+    first.wait().unwrap();
+    let before = observed(&journal_path);
+    assert!(before.len() >= 3, "{before:?}");
+
+    let out = site
+        .localize(&["--json", "--resume"])
+        .arg(&journal_path)
+        .output()
+        .expect("resume");
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{stderr}");
+    let report: Value = serde_json::from_slice(&out.stdout).expect("one JSON result");
+    assert_eq!(report["gate"]["passed"], true, "{report}");
+
+    let entries = journal::read(&journal_path).unwrap().entries;
+    assert!(entries.iter().any(|e| e.kind() == "resumed"));
+    assert_eq!(entries.last().unwrap().kind(), "result");
+    for (i, e) in entries.iter().enumerate() {
+        assert_eq!(e.seq, i as u64 + 1, "numbered without a gap");
+    }
+    // Nothing measured before the kill was measured again (unless the blunder tests asked
+    // for it, which they did not here: no point was rejected).
+    assert_eq!(report["rejected"], serde_json::json!([]), "{report}");
+    let all = observed(&journal_path);
+    for (i, p) in all.iter().enumerate() {
+        assert!(
+            !all[..i].iter().any(|q| q == p),
+            "point {p:?} measured twice"
+        );
+    }
+    assert!(all.len() > before.len());
+    assert_eq!(all.len() as u64, report["points"].as_u64().unwrap());
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -1,0 +1,325 @@
+//! The coupled simulated site: the virtual total station (on a pseudo-terminal, optionally
+//! also on TCP as a serial-to-network bridge would serve it) and the simulated UR controller
+//! over one [`ExperimentSite`], so that the prism the station sees is the one on the simulated
+//! arm's TCP, wherever the arm moves and wherever the robot base stands. The instrument can be
+//! re-placed and the robot driven to its next stop while both run (Procedure A and B by hand).
+
+use std::io::{self, BufRead, BufReader, Write};
+use std::net::{TcpListener, TcpStream};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Arc, Mutex, MutexGuard};
+use std::thread::JoinHandle;
+use std::time::Duration;
+
+use tsloc_solver::nalgebra::Vector3;
+use tsloc_solver::{Base, InstrumentModel, Pose, Station};
+
+use crate::site::{ExperimentSite, LiveScene, RoughSetup, SiteParams};
+use crate::station::pty::{PtyDevice, serve_lines};
+use crate::station::{Placement, VirtualStation, VirtualStationConfig};
+use crate::ur::{ArmMotion, SimUrConfig, SimUrController};
+
+/// How the coupled site is started.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LiveSiteConfig {
+    /// The site and its errors (seed, stops, placements).
+    pub site: SiteParams,
+    /// Name the instrument reports and its noise.
+    pub instrument: (String, InstrumentModel),
+    /// Device seconds per real second for every duration (1 = real time: the instrument's
+    /// positioning, ATR and measurement and the arm's motion at their real speeds).
+    pub speed: f64,
+    /// Address the controller (and the station's TCP bridge) listen on.
+    pub host: String,
+    /// RTDE port (0 picks a free one).
+    pub rtde_port: u16,
+    /// Primary-interface port (0 picks a free one).
+    pub primary_port: u16,
+    /// Also serve the station on this TCP port (0 picks a free one), one client at a time.
+    pub station_tcp: Option<u16>,
+}
+
+impl LiveSiteConfig {
+    /// The default site with `instrument` at real time, on the standard UR ports of loopback.
+    pub fn new(instrument: (String, InstrumentModel)) -> Self {
+        Self {
+            site: SiteParams::default(),
+            instrument,
+            speed: 1.0,
+            host: "127.0.0.1".into(),
+            rtde_port: 30004,
+            primary_port: 30001,
+            station_tcp: None,
+        }
+    }
+}
+
+/// A running coupled site; dropping it stops the devices.
+pub struct LiveSite {
+    /// The site's truths and what the crew knows.
+    pub site: Arc<ExperimentSite>,
+    stop: Arc<Mutex<usize>>,
+    setup: Mutex<usize>,
+    placement: Arc<Mutex<Placement>>,
+    ur: Arc<SimUrController>,
+    station: Arc<Mutex<VirtualStation>>,
+    pty: PtyDevice,
+    bridge: Option<TcpBridge>,
+}
+
+impl std::fmt::Debug for LiveSite {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("LiveSite")
+            .field("pty", &self.pty.path)
+            .field("rtde_port", &self.ur.rtde_port())
+            .field("primary_port", &self.ur.primary_port())
+            .finish_non_exhaustive()
+    }
+}
+
+fn lock<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
+    m.lock().unwrap_or_else(|p| p.into_inner())
+}
+
+/// Where the simulated arm starts: 1.2 m in front of the base, 1.5 m up, pointing down.
+pub const ARM_START_POSE: [f64; 6] = [1.2, 0.0, 1.5, 0.0, std::f64::consts::PI, 0.0];
+
+impl LiveSite {
+    /// Generates the site and starts the controller and the instrument (setup 0, stop 0).
+    pub fn start(config: &LiveSiteConfig) -> io::Result<Self> {
+        if !(config.speed.is_finite() && config.speed > 0.0) {
+            return Err(io::Error::new(
+                io::ErrorKind::InvalidInput,
+                format!("time scale {} must be a positive number", config.speed),
+            ));
+        }
+        let site = Arc::new(ExperimentSite::generate(config.site.clone()));
+        let p = &site.params;
+        let ur = Arc::new(SimUrController::start(SimUrConfig {
+            host: config.host.clone(),
+            rtde_port: config.rtde_port,
+            primary_port: config.primary_port,
+            motion: ArmMotion {
+                calibration_sigma: p.arm_sigma,
+                kinematic_sigma: p.kinematic_sigma,
+                ..ArmMotion::default()
+            },
+            start_pose: ARM_START_POSE,
+            seed: p.seed,
+            time_scale: config.speed,
+            ..SimUrConfig::default()
+        })?);
+        let stop = Arc::new(Mutex::new(0usize));
+        let placement = Arc::new(Mutex::new(site.stations[0]));
+        let scene = Arc::new(LiveScene {
+            site: site.clone(),
+            stop: stop.clone(),
+            ur: ur.clone(),
+        });
+        let (name, instrument) = config.instrument.clone();
+        let station_config = VirtualStationConfig {
+            prism_sigma: p.prism_sigma,
+            time_scale: 1.0 / config.speed,
+            ..VirtualStationConfig::new(name, instrument, p.seed ^ 0x5eed)
+        };
+        let station = Arc::new(Mutex::new(VirtualStation::new(
+            station_config,
+            placement.clone(),
+            scene,
+        )));
+        let on_pty = station.clone();
+        let pty = serve_lines(move |line| lock(&on_pty).answer(line).map(String::into_bytes))?;
+        let bridge = config
+            .station_tcp
+            .map(|port| TcpBridge::start(&config.host, port, station.clone()))
+            .transpose()?;
+        Ok(Self {
+            site,
+            stop,
+            setup: Mutex::new(0),
+            placement,
+            ur,
+            station,
+            pty,
+            bridge,
+        })
+    }
+
+    /// The station's pseudo-terminal (its slave end, for the client).
+    pub fn station_path(&self) -> &str {
+        &self.pty.path
+    }
+
+    /// The station's TCP port, when it is bridged to TCP.
+    pub fn station_tcp_port(&self) -> Option<u16> {
+        self.bridge.as_ref().map(|b| b.port)
+    }
+
+    /// The controller's RTDE port.
+    pub fn rtde_port(&self) -> u16 {
+        self.ur.rtde_port()
+    }
+
+    /// The controller's primary-interface port.
+    pub fn primary_port(&self) -> u16 {
+        self.ur.primary_port()
+    }
+
+    /// The simulated controller (for its truth and its faults).
+    pub fn controller(&self) -> &Arc<SimUrController> {
+        &self.ur
+    }
+
+    /// Requests the virtual station answered, on any link.
+    pub fn station_requests(&self) -> u64 {
+        lock(&self.station).answered
+    }
+
+    /// Stops (0..=cycles): where the robot can stand.
+    pub fn stops(&self) -> usize {
+        self.site.robot_nominal.len()
+    }
+
+    /// The instrument setup now.
+    pub fn setup(&self) -> usize {
+        *lock(&self.setup)
+    }
+
+    /// The robot's stop now.
+    pub fn stop(&self) -> usize {
+        *lock(&self.stop)
+    }
+
+    /// Re-places the instrument at setup `k` (its true placement for that setup).
+    pub fn place_station(&self, k: usize) -> Result<(), String> {
+        let place = *self.site.stations.get(k).ok_or_else(|| {
+            format!(
+                "setup {k} does not exist: the site has setups 0..={}",
+                self.site.stations.len() - 1
+            )
+        })?;
+        *lock(&self.placement) = place;
+        *lock(&self.setup) = k;
+        Ok(())
+    }
+
+    /// Drives the robot base to stop `k` (the arm keeps its pose in the base frame).
+    pub fn drive_robot(&self, k: usize) -> Result<(), String> {
+        if k >= self.stops() {
+            return Err(format!(
+                "stop {k} does not exist: the robot has stops 0..={}",
+                self.stops() - 1
+            ));
+        }
+        *lock(&self.stop) = k;
+        Ok(())
+    }
+
+    /// The rough setup of the current instrument setup and robot stop, as a crew would write
+    /// it into a site file (see [`ExperimentSite::rough_setup`]).
+    pub fn rough_setup(&self) -> RoughSetup {
+        // The setup and the stop are always ones the site has.
+        self.site
+            .rough_setup(self.setup(), self.stop())
+            .unwrap_or(RoughSetup {
+                position_in_base: [0.0; 3],
+                base_x_hz_deg: 0.0,
+            })
+    }
+
+    /// The true pose station ← base now (the answer a localisation should give, without the
+    /// base compliance, which bends the arm's points rather than moving the base).
+    pub fn true_pose(&self) -> Pose<Base, Station> {
+        let station = self.site.stations[self.setup()].station_to_site();
+        station
+            .inverse()
+            .compose(&self.site.robot_true[self.stop()])
+    }
+
+    /// The prism's true position now, site frame.
+    pub fn prism_in_site(&self) -> Vector3<f64> {
+        let tcp = self.ur.true_tcp_position();
+        self.site
+            .prism_in_site(self.stop(), &Vector3::new(tcp[0], tcp[1], tcp[2]))
+    }
+}
+
+/// The station served on TCP, one client at a time, as a serial-to-network bridge does.
+struct TcpBridge {
+    port: u16,
+    stop: Arc<AtomicBool>,
+    thread: Option<JoinHandle<()>>,
+}
+
+/// Longest request line kept while waiting for its line end, bytes.
+const MAX_TCP_LINE: usize = 4096;
+
+impl TcpBridge {
+    fn start(host: &str, port: u16, station: Arc<Mutex<VirtualStation>>) -> io::Result<Self> {
+        let listener = TcpListener::bind((host, port))?;
+        let port = listener.local_addr()?.port();
+        listener.set_nonblocking(true)?;
+        let stop = Arc::new(AtomicBool::new(false));
+        let flag = stop.clone();
+        let thread = std::thread::spawn(move || {
+            while !flag.load(Ordering::Relaxed) {
+                match listener.accept() {
+                    Ok((stream, _)) => serve_client(stream, &station, &flag),
+                    Err(_) => std::thread::sleep(Duration::from_millis(10)),
+                }
+            }
+        });
+        Ok(Self {
+            port,
+            stop,
+            thread: Some(thread),
+        })
+    }
+}
+
+fn serve_client(stream: TcpStream, station: &Mutex<VirtualStation>, stop: &AtomicBool) {
+    let _ = stream.set_nonblocking(false);
+    let _ = stream.set_read_timeout(Some(Duration::from_millis(50)));
+    let Ok(mut writer) = stream.try_clone() else {
+        return;
+    };
+    let mut reader = BufReader::new(stream);
+    let mut line = Vec::new();
+    while !stop.load(Ordering::Relaxed) {
+        match reader.read_until(b'\n', &mut line) {
+            Ok(0) => return,
+            Ok(_) => {}
+            Err(e)
+                if matches!(
+                    e.kind(),
+                    io::ErrorKind::WouldBlock | io::ErrorKind::TimedOut
+                ) =>
+            {
+                if line.len() > MAX_TCP_LINE {
+                    line.clear();
+                }
+                continue;
+            }
+            Err(_) => return,
+        }
+        if !line.ends_with(b"\n") {
+            continue;
+        }
+        let reply = lock(station).answer(&line);
+        line.clear();
+        if let Some(reply) = reply
+            && writer.write_all(reply.as_bytes()).is_err()
+        {
+            return;
+        }
+    }
+}
+
+impl Drop for TcpBridge {
+    fn drop(&mut self) {
+        self.stop.store(true, Ordering::Relaxed);
+        if let Some(t) = self.thread.take() {
+            let _ = t.join();
+        }
+    }
+}

@@ -1,0 +1,110 @@
+//! The named choices of a site file and the command line, each defined once: serde reads and
+//! writes them by the same lower-case names that clap takes (feature `clap`).
+
+use serde::{Deserialize, Serialize};
+use tsloc_solver::InstrumentModel;
+
+/// An instrument preset: its data-sheet noise and the name a virtual one reports.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[cfg_attr(feature = "clap", derive(clap::ValueEnum))]
+#[serde(rename_all = "lowercase")]
+pub enum Instrument {
+    /// Hilti POS 150: 5", 2 mm + 2 ppm (the paper's instrument).
+    Pos150,
+    /// Leica TS16 1": 1", 1 mm + 1.5 ppm.
+    Ts16,
+}
+
+impl Instrument {
+    /// Every preset.
+    pub const ALL: [Instrument; 2] = [Instrument::Pos150, Instrument::Ts16];
+
+    /// The preset's name in site files, problems and on the command line.
+    pub const fn name(self) -> &'static str {
+        match self {
+            Instrument::Pos150 => "pos150",
+            Instrument::Ts16 => "ts16",
+        }
+    }
+
+    /// The preset with this name.
+    pub fn from_name(name: &str) -> Option<Self> {
+        Self::ALL.into_iter().find(|i| i.name() == name)
+    }
+
+    /// The angle and distance noise of the data sheet.
+    pub const fn model(self) -> InstrumentModel {
+        match self {
+            Instrument::Pos150 => InstrumentModel::POS150,
+            Instrument::Ts16 => InstrumentModel::TS16,
+        }
+    }
+
+    /// The name a virtual instrument of this kind reports (CSV_GetInstrumentName).
+    pub const fn virtual_name(self) -> &'static str {
+        match self {
+            Instrument::Pos150 => "Virtual POS 150 5\"",
+            Instrument::Ts16 => "Virtual TS16 1\"",
+        }
+    }
+}
+
+impl std::fmt::Display for Instrument {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+/// The protocol a total station speaks.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[cfg_attr(feature = "clap", derive(clap::ValueEnum))]
+#[serde(rename_all = "lowercase")]
+pub enum Protocol {
+    /// Leica GeoCOM ASCII (motorised, ATR: the one a localisation needs).
+    Geocom,
+    /// Leica GSI Online.
+    Gsi,
+    /// Sokkia SET.
+    Sokkia,
+}
+
+impl Protocol {
+    /// The protocol's name in site files and on the command line.
+    pub const fn name(self) -> &'static str {
+        match self {
+            Protocol::Geocom => "geocom",
+            Protocol::Gsi => "gsi",
+            Protocol::Sokkia => "sokkia",
+        }
+    }
+}
+
+impl std::fmt::Display for Protocol {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+/// A robot controller's vendor.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[cfg_attr(feature = "clap", derive(clap::ValueEnum))]
+#[serde(rename_all = "lowercase")]
+pub enum Vendor {
+    /// Universal Robots (RTDE and the primary interface).
+    Ur,
+}
+
+impl Vendor {
+    /// The vendor's name in site files and on the command line.
+    pub const fn name(self) -> &'static str {
+        match self {
+            Vendor::Ur => "ur",
+        }
+    }
+}
+
+impl std::fmt::Display for Vendor {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
