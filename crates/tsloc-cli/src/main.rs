@@ -234,6 +234,20 @@ impl RobotArgs {
     }
 }
 
+/// Where a simulated controller listens (the standard UR ports by default).
+#[derive(clap::Args)]
+struct ControllerListen {
+    /// Address to listen on.
+    #[arg(long, default_value = "127.0.0.1")]
+    host: String,
+    /// RTDE port (0 picks a free one).
+    #[arg(long, default_value_t = 30004)]
+    rtde_port: u16,
+    /// Primary-interface port (0 picks a free one).
+    #[arg(long, default_value_t = 30001)]
+    primary_port: u16,
+}
+
 #[derive(Subcommand)]
 enum SimAction {
     /// A simulated robot controller (RTDE and primary interface on TCP).
@@ -241,15 +255,8 @@ enum SimAction {
         /// Simulate a Universal Robots controller (the only one so far).
         #[arg(long, required = true)]
         ur: bool,
-        /// Address to listen on.
-        #[arg(long, default_value = "127.0.0.1")]
-        host: String,
-        /// RTDE port (0 picks a free one).
-        #[arg(long, default_value_t = 30004)]
-        rtde_port: u16,
-        /// Primary-interface port (0 picks a free one).
-        #[arg(long, default_value_t = 30001)]
-        primary_port: u16,
+        #[command(flatten)]
+        listen: ControllerListen,
         /// Seed of the arm's errors.
         #[arg(long, default_value_t = 1)]
         seed: u64,
@@ -291,15 +298,8 @@ enum SimAction {
         /// a free one).
         #[arg(long)]
         station_tcp: Option<u16>,
-        /// Address the controller and the station's TCP bridge listen on.
-        #[arg(long, default_value = "127.0.0.1")]
-        host: String,
-        /// RTDE port (0 picks a free one).
-        #[arg(long, default_value_t = 30004)]
-        rtde_port: u16,
-        /// Primary-interface port (0 picks a free one).
-        #[arg(long, default_value_t = 30001)]
-        primary_port: u16,
+        #[command(flatten)]
+        listen: ControllerListen,
         /// Print JSON lines instead of text (after the first line, the pty path).
         #[arg(long)]
         json: bool,
@@ -859,9 +859,12 @@ fn run_cli(cli: Cli) -> Result<ExitCode> {
             action:
                 SimAction::Robot {
                     ur: _,
-                    host,
-                    rtde_port,
-                    primary_port,
+                    listen:
+                        ControllerListen {
+                            host,
+                            rtde_port,
+                            primary_port,
+                        },
                     seed,
                 },
         } => {
@@ -914,9 +917,12 @@ fn run_cli(cli: Cli) -> Result<ExitCode> {
                     time_scale,
                     link,
                     station_tcp,
-                    host,
-                    rtde_port,
-                    primary_port,
+                    listen:
+                        ControllerListen {
+                            host,
+                            rtde_port,
+                            primary_port,
+                        },
                     json,
                 },
         } => {

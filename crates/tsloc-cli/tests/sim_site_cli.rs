@@ -134,6 +134,15 @@ fn observed(path: &Path) -> Vec<[f64; 3]> {
         .collect()
 }
 
+/// The report of a localisation that passed its gate (exit 0), and its stderr.
+fn passed(out: &std::process::Output) -> (Value, String) {
+    let stderr = String::from_utf8_lossy(&out.stderr).into_owned();
+    assert!(out.status.success(), "{stderr}");
+    let report: Value = serde_json::from_slice(&out.stdout).expect("one JSON result");
+    assert_eq!(report["gate"]["passed"], true, "{report}");
+    (report, stderr)
+}
+
 #[test]
 fn the_shipped_example_localises_against_the_simulated_site() {
     let dir = temp_dir("sim-site-example");
@@ -146,10 +155,7 @@ fn the_shipped_example_localises_against_the_simulated_site() {
         .arg(&journal_path)
         .output()
         .expect("run tsloc localize");
-    let stderr = String::from_utf8_lossy(&out.stderr);
-    assert!(out.status.success(), "{stderr}");
-    let report: Value = serde_json::from_slice(&out.stdout).expect("one JSON result");
-    assert_eq!(report["gate"]["passed"], true, "{report}");
+    let (report, stderr) = passed(&out);
     // Progress came as JSON lines on stderr, point by point.
     let progress: Vec<Value> = stderr
         .lines()
@@ -225,10 +231,7 @@ fn a_session_killed_with_sigkill_resumes_to_a_passed_gate_measuring_nothing_twic
         .arg(&journal_path)
         .output()
         .expect("resume");
-    let stderr = String::from_utf8_lossy(&out.stderr);
-    assert!(out.status.success(), "{stderr}");
-    let report: Value = serde_json::from_slice(&out.stdout).expect("one JSON result");
-    assert_eq!(report["gate"]["passed"], true, "{report}");
+    let (report, _) = passed(&out);
 
     let entries = journal::read(&journal_path).unwrap().entries;
     assert!(entries.iter().any(|e| e.kind() == "resumed"));
