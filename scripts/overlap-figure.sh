@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # The overlap figure of the README: one `tsloc sim site` (default: real device speeds), the
-# shipped example localised on it twice, overlapped (the default) and with --no-overlap, with
-# the wall-clock of each and where the time went (from the progress events).
+# shipped example localised on it three times, with --overlap sequential (the baseline), turn
+# and track (the default), with the wall-clock of each and where the time went (from the
+# progress events).
 #   bash scripts/overlap-figure.sh [TIME_SCALE]
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -19,13 +20,11 @@ for _ in $(seq 100); do [ "$(wc -l <"$dir/sim.out")" -ge 2 ] && break; sleep 0.1
 ports=$(sed -n 2p "$dir/sim.out")
 rtde=$(grep -o 'RTDE 127.0.0.1:[0-9]*' <<<"$ports" | cut -d: -f2)
 primary=$(grep -o 'primary 127.0.0.1:[0-9]*' <<<"$ports" | cut -d: -f2)
-for mode in overlap no-overlap; do
-  extra=()
-  [ "$mode" = no-overlap ] && extra=(--no-overlap)
+for mode in sequential turn track; do
   start=$(date +%s.%N)
   "$bin" localize --config examples/localize/paper-site-sim.toml --journal "$dir/$mode.jsonl" \
     --station-port "$dir/station" --rtde-port "$rtde" --primary-port "$primary" --json \
-    "${extra[@]}" >"$dir/$mode.json" 2>"$dir/$mode.progress"
+    --overlap "$mode" >"$dir/$mode.json" 2>"$dir/$mode.progress"
   end=$(date +%s.%N)
   python3 - "$mode" "$start" "$end" "$dir/$mode.json" "$dir/$mode.progress" <<'PY'
 import json, sys
@@ -48,7 +47,7 @@ first_move = next(e["elapsed_s"] for e in events if e["event"] == "step" and e["
 solve = events[-1]["elapsed_s"] - max(e["elapsed_s"] for e in events if e["event"] == "done")
 t = r["pose_station_from_base"]["translation_m"]
 print(f"{mode:>10}: {end - start:6.1f} s wall-clock, {r['points']} points, gate {'passed' if r['gate']['passed'] else 'FAILED'}; "
-      f"connect {first_move:.1f} s, arm (move + settle{', instrument turning meanwhile' if mode == 'overlap' else ''}) {arm:.1f} s, "
+      f"connect {first_move:.1f} s, arm (move + settle) {arm:.1f} s, "
       f"station after the arm settled {station:.1f} s, solve and gate {solve:.2f} s; "
       f"t = [{t[0]:.4f}, {t[1]:.4f}, {t[2]:.4f}] m")
 PY

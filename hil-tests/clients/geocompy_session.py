@@ -1,6 +1,6 @@
 """A GeoCOM session by GeoComPy (a public client real users run against real instruments)
 against tsloc's virtual station: identify, read the angles, turn the telescope, search,
-fine-adjust and measure, with or without the CRC field. Exits non-zero, naming the step, when
+fine-adjust and measure, lock onto the prism and release it, with or without the CRC field. Exits non-zero, naming the step, when
 the station answers anything a real instrument would not.
 
 Usage: python geocompy_session.py PTY [--checksum]
@@ -36,6 +36,20 @@ def main() -> int:
         step("TMC_DoMeasure", gc.tmc.do_measurement(), False)
         full = step("TMC_GetFullMeas", gc.tmc.get_complete_measurement())
         simple = step("TMC_GetSimpleMea", gc.tmc.get_simple_measurement())
+        # LOCK: refused while the LOCK mode is off, then on, fine-adjusted, locked in; off again.
+        refused = gc.aut.lock_in()
+        checks.append(("AUT_LockIn with LOCK off is refused", refused.error.name != "OK", str(refused)))
+        step("AUS_SetUserLockState on", gc.aus.switch_user_lock(True), False)
+        lock_mode = step("AUS_GetUserLockState", gc.aus.get_user_lock_state())
+        step("AUT_FineAdjust before the lock", gc.aut.fine_adjust(math.radians(1.0), math.radians(1.0)), False)
+        step("AUT_LockIn", gc.aut.lock_in(), False)
+        locked = step("MOT_ReadLockStatus", gc.mot.get_lockon_status())
+        step("TMC_DoMeasure while locked", gc.tmc.do_measurement(), False)
+        step("AUS_SetUserLockState off", gc.aus.switch_user_lock(False), False)
+        unlocked = step("MOT_ReadLockStatus after", gc.mot.get_lockon_status())
+        checks.append(("LOCK mode read back on", lock_mode is True, str(lock_mode)))
+        checks.append(("locked in", getattr(locked, "name", None) == "LOCK", str(locked)))
+        checks.append(("locked out after", getattr(unlocked, "name", None) == "NONE", str(unlocked)))
         for n, ok, text in checks:
             print(("ok   " if ok else "FAIL ") + n + ": " + text)
         if not all(ok for _, ok, _ in checks):

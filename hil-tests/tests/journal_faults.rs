@@ -161,6 +161,11 @@ impl<S: TotalStation> TotalStation for WatchedStation<S> {
         self.alarm.command();
         self.inner.set_lock(on)
     }
+
+    fn lock_status(&mut self) -> Result<tsloc_station::LockStatus, S::Error> {
+        self.alarm.command();
+        self.inner.lock_status()
+    }
     fn measure(&mut self) -> Result<Observation, S::Error> {
         self.alarm.command();
         self.inner.measure()
@@ -196,7 +201,7 @@ fn run(
     let mut control = SessionControl {
         stop: stop.map(|(_, s)| s),
         progress: &mut quiet,
-        overlap: true,
+        overlap: tsloc::procedures::Overlap::Track,
     };
     run_with_journal(&cfg, &mut station, &mut robot, opened, &mut control).map(|l| l.measured.len())
 }

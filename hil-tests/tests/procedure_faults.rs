@@ -146,6 +146,10 @@ impl<S: TotalStation> TotalStation for WrongLockOnce<'_, S> {
     fn set_lock(&mut self, on: bool) -> Result<(), S::Error> {
         self.inner.set_lock(on)
     }
+
+    fn lock_status(&mut self) -> Result<tsloc_station::LockStatus, S::Error> {
+        self.inner.lock_status()
+    }
     fn measure(&mut self) -> Result<Observation, S::Error> {
         let mut o = self.inner.measure()?;
         self.count += 1;
@@ -263,6 +267,11 @@ impl TotalStation for AcquireFailsOnce<'_> {
     fn set_lock(&mut self, on: bool) -> Result<(), GeoComError> {
         self.inner.set_lock(on)
     }
+
+    // Never locked: every point is acquired with ATR, so the `at`-th acquisition is a point's.
+    fn lock_status(&mut self) -> Result<tsloc_station::LockStatus, GeoComError> {
+        Ok(tsloc_station::LockStatus::LockedOut)
+    }
     fn measure(&mut self) -> Result<Observation, GeoComError> {
         self.inner.measure()
     }
@@ -325,6 +334,90 @@ fn a_lost_link_during_acquisition_stops_the_procedure_and_only_a_real_miss_is_a_
                 result.err().map(|e| e.to_string())
             );
             assert!(missed >= 1, "{what}: the miss was not recorded");
+        }
+    }
+}
+
+/// The station through the real driver, with its LOCK broken one of two ways: `lost` (the
+/// instrument never stays locked: MOT_ReadLockStatus says locked out) or `absent` (the
+/// instrument refuses LOCK as unsupported). Counts the lock calls.
+struct BrokenLock<'a> {
+    inner: &'a mut tsloc_station::geocom::GeoCom<tsloc_station::host::HostPort>,
+    absent: bool,
+    set_lock_on: usize,
+    status_reads: usize,
+}
+
+impl TotalStation for BrokenLock<'_> {
+    type Error = GeoComError;
+    fn identify(&mut self) -> Result<InstrumentInfo, GeoComError> {
+        self.inner.identify()
+    }
+    fn set_target(&mut self, target: Target) -> Result<(), GeoComError> {
+        self.inner.set_target(target)
+    }
+    fn aim(&mut self, hz: f64, v: f64) -> Result<(), GeoComError> {
+        self.inner.aim(hz, v)
+    }
+    fn acquire(&mut self, window: SearchWindow) -> Result<(), GeoComError> {
+        self.inner.acquire(window)
+    }
+    fn set_lock(&mut self, on: bool) -> Result<(), GeoComError> {
+        if on {
+            self.set_lock_on += 1;
+        }
+        if self.absent {
+            return Err(tsloc_station::geocom::DriverError::Unsupported {
+                rpc: 18007,
+                generation: tsloc_station::Generation::Tps1000,
+            });
+        }
+        self.inner.set_lock(on)
+    }
+    fn lock_status(&mut self) -> Result<tsloc_station::LockStatus, GeoComError> {
+        self.status_reads += 1;
+        Ok(tsloc_station::LockStatus::LockedOut)
+    }
+    fn measure(&mut self) -> Result<Observation, GeoComError> {
+        self.inner.measure()
+    }
+    fn abort(&mut self) -> Result<(), GeoComError> {
+        self.inner.abort()
+    }
+}
+
+#[test]
+fn a_lost_lock_falls_back_to_aiming_and_an_instrument_without_lock_turns_instead() {
+    let site = site();
+    let cfg = session_config(&site);
+    for absent in [false, true] {
+        let dir = TempDir::new("broken-lock");
+        let path = dir.0.join("journal.jsonl");
+        let mut d = devices(&site);
+        let mut station = BrokenLock {
+            inner: &mut d.station,
+            absent,
+            set_lock_on: 0,
+            status_reads: 0,
+        };
+        let l = run_session(&cfg, &mut station, &mut d.robot, &path, false)
+            .unwrap_or_else(|e| panic!("absent {absent}: {e}"));
+        assert!(l.gate.passed, "absent {absent}");
+        let points = l.measured.len();
+        let journal = consistent_journal(&path);
+        let missed = journal.iter().filter(|r| r["record"] == "missed").count();
+        assert_eq!(missed, 0, "absent {absent}: every point aimed at and found");
+        if absent {
+            // Refused once as unsupported: never asked again, never read.
+            assert_eq!(
+                (station.set_lock_on, station.status_reads),
+                (1, 0),
+                "absent"
+            );
+        } else {
+            // Locked after every point, found lost before every next one.
+            assert_eq!(station.set_lock_on, points, "lost");
+            assert_eq!(station.status_reads, points - 1, "lost");
         }
     }
 }

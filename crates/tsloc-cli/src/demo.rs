@@ -277,7 +277,7 @@ pub fn run_demo(
         refined_window: 0.5f64.to_radians(),
         distance_gate: 0.05,
         initial_distance_gate: 1.5,
-        overlap: true,
+        overlap: tsloc::procedures::Overlap::Track,
     };
     let q = site.working_point;
     // The task's targets: the working point, and along the wall (base y) where the chain

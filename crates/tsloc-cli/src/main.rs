@@ -7,6 +7,7 @@ use std::process::ExitCode;
 use anyhow::{Context, Result};
 use clap::{Parser, Subcommand};
 use tsloc::choice::{Instrument, Protocol};
+use tsloc::procedures::Overlap;
 use tsloc_cli::interrupt::SignalStop;
 use tsloc_cli::plan_command::{SiteFile, plan_json, plan_text, run_plan};
 use tsloc_cli::progress::{Progress, ProgressMode, show_record};
@@ -113,9 +114,13 @@ enum Command {
         /// The controller's primary-interface port instead of the site file's.
         #[arg(long)]
         primary_port: Option<u16>,
-        /// Strictly sequential: the instrument turns only once the arm has settled (the
-        /// baseline; by default it turns to the next point while the arm moves).
-        #[arg(long)]
+        /// What the instrument does while the arm moves: track (stay locked on the prism and
+        /// follow it; turn where the instrument has no LOCK), turn (to where the next point
+        /// will be), sequential (nothing: the baseline).
+        #[arg(long, value_enum, default_value_t = Overlap::Track)]
+        overlap: Overlap,
+        /// The same as --overlap sequential.
+        #[arg(long, conflicts_with = "overlap")]
         no_overlap: bool,
         /// Write JSON instead of text (the result on stdout, progress as JSON lines on stderr).
         #[arg(long)]
@@ -714,6 +719,7 @@ fn run_cli(cli: Cli) -> Result<ExitCode> {
             robot_host,
             rtde_port,
             primary_port,
+            overlap,
             no_overlap,
             json,
         } => {
@@ -784,7 +790,11 @@ fn run_cli(cli: Cli) -> Result<ExitCode> {
             let mut control = SessionControl {
                 stop: Some(stop.request()),
                 progress: &mut progress,
-                overlap: !no_overlap,
+                overlap: if no_overlap {
+                    Overlap::Sequential
+                } else {
+                    overlap
+                },
             };
             let result =
                 run_with_journal(&site, &mut station, &mut robot, &mut opened, &mut control);

@@ -65,6 +65,7 @@ pub struct LiveSite {
     station: Arc<Mutex<VirtualStation>>,
     pty: PtyDevice,
     bridge: Option<TcpBridge>,
+    _tracker: Ticker,
 }
 
 impl std::fmt::Debug for LiveSite {
@@ -129,6 +130,7 @@ impl LiveSite {
         )));
         let on_pty = station.clone();
         let pty = serve_lines(move |line| lock(&on_pty).answer(line).map(String::into_bytes))?;
+        let tracker = Ticker::start(station.clone());
         let bridge = config
             .station_tcp
             .map(|port| TcpBridge::start(&config.host, port, station.clone()))
@@ -142,6 +144,7 @@ impl LiveSite {
             station,
             pty,
             bridge,
+            _tracker: tracker,
         })
     }
 
@@ -241,6 +244,42 @@ impl LiveSite {
         let tcp = self.ur.true_tcp_position();
         self.site
             .prism_in_site(self.stop(), &Vector3::new(tcp[0], tcp[1], tcp[2]))
+    }
+}
+
+/// Lets a locked instrument follow its prism while the arm moves: the station's LOCK is
+/// updated every [`TRACK_PERIOD`] of real time.
+struct Ticker {
+    stop: Arc<AtomicBool>,
+    thread: Option<JoinHandle<()>>,
+}
+
+/// How often a locked instrument looks for its prism, real time.
+const TRACK_PERIOD: Duration = Duration::from_millis(20);
+
+impl Ticker {
+    fn start(station: Arc<Mutex<VirtualStation>>) -> Self {
+        let stop = Arc::new(AtomicBool::new(false));
+        let flag = stop.clone();
+        let thread = std::thread::spawn(move || {
+            while !flag.load(Ordering::Relaxed) {
+                lock(&station).track();
+                std::thread::sleep(TRACK_PERIOD);
+            }
+        });
+        Self {
+            stop,
+            thread: Some(thread),
+        }
+    }
+}
+
+impl Drop for Ticker {
+    fn drop(&mut self) {
+        self.stop.store(true, Ordering::Relaxed);
+        if let Some(t) = self.thread.take() {
+            let _ = t.join();
+        }
     }
 }
 

@@ -34,6 +34,6 @@ pub mod station;
 
 pub use link::{FixedTimeout, LineLink, LinkError, ProtocolError, SetTimeout};
 pub use station::{
-    Capabilities, FailureKind, Generation, InstrumentInfo, Observation, SearchWindow, StationError,
-    Target, TotalStation, Version,
+    Capabilities, FailureKind, Generation, InstrumentInfo, LockStatus, Observation, SearchWindow,
+    StationError, Target, TotalStation, Version,
 };

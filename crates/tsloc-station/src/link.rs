@@ -280,6 +280,12 @@ macro_rules! no_motion {
                 operation: "lock onto a prism",
             })
         }
+
+        fn lock_status(&mut self) -> Result<$crate::station::LockStatus, Self::Error> {
+            Err($crate::link::ProtocolError::Unsupported {
+                operation: "read the lock status",
+            })
+        }
     };
 }
 pub(crate) use no_motion;

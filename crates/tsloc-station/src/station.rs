@@ -154,6 +154,18 @@ pub trait StationError: core::fmt::Display {
 /// A host clock for time-stamping measurements: milliseconds since any fixed epoch.
 pub type HostClock = fn() -> u64;
 
+/// How a lock-capable instrument is following its prism (GeoCOM MOT_ReadLockStatus).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub enum LockStatus {
+    /// Not locked.
+    LockedOut,
+    /// Locked onto the prism.
+    LockedIn,
+    /// Lost it; predicting its motion.
+    Prediction,
+}
+
 /// A robotic total station.
 pub trait TotalStation {
     /// The driver's error.
@@ -166,8 +178,11 @@ pub trait TotalStation {
     fn aim(&mut self, hz: f64, v: f64) -> Result<(), Self::Error>;
     /// ATR fine-adjust onto the prism within `window`.
     fn acquire(&mut self, window: SearchWindow) -> Result<(), Self::Error>;
-    /// Lock (track) the prism on or off.
+    /// Lock (track) the prism on or off: on, the instrument follows the prism it has just
+    /// acquired as it moves.
     fn set_lock(&mut self, on: bool) -> Result<(), Self::Error>;
+    /// Whether the instrument is following its prism now.
+    fn lock_status(&mut self) -> Result<LockStatus, Self::Error>;
     /// Measures angles and distance once.
     fn measure(&mut self) -> Result<Observation, Self::Error>;
     /// Stops a running motion or measurement.

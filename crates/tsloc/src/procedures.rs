@@ -23,7 +23,7 @@ use tsloc_solver::{
     Base, Method, NoiseModel, PointPair, PolarObservation, Pose, PoseWithCovariance, Registration,
     Site, SolveError, SolverConfig, Station, solve,
 };
-use tsloc_station::{FailureKind, SearchWindow, StationError, TotalStation};
+use tsloc_station::{FailureKind, LockStatus, SearchWindow, StationError, TotalStation};
 
 /// One point measured: where the arm was sent, where the controller says it settled (base
 /// frame), and what the station saw.
@@ -212,10 +212,25 @@ pub struct MeasureSettings {
     pub distance_gate: f64,
     /// The same for aiming from the initial guess, metres.
     pub initial_distance_gate: f64,
-    /// Turn the instrument to where the next point will be while the arm moves there, so that
-    /// only ATR and the measurement are left once it has settled; `false` is the strictly
-    /// sequential order (move, settle, then aim, ATR, measure).
-    pub overlap: bool,
+    /// What the instrument does while the arm moves.
+    pub overlap: Overlap,
+}
+
+/// What the instrument does while the arm moves to the next point.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[cfg_attr(feature = "clap", derive(clap::ValueEnum))]
+pub enum Overlap {
+    /// Nothing: the arm moves and settles, then the instrument aims, acquires with ATR and
+    /// measures (the baseline).
+    Sequential,
+    /// It turns to where the point will be (the predicted station-frame position); once the
+    /// arm has settled, ATR and the measurement are left.
+    Turn,
+    /// It stays locked on the prism (LOCK) and follows the arm; once the arm has settled, only
+    /// the measurement is left. Where the lock is lost, the point is aimed at and acquired;
+    /// an instrument without LOCK turns instead.
+    #[default]
+    Track,
 }
 
 fn vector(p: &[f64; 3]) -> Vector3<f64> {
@@ -268,6 +283,19 @@ where
         Err(e) if e.kind() == FailureKind::NoTarget => return Ok(Err(format!("no target: {e}"))),
         Err(e) => return Err(ProcedureError::Station(e.to_string())),
     }
+    measure_gated(station, expected_sd, gate)
+}
+
+/// Measures where the telescope points; refused when the distance is off `expected_sd` by
+/// more than `gate` (another prism) or there is none.
+fn measure_gated<S: TotalStation>(
+    station: &mut S,
+    expected_sd: f64,
+    gate: f64,
+) -> Result<Result<PolarObservation, String>, ProcedureError>
+where
+    S::Error: StationError,
+{
     let obs = station
         .measure()
         .map_err(|e| ProcedureError::Station(e.to_string()))?;
@@ -325,37 +353,67 @@ where
     S::Error: StationError,
     R::Error: RobotError,
 {
-    let mut measured: Vec<Measured> = Vec::new();
-    let mut aim = *guess;
+    let mut series = Series {
+        aim: *guess,
+        measured: Vec::new(),
+        lock: if settings.overlap == Overlap::Track {
+            Lock::Off
+        } else {
+            Lock::Unavailable
+        },
+    };
     let mut missed: Vec<Vector3<f64>> = Vec::new();
-    let mut one =
-        |p: &Vector3<f64>, aim: &mut Pose<Base, Station>, measured: &mut Vec<Measured>| {
-            measure_one(station, robot, p, aim, measured, noise, settings, sink)
-        };
     for p in points {
-        if !one(p, &mut aim, &mut measured)? {
+        if !measure_one(station, robot, p, &mut series, noise, settings, sink)? {
             missed.push(*p);
         }
     }
     // Once three points fix the pose, aim again at the ones the first guess missed.
-    if measured.len() >= 3 {
+    if series.measured.len() >= 3 {
         for p in &missed {
-            one(p, &mut aim, &mut measured)?;
+            measure_one(station, robot, p, &mut series, noise, settings, sink)?;
         }
     }
-    Ok(measured)
+    // The instrument follows nothing once the points are in.
+    if series.lock == Lock::On {
+        sink.checkpoint()?;
+        station
+            .set_lock(false)
+            .map_err(|e| ProcedureError::Station(e.to_string()))?;
+    }
+    Ok(series.measured)
 }
 
-/// Moves to `p`, measures it and sharpens `aim`: after the first point its translation is
-/// corrected by what the point showed, from three points on it is a fit. Returns whether the
-/// point was measured.
-#[allow(clippy::too_many_arguments)]
+/// Whether the instrument is following the prism from one point to the next.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Lock {
+    /// Not now: the next point is aimed at and acquired.
+    Off,
+    /// Locked on the prism: it follows the arm.
+    On,
+    /// Not used (another overlap) or the instrument has none.
+    Unavailable,
+}
+
+/// What measuring a series of points carries from one point to the next.
+#[derive(Debug)]
+struct Series {
+    /// Station ← base, sharpened as points come in.
+    aim: Pose<Base, Station>,
+    /// The points measured so far.
+    measured: Vec<Measured>,
+    /// The instrument's lock.
+    lock: Lock,
+}
+
+/// Moves to `p`, measures it and sharpens the series' aim: after the first point its
+/// translation is corrected by what the point showed, from three points on it is a fit.
+/// Returns whether the point was measured.
 fn measure_one<S: TotalStation + Send, R: RobotController>(
     station: &mut S,
     robot: &mut R,
     p: &Vector3<f64>,
-    aim: &mut Pose<Base, Station>,
-    measured: &mut Vec<Measured>,
+    series: &mut Series,
     noise: NoiseModel,
     settings: &MeasureSettings,
     sink: &mut dyn Sink,
@@ -364,16 +422,18 @@ where
     S::Error: StationError,
     R::Error: RobotError,
 {
+    let station_error = |e: S::Error| ProcedureError::Station(e.to_string());
     let target = RobotPose {
         translation: [p.x, p.y, p.z],
         rotation: settings.tool_orientation,
     };
     sink.checkpoint()?;
-    // Overlapped, the instrument turns to where the point will be while the arm moves.
-    let turn_to = if settings.overlap {
-        Some(polar(&aim.transform_point(p))?)
-    } else {
-        None
+    // Overlapped, the instrument turns to where the point will be while the arm moves,
+    // unless it is locked on the prism and follows it anyway.
+    let turn_to = match settings.overlap {
+        Overlap::Sequential => None,
+        _ if series.lock == Lock::On => None,
+        _ => Some(polar(&series.aim.transform_point(p))?),
     };
     let report = move_while_turning(station, robot, &target, &settings.motion, turn_to)?;
     let reached = report.reached.pose.translation;
@@ -382,28 +442,48 @@ where
         reached,
         spread_m: [report.spread[0], report.spread[1], report.spread[2]],
     })?;
-    let (window, gate) = if measured.len() >= 3 {
+    let (window, gate) = if series.measured.len() >= 3 {
         (settings.refined_window, settings.distance_gate)
     } else {
         (settings.initial_window, settings.initial_distance_gate)
     };
-    let predicted = aim.transform_point(&vector(&reached));
-    sink.checkpoint()?;
-    let mut outcome = match turn_to {
+    let predicted = polar(&series.aim.transform_point(&vector(&reached)))?;
+    // Locked: when the instrument still follows the prism, only the measurement is left; its
+    // direction and distance must be where the point was predicted, or the point is aimed at
+    // and acquired as if there were no lock.
+    let mut locked_outcome = None;
+    if series.lock == Lock::On {
+        sink.checkpoint()?;
+        if station.lock_status().map_err(station_error)? == LockStatus::LockedIn {
+            sink.checkpoint()?;
+            locked_outcome = measure_gated(station, predicted.sd, gate)?
+                .ok()
+                .filter(|o| angle_between(o, &predicted) <= window);
+        }
+        if locked_outcome.is_none() {
+            series.lock = Lock::Off;
+        }
+    }
+    let mut outcome = match (locked_outcome, turn_to) {
+        (Some(o), _) => Ok(o),
         // Where the arm settled is within a tenth of the ATR window of where the telescope
         // turned: only the fine adjustment is left.
-        Some(turned) if angle_between(&turned, &polar(&predicted)?) <= 0.1 * window => {
-            acquire_and_measure(station, polar(&predicted)?.sd, window, gate)?
+        (None, Some(turned)) if angle_between(&turned, &predicted) <= 0.1 * window => {
+            sink.checkpoint()?;
+            acquire_and_measure(station, predicted.sd, window, gate)?
         }
-        _ => measure_station_point(station, &predicted, window, gate)?,
+        (None, _) => {
+            sink.checkpoint()?;
+            measure_station_point(station, &predicted.to_cartesian(), window, gate)?
+        }
     };
     // Nothing found yet at all: the guess may be off by more than the window; search wider
     // (twice, then four times), the distance gate still refusing any other prism.
     let mut wider = window;
-    while measured.is_empty() && outcome.is_err() && wider < 4.0 * window {
+    while series.measured.is_empty() && outcome.is_err() && wider < 4.0 * window {
         wider *= 2.0;
         sink.checkpoint()?;
-        outcome = measure_station_point(station, &predicted, wider, gate)?;
+        outcome = measure_station_point(station, &predicted.to_cartesian(), wider, gate)?;
     }
     match outcome {
         Ok(o) => {
@@ -413,9 +493,27 @@ where
                 observation: [o.hz, o.v, o.sd],
             };
             sink.record(Record::Observed(m))?;
-            measured.push(m);
-            if measured.len() >= 3 || measured.len() == 1 {
-                *aim = sharpened_aim(aim, measured, noise);
+            series.measured.push(m);
+            if series.measured.len() >= 3 || series.measured.len() == 1 {
+                series.aim = sharpened_aim(&series.aim, &series.measured, noise);
+            }
+            // Tracking: lock onto the prism just measured, so the instrument follows the arm
+            // to the next point; an instrument without LOCK turns instead from now on.
+            if series.lock == Lock::Off {
+                sink.checkpoint()?;
+                series.lock = match station.set_lock(true) {
+                    Ok(()) => Lock::On,
+                    Err(e)
+                        if matches!(
+                            e.kind(),
+                            FailureKind::Unsupported | FailureKind::Refused { .. }
+                        ) =>
+                    {
+                        Lock::Unavailable
+                    }
+                    Err(e) if e.kind() == FailureKind::NoTarget => Lock::Off,
+                    Err(e) => return Err(station_error(e)),
+                };
             }
             Ok(true)
         }
@@ -588,6 +686,47 @@ pub struct LocalizeSettings {
     pub reuse_points: Vec<Vector3<f64>>,
 }
 
+/// The order to measure `points` in: the first `spread` of them spread out (the plan's first,
+/// then each time the one farthest from those chosen, so that the first three points fix the
+/// aim well), the rest a nearest-neighbour tour from the last chosen (or from `from`, where
+/// the arm is, when none need spreading), so the arm does not cross its reach between
+/// neighbouring points.
+pub fn route(
+    points: &[Vector3<f64>],
+    from: Option<Vector3<f64>>,
+    spread: usize,
+) -> Vec<Vector3<f64>> {
+    let mut left: Vec<Vector3<f64>> = points.to_vec();
+    let mut order: Vec<Vector3<f64>> = Vec::with_capacity(points.len());
+    let distance_to = |p: &Vector3<f64>, set: &[Vector3<f64>]| {
+        set.iter()
+            .map(|q| (p - q).norm())
+            .fold(f64::INFINITY, f64::min)
+    };
+    let take = |left: &mut Vec<Vector3<f64>>, best: Option<usize>| best.map(|i| left.remove(i));
+    while order.len() < spread.min(points.len()) {
+        let best = if order.is_empty() {
+            Some(0)
+        } else {
+            (0..left.len()).max_by(|&a, &b| {
+                distance_to(&left[a], &order).total_cmp(&distance_to(&left[b], &order))
+            })
+        };
+        order.extend(take(&mut left, best));
+    }
+    let mut at = order.last().copied().or(from);
+    while !left.is_empty() {
+        let best = match at {
+            Some(here) => (0..left.len())
+                .min_by(|&a, &b| (left[a] - here).norm().total_cmp(&(left[b] - here).norm())),
+            None => Some(0),
+        };
+        at = take(&mut left, best);
+        order.extend(at);
+    }
+    order
+}
+
 /// The quality gate's verdict.
 #[derive(Debug, Clone, PartialEq, Serialize, serde::Deserialize)]
 pub struct Gate {
@@ -708,6 +847,11 @@ where
                     .min(room),
             );
         }
+        let new = route(
+            &new,
+            measured.last().map(|m| vector(&m.commanded)),
+            3usize.saturating_sub(measured.len()),
+        );
         sink.record(Record::Planned {
             round: rounds,
             remeasure: false,
@@ -774,5 +918,50 @@ where
         }
         n = (n + 2).min(settings.max_points);
         aim = reg.pose.pose;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn path(from: Vector3<f64>, points: &[Vector3<f64>]) -> f64 {
+        let mut at = from;
+        points
+            .iter()
+            .map(|p| {
+                let d = (p - at).norm();
+                at = *p;
+                d
+            })
+            .sum()
+    }
+
+    #[test]
+    fn the_route_spreads_the_first_points_then_tours_the_rest() {
+        // Two clusters 5 m apart, alternating as a planner may give them.
+        let left = |i: f64| Vector3::new(0.1 * i, 2.5, 1.0);
+        let right = |i: f64| Vector3::new(0.1 * i, -2.5, 1.0);
+        let plan: Vec<Vector3<f64>> = (0..4)
+            .flat_map(|i| [left(f64::from(i)), right(f64::from(i))])
+            .collect();
+        let start = Vector3::new(1.2, 0.0, 1.5);
+        let routed = route(&plan, None, 3);
+        // The same points, each once.
+        assert_eq!(routed.len(), plan.len());
+        assert!(plan.iter().all(|p| routed.contains(p)));
+        // The first is the plan's first, the second the farthest from it.
+        assert_eq!(routed[0], plan[0]);
+        assert!((routed[1] - routed[0]).norm() > 5.0);
+        // The cluster crossings drop from seven to at most three.
+        let crossings =
+            |r: &[Vector3<f64>]| r.windows(2).filter(|w| (w[0] - w[1]).norm() > 4.0).count();
+        assert_eq!(crossings(&plan), 7);
+        assert!(crossings(&routed) <= 3, "{routed:?}");
+        assert!(path(start, &routed) < 0.5 * path(start, &plan));
+        // With the aim fixed already, a nearest-neighbour tour from where the arm is.
+        let toured = route(&plan, Some(right(3.0)), 0);
+        assert_eq!(toured[0], right(3.0));
+        assert_eq!(crossings(&toured), 1);
     }
 }

@@ -16,8 +16,8 @@ use tsloc_station::TotalStation;
 use crate::choice::{Instrument, Protocol, Vendor};
 use crate::journal::{self, Journal, SessionRecord};
 use crate::procedures::{
-    Localization, LocalizeSettings, MeasureSettings, Measured, ProcedureError, Record, Sink,
-    check_stop, localize,
+    Localization, LocalizeSettings, MeasureSettings, Measured, Overlap, ProcedureError, Record,
+    Sink, check_stop, localize,
 };
 
 /// The site file.
@@ -334,7 +334,7 @@ impl SessionConfig {
             refined_window: 0.5f64.to_radians(),
             distance_gate: 0.05,
             initial_distance_gate: 1.5,
-            overlap: true,
+            overlap: Overlap::default(),
         }
     }
 
@@ -433,8 +433,8 @@ pub struct SessionControl<'a> {
     pub stop: Option<StopRequest>,
     /// Shown every record after it is journalled.
     pub progress: &'a mut dyn FnMut(&Record),
-    /// Turn the instrument while the arm moves (see [`MeasureSettings::overlap`]).
-    pub overlap: bool,
+    /// What the instrument does while the arm moves (see [`Overlap`]).
+    pub overlap: Overlap,
 }
 
 /// The journal as the procedure's sink: a record that cannot be made durable, or a raised
@@ -482,7 +482,7 @@ where
     let mut control = SessionControl {
         stop: None,
         progress: &mut quiet,
-        overlap: true,
+        overlap: Overlap::default(),
     };
     run_with_journal(config, station, robot, &mut opened, &mut control)
 }

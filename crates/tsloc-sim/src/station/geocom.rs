@@ -16,6 +16,22 @@ use crate::station::{Scene, SharedPlacement};
 pub const NO_TARGET: u16 = 8710;
 /// GeoCOM TMC_ANGLE_OK: angles only, no distance.
 pub const ANGLES_ONLY: u16 = 1285;
+/// GeoCOM AUT_NOT_ENABLED: AUT_LockIn with the LOCK mode off (GeoComPy `geo/aut.py` lists it
+/// among AUT_LockIn's codes).
+pub const NOT_ENABLED: u16 = 8714;
+
+/// The LOCK calls (TPS1100 on; GeoComPy `geo/aus.py`, `geo/aut.py`, `geo/mot.py`; the
+/// TPS1200/TS30 GeoCOM reference manual): AUS_SetUserLockState, AUS_GetUserLockState,
+/// AUT_LockIn, MOT_ReadLockStatus.
+const SET_USER_LOCK_STATE: u16 = 18007;
+const GET_USER_LOCK_STATE: u16 = 18008;
+const LOCK_IN: u16 = 9013;
+const READ_LOCK_STATUS: u16 = 6021;
+
+/// Fastest the modelled instrument follows a locked prism, rad/s of telescope turn (an
+/// assumption of the model, of the order of the tangential lock speeds data sheets give at
+/// 20 m); a prism that moves faster, or out of sight, is lost.
+pub const MAX_TRACK_RATE: f64 = 0.45;
 
 /// Settings of the virtual instrument.
 #[derive(Debug, Clone, PartialEq)]
@@ -58,6 +74,9 @@ pub struct VirtualStation {
     hz: f64,
     v: f64,
     locked: Option<usize>,
+    lock_mode: bool,
+    /// The prism the instrument follows (LOCK), and the device time it last saw it.
+    tracking: Option<(usize, f64)>,
     pending: Option<PolarObservation>,
     switched_on: std::time::Instant,
     /// Requests answered.
@@ -93,6 +112,8 @@ impl VirtualStation {
             hz: 0.0,
             v: std::f64::consts::FRAC_PI_2,
             locked: None,
+            lock_mode: false,
+            tracking: None,
             pending: None,
             switched_on: std::time::Instant::now(),
             answered: 0,
@@ -102,6 +123,52 @@ impl VirtualStation {
     /// The instrument's clock: milliseconds since it was switched on, as its time stamps are.
     fn clock_ms(&self) -> f64 {
         self.switched_on.elapsed().as_secs_f64() * 1e3
+    }
+
+    /// The instrument's own time, seconds (real time divided by the time scale).
+    fn device_s(&self) -> f64 {
+        let real = self.switched_on.elapsed().as_secs_f64();
+        if self.config.time_scale > 0.0 {
+            real / self.config.time_scale
+        } else {
+            f64::INFINITY
+        }
+    }
+
+    /// LOCK: the telescope follows the locked prism to where it is now, when it is in sight
+    /// and has not moved faster than [`MAX_TRACK_RATE`] since it was last seen; otherwise the
+    /// lock is lost. Called on every request and, by a running site, many times a second.
+    pub fn track(&mut self) {
+        let Some((i, seen_at)) = self.tracking else {
+            return;
+        };
+        let now = self.device_s();
+        let found = self.visible().into_iter().find(|(j, _, _)| *j == i);
+        let Some((_, _, p)) = found else {
+            self.tracking = None;
+            self.locked = None;
+            return;
+        };
+        let turn = wrap(p.hz - self.hz).abs().max((p.v - self.v).abs());
+        // An instrument without durations (time scale 0) follows anything.
+        let allowed = if now.is_finite() {
+            MAX_TRACK_RATE * (now - seen_at) + 1e-6
+        } else {
+            f64::INFINITY
+        };
+        if turn <= allowed {
+            self.hz = p.hz.rem_euclid(std::f64::consts::TAU);
+            self.v = p.v;
+            self.tracking = Some((i, now));
+        } else {
+            self.tracking = None;
+            self.locked = None;
+        }
+    }
+
+    /// Whether the instrument is following a prism (MOT_ReadLockStatus 1).
+    pub fn is_tracking(&self) -> bool {
+        self.tracking.is_some()
     }
 
     fn work(&self, seconds: f64) {
@@ -179,10 +246,15 @@ impl VirtualStation {
                 self.locked = Some(i);
                 self.hz = p.hz;
                 self.v = p.v;
+                // With the LOCK mode on, the instrument follows the prism from here.
+                if self.lock_mode {
+                    self.tracking = Some((i, self.device_s()));
+                }
                 0
             }
             None => {
                 self.locked = None;
+                self.tracking = None;
                 NO_TARGET
             }
         }
@@ -314,6 +386,7 @@ impl VirtualStation {
     /// GeoCOM request.
     pub fn answer(&mut self, line: &[u8]) -> Option<String> {
         let req = parse_request(line).ok()?;
+        self.track();
         let params: Vec<_> = req.tokens().filter_map(Result::ok).collect();
         let double = |i: usize| {
             params
@@ -335,11 +408,36 @@ impl VirtualStation {
                     self.hz = hz.rem_euclid(std::f64::consts::TAU);
                     self.v = v;
                     self.locked = None;
+                    // Positioning ends a lock.
+                    self.tracking = None;
                     "0".into()
                 }
                 _ => "1".into(),
             },
             rpc::GET_DOUBLE_PRECISION => "0,15".into(),
+            SET_USER_LOCK_STATE => match params.first().and_then(|t| t.long().ok()) {
+                Some(on @ (0 | 1)) => {
+                    self.lock_mode = on == 1;
+                    if !self.lock_mode {
+                        self.tracking = None;
+                    }
+                    "0".into()
+                }
+                _ => "1".into(),
+            },
+            GET_USER_LOCK_STATE => format!("0,{}", i32::from(self.lock_mode)),
+            LOCK_IN => {
+                self.work(0.2);
+                match (self.lock_mode, self.locked) {
+                    (false, _) => NOT_ENABLED.to_string(),
+                    (true, None) => NO_TARGET.to_string(),
+                    (true, Some(i)) => {
+                        self.tracking = Some((i, self.device_s()));
+                        "0".into()
+                    }
+                }
+            }
+            READ_LOCK_STATUS => format!("0,{}", i32::from(self.tracking.is_some())),
             // TMC_GetAngle5: Hz, V where the telescope points.
             rpc::GET_ANGLE5 => format!("0,{:.10},{:.10}", self.hz, self.v),
             rpc::SEARCH => {
@@ -448,5 +546,55 @@ mod tests {
         assert!((sd - 10.0).abs() < 0.01, "{sd}");
         assert!(full[8].contains('.'), "distance time {}", full[8]);
         full[8].parse::<f64>().unwrap();
+    }
+
+    /// One prism that a test moves.
+    struct MovingPrism(std::sync::Mutex<Vector3<f64>>);
+
+    impl Scene for MovingPrism {
+        fn prisms(&self) -> Vec<Vector3<f64>> {
+            vec![*self.0.lock().unwrap()]
+        }
+        fn obstacles(&self) -> Vec<tsloc_solver::plan::Aabb> {
+            Vec::new()
+        }
+    }
+
+    #[test]
+    fn a_locked_instrument_follows_its_prism_and_loses_one_that_moves_too_fast() {
+        let prism = Arc::new(MovingPrism(std::sync::Mutex::new(Vector3::new(
+            0.0, 10.0, 0.0,
+        ))));
+        let mut config = VirtualStationConfig::new("Virtual TS16", InstrumentModel::TS16, 1);
+        // A thousand instrument seconds per real second.
+        config.time_scale = 1e-3;
+        let place = Arc::new(std::sync::Mutex::new(Placement {
+            position: Vector3::zeros(),
+            yaw: 0.0,
+        }));
+        let mut s = VirtualStation::new(config, place, prism.clone());
+        // LOCK off: AUT_LockIn is refused.
+        assert_eq!(ask(&mut s, "%R1Q,9037,1:0.01,0.01,0\r\n"), ["0"]);
+        assert_eq!(ask(&mut s, "%R1Q,9013,2:\r\n"), ["8714"]);
+        assert_eq!(ask(&mut s, "%R1Q,18007,3:1\r\n"), ["0"]);
+        assert_eq!(ask(&mut s, "%R1Q,18008,4:\r\n"), ["0", "1"]);
+        assert_eq!(ask(&mut s, "%R1Q,9013,5:\r\n"), ["0"]);
+        assert_eq!(ask(&mut s, "%R1Q,6021,6:\r\n"), ["0", "1"]);
+        // The prism walks 1 m sideways at 10 m (0.1 rad) over about 5 instrument seconds:
+        // slower than the lock follows, so the telescope comes along.
+        for step in 1..=10 {
+            std::thread::sleep(Duration::from_millis(1));
+            *prism.0.lock().unwrap() = Vector3::new(0.1 * f64::from(step), 10.0, 0.0);
+            s.track();
+        }
+        assert!(s.is_tracking());
+        let angles = ask(&mut s, "%R1Q,2107,7:1\r\n");
+        let hz: f64 = angles[1].parse().unwrap();
+        assert!((hz - 0.1f64.atan()).abs() < 1e-3, "Hz {hz}");
+        // A jump of a quarter turn at once is lost.
+        *prism.0.lock().unwrap() = Vector3::new(10.0, 0.0, 0.0);
+        s.track();
+        assert!(!s.is_tracking());
+        assert_eq!(ask(&mut s, "%R1Q,6021,8:\r\n"), ["0", "0"]);
     }
 }

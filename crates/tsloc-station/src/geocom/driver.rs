@@ -13,8 +13,8 @@ use crate::geocom::request::{EncodeError, Framing, Param, Request, TransactionId
 use crate::geocom::rpc::{rpc_info, supports};
 use crate::link::{LineLink, LinkError, MAX_LINE, SetTimeout};
 use crate::station::{
-    Capabilities, Generation, HostClock, InstrumentInfo, Observation, SearchWindow, Target,
-    TotalStation, Version,
+    Capabilities, Generation, HostClock, InstrumentInfo, LockStatus, Observation, SearchWindow,
+    Target, TotalStation, Version,
 };
 
 /// Per-command read timeouts, milliseconds (positioning and search take seconds).
@@ -359,18 +359,6 @@ where
     }
 }
 
-/// How a lock-capable instrument is following its prism (MOT_ReadLockStatus).
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-#[cfg_attr(feature = "defmt", derive(defmt::Format))]
-pub enum LockStatus {
-    /// Not locked.
-    LockedOut,
-    /// Locked onto the prism.
-    LockedIn,
-    /// Lost it; predicting its motion.
-    Prediction,
-}
-
 /// Typed calls beyond the `TotalStation` trait, for tracking and set-up workflows.
 impl<T, E> GeoCom<T>
 where
@@ -438,18 +426,6 @@ where
             Param::Double(v_s.clamp(7.0, 60.0)),
         ];
         self.simple(rpc::SET_TIMEOUT, &p, self.timeouts.default_ms)
-    }
-
-    /// MOT_ReadLockStatus.
-    pub fn lock_status(&mut self) -> Result<LockStatus, DriverError<E>> {
-        let (_, status) = self.call(rpc::READ_LOCK_STATUS, &[], self.timeouts.default_ms, |r| {
-            r.param(0)?.long()
-        })?;
-        Ok(match status {
-            1 => LockStatus::LockedIn,
-            2 => LockStatus::Prediction,
-            _ => LockStatus::LockedOut,
-        })
     }
 
     /// TMC_GetAngle5: Hz and V without a distance (radians), with the call's quality.
@@ -594,6 +570,19 @@ where
         } else {
             Ok(())
         }
+    }
+
+    /// MOT_ReadLockStatus: 0 locked out, 1 locked in, 2 prediction; any other value is read as
+    /// locked out (never as locked).
+    fn lock_status(&mut self) -> Result<LockStatus, Self::Error> {
+        let (_, status) = self.call(rpc::READ_LOCK_STATUS, &[], self.timeouts.default_ms, |r| {
+            r.param(0)?.long()
+        })?;
+        Ok(match status {
+            1 => LockStatus::LockedIn,
+            2 => LockStatus::Prediction,
+            _ => LockStatus::LockedOut,
+        })
     }
 
     fn measure(&mut self) -> Result<Observation, Self::Error> {
