@@ -334,9 +334,9 @@ struct StationArgs {
     /// Data bits (5-8).
     #[arg(long, default_value_t = 8)]
     data_bits: u8,
-    /// Parity: none, even or odd.
-    #[arg(long, default_value = "none")]
-    parity: String,
+    /// Parity.
+    #[arg(long, value_enum, default_value_t = ParityArg::None)]
+    parity: ParityArg,
     /// Stop bits (1 or 2).
     #[arg(long, default_value_t = 1)]
     stop_bits: u8,
@@ -354,14 +354,25 @@ struct StationArgs {
     json: bool,
 }
 
+/// Serial parity on the command line (the station crate's `Parity` has no clap: it builds
+/// without std).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+enum ParityArg {
+    /// No parity bit.
+    None,
+    /// Even parity.
+    Even,
+    /// Odd parity.
+    Odd,
+}
+
 impl StationArgs {
     fn connection(&self) -> Result<Connection> {
         let protocol = self.protocol;
-        let parity = match self.parity.as_str() {
-            "none" => Parity::None,
-            "even" => Parity::Even,
-            "odd" => Parity::Odd,
-            other => anyhow::bail!("unknown parity {other:?} (expected none, even or odd)"),
+        let parity = match self.parity {
+            ParityArg::None => Parity::None,
+            ParityArg::Even => Parity::Even,
+            ParityArg::Odd => Parity::Odd,
         };
         anyhow::ensure!(
             self.timeout.is_finite() && self.timeout > 0.0 && self.timeout <= MAX_TIMEOUT_S,
@@ -809,9 +820,17 @@ fn run_cli(cli: Cli) -> Result<ExitCode> {
             })?;
             let mut out = std::io::stdout().lock();
             if json {
-                writeln!(out, "{}", tsloc::session::report_json(&l, &site))?;
+                writeln!(
+                    out,
+                    "{}",
+                    serde_json::to_string(&tsloc::session::report(&l, &site))?
+                )?;
             } else {
-                write!(out, "{}", tsloc::session::report_text(&l, &site))?;
+                write!(
+                    out,
+                    "{}",
+                    tsloc::session::report_text(&tsloc::session::report(&l, &site))
+                )?;
             }
             Ok(if l.gate.passed {
                 ExitCode::SUCCESS

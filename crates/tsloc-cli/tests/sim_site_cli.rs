@@ -21,10 +21,12 @@ struct SimSite {
     primary: u16,
     /// The truth station ← base the site started with (translation, metres).
     truth: [f64; 3],
+    /// Where it said it listens.
+    listening: Value,
 }
 
 impl SimSite {
-    fn start(dir: &Path, time_scale: &str) -> Self {
+    fn start(dir: &Path, time_scale: &str, extra: &[&str]) -> Self {
         let link = dir.join("station");
         let mut child = Command::new(env!("CARGO_BIN_EXE_tsloc"))
             .args([
@@ -36,6 +38,7 @@ impl SimSite {
                 "0",
                 "--json",
             ])
+            .args(extra)
             .args(["--time-scale", time_scale, "--link"])
             .arg(&link)
             .stdin(Stdio::piped())
@@ -78,6 +81,7 @@ impl SimSite {
             lines,
             link,
             truth,
+            listening: ready["listening"].clone(),
         }
     }
 
@@ -146,7 +150,7 @@ fn passed(out: &std::process::Output) -> (Value, String) {
 #[test]
 fn the_shipped_example_localises_against_the_simulated_site() {
     let dir = temp_dir("sim-site-example");
-    let mut site = SimSite::start(&dir, "20");
+    let mut site = SimSite::start(&dir, "20", &[]);
     let status = site.command("status");
     assert_eq!(status["status"]["setup"], 0, "{status}");
     let journal_path = dir.join("journal.jsonl");
@@ -198,7 +202,7 @@ fn the_shipped_example_localises_against_the_simulated_site() {
 #[test]
 fn a_session_killed_with_sigkill_resumes_to_a_passed_gate_measuring_nothing_twice() {
     let dir = temp_dir("sim-site-kill");
-    let site = SimSite::start(&dir, "10");
+    let site = SimSite::start(&dir, "10", &[]);
     let journal_path = dir.join("journal.jsonl");
     let mut first = site
         .localize(&["--config", &example(), "--journal"])
@@ -251,5 +255,29 @@ fn a_session_killed_with_sigkill_resumes_to_a_passed_gate_measuring_nothing_twic
     }
     assert!(all.len() > before.len());
     assert_eq!(all.len() as u64, report["points"].as_u64().unwrap());
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn the_station_is_also_served_on_tcp_as_a_network_bridge_would() {
+    let dir = temp_dir("sim-site-tcp");
+    let site = SimSite::start(&dir, "20", &["--station-tcp", "0"]);
+    let address = site.listening["station_tcp"]
+        .as_str()
+        .expect("a TCP address")
+        .to_string();
+    for port in [format!("tcp:{address}"), site.link.display().to_string()] {
+        let out = Command::new(env!("CARGO_BIN_EXE_tsloc"))
+            .args(["station", "info", "--json", "--port", &port])
+            .output()
+            .expect("tsloc station info");
+        assert!(
+            out.status.success(),
+            "{port}: {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let info: Value = serde_json::from_slice(&out.stdout).expect("JSON");
+        assert_eq!(info["name"], "Virtual POS 150 5\"", "{port}: {info}");
+    }
     let _ = std::fs::remove_dir_all(&dir);
 }

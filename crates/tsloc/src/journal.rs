@@ -41,7 +41,7 @@ pub enum SessionRecord {
     /// The localisation's report.
     Result {
         /// The report, as `tsloc localize --json` prints it.
-        report: Value,
+        report: crate::session::Report,
     },
     /// The procedure failed; the arm was stopped and the instrument aborted.
     Stopped {

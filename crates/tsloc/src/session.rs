@@ -3,8 +3,7 @@
 
 use std::path::{Path, PathBuf};
 
-use serde::Deserialize;
-use serde_json::{Value, json};
+use serde::{Deserialize, Serialize};
 use tsloc_robot::controller::{Motion, RobotController, Settle};
 use tsloc_robot::envelope::{EnvelopeError, Limit, SafetyEnvelope};
 use tsloc_robot::stop::StopRequest;
@@ -16,12 +15,12 @@ use tsloc_station::TotalStation;
 use crate::choice::{Instrument, Protocol, Vendor};
 use crate::journal::{self, Journal, SessionRecord};
 use crate::procedures::{
-    Localization, LocalizeSettings, MeasureSettings, Measured, Overlap, ProcedureError, Record,
-    Sink, check_stop, localize,
+    Gate, Localization, LocalizeSettings, MeasureSettings, Measured, Overlap, ProcedureError,
+    Record, Sink, check_stop, localize,
 };
 
 /// The site file.
-#[derive(Debug, Clone, Deserialize, serde::Serialize)]
+#[derive(Debug, Clone, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct SessionConfig {
     /// The total station.
@@ -33,7 +32,7 @@ pub struct SessionConfig {
 }
 
 /// `[station]`.
-#[derive(Debug, Clone, Deserialize, serde::Serialize)]
+#[derive(Debug, Clone, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct StationSection {
     /// Serial device or `tcp:HOST:PORT`.
@@ -56,7 +55,7 @@ pub struct StationSection {
 }
 
 /// `[robot]`.
-#[derive(Debug, Clone, Deserialize, serde::Serialize)]
+#[derive(Debug, Clone, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct RobotSection {
     /// `ur` (the only one so far).
@@ -88,7 +87,7 @@ pub struct RobotSection {
 }
 
 /// `[robot.workspace]`: reach sphere about (0, 0, h).
-#[derive(Debug, Clone, Copy, Deserialize, serde::Serialize)]
+#[derive(Debug, Clone, Copy, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct WorkspaceSection {
     /// Arm base height, m.
@@ -100,7 +99,7 @@ pub struct WorkspaceSection {
 }
 
 /// `[task]`.
-#[derive(Debug, Clone, Deserialize, serde::Serialize)]
+#[derive(Debug, Clone, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct TaskSection {
     /// Target points in the base frame, m.
@@ -121,7 +120,7 @@ pub struct TaskSection {
 }
 
 /// An obstacle box.
-#[derive(Debug, Clone, Copy, Deserialize, serde::Serialize)]
+#[derive(Debug, Clone, Copy, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct BoxSection {
     /// Smallest corner, m.
@@ -542,7 +541,7 @@ where
             opened
                 .journal
                 .append(&SessionRecord::Result {
-                    report: report_json(&l, config),
+                    report: report(&l, config),
                 })
                 .map_err(SessionError::Journal)?;
             Ok(l)
@@ -573,59 +572,135 @@ where
     }
 }
 
-/// The result for machines: the pose (station ← base) and its covariance summary, the
-/// predicted error at each target, the gate.
-pub fn report_json(l: &Localization, config: &SessionConfig) -> Value {
+/// A localisation's result: the pose (station ← base) and its uncertainty, the predicted error
+/// at each target, the tests and the gate. `tsloc localize --json` prints it and the journal's
+/// `result` record holds it.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Report {
+    /// The pose and its 1σ.
+    pub pose_station_from_base: PoseReport,
+    /// The predicted horizontal 1σ at each target.
+    pub targets: Vec<TargetReport>,
+    /// Points used.
+    pub points: usize,
+    /// Points rejected by the blunder tests (indices into the points).
+    pub rejected: Vec<usize>,
+    /// The global test.
+    pub chi2: Chi2Report,
+    /// The quality gate.
+    pub gate: Gate,
+    /// Planning rounds.
+    pub rounds: usize,
+}
+
+/// The pose station ← base with the 1σ of its covariance's diagonal.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PoseReport {
+    /// Translation, metres.
+    pub translation_m: [f64; 3],
+    /// Roll, pitch, yaw, radians.
+    pub rotation_rpy_rad: [f64; 3],
+    /// 1σ of the rotation about x, y, z, mrad.
+    pub sigma_rotation_mrad: [f64; 3],
+    /// 1σ of the translation along x, y, z, mm.
+    pub sigma_translation_mm: [f64; 3],
+}
+
+/// One target's predicted error.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TargetReport {
+    /// The target, base frame, metres.
+    pub base_m: [f64; 3],
+    /// Its predicted horizontal 1σ, mm.
+    pub horizontal_sigma_mm: f64,
+}
+
+/// The global χ² test.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Chi2Report {
+    /// Ω.
+    pub value: f64,
+    /// Degrees of freedom.
+    pub dof: u32,
+    /// P(χ²(dof) > Ω).
+    pub p: f64,
+    /// Whether it passed.
+    pub passed: bool,
+}
+
+/// The result of a localisation for `config`'s targets.
+pub fn report(l: &Localization, config: &SessionConfig) -> Report {
     let p = &l.registration.pose;
     let t = p.pose.translation();
     let (roll, pitch, yaw) = p.pose.rotation().euler_angles();
     let c = &p.covariance;
-    json!({
-        "pose_station_from_base": {
-            "translation_m": [t.x, t.y, t.z],
-            "rotation_rpy_rad": [roll, pitch, yaw],
-            "sigma_rotation_mrad": [c[(0,0)].sqrt()*1e3, c[(1,1)].sqrt()*1e3, c[(2,2)].sqrt()*1e3],
-            "sigma_translation_mm": [c[(3,3)].sqrt()*1e3, c[(4,4)].sqrt()*1e3, c[(5,5)].sqrt()*1e3],
+    let sd = |i: usize, scale: f64| c[(i, i)].max(0.0).sqrt() * scale;
+    let fit = &l.registration.fit;
+    Report {
+        pose_station_from_base: PoseReport {
+            translation_m: [t.x, t.y, t.z],
+            rotation_rpy_rad: [roll, pitch, yaw],
+            sigma_rotation_mrad: [sd(0, 1e3), sd(1, 1e3), sd(2, 1e3)],
+            sigma_translation_mm: [sd(3, 1e3), sd(4, 1e3), sd(5, 1e3)],
         },
-        "targets": config.task.targets.iter().zip(&l.target_sigmas).map(|(t, s)| json!({"base_m": t, "horizontal_sigma_mm": s * 1e3})).collect::<Vec<_>>(),
-        "points": l.measured.len(),
-        "rejected": l.registration.rejected().collect::<Vec<_>>(),
-        "chi2": {"value": l.registration.fit.chi2, "dof": l.registration.fit.dof, "p": l.registration.fit.p_value, "passed": l.registration.fit.passed},
-        "gate": l.gate,
-        "rounds": l.rounds,
-    })
+        targets: config
+            .task
+            .targets
+            .iter()
+            .zip(&l.target_sigmas)
+            .map(|(t, s)| TargetReport {
+                base_m: *t,
+                horizontal_sigma_mm: s * 1e3,
+            })
+            .collect(),
+        points: l.measured.len(),
+        rejected: l.registration.rejected().collect(),
+        chi2: Chi2Report {
+            value: fit.chi2,
+            dof: fit.dof,
+            p: fit.p_value,
+            passed: fit.passed,
+        },
+        gate: l.gate.clone(),
+        rounds: l.rounds,
+    }
 }
 
 /// The result for people.
-pub fn report_text(l: &Localization, config: &SessionConfig) -> String {
-    let j = report_json(l, config);
-    let p = &j["pose_station_from_base"];
+pub fn report_text(r: &Report) -> String {
+    let p = &r.pose_station_from_base;
+    let three = |v: &[f64; 3], digits: usize| {
+        v.iter()
+            .map(|x| format!("{x:.digits$}"))
+            .collect::<Vec<_>>()
+            .join(", ")
+    };
     let mut s = format!(
-        "pose (station ← base): t = {} m, rpy = {} rad\n1σ translation {} mm, rotation {} mrad\n",
-        p["translation_m"],
-        p["rotation_rpy_rad"],
-        p["sigma_translation_mm"],
-        p["sigma_rotation_mrad"]
+        "pose (station ← base): t = [{}] m, rpy = [{}] rad\n1σ translation [{}] mm, rotation [{}] mrad\n",
+        three(&p.translation_m, 4),
+        three(&p.rotation_rpy_rad, 5),
+        three(&p.sigma_translation_mm, 2),
+        three(&p.sigma_rotation_mrad, 2)
     );
-    for t in j["targets"].as_array().into_iter().flatten() {
+    for t in &r.targets {
         s += &format!(
-            "target {}: predicted horizontal 1σ {:.2} mm\n",
-            t["base_m"],
-            t["horizontal_sigma_mm"].as_f64().unwrap_or(f64::NAN)
+            "target [{}]: predicted horizontal 1σ {:.2} mm\n",
+            three(&t.base_m, 3),
+            t.horizontal_sigma_mm
         );
     }
     s += &format!(
-        "{} points, rejected {}, χ² {:.2} on {} dof ({}), quality gate {}\n",
-        l.measured.len(),
-        j["rejected"],
-        l.registration.fit.chi2,
-        l.registration.fit.dof,
-        if l.registration.fit.passed {
-            "passed"
-        } else {
-            "failed"
-        },
-        if l.gate.passed { "PASSED" } else { "FAILED" }
+        "{} points, rejected {:?}, χ² {:.2} on {} dof ({}), quality gate {}\n",
+        r.points,
+        r.rejected,
+        r.chi2.value,
+        r.chi2.dof,
+        if r.chi2.passed { "passed" } else { "failed" },
+        if r.gate.passed { "PASSED" } else { "FAILED" }
     );
     s
 }
