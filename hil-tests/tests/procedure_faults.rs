@@ -224,18 +224,36 @@ fn a_geometry_the_solver_refuses_is_a_typed_error() {
     assert!(err.to_string().contains("collinear"), "{err}");
 }
 
-/// The station through the real driver, whose `at`-th acquisition fails with `error` instead
-/// (a lost link, a timeout, or a genuine miss).
-struct AcquireFailsOnce<'a> {
+/// The station through the real driver with faults: its `at`-th acquisition fails with
+/// `error` (a lost link, a timeout, or a genuine miss), and its LOCK never holds (it reads
+/// locked out) or, `lock_absent`, is refused as unsupported. Counts the lock calls.
+struct Faulty<'a> {
     inner: &'a mut tsloc_station::geocom::GeoCom<tsloc_station::host::HostPort>,
     count: usize,
     at: usize,
     error: tsloc_station::geocom::DriverError<std::io::Error>,
+    lock_absent: bool,
+    set_lock_on: usize,
+    status_reads: usize,
+}
+
+impl<'a> Faulty<'a> {
+    fn new(inner: &'a mut tsloc_station::geocom::GeoCom<tsloc_station::host::HostPort>) -> Self {
+        Self {
+            inner,
+            count: 0,
+            at: usize::MAX,
+            error: tsloc_station::geocom::DriverError::Closed,
+            lock_absent: false,
+            set_lock_on: 0,
+            status_reads: 0,
+        }
+    }
 }
 
 type GeoComError = tsloc_station::geocom::DriverError<std::io::Error>;
 
-impl TotalStation for AcquireFailsOnce<'_> {
+impl TotalStation for Faulty<'_> {
     type Error = GeoComError;
     fn identify(&mut self) -> Result<InstrumentInfo, GeoComError> {
         self.inner.identify()
@@ -265,11 +283,20 @@ impl TotalStation for AcquireFailsOnce<'_> {
         self.inner.acquire(window)
     }
     fn set_lock(&mut self, on: bool) -> Result<(), GeoComError> {
+        if on {
+            self.set_lock_on += 1;
+        }
+        if self.lock_absent {
+            return Err(tsloc_station::geocom::DriverError::Unsupported {
+                rpc: 18007,
+                generation: tsloc_station::Generation::Tps1000,
+            });
+        }
         self.inner.set_lock(on)
     }
-
     // Never locked: every point is acquired with ATR, so the `at`-th acquisition is a point's.
     fn lock_status(&mut self) -> Result<tsloc_station::LockStatus, GeoComError> {
+        self.status_reads += 1;
         Ok(tsloc_station::LockStatus::LockedOut)
     }
     fn measure(&mut self) -> Result<Observation, GeoComError> {
@@ -300,11 +327,10 @@ fn a_lost_link_during_acquisition_stops_the_procedure_and_only_a_real_miss_is_a_
         let dir = TempDir::new("acquire-fails");
         let path = dir.0.join("journal.jsonl");
         let mut d = devices(&site);
-        let mut station = AcquireFailsOnce {
-            inner: &mut d.station,
-            count: 0,
+        let mut station = Faulty {
             at: 4,
             error,
+            ..Faulty::new(&mut d.station)
         };
         let result = run_session(&cfg, &mut station, &mut d.robot, &path, false);
         let journal = consistent_journal(&path);
@@ -338,54 +364,6 @@ fn a_lost_link_during_acquisition_stops_the_procedure_and_only_a_real_miss_is_a_
     }
 }
 
-/// The station through the real driver, with its LOCK broken one of two ways: `lost` (the
-/// instrument never stays locked: MOT_ReadLockStatus says locked out) or `absent` (the
-/// instrument refuses LOCK as unsupported). Counts the lock calls.
-struct BrokenLock<'a> {
-    inner: &'a mut tsloc_station::geocom::GeoCom<tsloc_station::host::HostPort>,
-    absent: bool,
-    set_lock_on: usize,
-    status_reads: usize,
-}
-
-impl TotalStation for BrokenLock<'_> {
-    type Error = GeoComError;
-    fn identify(&mut self) -> Result<InstrumentInfo, GeoComError> {
-        self.inner.identify()
-    }
-    fn set_target(&mut self, target: Target) -> Result<(), GeoComError> {
-        self.inner.set_target(target)
-    }
-    fn aim(&mut self, hz: f64, v: f64) -> Result<(), GeoComError> {
-        self.inner.aim(hz, v)
-    }
-    fn acquire(&mut self, window: SearchWindow) -> Result<(), GeoComError> {
-        self.inner.acquire(window)
-    }
-    fn set_lock(&mut self, on: bool) -> Result<(), GeoComError> {
-        if on {
-            self.set_lock_on += 1;
-        }
-        if self.absent {
-            return Err(tsloc_station::geocom::DriverError::Unsupported {
-                rpc: 18007,
-                generation: tsloc_station::Generation::Tps1000,
-            });
-        }
-        self.inner.set_lock(on)
-    }
-    fn lock_status(&mut self) -> Result<tsloc_station::LockStatus, GeoComError> {
-        self.status_reads += 1;
-        Ok(tsloc_station::LockStatus::LockedOut)
-    }
-    fn measure(&mut self) -> Result<Observation, GeoComError> {
-        self.inner.measure()
-    }
-    fn abort(&mut self) -> Result<(), GeoComError> {
-        self.inner.abort()
-    }
-}
-
 #[test]
 fn a_lost_lock_falls_back_to_aiming_and_an_instrument_without_lock_turns_instead() {
     let site = site();
@@ -394,11 +372,9 @@ fn a_lost_lock_falls_back_to_aiming_and_an_instrument_without_lock_turns_instead
         let dir = TempDir::new("broken-lock");
         let path = dir.0.join("journal.jsonl");
         let mut d = devices(&site);
-        let mut station = BrokenLock {
-            inner: &mut d.station,
-            absent,
-            set_lock_on: 0,
-            status_reads: 0,
+        let mut station = Faulty {
+            lock_absent: absent,
+            ..Faulty::new(&mut d.station)
         };
         let l = run_session(&cfg, &mut station, &mut d.robot, &path, false)
             .unwrap_or_else(|e| panic!("absent {absent}: {e}"));
