@@ -191,11 +191,45 @@ fn the_shipped_example_localises_against_the_simulated_site() {
             .iter()
             .any(|e| matches!(e.record, JournalRecord::Procedure(Record::Planned { .. })))
     );
-    // Driving the robot on changes what the station sees: the truth moves with it.
+    // Procedure A by hand: the robot drives on to stop 1, the station stays; the site file for
+    // the new stop takes the rough setup `status` prints, and localises again to its truth.
     let moved = site.command("drive 1");
     assert_eq!(moved["status"]["stop"], 1, "{moved}");
     let refused = site.command("drive 99");
     assert_eq!(refused["ok"], false, "{refused}");
+    let rough = &moved["status"]["site_file"];
+    let example_text = std::fs::read_to_string(example()).unwrap();
+    let at_stop_1 = example_text
+        .lines()
+        .map(|l| {
+            if l.starts_with("position_in_base") {
+                format!("position_in_base = {}", rough["position_in_base"])
+            } else if l.starts_with("base_x_hz_deg") {
+                format!("base_x_hz_deg = {}", rough["base_x_hz_deg"])
+            } else {
+                l.to_string()
+            }
+        })
+        .collect::<Vec<_>>()
+        .join("\n");
+    let site_file = dir.join("stop-1.toml");
+    std::fs::write(&site_file, at_stop_1).unwrap();
+    let out = site
+        .localize(&["--json", "--config", site_file.to_str().unwrap()])
+        .output()
+        .expect("localise at stop 1");
+    let (report, _) = passed(&out);
+    let truth = &moved["status"]["truth_station_from_base"]["translation_m"];
+    let t = &report["pose_station_from_base"]["translation_m"];
+    let sigma = &report["pose_station_from_base"]["sigma_translation_mm"];
+    for i in 0..3 {
+        let error_mm = (t[i].as_f64().unwrap() - truth[i].as_f64().unwrap()).abs() * 1e3;
+        let s = sigma[i].as_f64().unwrap();
+        assert!(
+            error_mm < 5.0 * s + 2.0,
+            "stop 1, axis {i}: {error_mm:.1} mm, 1σ {s:.1} mm"
+        );
+    }
     let _ = std::fs::remove_dir_all(&dir);
 }
 
@@ -279,5 +313,21 @@ fn the_station_is_also_served_on_tcp_as_a_network_bridge_would() {
         let info: Value = serde_json::from_slice(&out.stdout).expect("JSON");
         assert_eq!(info["name"], "Virtual POS 150 5\"", "{port}: {info}");
     }
+    // SIGTERM ends it with 143 and removes its link.
+    let mut site = site;
+    let pid = site.child.id().to_string();
+    assert!(
+        Command::new("kill")
+            .args(["-TERM", &pid])
+            .status()
+            .unwrap()
+            .success()
+    );
+    let status = site.child.wait().unwrap();
+    assert_eq!(status.code(), Some(143));
+    assert!(
+        std::fs::symlink_metadata(&site.link).is_err(),
+        "the link is left"
+    );
     let _ = std::fs::remove_dir_all(&dir);
 }

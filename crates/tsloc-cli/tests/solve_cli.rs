@@ -242,4 +242,16 @@ fn study_runs_small_and_reports_json() {
     let ml = &scenarios[1]["methods"][0];
     assert_eq!(ml["method"], "ml");
     assert!(ml["efficiency"].as_f64().unwrap() < 1.4, "{ml}");
+    // Progress came as JSON lines on stderr: each of the nine steps started and done, in order.
+    let progress: Vec<Value> = String::from_utf8_lossy(&out.stderr)
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap_or_else(|e| panic!("{e}: {l}")))
+        .collect();
+    let done: Vec<u64> = progress
+        .iter()
+        .filter(|p| p["progress"]["event"] == "done")
+        .map(|p| p["progress"]["done"].as_u64().unwrap())
+        .collect();
+    assert_eq!(done, (1..=9).collect::<Vec<u64>>(), "{progress:?}");
+    assert!(progress.iter().all(|p| p["progress"]["total"] == 9));
 }
