@@ -4,7 +4,7 @@
 use libfuzzer_sys::fuzz_target;
 
 fuzz_target!(|data: &[u8]| {
-    if let Ok(file) = tsloc_cli::plan_command::SiteFile::from_json(data) {
-        let _ = tsloc_cli::plan_command::run_plan(&file);
+    if let Ok(file) = tsloc::plan_file::SiteFile::from_json(data) {
+        let _ = tsloc::plan_file::run_plan(&file);
     }
 });

@@ -4,7 +4,7 @@ use std::fmt::Write as _;
 
 use tsloc_solver::ARCSEC;
 
-use crate::solve_command::{Outcome, horizontal_sigma};
+use tsloc::outcome::{Outcome, horizontal_sigma};
 
 /// A readable block for one `tsloc solve` outcome.
 pub fn outcome_text(index: usize, outcome: &Outcome) -> String {

@@ -167,6 +167,22 @@ pub enum SolveError {
     SingularSystem,
 }
 
+impl SolveError {
+    /// The input point the error is about, when it is about one (the second of two that
+    /// coincide).
+    pub const fn point(&self) -> Option<usize> {
+        match *self {
+            SolveError::NotFinite { point, .. }
+            | SolveError::NonPositiveDistance { point }
+            | SolveError::ZenithOutOfRange { point }
+            | SolveError::InvalidCovariance { point }
+            | SolveError::NotLLayout { point } => Some(point),
+            SolveError::DuplicatePoint { second, .. } => Some(second),
+            _ => None,
+        }
+    }
+}
+
 impl fmt::Display for SolveError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match *self {

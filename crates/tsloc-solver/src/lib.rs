@@ -65,6 +65,7 @@ mod sum_of_norms;
 pub use error::{Parameter, PointFrame, Quantity, SolveError};
 pub use frames::{Base, Site, Station};
 pub use information::{cramer_rao_bound, fisher_information};
+pub use kabsch::{RIGID_FIT_MIN_SPREAD, rigid_fit};
 pub use nalgebra;
 pub use noise::{ARCSEC, InstrumentModel, NoiseModel};
 pub use observation::{PointPair, StationPoint};

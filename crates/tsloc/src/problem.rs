@@ -8,21 +8,47 @@ use tsloc_solver::{
     InstrumentModel, Method, NoiseModel, PointPair, PolarObservation, SolverConfig, StationPoint,
 };
 
-/// Why a problem could not be read or solved: a stable `kind` and a message for people.
+/// Why a problem could not be read or solved: a stable `kind`, a message for people, and where:
+/// the field's path and the point's index when the error is about one.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct ProblemError {
-    /// `invalid-input`, `degenerate`, `capacity` or `numerical`.
+    /// `invalid-input`, `degenerate`, `capacity`, `numerical` or `plan`.
     pub kind: &'static str,
     /// What was wrong, and where.
     pub message: String,
+    /// The input field's path (`points[2].polar.sd`, `instrument`), when known.
+    pub field: Option<String>,
+    /// The index of the input point, when the error is about one.
+    pub point: Option<usize>,
 }
 
 impl ProblemError {
+    /// An error of `kind` without a location.
+    pub fn new(kind: &'static str, message: impl Into<String>) -> Self {
+        Self {
+            kind,
+            message: message.into(),
+            field: None,
+            point: None,
+        }
+    }
+
     /// An `invalid-input` error.
     pub fn invalid(message: impl Into<String>) -> Self {
+        Self::new("invalid-input", message)
+    }
+
+    /// An `invalid-input` error in the field at `path` (the message is prefixed with it); a
+    /// path into `points[i]` also names point `i`.
+    pub fn in_field(path: &str, message: impl std::fmt::Display) -> Self {
+        let point = path
+            .strip_prefix("points[")
+            .and_then(|rest| rest.split(']').next())
+            .and_then(|i| i.parse().ok());
         Self {
-            kind: "invalid-input",
-            message: message.into(),
+            field: Some(path.to_string()),
+            point,
+            ..Self::invalid(format!("{path}: {message}"))
         }
     }
 }
@@ -175,7 +201,7 @@ pub fn parse_json<T: serde::de::DeserializeOwned>(bytes: &[u8]) -> Result<T, Pro
         if path == "." || path.is_empty() {
             ProblemError::invalid(inner.to_string())
         } else {
-            ProblemError::invalid(format!("{path}: {inner}"))
+            ProblemError::in_field(&path, inner)
         }
     })?;
     de.end()
@@ -190,21 +216,25 @@ pub fn parse_instrument(value: Value) -> Result<InstrumentModel, ProblemError> {
         Value::String(name) => crate::choice::Instrument::from_name(&name)
             .map(crate::choice::Instrument::model)
             .ok_or_else(|| {
-                ProblemError::invalid(format!(
-                    "instrument: unknown preset {name:?} (expected \"pos150\" or \"ts16\")"
-                ))
+                ProblemError::in_field(
+                    "instrument",
+                    format!("unknown preset {name:?} (expected \"pos150\" or \"ts16\")"),
+                )
             }),
         other @ Value::Object(_) => {
-            let i: InstrumentInput = serde_path_to_error::deserialize(other)
-                .map_err(|e| ProblemError::invalid(format!("instrument.{e}")))?;
+            let i: InstrumentInput = serde_path_to_error::deserialize(other).map_err(|e| {
+                let path = format!("instrument.{}", e.path());
+                ProblemError::in_field(&path, e.into_inner())
+            })?;
             Ok(InstrumentModel::from_datasheet(
                 i.angle_sigma_arcsec,
                 i.distance_sigma_mm,
                 i.distance_sigma_ppm,
             ))
         }
-        _ => Err(ProblemError::invalid(
-            "instrument: expected a preset name or {angle_sigma_arcsec, distance_sigma_mm, distance_sigma_ppm}",
+        _ => Err(ProblemError::in_field(
+            "instrument",
+            "expected a preset name or {angle_sigma_arcsec, distance_sigma_mm, distance_sigma_ppm}",
         )),
     }
 }
@@ -220,10 +250,10 @@ impl Problem {
             None => Method::Ml,
             Some(name) => Method::from_name(name).ok_or_else(|| {
                 let known: Vec<&str> = Method::ALL.iter().map(|m| m.name()).collect();
-                ProblemError::invalid(format!(
-                    "method: unknown {name:?} (expected one of {})",
-                    known.join(", ")
-                ))
+                ProblemError::in_field(
+                    "method",
+                    format!("unknown {name:?} (expected one of {})", known.join(", ")),
+                )
             })?,
         };
         let point_sigma_mm = input.point_sigma_mm.unwrap_or(0.0);
@@ -251,14 +281,16 @@ impl Problem {
                     }
                     (None, Some(s)) => StationPoint::Cartesian(Vector3::from(s)),
                     (Some(_), Some(_)) => {
-                        return Err(ProblemError::invalid(format!(
-                            "points[{i}]: give either polar or station, not both"
-                        )));
+                        return Err(ProblemError::in_field(
+                            &format!("points[{i}]"),
+                            "give either polar or station, not both",
+                        ));
                     }
                     (None, None) => {
-                        return Err(ProblemError::invalid(format!(
-                            "points[{i}]: missing polar or station"
-                        )));
+                        return Err(ProblemError::in_field(
+                            &format!("points[{i}]"),
+                            "missing polar or station",
+                        ));
                     }
                 };
                 Ok(PointPair {
@@ -275,18 +307,24 @@ impl Problem {
             .collect::<Vec<_>>();
         if targets.len() > MAX_TARGETS {
             return Err(ProblemError {
-                kind: "capacity",
-                message: format!(
-                    "targets: {} targets, a problem takes at most {MAX_TARGETS}",
-                    targets.len()
-                ),
+                field: Some("targets".into()),
+                ..ProblemError::new(
+                    "capacity",
+                    format!(
+                        "targets: {} targets, a problem takes at most {MAX_TARGETS}",
+                        targets.len()
+                    ),
+                )
             });
         }
         if let Some(i) = targets
             .iter()
             .position(|t| !t.iter().all(|x| x.is_finite()))
         {
-            return Err(ProblemError::invalid(format!("targets[{i}]: not finite")));
+            return Err(ProblemError::in_field(
+                &format!("targets[{i}]"),
+                "not finite",
+            ));
         }
         Ok(Self {
             method,
