@@ -82,6 +82,19 @@ fn vectors(name: &str, points: &[[f64; 3]]) -> PyResult<Vec<Vector3<f64>>> {
         .collect()
 }
 
+/// The RCS and WCS points of a fit, checked to pair up and to be finite.
+#[allow(clippy::type_complexity)]
+fn pairs(rcs: &[[f64; 3]], wcs: &[[f64; 3]]) -> PyResult<(Vec<Vector3<f64>>, Vec<Vector3<f64>>)> {
+    if rcs.len() != wcs.len() {
+        return Err(PyValueError::new_err(format!(
+            "{} RCS points but {} WCS points: they must pair up",
+            rcs.len(),
+            wcs.len()
+        )));
+    }
+    Ok((vectors("rcs_coords", rcs)?, vectors("wcs_coords", wcs)?))
+}
+
 fn refused(e: &tsloc_solver::SolveError) -> PyErr {
     SolveError::new_err((e.kind(), e.to_string(), e.point()))
 }
@@ -95,14 +108,7 @@ fn rigid_fit(
     rcs: Vec<[f64; 3]>,
     wcs: Vec<[f64; 3]>,
 ) -> PyResult<([f64; 3], [f64; 3], [f64; 3], f64)> {
-    if rcs.len() != wcs.len() {
-        return Err(PyValueError::new_err(format!(
-            "{} RCS points but {} WCS points: they must pair up",
-            rcs.len(),
-            wcs.len()
-        )));
-    }
-    let (robot, station) = (vectors("rcs_coords", &rcs)?, vectors("wcs_coords", &wcs)?);
+    let (robot, station) = pairs(&rcs, &wcs)?;
     let (r, t) = tsloc_solver::rigid_fit(&robot, &station).map_err(|e| refused(&e))?;
     let cost = robot
         .iter()
@@ -238,14 +244,7 @@ fn rigid_fit_with_covariance(
             "sigma {sigma} must be a positive number"
         )));
     }
-    if rcs.len() != wcs.len() {
-        return Err(PyValueError::new_err(format!(
-            "{} RCS points but {} WCS points: they must pair up",
-            rcs.len(),
-            wcs.len()
-        )));
-    }
-    let (robot, station) = (vectors("rcs_coords", &rcs)?, vectors("wcs_coords", &wcs)?);
+    let (robot, station) = pairs(&rcs, &wcs)?;
     let points: Vec<PointPair> = robot
         .iter()
         .zip(&station)
