@@ -235,6 +235,7 @@ struct Faulty<'a> {
     lock_absent: bool,
     set_lock_on: usize,
     status_reads: usize,
+    last_lock: Option<bool>,
 }
 
 impl<'a> Faulty<'a> {
@@ -247,6 +248,7 @@ impl<'a> Faulty<'a> {
             lock_absent: false,
             set_lock_on: 0,
             status_reads: 0,
+            last_lock: None,
         }
     }
 }
@@ -286,6 +288,7 @@ impl TotalStation for Faulty<'_> {
         if on {
             self.set_lock_on += 1;
         }
+        self.last_lock = Some(on);
         if self.lock_absent {
             return Err(tsloc_station::geocom::DriverError::Unsupported {
                 rpc: 18007,
@@ -391,9 +394,11 @@ fn a_lost_lock_falls_back_to_aiming_and_an_instrument_without_lock_turns_instead
                 "absent"
             );
         } else {
-            // Locked after every point, found lost before every next one.
+            // Locked after every point, found lost before every next one, and the LOCK mode
+            // switched off once the points were in.
             assert_eq!(station.set_lock_on, points, "lost");
             assert_eq!(station.status_reads, points - 1, "lost");
+            assert_eq!(station.last_lock, Some(false), "lost");
         }
     }
 }

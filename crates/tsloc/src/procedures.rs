@@ -361,6 +361,7 @@ where
         } else {
             Lock::Unavailable
         },
+        lock_mode_on: false,
     };
     let mut missed: Vec<Vector3<f64>> = Vec::new();
     for p in points {
@@ -374,8 +375,9 @@ where
             measure_one(station, robot, p, &mut series, noise, settings, sink)?;
         }
     }
-    // The instrument follows nothing once the points are in.
-    if series.lock == Lock::On {
+    // The instrument follows nothing once the points are in: its LOCK mode goes off whenever
+    // this series switched it on, locked or lost since.
+    if series.lock_mode_on {
         sink.checkpoint()?;
         station
             .set_lock(false)
@@ -404,6 +406,8 @@ struct Series {
     measured: Vec<Measured>,
     /// The instrument's lock.
     lock: Lock,
+    /// Whether this series switched the instrument's LOCK mode on.
+    lock_mode_on: bool,
 }
 
 /// Moves to `p`, measures it and sharpens the series' aim: after the first point its
@@ -502,7 +506,10 @@ where
             if series.lock == Lock::Off {
                 sink.checkpoint()?;
                 series.lock = match station.set_lock(true) {
-                    Ok(()) => Lock::On,
+                    Ok(()) => {
+                        series.lock_mode_on = true;
+                        Lock::On
+                    }
                     Err(e)
                         if matches!(
                             e.kind(),
@@ -511,7 +518,11 @@ where
                     {
                         Lock::Unavailable
                     }
-                    Err(e) if e.kind() == FailureKind::NoTarget => Lock::Off,
+                    // The mode may be on with nothing locked: it goes off at the end.
+                    Err(e) if e.kind() == FailureKind::NoTarget => {
+                        series.lock_mode_on = true;
+                        Lock::Off
+                    }
                     Err(e) => return Err(station_error(e)),
                 };
             }
