@@ -13,7 +13,7 @@ use tsloc_robot::envelope::SafetyEnvelope;
 use tsloc_robot::stop::StopRequest;
 use tsloc_robot::ur::client::UrClient;
 use tsloc_sim::live::{LiveSite, LiveSiteConfig};
-use tsloc_sim::site::{ExperimentSite, RoughSetup, SiteParams};
+use tsloc_sim::site::{ExperimentSite, SiteParams};
 use tsloc_solver::nalgebra::Vector3;
 use tsloc_solver::plan::{Aabb, PlanMethod, Workspace};
 use tsloc_solver::{
@@ -522,10 +522,8 @@ pub fn report_text(r: &DemoReport) -> String {
 /// the rough placement for aiming, the demo's robot and a task at the working point and 8 m
 /// along the wall.
 pub fn session_config(site: &ExperimentSite) -> SessionConfig {
-    let rough = site.rough_setup(0, 0).unwrap_or(RoughSetup {
-        position_in_base: [0.0; 3],
-        base_x_hz_deg: 0.0,
-    });
+    // Every site has setup 0 and stop 0.
+    let rough = site.rough_setup(0, 0).unwrap_or_default();
     SessionConfig {
         station: StationSection {
             port: "simulated".into(),

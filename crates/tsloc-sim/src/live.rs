@@ -65,7 +65,7 @@ pub struct LiveSite {
     station: Arc<Mutex<VirtualStation>>,
     pty: PtyDevice,
     bridge: Option<TcpBridge>,
-    _tracker: Ticker,
+    _tracker: Worker,
 }
 
 impl std::fmt::Debug for LiveSite {
@@ -130,7 +130,7 @@ impl LiveSite {
         )));
         let on_pty = station.clone();
         let pty = serve_lines(move |line| lock(&on_pty).answer(line).map(String::into_bytes))?;
-        let tracker = Ticker::start(station.clone());
+        let tracker = start_tracker(station.clone());
         let bridge = config
             .station_tcp
             .map(|port| TcpBridge::start(&config.host, port, station.clone()))
@@ -224,10 +224,7 @@ impl LiveSite {
         // The setup and the stop are always ones the site has.
         self.site
             .rough_setup(self.setup(), self.stop())
-            .unwrap_or(RoughSetup {
-                position_in_base: [0.0; 3],
-                base_x_hz_deg: 0.0,
-            })
+            .unwrap_or_default()
     }
 
     /// The true pose station ← base now (the answer a localisation should give, without the
@@ -247,26 +244,18 @@ impl LiveSite {
     }
 }
 
-/// Lets a locked instrument follow its prism while the arm moves: the station's LOCK is
-/// updated every [`TRACK_PERIOD`] of real time.
-struct Ticker {
+/// A thread that runs until its owner is dropped: it gets the stop flag to poll, and the drop
+/// raises the flag and joins it.
+struct Worker {
     stop: Arc<AtomicBool>,
     thread: Option<JoinHandle<()>>,
 }
 
-/// How often a locked instrument looks for its prism, real time.
-const TRACK_PERIOD: Duration = Duration::from_millis(20);
-
-impl Ticker {
-    fn start(station: Arc<Mutex<VirtualStation>>) -> Self {
+impl Worker {
+    fn spawn(body: impl FnOnce(&AtomicBool) + Send + 'static) -> Self {
         let stop = Arc::new(AtomicBool::new(false));
         let flag = stop.clone();
-        let thread = std::thread::spawn(move || {
-            while !flag.load(Ordering::Relaxed) {
-                lock(&station).track();
-                std::thread::sleep(TRACK_PERIOD);
-            }
-        });
+        let thread = std::thread::spawn(move || body(&flag));
         Self {
             stop,
             thread: Some(thread),
@@ -274,7 +263,7 @@ impl Ticker {
     }
 }
 
-impl Drop for Ticker {
+impl Drop for Worker {
     fn drop(&mut self) {
         self.stop.store(true, Ordering::Relaxed);
         if let Some(t) = self.thread.take() {
@@ -283,11 +272,24 @@ impl Drop for Ticker {
     }
 }
 
+/// How often a locked instrument looks for its prism, real time.
+const TRACK_PERIOD: Duration = Duration::from_millis(20);
+
+/// Lets a locked instrument follow its prism while the arm moves: the station's LOCK is
+/// updated every [`TRACK_PERIOD`] of real time.
+fn start_tracker(station: Arc<Mutex<VirtualStation>>) -> Worker {
+    Worker::spawn(move |stop| {
+        while !stop.load(Ordering::Relaxed) {
+            lock(&station).track();
+            std::thread::sleep(TRACK_PERIOD);
+        }
+    })
+}
+
 /// The station served on TCP, one client at a time, as a serial-to-network bridge does.
 struct TcpBridge {
     port: u16,
-    stop: Arc<AtomicBool>,
-    thread: Option<JoinHandle<()>>,
+    _worker: Worker,
 }
 
 /// Longest request line kept while waiting for its line end, bytes.
@@ -298,20 +300,17 @@ impl TcpBridge {
         let listener = TcpListener::bind((host, port))?;
         let port = listener.local_addr()?.port();
         listener.set_nonblocking(true)?;
-        let stop = Arc::new(AtomicBool::new(false));
-        let flag = stop.clone();
-        let thread = std::thread::spawn(move || {
-            while !flag.load(Ordering::Relaxed) {
+        let worker = Worker::spawn(move |stop| {
+            while !stop.load(Ordering::Relaxed) {
                 match listener.accept() {
-                    Ok((stream, _)) => serve_client(stream, &station, &flag),
+                    Ok((stream, _)) => serve_client(stream, &station, stop),
                     Err(_) => std::thread::sleep(Duration::from_millis(10)),
                 }
             }
         });
         Ok(Self {
             port,
-            stop,
-            thread: Some(thread),
+            _worker: worker,
         })
     }
 }
@@ -350,15 +349,6 @@ fn serve_client(stream: TcpStream, station: &Mutex<VirtualStation>, stop: &Atomi
             && writer.write_all(reply.as_bytes()).is_err()
         {
             return;
-        }
-    }
-}
-
-impl Drop for TcpBridge {
-    fn drop(&mut self) {
-        self.stop.store(true, Ordering::Relaxed);
-        if let Some(t) = self.thread.take() {
-            let _ = t.join();
         }
     }
 }

@@ -93,7 +93,7 @@ pub struct ExperimentSite {
 /// The rough setup a crew writes into a site file: where the instrument is in the robot's
 /// base frame and the Hz at which it sees the base's +x, from its guessed placement and the
 /// robot's planned stop (never the truth).
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct RoughSetup {
     /// The instrument's trunnion axis in the base frame, metres.
     pub position_in_base: [f64; 3],
