@@ -249,7 +249,20 @@ pub fn measure_station_point<S: TotalStation>(
 where
     S::Error: StationError,
 {
-    let aim = polar(predicted)?;
+    aim_and_measure(station, polar(predicted)?, window, gate)
+}
+
+/// [`measure_station_point`] for a point already in polar form: aims at its direction, then
+/// ATR and the measurement gated on its distance.
+fn aim_and_measure<S: TotalStation>(
+    station: &mut S,
+    aim: PolarObservation,
+    window: f64,
+    gate: f64,
+) -> Result<Result<PolarObservation, String>, ProcedureError>
+where
+    S::Error: StationError,
+{
     station
         .aim(aim.hz, aim.v)
         .map_err(|e| ProcedureError::Station(e.to_string()))?;
@@ -478,7 +491,7 @@ where
         }
         (None, _) => {
             sink.checkpoint()?;
-            measure_station_point(station, &predicted.to_cartesian(), window, gate)?
+            aim_and_measure(station, predicted, window, gate)?
         }
     };
     // Nothing found yet at all: the guess may be off by more than the window; search wider
@@ -487,7 +500,7 @@ where
     while series.measured.is_empty() && outcome.is_err() && wider < 4.0 * window {
         wider *= 2.0;
         sink.checkpoint()?;
-        outcome = measure_station_point(station, &predicted.to_cartesian(), wider, gate)?;
+        outcome = aim_and_measure(station, predicted, wider, gate)?;
     }
     match outcome {
         Ok(o) => {
