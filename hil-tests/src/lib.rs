@@ -5,6 +5,8 @@
 //! canned replies, delays, injected faults — and [`ScriptedDevice::finish`] fails when an
 //! expectation was not met or steps are left unconsumed.
 
+pub mod sim_site;
+
 use std::io::{ErrorKind, Read, Write};
 use std::net::{TcpListener, TcpStream};
 use std::path::{Path, PathBuf};

@@ -9,18 +9,19 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 
 use hil_tests::TempDir;
+use hil_tests::sim_site::{devices, site};
 use tsloc::journal::{self, DurableWrite, Journal, JournalError, Repair};
-use tsloc::procedures::ProcedureError;
+use tsloc::procedures::{Localization, ProcedureError};
 use tsloc::session::{
     JournalMode, OpenedJournal, SessionControl, SessionError, open_journal, run_with_journal,
 };
-use tsloc_cli::demo::{DemoSettings, Devices, session_config, start};
+use tsloc_cli::demo::session_config;
 use tsloc_robot::controller::{
     ControllerInfo, Motion, MoveReport, Pose, RobotController, RobotStatus, StampedPose,
 };
 use tsloc_robot::stop::StopRequest;
 use tsloc_robot::ur::client::UrError;
-use tsloc_sim::site::{ExperimentSite, SiteParams};
+use tsloc_sim::site::ExperimentSite;
 use tsloc_station::{InstrumentInfo, Observation, SearchWindow, Target, TotalStation};
 
 /// The error a killed process leaves: the link to the controller gone.
@@ -30,14 +31,6 @@ fn killed() -> UrError {
         phase: tsloc_robot::controller::Phase::Started,
         detail: "killed".into(),
     }
-}
-
-fn site() -> Arc<ExperimentSite> {
-    Arc::new(ExperimentSite::generate(SiteParams::default()))
-}
-
-fn devices(site: &Arc<ExperimentSite>) -> Devices {
-    start(&site.params, &DemoSettings::default()).expect("simulated site")
 }
 
 /// Raised once the journal has failed; every device command after it is counted.
@@ -176,14 +169,15 @@ impl<S: TotalStation> TotalStation for WatchedStation<S> {
     }
 }
 
-/// Runs a session into `opened` on fresh devices, watched by `alarm`.
+/// Runs a session into `opened` on fresh devices, watched by `alarm`; `die_after` kills the
+/// robot link after that many moves, `stop` raises the request during that move.
 fn run(
     site: &Arc<ExperimentSite>,
     opened: &mut OpenedJournal,
     alarm: &Alarm,
     die_after: Option<(usize, fn() -> UrError)>,
     stop: Option<(usize, StopRequest)>,
-) -> Result<usize, SessionError> {
+) -> Result<Localization, SessionError> {
     let d = devices(site);
     let cfg = session_config(site);
     let mut station = WatchedStation {
@@ -203,7 +197,7 @@ fn run(
         progress: &mut quiet,
         overlap: tsloc::procedures::Overlap::Track,
     };
-    run_with_journal(&cfg, &mut station, &mut robot, opened, &mut control).map(|l| l.measured.len())
+    run_with_journal(&cfg, &mut station, &mut robot, opened, &mut control)
 }
 
 fn failing_journal(
@@ -339,7 +333,10 @@ fn a_torn_tail_is_cut_off_and_resume_after_resume_finishes_the_session() {
     assert!(matches!(opened.repair, Repair::CutTornRecord { .. }));
     let again = opened.done.len();
     assert!(again > before, "{again} after {before}");
-    let points = run(&site, &mut opened, &alarm, None, None).unwrap();
+    let points = run(&site, &mut opened, &alarm, None, None)
+        .unwrap()
+        .measured
+        .len();
     let cfg = session_config(&site);
     assert!(points <= cfg.task.max_points, "{points} points");
     // The journal reads back whole, numbered without a gap, ending in the result.
@@ -462,7 +459,10 @@ fn a_resume_with_one_point_aims_from_it_and_keeps_the_maximum() {
     drop(opened);
     let mut opened = open_journal(&path, JournalMode::Resume).unwrap();
     assert_eq!(opened.done.len(), 1);
-    let points = run(&site, &mut opened, &alarm, None, None).unwrap();
+    let points = run(&site, &mut opened, &alarm, None, None)
+        .unwrap()
+        .measured
+        .len();
     assert!(points <= session_config(&site).task.max_points);
     let records = journal::read(&path).unwrap().entries;
     assert_eq!(records.last().unwrap().kind(), "result");
@@ -490,4 +490,65 @@ fn a_move_the_controller_reports_interrupted_ends_the_procedure_as_interrupted()
     );
     let records = journal::read(&path).unwrap().entries;
     assert_eq!(records.last().unwrap().kind(), "interrupted");
+}
+
+#[test]
+fn a_killed_session_resumes_from_its_journal_to_the_same_pose() {
+    let site = site();
+    let dir = TempDir::new("journal-killed");
+    let alarm = Alarm::default();
+    // Uninterrupted.
+    let clean_path = dir.0.join("clean.jsonl");
+    let mut opened = open_journal(&clean_path, JournalMode::New { overwrite: false }).unwrap();
+    let clean = run(&site, &mut opened, &alarm, None, None).unwrap();
+    drop(opened);
+
+    // Killed after 5 moves, then resumed on fresh devices (a restarted process).
+    let path = dir.0.join("killed.jsonl");
+    let mut opened = open_journal(&path, JournalMode::New { overwrite: false }).unwrap();
+    let err = run(&site, &mut opened, &alarm, Some((5, killed)), None).unwrap_err();
+    assert!(matches!(err, SessionError::Procedure(_)), "{err}");
+    assert!(err.to_string().contains("in the journal"));
+    drop(opened);
+    let before = journal::read(&path).unwrap().entries;
+    let observed_before = journal::measured_points(&before).len();
+    assert!((3..=5).contains(&observed_before), "{observed_before}");
+
+    let mut opened = open_journal(&path, JournalMode::Resume).unwrap();
+    let resumed = run(&site, &mut opened, &alarm, None, None).unwrap();
+    let records = journal::read(&path).unwrap().entries;
+    let moves_after = records
+        .iter()
+        .skip(before.len())
+        .filter(|r| r.kind() == "moved")
+        .count();
+    // Nothing measured before the kill was measured again.
+    assert_eq!(moves_after, clean.measured.len() - observed_before);
+    assert_eq!(resumed.measured.len(), clean.measured.len());
+    assert_eq!(records.last().unwrap().kind(), "result");
+    assert!(records.iter().any(|r| r.kind() == "resumed"));
+
+    // The same pose: the simulator's noise depends on what is measured, so only the settle
+    // jitter of the reported TCP (µm) differs between the runs.
+    let (a, b) = (
+        &clean.registration.pose.pose,
+        &resumed.registration.pose.pose,
+    );
+    let dt = (a.translation() - b.translation()).norm();
+    let dr = (a.rotation().inverse() * b.rotation()).angle();
+    assert!(
+        dt < 1e-4 && dr < 2e-5,
+        "translation {dt} m, rotation {dr} rad apart"
+    );
+    assert_eq!(clean.gate.passed, resumed.gate.passed);
+
+    // Every line is a whole JSON object.
+    let text = std::fs::read_to_string(&path).unwrap();
+    for line in text.lines() {
+        assert!(
+            serde_json::from_str::<serde_json::Value>(line)
+                .unwrap()
+                .is_object()
+        );
+    }
 }

@@ -2,25 +2,15 @@
 //! pty, the UR client on the simulated controller's TCP ports) under faults: each ends in a
 //! typed error with a clear message and a consistent journal, or is handled by the procedure.
 
-use std::sync::Arc;
-
 use hil_tests::TempDir;
+use hil_tests::sim_site::{devices, site};
 use tsloc::procedures::{LocalizeSettings, MeasureSettings, ProcedureError, localize};
 use tsloc::session::{SessionError, run_session};
-use tsloc_cli::demo::{DemoSettings, Devices, session_config, start};
-use tsloc_sim::site::{ExperimentSite, SiteParams};
+use tsloc_cli::demo::session_config;
 use tsloc_sim::ur::UrFault;
 use tsloc_solver::nalgebra::Vector3;
 use tsloc_solver::{Method, SolverConfig};
 use tsloc_station::{InstrumentInfo, Observation, SearchWindow, Target, TotalStation};
-
-fn site() -> Arc<ExperimentSite> {
-    Arc::new(ExperimentSite::generate(SiteParams::default()))
-}
-
-fn devices(site: &Arc<ExperimentSite>) -> Devices {
-    start(&site.params, &DemoSettings::default()).expect("simulated site")
-}
 
 /// Every line of the journal is a whole JSON object; returns the records.
 fn consistent_journal(path: &std::path::Path) -> Vec<serde_json::Value> {

@@ -340,16 +340,29 @@ fn rtde_session() -> (SimUrController, TcpStream, Vec<u8>) {
     (sim, s, pending)
 }
 
+/// Sets up an output recipe of `names` at `hz` and returns the controller's recipe id and types.
+fn setup_outputs(s: &mut TcpStream, pending: &mut Vec<u8>, hz: f64, names: &str) -> (u8, String) {
+    let mut buf = vec![0u8; names.len() + 64];
+    let n = tsloc_robot::rtde::setup_outputs(Some(hz), names, &mut buf).unwrap();
+    let reply = ask(s, pending, &buf[..n]);
+    let Ok((
+        Reply::Setup {
+            recipe_id, types, ..
+        },
+        _,
+    )) = decode_reply(&reply)
+    else {
+        panic!("{reply:?}")
+    };
+    (recipe_id, types.to_string())
+}
+
 #[test]
 fn the_simulator_streams_in_slots_of_the_requested_period() {
     let (_sim, mut s, mut pending) = rtde_session();
     let mut buf = [0u8; 512];
     let names = "timestamp,actual_TCP_pose,target_TCP_pose,actual_TCP_speed,tcp_offset,robot_mode,safety_status_bits,robot_status_bits,runtime_state";
-    let n = tsloc_robot::rtde::setup_outputs(Some(250.0), names, &mut buf).unwrap();
-    let reply = ask(&mut s, &mut pending, &buf[..n]);
-    let Ok((Reply::Setup { types, .. }, _)) = decode_reply(&reply) else {
-        panic!()
-    };
+    let (_, types) = setup_outputs(&mut s, &mut pending, 250.0, names);
     assert_eq!(types, OUTPUT_TYPES);
     let n = tsloc_robot::rtde::start(&mut buf).unwrap();
     ask(&mut s, &mut pending, &buf[..n]);
@@ -526,21 +539,9 @@ fn the_simulator_knows_every_standard_output_and_streams_them_all() {
     // packages decode with them.
     let (_sim, mut s, mut pending) = rtde_session();
     let mut buf = [0u8; 4096];
-    let list = names.join(",");
-    let n = tsloc_robot::rtde::setup_outputs(Some(125.0), &list, &mut buf).unwrap();
-    let reply = ask(&mut s, &mut pending, &buf[..n]);
-    let Ok((
-        Reply::Setup {
-            recipe_id, types, ..
-        },
-        _,
-    )) = decode_reply(&reply)
-    else {
-        panic!("{reply:?}")
-    };
+    let (recipe_id, types) = setup_outputs(&mut s, &mut pending, 125.0, &names.join(","));
     assert_ne!(recipe_id, 0, "{types}");
     assert!(!types.contains("NOT_FOUND"), "{types}");
-    let types = types.to_string();
     assert_eq!(types.split(',').count(), names.len());
     let n = tsloc_robot::rtde::start(&mut buf).unwrap();
     ask(&mut s, &mut pending, &buf[..n]);
@@ -591,18 +592,7 @@ fn every_model_the_configuration_reports_has_its_name() {
 fn an_empty_name_from_a_trailing_comma_names_nothing() {
     // ur_rtde ends its output list with a comma; the controller takes the names before it.
     let (_sim, mut s, mut pending) = rtde_session();
-    let mut buf = [0u8; 512];
-    let n = tsloc_robot::rtde::setup_outputs(Some(500.0), "timestamp,actual_q,", &mut buf).unwrap();
-    let reply = ask(&mut s, &mut pending, &buf[..n]);
-    let Ok((
-        Reply::Setup {
-            recipe_id, types, ..
-        },
-        _,
-    )) = decode_reply(&reply)
-    else {
-        panic!("{reply:?}")
-    };
+    let (recipe_id, types) = setup_outputs(&mut s, &mut pending, 500.0, "timestamp,actual_q,");
     assert_ne!(recipe_id, 0);
     assert_eq!(types, "DOUBLE,VECTOR6D");
 }
