@@ -15,6 +15,7 @@
 //! * [`TotalStation`]: the trait every driver implements; [`geocom::GeoCom`] is the GeoCOM
 //!   driver over `embedded_io::{Read, Write}`.
 //!
+//! * [`trace`]: recorded byte traces read into fixed capacity and replayed as a transport.
 //! * [`host`] (feature `std`): serial (serialport crate) and TCP transports, trace recording and
 //!   replay.
 #![no_std]
@@ -31,6 +32,7 @@ pub mod host;
 pub mod link;
 pub mod sokkia;
 pub mod station;
+pub mod trace;
 
 pub use link::{FixedTimeout, LineLink, LinkError, ProtocolError, SetTimeout};
 pub use station::{

@@ -4,6 +4,7 @@ pub mod explain;
 pub mod port;
 pub mod trace;
 
+pub use crate::trace::{Direction, ReplayError, TraceError};
 pub use explain::Explain;
 pub use port::{HostPort, Parity, SerialSettings};
-pub use trace::{Direction, Recorder, Replay, ReplayError, TraceRecord, escape, parse_trace};
+pub use trace::{Recorder, Replay, TraceRecord, escape, parse_trace};
