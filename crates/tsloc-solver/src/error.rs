@@ -101,7 +101,8 @@ pub enum SolveError {
         /// Points required.
         required: usize,
     },
-    /// More points than the fixed capacity [`crate::MAX_POINTS`] (or the method) allows.
+    /// More points than the fixed capacity (32, [`crate::MAX_POINTS`], unless chosen with
+    /// [`crate::solve_with_capacity`]; or the method's limit) allows.
     TooManyPoints {
         /// Points given.
         count: usize,

@@ -71,7 +71,13 @@ pub use noise::{ARCSEC, InstrumentModel, NoiseModel};
 pub use observation::{PointPair, StationPoint};
 pub use polar::PolarObservation;
 pub use pose::{Pose, PoseWithCovariance};
-pub use registration::{Fit, LocalTest, Method, PointReport, Registration, SolverConfig, solve};
+pub use registration::{
+    Fit, LocalTest, Method, PointReport, Registration, SolverConfig, solve, solve_with_capacity,
+};
 
-/// The largest number of point pairs one registration takes (fixed capacity, no allocation).
+/// The number of point pairs [`solve`] takes at most (fixed capacity, no allocation); firmware
+/// that needs less stack chooses its own with [`solve_with_capacity`].
 pub const MAX_POINTS: usize = 32;
+
+/// The largest capacity [`solve_with_capacity`] accepts.
+pub const MAX_CAPACITY: usize = 256;

@@ -23,8 +23,8 @@ fn tangent(
 }
 
 /// The covariance of `estimator` at `solution` for the measurement covariances in `set`.
-pub(crate) fn linearized_covariance<F>(
-    set: &PreparedSet,
+pub(crate) fn linearized_covariance<F, const N: usize>(
+    set: &PreparedSet<N>,
     solution: &(Rotation3<f64>, Vector3<f64>),
     mut estimator: F,
 ) -> Result<Matrix6<f64>, SolveError>

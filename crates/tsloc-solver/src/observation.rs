@@ -2,7 +2,7 @@
 
 use nalgebra::{Matrix3, Matrix6, Vector3};
 
-use crate::MAX_POINTS;
+use crate::MAX_CAPACITY;
 use crate::error::{PointFrame, Quantity, SolveError};
 use crate::noise::NoiseModel;
 use crate::polar::PolarObservation;
@@ -63,8 +63,8 @@ pub(crate) struct Prepared {
     pub(crate) weight: Matrix3<f64>,
 }
 
-/// The working set of validated points.
-pub(crate) type PreparedSet = heapless::Vec<Prepared, MAX_POINTS>;
+/// The working set of validated points, at most `N`.
+pub(crate) type PreparedSet<const N: usize> = heapless::Vec<Prepared, N>;
 
 fn finite(v: &Vector3<f64>) -> bool {
     v.iter().all(|x| x.is_finite())
@@ -149,12 +149,16 @@ fn prepare_one(index: usize, pair: &PointPair, noise: &NoiseModel) -> Result<Pre
     })
 }
 
-/// Validates every point and computes its covariance; checks counts and duplicates.
-pub(crate) fn prepare(
+/// Validates every point and computes its covariance into `set` (cleared first); checks counts
+/// and duplicates. Written in place: a set returned by value is copied on the way out, which
+/// firmware pays for in stack.
+pub(crate) fn prepare_into<const N: usize>(
     points: &[PointPair],
     noise: &NoiseModel,
     duplicate_tolerance: f64,
-) -> Result<PreparedSet, SolveError> {
+    set: &mut PreparedSet<N>,
+) -> Result<(), SolveError> {
+    set.clear();
     noise.validate()?;
     if points.len() < 3 {
         return Err(SolveError::TooFewPoints {
@@ -162,13 +166,12 @@ pub(crate) fn prepare(
             required: 3,
         });
     }
-    if points.len() > MAX_POINTS {
+    if points.len() > N {
         return Err(SolveError::TooManyPoints {
             count: points.len(),
-            capacity: MAX_POINTS,
+            capacity: N,
         });
     }
-    let mut set = PreparedSet::new();
     for (index, pair) in points.iter().enumerate() {
         let prepared = prepare_one(index, pair, noise)?;
         for (first, other) in set.iter().enumerate() {
@@ -189,17 +192,17 @@ pub(crate) fn prepare(
         }
         set.push(prepared).map_err(|_| SolveError::TooManyPoints {
             count: points.len(),
-            capacity: MAX_POINTS,
+            capacity: N,
         })?;
     }
-    Ok(set)
+    Ok(())
 }
 
 /// Every point of a set of `n` active: a mask for the functions that take one. A set never
-/// holds more than [`MAX_POINTS`], so the mask is exactly `n` long.
+/// holds more than [`MAX_CAPACITY`], so the mask is exactly `n` long.
 pub(crate) fn all_active(n: usize) -> &'static [bool] {
-    const ALL: [bool; MAX_POINTS] = [true; MAX_POINTS];
-    &ALL[..n.min(MAX_POINTS)]
+    const ALL: [bool; MAX_CAPACITY] = [true; MAX_CAPACITY];
+    &ALL[..n.min(MAX_CAPACITY)]
 }
 
 /// Mean of the selected points' robot and station positions.

@@ -2,7 +2,6 @@
 
 use nalgebra::{Matrix3, Rotation3, Vector3};
 
-use crate::MAX_POINTS;
 use crate::error::{Parameter, SolveError};
 use crate::frames::{Base, Station};
 use crate::kabsch::weighted_kabsch;
@@ -10,12 +9,13 @@ use crate::linearized::linearized_covariance;
 use crate::ml::{MlFit, refine, residual_covariance};
 use crate::noise::NoiseModel;
 use crate::observation::{
-    PointPair, Prepared, PreparedSet, all_active, prepare, rotation_information_ratio,
+    PointPair, Prepared, PreparedSet, all_active, prepare_into, rotation_information_ratio,
 };
 use crate::paper;
 use crate::pose::{Pose, PoseWithCovariance};
 use crate::stats::chi2_sf;
 use crate::sum_of_norms::{sum_of_norms, sum_of_norms_from};
+use crate::{MAX_CAPACITY, MAX_POINTS};
 
 /// The estimators tsloc offers; the paper's methods are kept as baselines.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -177,7 +177,7 @@ impl Fit {
 /// A registration: the base pose in the station frame with everything known about its quality.
 #[derive(Debug, Clone, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
-pub struct Registration {
+pub struct Registration<const N: usize = MAX_POINTS> {
     /// The method that produced it.
     pub method: Method,
     /// `p_station = R p_robot + t` with its 6×6 covariance over (δθ, δt). For the baselines the
@@ -189,12 +189,12 @@ pub struct Registration {
     /// The global test.
     pub fit: Fit,
     /// One report per input point, in input order.
-    pub points: heapless::Vec<PointReport, MAX_POINTS>,
+    pub points: heapless::Vec<PointReport, N>,
     /// Iterations of the iterative part (0 for closed forms).
     pub iterations: u32,
 }
 
-impl Registration {
+impl<const N: usize> Registration<N> {
     /// Indices of the points rejected as blunders.
     pub fn rejected(&self) -> impl Iterator<Item = usize> + '_ {
         self.points
@@ -232,7 +232,8 @@ fn count(active: &[bool]) -> usize {
     active.iter().filter(|a| **a).count()
 }
 
-/// Registers the robot base in the station frame from at least three point pairs.
+/// Registers the robot base in the station frame from at least three point pairs (at most
+/// [`MAX_POINTS`]).
 ///
 /// Never panics; degenerate or invalid input gives a typed [`SolveError`].
 pub fn solve(
@@ -240,9 +241,22 @@ pub fn solve(
     method: Method,
     config: &SolverConfig,
 ) -> Result<Registration, SolveError> {
+    solve_with_capacity::<MAX_POINTS>(points, method, config)
+}
+
+/// [`solve`] with a capacity of `N` points (at most [`MAX_CAPACITY`]): the working set, the
+/// blunder mask and the point reports are sized by it, so firmware that registers twelve
+/// points does not carry the stack of thirty-two.
+pub fn solve_with_capacity<const N: usize>(
+    points: &[PointPair],
+    method: Method,
+    config: &SolverConfig,
+) -> Result<Registration<N>, SolveError> {
+    const { assert!(N <= MAX_CAPACITY, "the capacity is at most MAX_CAPACITY") };
     config.validate()?;
-    let set = prepare(points, &config.noise, config.duplicate_tolerance)?;
-    let mut active_storage = [true; MAX_POINTS];
+    let mut set = PreparedSet::<N>::new();
+    prepare_into(points, &config.noise, config.duplicate_tolerance, &mut set)?;
+    let mut active_storage = [true; N];
     let active = active_storage
         .get_mut(..set.len())
         .ok_or(SolveError::SingularSystem)?;
@@ -297,12 +311,12 @@ fn local_test(residual: &Vector3<f64>, q_rr: &Matrix3<f64>) -> Option<LocalTest>
     })
 }
 
-fn residuals_fit(
+fn residuals_fit<const N: usize>(
     set: &[Prepared],
     active: &[bool],
     map: impl Fn(&Vector3<f64>) -> Vector3<f64>,
     alpha: f64,
-) -> (Fit, heapless::Vec<PointReport, MAX_POINTS>) {
+) -> (Fit, heapless::Vec<PointReport, N>) {
     let mut chi2 = 0.0;
     let mut reports = heapless::Vec::new();
     for (pt, is_active) in set.iter().zip(active) {
@@ -310,7 +324,7 @@ fn residuals_fit(
         if *is_active {
             chi2 += (residual.transpose() * pt.weight * residual)[0];
         }
-        // Capacity equals MAX_POINTS, the same bound as `set`: push cannot fail.
+        // Capacity N, the same bound as `set`: push cannot fail.
         let _ = reports.push(PointReport {
             residual,
             local_test: None,
@@ -331,86 +345,131 @@ fn residuals_fit(
     )
 }
 
-fn ml_statistics(
-    set: &[Prepared],
-    active: &[bool],
-    fit: &MlFit,
-    config: &SolverConfig,
-) -> Registration {
-    let pose = Pose::new(fit.rotation, fit.translation);
-    let (global, mut reports) = residuals_fit(
-        set,
-        active,
-        |p| pose.transform_point(p),
-        config.alpha_global,
-    );
-    for ((report, pt), is_active) in reports.iter_mut().zip(set).zip(active) {
-        let q_rr = residual_covariance(pt, &fit.rotation, &fit.covariance, *is_active);
-        report.local_test = local_test(&report.residual, &q_rr);
-        report.redundancy = Some(if *is_active {
+/// One point's residual, local test and redundancy under an ML fit.
+fn ml_point_report(pt: &Prepared, is_active: bool, fit: &MlFit) -> PointReport {
+    let residual = pt.station - (fit.rotation * pt.robot + fit.translation);
+    let q_rr = residual_covariance(pt, &fit.rotation, &fit.covariance, is_active);
+    PointReport {
+        residual,
+        local_test: local_test(&residual, &q_rr),
+        redundancy: Some(if is_active {
             (q_rr * pt.weight).trace()
         } else {
             0.0
-        });
+        }),
+        rejected: !is_active,
     }
-    Registration {
+}
+
+/// The registration of an ML fit, its reports written in place (no copies of the point
+/// reports on the way: they are the largest part of the stack an embedded solve uses).
+#[inline(never)]
+fn ml_statistics<const N: usize>(
+    set: &[Prepared],
+    active: &[bool],
+    fit: &MlFit,
+    iterations: u32,
+    config: &SolverConfig,
+) -> Registration<N> {
+    let mut registration = Registration {
         method: Method::Ml,
-        pose: PoseWithCovariance::new(pose, fit.covariance),
+        pose: PoseWithCovariance::new(Pose::new(fit.rotation, fit.translation), fit.covariance),
         paper_axes: None,
-        fit: global,
-        points: reports,
-        iterations: fit.iterations,
+        fit: ml_global_test(set, active, fit, config.alpha_global),
+        points: heapless::Vec::new(),
+        iterations,
+    };
+    for (pt, is_active) in set.iter().zip(active) {
+        // Capacity N, the same bound as `set`: push cannot fail.
+        let _ = registration
+            .points
+            .push(ml_point_report(pt, *is_active, fit));
     }
+    registration
+}
+
+/// The global test of an ML fit over the active points.
+fn ml_global_test(set: &[Prepared], active: &[bool], fit: &MlFit, alpha: f64) -> Fit {
+    let chi2: f64 = set
+        .iter()
+        .zip(active)
+        .filter(|(_, a)| **a)
+        .map(|(pt, _)| {
+            let r = pt.station - (fit.rotation * pt.robot + fit.translation);
+            (r.transpose() * pt.weight * r)[0]
+        })
+        .sum();
+    let dof = (3 * count(active)).saturating_sub(6) as u32;
+    let p_value = chi2_sf(chi2, dof);
+    Fit {
+        chi2,
+        dof,
+        p_value,
+        passed: p_value >= alpha,
+    }
+}
+
+/// The active point whose local test is most significant, with its p-value.
+fn ml_worst_point(set: &[Prepared], active: &[bool], fit: &MlFit) -> Option<(usize, f64)> {
+    set.iter()
+        .zip(active)
+        .enumerate()
+        .filter(|(_, (_, a))| **a)
+        .filter_map(|(i, (pt, _))| {
+            ml_point_report(pt, true, fit)
+                .local_test
+                .map(|t| (i, t.p_value))
+        })
+        .min_by(|a, b| a.1.total_cmp(&b.1))
 }
 
 /// ML with data snooping: while the global test fails, remove the point whose local test is
 /// most significant (if it is significant), keeping at least three points and a sound geometry.
-fn solve_ml(
-    set: &PreparedSet,
+/// The registration with its reports is built once, for the final set of points.
+fn solve_ml<const N: usize>(
+    set: &PreparedSet<N>,
     active: &mut [bool],
     config: &SolverConfig,
-) -> Result<Registration, SolveError> {
+) -> Result<Registration<N>, SolveError> {
     let mut iterations = 0;
     loop {
         let (r0, t0) = weighted_kabsch(set, active)?;
         let fit = refine(set, active, r0, t0, config.max_iterations)?;
         iterations += fit.iterations;
-        let mut result = ml_statistics(set, active, &fit, config);
-        result.iterations = iterations;
-        if result.fit.passed || !config.reject_blunders || count(active) <= 3 {
-            return Ok(result);
+        let done = |active: &[bool]| Ok(ml_statistics(set, active, &fit, iterations, config));
+        if ml_global_test(set, active, &fit, config.alpha_global).passed
+            || !config.reject_blunders
+            || count(active) <= 3
+        {
+            return done(active);
         }
-        let worst = result
-            .points
-            .iter()
-            .enumerate()
-            .filter(|(i, _)| active.get(*i).copied().unwrap_or(false))
-            .filter_map(|(i, p)| p.local_test.map(|t| (i, t.p_value)))
-            .min_by(|a, b| a.1.total_cmp(&b.1));
-        let Some((index, p_value)) = worst else {
-            return Ok(result);
+        let Some((index, p_value)) = ml_worst_point(set, active, &fit) else {
+            return done(active);
         };
         if p_value >= config.alpha_local {
-            return Ok(result);
+            return done(active);
         }
         let Some(slot) = active.get_mut(index) else {
-            return Ok(result);
+            return done(active);
         };
         *slot = false;
         if rotation_information_ratio(set, active) < config.min_rotation_information_ratio {
             if let Some(slot) = active.get_mut(index) {
                 *slot = true;
             }
-            return Ok(result);
+            return done(active);
         }
     }
 }
 
-fn solve_baseline(
-    set: &PreparedSet,
+/// The baselines: kept out of line so that their working copies do not enlarge the frame of an
+/// ML solve (firmware stack).
+#[inline(never)]
+fn solve_baseline<const N: usize>(
+    set: &PreparedSet<N>,
     method: Method,
     config: &SolverConfig,
-) -> Result<Registration, SolveError> {
+) -> Result<Registration<N>, SolveError> {
     let active = all_active(set.len());
     let mut paper_axes = None;
     let mut iterations = 0;

@@ -10,7 +10,6 @@
 
 use nalgebra::{Matrix3, Matrix6, Rotation3, Vector3, Vector6};
 
-use crate::MAX_POINTS;
 use crate::error::SolveError;
 use crate::kabsch::kabsch_with_weights;
 use crate::observation::{Prepared, all_active};
@@ -42,12 +41,10 @@ fn objective(set: &[Prepared], pose: &PoseRt) -> f64 {
 }
 
 fn reweighted(set: &[Prepared], pose: &PoseRt) -> Result<PoseRt, SolveError> {
-    let mut w = [0.0; MAX_POINTS];
-    for (slot, pt) in w.iter_mut().zip(set) {
-        *slot = 1.0 / smoothed_norm(&residual(pt, pose));
-    }
     let active = all_active(set.len());
-    kabsch_with_weights(set, active, |i, _| w.get(i).copied().unwrap_or(0.0))
+    kabsch_with_weights(set, active, |_, pt| {
+        1.0 / smoothed_norm(&residual(pt, pose))
+    })
 }
 
 /// The Newton step ξ = (δθ, δt) of the smoothed objective, or `None` if its Hessian is singular.
