@@ -24,6 +24,7 @@
     deny(clippy::unwrap_used, clippy::expect_used, clippy::panic)
 )]
 
+pub mod decimal;
 pub mod framer;
 pub mod geocom;
 pub mod gsi;

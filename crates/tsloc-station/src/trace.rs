@@ -196,7 +196,7 @@ fn parse_line(line: usize, raw: &str) -> Result<TraceLine<'_>, TraceError> {
     let mut parts = raw.splitn(3, ' ');
     let time = parts
         .next()
-        .and_then(|t| t.parse::<f64>().ok())
+        .and_then(crate::decimal::parse_decimal)
         .filter(|t| t.is_finite())
         .ok_or(error(TraceErrorKind::BadTime))?;
     let (direction, escaped) = match (parts.next(), parts.next()) {

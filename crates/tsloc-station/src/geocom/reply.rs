@@ -209,7 +209,8 @@ impl<'a> Token<'a> {
         self.text()?.parse().map_err(|_| self.error())
     }
 
-    /// A double (finite).
+    /// A double (finite), read exactly ([`crate::decimal::parse_decimal`]: up to 38
+    /// significant digits, 31 after the point).
     pub fn double(&self) -> Result<f64, ReplyError> {
         let t = self.text()?;
         if !t
@@ -218,8 +219,7 @@ impl<'a> Token<'a> {
         {
             return Err(self.error());
         }
-        t.parse::<f64>()
-            .ok()
+        crate::decimal::parse_decimal(t)
             .filter(|v| v.is_finite())
             .ok_or_else(|| self.error())
     }

@@ -3,6 +3,7 @@
 
 use core::fmt::Write as _;
 
+use crate::decimal::{FIXED_LIMIT, write_fixed};
 use crate::geocom::crc::crc16_arc;
 use crate::geocom::reply::{
     ReplyError, ReplyErrorKind, Tokens, bad_number, check_crc, trim_line_end,
@@ -106,6 +107,12 @@ pub enum EncodeError {
         /// Zero-based parameter index.
         param: usize,
     },
+    /// Parameter `param` is a double of magnitude 2⁷⁸ (≈ 3·10²³) or more, beyond any
+    /// GeoCOM quantity and beyond what the encoder writes exactly.
+    OutOfRange {
+        /// Zero-based parameter index.
+        param: usize,
+    },
     /// Parameter `param` is a string with a CR or LF, which would end the frame.
     LineBreakInString {
         /// Zero-based parameter index.
@@ -121,6 +128,9 @@ impl core::fmt::Display for EncodeError {
             }
             EncodeError::NotFinite { param } => {
                 write!(f, "parameter {param}: double is NaN or infinite")
+            }
+            EncodeError::OutOfRange { param } => {
+                write!(f, "parameter {param}: double of 3e23 or more in magnitude")
             }
             EncodeError::LineBreakInString { param } => {
                 write!(f, "parameter {param}: string contains CR or LF")
@@ -150,12 +160,12 @@ impl core::fmt::Write for Cursor<'_> {
 /// Writes `value` with at most `digits` decimals, trailing zeros dropped but one kept after
 /// the point (1.99975 at 3 digits → `2.0`).
 fn write_double(out: &mut Cursor<'_>, value: f64, digits: u8) -> core::fmt::Result {
-    let mut scratch = [0u8; 400];
+    let mut scratch = [0u8; 48];
     let mut tmp = Cursor {
         buf: &mut scratch,
         len: 0,
     };
-    write!(tmp, "{:.*}", usize::from(digits.min(15)), value)?;
+    write_fixed(&mut tmp, value, digits).map_err(|_| core::fmt::Error)?;
     let mut text = tmp.buf.get(..tmp.len).ok_or(core::fmt::Error)?;
     if text.contains(&b'.') {
         while text.len() > 1 && text.ends_with(b"0") && !text.ends_with(b".0") {
@@ -181,6 +191,9 @@ pub fn encode_request(
     for (param, p) in request.params.iter().enumerate() {
         match p {
             Param::Double(v) if !v.is_finite() => return Err(EncodeError::NotFinite { param }),
+            Param::Double(v) if !(v.abs() < FIXED_LIMIT) => {
+                return Err(EncodeError::OutOfRange { param });
+            }
             Param::Str(s) if s.contains(['\r', '\n']) => {
                 return Err(EncodeError::LineBreakInString { param });
             }
