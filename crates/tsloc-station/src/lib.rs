@@ -35,7 +35,11 @@ pub mod sokkia;
 pub mod station;
 pub mod trace;
 
-pub use link::{FixedTimeout, LineLink, LinkError, ProtocolError, SetTimeout};
+pub use link::{
+    Clock, FixedTimeout, LineLink, LinkError, Polled, PolledError, ProtocolError, SetTimeout,
+};
+#[cfg(feature = "async")]
+pub use station::AsyncTotalStation;
 pub use station::{
     Capabilities, FailureKind, Generation, InstrumentInfo, LockStatus, Observation, SearchWindow,
     StationError, Target, TotalStation, Version,

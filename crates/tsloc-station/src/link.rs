@@ -42,6 +42,123 @@ impl<T: Write> Write for FixedTimeout<T> {
     }
 }
 
+/// A monotonic clock in milliseconds that firmware gives a driver (a timer peripheral, a
+/// SysTick count, embassy-time's `Instant`); any `FnMut() -> u64` is one.
+pub trait Clock {
+    /// Milliseconds since any fixed start; never goes back.
+    fn now_ms(&mut self) -> u64;
+}
+
+impl<F: FnMut() -> u64> Clock for F {
+    fn now_ms(&mut self) -> u64 {
+        self()
+    }
+}
+
+/// A transport error, or the deadline of [`Polled`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub enum PolledError<E> {
+    /// The transport failed.
+    Io(E),
+    /// The command's deadline passed before a byte arrived.
+    TimedOut,
+}
+
+impl<E: embedded_io::Error> embedded_io::Error for PolledError<E> {
+    fn kind(&self) -> ErrorKind {
+        match self {
+            PolledError::Io(e) => e.kind(),
+            PolledError::TimedOut => ErrorKind::TimedOut,
+        }
+    }
+}
+
+impl<E: core::fmt::Debug> core::fmt::Display for PolledError<E> {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        match self {
+            PolledError::Io(e) => write!(f, "transport error: {e:?}"),
+            PolledError::TimedOut => f.write_str("the command's deadline passed"),
+        }
+    }
+}
+
+impl<E: core::fmt::Debug> core::error::Error for PolledError<E> {}
+
+/// A transport without read timeouts of its own (a UART, a USB CDC class) given whole-command
+/// deadlines from the firmware's clock: [`SetTimeout`] starts a deadline on `clock`, and reads
+/// wait for `read_ready` — pausing `poll_us` on `delay` between polls — until a byte is there
+/// or the deadline has passed (then `TimedOut`). Without a deadline set, reads wait as long as
+/// the transport does.
+#[derive(Debug)]
+pub struct Polled<T, C, D> {
+    io: T,
+    clock: C,
+    delay: D,
+    poll_us: u32,
+    deadline_ms: Option<u64>,
+}
+
+impl<T, C: Clock, D: embedded_hal::delay::DelayNs> Polled<T, C, D> {
+    /// `io` with deadlines on `clock`, polling every `poll_us` microseconds on `delay`.
+    pub fn new(io: T, clock: C, delay: D, poll_us: u32) -> Self {
+        Self {
+            io,
+            clock,
+            delay,
+            poll_us,
+            deadline_ms: None,
+        }
+    }
+
+    /// Gives the transport, the clock and the delay back.
+    pub fn into_inner(self) -> (T, C, D) {
+        (self.io, self.clock, self.delay)
+    }
+}
+
+impl<T, C: Clock, D> SetTimeout for Polled<T, C, D> {
+    fn set_read_timeout(&mut self, ms: u32) {
+        self.deadline_ms = Some(self.clock.now_ms().saturating_add(u64::from(ms)));
+    }
+}
+
+impl<T: embedded_io::ErrorType, C, D> embedded_io::ErrorType for Polled<T, C, D> {
+    type Error = PolledError<T::Error>;
+}
+
+impl<T, C, D> Read for Polled<T, C, D>
+where
+    T: Read + embedded_io::ReadReady,
+    C: Clock,
+    D: embedded_hal::delay::DelayNs,
+{
+    fn read(&mut self, buf: &mut [u8]) -> Result<usize, Self::Error> {
+        loop {
+            if self.io.read_ready().map_err(PolledError::Io)? {
+                return self.io.read(buf).map_err(PolledError::Io);
+            }
+            if self
+                .deadline_ms
+                .is_some_and(|deadline| self.clock.now_ms() >= deadline)
+            {
+                return Err(PolledError::TimedOut);
+            }
+            self.delay.delay_us(self.poll_us);
+        }
+    }
+}
+
+impl<T: Write, C, D> Write for Polled<T, C, D> {
+    fn write(&mut self, buf: &[u8]) -> Result<usize, Self::Error> {
+        self.io.write(buf).map_err(PolledError::Io)
+    }
+
+    fn flush(&mut self) -> Result<(), Self::Error> {
+        self.io.flush().map_err(PolledError::Io)
+    }
+}
+
 /// Why no line arrived.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]

@@ -188,3 +188,28 @@ pub trait TotalStation {
     /// Stops a running motion or measurement.
     fn abort(&mut self) -> Result<(), Self::Error>;
 }
+
+/// A robotic total station driven from async code (embassy and other async firmware, async
+/// hosts): the same operations as [`TotalStation`], each a future.
+#[cfg(feature = "async")]
+#[allow(async_fn_in_trait)] // firmware executors are single-threaded; no `Send` bound wanted
+pub trait AsyncTotalStation {
+    /// The driver's error.
+    type Error;
+    /// Name, serial, firmware, generation, capabilities.
+    async fn identify(&mut self) -> Result<InstrumentInfo, Self::Error>;
+    /// Sets the target (prism type or reflectorless).
+    async fn set_target(&mut self, target: Target) -> Result<(), Self::Error>;
+    /// Turns the telescope to Hz, V (radians); completes once positioned.
+    async fn aim(&mut self, hz: f64, v: f64) -> Result<(), Self::Error>;
+    /// ATR fine-adjust onto the prism within `window`.
+    async fn acquire(&mut self, window: SearchWindow) -> Result<(), Self::Error>;
+    /// Lock (track) the prism on or off.
+    async fn set_lock(&mut self, on: bool) -> Result<(), Self::Error>;
+    /// Whether the instrument is following its prism now.
+    async fn lock_status(&mut self) -> Result<LockStatus, Self::Error>;
+    /// Measures angles and distance once.
+    async fn measure(&mut self) -> Result<Observation, Self::Error>;
+    /// Stops a running motion or measurement.
+    async fn abort(&mut self) -> Result<(), Self::Error>;
+}

@@ -315,3 +315,73 @@ fn device_class_350_is_a_tdra6000() {
         Generation::Ts30
     );
 }
+
+/// A UART FIFO: ready only when the device has sent something, no timeouts of its own.
+struct Fifo {
+    rx: std::collections::VecDeque<u8>,
+    sent: Vec<u8>,
+}
+
+impl embedded_io::ErrorType for Fifo {
+    type Error = embedded_io::ErrorKind;
+}
+
+impl embedded_io::Read for Fifo {
+    fn read(&mut self, buf: &mut [u8]) -> Result<usize, Self::Error> {
+        let n = buf.len().min(self.rx.len());
+        for slot in buf.iter_mut().take(n) {
+            *slot = self.rx.pop_front().unwrap_or(0);
+        }
+        Ok(n)
+    }
+}
+
+impl embedded_io::ReadReady for Fifo {
+    fn read_ready(&mut self) -> Result<bool, Self::Error> {
+        Ok(!self.rx.is_empty())
+    }
+}
+
+impl embedded_io::Write for Fifo {
+    fn write(&mut self, buf: &[u8]) -> Result<usize, Self::Error> {
+        self.sent.extend_from_slice(buf);
+        Ok(buf.len())
+    }
+    fn flush(&mut self) -> Result<(), Self::Error> {
+        Ok(())
+    }
+}
+
+/// A delay that only advances a shared virtual clock.
+struct VirtualDelay(std::rc::Rc<std::cell::Cell<u64>>);
+
+impl embedded_hal::delay::DelayNs for VirtualDelay {
+    fn delay_ns(&mut self, ns: u32) {
+        self.0.set(self.0.get() + u64::from(ns));
+    }
+}
+
+#[test]
+fn a_uart_without_read_timeouts_gets_each_deadline_from_the_firmware_clock() {
+    let nanos = std::rc::Rc::new(std::cell::Cell::new(0u64));
+    let clock = {
+        let nanos = nanos.clone();
+        move || nanos.get() / 1_000_000
+    };
+    let fifo = Fifo {
+        rx: b"%R1P,0,1:0,1234567\r\n".iter().copied().collect(),
+        sent: Vec::new(),
+    };
+    let uart = tsloc_station::Polled::new(fifo, clock, VirtualDelay(nanos.clone()), 500);
+    let mut ts = GeoCom::new(uart, Framing::default(), Timeouts::default());
+    let (_, serial) = ts.call(5003, &[], 100, |r| r.param(0)?.long()).unwrap();
+    assert_eq!(serial, 1234567);
+    // Silence: the call ends at its deadline on the virtual clock, not never.
+    assert_eq!(
+        ts.call(5004, &[], 250, |_| Ok(())),
+        Err(DriverError::Timeout { rpc: 5004 })
+    );
+    assert_eq!(nanos.get() / 1_000_000, 250);
+    let (fifo, _, _) = ts.into_inner().into_inner();
+    assert_eq!(fifo.sent, b"%R1Q,5003,1:\r\n%R1Q,5004,2:\r\n");
+}

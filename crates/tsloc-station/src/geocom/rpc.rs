@@ -162,12 +162,27 @@ pub fn supports(generation: Generation, number: u16) -> Option<bool> {
     } else {
         generation
     };
-    rpc_info(number).map(|r| match r.availability {
+    let index = AVAILABILITY
+        .binary_search_by_key(&number, |(n, _)| *n)
+        .ok()?;
+    AVAILABILITY.get(index).map(|(_, a)| match *a {
         Availability::Since(first) => g >= first,
         Availability::Only(only) => g == only,
         Availability::Through(first, last) => g >= first && g <= last,
     })
 }
+
+/// The numbers and availabilities of [`RPCS`] without the names, made from it at compile time:
+/// what a driver checks before each call, without the names in its flash.
+const AVAILABILITY: [(u16, Availability); RPCS.len()] = {
+    let mut table = [(0, Availability::Since(Generation::Tps1000)); RPCS.len()];
+    let mut i = 0;
+    while i < RPCS.len() {
+        table[i] = (RPCS[i].number, RPCS[i].availability);
+        i += 1;
+    }
+    table
+};
 
 #[cfg(test)]
 mod tests {
@@ -176,6 +191,7 @@ mod tests {
     #[test]
     fn table_is_sorted_and_the_generation_splits_hold() {
         assert!(RPCS.windows(2).all(|w| w[0].number < w[1].number));
+        assert!(AVAILABILITY.iter().zip(RPCS).all(|(a, r)| a.0 == r.number));
         assert_eq!(supports(Generation::Tps1000, 9020), Some(true));
         assert_eq!(supports(Generation::Tps1200, 9020), Some(false));
         // Deprecated on TPS1100 (from 1.04) but still there; removed from TPS1200 on

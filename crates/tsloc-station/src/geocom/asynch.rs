@@ -1,0 +1,241 @@
+//! The async GeoCOM driver (feature `async`): the same [`Exchange`] and
+//! [`operations`] as the blocking one, over
+//! `embedded_io_async::{Read, Write}`. Each call's whole exchange — every read until its reply —
+//! races one timer of the firmware's (`embedded_hal_async::delay::DelayNs`): when the timer
+//! wins, the call is [`DriverError::Timeout`] and its late reply will be drained. Nothing needs
+//! a transport timeout or an executor of a particular kind; embassy's UARTs and timers fit.
+
+use core::future::{Future, poll_fn};
+use core::pin::pin;
+use core::task::Poll;
+
+use embedded_hal_async::delay::DelayNs;
+use embedded_io::ErrorKind;
+use embedded_io_async::{Read, Write};
+
+use crate::geocom::driver::{DriverError, Timeouts};
+use crate::geocom::exchange::{Exchange, MAX_REQUEST, Progress, Sequence, Wait};
+use crate::geocom::operations;
+use crate::geocom::reply::{Reply, ReplyError};
+use crate::geocom::request::{Framing, Param};
+use crate::station::{
+    AsyncTotalStation, Generation, HostClock, InstrumentInfo, LockStatus, Observation,
+    SearchWindow, Target,
+};
+
+/// Bytes read from the transport at a time.
+const RX_CHUNK: usize = 64;
+
+/// A GeoCOM instrument on an async transport, with a timer for its deadlines.
+#[derive(Debug)]
+pub struct GeoCom<T, D> {
+    io: T,
+    delay: D,
+    exchange: Exchange,
+    timeouts: Timeouts,
+    rx: Receive,
+    clock: Option<HostClock>,
+}
+
+/// Bytes read but not yet handed to the exchange.
+#[derive(Debug)]
+struct Receive {
+    buf: [u8; RX_CHUNK],
+    len: usize,
+    pos: usize,
+}
+
+/// Which of two futures finished first.
+enum First<A, B> {
+    Left(A),
+    Right(B),
+}
+
+/// Polls both futures until one is ready (the left one first).
+async fn first<A: Future, B: Future>(a: A, b: B) -> First<A::Output, B::Output> {
+    let mut a = pin!(a);
+    let mut b = pin!(b);
+    poll_fn(|cx| {
+        if let Poll::Ready(x) = a.as_mut().poll(cx) {
+            return Poll::Ready(First::Left(x));
+        }
+        if let Poll::Ready(y) = b.as_mut().poll(cx) {
+            return Poll::Ready(First::Right(y));
+        }
+        Poll::Pending
+    })
+    .await
+}
+
+/// Reads until the exchange has its reply.
+async fn await_reply<T: Read>(
+    io: &mut T,
+    exchange: &mut Exchange,
+    rx: &mut Receive,
+    clock: Option<HostClock>,
+) -> Result<(), DriverError<T::Error>> {
+    loop {
+        if rx.pos >= rx.len {
+            rx.pos = 0;
+            rx.len = 0;
+            match io.read(&mut rx.buf).await {
+                Ok(0) => return Err(DriverError::from_exchange(exchange.closed())),
+                Ok(n) => rx.len = n.min(RX_CHUNK),
+                Err(e) if embedded_io::Error::kind(&e) == ErrorKind::TimedOut => {
+                    return Err(DriverError::from_exchange(exchange.abandon()));
+                }
+                Err(e) => return Err(DriverError::Io(e)),
+            }
+        }
+        let now = clock.map_or(0, |c| c());
+        let (used, progress) =
+            exchange.handle_input(rx.buf.get(rx.pos..rx.len).unwrap_or(&[]), now);
+        rx.pos += used;
+        if progress.map_err(DriverError::from_exchange)? == Progress::Replied {
+            return Ok(());
+        }
+    }
+}
+
+impl<T, D> GeoCom<T, D>
+where
+    T: Read + Write,
+    D: DelayNs,
+{
+    /// A driver on `io` with the given framing and timeouts, timed by `delay`.
+    pub fn new(io: T, delay: D, framing: Framing, timeouts: Timeouts) -> Self {
+        Self {
+            io,
+            delay,
+            exchange: Exchange::new(framing),
+            timeouts,
+            rx: Receive {
+                buf: [0; RX_CHUNK],
+                len: 0,
+                pos: 0,
+            },
+            clock: None,
+        }
+    }
+
+    /// Gives the transport and the timer back.
+    pub fn into_inner(self) -> (T, D) {
+        (self.io, self.delay)
+    }
+
+    /// The generation found by the last `identify` (unknown before).
+    pub fn generation(&self) -> Generation {
+        self.exchange.generation()
+    }
+
+    /// Time-stamps every measurement with `clock` when its reply arrives.
+    pub fn set_clock(&mut self, clock: HostClock) {
+        self.clock = Some(clock);
+        self.exchange.set_timestamps(true);
+    }
+
+    /// Late replies with a stale transaction id dropped so far.
+    pub fn drained(&self) -> u32 {
+        self.exchange.drained()
+    }
+
+    /// Runs an operation to its end, each call against its own timeout.
+    pub async fn run<S: Sequence>(
+        &mut self,
+        mut operation: S,
+    ) -> Result<S::Output, DriverError<T::Error>> {
+        let mut out = [0u8; MAX_REQUEST];
+        loop {
+            let now = self.clock.map_or(0, |c| c());
+            let (n, timeout) = {
+                let Some(call) = operation.next_call(&self.exchange) else {
+                    break;
+                };
+                let timeout = self.timeouts.of(call.wait);
+                let n = self
+                    .exchange
+                    .start(&call, timeout, now, &mut out)
+                    .map_err(DriverError::from_exchange)?;
+                (n, timeout)
+            };
+            self.io
+                .write_all(out.get(..n).unwrap_or(&[]))
+                .await
+                .map_err(DriverError::Io)?;
+            self.io.flush().await.map_err(DriverError::Io)?;
+            let reply = await_reply(&mut self.io, &mut self.exchange, &mut self.rx, self.clock);
+            match first(reply, self.delay.delay_ms(timeout)).await {
+                First::Left(result) => result?,
+                First::Right(()) => {
+                    return Err(DriverError::from_exchange(self.exchange.abandon()));
+                }
+            }
+            self.exchange
+                .finish(|rc, reply| operation.accept(rc, reply))
+                .map_err(DriverError::from_exchange)?;
+        }
+        operation
+            .finish(&mut self.exchange)
+            .map_err(DriverError::Reply)
+    }
+
+    /// Sends one request and waits for its reply, as the blocking driver's `call`.
+    pub async fn call<R>(
+        &mut self,
+        rpc: u16,
+        params: &[Param<'_>],
+        timeout_ms: u32,
+        decode: impl FnOnce(&Reply<'_>) -> Result<R, ReplyError>,
+    ) -> Result<(u16, R), DriverError<T::Error>> {
+        self.run(operations::single(
+            rpc,
+            params,
+            Wait::Millis(timeout_ms),
+            decode,
+        ))
+        .await
+    }
+}
+
+impl<T, D> AsyncTotalStation for GeoCom<T, D>
+where
+    T: Read + Write,
+    D: DelayNs,
+{
+    type Error = DriverError<T::Error>;
+
+    async fn identify(&mut self) -> Result<InstrumentInfo, Self::Error> {
+        self.run(operations::identify()).await
+    }
+
+    async fn set_target(&mut self, target: Target) -> Result<(), Self::Error> {
+        self.run(operations::set_target(target)).await
+    }
+
+    async fn aim(&mut self, hz: f64, v: f64) -> Result<(), Self::Error> {
+        self.run(operations::aim(hz, v)).await.map(drop)
+    }
+
+    async fn acquire(&mut self, window: SearchWindow) -> Result<(), Self::Error> {
+        self.run(operations::acquire(window)).await.map(drop)
+    }
+
+    async fn set_lock(&mut self, on: bool) -> Result<(), Self::Error> {
+        self.run(operations::set_lock(on)).await
+    }
+
+    async fn lock_status(&mut self) -> Result<LockStatus, Self::Error> {
+        self.run(operations::lock_status())
+            .await
+            .map(|(_, status)| status)
+    }
+
+    async fn measure(&mut self) -> Result<Observation, Self::Error> {
+        self.run(operations::measure(self.timeouts.measure_ms))
+            .await
+    }
+
+    async fn abort(&mut self) -> Result<(), Self::Error> {
+        self.run(operations::abort()).await.map(drop)
+    }
+}
