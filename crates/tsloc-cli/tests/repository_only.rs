@@ -57,10 +57,17 @@ fn no_source_reads_outside_the_repository() {
             .components()
             .position(|c| c.as_os_str() == "tests" || c.as_os_str() == "src")
             .unwrap_or(relative.components().count() - 1);
+        // `include_str!`/`include_bytes!` paths are relative to the file's own folder.
+        let file_depth = relative.components().count() - 1;
         for (i, line) in text.lines().enumerate() {
+            let depth = if line.contains("include_str!") || line.contains("include_bytes!") {
+                file_depth
+            } else {
+                manifest_depth
+            };
             let outside = line.contains("shared/real-data")
                 || line.contains("../shared")
-                || escapes(line, manifest_depth);
+                || escapes(line, depth);
             if outside {
                 offenders.push(format!("{}:{}: {}", relative.display(), i + 1, line.trim()));
             }
