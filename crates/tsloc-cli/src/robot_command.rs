@@ -67,9 +67,9 @@ fn info_json(i: &ControllerInfo, s: &RobotStatus) -> Value {
         "model": i.model.as_str(),
         "software": i.software,
         "tcp_offset": i.tcp_offset,
-        "robot_mode": s.mode,
+        "arm": s.arm.name(),
         "program_running": s.program_running,
-        "safety_status_bits": s.safety_bits,
+        "safety": s.safety.name(),
     })
 }
 
@@ -97,8 +97,15 @@ pub fn pose(config: UrConfig) -> Result<(Value, String), DeviceFailure> {
     let [qw, qx, qy, qz] = p.pose.rotation;
     let v = info.software;
     let text = format!(
-        "{} {} (software {}.{}.{}.{}), mode {}, safety bits {:#06x}\nTCP in base: x {x:.5} y {y:.5} z {z:.5} m, q ({qw:.6}, {qx:.6}, {qy:.6}, {qz:.6})\n",
-        info.vendor, info.model, v[0], v[1], v[2], v[3], status.mode, status.safety_bits
+        "{} {} (software {}.{}.{}.{}), arm {}, safety {}\nTCP in base: x {x:.5} y {y:.5} z {z:.5} m, q ({qw:.6}, {qx:.6}, {qy:.6}, {qz:.6})\n",
+        info.vendor,
+        info.model,
+        v[0],
+        v[1],
+        v[2],
+        v[3],
+        status.arm.name(),
+        status.safety.name()
     );
     Ok((j, text))
 }

@@ -6,6 +6,7 @@ use core::fmt;
 
 /// A pose of the TCP in the controller's base frame: metres and a unit quaternion (w, x, y, z).
 #[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub struct Pose {
     /// Position, metres.
     pub translation: [f64; 3],
@@ -18,12 +19,14 @@ pub struct Pose {
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
 #[non_exhaustive]
 pub enum FrameId {
-    /// The UR controller's Base feature (ROS `base`, not `base_link`, which is turned 180° about z).
-    UrBase,
+    /// The controller's own base frame, in which it takes and reports TCP poses (UR: the Base
+    /// feature, ROS `base`, not `base_link`, which is turned 180° about z).
+    ControllerBase,
 }
 
 /// A pose with where and when it was observed.
 #[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub struct StampedPose {
     /// The frame the pose is in.
     pub frame: FrameId,
@@ -37,6 +40,7 @@ pub struct StampedPose {
 
 /// When a finished move counts as settled.
 #[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub struct Settle {
     /// Largest linear TCP speed, m/s.
     pub max_speed: f64,
@@ -61,6 +65,7 @@ impl Default for Settle {
 
 /// How to move.
 #[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub struct Motion {
     /// Linear TCP speed, m/s.
     pub speed: f64,
@@ -72,6 +77,7 @@ pub struct Motion {
 
 /// What a move reached.
 #[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub struct MoveReport {
     /// The target asked for.
     pub commanded: Pose,
@@ -96,15 +102,74 @@ pub struct ControllerInfo {
     pub tcp_offset: [f64; 6],
 }
 
-/// The controller's state.
+/// Whether the arm is powered and free to move, whatever the vendor (each vendor module maps its
+/// own modes onto these).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+#[non_exhaustive]
+pub enum ArmState {
+    /// No controller, or it is not connected to the arm.
+    Disconnected,
+    /// The arm's power is off.
+    PoweredOff,
+    /// Booting, powering on, or powered with the brakes on.
+    Starting,
+    /// Powered, brakes released: it can move.
+    Running,
+    /// Backdrive, a firmware update or another state in which it must not be commanded.
+    Unavailable,
+}
+
+impl ArmState {
+    /// A stable kebab-case name (`running`, `powered-off`, …).
+    pub const fn name(self) -> &'static str {
+        match self {
+            ArmState::Disconnected => "disconnected",
+            ArmState::PoweredOff => "powered-off",
+            ArmState::Starting => "starting",
+            ArmState::Running => "running",
+            ArmState::Unavailable => "unavailable",
+        }
+    }
+}
+
+/// What the controller's safety system says, whatever the vendor.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+#[non_exhaustive]
+pub enum SafetyState {
+    /// Normal or reduced mode: free to move.
+    Normal,
+    /// A protective stop.
+    ProtectiveStop,
+    /// An emergency stop.
+    EmergencyStop,
+    /// Another stop: safeguard, violation, fault or stopped for safety.
+    OtherStop,
+}
+
+impl SafetyState {
+    /// A stable kebab-case name (`normal`, `protective-stop`, …).
+    pub const fn name(self) -> &'static str {
+        match self {
+            SafetyState::Normal => "normal",
+            SafetyState::ProtectiveStop => "protective-stop",
+            SafetyState::EmergencyStop => "emergency-stop",
+            SafetyState::OtherStop => "other-stop",
+        }
+    }
+}
+
+/// The controller's state, in vendor-neutral terms.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub struct RobotStatus {
-    /// Robot mode (UR: 7 = running).
-    pub mode: i32,
+    /// Whether the arm is powered and free to move.
+    pub arm: ArmState,
     /// A program is running.
     pub program_running: bool,
-    /// Raw safety status bits (UR: bit 0 normal, 2 protective stop, 5–7 e-stops, …).
-    pub safety_bits: u32,
+    /// The safety system's state.
+    pub safety: SafetyState,
 }
 
 /// A phase of a move, each with its own timeout and error, in the order they happen.

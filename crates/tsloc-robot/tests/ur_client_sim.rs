@@ -85,7 +85,8 @@ fn a_move_finishes_on_the_controller_and_settles() {
     assert!(dot.abs() > 1.0 - 1e-9);
     let status = ur.status().unwrap();
     assert!(!status.program_running);
-    assert_eq!(status.mode, 7);
+    assert_eq!(status.arm, tsloc_robot::controller::ArmState::Running);
+    assert_eq!(status.safety, tsloc_robot::controller::SafetyState::Normal);
     let scripts = sim.scripts();
     assert_eq!(scripts.len(), 1);
     assert!(

@@ -7,6 +7,7 @@ use nalgebra::{Matrix3, Vector3};
 
 /// One measurement of a total station: horizontal direction, zenith angle, slope distance.
 #[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct PolarObservation {
     /// Horizontal direction Hz, radians, clockwise from the station's +y axis.

@@ -40,6 +40,26 @@ impl<From, To> fmt::Debug for Pose<From, To> {
     }
 }
 
+/// The rotation as a unit quaternion [w, x, y, z] and the translation in metres.
+#[cfg(feature = "defmt")]
+impl<From, To> defmt::Format for Pose<From, To> {
+    fn format(&self, f: defmt::Formatter<'_>) {
+        let q = nalgebra::UnitQuaternion::from_rotation_matrix(&self.rotation);
+        let t = &self.translation;
+        defmt::write!(
+            f,
+            "Pose {{ rotation_wxyz: [{}, {}, {}, {}], translation: [{}, {}, {}] }}",
+            q.w,
+            q.i,
+            q.j,
+            q.k,
+            t.x,
+            t.y,
+            t.z
+        );
+    }
+}
+
 impl<From, To> Pose<From, To> {
     /// A pose from its rotation and translation.
     pub fn new(rotation: Rotation3<f64>, translation: Vector3<f64>) -> Self {

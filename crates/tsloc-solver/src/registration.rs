@@ -124,6 +124,7 @@ impl SolverConfig {
 
 /// A local (Baarda) test of one point: `T = rᵀ Q_rr⁻¹ r ~ χ²(dof)`.
 #[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct LocalTest {
     /// The test statistic.
@@ -150,6 +151,7 @@ pub struct PointReport {
 
 /// The global test of the fit.
 #[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct Fit {
     /// `Ω = Σ rᵢᵀ Σᵢ⁻¹ rᵢ` over the points used.
@@ -163,6 +165,19 @@ pub struct Fit {
 }
 
 impl Fit {
+    /// The global test of `chi2` over `points` points (3N − 6 degrees of freedom) at level
+    /// `alpha`.
+    fn of(chi2: f64, points: usize, alpha: f64) -> Self {
+        let dof = (3 * points).saturating_sub(6) as u32;
+        let p_value = chi2_sf(chi2, dof);
+        Self {
+            chi2,
+            dof,
+            p_value,
+            passed: p_value >= alpha,
+        }
+    }
+
     /// The a-posteriori variance factor `s₀² = Ω / dof`.
     pub fn variance_factor(&self) -> f64 {
         self.chi2 / self.dof as f64
@@ -332,17 +347,7 @@ fn residuals_fit<const N: usize>(
             rejected: !is_active,
         });
     }
-    let dof = (3 * count(active)).saturating_sub(6) as u32;
-    let p_value = chi2_sf(chi2, dof);
-    (
-        Fit {
-            chi2,
-            dof,
-            p_value,
-            passed: p_value >= alpha,
-        },
-        reports,
-    )
+    (Fit::of(chi2, count(active), alpha), reports)
 }
 
 /// One point's residual, local test and redundancy under an ML fit.
@@ -399,14 +404,7 @@ fn ml_global_test(set: &[Prepared], active: &[bool], fit: &MlFit, alpha: f64) ->
             (r.transpose() * pt.weight * r)[0]
         })
         .sum();
-    let dof = (3 * count(active)).saturating_sub(6) as u32;
-    let p_value = chi2_sf(chi2, dof);
-    Fit {
-        chi2,
-        dof,
-        p_value,
-        passed: p_value >= alpha,
-    }
+    Fit::of(chi2, count(active), alpha)
 }
 
 /// The active point whose local test is most significant, with its p-value.
@@ -514,4 +512,45 @@ fn solve_baseline<const N: usize>(
         points,
         iterations,
     })
+}
+
+/// The residual in millimetres, the local test and whether the point was rejected.
+#[cfg(feature = "defmt")]
+impl defmt::Format for PointReport {
+    fn format(&self, f: defmt::Formatter<'_>) {
+        let r = self.residual * 1e3;
+        defmt::write!(
+            f,
+            "PointReport {{ residual_mm: [{}, {}, {}], local_test: {}, rejected: {} }}",
+            r.x,
+            r.y,
+            r.z,
+            self.local_test,
+            self.rejected
+        );
+    }
+}
+
+/// A registration summary for a firmware log: method, pose, 1σ of the translation in
+/// millimetres, the global test, the points rejected and the iterations.
+#[cfg(feature = "defmt")]
+impl<const N: usize> defmt::Format for Registration<N> {
+    fn format(&self, f: defmt::Formatter<'_>) {
+        let c = self.pose.covariance;
+        let sigma_mm = |i: usize| libm::sqrt(c[(i, i)].max(0.0)) * 1e3;
+        let rejected = self.points.iter().filter(|p| p.rejected).count();
+        defmt::write!(
+            f,
+            "Registration {{ method: {}, pose: {}, sigma_t_mm: [{}, {}, {}], fit: {}, points: {}, rejected: {}, iterations: {} }}",
+            self.method,
+            self.pose.pose,
+            sigma_mm(3),
+            sigma_mm(4),
+            sigma_mm(5),
+            self.fit,
+            self.points.len(),
+            rejected,
+            self.iterations
+        );
+    }
 }

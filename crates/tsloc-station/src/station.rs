@@ -1,8 +1,6 @@
 //! The `TotalStation` trait: what a localisation needs from any robotic total station, in SI
 //! units, blocking, with explicit capabilities.
 
-use crate::geocom::Quality;
-
 /// The instrument family, which decides which commands exist.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
@@ -52,6 +50,7 @@ pub struct Version {
 
 /// Who the instrument is.
 #[derive(Debug, Clone, PartialEq, Eq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub struct InstrumentInfo {
     /// Instrument name as it reports it (e.g. `TS16 1" R500`), truncated to 48 bytes.
     pub name: heapless::String<48>,
@@ -95,6 +94,7 @@ pub enum Target {
 
 /// The angular window of an ATR fine-adjust or search, radians.
 #[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub struct SearchWindow {
     /// Horizontal half-width.
     pub hz: f64,
@@ -102,8 +102,24 @@ pub struct SearchWindow {
     pub v: f64,
 }
 
+/// How good a measurement is, whatever the protocol (GeoCOM maps its warnings 1283–1289 onto
+/// these; a protocol without such codes reports `Full`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub enum Quality {
+    /// Fully corrected, accuracy guaranteed.
+    Full,
+    /// Not all corrections applied (e.g. not levelled); full data valid (GeoCOM 1283).
+    NotFullyCorrected,
+    /// Accuracy not guaranteed; full data valid (GeoCOM 1284).
+    AccuracyNotGuaranteed,
+    /// Angles valid, no distance (GeoCOM 1285, 1288, 1289).
+    AnglesOnly,
+}
+
 /// One measurement: angles always, distance when the instrument had one.
 #[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub struct Observation {
     /// Horizontal direction, radians.
     pub hz: f64,

@@ -19,7 +19,7 @@ use std::{fmt, format, vec};
 
 use crate::controller::{
     ControllerInfo, FrameId, Motion, MoveReport, Phase, Pose, RobotController, RobotStatus,
-    StampedPose,
+    SafetyState, StampedPose,
 };
 use crate::envelope::SafetyEnvelope;
 use crate::primary::{
@@ -30,8 +30,7 @@ use crate::rtde::{self, FrameError, Reply, decode_reply};
 use crate::stop::StopRequest;
 use crate::ur::prepare::{PrepareError, prepare_move};
 use crate::ur::recipe::{
-    INPUT_NAMES, OUTPUT_NAMES, OUTPUT_TYPES, ROBOT_MODE_RUNNING, SafetyState, UrSample,
-    safety_state,
+    INPUT_NAMES, OUTPUT_NAMES, OUTPUT_TYPES, ROBOT_MODE_RUNNING, UrSample, arm_state, safety_state,
 };
 use crate::ur::tracker::{
     MoveError, MoveEvent, MoveTracker, PhaseTimeouts, Progress, expected_duration_ms,
@@ -175,8 +174,10 @@ impl fmt::Display for UrError {
             UrError::Protocol(what) => write!(f, "protocol error: {what}"),
             UrError::NotReady(s, why) => write!(
                 f,
-                "robot not ready ({why}): mode {}, program running {}, safety bits {:#06x}",
-                s.mode, s.program_running, s.safety_bits
+                "robot not ready ({why}): arm {}, program running {}, safety {}",
+                s.arm.name(),
+                s.program_running,
+                s.safety.name()
             ),
             UrError::Refused(e) => write!(f, "move refused, nothing sent: {e}"),
             UrError::Move(e) => write!(f, "move failed: {e}"),
@@ -876,7 +877,7 @@ impl RobotController for UrClient {
     fn tcp_pose(&mut self) -> Result<StampedPose, UrError> {
         let s = self.fresh_sample()?;
         Ok(StampedPose {
-            frame: FrameId::UrBase,
+            frame: FrameId::ControllerBase,
             pose: s.pose(),
             controller_time: Some(s.timestamp),
             host_time_ms: Some(wall_ms()),
@@ -944,9 +945,9 @@ impl RobotController for UrClient {
 
 fn status_of(s: &UrSample) -> RobotStatus {
     RobotStatus {
-        mode: s.robot_mode,
+        arm: arm_state(s.robot_mode),
         program_running: s.program_running(),
-        safety_bits: s.safety_status_bits,
+        safety: safety_state(s.safety_status_bits),
     }
 }
 

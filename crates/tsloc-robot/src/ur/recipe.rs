@@ -1,7 +1,7 @@
 //! The RTDE output recipe the UR client streams, one decoded sample of it, and what its safety
 //! and status bits mean.
 
-use crate::controller::Pose;
+use crate::controller::{ArmState, Pose, SafetyState};
 use crate::rtde::{FrameError, RtdeValue, read_values};
 use crate::ur::script::rotation_vector_to_quaternion;
 
@@ -34,20 +34,6 @@ pub const SAFETY_EMERGENCY_STOP: u32 = 0b111 << 5;
 /// stopped due to safety (10).
 pub const SAFETY_OTHER_STOP: u32 = (1 << 4) | (1 << 8) | (1 << 9) | (1 << 10);
 
-/// What the safety bits say.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-#[cfg_attr(feature = "defmt", derive(defmt::Format))]
-pub enum SafetyState {
-    /// Normal or reduced mode, free to move.
-    Normal,
-    /// Protective stop.
-    ProtectiveStop,
-    /// An emergency stop.
-    EmergencyStop,
-    /// Another stop: safeguard, violation, fault or stopped due to safety (raw bits).
-    Stopped(u32),
-}
-
 /// Classifies raw `safety_status_bits`.
 pub fn safety_state(bits: u32) -> SafetyState {
     if bits & SAFETY_EMERGENCY_STOP != 0 {
@@ -55,9 +41,21 @@ pub fn safety_state(bits: u32) -> SafetyState {
     } else if bits & SAFETY_PROTECTIVE_STOP != 0 {
         SafetyState::ProtectiveStop
     } else if bits & SAFETY_OTHER_STOP != 0 {
-        SafetyState::Stopped(bits)
+        SafetyState::OtherStop
     } else {
         SafetyState::Normal
+    }
+}
+
+/// Classifies `robot_mode`: −1 NO_CONTROLLER, 0 DISCONNECTED, 1 CONFIRM_SAFETY, 2 BOOTING,
+/// 3 POWER_OFF, 4 POWER_ON, 5 IDLE, 6 BACKDRIVE, 7 RUNNING, 8 UPDATING_FIRMWARE.
+pub fn arm_state(robot_mode: i32) -> ArmState {
+    match robot_mode {
+        ROBOT_MODE_RUNNING => ArmState::Running,
+        3 => ArmState::PoweredOff,
+        1 | 2 | 4 | 5 => ArmState::Starting,
+        -1 | 0 => ArmState::Disconnected,
+        _ => ArmState::Unavailable,
     }
 }
 

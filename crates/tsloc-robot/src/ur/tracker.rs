@@ -7,9 +7,10 @@
 
 use core::fmt;
 
+use crate::controller::SafetyState;
 use crate::controller::{FrameId, MoveReport, Phase, Pose, Settle, StampedPose, settle_statistics};
 use crate::primary::{PROGRAM_STARTED, PROGRAM_STOPPED};
-use crate::ur::recipe::{SafetyState, UrSample, safety_state};
+use crate::ur::recipe::{UrSample, safety_state};
 
 /// Most settle samples a move can average.
 pub const MAX_SETTLE_SAMPLES: usize = 256;
@@ -293,7 +294,12 @@ impl MoveTracker {
             SafetyState::Normal => {}
             SafetyState::ProtectiveStop => return Err(MoveError::ProtectiveStop { phase }),
             SafetyState::EmergencyStop => return Err(MoveError::EmergencyStop { phase }),
-            SafetyState::Stopped(bits) => return Err(MoveError::SafetyStop { phase, bits }),
+            SafetyState::OtherStop => {
+                return Err(MoveError::SafetyStop {
+                    phase,
+                    bits: s.safety_status_bits,
+                });
+            }
         }
         if self.last_time.is_some_and(|t| s.timestamp <= t) {
             // A repeated package says nothing new about stillness.
@@ -327,7 +333,7 @@ impl MoveTracker {
         MoveReport {
             commanded: self.commanded,
             reached: StampedPose {
-                frame: FrameId::UrBase,
+                frame: FrameId::ControllerBase,
                 pose: mean,
                 controller_time: Some(last.timestamp),
                 host_time_ms: Some(now_ms),

@@ -14,7 +14,7 @@ use embedded_io::ErrorKind;
 use embedded_io_async::{Read, Write};
 
 use crate::geocom::driver::{DriverError, Timeouts};
-use crate::geocom::exchange::{Exchange, MAX_REQUEST, Progress, Sequence, Wait};
+use crate::geocom::exchange::{Exchange, MAX_REQUEST, Progress, Received, Sequence, Wait};
 use crate::geocom::operations;
 use crate::geocom::reply::{Reply, ReplyError};
 use crate::geocom::request::{Framing, Param};
@@ -23,9 +23,6 @@ use crate::station::{
     SearchWindow, Target,
 };
 
-/// Bytes read from the transport at a time.
-const RX_CHUNK: usize = 64;
-
 /// A GeoCOM instrument on an async transport, with a timer for its deadlines.
 #[derive(Debug)]
 pub struct GeoCom<T, D> {
@@ -33,16 +30,8 @@ pub struct GeoCom<T, D> {
     delay: D,
     exchange: Exchange,
     timeouts: Timeouts,
-    rx: Receive,
+    rx: Received,
     clock: Option<HostClock>,
-}
-
-/// Bytes read but not yet handed to the exchange.
-#[derive(Debug)]
-struct Receive {
-    buf: [u8; RX_CHUNK],
-    len: usize,
-    pos: usize,
 }
 
 /// Which of two futures finished first.
@@ -71,16 +60,14 @@ async fn first<A: Future, B: Future>(a: A, b: B) -> First<A::Output, B::Output> 
 async fn await_reply<T: Read>(
     io: &mut T,
     exchange: &mut Exchange,
-    rx: &mut Receive,
+    rx: &mut Received,
     clock: Option<HostClock>,
 ) -> Result<(), DriverError<T::Error>> {
     loop {
-        if rx.pos >= rx.len {
-            rx.pos = 0;
-            rx.len = 0;
-            match io.read(&mut rx.buf).await {
+        if rx.is_empty() {
+            match io.read(rx.space()).await {
                 Ok(0) => return Err(DriverError::from_exchange(exchange.closed())),
-                Ok(n) => rx.len = n.min(RX_CHUNK),
+                Ok(n) => rx.filled(n),
                 Err(e) if embedded_io::Error::kind(&e) == ErrorKind::TimedOut => {
                     return Err(DriverError::from_exchange(exchange.abandon()));
                 }
@@ -88,10 +75,7 @@ async fn await_reply<T: Read>(
             }
         }
         let now = clock.map_or(0, |c| c());
-        let (used, progress) =
-            exchange.handle_input(rx.buf.get(rx.pos..rx.len).unwrap_or(&[]), now);
-        rx.pos += used;
-        if progress.map_err(DriverError::from_exchange)? == Progress::Replied {
+        if rx.feed(exchange, now).map_err(DriverError::from_exchange)? == Progress::Replied {
             return Ok(());
         }
     }
@@ -109,11 +93,7 @@ where
             delay,
             exchange: Exchange::new(framing),
             timeouts,
-            rx: Receive {
-                buf: [0; RX_CHUNK],
-                len: 0,
-                pos: 0,
-            },
+            rx: Received::new(),
             clock: None,
         }
     }
@@ -147,16 +127,12 @@ where
         let mut out = [0u8; MAX_REQUEST];
         loop {
             let now = self.clock.map_or(0, |c| c());
-            let (n, timeout) = {
-                let Some(call) = operation.next_call(&self.exchange) else {
-                    break;
-                };
-                let timeout = self.timeouts.of(call.wait);
-                let n = self
-                    .exchange
-                    .start(&call, timeout, now, &mut out)
-                    .map_err(DriverError::from_exchange)?;
-                (n, timeout)
+            let started = self
+                .exchange
+                .start_next(&mut operation, &self.timeouts, now, &mut out)
+                .map_err(DriverError::from_exchange)?;
+            let Some((n, timeout)) = started else {
+                break;
             };
             self.io
                 .write_all(out.get(..n).unwrap_or(&[]))

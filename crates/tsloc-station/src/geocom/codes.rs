@@ -2,19 +2,7 @@
 //! data that comes with it. Cross-checked in the reference (§2.10) against several tables;
 //! 1382 vs 1392 for TMC_INC_ERROR is unresolved there, so both are named.
 
-/// The quality of measurement data that arrived with a warning.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-#[cfg_attr(feature = "defmt", derive(defmt::Format))]
-pub enum Quality {
-    /// Fully corrected, accuracy guaranteed.
-    Full,
-    /// 1283: not all corrections applied (e.g. not levelled); full data valid.
-    NotFullyCorrected,
-    /// 1284: accuracy not guaranteed; full data valid.
-    AccuracyNotGuaranteed,
-    /// 1285 / 1288 / 1289: angles valid, no distance.
-    AnglesOnly,
-}
+pub use crate::station::Quality;
 
 /// How a caller should treat a return code.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

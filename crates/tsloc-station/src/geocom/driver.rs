@@ -11,7 +11,7 @@
 use embedded_io::{ErrorKind, Read, Write};
 
 use crate::geocom::codes::{Quality, lookup, quality_of};
-use crate::geocom::exchange::{Exchange, MAX_REQUEST, Progress, Sequence, Wait};
+use crate::geocom::exchange::{Exchange, MAX_REQUEST, Progress, Received, Sequence, Wait};
 use crate::geocom::operations;
 use crate::geocom::reply::{Reply, ReplyError};
 use crate::geocom::request::{EncodeError, Framing, Param};
@@ -147,18 +147,13 @@ impl<E: embedded_io::Error> core::fmt::Display for DriverError<E> {
 
 impl<E: embedded_io::Error> core::error::Error for DriverError<E> {}
 
-/// Bytes read from the transport at a time.
-const RX_CHUNK: usize = 64;
-
 /// A GeoCOM instrument on a transport.
 #[derive(Debug)]
 pub struct GeoCom<T> {
     io: T,
     exchange: Exchange,
     timeouts: Timeouts,
-    rx: [u8; RX_CHUNK],
-    rx_len: usize,
-    rx_pos: usize,
+    rx: Received,
     clock: Option<HostClock>,
 }
 
@@ -173,9 +168,7 @@ where
             io,
             exchange: Exchange::new(framing),
             timeouts,
-            rx: [0; RX_CHUNK],
-            rx_len: 0,
-            rx_pos: 0,
+            rx: Received::new(),
             clock: None,
         }
     }
@@ -212,17 +205,12 @@ where
     pub fn run<S: Sequence>(&mut self, mut operation: S) -> Result<S::Output, DriverError<E>> {
         let mut out = [0u8; MAX_REQUEST];
         loop {
-            let now = self.now();
-            let (n, timeout) = {
-                let Some(call) = operation.next_call(&self.exchange) else {
-                    break;
-                };
-                let timeout = self.timeouts.of(call.wait);
-                let n = self
-                    .exchange
-                    .start(&call, timeout, now, &mut out)
-                    .map_err(DriverError::from_exchange)?;
-                (n, timeout)
+            let started = self
+                .exchange
+                .start_next(&mut operation, &self.timeouts, self.now(), &mut out)
+                .map_err(DriverError::from_exchange)?;
+            let Some((n, timeout)) = started else {
+                break;
             };
             self.io.set_read_timeout(timeout);
             self.io
@@ -243,12 +231,10 @@ where
     /// clock) the exchange's.
     fn await_reply(&mut self) -> Result<(), DriverError<E>> {
         loop {
-            if self.rx_pos >= self.rx_len {
-                self.rx_pos = 0;
-                self.rx_len = 0;
-                match self.io.read(&mut self.rx) {
+            if self.rx.is_empty() {
+                match self.io.read(self.rx.space()) {
                     Ok(0) => return Err(DriverError::from_exchange(self.exchange.closed())),
-                    Ok(n) => self.rx_len = n.min(RX_CHUNK),
+                    Ok(n) => self.rx.filled(n),
                     Err(e) if e.kind() == ErrorKind::TimedOut => {
                         return Err(DriverError::from_exchange(self.exchange.abandon()));
                     }
@@ -256,9 +242,7 @@ where
                 }
             }
             let now = self.now();
-            let input = self.rx.get(self.rx_pos..self.rx_len).unwrap_or(&[]);
-            let (used, progress) = self.exchange.handle_input(input, now);
-            self.rx_pos += used;
+            let progress = self.rx.feed(&mut self.exchange, now);
             if progress.map_err(DriverError::from_exchange)? == Progress::Replied {
                 return Ok(());
             }

@@ -348,6 +348,83 @@ impl Exchange {
     }
 }
 
+impl Exchange {
+    /// Starts the operation's next call, if it has one: its request is in `out` (the length is
+    /// returned with the call's timeout from `timeouts`).
+    pub fn start_next<S: Sequence>(
+        &mut self,
+        operation: &mut S,
+        timeouts: &Timeouts,
+        now_ms: u64,
+        out: &mut [u8],
+    ) -> Result<Option<(usize, u32)>, ExchangeError> {
+        let Some(call) = operation.next_call(self) else {
+            return Ok(None);
+        };
+        let timeout = timeouts.of(call.wait);
+        let n = self.start(&call, timeout, now_ms, out)?;
+        Ok(Some((n, timeout)))
+    }
+}
+
+/// Bytes read at a time by the shells.
+pub const RX_CHUNK: usize = 64;
+
+/// Bytes a shell has read but not yet handed to the exchange (what follows a reply stays for
+/// the next call).
+#[derive(Debug, Clone)]
+pub struct Received {
+    buf: [u8; RX_CHUNK],
+    len: usize,
+    pos: usize,
+}
+
+impl Default for Received {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+impl Received {
+    /// Nothing received.
+    pub const fn new() -> Self {
+        Self {
+            buf: [0; RX_CHUNK],
+            len: 0,
+            pos: 0,
+        }
+    }
+
+    /// Whether every byte read was handed over: time to read more.
+    pub fn is_empty(&self) -> bool {
+        self.pos >= self.len
+    }
+
+    /// The buffer to read into next (only when [`Received::is_empty`]).
+    pub fn space(&mut self) -> &mut [u8] {
+        self.pos = 0;
+        self.len = 0;
+        &mut self.buf
+    }
+
+    /// Records that `n` bytes were read into [`Received::space`].
+    pub fn filled(&mut self, n: usize) {
+        self.len = n.min(RX_CHUNK);
+    }
+
+    /// Hands what is left to `exchange` at `now_ms`.
+    pub fn feed(
+        &mut self,
+        exchange: &mut Exchange,
+        now_ms: u64,
+    ) -> Result<Progress, ExchangeError> {
+        let (used, progress) =
+            exchange.handle_input(self.buf.get(self.pos..self.len).unwrap_or(&[]), now_ms);
+        self.pos += used;
+        progress
+    }
+}
+
 /// A GeoCOM operation of one or more calls, written once for every shell: the shell asks for
 /// the next call, makes it, hands the reply back, and takes the result at the end.
 pub trait Sequence {

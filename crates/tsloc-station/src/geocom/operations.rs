@@ -445,24 +445,23 @@ pub fn aim(hz: f64, v: f64) -> Single<[Param<'static>; 5], Ignore, ()> {
     simple(rpc::MAKE_POSITIONING, p, Wait::Positioning)
 }
 
-/// AUT_FineAdjust within the search window.
-pub fn acquire(window: SearchWindow) -> Single<[Param<'static>; 3], Ignore, ()> {
-    let p = [
+/// A search window's half-widths and the dummy 0 that AUT_FineAdjust and AUT_Search take.
+fn window_params(window: SearchWindow) -> [Param<'static>; 3] {
+    [
         Param::Double(window.hz),
         Param::Double(window.v),
         Param::Long(0),
-    ];
-    simple(rpc::FINE_ADJUST, p, Wait::FineAdjust)
+    ]
+}
+
+/// AUT_FineAdjust within the search window.
+pub fn acquire(window: SearchWindow) -> Single<[Param<'static>; 3], Ignore, ()> {
+    simple(rpc::FINE_ADJUST, window_params(window), Wait::FineAdjust)
 }
 
 /// AUT_Search in a window around the current direction.
 pub fn search(window: SearchWindow) -> Single<[Param<'static>; 3], Ignore, ()> {
-    let p = [
-        Param::Double(window.hz),
-        Param::Double(window.v),
-        Param::Long(0),
-    ];
-    simple(rpc::SEARCH, p, Wait::Positioning)
+    simple(rpc::SEARCH, window_params(window), Wait::Positioning)
 }
 
 /// The decoder of MOT_ReadLockStatus.
