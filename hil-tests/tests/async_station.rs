@@ -14,7 +14,7 @@ use tsloc_solver::InstrumentModel;
 use tsloc_solver::nalgebra::Vector3;
 use tsloc_station::geocom::asynch::GeoCom;
 use tsloc_station::geocom::{DriverError, Framing, Quality, Timeouts};
-use tsloc_station::{AsyncTotalStation, Generation, SearchWindow, Target};
+use tsloc_station::{AsyncTotalStation, SearchWindow, Target};
 
 /// `embedded-hal-async`'s timer on async-io's.
 struct AsyncIoDelay;
@@ -76,7 +76,7 @@ fn the_async_driver_identifies_aims_and_measures_the_virtual_station() {
         (info, observation)
     });
     assert_eq!(info.name.as_str(), "Virtual TS16");
-    assert_ne!(info.generation, Generation::Unknown);
+    assert_eq!(info.family, "Viva");
     assert_eq!(observation.quality, Quality::Full);
     let sd = observation.sd.expect("a distance");
     assert!(

@@ -282,7 +282,7 @@ impl TotalStation for Faulty<'_> {
         if self.lock_absent {
             return Err(tsloc_station::geocom::DriverError::Unsupported {
                 rpc: 18007,
-                generation: tsloc_station::Generation::Tps1000,
+                generation: tsloc_station::geocom::Generation::Tps1000,
             });
         }
         self.inner.set_lock(on)

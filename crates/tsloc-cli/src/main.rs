@@ -160,7 +160,7 @@ enum Command {
 
 #[derive(Subcommand)]
 enum StationAction {
-    /// Name, serial, firmware, generation, capabilities.
+    /// Name, serial, firmware, family, capabilities.
     Info(StationArgs),
     /// Fine-adjust with ATR when the instrument has it, then measure once: Hz, V, slope distance.
     Measure(StationArgs),

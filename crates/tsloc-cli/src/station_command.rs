@@ -148,7 +148,7 @@ pub fn measure(c: &Connection) -> Result<(InstrumentInfo, Observation), DeviceFa
 pub fn info_json(i: &InstrumentInfo) -> Value {
     let v = |v: &tsloc_station::Version| format!("{}.{}.{}", v.release, v.version, v.subversion);
     json!({"name": i.name.as_str(), "serial": i.serial, "firmware": v(&i.firmware), "protocol_version": v(&i.protocol),
-           "generation": format!("{:?}", i.generation),
+           "family": i.family,
            "capabilities": {"motorised": i.capabilities.motorised, "atr": i.capabilities.atr,
                             "reflectorless": i.capabilities.reflectorless, "power_search": i.capabilities.power_search}})
 }

@@ -40,7 +40,7 @@ fn station_info_and_measure_over_tcp_with_a_recorded_trace() {
     let info: Value = serde_json::from_slice(&out.stdout).unwrap();
     assert_eq!(info["name"], "TS16 1\" R500");
     assert_eq!(info["serial"], 1234567);
-    assert_eq!(info["generation"], "Viva");
+    assert_eq!(info["family"], "Viva");
     assert_eq!(info["capabilities"]["atr"], true);
     dev.join().unwrap();
 

@@ -41,6 +41,6 @@ pub use link::{
 #[cfg(feature = "async")]
 pub use station::AsyncTotalStation;
 pub use station::{
-    Capabilities, FailureKind, Generation, InstrumentInfo, LockStatus, Observation, Quality,
-    SearchWindow, StationError, Target, TotalStation, Version,
+    Capabilities, FailureKind, InstrumentInfo, LockStatus, Observation, Quality, SearchWindow,
+    StationError, Target, TotalStation, Version,
 };

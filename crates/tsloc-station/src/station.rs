@@ -1,27 +1,6 @@
 //! The `TotalStation` trait: what a localisation needs from any robotic total station, in SI
 //! units, blocking, with explicit capabilities.
 
-/// The instrument family, which decides which commands exist.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
-#[cfg_attr(feature = "defmt", derive(defmt::Format))]
-#[non_exhaustive]
-pub enum Generation {
-    /// Leica TPS1000.
-    Tps1000,
-    /// Leica TPS1100.
-    Tps1100,
-    /// Leica TPS1200 / TPS1200+.
-    Tps1200,
-    /// Leica TS30 / TM30.
-    Ts30,
-    /// Leica Viva TPS, Nova TS50/MS50, and (by device class, unverified) Captivate TS1x.
-    Viva,
-    /// Leica Captivate (TS16, TS60, MS60); not told apart from Viva by the device class.
-    Captivate,
-    /// Not identified.
-    Unknown,
-}
-
 /// What the instrument can do.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
@@ -60,22 +39,23 @@ pub struct InstrumentInfo {
     pub firmware: Version,
     /// Protocol (GeoCOM) version.
     pub protocol: Version,
-    /// Family.
-    pub generation: Generation,
+    /// The product family as the vendor names it (Leica: `TPS1200`, `Viva`, …); empty when the
+    /// protocol does not tell.
+    pub family: &'static str,
     /// Capabilities.
     pub capabilities: Capabilities,
 }
 
 impl InstrumentInfo {
     /// An instrument known only by name and serial (protocols without version or capability
-    /// queries): versions zero, generation unknown, no capabilities.
+    /// queries): versions zero, family unknown, no capabilities.
     pub fn named(name: heapless::String<48>, serial: i64) -> Self {
         Self {
             name,
             serial,
             firmware: Version::default(),
             protocol: Version::default(),
-            generation: Generation::Unknown,
+            family: "",
             capabilities: Capabilities::default(),
         }
     }

@@ -3,8 +3,10 @@
 mod common;
 
 use common::{Script, Step, reply};
-use tsloc_station::geocom::{DriverError, Framing, GeoCom, Quality, Timeouts, crc16_arc};
-use tsloc_station::{Generation, SearchWindow, Target, TotalStation};
+use tsloc_station::geocom::{
+    DriverError, Framing, Generation, GeoCom, Quality, Timeouts, crc16_arc,
+};
+use tsloc_station::{SearchWindow, Target, TotalStation};
 
 fn driver(steps: Vec<Step>) -> GeoCom<Script> {
     GeoCom::new(Script::new(steps), Framing::default(), Timeouts::default())
@@ -28,7 +30,7 @@ fn identify_reads_name_serial_versions_and_device_config() {
         ),
         (7, 20, 1)
     );
-    assert_eq!(info.generation, Generation::Viva);
+    assert_eq!((info.family, ts.generation()), ("Viva", Generation::Viva));
     // 3084 = 0x0C0C: motorised, ATR, reflectorless, PowerSearch.
     assert!(info.capabilities.motorised && info.capabilities.atr);
     assert!(info.capabilities.reflectorless && info.capabilities.power_search);
@@ -179,7 +181,8 @@ fn rpcs_the_generation_lacks_are_refused_before_sending() {
         Step::Expect("%R1Q,9013,7:\r\n"),
         reply("%R1P,0,7:0"),
     ]);
-    assert_eq!(ts.identify().unwrap().generation, Generation::Tps1000);
+    assert_eq!(ts.identify().unwrap().family, "TPS1000");
+    assert_eq!(ts.generation(), Generation::Tps1000);
     ts.set_lock(true).unwrap();
     // BAP_SetTargetType (17021) arrived with TPS1100: nothing is sent.
     let err = ts.set_target(Target::Prism(3)).unwrap_err();
@@ -283,7 +286,7 @@ fn the_full_measurement_distance_time_is_a_double_in_any_form() {
         ]);
     }
     let mut ts = driver(steps);
-    assert_eq!(ts.identify().unwrap().generation, Generation::Viva);
+    assert_eq!(ts.identify().unwrap().family, "Viva");
     let got: Vec<Option<i64>> = (0..4)
         .map(|_| ts.measure().unwrap().instrument_time_ms)
         .collect();

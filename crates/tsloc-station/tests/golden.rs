@@ -3,9 +3,9 @@
 
 use std::path::PathBuf;
 
+use tsloc_station::TotalStation;
 use tsloc_station::geocom::{DriverError, Framing, GeoCom, Quality, Timeouts};
 use tsloc_station::host::{Replay, ReplayError, parse_trace};
-use tsloc_station::{Generation, TotalStation};
 
 fn fixture(name: &str) -> Vec<tsloc_station::host::TraceRecord> {
     let path = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
@@ -28,7 +28,7 @@ fn geocom_identify_measure_replays_identically_at_every_chunk_size() {
             .identify()
             .unwrap_or_else(|e| panic!("chunk {chunk}: {e}"));
         assert_eq!(info.name.as_str(), "TS16 1\" R500", "chunk {chunk}");
-        assert_eq!((info.serial, info.generation), (1234567, Generation::Viva));
+        assert_eq!((info.serial, info.family), (1234567, "Viva"));
         assert_eq!(
             (
                 info.firmware.release,

@@ -7,9 +7,9 @@ use std::time::Duration;
 
 use serialport::{SerialPort, TTYPort};
 use tsloc_sim::geocom_device::GeoComDevice;
+use tsloc_station::TotalStation;
 use tsloc_station::geocom::{DriverError, Framing, GeoCom, Timeouts};
 use tsloc_station::host::{HostPort, Recorder, parse_trace};
-use tsloc_station::{Generation, TotalStation};
 
 /// The test GeoCOM device on the master end (it ignores RPC 9999, to provoke a timeout).
 fn device(master: TTYPort) -> thread::JoinHandle<usize> {
@@ -82,7 +82,7 @@ fn geocom_over_a_real_pty_identifies_measures_and_survives_a_timeout() {
     );
     let info = ts.identify().unwrap();
     assert_eq!(info.name.as_str(), "TS16 1\" R500");
-    assert_eq!(info.generation, Generation::Viva);
+    assert_eq!(info.family, "Viva");
     let o = ts.measure().unwrap();
     assert_eq!((o.hz, o.v, o.sd), (1.25, 1.5, Some(10.3)));
     // An RPC the device never answers: a timeout within the configured time, then still usable.

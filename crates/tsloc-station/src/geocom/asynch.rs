@@ -18,9 +18,9 @@ use crate::geocom::exchange::{Exchange, MAX_REQUEST, Progress, Received, Sequenc
 use crate::geocom::operations;
 use crate::geocom::reply::{Reply, ReplyError};
 use crate::geocom::request::{Framing, Param};
+use crate::geocom::rpc::Generation;
 use crate::station::{
-    AsyncTotalStation, Generation, HostClock, InstrumentInfo, LockStatus, Observation,
-    SearchWindow, Target,
+    AsyncTotalStation, HostClock, InstrumentInfo, LockStatus, Observation, SearchWindow, Target,
 };
 
 /// A GeoCOM instrument on an async transport, with a timer for its deadlines.

@@ -15,11 +15,11 @@ use crate::geocom::exchange::{Exchange, MAX_REQUEST, Progress, Received, Sequenc
 use crate::geocom::operations;
 use crate::geocom::reply::{Reply, ReplyError};
 use crate::geocom::request::{EncodeError, Framing, Param};
+use crate::geocom::rpc::Generation;
 use crate::geocom::rpc::rpc_info;
 use crate::link::{MAX_LINE, SetTimeout};
 use crate::station::{
-    Generation, HostClock, InstrumentInfo, LockStatus, Observation, SearchWindow, Target,
-    TotalStation,
+    HostClock, InstrumentInfo, LockStatus, Observation, SearchWindow, Target, TotalStation,
 };
 
 pub use crate::geocom::operations::{capabilities_of, generation_of, rpc};

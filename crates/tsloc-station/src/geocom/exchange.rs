@@ -18,9 +18,9 @@ use crate::geocom::codes::{Severity, severity};
 use crate::geocom::driver::{DriverError, Timeouts};
 use crate::geocom::reply::{Reply, ReplyError, ReplyErrorKind, parse_reply};
 use crate::geocom::request::{Framing, Param, Request, TransactionId, encode_request};
+use crate::geocom::rpc::Generation;
 use crate::geocom::rpc::supports;
 use crate::link::MAX_LINE;
-use crate::station::Generation;
 
 /// An error of the exchange itself: a [`DriverError`] that cannot be a transport error.
 pub type ExchangeError = DriverError<Infallible>;

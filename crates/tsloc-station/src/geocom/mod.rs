@@ -22,4 +22,4 @@ pub use request::{
     EncodeError, Framing, Param, ParsedRequest, Request, TransactionId, encode_request,
     parse_request,
 };
-pub use rpc::{Availability, RpcInfo, rpc_info, supports};
+pub use rpc::{Availability, Generation, RpcInfo, rpc_info, supports};

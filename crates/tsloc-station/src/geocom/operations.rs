@@ -5,10 +5,9 @@ use crate::geocom::codes::{Quality, quality_of};
 use crate::geocom::exchange::{Call, Exchange, Sequence, Wait};
 use crate::geocom::reply::{Reply, ReplyError, ReplyErrorKind, Token};
 use crate::geocom::request::Param;
-use crate::geocom::rpc::supports;
+use crate::geocom::rpc::{Generation, supports};
 use crate::station::{
-    Capabilities, Generation, InstrumentInfo, LockStatus, Observation, SearchWindow, Target,
-    Version,
+    Capabilities, InstrumentInfo, LockStatus, Observation, SearchWindow, Target, Version,
 };
 
 /// RPC numbers used by the drivers.
@@ -189,6 +188,7 @@ fn version(r: &Reply<'_>) -> Result<Version, ReplyError> {
 #[derive(Debug, Clone)]
 pub struct Identify {
     step: u8,
+    generation: Generation,
     info: InstrumentInfo,
 }
 
@@ -196,6 +196,7 @@ pub struct Identify {
 pub fn identify() -> Identify {
     Identify {
         step: 0,
+        generation: Generation::Unknown,
         info: InstrumentInfo::named(heapless::String::new(), 0),
     }
 }
@@ -231,7 +232,8 @@ impl Sequence for Identify {
             2 => self.info.protocol = version(r)?,
             3 => self.info.firmware = version(r)?,
             _ => {
-                self.info.generation = generation_of(r.param(0)?.long()?);
+                self.generation = generation_of(r.param(0)?.long()?);
+                self.info.family = self.generation.name();
                 self.info.capabilities = capabilities_of(r.param(1)?.long()?);
             }
         }
@@ -240,7 +242,7 @@ impl Sequence for Identify {
     }
 
     fn finish(self, exchange: &mut Exchange) -> Result<InstrumentInfo, ReplyError> {
-        exchange.set_generation(self.info.generation);
+        exchange.set_generation(self.generation);
         Ok(self.info)
     }
 }

@@ -2,7 +2,41 @@
 //! that support each (reference §2.12–2.13, from GeoComPy's version tags and DMPACK's
 //! per-RPC instrument lists; "all" means TPS1000 on).
 
-use crate::station::Generation;
+/// The Leica instrument generation, which decides which GeoCOM RPCs exist.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+#[non_exhaustive]
+pub enum Generation {
+    /// Leica TPS1000.
+    Tps1000,
+    /// Leica TPS1100.
+    Tps1100,
+    /// Leica TPS1200 / TPS1200+.
+    Tps1200,
+    /// Leica TS30 / TM30.
+    Ts30,
+    /// Leica Viva TPS, Nova TS50/MS50, and (by device class, unverified) Captivate TS1x.
+    Viva,
+    /// Leica Captivate (TS16, TS60, MS60); not told apart from Viva by the device class.
+    Captivate,
+    /// Not identified.
+    Unknown,
+}
+
+impl Generation {
+    /// Leica's name of the family (`TPS1200`, `Viva`, …; empty when unknown).
+    pub const fn name(self) -> &'static str {
+        match self {
+            Generation::Tps1000 => "TPS1000",
+            Generation::Tps1100 => "TPS1100",
+            Generation::Tps1200 => "TPS1200",
+            Generation::Ts30 => "TS30",
+            Generation::Viva => "Viva",
+            Generation::Captivate => "Captivate",
+            Generation::Unknown => "",
+        }
+    }
+}
 
 /// Where an RPC exists.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
