@@ -135,3 +135,47 @@ fn a_silent_line_ends_the_call_at_the_timer_and_the_late_reply_is_drained() {
         "the late reply to the first call was drained"
     );
 }
+
+#[test]
+fn the_async_gsi_online_driver_reads_the_virtual_station() {
+    let mut config = VirtualStationConfig::new("Virtual TPS1100", InstrumentModel::TS16, 3);
+    config.time_scale = 0.0;
+    // GSI Online cannot aim: the prism is where the telescope looks after switching on.
+    let prism = Vector3::new(0.0, 10.0, 0.0);
+    let scene = Arc::new(StaticScene {
+        prisms: vec![prism],
+        obstacles: Vec::new(),
+    });
+    let placement = Arc::new(Mutex::new(Placement {
+        position: Vector3::zeros(),
+        yaw: 0.0,
+    }));
+    let station = Mutex::new(VirtualStation::new(config, placement, scene));
+    let pty = serve_lines(move |line| {
+        station
+            .lock()
+            .ok()
+            .and_then(|mut s| s.answer_gsi(line))
+            .map(String::into_bytes)
+    })
+    .expect("serve the virtual station");
+    let mut ts = tsloc_station::asynch::GsiOnline::new(
+        open(&pty.path),
+        AsyncIoDelay,
+        tsloc_station::gsi::OnlineTimeouts::default(),
+    );
+    let (info, observation, abort) = async_io::block_on(async {
+        let info = ts.identify().await.expect("identify");
+        let observation = ts.measure().await.expect("measure");
+        let abort = ts.abort().await;
+        (info, observation, abort)
+    });
+    assert_eq!((info.name.as_str(), info.serial), ("VIRTUAL", 4711));
+    let sd = observation.sd.expect("a distance");
+    assert!((sd - 10.0).abs() < 0.01, "{sd} m");
+    assert!(abort.is_ok(), "{abort:?}");
+    assert!(matches!(
+        async_io::block_on(ts.aim(0.0, 1.0)),
+        Err(tsloc_station::ProtocolError::Unsupported { operation: "aim" })
+    ));
+}

@@ -15,6 +15,8 @@
 //! * [`TotalStation`]: the trait every driver implements; [`geocom::GeoCom`] is the GeoCOM
 //!   driver over `embedded_io::{Read, Write}`.
 //!
+//! * `asynch` (feature `async`): the async shells of GSI Online and Sokkia SET;
+//!   `geocom::asynch` the async GeoCOM driver.
 //! * [`trace`]: recorded byte traces read into fixed capacity and replayed as a transport.
 //! * [`host`] (feature `std`): serial (serialport crate) and TCP transports, trace recording and
 //!   replay.
@@ -24,6 +26,8 @@
     deny(clippy::unwrap_used, clippy::expect_used, clippy::panic)
 )]
 
+#[cfg(feature = "async")]
+pub mod asynch;
 pub mod decimal;
 pub mod framer;
 pub mod geocom;

@@ -1,5 +1,8 @@
-//! A line-oriented link over an `embedded_io` transport: send a request, read reply lines.
-//! Shared by every line protocol's driver.
+//! What every protocol's exchange and shell share: transports with deadlines ([`SetTimeout`],
+//! [`Polled`]), the receive buffer, and the line protocols' sans-IO exchange
+//! ([`LineExchange`]) with its operations ([`LineOperation`]) and blocking shell ([`LineLink`]).
+
+use core::convert::Infallible;
 
 use embedded_io::{ErrorKind, Read, Write};
 
@@ -173,19 +176,205 @@ pub enum LinkError<E> {
     LineTooLong,
 }
 
-/// Bytes read from the transport at a time.
-const RX_CHUNK: usize = 64;
+/// What the input so far amounts to, in every protocol's exchange.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub enum Progress {
+    /// The reply has not arrived yet.
+    Waiting,
+    /// The reply is complete.
+    Replied,
+}
 
-/// The link: a transport, a receive buffer and a line framer.
+/// Bytes read at a time by the shells.
+pub const RX_CHUNK: usize = 64;
+
+/// Bytes a shell has read but not yet handed to its exchange (what follows a reply stays for
+/// the next call).
+#[derive(Debug, Clone)]
+pub struct Received {
+    buf: [u8; RX_CHUNK],
+    len: usize,
+    pos: usize,
+}
+
+impl Default for Received {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+impl Received {
+    /// Nothing received.
+    pub const fn new() -> Self {
+        Self {
+            buf: [0; RX_CHUNK],
+            len: 0,
+            pos: 0,
+        }
+    }
+
+    /// Whether every byte read was handed over: time to read more.
+    pub fn is_empty(&self) -> bool {
+        self.pos >= self.len
+    }
+
+    /// The buffer to read into next (only when [`Received::is_empty`]).
+    pub fn space(&mut self) -> &mut [u8] {
+        self.pos = 0;
+        self.len = 0;
+        &mut self.buf
+    }
+
+    /// Records that `n` bytes were read into [`Received::space`].
+    pub fn filled(&mut self, n: usize) {
+        self.len = n.min(RX_CHUNK);
+    }
+
+    /// Hands what is left to an exchange's input handler, which says how much it consumed.
+    pub fn feed<E>(
+        &mut self,
+        handle: impl FnOnce(&[u8]) -> (usize, Result<Progress, E>),
+    ) -> Result<Progress, E> {
+        let (used, progress) = handle(self.buf.get(self.pos..self.len).unwrap_or(&[]));
+        self.pos += used;
+        progress
+    }
+}
+
+/// One request and one reply line at a time, as a state machine without I/O or a clock of its
+/// own (the GSI Online and Sokkia SET exchanges): [`LineExchange::start`] begins waiting for a
+/// reply until a deadline, [`LineExchange::handle_input`] frames the bytes that arrive (CR LF,
+/// LF or CR), [`LineExchange::line`] is the reply.
+#[derive(Debug, Clone)]
+pub struct LineExchange {
+    framer: LineFramer<MAX_LINE>,
+    deadline_ms: Option<u64>,
+    reply_time_ms: Option<u64>,
+    timestamps: bool,
+}
+
+impl Default for LineExchange {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+impl LineExchange {
+    /// An exchange waiting for nothing.
+    pub const fn new() -> Self {
+        Self {
+            framer: LineFramer::new(),
+            deadline_ms: None,
+            reply_time_ms: None,
+            timestamps: false,
+        }
+    }
+
+    /// A request was sent at `now_ms`: its reply is due within `timeout_ms`.
+    pub fn start(&mut self, timeout_ms: u32, now_ms: u64) {
+        self.deadline_ms = Some(now_ms.saturating_add(u64::from(timeout_ms)));
+    }
+
+    /// When the reply waited for is due.
+    pub const fn deadline(&self) -> Option<u64> {
+        self.deadline_ms
+    }
+
+    /// Takes bytes that arrived at `now_ms`: how many it consumed, and whether the reply line
+    /// is complete. Lines nobody waits for are dropped.
+    pub fn handle_input(
+        &mut self,
+        bytes: &[u8],
+        now_ms: u64,
+    ) -> (usize, Result<Progress, LinkError<Infallible>>) {
+        for (index, &byte) in bytes.iter().enumerate() {
+            let outcome = match self.framer.push(byte) {
+                Framed::Pending => continue,
+                Framed::Overflow if self.deadline_ms.take().is_some() => {
+                    Err(LinkError::LineTooLong)
+                }
+                Framed::Line(_) if self.deadline_ms.take().is_some() => {
+                    self.reply_time_ms = Some(now_ms);
+                    Ok(Progress::Replied)
+                }
+                Framed::Overflow | Framed::Line(_) => continue,
+            };
+            return (index + 1, outcome);
+        }
+        (bytes.len(), Ok(Progress::Waiting))
+    }
+
+    /// Gives up waiting once `now_ms` has reached the deadline.
+    pub fn handle_timeout(&mut self, now_ms: u64) -> Result<(), LinkError<Infallible>> {
+        match self.deadline_ms {
+            Some(deadline) if now_ms >= deadline => Err(self.abandon()),
+            _ => Ok(()),
+        }
+    }
+
+    /// Gives up waiting (the transport's own deadline passed): the partial line is dropped so
+    /// the next exchange starts clean.
+    pub fn abandon(&mut self) -> LinkError<Infallible> {
+        self.framer.reset();
+        self.deadline_ms = None;
+        LinkError::Timeout
+    }
+
+    /// The transport closed.
+    pub fn closed(&mut self) -> LinkError<Infallible> {
+        self.deadline_ms = None;
+        LinkError::Closed
+    }
+
+    /// The reply line (empty before one arrived).
+    pub fn line(&self) -> &[u8] {
+        self.framer.last_line()
+    }
+
+    /// Whether the times passed in are a real clock's, reported with the replies.
+    pub fn set_timestamps(&mut self, on: bool) {
+        self.timestamps = on;
+    }
+
+    /// When the last reply arrived, with a real clock.
+    pub const fn reply_time_ms(&self) -> Option<u64> {
+        if self.timestamps {
+            self.reply_time_ms
+        } else {
+            None
+        }
+    }
+}
+
+/// A line protocol's operation, written once for the blocking and the async shell: requests
+/// out, reply lines in.
+pub trait LineOperation {
+    /// What the operation gives.
+    type Output;
+
+    /// Writes the next request into `out` (a line end included where the protocol wants one):
+    /// its length and timeout, or `None` when the operation is complete.
+    fn next_request(
+        &mut self,
+        out: &mut [u8],
+    ) -> Result<Option<(usize, u32)>, ProtocolError<Infallible>>;
+
+    /// Reads the reply line to the request just sent (without its line end).
+    fn accept(&mut self, line: &[u8]) -> Result<(), ProtocolError<Infallible>>;
+
+    /// The result; `reply_time_ms` is when the last reply arrived (with a clock).
+    fn finish(self, reply_time_ms: Option<u64>) -> Result<Self::Output, ProtocolError<Infallible>>;
+}
+
+/// The blocking shell of the line protocols: a transport, the receive buffer and the
+/// [`LineExchange`].
 #[derive(Debug)]
 pub struct LineLink<T> {
     io: T,
-    framer: LineFramer<MAX_LINE>,
-    rx: [u8; RX_CHUNK],
-    rx_len: usize,
-    rx_pos: usize,
+    exchange: LineExchange,
+    rx: Received,
     clock: Option<HostClock>,
-    line_time: Option<u64>,
 }
 
 impl<T, E> LineLink<T>
@@ -197,12 +386,9 @@ where
     pub fn new(io: T) -> Self {
         Self {
             io,
-            framer: LineFramer::new(),
-            rx: [0; RX_CHUNK],
-            rx_len: 0,
-            rx_pos: 0,
+            exchange: LineExchange::new(),
+            rx: Received::new(),
             clock: None,
-            line_time: None,
         }
     }
 
@@ -211,53 +397,103 @@ where
         self.io
     }
 
-    /// Time-stamps every line that arrives with `clock`.
+    /// Time-stamps every reply with `clock`, and holds each to its deadline on that clock as
+    /// well as the transport's.
     pub fn set_clock(&mut self, clock: HostClock) {
         self.clock = Some(clock);
+        self.exchange.set_timestamps(true);
     }
 
-    /// The host time at which the last line arrived (with a clock set).
-    pub fn line_time(&self) -> Option<u64> {
-        self.line_time
+    fn now(&self) -> u64 {
+        self.clock.map_or(0, |clock| clock())
     }
 
-    /// Sets the read timeout and writes `bytes` completely.
-    pub fn send(&mut self, bytes: &[u8], timeout_ms: u32) -> Result<(), LinkError<E>> {
-        self.io.set_read_timeout(timeout_ms);
-        self.io.write_all(bytes).map_err(LinkError::Io)?;
-        self.io.flush().map_err(LinkError::Io)
+    /// Runs an operation to its end.
+    pub fn run<O: LineOperation>(
+        &mut self,
+        mut operation: O,
+    ) -> Result<O::Output, ProtocolError<E>> {
+        let mut out = [0u8; MAX_LINE_REQUEST];
+        while let Some((n, timeout)) = operation
+            .next_request(&mut out)
+            .map_err(ProtocolError::from_core)?
+        {
+            self.exchange.start(timeout, self.now());
+            self.io.set_read_timeout(timeout);
+            self.io
+                .write_all(out.get(..n).unwrap_or(&[]))
+                .map_err(|e| ProtocolError::Link(LinkError::Io(e)))?;
+            self.io
+                .flush()
+                .map_err(|e| ProtocolError::Link(LinkError::Io(e)))?;
+            self.await_line()?;
+            operation
+                .accept(self.exchange.line())
+                .map_err(ProtocolError::from_core)?;
+        }
+        operation
+            .finish(self.exchange.reply_time_ms())
+            .map_err(ProtocolError::from_core)
     }
 
-    /// Reads until a complete line (CR LF, LF or CR); after a timeout the partial line is
-    /// dropped so the next exchange starts clean.
-    pub fn read_line(&mut self) -> Result<&[u8], LinkError<E>> {
+    fn await_line(&mut self) -> Result<(), ProtocolError<E>> {
+        let link = |e: LinkError<Infallible>| ProtocolError::Link(LinkError::from_core(e));
         loop {
-            if self.rx_pos >= self.rx_len {
-                self.rx_pos = 0;
-                self.rx_len = 0;
-                match self.io.read(&mut self.rx) {
-                    Ok(0) => return Err(LinkError::Closed),
-                    Ok(n) => self.rx_len = n.min(RX_CHUNK),
+            if self.rx.is_empty() {
+                match self.io.read(self.rx.space()) {
+                    Ok(0) => return Err(link(self.exchange.closed())),
+                    Ok(n) => self.rx.filled(n),
                     Err(e) if e.kind() == ErrorKind::TimedOut => {
-                        self.framer.reset();
-                        return Err(LinkError::Timeout);
+                        return Err(link(self.exchange.abandon()));
                     }
-                    Err(e) => return Err(LinkError::Io(e)),
+                    Err(e) => return Err(ProtocolError::Link(LinkError::Io(e))),
                 }
             }
-            let Some(&byte) = self.rx.get(self.rx_pos) else {
-                continue;
-            };
-            self.rx_pos += 1;
-            // Two-step borrow: decide on the framed result first, then hand out the line.
-            match self.framer.push(byte) {
-                Framed::Pending => {}
-                Framed::Overflow => return Err(LinkError::LineTooLong),
-                Framed::Line(_) => break,
+            let now = self.now();
+            let exchange = &mut self.exchange;
+            if self
+                .rx
+                .feed(|input| exchange.handle_input(input, now))
+                .map_err(link)?
+                == Progress::Replied
+            {
+                return Ok(());
+            }
+            if self.clock.is_some() {
+                self.exchange.handle_timeout(now).map_err(link)?;
             }
         }
-        self.line_time = self.clock.map(|now| now());
-        Ok(self.framer.last_line())
+    }
+}
+
+/// Longest request a line operation writes.
+pub const MAX_LINE_REQUEST: usize = 128;
+
+impl<E> LinkError<E> {
+    /// A link error of an exchange (which has no transport) as one over transport error `E`.
+    pub fn from_core(e: LinkError<Infallible>) -> Self {
+        match e {
+            LinkError::Io(never) => match never {},
+            LinkError::Timeout => LinkError::Timeout,
+            LinkError::Closed => LinkError::Closed,
+            LinkError::LineTooLong => LinkError::LineTooLong,
+        }
+    }
+}
+
+impl<E> ProtocolError<E> {
+    /// An operation's error (which has no transport) as one over transport error `E`.
+    pub fn from_core(e: ProtocolError<Infallible>) -> Self {
+        match e {
+            ProtocolError::Link(l) => ProtocolError::Link(LinkError::from_core(l)),
+            ProtocolError::Unsupported { operation } => ProtocolError::Unsupported { operation },
+            ProtocolError::Refused { code } => ProtocolError::Refused { code },
+            ProtocolError::Warning { code } => ProtocolError::Warning { code },
+            ProtocolError::Malformed { offset } => ProtocolError::Malformed { offset },
+            ProtocolError::Checksum { received, computed } => {
+                ProtocolError::Checksum { received, computed }
+            }
+        }
     }
 }
 

@@ -7,11 +7,12 @@
 //! Hz 24°41'03"; edm-arch's live driver reads the three-field form without a checksum. The
 //! request is a bare DC1 by default, as edm-arch sends it; DC1 CR LF is an option.
 
+use core::convert::Infallible;
+
 use embedded_io::{Read, Write};
 
-use crate::geocom::Quality;
-use crate::link::{LineLink, ProtocolError, SetTimeout};
-use crate::station::{HostClock, InstrumentInfo, Observation, TotalStation};
+use crate::link::{LineLink, LineOperation, ProtocolError, SetTimeout};
+use crate::station::{HostClock, InstrumentInfo, Observation, Quality, TotalStation};
 
 /// The measurement request: a bare DC1.
 pub const MEASURE_REQUEST: &[u8] = b"\x11";
@@ -142,6 +143,75 @@ pub fn parse_set_reply(line: &[u8]) -> Result<Observation, SetReplyError> {
     })
 }
 
+/// What a Sokkia SET reports as its identity: the request set has no identification command,
+/// and the name says so.
+pub fn unidentified() -> InstrumentInfo {
+    let mut name = heapless::String::new();
+    let _ = name.push_str("Sokkia SET (not identified)");
+    InstrumentInfo::named(name, 0)
+}
+
+/// One measurement: the request (framed as configured) and its reply line, written once for
+/// the blocking and the async driver.
+#[derive(Debug, Clone)]
+pub struct Measure {
+    framing: RequestFraming,
+    timeout_ms: u32,
+    sent: bool,
+    observation: Option<Observation>,
+}
+
+/// See [`Measure`].
+pub fn measure(framing: RequestFraming, timeout_ms: u32) -> Measure {
+    Measure {
+        framing,
+        timeout_ms,
+        sent: false,
+        observation: None,
+    }
+}
+
+impl LineOperation for Measure {
+    type Output = Observation;
+
+    fn next_request(
+        &mut self,
+        out: &mut [u8],
+    ) -> Result<Option<(usize, u32)>, ProtocolError<Infallible>> {
+        if core::mem::replace(&mut self.sent, true) {
+            return Ok(None);
+        }
+        let bytes = self.framing.bytes();
+        out.get_mut(..bytes.len())
+            .ok_or(ProtocolError::Malformed { offset: 0 })?
+            .copy_from_slice(bytes);
+        Ok(Some((bytes.len(), self.timeout_ms)))
+    }
+
+    fn accept(&mut self, line: &[u8]) -> Result<(), ProtocolError<Infallible>> {
+        let observation = parse_set_reply(line).map_err(|e| match e {
+            SetReplyError::Malformed { offset } => ProtocolError::Malformed { offset },
+            SetReplyError::InstrumentError => ProtocolError::Refused { code: 0 },
+            SetReplyError::Checksum { received, computed } => ProtocolError::Checksum {
+                received: u16::from(received),
+                computed: u16::from(computed),
+            },
+        })?;
+        self.observation = Some(observation);
+        Ok(())
+    }
+
+    fn finish(self, reply_time_ms: Option<u64>) -> Result<Observation, ProtocolError<Infallible>> {
+        let observation = self
+            .observation
+            .ok_or(ProtocolError::Malformed { offset: 0 })?;
+        Ok(Observation {
+            host_time_ms: reply_time_ms,
+            ..observation
+        })
+    }
+}
+
 /// A Sokkia SET instrument on a transport.
 #[derive(Debug)]
 pub struct SokkiaSet<T> {
@@ -189,29 +259,14 @@ where
 
     /// The SET request set has no identification command: the name says so.
     fn identify(&mut self) -> Result<InstrumentInfo, Self::Error> {
-        let mut name = heapless::String::new();
-        let _ = name.push_str("Sokkia SET (not identified)");
-        Ok(InstrumentInfo::named(name, 0))
+        Ok(unidentified())
     }
 
     crate::link::no_motion!();
 
     fn measure(&mut self) -> Result<Observation, Self::Error> {
         self.link
-            .send(self.framing.bytes(), self.measure_timeout_ms)?;
-        let line = self.link.read_line()?;
-        let observation = parse_set_reply(line).map_err(|e| match e {
-            SetReplyError::Malformed { offset } => ProtocolError::Malformed { offset },
-            SetReplyError::InstrumentError => ProtocolError::Refused { code: 0 },
-            SetReplyError::Checksum { received, computed } => ProtocolError::Checksum {
-                received: u16::from(received),
-                computed: u16::from(computed),
-            },
-        })?;
-        Ok(Observation {
-            host_time_ms: self.link.line_time(),
-            ..observation
-        })
+            .run(measure(self.framing, self.measure_timeout_ms))
     }
 
     fn abort(&mut self) -> Result<(), Self::Error> {

@@ -5,14 +5,11 @@
 //! wins, the call is [`DriverError::Timeout`] and its late reply will be drained. Nothing needs
 //! a transport timeout or an executor of a particular kind; embassy's UARTs and timers fit.
 
-use core::future::{Future, poll_fn};
-use core::pin::pin;
-use core::task::Poll;
-
 use embedded_hal_async::delay::DelayNs;
 use embedded_io::ErrorKind;
 use embedded_io_async::{Read, Write};
 
+use crate::asynch::{First, first};
 use crate::geocom::driver::{DriverError, Timeouts};
 use crate::geocom::exchange::{Exchange, MAX_REQUEST, Progress, Received, Sequence, Wait};
 use crate::geocom::operations;
@@ -34,28 +31,6 @@ pub struct GeoCom<T, D> {
     clock: Option<HostClock>,
 }
 
-/// Which of two futures finished first.
-enum First<A, B> {
-    Left(A),
-    Right(B),
-}
-
-/// Polls both futures until one is ready (the left one first).
-async fn first<A: Future, B: Future>(a: A, b: B) -> First<A::Output, B::Output> {
-    let mut a = pin!(a);
-    let mut b = pin!(b);
-    poll_fn(|cx| {
-        if let Poll::Ready(x) = a.as_mut().poll(cx) {
-            return Poll::Ready(First::Left(x));
-        }
-        if let Poll::Ready(y) = b.as_mut().poll(cx) {
-            return Poll::Ready(First::Right(y));
-        }
-        Poll::Pending
-    })
-    .await
-}
-
 /// Reads until the exchange has its reply.
 async fn await_reply<T: Read>(
     io: &mut T,
@@ -75,7 +50,11 @@ async fn await_reply<T: Read>(
             }
         }
         let now = clock.map_or(0, |c| c());
-        if rx.feed(exchange, now).map_err(DriverError::from_exchange)? == Progress::Replied {
+        if rx
+            .feed(|input| exchange.handle_input(input, now))
+            .map_err(DriverError::from_exchange)?
+            == Progress::Replied
+        {
             return Ok(());
         }
     }

@@ -242,7 +242,8 @@ where
                 }
             }
             let now = self.now();
-            let progress = self.rx.feed(&mut self.exchange, now);
+            let exchange = &mut self.exchange;
+            let progress = self.rx.feed(|input| exchange.handle_input(input, now));
             if progress.map_err(DriverError::from_exchange)? == Progress::Replied {
                 return Ok(());
             }

@@ -21,6 +21,7 @@ use crate::geocom::request::{Framing, Param, Request, TransactionId, encode_requ
 use crate::geocom::rpc::Generation;
 use crate::geocom::rpc::supports;
 use crate::link::MAX_LINE;
+pub use crate::link::{Progress, Received};
 
 /// An error of the exchange itself: a [`DriverError`] that cannot be a transport error.
 pub type ExchangeError = DriverError<Infallible>;
@@ -91,16 +92,6 @@ struct Pending {
     deadline_ms: u64,
     success_codes: &'static [u16],
     replied: bool,
-}
-
-/// What the input so far amounts to.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-#[cfg_attr(feature = "defmt", derive(defmt::Format))]
-pub enum Progress {
-    /// The reply has not arrived yet.
-    Waiting,
-    /// The reply is complete: call [`Exchange::finish`].
-    Replied,
 }
 
 /// The GeoCOM exchange state: framing, transaction ids, the identified generation, the call in
@@ -364,64 +355,6 @@ impl Exchange {
         let timeout = timeouts.of(call.wait);
         let n = self.start(&call, timeout, now_ms, out)?;
         Ok(Some((n, timeout)))
-    }
-}
-
-/// Bytes read at a time by the shells.
-pub const RX_CHUNK: usize = 64;
-
-/// Bytes a shell has read but not yet handed to the exchange (what follows a reply stays for
-/// the next call).
-#[derive(Debug, Clone)]
-pub struct Received {
-    buf: [u8; RX_CHUNK],
-    len: usize,
-    pos: usize,
-}
-
-impl Default for Received {
-    fn default() -> Self {
-        Self::new()
-    }
-}
-
-impl Received {
-    /// Nothing received.
-    pub const fn new() -> Self {
-        Self {
-            buf: [0; RX_CHUNK],
-            len: 0,
-            pos: 0,
-        }
-    }
-
-    /// Whether every byte read was handed over: time to read more.
-    pub fn is_empty(&self) -> bool {
-        self.pos >= self.len
-    }
-
-    /// The buffer to read into next (only when [`Received::is_empty`]).
-    pub fn space(&mut self) -> &mut [u8] {
-        self.pos = 0;
-        self.len = 0;
-        &mut self.buf
-    }
-
-    /// Records that `n` bytes were read into [`Received::space`].
-    pub fn filled(&mut self, n: usize) {
-        self.len = n.min(RX_CHUNK);
-    }
-
-    /// Hands what is left to `exchange` at `now_ms`.
-    pub fn feed(
-        &mut self,
-        exchange: &mut Exchange,
-        now_ms: u64,
-    ) -> Result<Progress, ExchangeError> {
-        let (used, progress) =
-            exchange.handle_input(self.buf.get(self.pos..self.len).unwrap_or(&[]), now_ms);
-        self.pos += used;
-        progress
     }
 }
 

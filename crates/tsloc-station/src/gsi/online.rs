@@ -1,13 +1,14 @@
 //! GSI Online: the serial command set of older Leica TPS (`GET/M/WI21/WI22/WI31`, `?`,
 //! `@Wnnn`, `@Ennn`, `c`). No transaction ids, no checksums: one request at a time.
 
+use core::convert::Infallible;
+
 use embedded_io::{Read, Write};
 
-use crate::geocom::Quality;
 use crate::gsi::block::Block;
 use crate::gsi::word::Value;
-use crate::link::{LineLink, ProtocolError, SetTimeout};
-use crate::station::{HostClock, InstrumentInfo, Observation, TotalStation};
+use crate::link::{LineLink, LineOperation, ProtocolError, SetTimeout};
+use crate::station::{HostClock, InstrumentInfo, Observation, Quality, TotalStation};
 
 /// A GSI Online reply.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -63,6 +64,217 @@ impl Default for OnlineTimeouts {
     }
 }
 
+/// Writes `command` and CR LF into `out`.
+fn request(out: &mut [u8], command: &[u8]) -> Result<usize, ProtocolError<Infallible>> {
+    let n = command.len();
+    let too_long = ProtocolError::Malformed { offset: 0 };
+    out.get_mut(..n).ok_or(too_long)?.copy_from_slice(command);
+    out.get_mut(n..n + 2)
+        .ok_or(too_long)?
+        .copy_from_slice(b"\r\n");
+    Ok(n + 2)
+}
+
+/// A reply that must be data: `@E` refuses, `@W` warns, anything else is malformed.
+fn data(line: &[u8]) -> Result<Block<'_>, ProtocolError<Infallible>> {
+    match parse_online_reply(line) {
+        Ok(OnlineReply::Data(block)) => Ok(block),
+        Ok(OnlineReply::Error(code)) => Err(ProtocolError::Refused { code }),
+        Ok(OnlineReply::Warning(code)) => Err(ProtocolError::Warning { code }),
+        Ok(OnlineReply::Ack) => Err(ProtocolError::Malformed { offset: 0 }),
+        Err(offset) => Err(ProtocolError::Malformed { offset }),
+    }
+}
+
+/// The GSI Online operations, written once for the blocking and the async driver.
+pub mod operations {
+    use super::*;
+
+    /// Identification: `GET/I/WI13` (instrument name), then `GET/I/WI12` (serial number).
+    #[derive(Debug, Clone)]
+    pub struct Identify {
+        step: u8,
+        timeout_ms: u32,
+        name: heapless::String<48>,
+        serial: heapless::String<48>,
+    }
+
+    /// See [`Identify`].
+    pub fn identify(timeouts: &OnlineTimeouts) -> Identify {
+        Identify {
+            step: 0,
+            timeout_ms: timeouts.default_ms,
+            name: heapless::String::new(),
+            serial: heapless::String::new(),
+        }
+    }
+
+    impl LineOperation for Identify {
+        type Output = InstrumentInfo;
+
+        fn next_request(
+            &mut self,
+            out: &mut [u8],
+        ) -> Result<Option<(usize, u32)>, ProtocolError<Infallible>> {
+            let command: &[u8] = match self.step {
+                0 => b"GET/I/WI13",
+                1 => b"GET/I/WI12",
+                _ => return Ok(None),
+            };
+            Ok(Some((request(out, command)?, self.timeout_ms)))
+        }
+
+        fn accept(&mut self, line: &[u8]) -> Result<(), ProtocolError<Infallible>> {
+            let wi = if self.step == 0 { 13 } else { 12 };
+            let block = data(line)?;
+            let slot = if self.step == 0 {
+                &mut self.name
+            } else {
+                &mut self.serial
+            };
+            if let Some(Value::Text(t)) = block.words().find(|w| w.wi == wi).and_then(|w| w.value())
+            {
+                for ch in t.chars() {
+                    if slot.push(ch).is_err() {
+                        break;
+                    }
+                }
+            }
+            self.step += 1;
+            Ok(())
+        }
+
+        fn finish(
+            self,
+            _reply_time_ms: Option<u64>,
+        ) -> Result<InstrumentInfo, ProtocolError<Infallible>> {
+            Ok(InstrumentInfo::named(
+                self.name,
+                self.serial.parse().unwrap_or(0),
+            ))
+        }
+    }
+
+    /// `GET/M/WI21/WI22/WI31`: Hz, V and (when there is one) the slope distance.
+    #[derive(Debug, Clone)]
+    pub struct Measure {
+        timeout_ms: u32,
+        sent: bool,
+        observation: Option<Observation>,
+    }
+
+    /// See [`Measure`].
+    pub fn measure(timeouts: &OnlineTimeouts) -> Measure {
+        Measure {
+            timeout_ms: timeouts.measure_ms,
+            sent: false,
+            observation: None,
+        }
+    }
+
+    impl LineOperation for Measure {
+        type Output = Observation;
+
+        fn next_request(
+            &mut self,
+            out: &mut [u8],
+        ) -> Result<Option<(usize, u32)>, ProtocolError<Infallible>> {
+            if core::mem::replace(&mut self.sent, true) {
+                return Ok(None);
+            }
+            Ok(Some((
+                request(out, b"GET/M/WI21/WI22/WI31")?,
+                self.timeout_ms,
+            )))
+        }
+
+        fn accept(&mut self, line: &[u8]) -> Result<(), ProtocolError<Infallible>> {
+            let (mut hz, mut v, mut sd) = (None, None, None);
+            for w in data(line)?.words() {
+                match (w.wi, w.value()) {
+                    (21, Some(Value::Angle(a))) => hz = Some(a),
+                    (22, Some(Value::Angle(a))) => v = Some(a),
+                    (31, Some(Value::Length(d))) if d > 0.0 => sd = Some(d),
+                    _ => {}
+                }
+            }
+            let (Some(hz), Some(v)) = (hz, v) else {
+                return Err(ProtocolError::Malformed { offset: 0 });
+            };
+            let quality = if sd.is_some() {
+                Quality::Full
+            } else {
+                Quality::AnglesOnly
+            };
+            self.observation = Some(Observation {
+                hz,
+                v,
+                sd,
+                quality,
+                instrument_time_ms: None,
+                host_time_ms: None,
+            });
+            Ok(())
+        }
+
+        fn finish(
+            self,
+            reply_time_ms: Option<u64>,
+        ) -> Result<Observation, ProtocolError<Infallible>> {
+            let observation = self
+                .observation
+                .ok_or(ProtocolError::Malformed { offset: 0 })?;
+            Ok(Observation {
+                host_time_ms: reply_time_ms,
+                ..observation
+            })
+        }
+    }
+
+    /// `c`: clears (stops) a running measurement; acknowledged with `?`.
+    #[derive(Debug, Clone)]
+    pub struct Abort {
+        timeout_ms: u32,
+        sent: bool,
+    }
+
+    /// See [`Abort`].
+    pub fn abort(timeouts: &OnlineTimeouts) -> Abort {
+        Abort {
+            timeout_ms: timeouts.default_ms,
+            sent: false,
+        }
+    }
+
+    impl LineOperation for Abort {
+        type Output = ();
+
+        fn next_request(
+            &mut self,
+            out: &mut [u8],
+        ) -> Result<Option<(usize, u32)>, ProtocolError<Infallible>> {
+            if core::mem::replace(&mut self.sent, true) {
+                return Ok(None);
+            }
+            Ok(Some((request(out, b"c")?, self.timeout_ms)))
+        }
+
+        fn accept(&mut self, line: &[u8]) -> Result<(), ProtocolError<Infallible>> {
+            match parse_online_reply(line) {
+                Ok(OnlineReply::Ack) => Ok(()),
+                Ok(OnlineReply::Warning(code)) => Err(ProtocolError::Warning { code }),
+                Ok(OnlineReply::Error(code)) => Err(ProtocolError::Refused { code }),
+                Ok(OnlineReply::Data(_)) => Err(ProtocolError::Malformed { offset: 0 }),
+                Err(offset) => Err(ProtocolError::Malformed { offset }),
+            }
+        }
+
+        fn finish(self, _reply_time_ms: Option<u64>) -> Result<(), ProtocolError<Infallible>> {
+            Ok(())
+        }
+    }
+}
+
 /// A GSI Online instrument on a transport.
 #[derive(Debug)]
 pub struct GsiOnline<T> {
@@ -92,61 +304,6 @@ where
     pub fn set_clock(&mut self, clock: HostClock) {
         self.link.set_clock(clock);
     }
-
-    /// Sends `command` (CR LF added) and reads the reply; `@E` is an error, `@W` is returned.
-    pub fn exchange<R>(
-        &mut self,
-        command: &[u8],
-        timeout_ms: u32,
-        read: impl FnOnce(OnlineReply<'_>) -> Result<R, ProtocolError<E>>,
-    ) -> Result<R, ProtocolError<E>> {
-        let mut out = [0u8; 128];
-        let n = command.len();
-        let frame = out
-            .get_mut(..n + 2)
-            .ok_or(ProtocolError::Malformed { offset: 0 })?;
-        frame
-            .get_mut(..n)
-            .ok_or(ProtocolError::Malformed { offset: 0 })?
-            .copy_from_slice(command);
-        frame
-            .get_mut(n..)
-            .ok_or(ProtocolError::Malformed { offset: 0 })?
-            .copy_from_slice(b"\r\n");
-        self.link.send(frame, timeout_ms)?;
-        let line = self.link.read_line()?;
-        match parse_online_reply(line) {
-            Ok(OnlineReply::Error(code)) => Err(ProtocolError::Refused { code }),
-            Ok(reply) => read(reply),
-            Err(offset) => Err(ProtocolError::Malformed { offset }),
-        }
-    }
-
-    fn text_word(&mut self, wi: u16) -> Result<heapless::String<48>, ProtocolError<E>> {
-        let mut command: heapless::String<16> = heapless::String::new();
-        let _ = core::fmt::write(&mut command, format_args!("GET/I/WI{wi}"));
-        self.exchange(
-            command.as_bytes(),
-            self.timeouts.default_ms,
-            |reply| match reply {
-                OnlineReply::Data(block) => {
-                    let mut s = heapless::String::new();
-                    if let Some(Value::Text(t)) =
-                        block.words().find(|w| w.wi == wi).and_then(|w| w.value())
-                    {
-                        for ch in t.chars() {
-                            if s.push(ch).is_err() {
-                                break;
-                            }
-                        }
-                    }
-                    Ok(s)
-                }
-                OnlineReply::Warning(code) => Err(ProtocolError::Warning { code }),
-                _ => Err(ProtocolError::Malformed { offset: 0 }),
-            },
-        )
-    }
 }
 
 impl<T, E> TotalStation for GsiOnline<T>
@@ -157,59 +314,16 @@ where
     type Error = ProtocolError<E>;
 
     fn identify(&mut self) -> Result<InstrumentInfo, Self::Error> {
-        let name = self.text_word(13)?;
-        let serial = self.text_word(12)?;
-        Ok(InstrumentInfo::named(name, serial.parse().unwrap_or(0)))
+        self.link.run(operations::identify(&self.timeouts))
     }
 
     crate::link::no_motion!();
 
     fn measure(&mut self) -> Result<Observation, Self::Error> {
-        let observation =
-            self.exchange(b"GET/M/WI21/WI22/WI31", self.timeouts.measure_ms, |reply| {
-                let OnlineReply::Data(block) = reply else {
-                    return Err(match reply {
-                        OnlineReply::Warning(code) => ProtocolError::Warning { code },
-                        _ => ProtocolError::Malformed { offset: 0 },
-                    });
-                };
-                let (mut hz, mut v, mut sd) = (None, None, None);
-                for w in block.words() {
-                    match (w.wi, w.value()) {
-                        (21, Some(Value::Angle(a))) => hz = Some(a),
-                        (22, Some(Value::Angle(a))) => v = Some(a),
-                        (31, Some(Value::Length(d))) if d > 0.0 => sd = Some(d),
-                        _ => {}
-                    }
-                }
-                let (Some(hz), Some(v)) = (hz, v) else {
-                    return Err(ProtocolError::Malformed { offset: 0 });
-                };
-                let quality = if sd.is_some() {
-                    Quality::Full
-                } else {
-                    Quality::AnglesOnly
-                };
-                Ok(Observation {
-                    hz,
-                    v,
-                    sd,
-                    quality,
-                    instrument_time_ms: None,
-                    host_time_ms: None,
-                })
-            })?;
-        Ok(Observation {
-            host_time_ms: self.link.line_time(),
-            ..observation
-        })
+        self.link.run(operations::measure(&self.timeouts))
     }
 
     fn abort(&mut self) -> Result<(), Self::Error> {
-        self.exchange(b"c", self.timeouts.default_ms, |reply| match reply {
-            OnlineReply::Ack => Ok(()),
-            OnlineReply::Warning(code) => Err(ProtocolError::Warning { code }),
-            _ => Err(ProtocolError::Malformed { offset: 0 }),
-        })
+        self.link.run(operations::abort(&self.timeouts))
     }
 }

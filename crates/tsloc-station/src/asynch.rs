@@ -1,0 +1,264 @@
+//! Async shells of the line protocols (feature `async`): the same [`LineExchange`] and
+//! operations as the blocking drivers, over `embedded_io_async::{Read, Write}`, each request's
+//! wait for its reply racing one timer of the firmware's (`embedded_hal_async::delay::DelayNs`).
+//! The GeoCOM one is [`crate::geocom::asynch::GeoCom`].
+
+use core::convert::Infallible;
+use core::future::{Future, poll_fn};
+use core::pin::pin;
+use core::task::Poll;
+
+use embedded_hal_async::delay::DelayNs;
+use embedded_io::ErrorKind;
+use embedded_io_async::{Read, Write};
+
+use crate::gsi::OnlineTimeouts;
+use crate::gsi::online::operations as gsi;
+use crate::link::{
+    LineExchange, LineOperation, LinkError, MAX_LINE_REQUEST, Progress, ProtocolError, Received,
+};
+use crate::sokkia::{self, RequestFraming};
+use crate::station::{
+    AsyncTotalStation, HostClock, InstrumentInfo, LockStatus, Observation, SearchWindow, Target,
+};
+
+/// Which of two futures finished first.
+pub(crate) enum First<A, B> {
+    /// The first.
+    Left(A),
+    /// The second.
+    Right(B),
+}
+
+/// Polls both futures until one is ready (the left one first).
+pub(crate) async fn first<A: Future, B: Future>(a: A, b: B) -> First<A::Output, B::Output> {
+    let mut a = pin!(a);
+    let mut b = pin!(b);
+    poll_fn(|cx| {
+        if let Poll::Ready(x) = a.as_mut().poll(cx) {
+            return Poll::Ready(First::Left(x));
+        }
+        if let Poll::Ready(y) = b.as_mut().poll(cx) {
+            return Poll::Ready(First::Right(y));
+        }
+        Poll::Pending
+    })
+    .await
+}
+
+/// The async shell of the line protocols: a transport, a timer, the receive buffer and the
+/// [`LineExchange`].
+#[derive(Debug)]
+pub struct LineLink<T, D> {
+    io: T,
+    delay: D,
+    exchange: LineExchange,
+    rx: Received,
+    clock: Option<HostClock>,
+}
+
+/// Reads until the exchange has its reply line.
+async fn await_line<T: Read>(
+    io: &mut T,
+    exchange: &mut LineExchange,
+    rx: &mut Received,
+    clock: Option<HostClock>,
+) -> Result<(), ProtocolError<T::Error>> {
+    let link = |e: LinkError<Infallible>| ProtocolError::Link(LinkError::from_core(e));
+    loop {
+        if rx.is_empty() {
+            match io.read(rx.space()).await {
+                Ok(0) => return Err(link(exchange.closed())),
+                Ok(n) => rx.filled(n),
+                Err(e) if embedded_io::Error::kind(&e) == ErrorKind::TimedOut => {
+                    return Err(link(exchange.abandon()));
+                }
+                Err(e) => return Err(ProtocolError::Link(LinkError::Io(e))),
+            }
+        }
+        let now = clock.map_or(0, |c| c());
+        if rx
+            .feed(|input| exchange.handle_input(input, now))
+            .map_err(link)?
+            == Progress::Replied
+        {
+            return Ok(());
+        }
+    }
+}
+
+impl<T: Read + Write, D: DelayNs> LineLink<T, D> {
+    /// A link on `io`, timed by `delay`.
+    pub fn new(io: T, delay: D) -> Self {
+        Self {
+            io,
+            delay,
+            exchange: LineExchange::new(),
+            rx: Received::new(),
+            clock: None,
+        }
+    }
+
+    /// Gives the transport and the timer back.
+    pub fn into_inner(self) -> (T, D) {
+        (self.io, self.delay)
+    }
+
+    /// Time-stamps every reply with `clock`.
+    pub fn set_clock(&mut self, clock: HostClock) {
+        self.clock = Some(clock);
+        self.exchange.set_timestamps(true);
+    }
+
+    /// Runs an operation to its end, each reply against its request's timeout.
+    pub async fn run<O: LineOperation>(
+        &mut self,
+        mut operation: O,
+    ) -> Result<O::Output, ProtocolError<T::Error>> {
+        let mut out = [0u8; MAX_LINE_REQUEST];
+        while let Some((n, timeout)) = operation
+            .next_request(&mut out)
+            .map_err(ProtocolError::from_core)?
+        {
+            self.exchange.start(timeout, self.clock.map_or(0, |c| c()));
+            let io = |e| ProtocolError::Link(LinkError::Io(e));
+            self.io
+                .write_all(out.get(..n).unwrap_or(&[]))
+                .await
+                .map_err(io)?;
+            self.io.flush().await.map_err(io)?;
+            let reply = await_line(&mut self.io, &mut self.exchange, &mut self.rx, self.clock);
+            match first(reply, self.delay.delay_ms(timeout)).await {
+                First::Left(result) => result?,
+                First::Right(()) => {
+                    let e = self.exchange.abandon();
+                    return Err(ProtocolError::Link(LinkError::from_core(e)));
+                }
+            }
+            operation
+                .accept(self.exchange.line())
+                .map_err(ProtocolError::from_core)?;
+        }
+        operation
+            .finish(self.exchange.reply_time_ms())
+            .map_err(ProtocolError::from_core)
+    }
+}
+
+/// The `AsyncTotalStation` methods of a protocol without motorisation, ATR or target
+/// selection: each answers [`ProtocolError::Unsupported`] naming the operation.
+macro_rules! no_motion_async {
+    () => {
+        async fn set_target(&mut self, _target: Target) -> Result<(), Self::Error> {
+            Err(ProtocolError::Unsupported {
+                operation: "set the target",
+            })
+        }
+
+        async fn aim(&mut self, _hz: f64, _v: f64) -> Result<(), Self::Error> {
+            Err(ProtocolError::Unsupported { operation: "aim" })
+        }
+
+        async fn acquire(&mut self, _window: SearchWindow) -> Result<(), Self::Error> {
+            Err(ProtocolError::Unsupported {
+                operation: "fine-adjust onto a prism",
+            })
+        }
+
+        async fn set_lock(&mut self, _on: bool) -> Result<(), Self::Error> {
+            Err(ProtocolError::Unsupported {
+                operation: "lock onto a prism",
+            })
+        }
+
+        async fn lock_status(&mut self) -> Result<LockStatus, Self::Error> {
+            Err(ProtocolError::Unsupported {
+                operation: "read the lock status",
+            })
+        }
+    };
+}
+
+/// A GSI Online instrument on an async transport.
+#[derive(Debug)]
+pub struct GsiOnline<T, D> {
+    link: LineLink<T, D>,
+    timeouts: OnlineTimeouts,
+}
+
+impl<T: Read + Write, D: DelayNs> GsiOnline<T, D> {
+    /// A driver on `io`, timed by `delay`.
+    pub fn new(io: T, delay: D, timeouts: OnlineTimeouts) -> Self {
+        Self {
+            link: LineLink::new(io, delay),
+            timeouts,
+        }
+    }
+
+    /// The link (transport, timer, clock).
+    pub fn link_mut(&mut self) -> &mut LineLink<T, D> {
+        &mut self.link
+    }
+}
+
+impl<T: Read + Write, D: DelayNs> AsyncTotalStation for GsiOnline<T, D> {
+    type Error = ProtocolError<T::Error>;
+
+    async fn identify(&mut self) -> Result<InstrumentInfo, Self::Error> {
+        self.link.run(gsi::identify(&self.timeouts)).await
+    }
+
+    no_motion_async!();
+
+    async fn measure(&mut self) -> Result<Observation, Self::Error> {
+        self.link.run(gsi::measure(&self.timeouts)).await
+    }
+
+    async fn abort(&mut self) -> Result<(), Self::Error> {
+        self.link.run(gsi::abort(&self.timeouts)).await
+    }
+}
+
+/// A Sokkia SET instrument on an async transport.
+#[derive(Debug)]
+pub struct SokkiaSet<T, D> {
+    link: LineLink<T, D>,
+    measure_timeout_ms: u32,
+    framing: RequestFraming,
+}
+
+impl<T: Read + Write, D: DelayNs> SokkiaSet<T, D> {
+    /// A driver on `io`, timed by `delay`, the request framed as `framing`.
+    pub fn new(io: T, delay: D, measure_timeout_ms: u32, framing: RequestFraming) -> Self {
+        Self {
+            link: LineLink::new(io, delay),
+            measure_timeout_ms,
+            framing,
+        }
+    }
+
+    /// The link (transport, timer, clock).
+    pub fn link_mut(&mut self) -> &mut LineLink<T, D> {
+        &mut self.link
+    }
+}
+
+impl<T: Read + Write, D: DelayNs> AsyncTotalStation for SokkiaSet<T, D> {
+    type Error = ProtocolError<T::Error>;
+
+    async fn identify(&mut self) -> Result<InstrumentInfo, Self::Error> {
+        Ok(sokkia::unidentified())
+    }
+
+    no_motion_async!();
+
+    async fn measure(&mut self) -> Result<Observation, Self::Error> {
+        self.link
+            .run(sokkia::measure(self.framing, self.measure_timeout_ms))
+            .await
+    }
+
+    async fn abort(&mut self) -> Result<(), Self::Error> {
+        Err(ProtocolError::Unsupported { operation: "abort" })
+    }
+}
