@@ -299,3 +299,63 @@ pub fn settle_statistics(samples: &[Pose]) -> Option<(Pose, [f64; 6])> {
         var.map(libm::sqrt),
     ))
 }
+
+/// A robot controller driven from async code: the same operations as [`RobotController`],
+/// each a future. Firmware with an async controller link implements it directly; [`Blocking`]
+/// lends it to any blocking controller.
+#[cfg(feature = "async")]
+#[allow(async_fn_in_trait)] // firmware executors are single-threaded; no `Send` bound wanted
+pub trait AsyncRobotController {
+    /// The controller's error.
+    type Error;
+    /// Who the controller is.
+    async fn info(&mut self) -> Result<ControllerInfo, Self::Error>;
+    /// Its state.
+    async fn status(&mut self) -> Result<RobotStatus, Self::Error>;
+    /// The TCP pose now.
+    async fn tcp_pose(&mut self) -> Result<StampedPose, Self::Error>;
+    /// Moves linearly to `target`; completes once settled.
+    async fn move_linear(
+        &mut self,
+        target: &Pose,
+        motion: &Motion,
+    ) -> Result<MoveReport, Self::Error>;
+    /// Stops the arm.
+    async fn stop(&mut self) -> Result<(), Self::Error>;
+}
+
+/// A blocking controller behind the async trait: each future runs the blocking call to its end
+/// when first polled (it holds up the executor meanwhile — fine on a thread of its own, not
+/// among other tasks).
+#[cfg(feature = "async")]
+#[derive(Debug)]
+pub struct Blocking<C>(pub C);
+
+#[cfg(feature = "async")]
+impl<C: RobotController> AsyncRobotController for Blocking<C> {
+    type Error = C::Error;
+
+    async fn info(&mut self) -> Result<ControllerInfo, Self::Error> {
+        self.0.info()
+    }
+
+    async fn status(&mut self) -> Result<RobotStatus, Self::Error> {
+        self.0.status()
+    }
+
+    async fn tcp_pose(&mut self) -> Result<StampedPose, Self::Error> {
+        self.0.tcp_pose()
+    }
+
+    async fn move_linear(
+        &mut self,
+        target: &Pose,
+        motion: &Motion,
+    ) -> Result<MoveReport, Self::Error> {
+        self.0.move_linear(target, motion)
+    }
+
+    async fn stop(&mut self) -> Result<(), Self::Error> {
+        self.0.stop()
+    }
+}

@@ -13,6 +13,8 @@
 //!   RTDE recipe, the sans-IO move tracker (started → finished → settled), and with feature
 //!   `std` the client implementing [`controller::RobotController`].
 //!
+//! * [`assembler`]: length-prefixed frames (RTDE, primary packets) reassembled from chunks.
+//!
 //! * [`envelope`]: the safety envelope checked before anything is sent.
 //!
 //! * [`controller`]: the vendor-neutral `RobotController` trait, its types, and the settle
@@ -23,6 +25,7 @@
     deny(clippy::unwrap_used, clippy::expect_used, clippy::panic)
 )]
 
+pub mod assembler;
 pub mod controller;
 pub mod envelope;
 pub mod primary;

@@ -345,3 +345,26 @@ fn every_client_error_has_a_vendor_neutral_kind() {
     assert_eq!(err.kind(), K::Refused, "{err}");
     assert_eq!(UrError::Move(MoveError::RemoteControlOff).kind(), K::Fault);
 }
+
+/// Runs a future that completes without waiting (the `Blocking` adapter's do).
+fn ready<F: std::future::Future>(future: F) -> F::Output {
+    let mut future = std::pin::pin!(future);
+    let mut cx = std::task::Context::from_waker(std::task::Waker::noop());
+    match future.as_mut().poll(&mut cx) {
+        std::task::Poll::Ready(out) => out,
+        std::task::Poll::Pending => panic!("a blocking call behind the async trait must be ready"),
+    }
+}
+
+#[test]
+fn the_blocking_client_serves_the_async_trait() {
+    use tsloc_robot::controller::{ArmState, AsyncRobotController, Blocking};
+    let sim = sim(None);
+    let mut ur = Blocking(UrClient::connect(config(&sim)).unwrap());
+    let status = ready(ur.status()).unwrap();
+    assert_eq!(status.arm, ArmState::Running);
+    let report = ready(ur.move_linear(&target(0.05, -0.45, 0.35), &motion())).unwrap();
+    assert!((report.reached.pose.translation[0] - 0.05).abs() < 2e-4);
+    let pose = ready(ur.tcp_pose()).unwrap();
+    assert!((pose.pose.translation[1] + 0.45).abs() < 2e-4);
+}

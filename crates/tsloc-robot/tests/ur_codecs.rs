@@ -194,6 +194,8 @@ fn the_tracker_times_out_each_phase_with_its_own_name() {
         settle_ms: 70,
     };
     let mut t = MoveTracker::new("p", pose, Settle::default(), timeouts, 200, 1000).unwrap();
+    // The deadline it gives a shell to sleep until is the first time poll fails.
+    assert_eq!(t.deadline(), 1101);
     assert!(t.poll(1100).is_ok());
     let e = t.poll(1101).unwrap_err().to_string();
     assert!(e.contains("program start"), "{e}");
@@ -205,6 +207,7 @@ fn the_tracker_times_out_each_phase_with_its_own_name() {
         1050,
     )
     .unwrap();
+    assert_eq!(t.deadline(), 1301);
     assert!(t.poll(1300).is_ok());
     assert!(
         t.poll(1301)

@@ -7,6 +7,7 @@
 
 extern crate std;
 
+use std::boxed::Box;
 use std::collections::VecDeque;
 use std::io::{Read, Write};
 use std::net::{Shutdown, TcpStream, ToSocketAddrs};
@@ -17,17 +18,19 @@ use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 use std::vec::Vec;
 use std::{fmt, format, vec};
 
+use crate::assembler::{FrameAssembler, FrameSizeError, primary_packet_length, rtde_frame_length};
 use crate::controller::{
     ControllerInfo, FrameId, Motion, MoveReport, Phase, Pose, RobotController, RobotStatus,
     SafetyState, StampedPose,
 };
 use crate::envelope::SafetyEnvelope;
 use crate::primary::{
-    ConfigurationData, ROBOT_MESSAGE, ROBOT_STATE, RobotMessage, RobotState, decode_robot_message,
-    decode_robot_state, model_name, split_packet,
+    ConfigurationData, MAX_PACKET, ROBOT_MESSAGE, ROBOT_STATE, RobotMessage, RobotState,
+    decode_robot_message, decode_robot_state, model_name,
 };
-use crate::rtde::{self, FrameError, Reply, decode_reply};
+use crate::rtde::{Reply, decode_reply};
 use crate::stop::StopRequest;
+use crate::ur::handshake::{Handshake, HandshakeError, write_names};
 use crate::ur::prepare::{PrepareError, prepare_move};
 use crate::ur::recipe::{
     INPUT_NAMES, OUTPUT_NAMES, OUTPUT_TYPES, ROBOT_MODE_RUNNING, UrSample, arm_state, safety_state,
@@ -301,36 +304,50 @@ fn wall_ms() -> u64 {
 /// Reads whole RTDE frames from a blocking stream.
 struct FrameReader {
     stream: TcpStream,
-    buf: Vec<u8>,
+    frames: FrameAssembler<RTDE_MAX_FRAME>,
+    chunk: Box<[u8; 4096]>,
+    /// Bytes read but not yet taken by the assembler.
+    unread: (usize, usize),
 }
 
+/// Longest RTDE frame the client takes (its replies and data packages are far shorter).
+const RTDE_MAX_FRAME: usize = 8192;
+
 impl FrameReader {
+    fn new(stream: TcpStream) -> Self {
+        Self {
+            stream,
+            frames: FrameAssembler::new(rtde_frame_length),
+            chunk: Box::new([0; 4096]),
+            unread: (0, 0),
+        }
+    }
+
     /// The next frame; `Ok(None)` at a read timeout.
     fn next(&mut self) -> std::io::Result<Option<Vec<u8>>> {
+        let invalid = |e: FrameSizeError| {
+            std::io::Error::new(std::io::ErrorKind::InvalidData, format!("RTDE frame: {e}"))
+        };
         loop {
-            match rtde::split_frame(&self.buf) {
-                Ok((_, _, rest)) => {
-                    let used = self.buf.len() - rest.len();
-                    let frame = self.buf.drain(..used).collect();
-                    return Ok(Some(frame));
-                }
-                Err(FrameError::Incomplete { .. }) => {}
-                Err(e) => {
-                    return Err(std::io::Error::new(
-                        std::io::ErrorKind::InvalidData,
-                        format!("RTDE frame: {e}"),
-                    ));
-                }
+            if let Some(frame) = self.frames.frame().map_err(invalid)? {
+                let frame = frame.to_vec();
+                self.frames.pop();
+                return Ok(Some(frame));
             }
-            let mut chunk = [0u8; 4096];
-            match self.stream.read(&mut chunk) {
+            let (from, to) = self.unread;
+            if from < to {
+                let taken = self.frames.push(self.chunk.get(from..to).unwrap_or(&[]));
+                self.unread = (from + taken, to);
+                continue;
+            }
+            match self.stream.read(&mut self.chunk[..]) {
                 Ok(0) => {
                     return Err(std::io::Error::new(
                         std::io::ErrorKind::UnexpectedEof,
                         "closed by the controller",
                     ));
                 }
-                Ok(n) => self.buf.extend_from_slice(&chunk[..n]),
+                Ok(n) => self.unread = (0, n),
                 Err(e)
                     if matches!(
                         e.kind(),
@@ -377,37 +394,30 @@ fn connect(endpoint: &UrEndpoint, port: u16, timeout: Duration) -> Result<TcpStr
     Err(err(last))
 }
 
-/// Sends one handshake request and returns its reply, skipping text messages.
-fn exchange(
-    writer: &mut TcpStream,
-    reader: &mut FrameReader,
-    buf: &mut [u8],
-    write: impl FnOnce(&mut [u8]) -> Result<usize, FrameError>,
-) -> Result<Vec<u8>, UrError> {
-    let lost = |e: std::io::Error| UrError::ConnectionLost {
-        interface: "RTDE",
-        phase: Phase::Handshake,
-        detail: e.to_string(),
+/// A failed RTDE setup as the client's error: refusals the caller can act on keep their own
+/// kind.
+fn handshake_error(e: HandshakeError) -> UrError {
+    let names = |all: &str, set: u32| {
+        let mut text = String::new();
+        let _ = write_names(&mut text, all, set);
+        text
     };
-    let n = write(buf).map_err(protocol)?;
-    writer
-        .write_all(buf.get(..n).unwrap_or(&[]))
-        .map_err(lost)?;
-    let started = Instant::now();
-    loop {
-        let frame = reader.next().map_err(lost)?.ok_or(UrError::Timeout {
+    match e {
+        HandshakeError::Timeout => UrError::Timeout {
             phase: Phase::Handshake,
-            waited_ms: started.elapsed().as_millis() as u64,
-        })?;
-        // Text messages may come at any time; everything else answers the request.
-        if !matches!(decode_reply(&frame), Ok((Reply::Text { .. }, _))) {
-            return Ok(frame);
+            waited_ms: 0,
+        },
+        HandshakeError::VersionRefused | HandshakeError::Frequency { .. } => {
+            UrError::Unsupported(e.to_string())
         }
+        HandshakeError::OutputsNotFound { names: set } => {
+            UrError::NotFound(names(OUTPUT_NAMES, set))
+        }
+        HandshakeError::InputsInUse { names: set } => {
+            UrError::ResourceInUse(names(INPUT_NAMES, set))
+        }
+        other => UrError::Protocol(other.to_string()),
     }
-}
-
-fn protocol(what: impl fmt::Display) -> UrError {
-    UrError::Protocol(what.to_string())
 }
 
 impl UrClient {
@@ -431,99 +441,34 @@ impl UrClient {
         };
         rtde.set_read_timeout(Some(config.handshake_timeout))
             .map_err(lost)?;
-        let mut reader = FrameReader {
-            stream: rtde.try_clone().map_err(lost)?,
-            buf: Vec::new(),
-        };
+        let mut reader = FrameReader::new(rtde.try_clone().map_err(lost)?);
         let mut writer = rtde.try_clone().map_err(lost)?;
-        let mut req = vec![0u8; 4096];
-        let frame = exchange(&mut writer, &mut reader, &mut req, |b| {
-            rtde::request_protocol_version(2, b)
-        })?;
-        match decode_reply(&frame).map_err(protocol)?.0 {
-            Reply::ProtocolVersion { accepted: true } => {}
-            Reply::ProtocolVersion { accepted: false } => {
-                return Err(UrError::Unsupported(
-                    "the controller refused RTDE protocol version 2".into(),
-                ));
-            }
-            other => return Err(protocol(format!("expected a version reply, got {other}"))),
-        }
-        let frame = exchange(
-            &mut writer,
-            &mut reader,
-            &mut req,
-            rtde::get_urcontrol_version,
-        )?;
-        let software = match decode_reply(&frame).map_err(protocol)?.0 {
-            Reply::UrControlVersion {
-                major,
-                minor,
-                bugfix,
-                build,
-            } => [major, minor, bugfix, build],
-            other => {
-                return Err(protocol(format!(
-                    "expected a URControl version, got {other}"
-                )));
-            }
-        };
-        let limit = max_frequency(software[0]);
-        if !(config.frequency > 0.0 && config.frequency <= limit) {
-            return Err(UrError::Unsupported(format!(
-                "RTDE output frequency {} Hz: URControl {}.{} streams at most {limit} Hz (CB3 125 Hz, e-Series from 5.0 500 Hz)",
-                config.frequency, software[0], software[1]
-            )));
-        }
-        let frame = exchange(&mut writer, &mut reader, &mut req, |b| {
-            rtde::setup_outputs(Some(config.frequency), OUTPUT_NAMES, b)
-        })?;
-        let output_recipe = match decode_reply(&frame).map_err(protocol)?.0 {
-            Reply::Setup {
-                outputs: true,
-                recipe_id,
-                types,
-            } => {
-                let missing = named_failures(OUTPUT_NAMES, types, "NOT_FOUND");
-                if !missing.is_empty() {
-                    return Err(UrError::NotFound(missing));
-                }
-                if recipe_id == 0 || types != OUTPUT_TYPES {
-                    return Err(protocol(format!(
-                        "output recipe refused or mistyped (id {recipe_id}, types {types})"
-                    )));
-                }
-                recipe_id
-            }
-            other => return Err(protocol(format!("expected an output setup, got {other}"))),
-        };
-        let frame = exchange(&mut writer, &mut reader, &mut req, |b| {
-            rtde::setup_inputs(INPUT_NAMES, b)
-        })?;
-        match decode_reply(&frame).map_err(protocol)?.0 {
-            Reply::Setup {
-                outputs: false,
-                recipe_id,
-                types,
-            } => {
-                let in_use = named_failures(INPUT_NAMES, types, "IN_USE");
-                if !in_use.is_empty() {
-                    return Err(UrError::ResourceInUse(in_use));
-                }
-                if recipe_id == 0 {
-                    return Err(protocol(format!("input recipe refused (types {types})")));
+        let started = Instant::now();
+        let since = |t: Instant| t.duration_since(started).as_millis() as u64;
+        let timeout_ms = config.handshake_timeout.as_millis() as u64;
+        let mut handshake = Handshake::new(config.frequency, 0, timeout_ms);
+        let mut request = vec![0u8; 4096];
+        while let Some(n) = handshake
+            .next_request(&mut request)
+            .map_err(handshake_error)?
+        {
+            writer
+                .write_all(request.get(..n).unwrap_or(&[]))
+                .map_err(lost)?;
+            loop {
+                handshake
+                    .handle_timeout(since(Instant::now()))
+                    .map_err(handshake_error)?;
+                let Some(frame) = reader.next().map_err(lost)? else {
+                    return Err(handshake_error(HandshakeError::Timeout));
+                };
+                if handshake.handle_reply(&frame).map_err(handshake_error)? {
+                    break;
                 }
             }
-            other => return Err(protocol(format!("expected an input setup, got {other}"))),
         }
-        let frame = exchange(&mut writer, &mut reader, &mut req, rtde::start)?;
-        match decode_reply(&frame).map_err(protocol)?.0 {
-            Reply::Control {
-                start: true,
-                accepted: true,
-            } => {}
-            other => return Err(protocol(format!("start not accepted: {other}"))),
-        }
+        let software = handshake.software();
+        let output_recipe = handshake.output_recipe();
         let epoch = Instant::now();
         let shared: Shared = Arc::default();
         reader.stream.set_read_timeout(None).map_err(lost)?;
@@ -689,33 +634,19 @@ impl UrClient {
             }
             let now = self.now_ms();
             tracker.poll(now).map_err(UrError::Move)?;
+            // Until the next event, the phase's deadline, or the next look at the stop request.
+            let wait = tracker.deadline().saturating_sub(now).clamp(1, 20);
             inbox = self
                 .shared
                 .1
-                .wait_timeout(inbox, Duration::from_millis(20))
+                .wait_timeout(inbox, Duration::from_millis(wait))
                 .unwrap_or_else(|p| p.into_inner())
                 .0;
         }
     }
 }
 
-/// The highest RTDE output frequency of a controller by its URControl major version: 125 Hz
-/// before 5.0 (CB3), 500 Hz on e-Series (the UR client library's CB3_MAX_FREQUENCY and
-/// URE_MAX_FREQUENCY).
-pub fn max_frequency(major: u32) -> f64 {
-    if major >= 5 { 500.0 } else { 125.0 }
-}
-
-/// The names whose type came back as `failure` (`NOT_FOUND`, `IN_USE`), comma-separated.
-fn named_failures(names: &str, types: &str, failure: &str) -> String {
-    names
-        .split(',')
-        .zip(types.split(','))
-        .filter(|(_, t)| t.trim() == failure)
-        .map(|(n, _)| n)
-        .collect::<Vec<_>>()
-        .join(",")
-}
+pub use crate::ur::handshake::max_frequency;
 
 fn spawn_rtde_reader(
     mut reader: FrameReader,
@@ -771,16 +702,16 @@ fn spawn_rtde_reader(
 
 fn spawn_primary_reader(mut stream: TcpStream, shared: Shared, epoch: Instant) -> JoinHandle<()> {
     std::thread::spawn(move || {
-        let mut buf: Vec<u8> = Vec::new();
+        let mut packets = Box::new(FrameAssembler::<MAX_PACKET>::new(primary_packet_length));
         let mut chunk = vec![0u8; 8192];
+        let mut unread = 0..0;
         let outcome = 'read: loop {
             loop {
-                let (packet, used) = match split_packet(&buf) {
-                    Ok(Some((p, _))) => (p.to_vec(), p.len()),
+                let packet = match packets.frame() {
+                    Ok(Some(p)) => p,
                     Ok(None) => break,
                     Err(e) => break 'read format!("primary packet: {e}"),
                 };
-                buf.drain(..used);
                 let t = epoch.elapsed().as_millis() as u64;
                 let mut inbox = lock(&shared);
                 inbox.stats.primary_packets += 1;
@@ -789,51 +720,30 @@ fn spawn_primary_reader(mut stream: TcpStream, shared: Shared, epoch: Instant) -
                         if let Ok(RobotState {
                             configuration: Some(c),
                             ..
-                        }) = decode_robot_state(&packet)
+                        }) = decode_robot_state(packet)
                         {
                             inbox.configuration = Some(c);
                         }
                     }
                     Some(&ROBOT_MESSAGE) => {
-                        let message = match decode_robot_message(&packet) {
-                            Ok((_, _, RobotMessage::Key { title, text, .. })) => {
-                                Some(Message::Key {
-                                    title: title.to_string(),
-                                    text: text.to_string(),
-                                })
-                            }
-                            Ok((_, _, RobotMessage::RuntimeException { line, column, text })) => {
-                                Some(Message::RuntimeException {
-                                    line,
-                                    column,
-                                    text: text.to_string(),
-                                })
-                            }
-                            Ok((
-                                _,
-                                _,
-                                RobotMessage::ErrorCode {
-                                    code, level, text, ..
-                                },
-                            )) => Some(Message::ErrorCode {
-                                code,
-                                level,
-                                text: text.to_string(),
-                            }),
-                            _ => None,
-                        };
-                        if let Some(m) = message {
+                        if let Some(m) = message_of(packet) {
                             inbox.push(t, Item::Message(m));
                         }
                     }
                     _ => {}
                 }
                 drop(inbox);
+                packets.pop();
                 shared.1.notify_all();
+            }
+            if !unread.is_empty() {
+                let taken = packets.push(chunk.get(unread.clone()).unwrap_or(&[]));
+                unread.start += taken;
+                continue;
             }
             match stream.read(&mut chunk) {
                 Ok(0) => break "closed by the controller".to_string(),
-                Ok(n) => buf.extend_from_slice(&chunk[..n]),
+                Ok(n) => unread = 0..n,
                 Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {}
                 Err(e) => break e.to_string(),
             }
@@ -841,6 +751,29 @@ fn spawn_primary_reader(mut stream: TcpStream, shared: Shared, epoch: Instant) -
         lock(&shared).primary_lost = Some(outcome);
         shared.1.notify_all();
     })
+}
+
+/// The messages of a ROBOT_MESSAGE packet that a move acts on.
+fn message_of(packet: &[u8]) -> Option<Message> {
+    match decode_robot_message(packet).ok()?.2 {
+        RobotMessage::Key { title, text, .. } => Some(Message::Key {
+            title: title.to_string(),
+            text: text.to_string(),
+        }),
+        RobotMessage::RuntimeException { line, column, text } => Some(Message::RuntimeException {
+            line,
+            column,
+            text: text.to_string(),
+        }),
+        RobotMessage::ErrorCode {
+            code, level, text, ..
+        } => Some(Message::ErrorCode {
+            code,
+            level,
+            text: text.to_string(),
+        }),
+        _ => None,
+    }
 }
 
 impl RobotController for UrClient {

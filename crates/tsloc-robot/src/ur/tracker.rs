@@ -247,6 +247,14 @@ impl MoveTracker {
         }
     }
 
+    /// The host time at which the current phase times out ([`MoveTracker::poll`] fails from
+    /// then on): a shell sleeps until an event arrives or this passes.
+    pub fn deadline(&self) -> u64 {
+        self.phase_since_ms
+            .saturating_add(self.deadline_ms())
+            .saturating_add(1)
+    }
+
     /// Checks the current phase's deadline at host time `now_ms`.
     pub fn poll(&self, now_ms: u64) -> Result<Progress, MoveError> {
         let waited_ms = now_ms.saturating_sub(self.phase_since_ms);
