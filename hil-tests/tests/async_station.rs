@@ -14,7 +14,7 @@ use tsloc_solver::InstrumentModel;
 use tsloc_solver::nalgebra::Vector3;
 use tsloc_station::geocom::asynch::GeoCom;
 use tsloc_station::geocom::{DriverError, Framing, Quality, Timeouts};
-use tsloc_station::{AsyncTotalStation, SearchWindow, Target};
+use tsloc_station::{AsyncTotalStation, Reflector, SearchWindow, Target};
 
 /// `embedded-hal-async`'s timer on async-io's.
 struct AsyncIoDelay;
@@ -65,7 +65,9 @@ fn the_async_driver_identifies_aims_and_measures_the_virtual_station() {
     );
     let (info, observation) = async_io::block_on(async {
         let info = ts.identify().await.expect("identify");
-        ts.set_target(Target::Prism(7)).await.expect("target");
+        ts.set_target(Target::Prism(Reflector::Mini360))
+            .await
+            .expect("target");
         let hz = prism.x.atan2(prism.y);
         let v = prism.xy().norm().atan2(prism.z);
         ts.aim(hz, v).await.expect("aim");

@@ -45,6 +45,6 @@ pub use link::{
 #[cfg(feature = "async")]
 pub use station::AsyncTotalStation;
 pub use station::{
-    Capabilities, FailureKind, InstrumentInfo, LockStatus, Observation, Quality, SearchWindow,
-    StationError, Target, TotalStation, Version,
+    Capabilities, FailureKind, InstrumentInfo, LockStatus, Observation, Quality, Reflector,
+    SearchWindow, StationError, Target, TotalStation, Version,
 };

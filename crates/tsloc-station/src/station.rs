@@ -66,10 +66,30 @@ impl InstrumentInfo {
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
 #[non_exhaustive]
 pub enum Target {
-    /// A Leica prism type (BAP_PRISMTYPE: 0 round, 1 mini, 3 360°, 7 mini 360°, …).
-    Prism(u8),
+    /// A reflector.
+    Prism(Reflector),
     /// No reflector.
     Reflectorless,
+}
+
+/// The kind of reflector measured to, whatever the vendor (each protocol maps these onto its
+/// own codes and prism constants).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+#[non_exhaustive]
+pub enum Reflector {
+    /// A round prism (Leica GPR1; the constant of reference).
+    Round,
+    /// A mini prism.
+    Mini,
+    /// A reflective tape target.
+    Tape,
+    /// A 360° prism (Leica GRZ4), what a robot's end-effector carries.
+    Prism360,
+    /// A mini 360° prism (Leica GRZ101).
+    Mini360,
+    /// A vendor's own code, passed to the instrument as it is.
+    Other(u8),
 }
 
 /// The angular window of an ATR fine-adjust or search, radians.

@@ -6,7 +6,7 @@ use common::{Script, Step, reply};
 use tsloc_station::geocom::{
     DriverError, Framing, Generation, GeoCom, Quality, Timeouts, crc16_arc,
 };
-use tsloc_station::{SearchWindow, Target, TotalStation};
+use tsloc_station::{Reflector, SearchWindow, Target, TotalStation};
 
 fn driver(steps: Vec<Step>) -> GeoCom<Script> {
     GeoCom::new(Script::new(steps), Framing::default(), Timeouts::default())
@@ -158,7 +158,7 @@ fn target_lock_and_crc_framing() {
         },
         Timeouts::default(),
     );
-    ts.set_target(Target::Prism(3)).unwrap();
+    ts.set_target(Target::Prism(Reflector::Prism360)).unwrap();
     ts.set_lock(true).unwrap();
 }
 
@@ -185,7 +185,9 @@ fn rpcs_the_generation_lacks_are_refused_before_sending() {
     assert_eq!(ts.generation(), Generation::Tps1000);
     ts.set_lock(true).unwrap();
     // BAP_SetTargetType (17021) arrived with TPS1100: nothing is sent.
-    let err = ts.set_target(Target::Prism(3)).unwrap_err();
+    let err = ts
+        .set_target(Target::Prism(Reflector::Prism360))
+        .unwrap_err();
     assert_eq!(
         err,
         DriverError::Unsupported {

@@ -7,7 +7,7 @@ use crate::geocom::reply::{Reply, ReplyError, ReplyErrorKind, Token};
 use crate::geocom::request::Param;
 use crate::geocom::rpc::{Generation, supports};
 use crate::station::{
-    Capabilities, InstrumentInfo, LockStatus, Observation, SearchWindow, Target, Version,
+    Capabilities, InstrumentInfo, LockStatus, Observation, Reflector, SearchWindow, Target, Version,
 };
 
 /// RPC numbers used by the drivers.
@@ -345,6 +345,19 @@ impl Sequence for Measure {
     }
 }
 
+/// Leica's BAP_PRISMTYPE of a reflector (DMPACK, GeoComPy and JGeoCOM agree): 0 round, 1 mini,
+/// 2 tape, 3 360°, 7 mini 360°.
+pub const fn prism_type(reflector: Reflector) -> u8 {
+    match reflector {
+        Reflector::Round => 0,
+        Reflector::Mini => 1,
+        Reflector::Tape => 2,
+        Reflector::Prism360 => 3,
+        Reflector::Mini360 => 7,
+        Reflector::Other(code) => code,
+    }
+}
+
 /// The target: BAP_SetTargetType (0 prism, 1 reflectorless), then BAP_SetPrismType for a
 /// prism.
 #[derive(Debug, Clone)]
@@ -360,7 +373,7 @@ pub fn set_target(target: Target) -> SetTarget {
         Target::Prism(kind) => SetTarget {
             step: 0,
             params: [Param::Long(0)],
-            prism: Some([Param::Long(i64::from(kind))]),
+            prism: Some([Param::Long(i64::from(prism_type(kind)))]),
         },
         Target::Reflectorless => SetTarget {
             step: 0,
