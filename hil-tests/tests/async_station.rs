@@ -8,7 +8,7 @@ use std::time::{Duration, Instant};
 
 use async_io::{Async, Timer};
 use embedded_io_adapters::futures_03::FromFutures;
-use tsloc_sim::station::pty::serve_lines;
+use tsloc_sim::station::pty::{PtyDevice, serve_lines};
 use tsloc_sim::station::{Placement, StaticScene, VirtualStation, VirtualStationConfig};
 use tsloc_solver::InstrumentModel;
 use tsloc_solver::nalgebra::Vector3;
@@ -35,11 +35,15 @@ fn open(path: &str) -> FromFutures<Async<std::fs::File>> {
     FromFutures::new(Async::new(file).expect("register the pty with the reactor"))
 }
 
-#[test]
-fn the_async_driver_identifies_aims_and_measures_the_virtual_station() {
-    let mut config = VirtualStationConfig::new("Virtual TS16", InstrumentModel::TS16, 7);
+/// The virtual station (real time scale off) seeing one prism, answering on a pty with
+/// `answer` (its GeoCOM or its GSI Online side).
+fn virtual_station(
+    name: &str,
+    prism: Vector3<f64>,
+    answer: fn(&mut VirtualStation, &[u8]) -> Option<String>,
+) -> PtyDevice {
+    let mut config = VirtualStationConfig::new(name, InstrumentModel::TS16, 7);
     config.time_scale = 0.0;
-    let prism = Vector3::new(3.0, 12.0, -0.8);
     let scene = Arc::new(StaticScene {
         prisms: vec![prism],
         obstacles: Vec::new(),
@@ -49,14 +53,17 @@ fn the_async_driver_identifies_aims_and_measures_the_virtual_station() {
         yaw: 0.0,
     }));
     let station = Mutex::new(VirtualStation::new(config, placement, scene));
-    let pty = serve_lines(move |line| {
-        station
-            .lock()
-            .ok()
-            .and_then(|mut s| s.answer(line))
-            .map(String::into_bytes)
+    serve_lines(move |line| {
+        let mut station = station.lock().ok()?;
+        answer(&mut station, line).map(String::into_bytes)
     })
-    .expect("serve the virtual station");
+    .expect("serve the virtual station")
+}
+
+#[test]
+fn the_async_driver_identifies_aims_and_measures_the_virtual_station() {
+    let prism = Vector3::new(3.0, 12.0, -0.8);
+    let pty = virtual_station("Virtual TS16", prism, VirtualStation::answer);
     let mut ts = GeoCom::new(
         open(&pty.path),
         AsyncIoDelay,
@@ -140,27 +147,9 @@ fn a_silent_line_ends_the_call_at_the_timer_and_the_late_reply_is_drained() {
 
 #[test]
 fn the_async_gsi_online_driver_reads_the_virtual_station() {
-    let mut config = VirtualStationConfig::new("Virtual TPS1100", InstrumentModel::TS16, 3);
-    config.time_scale = 0.0;
     // GSI Online cannot aim: the prism is where the telescope looks after switching on.
     let prism = Vector3::new(0.0, 10.0, 0.0);
-    let scene = Arc::new(StaticScene {
-        prisms: vec![prism],
-        obstacles: Vec::new(),
-    });
-    let placement = Arc::new(Mutex::new(Placement {
-        position: Vector3::zeros(),
-        yaw: 0.0,
-    }));
-    let station = Mutex::new(VirtualStation::new(config, placement, scene));
-    let pty = serve_lines(move |line| {
-        station
-            .lock()
-            .ok()
-            .and_then(|mut s| s.answer_gsi(line))
-            .map(String::into_bytes)
-    })
-    .expect("serve the virtual station");
+    let pty = virtual_station("Virtual TPS1100", prism, VirtualStation::answer_gsi);
     let mut ts = tsloc_station::asynch::GsiOnline::new(
         open(&pty.path),
         AsyncIoDelay,

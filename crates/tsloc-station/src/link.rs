@@ -250,8 +250,7 @@ impl Received {
 pub struct LineExchange {
     framer: LineFramer<MAX_LINE>,
     deadline_ms: Option<u64>,
-    reply_time_ms: Option<u64>,
-    timestamps: bool,
+    reply_time: ReplyTime,
 }
 
 impl Default for LineExchange {
@@ -266,8 +265,7 @@ impl LineExchange {
         Self {
             framer: LineFramer::new(),
             deadline_ms: None,
-            reply_time_ms: None,
-            timestamps: false,
+            reply_time: ReplyTime::new(),
         }
     }
 
@@ -295,7 +293,7 @@ impl LineExchange {
                     Err(LinkError::LineTooLong)
                 }
                 Framed::Line(_) if self.deadline_ms.take().is_some() => {
-                    self.reply_time_ms = Some(now_ms);
+                    self.reply_time.record(now_ms);
                     Ok(Progress::Replied)
                 }
                 Framed::Overflow | Framed::Line(_) => continue,
@@ -334,16 +332,12 @@ impl LineExchange {
 
     /// Whether the times passed in are a real clock's, reported with the replies.
     pub fn set_timestamps(&mut self, on: bool) {
-        self.timestamps = on;
+        self.reply_time.set_clocked(on);
     }
 
     /// When the last reply arrived, with a real clock.
     pub const fn reply_time_ms(&self) -> Option<u64> {
-        if self.timestamps {
-            self.reply_time_ms
-        } else {
-            None
-        }
+        self.reply_time.get()
     }
 }
 
@@ -365,6 +359,106 @@ pub trait LineOperation {
 
     /// The result; `reply_time_ms` is when the last reply arrived (with a clock).
     fn finish(self, reply_time_ms: Option<u64>) -> Result<Self::Output, ProtocolError<Infallible>>;
+}
+
+/// One request, one reply line: the operation most line-protocol commands are. `decode` reads
+/// the reply, `stamp` adds the time it arrived (with a clock) to the result.
+#[derive(Debug, Clone)]
+pub struct SingleLine<T> {
+    request: &'static [u8],
+    timeout_ms: u32,
+    decode: fn(&[u8]) -> Result<T, ProtocolError<Infallible>>,
+    stamp: fn(T, Option<u64>) -> T,
+    sent: bool,
+    value: Option<T>,
+}
+
+/// A [`SingleLine`] that sends `request` (its line end included) and waits `timeout_ms`.
+pub fn single_line<T>(
+    request: &'static [u8],
+    timeout_ms: u32,
+    decode: fn(&[u8]) -> Result<T, ProtocolError<Infallible>>,
+    stamp: fn(T, Option<u64>) -> T,
+) -> SingleLine<T> {
+    SingleLine {
+        request,
+        timeout_ms,
+        decode,
+        stamp,
+        sent: false,
+        value: None,
+    }
+}
+
+impl<T> LineOperation for SingleLine<T> {
+    type Output = T;
+
+    fn next_request(
+        &mut self,
+        out: &mut [u8],
+    ) -> Result<Option<(usize, u32)>, ProtocolError<Infallible>> {
+        if core::mem::replace(&mut self.sent, true) {
+            return Ok(None);
+        }
+        out.get_mut(..self.request.len())
+            .ok_or(ProtocolError::Malformed { offset: 0 })?
+            .copy_from_slice(self.request);
+        Ok(Some((self.request.len(), self.timeout_ms)))
+    }
+
+    fn accept(&mut self, line: &[u8]) -> Result<(), ProtocolError<Infallible>> {
+        self.value = Some((self.decode)(line)?);
+        Ok(())
+    }
+
+    fn finish(self, reply_time_ms: Option<u64>) -> Result<T, ProtocolError<Infallible>> {
+        let value = self.value.ok_or(ProtocolError::Malformed { offset: 0 })?;
+        Ok((self.stamp)(value, reply_time_ms))
+    }
+}
+
+/// A measurement stamped with the time its reply arrived.
+pub fn stamp_observation(
+    observation: crate::station::Observation,
+    reply_time_ms: Option<u64>,
+) -> crate::station::Observation {
+    crate::station::Observation {
+        host_time_ms: reply_time_ms,
+        ..observation
+    }
+}
+
+/// When the last reply arrived, kept only when the times passed in are a real clock's (a shell
+/// without a clock passes zeros and leaves it off).
+#[derive(Debug, Clone, Copy, Default)]
+pub struct ReplyTime {
+    at_ms: Option<u64>,
+    clocked: bool,
+}
+
+impl ReplyTime {
+    /// No reply yet, no clock.
+    pub const fn new() -> Self {
+        Self {
+            at_ms: None,
+            clocked: false,
+        }
+    }
+
+    /// Whether the times are a clock's.
+    pub fn set_clocked(&mut self, on: bool) {
+        self.clocked = on;
+    }
+
+    /// A reply arrived at `now_ms`.
+    pub fn record(&mut self, now_ms: u64) {
+        self.at_ms = Some(now_ms);
+    }
+
+    /// When the last reply arrived, with a clock.
+    pub const fn get(&self) -> Option<u64> {
+        if self.clocked { self.at_ms } else { None }
+    }
 }
 
 /// The blocking shell of the line protocols: a transport, the receive buffer and the

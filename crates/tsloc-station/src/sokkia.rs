@@ -11,7 +11,9 @@ use core::convert::Infallible;
 
 use embedded_io::{Read, Write};
 
-use crate::link::{LineLink, LineOperation, ProtocolError, SetTimeout};
+use crate::link::{
+    LineLink, ProtocolError, SetTimeout, SingleLine, single_line, stamp_observation,
+};
 use crate::station::{HostClock, InstrumentInfo, Observation, Quality, TotalStation};
 
 /// The measurement request: a bare DC1.
@@ -153,63 +155,19 @@ pub fn unidentified() -> InstrumentInfo {
 
 /// One measurement: the request (framed as configured) and its reply line, written once for
 /// the blocking and the async driver.
-#[derive(Debug, Clone)]
-pub struct Measure {
-    framing: RequestFraming,
-    timeout_ms: u32,
-    sent: bool,
-    observation: Option<Observation>,
+pub fn measure(framing: RequestFraming, timeout_ms: u32) -> SingleLine<Observation> {
+    single_line(framing.bytes(), timeout_ms, measurement, stamp_observation)
 }
 
-/// See [`Measure`].
-pub fn measure(framing: RequestFraming, timeout_ms: u32) -> Measure {
-    Measure {
-        framing,
-        timeout_ms,
-        sent: false,
-        observation: None,
-    }
-}
-
-impl LineOperation for Measure {
-    type Output = Observation;
-
-    fn next_request(
-        &mut self,
-        out: &mut [u8],
-    ) -> Result<Option<(usize, u32)>, ProtocolError<Infallible>> {
-        if core::mem::replace(&mut self.sent, true) {
-            return Ok(None);
-        }
-        let bytes = self.framing.bytes();
-        out.get_mut(..bytes.len())
-            .ok_or(ProtocolError::Malformed { offset: 0 })?
-            .copy_from_slice(bytes);
-        Ok(Some((bytes.len(), self.timeout_ms)))
-    }
-
-    fn accept(&mut self, line: &[u8]) -> Result<(), ProtocolError<Infallible>> {
-        let observation = parse_set_reply(line).map_err(|e| match e {
-            SetReplyError::Malformed { offset } => ProtocolError::Malformed { offset },
-            SetReplyError::InstrumentError => ProtocolError::Refused { code: 0 },
-            SetReplyError::Checksum { received, computed } => ProtocolError::Checksum {
-                received: u16::from(received),
-                computed: u16::from(computed),
-            },
-        })?;
-        self.observation = Some(observation);
-        Ok(())
-    }
-
-    fn finish(self, reply_time_ms: Option<u64>) -> Result<Observation, ProtocolError<Infallible>> {
-        let observation = self
-            .observation
-            .ok_or(ProtocolError::Malformed { offset: 0 })?;
-        Ok(Observation {
-            host_time_ms: reply_time_ms,
-            ..observation
-        })
-    }
+fn measurement(line: &[u8]) -> Result<Observation, ProtocolError<Infallible>> {
+    parse_set_reply(line).map_err(|e| match e {
+        SetReplyError::Malformed { offset } => ProtocolError::Malformed { offset },
+        SetReplyError::InstrumentError => ProtocolError::Refused { code: 0 },
+        SetReplyError::Checksum { received, computed } => ProtocolError::Checksum {
+            received: u16::from(received),
+            computed: u16::from(computed),
+        },
+    })
 }
 
 /// A Sokkia SET instrument on a transport.

@@ -18,9 +18,8 @@ use crate::geocom::codes::{Severity, severity};
 use crate::geocom::driver::{DriverError, Timeouts};
 use crate::geocom::reply::{Reply, ReplyError, ReplyErrorKind, parse_reply};
 use crate::geocom::request::{Framing, Param, Request, TransactionId, encode_request};
-use crate::geocom::rpc::Generation;
-use crate::geocom::rpc::supports;
-use crate::link::MAX_LINE;
+use crate::geocom::rpc::{Generation, supports};
+use crate::link::{MAX_LINE, ReplyTime};
 pub use crate::link::{Progress, Received};
 
 /// An error of the exchange itself: a [`DriverError`] that cannot be a transport error.
@@ -104,8 +103,7 @@ pub struct Exchange {
     drained: u32,
     framer: LineFramer<MAX_LINE>,
     pending: Option<Pending>,
-    reply_time_ms: Option<u64>,
-    timestamps: bool,
+    reply_time: ReplyTime,
 }
 
 impl Exchange {
@@ -118,8 +116,7 @@ impl Exchange {
             drained: 0,
             framer: LineFramer::new(),
             pending: None,
-            reply_time_ms: None,
-            timestamps: false,
+            reply_time: ReplyTime::new(),
         }
     }
 
@@ -146,17 +143,13 @@ impl Exchange {
     /// Whether the times passed in are a real clock's, to be reported with the replies (a
     /// shell without a clock passes zeros and leaves this off).
     pub fn set_timestamps(&mut self, on: bool) {
-        self.timestamps = on;
+        self.reply_time.set_clocked(on);
     }
 
     /// The time (as passed to [`Exchange::handle_input`]) at which the last reply arrived, when
     /// the times are a clock's ([`Exchange::set_timestamps`]).
     pub const fn reply_time_ms(&self) -> Option<u64> {
-        if self.timestamps {
-            self.reply_time_ms
-        } else {
-            None
-        }
+        self.reply_time.get()
     }
 
     /// `preferred`, unless the RPC table says the identified generation lacks it (TPS1000's
@@ -229,7 +222,7 @@ impl Exchange {
                 Framed::Line(_) => match self.take_line() {
                     Ok(false) => continue,
                     Ok(true) => {
-                        self.reply_time_ms = Some(now_ms);
+                        self.reply_time.record(now_ms);
                         Ok(Progress::Replied)
                     }
                     Err(e) => Err(e),

@@ -7,7 +7,9 @@ use embedded_io::{Read, Write};
 
 use crate::gsi::block::Block;
 use crate::gsi::word::Value;
-use crate::link::{LineLink, LineOperation, ProtocolError, SetTimeout};
+use crate::link::{
+    LineLink, LineOperation, ProtocolError, SetTimeout, SingleLine, single_line, stamp_observation,
+};
 use crate::station::{HostClock, InstrumentInfo, Observation, Quality, TotalStation};
 
 /// A GSI Online reply.
@@ -64,17 +66,6 @@ impl Default for OnlineTimeouts {
     }
 }
 
-/// Writes `command` and CR LF into `out`.
-fn request(out: &mut [u8], command: &[u8]) -> Result<usize, ProtocolError<Infallible>> {
-    let n = command.len();
-    let too_long = ProtocolError::Malformed { offset: 0 };
-    out.get_mut(..n).ok_or(too_long)?.copy_from_slice(command);
-    out.get_mut(n..n + 2)
-        .ok_or(too_long)?
-        .copy_from_slice(b"\r\n");
-    Ok(n + 2)
-}
-
 /// A reply that must be data: `@E` refuses, `@W` warns, anything else is malformed.
 fn data(line: &[u8]) -> Result<Block<'_>, ProtocolError<Infallible>> {
     match parse_online_reply(line) {
@@ -117,11 +108,14 @@ pub mod operations {
             out: &mut [u8],
         ) -> Result<Option<(usize, u32)>, ProtocolError<Infallible>> {
             let command: &[u8] = match self.step {
-                0 => b"GET/I/WI13",
-                1 => b"GET/I/WI12",
+                0 => b"GET/I/WI13\r\n",
+                1 => b"GET/I/WI12\r\n",
                 _ => return Ok(None),
             };
-            Ok(Some((request(out, command)?, self.timeout_ms)))
+            out.get_mut(..command.len())
+                .ok_or(ProtocolError::Malformed { offset: 0 })?
+                .copy_from_slice(command);
+            Ok(Some((command.len(), self.timeout_ms)))
         }
 
         fn accept(&mut self, line: &[u8]) -> Result<(), ProtocolError<Infallible>> {
@@ -156,121 +150,55 @@ pub mod operations {
     }
 
     /// `GET/M/WI21/WI22/WI31`: Hz, V and (when there is one) the slope distance.
-    #[derive(Debug, Clone)]
-    pub struct Measure {
-        timeout_ms: u32,
-        sent: bool,
-        observation: Option<Observation>,
+    pub fn measure(timeouts: &OnlineTimeouts) -> SingleLine<Observation> {
+        single_line(
+            b"GET/M/WI21/WI22/WI31\r\n",
+            timeouts.measure_ms,
+            measurement,
+            stamp_observation,
+        )
     }
 
-    /// See [`Measure`].
-    pub fn measure(timeouts: &OnlineTimeouts) -> Measure {
-        Measure {
-            timeout_ms: timeouts.measure_ms,
-            sent: false,
-            observation: None,
-        }
-    }
-
-    impl LineOperation for Measure {
-        type Output = Observation;
-
-        fn next_request(
-            &mut self,
-            out: &mut [u8],
-        ) -> Result<Option<(usize, u32)>, ProtocolError<Infallible>> {
-            if core::mem::replace(&mut self.sent, true) {
-                return Ok(None);
+    fn measurement(line: &[u8]) -> Result<Observation, ProtocolError<Infallible>> {
+        let (mut hz, mut v, mut sd) = (None, None, None);
+        for w in data(line)?.words() {
+            match (w.wi, w.value()) {
+                (21, Some(Value::Angle(a))) => hz = Some(a),
+                (22, Some(Value::Angle(a))) => v = Some(a),
+                (31, Some(Value::Length(d))) if d > 0.0 => sd = Some(d),
+                _ => {}
             }
-            Ok(Some((
-                request(out, b"GET/M/WI21/WI22/WI31")?,
-                self.timeout_ms,
-            )))
         }
-
-        fn accept(&mut self, line: &[u8]) -> Result<(), ProtocolError<Infallible>> {
-            let (mut hz, mut v, mut sd) = (None, None, None);
-            for w in data(line)?.words() {
-                match (w.wi, w.value()) {
-                    (21, Some(Value::Angle(a))) => hz = Some(a),
-                    (22, Some(Value::Angle(a))) => v = Some(a),
-                    (31, Some(Value::Length(d))) if d > 0.0 => sd = Some(d),
-                    _ => {}
-                }
-            }
-            let (Some(hz), Some(v)) = (hz, v) else {
-                return Err(ProtocolError::Malformed { offset: 0 });
-            };
-            let quality = if sd.is_some() {
-                Quality::Full
-            } else {
-                Quality::AnglesOnly
-            };
-            self.observation = Some(Observation {
-                hz,
-                v,
-                sd,
-                quality,
-                instrument_time_ms: None,
-                host_time_ms: None,
-            });
-            Ok(())
-        }
-
-        fn finish(
-            self,
-            reply_time_ms: Option<u64>,
-        ) -> Result<Observation, ProtocolError<Infallible>> {
-            let observation = self
-                .observation
-                .ok_or(ProtocolError::Malformed { offset: 0 })?;
-            Ok(Observation {
-                host_time_ms: reply_time_ms,
-                ..observation
-            })
-        }
+        let (Some(hz), Some(v)) = (hz, v) else {
+            return Err(ProtocolError::Malformed { offset: 0 });
+        };
+        let quality = if sd.is_some() {
+            Quality::Full
+        } else {
+            Quality::AnglesOnly
+        };
+        Ok(Observation {
+            hz,
+            v,
+            sd,
+            quality,
+            instrument_time_ms: None,
+            host_time_ms: None,
+        })
     }
 
     /// `c`: clears (stops) a running measurement; acknowledged with `?`.
-    #[derive(Debug, Clone)]
-    pub struct Abort {
-        timeout_ms: u32,
-        sent: bool,
+    pub fn abort(timeouts: &OnlineTimeouts) -> SingleLine<()> {
+        single_line(b"c\r\n", timeouts.default_ms, acknowledged, |(), _| ())
     }
 
-    /// See [`Abort`].
-    pub fn abort(timeouts: &OnlineTimeouts) -> Abort {
-        Abort {
-            timeout_ms: timeouts.default_ms,
-            sent: false,
-        }
-    }
-
-    impl LineOperation for Abort {
-        type Output = ();
-
-        fn next_request(
-            &mut self,
-            out: &mut [u8],
-        ) -> Result<Option<(usize, u32)>, ProtocolError<Infallible>> {
-            if core::mem::replace(&mut self.sent, true) {
-                return Ok(None);
-            }
-            Ok(Some((request(out, b"c")?, self.timeout_ms)))
-        }
-
-        fn accept(&mut self, line: &[u8]) -> Result<(), ProtocolError<Infallible>> {
-            match parse_online_reply(line) {
-                Ok(OnlineReply::Ack) => Ok(()),
-                Ok(OnlineReply::Warning(code)) => Err(ProtocolError::Warning { code }),
-                Ok(OnlineReply::Error(code)) => Err(ProtocolError::Refused { code }),
-                Ok(OnlineReply::Data(_)) => Err(ProtocolError::Malformed { offset: 0 }),
-                Err(offset) => Err(ProtocolError::Malformed { offset }),
-            }
-        }
-
-        fn finish(self, _reply_time_ms: Option<u64>) -> Result<(), ProtocolError<Infallible>> {
-            Ok(())
+    fn acknowledged(line: &[u8]) -> Result<(), ProtocolError<Infallible>> {
+        match parse_online_reply(line) {
+            Ok(OnlineReply::Ack) => Ok(()),
+            Ok(OnlineReply::Warning(code)) => Err(ProtocolError::Warning { code }),
+            Ok(OnlineReply::Error(code)) => Err(ProtocolError::Refused { code }),
+            Ok(OnlineReply::Data(_)) => Err(ProtocolError::Malformed { offset: 0 }),
+            Err(offset) => Err(ProtocolError::Malformed { offset }),
         }
     }
 }
