@@ -25,6 +25,12 @@ if ! command -v qemu-system-arm >/dev/null 2>&1; then
     || { "${apt_get[@]}" update >&2 && "${apt_get[@]}" install -y --no-install-recommends qemu-system-arm >&2; }
 fi
 
+# Panic locations embed source paths: map the checkout and the cargo home to fixed names so that
+# the flash figure does not depend on where the repository was cloned (as .cargo/config.toml,
+# plus the remapping; RUSTFLAGS replaces the config's flags).
+repo=$(cd ../.. && pwd)
+cargo_home=${CARGO_HOME:-$HOME/.cargo}
+export RUSTFLAGS="-C link-arg=-Tlink.x --remap-path-prefix=$repo=/tsloc --remap-path-prefix=$cargo_home=/cargo"
 cargo build --release --quiet
 elf=target/$target/release/tsloc-firmware-m4
 
