@@ -12,6 +12,8 @@
 //!   [`Method::SumOfNorms`] (Eq. 7–8; the least-squares form from the authors' four initial
 //!   guesses, the sum of norms by majorise–minimise reweighting).
 //! * Design evaluation before measuring: [`fisher_information`], [`cramer_rao_bound`].
+//! * With feature `network` (needs `alloc`): `network`, one adjustment of a whole session —
+//!   setups, stops, tie points, arm-configuration errors — with its tests.
 //! * Planning ([`plan`]): the paper's point selection and obstacle search, and a
 //!   line-of-sight-aware target-optimal design.
 //! * Propagation: [`PoseWithCovariance::transform_point`], [`PoseWithCovariance::inverse`],
@@ -51,6 +53,8 @@ mod information;
 mod kabsch;
 mod linearized;
 mod ml;
+#[cfg(feature = "network")]
+pub mod network;
 mod noise;
 mod observation;
 mod paper;
