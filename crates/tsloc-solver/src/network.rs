@@ -29,7 +29,7 @@ use crate::frames::{Base, Site, Station};
 use crate::noise::NoiseModel;
 use crate::polar::PolarObservation;
 use crate::pose::{Pose, PoseWithCovariance};
-use crate::registration::{Fit, LocalTest};
+use crate::registration::{Fit, LocalTest, local_test};
 use crate::so3::{exp, skew};
 use crate::stats::chi2_sf;
 
@@ -511,30 +511,6 @@ fn solve_once(
         }
     }
     Err(NetworkError::NotConverged)
-}
-
-/// The local test of `residual` with covariance `q_rr` (3 dof where it has full rank).
-fn local_test(residual: &Vector3<f64>, q_rr: &Matrix3<f64>) -> Option<LocalTest> {
-    let sym = (q_rr + q_rr.transpose()) * 0.5;
-    let eigen = nalgebra::SymmetricEigen::try_new(sym, f64::EPSILON, 200)?;
-    let max = eigen.eigenvalues.max();
-    if !(max > 0.0) {
-        return None;
-    }
-    let (mut statistic, mut dof) = (0.0, 0u8);
-    for k in 0..3 {
-        let lambda = eigen.eigenvalues[k];
-        if lambda > max * 1e-9 {
-            let projection = eigen.eigenvectors.column(k).dot(residual);
-            statistic += projection * projection / lambda;
-            dof += 1;
-        }
-    }
-    Some(LocalTest {
-        statistic,
-        dof,
-        p_value: chi2_sf(statistic, u32::from(dof)),
-    })
 }
 
 fn residual_reports(

@@ -290,7 +290,7 @@ pub fn solve_with_capacity<const N: usize>(
 
 /// Local test with the inverse of the residual covariance, or its pseudo-inverse (rank < 3)
 /// when the point has little redundancy.
-fn local_test(residual: &Vector3<f64>, q_rr: &Matrix3<f64>) -> Option<LocalTest> {
+pub(crate) fn local_test(residual: &Vector3<f64>, q_rr: &Matrix3<f64>) -> Option<LocalTest> {
     let sym = (q_rr + q_rr.transpose()) * 0.5;
     if let Some(chol) = sym.cholesky() {
         // Full rank when the pivots are well away from zero; otherwise fall through.
