@@ -18,7 +18,7 @@ use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 use std::vec::Vec;
 use std::{fmt, format, vec};
 
-use crate::assembler::{FrameAssembler, FrameSizeError, primary_packet_length, rtde_frame_length};
+use crate::assembler::{FrameAssembler, FrameLength, primary_packet_length, rtde_frame_length};
 use crate::controller::{
     ControllerInfo, FrameId, Motion, MoveReport, Phase, Pose, RobotController, RobotStatus,
     SafetyState, StampedPose,
@@ -301,53 +301,65 @@ fn wall_ms() -> u64 {
         .map_or(0, |d| d.as_millis() as u64)
 }
 
-/// Reads whole RTDE frames from a blocking stream.
-struct FrameReader {
+/// Whole frames (RTDE frames, primary packets) from a blocking stream, reassembled by the
+/// no_std [`FrameAssembler`]; one reader serves both interfaces.
+struct FrameStream<const N: usize> {
     stream: TcpStream,
-    frames: FrameAssembler<RTDE_MAX_FRAME>,
-    chunk: Box<[u8; 4096]>,
+    frames: Box<FrameAssembler<N>>,
+    chunk: Vec<u8>,
     /// Bytes read but not yet taken by the assembler.
-    unread: (usize, usize),
+    unread: core::ops::Range<usize>,
+    /// The frame handed out last, dropped at the next call.
+    handed: bool,
+    /// What a frame is called in errors.
+    what: &'static str,
 }
 
 /// Longest RTDE frame the client takes (its replies and data packages are far shorter).
 const RTDE_MAX_FRAME: usize = 8192;
 
-impl FrameReader {
-    fn new(stream: TcpStream) -> Self {
+impl<const N: usize> FrameStream<N> {
+    fn new(stream: TcpStream, length: FrameLength, what: &'static str) -> Self {
         Self {
             stream,
-            frames: FrameAssembler::new(rtde_frame_length),
-            chunk: Box::new([0; 4096]),
-            unread: (0, 0),
+            frames: Box::new(FrameAssembler::new(length)),
+            chunk: vec![0; 8192],
+            unread: 0..0,
+            handed: false,
+            what,
         }
     }
 
-    /// The next frame; `Ok(None)` at a read timeout.
-    fn next(&mut self) -> std::io::Result<Option<Vec<u8>>> {
-        let invalid = |e: FrameSizeError| {
-            std::io::Error::new(std::io::ErrorKind::InvalidData, format!("RTDE frame: {e}"))
-        };
+    /// The next whole frame (the previous one is dropped); `Ok(None)` at a read timeout.
+    fn next(&mut self) -> std::io::Result<Option<&[u8]>> {
+        if std::mem::take(&mut self.handed) {
+            self.frames.pop();
+        }
         loop {
-            if let Some(frame) = self.frames.frame().map_err(invalid)? {
-                let frame = frame.to_vec();
-                self.frames.pop();
-                return Ok(Some(frame));
+            let complete = self.frames.frame().map_err(|e| {
+                std::io::Error::new(
+                    std::io::ErrorKind::InvalidData,
+                    format!("{}: {e}", self.what),
+                )
+            })?;
+            if complete.is_some() {
+                break;
             }
-            let (from, to) = self.unread;
-            if from < to {
-                let taken = self.frames.push(self.chunk.get(from..to).unwrap_or(&[]));
-                self.unread = (from + taken, to);
+            if !self.unread.is_empty() {
+                let taken = self
+                    .frames
+                    .push(self.chunk.get(self.unread.clone()).unwrap_or(&[]));
+                self.unread.start += taken;
                 continue;
             }
-            match self.stream.read(&mut self.chunk[..]) {
+            match self.stream.read(&mut self.chunk) {
                 Ok(0) => {
                     return Err(std::io::Error::new(
                         std::io::ErrorKind::UnexpectedEof,
                         "closed by the controller",
                     ));
                 }
-                Ok(n) => self.unread = (0, n),
+                Ok(n) => self.unread = 0..n,
                 Err(e)
                     if matches!(
                         e.kind(),
@@ -360,6 +372,8 @@ impl FrameReader {
                 Err(e) => return Err(e),
             }
         }
+        self.handed = true;
+        Ok(self.frames.frame().ok().flatten())
     }
 }
 
@@ -441,7 +455,11 @@ impl UrClient {
         };
         rtde.set_read_timeout(Some(config.handshake_timeout))
             .map_err(lost)?;
-        let mut reader = FrameReader::new(rtde.try_clone().map_err(lost)?);
+        let mut reader = FrameStream::<RTDE_MAX_FRAME>::new(
+            rtde.try_clone().map_err(lost)?,
+            rtde_frame_length,
+            "RTDE frame",
+        );
         let mut writer = rtde.try_clone().map_err(lost)?;
         let started = Instant::now();
         let since = |t: Instant| t.duration_since(started).as_millis() as u64;
@@ -462,7 +480,7 @@ impl UrClient {
                 let Some(frame) = reader.next().map_err(lost)? else {
                     return Err(handshake_error(HandshakeError::Timeout));
                 };
-                if handshake.handle_reply(&frame).map_err(handshake_error)? {
+                if handshake.handle_reply(frame).map_err(handshake_error)? {
                     break;
                 }
             }
@@ -649,7 +667,7 @@ impl UrClient {
 pub use crate::ur::handshake::max_frequency;
 
 fn spawn_rtde_reader(
-    mut reader: FrameReader,
+    mut reader: FrameStream<RTDE_MAX_FRAME>,
     recipe: u8,
     shared: Shared,
     epoch: Instant,
@@ -666,7 +684,7 @@ fn spawn_rtde_reader(
                 Ok(None) => continue,
                 Err(e) => break e.to_string(),
             };
-            let sample = match decode_reply(&frame) {
+            let sample = match decode_reply(frame) {
                 Ok((Reply::Data { recipe_id, values }, _)) if recipe_id == recipe => {
                     match UrSample::decode(OUTPUT_TYPES, values) {
                         Ok(s) => s,
@@ -700,53 +718,38 @@ fn spawn_rtde_reader(
     })
 }
 
-fn spawn_primary_reader(mut stream: TcpStream, shared: Shared, epoch: Instant) -> JoinHandle<()> {
+fn spawn_primary_reader(stream: TcpStream, shared: Shared, epoch: Instant) -> JoinHandle<()> {
     std::thread::spawn(move || {
-        let mut packets = Box::new(FrameAssembler::<MAX_PACKET>::new(primary_packet_length));
-        let mut chunk = vec![0u8; 8192];
-        let mut unread = 0..0;
-        let outcome = 'read: loop {
-            loop {
-                let packet = match packets.frame() {
-                    Ok(Some(p)) => p,
-                    Ok(None) => break,
-                    Err(e) => break 'read format!("primary packet: {e}"),
-                };
-                let t = epoch.elapsed().as_millis() as u64;
-                let mut inbox = lock(&shared);
-                inbox.stats.primary_packets += 1;
-                match packet.get(4) {
-                    Some(&ROBOT_STATE) => {
-                        if let Ok(RobotState {
-                            configuration: Some(c),
-                            ..
-                        }) = decode_robot_state(packet)
-                        {
-                            inbox.configuration = Some(c);
-                        }
-                    }
-                    Some(&ROBOT_MESSAGE) => {
-                        if let Some(m) = message_of(packet) {
-                            inbox.push(t, Item::Message(m));
-                        }
-                    }
-                    _ => {}
-                }
-                drop(inbox);
-                packets.pop();
-                shared.1.notify_all();
-            }
-            if !unread.is_empty() {
-                let taken = packets.push(chunk.get(unread.clone()).unwrap_or(&[]));
-                unread.start += taken;
-                continue;
-            }
-            match stream.read(&mut chunk) {
-                Ok(0) => break "closed by the controller".to_string(),
-                Ok(n) => unread = 0..n,
-                Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {}
+        let mut packets =
+            FrameStream::<MAX_PACKET>::new(stream, primary_packet_length, "primary packet");
+        let outcome = loop {
+            let packet = match packets.next() {
+                Ok(Some(p)) => p,
+                Ok(None) => continue,
                 Err(e) => break e.to_string(),
+            };
+            let t = epoch.elapsed().as_millis() as u64;
+            let mut inbox = lock(&shared);
+            inbox.stats.primary_packets += 1;
+            match packet.get(4) {
+                Some(&ROBOT_STATE) => {
+                    if let Ok(RobotState {
+                        configuration: Some(c),
+                        ..
+                    }) = decode_robot_state(packet)
+                    {
+                        inbox.configuration = Some(c);
+                    }
+                }
+                Some(&ROBOT_MESSAGE) => {
+                    if let Some(m) = message_of(packet) {
+                        inbox.push(t, Item::Message(m));
+                    }
+                }
+                _ => {}
             }
+            drop(inbox);
+            shared.1.notify_all();
         };
         lock(&shared).primary_lost = Some(outcome);
         shared.1.notify_all();
