@@ -373,14 +373,14 @@ fn ml_statistics<const N: usize>(
     set: &[Prepared],
     active: &[bool],
     fit: &MlFit,
+    global: Fit,
     iterations: u32,
-    config: &SolverConfig,
 ) -> Registration<N> {
     let mut registration = Registration {
         method: Method::Ml,
         pose: PoseWithCovariance::new(Pose::new(fit.rotation, fit.translation), fit.covariance),
         paper_axes: None,
-        fit: ml_global_test(set, active, fit, config.alpha_global),
+        fit: global,
         points: heapless::Vec::new(),
         iterations,
     };
@@ -434,11 +434,10 @@ fn solve_ml<const N: usize>(
         let (r0, t0) = weighted_kabsch(set, active)?;
         let fit = refine(set, active, r0, t0, config.max_iterations)?;
         iterations += fit.iterations;
-        let done = |active: &[bool]| Ok(ml_statistics(set, active, &fit, iterations, config));
-        if ml_global_test(set, active, &fit, config.alpha_global).passed
-            || !config.reject_blunders
-            || count(active) <= 3
-        {
+        // Every return below is for the points the global test was made over.
+        let global = ml_global_test(set, active, &fit, config.alpha_global);
+        let done = |active: &[bool]| Ok(ml_statistics(set, active, &fit, global, iterations));
+        if global.passed || !config.reject_blunders || count(active) <= 3 {
             return done(active);
         }
         let Some((index, p_value)) = ml_worst_point(set, active, &fit) else {
