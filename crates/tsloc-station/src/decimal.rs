@@ -137,8 +137,11 @@ fn split(text: &str) -> Option<Decimal> {
         if digits_part.is_empty() || !digits_part.bytes().all(|b| b.is_ascii_digit()) {
             return None;
         }
-        let e: i32 = digits_part.get(..digits_part.len().min(6))?.parse().ok()?;
-        let e = if digits_part.len() > 6 { 1_000_000 } else { e };
+        // Saturating: an exponent beyond i32 is out of range whatever its digits (leading
+        // zeros count for nothing).
+        let e = digits_part.bytes().fold(0i32, |e, b| {
+            e.saturating_mul(10).saturating_add(i32::from(b - b'0'))
+        });
         exponent = if rest.starts_with('-') {
             exponent.checked_sub(e)?
         } else {
@@ -359,6 +362,9 @@ mod tests {
                 "{text}"
             );
         }
+        // Leading zeros of an exponent count for nothing, however many.
+        assert_eq!(parse_decimal("1e0000001"), Some(10.0));
+        assert_eq!(parse_decimal("25E-00000000001"), Some(2.5));
         for bad in [
             "", ".", "-", "e5", "1e", "1e+", "1.2.3", "1-2", "0x10", "inf", "nan",
         ] {
