@@ -412,17 +412,33 @@ fn linearise(
     })
 }
 
-/// The dense Jacobian rows (3 × size) of one linearised observation.
-fn rows(l: &Linearised, size: usize) -> DMatrix<f64> {
-    let mut j = DMatrix::zeros(3, size);
-    for (start, h, width) in l.blocks.iter().take(l.count) {
-        for c in 0..*width {
-            for r in 0..3 {
-                j[(r, start + c)] = h[(r, c)];
+impl Linearised {
+    /// Its nonzero Jacobian blocks: where each starts and the block (3 × width, the rest of the
+    /// 3 × 6 storage unused).
+    fn blocks(&self) -> impl Iterator<Item = (usize, nalgebra::SMatrixView<'_, f64, 3, 6>, usize)> {
+        self.blocks
+            .iter()
+            .take(self.count)
+            .map(|(start, h, width)| (*start, h.fixed_view::<3, 6>(0, 0), *width))
+    }
+
+    /// `J C Jᵀ` for a covariance `c` of all the unknowns, over the nonzero blocks only.
+    fn propagate(&self, c: &DMatrix<f64>) -> Matrix3<f64> {
+        let mut out = Matrix3::zeros();
+        for (a, ha, wa) in self.blocks() {
+            for (b, hb, wb) in self.blocks() {
+                let c_ab = SMatrix::<f64, 6, 6>::from_fn(|r, k| {
+                    if r < wa && k < wb {
+                        c[(a + r, b + k)]
+                    } else {
+                        0.0
+                    }
+                });
+                out += ha * c_ab * hb.transpose();
             }
         }
+        out
     }
-    j
 }
 
 /// Normal equations over the active observations and the configuration priors; χ².
@@ -439,10 +455,22 @@ fn normal_equations(
     let mut chi2 = 0.0;
     for (o, _) in network.observations.iter().zip(active).filter(|(_, a)| **a) {
         let l = linearise(o, state, layout, &config.noise)?;
-        let j = rows(&l, n);
-        let jt_w = j.transpose() * l.weight;
-        normal += &jt_w * &j;
-        gradient += &jt_w * l.residual;
+        // Block by block: an observation touches at most three blocks of unknowns.
+        for (a, ha, wa) in l.blocks() {
+            let ht_w = ha.transpose() * l.weight;
+            let g = ht_w * l.residual;
+            for r in 0..wa {
+                gradient[a + r] += g[r];
+            }
+            for (b, hb, wb) in l.blocks() {
+                let block = ht_w * hb;
+                for r in 0..wa {
+                    for k in 0..wb {
+                        normal[(a + r, b + k)] += block[(r, k)];
+                    }
+                }
+            }
+        }
         chi2 += (l.residual.transpose() * l.weight * l.residual)[0];
     }
     let prior = 1.0 / (config.configuration_sigma * config.configuration_sigma);
@@ -533,9 +561,7 @@ fn residual_reports(
                     rejected: !is_active,
                 };
             };
-            let j = rows(&l, layout.size);
-            let propagated = &j * covariance * j.transpose();
-            let propagated = Matrix3::from_fn(|r, c| propagated[(r, c)]);
+            let propagated = l.propagate(covariance);
             let q_rr = if *is_active {
                 l.covariance - propagated
             } else {
