@@ -289,11 +289,6 @@ impl Exchange {
         DriverError::Closed
     }
 
-    /// The RPC of the call in progress.
-    pub fn pending_rpc(&self) -> Option<u16> {
-        self.pending.map(|p| p.rpc)
-    }
-
     /// Reads the completed reply: `decode` gets its return code and parameters. COM errors
     /// and error return codes are errors; warnings that come with data are not.
     pub fn finish<R>(
