@@ -21,6 +21,8 @@
 
 extern crate alloc;
 
+pub mod ties;
+
 use alloc::vec::Vec;
 
 use nalgebra::{DMatrix, DVector, Matrix3, Matrix6, Rotation3, SMatrix, Vector3};
