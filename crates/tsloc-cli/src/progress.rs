@@ -196,7 +196,7 @@ pub fn show_record(progress: &mut Progress, record: &Record) {
             progress.note(line);
             progress.step("quality gate");
         }
-        Record::Gate(_) => progress.note(line),
+        Record::Gate(_) | Record::Tie { .. } | Record::TieMissed { .. } => progress.note(line),
         Record::Control { .. } => {}
     }
 }

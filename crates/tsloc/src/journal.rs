@@ -107,6 +107,8 @@ impl Entry {
                 Record::Observed(_) => "observed",
                 Record::Missed { .. } => "missed",
                 Record::Control { .. } => "control",
+                Record::Tie { .. } => "tie",
+                Record::TieMissed { .. } => "tie_missed",
                 Record::Solved { .. } => "solved",
                 Record::Gate(_) => "gate",
             },

@@ -83,6 +83,24 @@ pub enum Record {
         /// Hz, V, slope distance.
         observation: [f64; 3],
     },
+    /// A tie point measured.
+    Tie {
+        /// The setup (0 is the datum).
+        setup: usize,
+        /// The tie's index in the site file.
+        tie: usize,
+        /// Hz, V, slope distance.
+        observation: [f64; 3],
+    },
+    /// A tie point the station could not measure, and why.
+    TieMissed {
+        /// The setup.
+        setup: usize,
+        /// The tie's index.
+        tie: usize,
+        /// Why.
+        reason: String,
+    },
     /// A registration.
     Solved {
         /// Method.

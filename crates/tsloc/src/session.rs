@@ -744,6 +744,10 @@ pub fn progress_line(record: &Record) -> Option<String> {
             g.worst_sigma_m * 1e3,
             g.tolerance_m * 1e3
         )),
+        Record::Tie { tie, .. } => Some(format!("  tie {tie} measured")),
+        Record::TieMissed { tie, reason, .. } => Some(format!(
+            "  tie {tie} not measured ({reason}): this setup leans on the robot's points alone for it"
+        )),
         Record::Control { .. } => None,
     }
 }
