@@ -23,11 +23,14 @@ use tsloc_station::TotalStation;
 use tsloc_station::geocom::{Framing, GeoCom, Timeouts};
 use tsloc_station::host::{HostPort, SerialSettings};
 
+use tsloc::network::{NetworkSession, SessionEstimate, TieAim, TieSpec, measure_ties};
 use tsloc::procedures::{
-    LocalizeSettings, MeasureSettings, ProcedureError, Record, Sink, StoppableSink, chain_step,
-    free_station, localize, robot_in_site,
+    LocalizeSettings, MeasureSettings, Measured, ProcedureError, Record, Sink, StoppableSink,
+    chain_step, free_station, localize, robot_in_site,
 };
 use tsloc::session::{RobotSection, SessionConfig, StationSection, TaskSection, WorkspaceSection};
+use tsloc_solver::network::NetworkConfig;
+use tsloc_solver::network::ties::horizontal_sigma;
 
 /// What the demo runs.
 #[derive(Debug, Clone, PartialEq)]
@@ -68,8 +71,12 @@ pub struct MethodSeries {
     pub cycles_mm: Vec<f64>,
     /// XY error of the working point against the simulation's truth, per cycle, mm.
     pub truth_mm: Vec<f64>,
-    /// Points measured per registration, per cycle (before and after the move).
+    /// Points measured per registration, per cycle (before and after the move; for the
+    /// network, the ties measured from the setup are counted with the points before).
     pub points: Vec<[usize; 2]>,
+    /// The method's own horizontal 1σ at the working point, per cycle, mm (from the
+    /// covariance it reports).
+    pub sigma_mm: Vec<f64>,
 }
 
 /// The demo's result.
@@ -85,8 +92,29 @@ pub struct DemoReport {
     pub elapsed_s: f64,
     /// Moves made, station measurements made.
     pub moves: usize,
-    /// Station measurements (robot and control points).
+    /// Station measurements (robot, control and tie points).
     pub measurements: usize,
+    /// The tie points and what the plan predicted before anything was measured.
+    pub ties: TieReport,
+    /// What did not go as planned (a tie not measured, a network adjustment that fell back on
+    /// the chain), in order.
+    pub warnings: Vec<String>,
+}
+
+/// The session's tie points.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct TieReport {
+    /// Ties planned per pair of consecutive setups.
+    pub per_pair: usize,
+    /// Each tie: its kind and its planned (rough) position, site frame, m.
+    pub ties: Vec<(String, [f64; 3])>,
+    /// For each pair of setups, the ties both measure.
+    pub pairs: Vec<Vec<usize>>,
+    /// The network's predicted horizontal 1σ at the working point of every stop from the
+    /// planned session (rough setups, planned stops and points, planned ties), mm.
+    pub predicted_mm: Vec<f64>,
+    /// Tie sightings made, and tie sightings planned but not made.
+    pub sightings: [usize; 2],
 }
 
 /// Why the demo stopped.
@@ -116,7 +144,20 @@ impl From<ProcedureError> for DemoError {
 }
 
 /// One method's registration at a stop, and the points it used.
-type Registered = (PoseWithCovariance<Base, Station>, usize, Vec<Vector3<f64>>);
+struct Registered {
+    pose: PoseWithCovariance<Base, Station>,
+    measured: Vec<Measured>,
+}
+
+impl Registered {
+    /// Where its points were commanded (to measure them again from the next setup).
+    fn commanded(&self) -> Vec<Vector3<f64>> {
+        self.measured
+            .iter()
+            .map(|m| Vector3::from(m.commanded))
+            .collect()
+    }
+}
 
 /// The robot's reach for the demo: the paper's In-Situ Fabricator (h = 1 m, r = 2.55 m).
 pub const WORKSPACE: Workspace = Workspace {
@@ -141,6 +182,7 @@ fn site_json(site: &ExperimentSite, instrument: Instrument) -> serde_json::Value
         "tilt_sigma_mrad": p.tilt_sigma * 1e3,
         "drive_error": {"fraction": p.drive_error.0, "yaw_deg": p.drive_error.1.to_degrees()},
         "control_sigma_mm": p.control_sigma * 1e3,
+        "control_prism_sigma_mm": p.control_prism_sigma * 1e3,
         "workspace": {"h": WORKSPACE.h, "r": WORKSPACE.r, "z_min": WORKSPACE.z_min},
         "working_point_base_m": [q.x, q.y, q.z],
     })
@@ -251,6 +293,8 @@ pub enum DemoStep<'a> {
     Doing(&'a str),
     /// A repositioning cycle ended, with its deviations.
     CycleDone(&'a str),
+    /// Something did not go as planned (a tie not measured); the demo goes on.
+    Warning(&'a str),
 }
 
 /// Runs the experiment; `progress` hears of every step and every cycle done.
@@ -265,7 +309,12 @@ pub fn run_demo(
     let instrument = settings.instrument.model();
     let noise = NoiseModel::new(instrument, stated_point_sigma(p));
     let robot_config = SolverConfig::new(noise);
-    let control_config = SolverConfig::new(NoiseModel::new(instrument, p.control_sigma));
+    // A control point's error: its published coordinates and its prism as the instrument
+    // sees it.
+    let control_config = SolverConfig::new(NoiseModel::new(
+        instrument,
+        p.control_sigma.hypot(p.control_prism_sigma),
+    ));
     let measure = MeasureSettings {
         tool_orientation: [0.0, 0.0, 1.0, 0.0],
         motion: Motion {
@@ -313,7 +362,7 @@ pub fn run_demo(
     let keep = |r: Record| {
         match &r {
             Record::Moved { .. } => moves += 1,
-            Record::Observed(_) | Record::Control { .. } => measurements += 1,
+            Record::Observed(_) | Record::Control { .. } | Record::Tie { .. } => measurements += 1,
             _ => {}
         }
         if verbose {
@@ -379,12 +428,10 @@ pub fn run_demo(
             // The next method aims from this one's pose (aiming only: its points and its
             // estimate are its own).
             guess = l.registration.pose.pose;
-            let points = l
-                .measured
-                .iter()
-                .map(|m| Vector3::from(m.commanded))
-                .collect();
-            out.push((l.registration.pose, l.measured.len(), points));
+            out.push(Registered {
+                pose: l.registration.pose,
+                measured: l.measured,
+            });
         }
         Ok(out)
     };
@@ -392,6 +439,9 @@ pub fn run_demo(
     let b_truth = |pose: &Pose<Base, Site>, stop: usize| {
         (working_xy(pose, &q) - working_xy(&site.robot_true[stop], &q)).norm() * 1e3
     };
+    let sigma_mm =
+        |pose: &PoseWithCovariance<Base, Site>| horizontal_sigma(&pose.transform_point(&q).1) * 1e3;
+    let mut warnings: Vec<String> = Vec::new();
 
     progress(DemoStep::Doing(&format!(
         "setup 0: free station on {} control points, robot at stop 0",
@@ -406,18 +456,66 @@ pub fn run_demo(
         &mut sink,
     )?;
     let first = register_all(&mut dev, 0, 0, &[], &mut sink)?;
-    let mut last_points: Vec<Vec<Vector3<f64>>> = first.iter().map(|r| r.2.clone()).collect();
-    // Both chains start from Procedure B's pose at stop 0.
-    let start_pose = robot_in_site(&free0, &first[1].0);
+    let mut last_points: Vec<Vec<Vector3<f64>>> = first.iter().map(Registered::commanded).collect();
+    // Both chains and the network start from Procedure B's pose at stop 0: the network's datum
+    // is setup 0 as the free station placed it.
+    let start_pose = robot_in_site(&free0, &first[1].pose);
     let mut chains = [start_pose, start_pose];
+    let mut network = network_session(&site, &free0.inverse(), p, stated_point_sigma(p), noise);
+    network.add_stop(&start_pose.pose);
+    network.add_robot_points(0, 0, &first[1].measured);
+    let tie_aim = TieAim {
+        window: 2f64.to_radians(),
+        distance_gate: 0.3,
+    };
+    let mut sightings = [0usize; 2];
+    // Measures the ties of a setup; a tie not measured is a warning, the session goes on.
+    let mut tie_step = |dev: &mut Devices,
+                        network: &mut NetworkSession,
+                        setup: usize,
+                        sink: &mut dyn Sink,
+                        progress: &mut dyn FnMut(DemoStep<'_>),
+                        warnings: &mut Vec<String>|
+     -> Result<usize, DemoError> {
+        let ties = ties_of_setup(&site, setup);
+        let missed = measure_ties(&mut dev.station, network, setup, &ties, &tie_aim, sink)?;
+        sightings[0] += ties.len() - missed.len();
+        sightings[1] += missed.len();
+        for m in &missed {
+            let text = format!(
+                "setup {setup}: tie {} not measured ({}); this link leans on the robot's points alone for it",
+                m.tie, m.reason
+            );
+            progress(DemoStep::Warning(&text));
+            warnings.push(text);
+        }
+        Ok(ties.len() - missed.len())
+    };
+    tie_step(
+        &mut dev,
+        &mut network,
+        0,
+        &mut sink,
+        progress,
+        &mut warnings,
+    )?;
     let mut series: Vec<MethodSeries> = methods
         .iter()
-        .map(|(name, description, ..)| MethodSeries {
-            name: name.to_string(),
-            description: description.to_string(),
+        .map(|(name, description, ..)| (name.to_string(), description.to_string()))
+        .chain(std::iter::once((
+            "tsloc-network".to_string(),
+            format!(
+                "tsloc's robot points and {} tie points per pair of setups in one network adjustment of the session (every setup, stop, tie and arm configuration), datum setup 0",
+                p.ties_per_pair
+            ),
+        )))
+        .map(|(name, description)| MethodSeries {
+            name,
+            description,
             cycles_mm: Vec::new(),
             truth_mm: Vec::new(),
             points: Vec::new(),
+            sigma_mm: Vec::new(),
         })
         .collect();
     let mut b_series = Vec::new();
@@ -429,12 +527,28 @@ pub fn run_demo(
             k - 1
         )));
         let before = register_all(&mut dev, k - 1, k, &last_points, &mut sink)?;
+        // The new setup from the network's estimate of the stop it sees first.
+        let previous_stop = network.stop_pose(k - 1).unwrap_or(chains[1].pose);
+        let approximate = previous_stop.compose(&before[1].pose.pose.inverse());
+        let setup = network.add_setup(&approximate);
+        network.add_robot_points(setup, k - 1, &before[1].measured);
+        let ties_seen = tie_step(
+            &mut dev,
+            &mut network,
+            setup,
+            &mut sink,
+            progress,
+            &mut warnings,
+        )?;
         progress(DemoStep::Doing(&format!(
             "cycle {k}/{}: robot drove {:.0} m; robot points at stop {k}",
             p.cycles, p.step
         )));
         let after = register_all(&mut dev, k, k, &[], &mut sink)?;
-        last_points = after.iter().map(|r| r.2.clone()).collect();
+        last_points = after.iter().map(Registered::commanded).collect();
+        let setup_pose = network.setup_pose(setup).unwrap_or(approximate);
+        let stop = network.add_stop(&setup_pose.compose(&after[1].pose.pose));
+        network.add_robot_points(setup, stop, &after[1].measured);
         progress(DemoStep::Doing(&format!(
             "cycle {k}/{}: free station on the control points (Procedure B)",
             p.cycles
@@ -447,21 +561,45 @@ pub fn run_demo(
             &measure,
             &mut sink,
         )?;
-        let b = robot_in_site(&free, &after[1].0);
+        let b = robot_in_site(&free, &after[1].pose);
         b_series.push(b_truth(&b.pose, k));
+        for i in 0..2 {
+            chains[i] = chain_step(&chains[i], &before[i].pose, &after[i].pose);
+        }
+        let networked = match network.adjust() {
+            SessionEstimate::Network(_) => network.stop_in_site(stop).unwrap_or(chains[1]),
+            SessionEstimate::Chain(e) => {
+                let text = format!(
+                    "cycle {k}: the network adjustment failed ({e}); stop {k} is on tsloc's chain"
+                );
+                progress(DemoStep::Warning(&text));
+                warnings.push(text);
+                chains[1]
+            }
+        };
+        let estimates = [chains[0], chains[1], networked];
+        let counts = [
+            [before[0].measured.len(), after[0].measured.len()],
+            [before[1].measured.len(), after[1].measured.len()],
+            [
+                before[1].measured.len() + ties_seen,
+                after[1].measured.len(),
+            ],
+        ];
         for (i, s) in series.iter_mut().enumerate() {
-            chains[i] = chain_step(&chains[i], &before[i].0, &after[i].0);
-            let a = &chains[i].pose;
+            let a = &estimates[i].pose;
             s.cycles_mm
                 .push((working_xy(a, &q) - working_xy(&b.pose, &q)).norm() * 1e3);
             s.truth_mm.push(b_truth(a, k));
-            s.points.push([before[i].1, after[i].1]);
+            s.points.push(counts[i]);
+            s.sigma_mm.push(sigma_mm(&estimates[i]));
         }
         progress(DemoStep::CycleDone(&format!(
-            "cycle {k}/{}: XY deviation A − B at the working point: paper {:.1} mm, tsloc {:.1} mm",
+            "cycle {k}/{}: XY deviation A − B at the working point: paper {:.1} mm, tsloc {:.1} mm, tsloc-network {:.1} mm",
             p.cycles,
             series[0].cycles_mm[k - 1],
-            series[1].cycles_mm[k - 1]
+            series[1].cycles_mm[k - 1],
+            series[2].cycles_mm[k - 1]
         )));
     }
     let _ = dev.robot.stop();
@@ -472,6 +610,135 @@ pub fn run_demo(
         elapsed_s: started.elapsed().as_secs_f64(),
         moves,
         measurements,
+        ties: TieReport {
+            per_pair: p.ties_per_pair,
+            ties: site
+                .ties
+                .iter()
+                .map(|t| {
+                    (
+                        t.kind.name().to_string(),
+                        [t.planned.x, t.planned.y, t.planned.z],
+                    )
+                })
+                .collect(),
+            pairs: site.tie_pairs.clone(),
+            predicted_mm: predicted_session(&site, noise, stated_point_sigma(p))
+                .unwrap_or_default(),
+            sightings,
+        },
+        warnings,
+    })
+}
+
+/// The ties setup `setup` is to measure: those of its pairs with the setups before and after.
+fn ties_of_setup(site: &ExperimentSite, setup: usize) -> Vec<usize> {
+    let mut ties: Vec<usize> = Vec::new();
+    for pair in [setup.checked_sub(1), Some(setup)].into_iter().flatten() {
+        for &t in site.tie_pairs.get(pair).into_iter().flatten() {
+            if !ties.contains(&t) {
+                ties.push(t);
+            }
+        }
+    }
+    ties
+}
+
+/// The network configuration for the demo's robot points: each measurement has the 360°
+/// prism's error, each arm configuration the rest of the stated point error (arm, kinematic,
+/// compliance), shared by every setup that sees it.
+fn network_config(p: &SiteParams, point_sigma: f64, noise: NoiseModel) -> NetworkConfig {
+    let shared = (point_sigma.powi(2) - p.prism_sigma.powi(2))
+        .max(1e-8)
+        .sqrt();
+    NetworkConfig::new(noise, shared)
+}
+
+/// The network session of the demo: datum setup 0, the site's ties at their planned places.
+fn network_session(
+    site: &ExperimentSite,
+    datum: &PoseWithCovariance<Station, Site>,
+    p: &SiteParams,
+    point_sigma: f64,
+    noise: NoiseModel,
+) -> NetworkSession {
+    let ties: Vec<TieSpec> = site
+        .ties
+        .iter()
+        .map(|t| TieSpec {
+            rough: t.planned,
+            kind: t.kind,
+        })
+        .collect();
+    NetworkSession::new(
+        datum,
+        &ties,
+        p.prism_sigma,
+        network_config(p, point_sigma, noise),
+    )
+}
+
+/// The predicted horizontal 1σ at the working point of every stop, mm, before anything is
+/// measured: the crew's rough setups, the planned stops, tsloc's planned points (N = 8) seen
+/// from both setups of each stop, the planned ties.
+fn predicted_session(
+    site: &ExperimentSite,
+    noise: NoiseModel,
+    point_sigma: f64,
+) -> Option<Vec<f64>> {
+    let p = &site.params;
+    let setups: Vec<Pose<Station, Site>> = site
+        .station_guesses
+        .iter()
+        .map(|g| g.station_to_site())
+        .collect();
+    let ties = site
+        .ties
+        .iter()
+        .map(|t| (t.planned, t.kind))
+        .collect::<Vec<_>>();
+    let mut points = Vec::new();
+    for (k, stop) in site.robot_nominal.iter().enumerate() {
+        let station = stop.inverse().transform_point(setups.get(k)?.translation());
+        let obstacles: Vec<Aabb> = site
+            .obstacles
+            .iter()
+            .map(|b| box_in_base(b, stop))
+            .collect();
+        let mut targets = vec![site.working_point];
+        for y in [-8.0, -4.0, 4.0, 8.0] {
+            targets.push(Vector3::new(site.working_point.x, y, site.working_point.z));
+        }
+        let planned = tsloc_solver::plan::plan(
+            &tsloc_solver::plan::Site {
+                workspace: WORKSPACE,
+                station,
+                noise,
+                targets: &targets,
+                obstacles: &obstacles,
+                end_effector: None,
+            },
+            PlanMethod::TargetOptimal,
+            8,
+        )
+        .ok()?;
+        points.push(planned.points.to_vec());
+    }
+    tsloc::network::predict_session(
+        &setups,
+        &site.robot_nominal,
+        &ties,
+        &site.tie_pairs,
+        &points,
+        p.prism_sigma,
+        &network_config(p, point_sigma, noise),
+    )
+    .ok()
+    .map(|a| {
+        (0..site.robot_nominal.len())
+            .filter_map(|k| a.target(k, &site.working_point))
+            .map(|(_, c)| horizontal_sigma(&c) * 1e3)
+            .collect()
     })
 }
 
@@ -484,13 +751,13 @@ pub fn report_text(r: &DemoReport) -> String {
         s,
         "\nXY deviation of the working point, Procedure A against Procedure B (mm)"
     );
-    let _ = write!(s, "{:<10}", "cycle");
+    let _ = write!(s, "{:<14}", "cycle");
     for k in 1..=cycles {
         let _ = write!(s, "{k:>8}");
     }
     let _ = writeln!(s, "{:>8}{:>8}", "mean", "peak");
     for m in &r.methods {
-        let _ = write!(s, "{:<10}", m.name);
+        let _ = write!(s, "{:<14}", m.name);
         for v in &m.cycles_mm {
             let _ = write!(s, "{v:>8.1}");
         }
@@ -500,13 +767,13 @@ pub fn report_text(r: &DemoReport) -> String {
     }
     let _ = writeln!(s, "\nXY error against the simulation's truth (mm)");
     for m in &r.methods {
-        let _ = write!(s, "{:<10}", m.name);
+        let _ = write!(s, "{:<14}", m.name);
         for v in &m.truth_mm {
             let _ = write!(s, "{v:>8.1}");
         }
         let _ = writeln!(s);
     }
-    let _ = write!(s, "{:<10}", "B");
+    let _ = write!(s, "{:<14}", "B");
     for v in &r.procedure_b_truth_mm {
         let _ = write!(s, "{v:>8.1}");
     }
@@ -557,6 +824,8 @@ pub fn session_config(site: &ExperimentSite) -> SessionConfig {
             points: 8,
             max_points: 10,
             obstacles: Vec::new(),
+            method: Default::default(),
         },
+        network: None,
     }
 }

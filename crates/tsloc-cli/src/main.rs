@@ -48,6 +48,9 @@ enum Command {
         /// Instrument preset.
         #[arg(long, value_enum, default_value_t = Instrument::Pos150)]
         instrument: Instrument,
+        /// Tie points per pair of consecutive setups for the network method (2 or 3).
+        #[arg(long, default_value_t = 3, value_parser = clap::value_parser!(u8).range(2..=3))]
+        ties: u8,
         /// Show every move and measurement.
         #[arg(short, long)]
         verbose: bool,
@@ -582,12 +585,14 @@ fn run_cli(cli: Cli) -> Result<ExitCode> {
             svg,
             seed,
             instrument,
+            ties,
             verbose,
         } => {
             let stop = install_signals()?;
             let settings = tsloc_cli::demo::DemoSettings {
                 site: tsloc_sim::site::SiteParams {
                     seed,
+                    ties_per_pair: usize::from(ties),
                     ..Default::default()
                 },
                 instrument,
@@ -603,6 +608,7 @@ fn run_cli(cli: Cli) -> Result<ExitCode> {
             let report = tsloc_cli::demo::run_demo(&settings, &mut |step| match step {
                 tsloc_cli::demo::DemoStep::Doing(line) => shown.step(line),
                 tsloc_cli::demo::DemoStep::CycleDone(line) => shown.advance(line),
+                tsloc_cli::demo::DemoStep::Warning(line) => shown.note(format!("warning: {line}")),
             });
             shown.finish();
             let report = report.map_err(|e| fail_or_interrupted(&stop, exit::CONTENT, e))?;
@@ -809,32 +815,48 @@ fn run_cli(cli: Cli) -> Result<ExitCode> {
                     overlap
                 },
             };
-            let result =
-                run_with_journal(&site, &mut station, &mut robot, &mut opened, &mut control);
+            let result = match site.task.method {
+                tsloc::choice::LocalizeMethod::Single => {
+                    run_with_journal(&site, &mut station, &mut robot, &mut opened, &mut control)
+                        .map(|l| (l, None))
+                }
+                tsloc::choice::LocalizeMethod::Network => tsloc::network_localize::run_network(
+                    &site,
+                    &mut station,
+                    &mut robot,
+                    &mut opened,
+                    &mut control,
+                )
+                .map(|(l, n)| (l, Some(n))),
+            };
             drop(control);
             shown.finish();
-            let l = result.map_err(|e| {
+            let (l, network) = result.map_err(|e| {
                 let code = match e {
                     tsloc::session::SessionError::Procedure(_) => exit::CONTENT,
                     _ => exit::USAGE_OR_IO,
                 };
                 fail_or_interrupted(&stop, code, e)
             })?;
+            let registration = tsloc::session::report(&l, &site);
             let mut out = std::io::stdout().lock();
-            if json {
-                writeln!(
+            match (&network, json) {
+                (None, true) => writeln!(out, "{}", serde_json::to_string(&registration)?)?,
+                (None, false) => write!(out, "{}", tsloc::session::report_text(&registration))?,
+                (Some(n), true) => writeln!(
                     out,
                     "{}",
-                    serde_json::to_string(&tsloc::session::report(&l, &site))?
-                )?;
-            } else {
-                write!(
+                    serde_json::json!({"method": "network", "registration": registration, "network": n})
+                )?,
+                (Some(n), false) => write!(
                     out,
-                    "{}",
-                    tsloc::session::report_text(&tsloc::session::report(&l, &site))
-                )?;
+                    "{}{}",
+                    tsloc::session::report_text(&registration),
+                    tsloc::network_localize::report_text(n)
+                )?,
             }
-            Ok(if l.gate.passed {
+            let network_passed = network.as_ref().is_none_or(|n| n.chi2.passed);
+            Ok(if l.gate.passed && network_passed {
                 ExitCode::SUCCESS
             } else {
                 ExitCode::from(exit::GATE)

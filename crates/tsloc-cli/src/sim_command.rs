@@ -208,6 +208,17 @@ pub fn site_status(site: &LiveSite) -> Value {
     let t = truth.translation();
     let (roll, pitch, yaw) = truth.rotation().euler_angles();
     let prism = site.prism_in_site();
+    // The ties as a crew tapes them from the robot at its planned stop (for [[network.ties]]).
+    let to_base = site.site.robot_nominal[site.stop()].inverse();
+    let ties: Vec<Value> = site
+        .site
+        .ties
+        .iter()
+        .map(|t| {
+            let p = to_base.transform_point(&t.planned);
+            json!({"position_in_base": [p.x, p.y, p.z], "kind": t.kind.name()})
+        })
+        .collect();
     json!({
         "setup": site.setup(),
         "stop": site.stop(),
@@ -216,6 +227,8 @@ pub fn site_status(site: &LiveSite) -> Value {
         "site_file": {
             "position_in_base": rough.position_in_base,
             "base_x_hz_deg": rough.base_x_hz_deg,
+            "ties": ties,
+            "tie_pairs": site.site.tie_pairs,
         },
         "truth_station_from_base": {
             "translation_m": [t.x, t.y, t.z],

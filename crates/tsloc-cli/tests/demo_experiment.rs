@@ -1,6 +1,7 @@
 //! The demo's experiment in-process with its default seed, through the real pty and TCP paths:
-//! Procedure B stays flat, Procedure A drifts, and tsloc's method ends closer to B than the
-//! paper's; and `tsloc demo` as a process writes its report and plot.
+//! Procedure B stays flat, Procedure A drifts, tsloc's method ends closer to B than the
+//! paper's, and the network of tie points does not drift; a tie that is not there is a warning
+//! and the session goes on; and `tsloc demo` as a process writes its report and plot.
 
 mod common;
 
@@ -11,7 +12,7 @@ fn procedure_a_drifts_procedure_b_stays_flat_and_tsloc_drifts_less() {
     let settings = DemoSettings::default();
     let mut lines = Vec::new();
     let report = run_demo(&settings, &mut |step| {
-        let (DemoStep::Doing(l) | DemoStep::CycleDone(l)) = step;
+        let (DemoStep::Doing(l) | DemoStep::CycleDone(l) | DemoStep::Warning(l)) = step;
         lines.push(l.to_string())
     })
     .expect("demo");
@@ -53,6 +54,37 @@ fn procedure_a_drifts_procedure_b_stays_flat_and_tsloc_drifts_less() {
     // Every registration used at least its planned points (nothing silently dropped).
     assert!(paper.points.iter().all(|p| p.iter().all(|n| *n >= 3)));
     assert!(tsloc.points.iter().all(|p| p.iter().all(|n| *n >= 8)));
+    // The network: every planned tie sighting made, no warning, and against the truth it
+    // ends well below both chains and does not grow.
+    let network = &report.methods[2];
+    assert_eq!(network.name, "tsloc-network");
+    assert_eq!(report.ties.per_pair, 3);
+    assert_eq!(report.ties.pairs.len(), cycles);
+    assert_eq!(report.ties.sightings[1], 0, "{:?}", report.warnings);
+    assert!(report.warnings.is_empty(), "{:?}", report.warnings);
+    let last = network.truth_mm[cycles - 1];
+    assert!(
+        last < 0.5 * tsloc.truth_mm[cycles - 1] && last < 0.25 * paper.truth_mm[cycles - 1],
+        "network {:?}, tsloc {:?}, paper {:?}",
+        network.truth_mm,
+        tsloc.truth_mm,
+        paper.truth_mm
+    );
+    let worst = network.truth_mm.iter().copied().fold(0.0, f64::max);
+    assert!(worst < 15.0, "network {:?}", network.truth_mm);
+    // Its reported 1σ and the plan's prediction are of the same size (a few mm), and the
+    // network's σ stays flat where the chain's grows.
+    assert!(network.sigma_mm.iter().all(|s| (1.0..10.0).contains(s)));
+    assert!(network.sigma_mm[cycles - 1] < 1.5 * network.sigma_mm[0]);
+    assert!(tsloc.sigma_mm[cycles - 1] > 2.0 * tsloc.sigma_mm[0]);
+    assert_eq!(report.ties.predicted_mm.len(), cycles + 1);
+    assert!(
+        report
+            .ties
+            .predicted_mm
+            .iter()
+            .all(|s| (1.0..10.0).contains(s))
+    );
     let j = serde_json::to_value(&report).unwrap();
     assert_eq!(
         j["methods"][0]["cycles_mm"].as_array().unwrap().len(),
@@ -82,13 +114,53 @@ fn tsloc_demo_writes_its_report_and_plot() {
     assert!(String::from_utf8_lossy(&out.stderr).contains("cycle 5/5"));
     let report: serde_json::Value = serde_json::from_slice(&std::fs::read(&json).unwrap()).unwrap();
     let methods = report["methods"].as_array().unwrap();
-    assert_eq!(methods.len(), 2);
+    assert_eq!(methods.len(), 3);
+    assert_eq!(methods[2]["name"], "tsloc-network");
     assert!(
         methods
             .iter()
             .all(|m| m["cycles_mm"].as_array().unwrap().len() == 5)
     );
     let plot = std::fs::read_to_string(&svg).unwrap();
-    assert!(plot.starts_with("<svg") && plot.matches("<polyline").count() == 2);
+    assert!(plot.starts_with("<svg") && plot.matches("<polyline").count() == 3);
     std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn a_tie_that_is_not_there_is_a_warning_and_the_session_goes_on() {
+    // Tie 0 (in the first pair of setups) was knocked over before the session began.
+    let mut settings = DemoSettings::default();
+    settings.site.ties_missing = vec![0];
+    let mut warnings = Vec::new();
+    let report = run_demo(&settings, &mut |step| {
+        if let DemoStep::Warning(l) = step {
+            warnings.push(l.to_string());
+        }
+    })
+    .expect("demo");
+    let cycles = settings.site.cycles;
+    assert!(!warnings.is_empty());
+    assert_eq!(warnings, report.warnings);
+    assert!(
+        warnings
+            .iter()
+            .all(|w| w.contains("tie 0 not measured") && w.contains("robot's points alone")),
+        "{warnings:?}"
+    );
+    // Every setup that was to measure it says so, and only those.
+    let planned = (0..=cycles)
+        .filter(|&s| {
+            [s.checked_sub(1), Some(s)]
+                .into_iter()
+                .flatten()
+                .any(|p| report.ties.pairs.get(p).is_some_and(|t| t.contains(&0)))
+        })
+        .count();
+    assert_eq!(report.ties.sightings[1], planned);
+    assert_eq!(warnings.len(), planned);
+    // The network still gives every cycle, and still ends below the paper's chain.
+    let network = &report.methods[2];
+    assert_eq!(network.truth_mm.len(), cycles);
+    assert!(network.truth_mm.iter().all(|e| e.is_finite()));
+    assert!(network.truth_mm[cycles - 1] < report.methods[0].truth_mm[cycles - 1]);
 }

@@ -138,6 +138,23 @@ fn observed(path: &Path) -> Vec<[f64; 3]> {
         .collect()
 }
 
+/// A site file with the rough setup `status` printed (`site_file`) in place of its own.
+fn with_rough_setup(site_file: &str, rough: &Value) -> String {
+    site_file
+        .lines()
+        .map(|l| {
+            if l.starts_with("position_in_base") {
+                format!("position_in_base = {}", rough["position_in_base"])
+            } else if l.starts_with("base_x_hz_deg") {
+                format!("base_x_hz_deg = {}", rough["base_x_hz_deg"])
+            } else {
+                l.to_string()
+            }
+        })
+        .collect::<Vec<_>>()
+        .join("\n")
+}
+
 /// The report of a localisation that passed its gate (exit 0), and its stderr.
 fn passed(out: &std::process::Output) -> (Value, String) {
     let stderr = String::from_utf8_lossy(&out.stderr).into_owned();
@@ -199,19 +216,7 @@ fn the_shipped_example_localises_against_the_simulated_site() {
     assert_eq!(refused["ok"], false, "{refused}");
     let rough = &moved["status"]["site_file"];
     let example_text = std::fs::read_to_string(example()).unwrap();
-    let at_stop_1 = example_text
-        .lines()
-        .map(|l| {
-            if l.starts_with("position_in_base") {
-                format!("position_in_base = {}", rough["position_in_base"])
-            } else if l.starts_with("base_x_hz_deg") {
-                format!("base_x_hz_deg = {}", rough["base_x_hz_deg"])
-            } else {
-                l.to_string()
-            }
-        })
-        .collect::<Vec<_>>()
-        .join("\n");
+    let at_stop_1 = with_rough_setup(&example_text, rough);
     let site_file = dir.join("stop-1.toml");
     std::fs::write(&site_file, at_stop_1).unwrap();
     let out = site
@@ -328,6 +333,141 @@ fn the_station_is_also_served_on_tcp_as_a_network_bridge_would() {
     assert!(
         std::fs::symlink_metadata(&site.link).is_err(),
         "the link is left"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// A pose `[translation, rpy]` from a status or report object.
+fn pose_of(v: &Value) -> tsloc_solver::Pose<tsloc_solver::Base, tsloc_solver::Station> {
+    let t = &v["translation_m"];
+    let r = &v["rotation_rpy_rad"];
+    let f = |a: &Value, i: usize| a[i].as_f64().expect("a number");
+    tsloc_solver::Pose::new(
+        tsloc_solver::nalgebra::Rotation3::from_euler_angles(f(r, 0), f(r, 1), f(r, 2)),
+        tsloc_solver::nalgebra::Vector3::new(f(t, 0), f(t, 1), f(t, 2)),
+    )
+}
+
+#[test]
+fn a_network_session_of_three_runs_localises_the_new_stop_in_the_first_setup() {
+    let dir = temp_dir("sim-site-network");
+    let mut site = SimSite::start(&dir, "50", &[]);
+    let example_text = std::fs::read_to_string(example()).unwrap();
+    let start = site.command("status")["status"].clone();
+    let ties = start["site_file"]["ties"].as_array().unwrap().clone();
+    let pairs: Vec<Vec<u64>> =
+        serde_json::from_value(start["site_file"]["tie_pairs"].clone()).expect("tie pairs");
+    let ties_toml: String = ties
+        .iter()
+        .map(|t| {
+            format!(
+                "\n[[network.ties]]\nposition_in_base = {}\nkind = {}\n",
+                t["position_in_base"], t["kind"]
+            )
+        })
+        .collect();
+    // Procedure A with ties, as a crew runs it: setup 0 at stop 0; the instrument re-placed
+    // (setup 1) sees stop 0 again and the ties; the robot drives to stop 1.
+    let mut journals: Vec<PathBuf> = Vec::new();
+    let mut truths = Vec::new();
+    let mut last = Value::Null;
+    for (run, (setup, stop, command)) in [
+        (0usize, 0usize, None),
+        (1, 0, Some("place 1")),
+        (1, 1, Some("drive 1")),
+    ]
+    .into_iter()
+    .enumerate()
+    {
+        let status = match command {
+            Some(c) => site.command(c)["status"].clone(),
+            None => start.clone(),
+        };
+        truths.push(pose_of(&status["truth_station_from_base"]));
+        let rough = &status["site_file"];
+        let mut here: Vec<u64> = Vec::new();
+        for p in [setup.checked_sub(1), Some(setup)].into_iter().flatten() {
+            for t in pairs.get(p).into_iter().flatten() {
+                if !here.contains(t) {
+                    here.push(*t);
+                }
+            }
+        }
+        let text = with_rough_setup(&example_text, rough);
+        let previous: Vec<String> = journals.iter().map(|p| format!("{p:?}")).collect();
+        let text = format!(
+            "{text}\nmethod = \"network\"\n\n[network]\nsetup = {setup}\nstop = {stop}\nprevious = [{}]\nprism_sigma_mm = 5.0\nmeasure_ties = {here:?}\n{ties_toml}",
+            previous.join(", ")
+        );
+        let site_file = dir.join(format!("run-{run}.toml"));
+        std::fs::write(&site_file, text).unwrap();
+        let journal_path = dir.join(format!("run-{run}.jsonl"));
+        let out = site
+            .localize(&[
+                "--json",
+                "--config",
+                site_file.to_str().unwrap(),
+                "--journal",
+            ])
+            .arg(&journal_path)
+            .output()
+            .expect("tsloc localize");
+        let stderr = String::from_utf8_lossy(&out.stderr).into_owned();
+        assert!(out.status.success(), "run {run}: {stderr}");
+        last = serde_json::from_slice(&out.stdout).expect("one JSON result");
+        assert_eq!(last["method"], "network", "{last}");
+        assert_eq!(
+            last["network"]["warnings"].as_array().unwrap().len(),
+            0,
+            "{last}"
+        );
+        let entries = journal::read(&journal_path).unwrap().entries;
+        assert_eq!(entries.last().unwrap().kind(), "network_result");
+        let sightings = entries.iter().filter(|e| e.kind() == "tie").count();
+        let new_setup = run == 0 || command == Some("place 1");
+        assert_eq!(
+            sightings,
+            if new_setup { here.len() } else { 0 },
+            "run {run}"
+        );
+        journals.push(journal_path);
+    }
+    let network = &last["network"];
+    assert_eq!(
+        (network["setup"].as_u64(), network["stop"].as_u64()),
+        (Some(1), Some(1))
+    );
+    assert_eq!(network["stops"].as_array().unwrap().len(), 2);
+    assert!(network["ties"].as_array().unwrap().len() >= 2, "{network}");
+    assert_eq!(network["chi2"]["passed"], true, "{network}");
+    // Stop 1 in setup 0's frame against the truth: setup 0 ← base 0 ← setup 1 ← base 1.
+    let truth = truths[0].compose(&truths[1].inverse()).compose(&truths[2]);
+    let t = &network["pose_site_from_base"]["translation_m"];
+    let sigma = &network["pose_site_from_base"]["sigma_translation_mm"];
+    for i in 0..3 {
+        let error_mm = (t[i].as_f64().unwrap() - truth.translation()[i]).abs() * 1e3;
+        let s = sigma[i].as_f64().unwrap();
+        assert!(
+            error_mm < 5.0 * s + 2.0,
+            "stop 1 in setup 0, axis {i}: {error_mm:.1} mm, 1σ {s:.1} mm"
+        );
+    }
+    // Robot points of both setups and every tie sighting are in the adjustment.
+    let observed: usize = journals.iter().map(|j| observed(j).len()).sum();
+    let sightings: usize = journals
+        .iter()
+        .map(|j| {
+            journal::read(j)
+                .unwrap()
+                .entries
+                .iter()
+                .filter(|e| e.kind() == "tie")
+                .count()
+        })
+        .sum();
+    assert_eq!(
+        network["observations"].as_u64().unwrap() as usize,
+        observed + sightings
     );
     let _ = std::fs::remove_dir_all(&dir);
 }

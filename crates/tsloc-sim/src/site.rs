@@ -5,11 +5,12 @@
 use std::sync::{Arc, Mutex};
 
 use tsloc_solver::nalgebra::{Rotation3, Unit, Vector3};
-use tsloc_solver::plan::Aabb;
-use tsloc_solver::{Base, Pose, Site};
+use tsloc_solver::network::ties::{TieCandidate, TieKind, TiePlan, TiePlanning, plan_ties};
+use tsloc_solver::plan::{Aabb, Workspace};
+use tsloc_solver::{Base, InstrumentModel, NoiseModel, Pose, Site};
 
 use crate::SimRng;
-use crate::station::{Placement, Scene};
+use crate::station::{Placement, Reflector, Scene};
 use crate::ur::SimUrController;
 
 /// Everything that shapes the experiment; the defaults are the calibrated ones the README
@@ -39,8 +40,19 @@ pub struct SiteParams {
     pub drive_error: (f64, f64),
     /// 1σ of the published control-point coordinates per axis, metres.
     pub control_sigma: f64,
+    /// 1σ per axis of a control prism as the instrument sees it per measurement (circular
+    /// prisms of the GPR1 class, turned to the work area), metres.
+    pub control_prism_sigma: f64,
     /// The operator's placement guess: position 1σ (m) and orientation 1σ (rad).
     pub placement_guess_sigma: (f64, f64),
+    /// Tie points the crew sets per pair of consecutive setups, as the planner places them
+    /// (0: none; otherwise 2 or 3).
+    pub ties_per_pair: usize,
+    /// How far from its planned place the crew sets a tie, 1σ per horizontal axis, metres.
+    pub tie_placement_sigma: f64,
+    /// Ties (indices into the plan's) that are not there: never set, or knocked over (a
+    /// scripted fault).
+    pub ties_missing: Vec<usize>,
 }
 
 impl Default for SiteParams {
@@ -58,7 +70,11 @@ impl Default for SiteParams {
             tilt_sigma: 1.0e-3,
             drive_error: (0.02, 1f64.to_radians()),
             control_sigma: 1.0e-3,
+            control_prism_sigma: 1.0e-3,
             placement_guess_sigma: (0.3, 2f64.to_radians()),
+            ties_per_pair: 3,
+            tie_placement_sigma: 0.05,
+            ties_missing: Vec::new(),
         }
     }
 }
@@ -88,6 +104,75 @@ pub struct ExperimentSite {
     pub working_point: Vector3<f64>,
     /// The wall.
     pub wall: Aabb,
+    /// The tie points the crew set, as the planner chose them for the planned setups and
+    /// stops (empty when the site has none, or no plan was possible).
+    pub ties: Vec<SiteTie>,
+    /// For each pair of consecutive setups (j, j + 1), the ties (indices into `ties`) both are
+    /// to measure.
+    pub tie_pairs: Vec<Vec<usize>>,
+    /// Why the site has no ties although some were asked for.
+    pub tie_plan_error: Option<String>,
+}
+
+/// A tie point on the site.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SiteTie {
+    /// Where the planner put it (the rough position a site file gives), site frame.
+    pub planned: Vector3<f64>,
+    /// Where the crew set it, site frame.
+    pub position: Vector3<f64>,
+    /// What it is.
+    pub kind: TieKind,
+    /// The unit direction it faces, site frame.
+    pub facing: Vector3<f64>,
+    /// It is there (see [`SiteParams::ties_missing`]).
+    pub present: bool,
+}
+
+/// The robot's reach on the simulated site: the paper's In-Situ Fabricator (h = 1 m,
+/// r = 2.55 m).
+pub const SITE_WORKSPACE: Workspace = Workspace {
+    h: 1.0,
+    r: 2.55,
+    z_min: 0.05,
+};
+
+/// Where the crew can set ties on the experiment site: magnetic prisms and tape on the wall's
+/// face (every 2 m, at 1.6 m and 2.6 m, alternating), mini prisms on tripods in two rows behind
+/// the setups (every 3 m, 1.4 m high).
+pub fn tie_candidates(wall: &Aabb) -> Vec<TieCandidate> {
+    let mut out = Vec::new();
+    let face = wall.min.y - 0.01;
+    let mut x = wall.min.x + 5.0;
+    let mut i = 0;
+    while x <= wall.max.x - 5.0 {
+        for z in [1.6, 2.6] {
+            let kind = if i % 2 == 0 {
+                TieKind::MagneticPrism
+            } else {
+                TieKind::Tape
+            };
+            out.push(TieCandidate {
+                position: Vector3::new(x, face, z),
+                kind,
+                facing: -Vector3::y(),
+            });
+            i += 1;
+        }
+        x += 2.0;
+    }
+    for y in [-10.0, -13.0] {
+        let mut x = wall.min.x + 5.0;
+        while x <= wall.max.x - 5.0 {
+            out.push(TieCandidate {
+                position: Vector3::new(x, y, 1.4),
+                kind: TieKind::MiniPrism,
+                facing: Vector3::z(),
+            });
+            x += 3.0;
+        }
+    }
+    out
 }
 
 /// The rough setup a crew writes into a site file: where the instrument is in the robot's
@@ -173,7 +258,8 @@ impl ExperimentSite {
             });
             stations.push(place);
         }
-        Self {
+        let working_point = Vector3::new(1.5, 0.0, 1.0);
+        let mut site = Self {
             params,
             control_true,
             control_published,
@@ -183,9 +269,72 @@ impl ExperimentSite {
             compliance,
             stations,
             station_guesses,
-            working_point: Vector3::new(1.5, 0.0, 1.0),
+            working_point,
             wall,
+            ties: Vec::new(),
+            tie_pairs: Vec::new(),
+            tie_plan_error: None,
+        };
+        if site.params.ties_per_pair > 0 {
+            // The crew plans from what it knows (its placement guesses, the planned stops)
+            // and sets each tie near its planned place.
+            match site.plan_ties(site.params.ties_per_pair) {
+                Ok(plan) => {
+                    let candidates = tie_candidates(&site.wall);
+                    let sigma = site.params.tie_placement_sigma;
+                    site.ties = plan
+                        .ties
+                        .iter()
+                        .enumerate()
+                        .map(|(i, &c)| {
+                            let c = candidates[c];
+                            let off = Vector3::new(rng.normal(), rng.normal(), 0.0) * sigma;
+                            // On the wall the offset stays in its face.
+                            let off = if c.kind == TieKind::MiniPrism {
+                                off
+                            } else {
+                                Vector3::new(off.x, 0.0, off.y)
+                            };
+                            SiteTie {
+                                planned: c.position,
+                                position: c.position + off,
+                                kind: c.kind,
+                                facing: c.facing,
+                                present: !site.params.ties_missing.contains(&i),
+                            }
+                        })
+                        .collect();
+                    site.tie_pairs = plan.pairs;
+                }
+                Err(e) => site.tie_plan_error = Some(e.to_string()),
+            }
         }
+        site
+    }
+
+    /// The tie plan for `per_pair` ties per pair of consecutive setups, from the crew's
+    /// placement guesses and the planned stops, keeping clear of the robot's reach and of the
+    /// control prisms by the ATR's 10° initial search window (POS 150 noise).
+    pub fn plan_ties(&self, per_pair: usize) -> Result<TiePlan, String> {
+        let candidates = tie_candidates(&self.wall);
+        let setups: Vec<_> = self
+            .station_guesses
+            .iter()
+            .map(Placement::station_to_site)
+            .collect();
+        plan_ties(&TiePlanning {
+            setups: &setups,
+            stops: &self.robot_nominal,
+            workspace: SITE_WORKSPACE,
+            target: self.working_point,
+            candidates: &candidates,
+            obstacles: &self.obstacles,
+            keep_clear: &self.control_published,
+            per_pair,
+            clearance: 10f64.to_radians(),
+            noise: NoiseModel::new(InstrumentModel::POS150, 0.0),
+        })
+        .map_err(|e| e.to_string())
     }
 
     /// The rough setup of instrument setup `setup` with the robot at stop `stop`, as a crew
@@ -221,8 +370,9 @@ impl ExperimentSite {
     }
 }
 
-/// The scene the virtual station sees: the control prisms and the prism on the simulated UR's
-/// end-effector, where the arm really put it, at the robot's current stop.
+/// The scene the virtual station sees: the prism on the simulated UR's end-effector, where the
+/// arm really put it, at the robot's current stop (with the station's 360° prism error); the
+/// control prisms and the tie points, each with its own error and limits.
 pub struct LiveScene {
     /// The site.
     pub site: Arc<ExperimentSite>,
@@ -236,15 +386,34 @@ impl Scene for LiveScene {
     fn prisms(&self) -> Vec<Vector3<f64>> {
         let k = *self.stop.lock().unwrap_or_else(|p| p.into_inner());
         let tcp = self.ur.true_tcp_position();
-        let mut all = self.site.control_true.clone();
-        all.push(
+        vec![
             self.site
                 .prism_in_site(k, &Vector3::new(tcp[0], tcp[1], tcp[2])),
-        );
-        all
+        ]
     }
 
     fn obstacles(&self) -> Vec<Aabb> {
         self.site.obstacles.clone()
+    }
+
+    fn reflectors(&self) -> Vec<Reflector> {
+        let control = self.site.control_true.iter().map(|&position| Reflector {
+            position,
+            sigma: self.site.params.control_prism_sigma,
+            max_range: 1000.0,
+            facing: None,
+        });
+        let ties = self
+            .site
+            .ties
+            .iter()
+            .filter(|t| t.present)
+            .map(|t| Reflector {
+                position: t.position,
+                sigma: t.kind.sigma(),
+                max_range: t.kind.max_range(),
+                facing: t.kind.max_incidence().map(|limit| (t.facing, limit)),
+            });
+        control.chain(ties).collect()
     }
 }

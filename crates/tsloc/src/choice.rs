@@ -4,6 +4,18 @@
 use serde::{Deserialize, Serialize};
 use tsloc_solver::InstrumentModel;
 
+/// How `tsloc localize` estimates the robot's pose.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum LocalizeMethod {
+    /// One registration from this setup (station ← base).
+    #[default]
+    Single,
+    /// The registration, then one adjustment of the whole session so far with its tie points
+    /// (see `[network]`): the robot's pose in the first setup's frame.
+    Network,
+}
+
 /// An instrument preset: its data-sheet noise and the name a virtual one reports.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
 #[cfg_attr(feature = "clap", derive(clap::ValueEnum))]

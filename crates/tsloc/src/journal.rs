@@ -43,6 +43,11 @@ pub enum SessionRecord {
         /// The report, as `tsloc localize --json` prints it.
         report: crate::session::Report,
     },
+    /// A network run's adjustment of the session, after its `result`.
+    NetworkResult {
+        /// The report, as `tsloc localize --json` prints it under `network`.
+        report: crate::network_localize::NetworkReport,
+    },
     /// The procedure failed; the arm was stopped and the instrument aborted.
     Stopped {
         /// Why.
@@ -64,7 +69,14 @@ pub enum SessionRecord {
 }
 
 impl SessionRecord {
-    const KINDS: [&'static str; 5] = ["session", "resumed", "result", "stopped", "interrupted"];
+    const KINDS: [&'static str; 6] = [
+        "session",
+        "resumed",
+        "result",
+        "network_result",
+        "stopped",
+        "interrupted",
+    ];
 
     /// The site file of a `session` or `resumed` record.
     pub fn config(&self) -> Option<&SessionConfig> {
@@ -116,6 +128,7 @@ impl Entry {
                 SessionRecord::Session { .. } => "session",
                 SessionRecord::Resumed { .. } => "resumed",
                 SessionRecord::Result { .. } => "result",
+                SessionRecord::NetworkResult { .. } => "network_result",
                 SessionRecord::Stopped { .. } => "stopped",
                 SessionRecord::Interrupted { .. } => "interrupted",
             },

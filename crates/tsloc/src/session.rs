@@ -9,10 +9,10 @@ use tsloc_robot::envelope::{EnvelopeError, Limit, SafetyEnvelope};
 use tsloc_robot::stop::StopRequest;
 use tsloc_solver::nalgebra::{Rotation3, Vector3};
 use tsloc_solver::plan::{Aabb, PlanMethod, Workspace};
-use tsloc_solver::{Base, Method, NoiseModel, Pose, SolverConfig, Station};
+use tsloc_solver::{Base, Method, NoiseModel, Pose, PoseWithCovariance, SolverConfig, Station};
 use tsloc_station::TotalStation;
 
-use crate::choice::{Instrument, Protocol, Vendor};
+use crate::choice::{Instrument, LocalizeMethod, Protocol, Vendor};
 use crate::journal::{self, Journal, SessionRecord};
 use crate::procedures::{
     Gate, Localization, LocalizeSettings, MeasureSettings, Measured, Overlap, ProcedureError,
@@ -29,6 +29,45 @@ pub struct SessionConfig {
     pub robot: RobotSection,
     /// What to localise for.
     pub task: TaskSection,
+    /// The session this run belongs to (`task.method = "network"`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub network: Option<NetworkSection>,
+}
+
+/// `[network]`: where this run stands in a network session (the network variant of
+/// Procedure A) and the session's tie points. Each run localises the robot at one stop from
+/// one setup; a run at a new setup measures the ties too.
+#[derive(Debug, Clone, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct NetworkSection {
+    /// This run's instrument setup (0, the first, is the datum).
+    pub setup: usize,
+    /// This run's robot stop.
+    pub stop: usize,
+    /// The journals of the session's earlier runs, in the order they ran (paths as given, or
+    /// relative to the working directory).
+    #[serde(default)]
+    pub previous: Vec<PathBuf>,
+    /// The per-measurement part of `task.point_sigma_mm` (the prism), mm; the rest is the
+    /// arm's error, shared by every setup that sees the same configuration.
+    pub prism_sigma_mm: f64,
+    /// The tie points.
+    #[serde(default)]
+    pub ties: Vec<TieSection>,
+    /// The ties this run measures when its setup is new (indices into `ties`; default all):
+    /// those the crew set for this setup and its neighbours.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub measure_ties: Option<Vec<usize>>,
+}
+
+/// `[[network.ties]]`: a tie point the crew set.
+#[derive(Debug, Clone, Copy, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct TieSection {
+    /// Its rough position in the robot's base frame at stop 0 (taped from the robot), m.
+    pub position_in_base: [f64; 3],
+    /// `mini-prism`, `magnetic-prism` or `tape`.
+    pub kind: tsloc_solver::network::ties::TieKind,
 }
 
 /// `[station]`.
@@ -117,6 +156,9 @@ pub struct TaskSection {
     /// Structure boxes in the base frame.
     #[serde(default)]
     pub obstacles: Vec<BoxSection>,
+    /// `single` (the default) or `network` (needs `[network]`).
+    #[serde(default)]
+    pub method: LocalizeMethod,
 }
 
 /// An obstacle box.
@@ -162,6 +204,9 @@ fn default_points() -> usize {
 fn default_max_points() -> usize {
     12
 }
+
+/// Most tie points a network session takes.
+pub const MAX_TIES: usize = 64;
 
 fn v(p: &[f64; 3]) -> Vector3<f64> {
     Vector3::new(p[0], p[1], p[2])
@@ -252,6 +297,57 @@ impl SessionConfig {
             return Err(format!(
                 "robot.tool_orientation has norm {norm:.6}: it must be a unit quaternion w, x, y, z"
             ));
+        }
+        match (self.task.method, &self.network) {
+            (LocalizeMethod::Network, None) => {
+                return Err("task.method = \"network\" needs a [network] section".into());
+            }
+            (LocalizeMethod::Single, Some(_)) => {
+                return Err("[network] is for task.method = \"network\"".into());
+            }
+            (LocalizeMethod::Network, Some(n)) => {
+                if !(n.prism_sigma_mm.is_finite()
+                    && n.prism_sigma_mm > 0.0
+                    && n.prism_sigma_mm < self.task.point_sigma_mm)
+                {
+                    return Err(format!(
+                        "network.prism_sigma_mm {} must be positive and below task.point_sigma_mm ({})",
+                        n.prism_sigma_mm, self.task.point_sigma_mm
+                    ));
+                }
+                for (i, t) in n.ties.iter().enumerate() {
+                    finite(
+                        &format!("network.ties[{i}].position_in_base"),
+                        &t.position_in_base,
+                    )?;
+                }
+                if let Some(bad) = n
+                    .measure_ties
+                    .iter()
+                    .flatten()
+                    .find(|&&t| t >= n.ties.len())
+                {
+                    return Err(format!(
+                        "network.measure_ties: tie {bad} is not in network.ties (0..{})",
+                        n.ties.len()
+                    ));
+                }
+                if n.ties.len() > MAX_TIES {
+                    return Err(format!(
+                        "network.ties: {} ties, at most {MAX_TIES}",
+                        n.ties.len()
+                    ));
+                }
+                if n.setup > n.previous.len() || n.stop > n.previous.len() {
+                    return Err(format!(
+                        "network: setup {} and stop {} cannot both follow {} earlier run(s): a run adds at most one setup or one stop",
+                        n.setup,
+                        n.stop,
+                        n.previous.len()
+                    ));
+                }
+            }
+            (LocalizeMethod::Single, None) => {}
         }
         let w = self.robot.workspace;
         finite("robot.workspace", &[w.h, w.r, w.z_min])?;
@@ -438,9 +534,9 @@ pub struct SessionControl<'a> {
 
 /// The journal as the procedure's sink: a record that cannot be made durable, or a raised
 /// stop request, ends the procedure before its next device command.
-struct JournalSink<'a, 'b> {
-    journal: &'a mut Journal,
-    control: &'a mut SessionControl<'b>,
+pub(crate) struct JournalSink<'a, 'b> {
+    pub(crate) journal: &'a mut Journal,
+    pub(crate) control: &'a mut SessionControl<'b>,
 }
 
 impl Sink for JournalSink<'_, '_> {
@@ -501,6 +597,30 @@ where
     S::Error: tsloc_station::StationError,
     R::Error: tsloc_robot::controller::RobotError,
 {
+    localize_with_journal(
+        config,
+        &config.localize_settings(),
+        station,
+        robot,
+        opened,
+        control,
+    )
+}
+
+/// [`run_with_journal`] with the procedure's settings given (a network run measures the points
+/// of an earlier run at the same stop first).
+pub(crate) fn localize_with_journal<S: TotalStation + Send, R: RobotController>(
+    config: &SessionConfig,
+    settings: &LocalizeSettings,
+    station: &mut S,
+    robot: &mut R,
+    opened: &mut OpenedJournal,
+    control: &mut SessionControl<'_>,
+) -> Result<Localization, SessionError>
+where
+    S::Error: tsloc_station::StationError,
+    R::Error: tsloc_robot::controller::RobotError,
+{
     let journal = &mut opened.journal;
     let head = if opened.resumed {
         SessionRecord::Resumed {
@@ -524,7 +644,7 @@ where
             station,
             robot,
             &config.guess(),
-            &config.localize_settings(),
+            settings,
             &SolverConfig::new(config.noise()),
             &measure,
             &opened.done,
@@ -546,30 +666,39 @@ where
                 .map_err(SessionError::Journal)?;
             Ok(l)
         }
-        Err(e) => {
-            // Whatever stopped the procedure, nothing keeps moving.
-            let robot_stop = robot.stop().err().map(|e| e.to_string());
-            let station_abort = station.abort().err().map(|e| e.to_string());
-            let (error, robot_stop_error, station_abort_error) =
-                (e.to_string(), robot_stop, station_abort);
-            let _ = opened
-                .journal
-                .append(&if matches!(e, ProcedureError::Interrupted) {
-                    SessionRecord::Interrupted {
-                        error,
-                        robot_stop_error,
-                        station_abort_error,
-                    }
-                } else {
-                    SessionRecord::Stopped {
-                        error,
-                        robot_stop_error,
-                        station_abort_error,
-                    }
-                });
-            Err(SessionError::Procedure(e))
-        }
+        Err(e) => Err(stopped(&mut opened.journal, station, robot, e)),
     }
+}
+
+/// Whatever stopped the procedure, nothing keeps moving: the arm is told to stop and the
+/// instrument to abort, and what happened is journalled when the journal still takes it.
+pub(crate) fn stopped<S: TotalStation, R: RobotController>(
+    journal: &mut Journal,
+    station: &mut S,
+    robot: &mut R,
+    e: ProcedureError,
+) -> SessionError
+where
+    S::Error: tsloc_station::StationError,
+    R::Error: tsloc_robot::controller::RobotError,
+{
+    let robot_stop = robot.stop().err().map(|e| e.to_string());
+    let station_abort = station.abort().err().map(|e| e.to_string());
+    let (error, robot_stop_error, station_abort_error) = (e.to_string(), robot_stop, station_abort);
+    let _ = journal.append(&if matches!(e, ProcedureError::Interrupted) {
+        SessionRecord::Interrupted {
+            error,
+            robot_stop_error,
+            station_abort_error,
+        }
+    } else {
+        SessionRecord::Stopped {
+            error,
+            robot_stop_error,
+            station_abort_error,
+        }
+    });
+    SessionError::Procedure(e)
 }
 
 /// A localisation's result: the pose (station ← base) and its uncertainty, the predicted error
@@ -634,19 +763,9 @@ pub struct Chi2Report {
 
 /// The result of a localisation for `config`'s targets.
 pub fn report(l: &Localization, config: &SessionConfig) -> Report {
-    let p = &l.registration.pose;
-    let t = p.pose.translation();
-    let (roll, pitch, yaw) = p.pose.rotation().euler_angles();
-    let c = &p.covariance;
-    let sd = |i: usize, scale: f64| c[(i, i)].max(0.0).sqrt() * scale;
     let fit = &l.registration.fit;
     Report {
-        pose_station_from_base: PoseReport {
-            translation_m: [t.x, t.y, t.z],
-            rotation_rpy_rad: [roll, pitch, yaw],
-            sigma_rotation_mrad: [sd(0, 1e3), sd(1, 1e3), sd(2, 1e3)],
-            sigma_translation_mm: [sd(3, 1e3), sd(4, 1e3), sd(5, 1e3)],
-        },
+        pose_station_from_base: pose_report(&l.registration.pose),
         targets: config
             .task
             .targets
@@ -670,29 +789,50 @@ pub fn report(l: &Localization, config: &SessionConfig) -> Report {
     }
 }
 
-/// The result for people.
-pub fn report_text(r: &Report) -> String {
-    let p = &r.pose_station_from_base;
-    let three = |v: &[f64; 3], digits: usize| {
-        v.iter()
-            .map(|x| format!("{x:.digits$}"))
-            .collect::<Vec<_>>()
-            .join(", ")
-    };
+/// Three numbers, comma-separated, with `digits` decimals.
+fn three(v: &[f64; 3], digits: usize) -> String {
+    v.iter()
+        .map(|x| format!("{x:.digits$}"))
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
+/// A pose named `what` (e.g. "station ← base") with its 1σ, and the predicted error at each
+/// target, for people.
+pub fn pose_text(what: &str, p: &PoseReport, targets: &[TargetReport]) -> String {
     let mut s = format!(
-        "pose (station ← base): t = [{}] m, rpy = [{}] rad\n1σ translation [{}] mm, rotation [{}] mrad\n",
+        "pose ({what}): t = [{}] m, rpy = [{}] rad\n1σ translation [{}] mm, rotation [{}] mrad\n",
         three(&p.translation_m, 4),
         three(&p.rotation_rpy_rad, 5),
         three(&p.sigma_translation_mm, 2),
         three(&p.sigma_rotation_mrad, 2)
     );
-    for t in &r.targets {
+    for t in targets {
         s += &format!(
             "target [{}]: predicted horizontal 1σ {:.2} mm\n",
             three(&t.base_m, 3),
             t.horizontal_sigma_mm
         );
     }
+    s
+}
+
+/// A pose and the 1σ of its covariance's diagonal.
+pub fn pose_report<F, T>(p: &PoseWithCovariance<F, T>) -> PoseReport {
+    let t = p.pose.translation();
+    let (roll, pitch, yaw) = p.pose.rotation().euler_angles();
+    let sd = |i: usize, scale: f64| p.covariance[(i, i)].max(0.0).sqrt() * scale;
+    PoseReport {
+        translation_m: [t.x, t.y, t.z],
+        rotation_rpy_rad: [roll, pitch, yaw],
+        sigma_rotation_mrad: [sd(0, 1e3), sd(1, 1e3), sd(2, 1e3)],
+        sigma_translation_mm: [sd(3, 1e3), sd(4, 1e3), sd(5, 1e3)],
+    }
+}
+
+/// The result for people.
+pub fn report_text(r: &Report) -> String {
+    let mut s = pose_text("station ← base", &r.pose_station_from_base, &r.targets);
     s += &format!(
         "{} points, rejected {:?}, χ² {:.2} on {} dof ({}), quality gate {}\n",
         r.points,

@@ -41,3 +41,48 @@ fn site_files_are_checked_with_the_field_named() {
         assert!(e.contains(needle), "{needle}: {e}");
     }
 }
+
+#[test]
+fn a_network_site_file_is_checked_with_the_field_named() {
+    let net = std::fs::read_to_string(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../examples/localize/network-sim-setup0.toml"
+    ))
+    .unwrap();
+    let c = SessionConfig::from_toml(&net).expect("shipped network example parses");
+    let n = c.network.as_ref().unwrap();
+    assert_eq!((n.setup, n.stop, n.ties.len()), (0, 0, 4));
+    for (bad, needle) in [
+        (
+            net.replace("method = \"network\"", "method = \"single\""),
+            "[network] is for task.method",
+        ),
+        (
+            net[..net.find("[network]").unwrap()].to_string(),
+            "needs a [network] section",
+        ),
+        (
+            net.replace("prism_sigma_mm = 5.0", "prism_sigma_mm = 9.0"),
+            "network.prism_sigma_mm",
+        ),
+        (
+            net.replace("measure_ties = [0, 1, 2]", "measure_ties = [0, 7]"),
+            "network.measure_ties: tie 7",
+        ),
+        (
+            net.replace("kind = \"mini-prism\"", "kind = \"cat-eye\""),
+            "unknown variant `cat-eye`",
+        ),
+        (
+            net.replace("stop = 0", "stop = 1"),
+            "a run adds at most one setup or one stop",
+        ),
+        (
+            net.replace("[-13.0, -2.0, 1.4]", "[-13.0, nan, 1.4]"),
+            "network.ties[2].position_in_base",
+        ),
+    ] {
+        let e = SessionConfig::from_toml(&bad).unwrap_err();
+        assert!(e.contains(needle), "{needle}: {e}");
+    }
+}

@@ -10,7 +10,7 @@ use tsloc_station::geocom::driver::rpc;
 use tsloc_station::geocom::parse_request;
 
 use crate::SimRng;
-use crate::station::{Scene, SharedPlacement};
+use crate::station::{Reflector, Scene, SharedPlacement};
 
 /// GeoCOM AUT_NO_TARGET: no prism in the ATR search window.
 pub const NO_TARGET: u16 = 8710;
@@ -178,25 +178,43 @@ impl VirtualStation {
         }
     }
 
-    /// Prisms in the station frame with their exact polar direction, visible ones only.
+    /// Every target the scene has: its prisms with the configured prism error and the ATR's
+    /// full range, then its other reflectors.
+    fn targets(&self) -> Vec<Reflector> {
+        let prisms = self.scene.prisms().into_iter().map(|position| Reflector {
+            position,
+            sigma: self.config.prism_sigma,
+            max_range: self.config.atr_range.1,
+            facing: None,
+        });
+        prisms.chain(self.scene.reflectors()).collect()
+    }
+
+    /// Targets in the station frame with their exact polar direction, visible ones only: in
+    /// the ATR's range and the target's own, within its acceptance angle, and no obstacle in
+    /// the line of sight.
     fn visible(&self) -> Vec<(usize, Vector3<f64>, PolarObservation)> {
         let place = *self.placement.lock().unwrap_or_else(|p| p.into_inner());
         let to_station = place.station_to_site().inverse();
         let obstacles = self.scene.obstacles();
         let (near, far) = self.config.atr_range;
-        self.scene
-            .prisms()
+        self.targets()
             .iter()
             .enumerate()
-            .filter(|(_, p)| {
-                !obstacles
-                    .iter()
-                    .any(|b| b.intersects_segment(&place.position, p))
+            .filter(|(_, t)| {
+                let facing_ok = t.facing.is_none_or(|(normal, limit)| {
+                    let line = place.position - t.position;
+                    normal.angle(&line) <= limit
+                });
+                facing_ok
+                    && !obstacles
+                        .iter()
+                        .any(|b| b.intersects_segment(&place.position, &t.position))
             })
-            .filter_map(|(i, p)| {
-                let local = to_station.transform_point(p);
+            .filter_map(|(i, t)| {
+                let local = to_station.transform_point(&t.position);
                 let polar = PolarObservation::from_cartesian(&local)?;
-                (polar.sd >= near && polar.sd <= far).then_some((i, local, polar))
+                (polar.sd >= near && polar.sd <= far.min(t.max_range)).then_some((i, local, polar))
             })
             .collect()
     }
@@ -285,7 +303,10 @@ impl VirtualStation {
                 place.yaw,
             ],
         );
-        let s = self.config.prism_sigma;
+        let s = self
+            .targets()
+            .get(i)
+            .map_or(self.config.prism_sigma, |t| t.sigma);
         let seen = local + Vector3::new(rng.normal(), rng.normal(), rng.normal()) * s;
         let Some(exact) = PolarObservation::from_cartesian(&seen) else {
             return NO_TARGET;
@@ -496,7 +517,7 @@ impl VirtualStation {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::station::{Placement, StaticScene};
+    use crate::station::{Placement, Reflector, StaticScene};
 
     /// A station at the origin with one prism 10 m along +y (Hz 0, V 90°).
     fn station() -> VirtualStation {
@@ -546,6 +567,119 @@ mod tests {
         assert!((sd - 10.0).abs() < 0.01, "{sd}");
         assert!(full[8].contains('.'), "distance time {}", full[8]);
         full[8].parse::<f64>().unwrap();
+    }
+
+    /// A 360° prism and tie reflectors, fixed.
+    struct WithReflectors(Vec<Reflector>);
+
+    impl Scene for WithReflectors {
+        fn prisms(&self) -> Vec<Vector3<f64>> {
+            vec![Vector3::new(0.0, 10.0, 0.0)]
+        }
+        fn obstacles(&self) -> Vec<tsloc_solver::plan::Aabb> {
+            vec![tsloc_solver::plan::Aabb::new(
+                Vector3::new(-1.0, -20.5, -1.0),
+                Vector3::new(1.0, -19.5, 1.0),
+            )]
+        }
+        fn reflectors(&self) -> Vec<Reflector> {
+            self.0.clone()
+        }
+    }
+
+    /// Aims at the site-frame point `p` from the origin (yaw 0) and reports whether ATR found
+    /// a target there and the measured Cartesian point.
+    fn sight(s: &mut VirtualStation, p: &Vector3<f64>) -> Option<Vector3<f64>> {
+        let polar = PolarObservation::from_cartesian(p).unwrap();
+        ask(
+            s,
+            &format!("%R1Q,9027,1:{},{},0,0,0\r\n", polar.hz, polar.v),
+        );
+        if ask(s, "%R1Q,9037,2:0.01,0.01,0\r\n") != ["0"] {
+            return None;
+        }
+        ask(s, "%R1Q,2008,3:1,1\r\n");
+        let full = ask(s, "%R1Q,2167,4:5000,1\r\n");
+        let x: Vec<f64> = [1, 2, 7]
+            .iter()
+            .map(|&i| full[i].parse().unwrap())
+            .collect();
+        Some(PolarObservation::new(x[0], x[1], x[2]).to_cartesian())
+    }
+
+    #[test]
+    fn tie_reflectors_have_their_own_range_acceptance_angle_line_of_sight_and_noise() {
+        let toward = |p: Vector3<f64>| -p.normalize();
+        let tape = |p: Vector3<f64>, facing: Vector3<f64>| Reflector {
+            position: p,
+            sigma: 1.5e-3,
+            max_range: 45.0,
+            facing: Some((facing, std::f64::consts::FRAC_PI_4)),
+        };
+        let near_tape = Vector3::new(44.0, 0.0, 0.0);
+        let far_tape = Vector3::new(0.0, 46.0, 1.0);
+        let oblique = Vector3::new(-20.0, 0.0, 0.0);
+        let hidden = Vector3::new(0.0, -30.0, 0.0);
+        let mini = Vector3::new(15.0, 15.0, 0.0);
+        let reflectors = vec![
+            tape(near_tape, toward(near_tape)),
+            tape(far_tape, toward(far_tape)),
+            // Seen at 50° from its facing direction.
+            tape(
+                oblique,
+                Vector3::new(50f64.to_radians().cos(), 50f64.to_radians().sin(), 0.0),
+            ),
+            Reflector {
+                position: hidden,
+                sigma: 1e-3,
+                max_range: 500.0,
+                facing: None,
+            },
+            Reflector {
+                position: mini,
+                sigma: 1e-3,
+                max_range: 500.0,
+                facing: None,
+            },
+        ];
+        let placement = Arc::new(std::sync::Mutex::new(Placement {
+            position: Vector3::zeros(),
+            yaw: 0.0,
+        }));
+        let mut config = VirtualStationConfig::new("Virtual TS16", InstrumentModel::TS16, 7);
+        config.time_scale = 0.0;
+        config.prism_sigma = 5e-3;
+        let mut s = VirtualStation::new(
+            config,
+            placement.clone(),
+            Arc::new(WithReflectors(reflectors)),
+        );
+        assert!(sight(&mut s, &near_tape).is_some(), "tape at 44 m");
+        assert!(sight(&mut s, &far_tape).is_none(), "tape at 46 m");
+        assert!(sight(&mut s, &oblique).is_none(), "tape at 50° incidence");
+        assert!(sight(&mut s, &hidden).is_none(), "behind the box");
+        // Each target's own error: the mini prism's spread is its 1 mm (and the TS16's), the
+        // 360° prism's its 5 mm, over 400 placements around the origin.
+        let spread = |s: &mut VirtualStation, target: Vector3<f64>| {
+            let mut sum = 0.0;
+            for i in 0..400 {
+                let at = Vector3::new(0.01 * f64::from(i % 20), 0.01 * f64::from(i / 20), 0.0);
+                placement.lock().unwrap().position = at;
+                let seen = sight(s, &(target - at)).unwrap() + at;
+                sum += (seen - target).norm_squared();
+            }
+            (sum / 1200.0).sqrt()
+        };
+        let mini_sigma = spread(&mut s, mini);
+        let prism_sigma = spread(&mut s, Vector3::new(0.0, 10.0, 0.0));
+        assert!(
+            (0.8e-3..1.3e-3).contains(&mini_sigma),
+            "mini prism {mini_sigma}"
+        );
+        assert!(
+            (4.4e-3..5.6e-3).contains(&prism_sigma),
+            "360° prism {prism_sigma}"
+        );
     }
 
     /// One prism that a test moves.

@@ -13,12 +13,33 @@ use tsloc_solver::{Pose, Site, Station};
 
 pub use geocom::{VirtualStation, VirtualStationConfig};
 
-/// What the instrument can see: the prisms on the site now, and the structure.
+/// What the instrument can see: the prisms on the site now, other reflectors, and the
+/// structure.
 pub trait Scene: Send + Sync {
-    /// Every prism's centre in the site frame now (robot prisms included).
+    /// Every prism's centre in the site frame now (robot prisms included), each with the
+    /// station's configured prism error.
     fn prisms(&self) -> Vec<Vector3<f64>>;
     /// The structure as boxes in the site frame; a line of sight through one is blocked.
     fn obstacles(&self) -> Vec<Aabb>;
+    /// Reflectors with their own error and limits (tie points); none by default. They come
+    /// after the prisms in the instrument's numbering.
+    fn reflectors(&self) -> Vec<Reflector> {
+        Vec::new()
+    }
+}
+
+/// A reflector with its own error, range and acceptance angle.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Reflector {
+    /// Its centre, site frame, metres.
+    pub position: Vector3<f64>,
+    /// 1σ per axis of its error per measurement, metres.
+    pub sigma: f64,
+    /// Longest distance the ATR finds it at, metres.
+    pub max_range: f64,
+    /// The unit direction it faces and the largest angle of incidence it is seen at, radians
+    /// (`None`: seen from everywhere).
+    pub facing: Option<(Vector3<f64>, f64)>,
 }
 
 /// Fixed prisms and boxes.

@@ -28,6 +28,8 @@ use crate::pose::Pose;
 
 /// What a tie point is.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(rename_all = "kebab-case"))]
 pub enum TieKind {
     /// A mini prism (GMP101 class) on a tripod, turned to each setup.
     MiniPrism,
