@@ -306,3 +306,50 @@ fn the_adjustment_is_efficient_and_its_covariance_honest() {
         "efficiency {efficiency}"
     );
 }
+
+#[test]
+fn one_tie_sighting_is_its_polar_point_with_the_covariance_worked_out_by_hand() {
+    // The datum 1, 2, 3 m from the site origin, its Hz zero (station +y) along site −x. One
+    // sighting: Hz 0, V 90°, 20 m — the tie is 20 m along station +y, i.e. at (−19, 2, 3).
+    let datum = Pose::new(
+        yaw(std::f64::consts::FRAC_PI_2),
+        Vector3::new(1.0, 2.0, 3.0),
+    );
+    let polar = tsloc_solver::PolarObservation::new(0.0, std::f64::consts::FRAC_PI_2, 20.0);
+    let net = Network {
+        setups: vec![SetupApproximation {
+            pose: datum,
+            levelled: true,
+        }],
+        stops: Vec::new(),
+        ties: vec![Vector3::new(-18.9, 2.1, 3.0)],
+        configurations: 0,
+        observations: vec![NetworkObservation {
+            setup: 0,
+            target: NetworkTarget::Tie(0),
+            polar,
+            target_sigma: 1e-3,
+        }],
+    };
+    let adjusted = adjust(&net, &config()).unwrap();
+    let (x, c) = adjusted.ties[0];
+    assert!((x - Vector3::new(-19.0, 2.0, 3.0)).norm() < 1e-9, "{x}");
+    // By hand (POS 150): along the line σρ = 2 mm + 2 ppm × 20 m = 2.04 mm; across it, both
+    // ways, 20 m × 5″ = 0.4848 mm; the tie's own 1 mm on every axis. The line is site −x.
+    let across: f64 = 20.0 * 5.0 / 206_264.806_247;
+    let expected = [
+        2.04e-3f64.powi(2) + 1e-6,
+        across.powi(2) + 1e-6,
+        across.powi(2) + 1e-6,
+    ];
+    for (i, e) in expected.iter().enumerate() {
+        assert!(
+            (c[(i, i)] - e).abs() < 1e-12,
+            "axis {i}: {} vs {e}",
+            c[(i, i)]
+        );
+    }
+    assert!(c[(0, 1)].abs() < 1e-15 && c[(0, 2)].abs() < 1e-15 && c[(1, 2)].abs() < 1e-15);
+    // Nothing is over-determined: no redundancy, χ² 0 on 0 dof.
+    assert_eq!(adjusted.fit.dof, 0);
+}
