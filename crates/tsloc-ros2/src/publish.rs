@@ -1,0 +1,344 @@
+//! The bridge: one DDS participant (RustDDS) that publishes every localisation as a ROS 2 node
+//! would — the base pose on `<ns>/tsloc/pose` (reliable, transient local, depth 1: a late
+//! subscriber gets the last pose), the station setup on `/tf_static` (reliable, transient
+//! local), and the quality gate on `<ns>/tsloc/diagnostics` (the same QoS).
+
+use std::time::{Duration, Instant};
+
+use rustdds::no_key::DataWriter;
+use rustdds::policy::{Durability, History, Reliability};
+use rustdds::{DomainParticipant, DomainParticipantBuilder, QosPolicyBuilder, TopicKind};
+use tsloc_solver::nalgebra::Vector3 as Vec3;
+use tsloc_solver::{Base, Pose as TslocPose, PoseWithCovariance as TslocPoseWithCovariance};
+
+use crate::convert::{ros_pose_with_covariance, ros_transform};
+use crate::msg::{
+    DiagnosticArray, DiagnosticStatus, Header, KeyValue, PoseWithCovarianceStamped, RosMessage,
+    TfMessage, Time, TransformStamped,
+};
+
+/// How the bridge names things and where it publishes.
+#[derive(Debug, Clone, PartialEq)]
+pub struct BridgeConfig {
+    /// DDS domain (ROS_DOMAIN_ID).
+    pub domain: u16,
+    /// ROS namespace of the topics (`""` or `/robot1`).
+    pub namespace: String,
+    /// The fixed frame poses are in (REP 105 `map`).
+    pub frame_id: String,
+    /// The robot base frame (REP 105 `base_link`).
+    pub base_frame: String,
+    /// The station setup's frame on `/tf_static`.
+    pub station_frame: String,
+    /// Subtracted from every published position (see [`crate::convert`]), map frame, metres.
+    pub origin: Vec3<f64>,
+    /// Only these local interface addresses are used and advertised (empty: all), e.g.
+    /// `127.0.0.1` for loopback only.
+    pub only_networks: Vec<std::net::IpAddr>,
+}
+
+impl Default for BridgeConfig {
+    fn default() -> Self {
+        Self {
+            domain: 0,
+            namespace: String::new(),
+            frame_id: "map".into(),
+            base_frame: "base_link".into(),
+            station_frame: "tsloc_station".into(),
+            origin: Vec3::zeros(),
+            only_networks: Vec::new(),
+        }
+    }
+}
+
+/// The DDS domain from `ROS_DOMAIN_ID`, else 0; an unusable value is an error naming it.
+pub fn domain_from_env() -> Result<u16, BridgeError> {
+    match std::env::var("ROS_DOMAIN_ID") {
+        Err(_) => Ok(0),
+        Ok(v) if v.trim().is_empty() => Ok(0),
+        Ok(v) => v
+            .trim()
+            .parse::<u16>()
+            .ok()
+            .filter(|d| *d <= 232)
+            .ok_or(BridgeError::Domain(v)),
+    }
+}
+
+/// Why the bridge could not publish.
+#[derive(Debug)]
+pub enum BridgeError {
+    /// `ROS_DOMAIN_ID` is not a domain (0–232).
+    Domain(String),
+    /// A namespace or frame name ROS would refuse.
+    Name(String),
+    /// DDS refused (its message).
+    Dds(String),
+}
+
+impl std::fmt::Display for BridgeError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            BridgeError::Domain(v) => {
+                write!(f, "ROS_DOMAIN_ID {v:?} is not a DDS domain id (0–232)")
+            }
+            BridgeError::Name(e) => write!(f, "{e}"),
+            BridgeError::Dds(e) => write!(f, "DDS: {e}"),
+        }
+    }
+}
+
+impl std::error::Error for BridgeError {}
+
+fn dds<E: std::fmt::Debug>(e: E) -> BridgeError {
+    BridgeError::Dds(format!("{e:?}"))
+}
+
+/// A ROS namespace: empty, or `/` followed by `/`-separated names of letters, digits and `_`
+/// that do not start with a digit.
+fn check_namespace(ns: &str) -> Result<String, BridgeError> {
+    let trimmed = ns.trim_end_matches('/');
+    if trimmed.is_empty() {
+        return Ok(String::new());
+    }
+    let bad = || {
+        BridgeError::Name(format!(
+            "namespace {ns:?}: ROS names are /a/b with letters, digits and _, not starting with a digit"
+        ))
+    };
+    let rest = trimmed.strip_prefix('/').ok_or_else(bad)?;
+    let ok = rest.split('/').all(|part| {
+        !part.is_empty()
+            && !part.starts_with(|c: char| c.is_ascii_digit())
+            && part.chars().all(|c| c.is_ascii_alphanumeric() || c == '_')
+    });
+    if ok {
+        Ok(trimmed.to_string())
+    } else {
+        Err(bad())
+    }
+}
+
+/// A frame id: non-empty, no leading `/` (tf2 refuses one), no whitespace.
+fn check_frame(name: &str, what: &str) -> Result<(), BridgeError> {
+    if name.is_empty() || name.starts_with('/') || name.chars().any(char::is_whitespace) {
+        return Err(BridgeError::Name(format!(
+            "{what} {name:?}: a frame id is non-empty, without a leading / or spaces"
+        )));
+    }
+    Ok(())
+}
+
+/// One localisation to publish.
+#[derive(Debug, Clone)]
+pub struct Localisation<M> {
+    /// When it was measured (the last observation), since the Unix epoch.
+    pub stamp: Duration,
+    /// The robot base in the map frame.
+    pub pose: TslocPoseWithCovariance<Base, M>,
+    /// The station setup in the map frame.
+    pub station: TslocPose<tsloc_solver::Station, M>,
+    /// The quality gate's verdict.
+    pub passed: bool,
+    /// A sentence for the diagnostics.
+    pub message: String,
+    /// The figures for the diagnostics (χ², dof, p, predicted error at the targets, …).
+    pub values: Vec<(String, String)>,
+}
+
+/// What one publication did.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Published {
+    /// The pose went out (it passed the gate, or failed ones are published too).
+    pub pose: bool,
+}
+
+/// The participant and its three writers.
+pub struct Bridge {
+    config: BridgeConfig,
+    _participant: DomainParticipant,
+    pose: DataWriter<PoseWithCovarianceStamped>,
+    tf_static: DataWriter<TfMessage>,
+    diagnostics: DataWriter<DiagnosticArray>,
+    last: Instant,
+}
+
+impl std::fmt::Debug for Bridge {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Bridge")
+            .field("config", &self.config)
+            .finish_non_exhaustive()
+    }
+}
+
+impl Bridge {
+    /// Joins the domain and creates the writers.
+    pub fn new(config: BridgeConfig) -> Result<Self, BridgeError> {
+        let namespace = check_namespace(&config.namespace)?;
+        check_frame(&config.frame_id, "frame id")?;
+        check_frame(&config.base_frame, "base frame")?;
+        check_frame(&config.station_frame, "station frame")?;
+        if !config.origin.iter().all(|x| x.is_finite()) {
+            return Err(BridgeError::Name("the local origin must be finite".into()));
+        }
+        let mut builder = DomainParticipantBuilder::new(config.domain);
+        if !config.only_networks.is_empty() {
+            builder = builder.with_only_networks(config.only_networks.iter().copied());
+        }
+        let participant = builder.build().map_err(dds)?;
+        let latched = QosPolicyBuilder::new()
+            .reliability(Reliability::Reliable {
+                max_blocking_time: rustdds::Duration::from_millis(100),
+            })
+            .durability(Durability::TransientLocal)
+            .history(History::KeepLast { depth: 1 })
+            .build();
+        let publisher = participant.create_publisher(&latched).map_err(dds)?;
+        fn writer<M: RosMessage>(
+            participant: &DomainParticipant,
+            publisher: &rustdds::Publisher,
+            name: String,
+            qos: &rustdds::QosPolicies,
+        ) -> Result<DataWriter<M>, BridgeError> {
+            let topic = participant
+                .create_topic(name, M::TYPE_NAME.to_string(), qos, TopicKind::NoKey)
+                .map_err(dds)?;
+            publisher
+                .create_datawriter_no_key_cdr::<M>(&topic, Some(qos.clone()))
+                .map_err(dds)
+        }
+        let pose = writer(
+            &participant,
+            &publisher,
+            format!("rt{namespace}/tsloc/pose"),
+            &latched,
+        )?;
+        let tf_static = writer(&participant, &publisher, "rt/tf_static".into(), &latched)?;
+        // The last verdict stays for late subscribers too (a volatile reader, as the
+        // diagnostic aggregator's, matches it all the same).
+        let diagnostics = writer(
+            &participant,
+            &publisher,
+            format!("rt{namespace}/tsloc/diagnostics"),
+            &latched,
+        )?;
+        Ok(Self {
+            config,
+            _participant: participant,
+            pose,
+            tf_static,
+            diagnostics,
+            last: Instant::now(),
+        })
+    }
+
+    /// The topic names (ROS names) the bridge publishes on.
+    pub fn topics(&self) -> [String; 3] {
+        let ns = check_namespace(&self.config.namespace).unwrap_or_default();
+        [
+            format!("{ns}/tsloc/pose"),
+            "/tf_static".into(),
+            format!("{ns}/tsloc/diagnostics"),
+        ]
+    }
+
+    /// Publishes a localisation: the diagnostics always, `/tf_static` and the pose when it
+    /// passed the gate or `publish_failed` is set.
+    pub fn publish<M>(
+        &mut self,
+        l: &Localisation<M>,
+        publish_failed: bool,
+    ) -> Result<Published, BridgeError> {
+        let c = &self.config;
+        let stamp: Time = crate::convert::ros_time(l.stamp);
+        let header = |frame: &str| Header {
+            stamp,
+            frame_id: frame.to_string(),
+        };
+        let level = if l.passed {
+            DiagnosticStatus::OK
+        } else {
+            DiagnosticStatus::WARN
+        };
+        let mut values: Vec<KeyValue> = l
+            .values
+            .iter()
+            .map(|(key, value)| KeyValue {
+                key: key.clone(),
+                value: value.clone(),
+            })
+            .collect();
+        values.push(KeyValue {
+            key: "gate_passed".into(),
+            value: l.passed.to_string(),
+        });
+        self.diagnostics
+            .write(
+                DiagnosticArray {
+                    header: header(""),
+                    status: vec![DiagnosticStatus {
+                        level,
+                        name: "tsloc: localisation".into(),
+                        message: l.message.clone(),
+                        hardware_id: "tsloc".into(),
+                        values,
+                    }],
+                },
+                None,
+            )
+            .map_err(dds)?;
+        let send_pose = l.passed || publish_failed;
+        if send_pose {
+            self.tf_static
+                .write(
+                    TfMessage {
+                        transforms: vec![TransformStamped {
+                            header: header(&c.frame_id),
+                            child_frame_id: c.station_frame.clone(),
+                            transform: ros_transform(&l.station, &c.origin),
+                        }],
+                    },
+                    None,
+                )
+                .map_err(dds)?;
+            self.pose
+                .write(
+                    PoseWithCovarianceStamped {
+                        header: header(&c.frame_id),
+                        pose: ros_pose_with_covariance(&l.pose, &c.origin),
+                    },
+                    None,
+                )
+                .map_err(dds)?;
+        }
+        self.last = Instant::now();
+        Ok(Published { pose: send_pose })
+    }
+
+    /// Keeps the participant up until `linger` after the last publication, so that late
+    /// subscribers get the transient-local pose and `/tf_static`.
+    pub fn linger(&self, linger: Duration) {
+        let until = self.last + linger;
+        let now = Instant::now();
+        if until > now {
+            std::thread::sleep(until - now);
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn names_are_checked_as_ros_checks_them() {
+        assert_eq!(check_namespace("").unwrap(), "");
+        assert_eq!(check_namespace("/robot_1/").unwrap(), "/robot_1");
+        assert!(check_namespace("robot").is_err());
+        assert!(check_namespace("/1robot").is_err());
+        assert!(check_namespace("/ro bot").is_err());
+        assert!(check_frame("map", "frame").is_ok());
+        assert!(check_frame("/map", "frame").is_err());
+        assert!(check_frame("", "frame").is_err());
+    }
+}
