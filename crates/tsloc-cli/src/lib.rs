@@ -13,6 +13,7 @@ pub mod interrupt;
 pub mod plan_command;
 pub mod progress;
 pub mod robot_command;
+pub mod ros2_command;
 pub mod sim_command;
 pub mod solve_command;
 pub mod station_command;

@@ -66,6 +66,8 @@ enum Command {
         /// Write a readable report instead of JSON.
         #[arg(long)]
         text: bool,
+        #[command(flatten)]
+        ros: tsloc_cli::ros2_command::RosArgs,
     },
     /// Plan the prism positions for one setup from a site file (robot base frame).
     Plan {
@@ -629,12 +631,28 @@ fn run_cli(cli: Cli) -> Result<ExitCode> {
             file,
             json: _,
             text,
+            ros,
         } => {
             let (_, reader) = open_input(file.as_ref())?;
+            let mut bridge = ros.bridge().context("ROS 2")?;
             let mut out = std::io::stdout().lock();
             let mut index = 0;
+            let mut ros_error = None;
             let (total, failed) = solve_stream(reader, |outcome| {
                 index += 1;
+                if let (Some(b), Ok(registration), Some(problem)) =
+                    (bridge.as_mut(), &outcome.result, &outcome.problem)
+                {
+                    // A problem file carries no measurement time: stamped when solved.
+                    let l = tsloc_cli::ros2_command::registration_localisation(
+                        registration,
+                        &problem.targets,
+                        tsloc_cli::ros2_command::now(),
+                    );
+                    if let Err(e) = b.publish(&l, ros.ros_publish_failed) {
+                        ros_error.get_or_insert(e);
+                    }
+                }
                 if text {
                     write!(out, "{}", outcome_text(index, outcome))
                 } else {
@@ -642,6 +660,13 @@ fn run_cli(cli: Cli) -> Result<ExitCode> {
                 }
             })
             .context("cannot read the problems or write the results")?;
+            drop(out);
+            if let Some(e) = ros_error {
+                return Err(anyhow::Error::new(e).context("ROS 2"));
+            }
+            if let Some(b) = &bridge {
+                b.linger(ros.linger());
+            }
             if total == 0 {
                 anyhow::bail!("the input holds no problem");
             }

@@ -1,0 +1,227 @@
+"""An independent ROS 2 peer for `tsloc solve --ros2`: Eclipse Cyclone DDS (the `cyclonedds`
+package from the Python registry, the DDS that ROS 2's rmw_cyclonedds runs on) subscribes on
+loopback *after* tsloc has published, as a late ROS 2 node would, with ROS 2's type and topic
+names and QoS, and checks the pose, the covariance order, the frame ids, the stamp, /tf_static
+and the diagnostics against tsloc's own JSON result.
+
+    python ros2_pose_subscriber.py TSLOC_BINARY PROBLEM.json
+"""
+
+import json
+import math
+import os
+import subprocess
+import sys
+import time
+from dataclasses import dataclass
+
+# Loopback only. Run inside a network namespace whose lo has multicast on (`.ci/run` makes
+# one): RustDDS discovers over multicast there; with unicast discovery alone on a plain lo it
+# does not find Cyclone's readers (their only locators are loopback ones).
+os.environ.setdefault(
+    "CYCLONEDDS_URI",
+    "<CycloneDDS><Domain><General><Interfaces><NetworkInterface name=\"lo\" multicast=\"true\"/>"
+    "</Interfaces><AllowMulticast>true</AllowMulticast></General></Domain></CycloneDDS>",
+)
+
+from cyclonedds.core import Policy, Qos  # noqa: E402
+from cyclonedds.domain import DomainParticipant  # noqa: E402
+from cyclonedds.idl import IdlStruct  # noqa: E402
+from cyclonedds.idl.types import array, float64, int32, sequence, uint8, uint32  # noqa: E402
+from cyclonedds.sub import DataReader  # noqa: E402
+from cyclonedds.topic import Topic  # noqa: E402
+
+
+# The ROS 2 messages as rosidl maps them to IDL (common_interfaces), with rmw's DDS names.
+@dataclass
+class Time(IdlStruct, typename="builtin_interfaces::msg::dds_::Time_"):
+    sec: int32
+    nanosec: uint32
+
+
+@dataclass
+class Header(IdlStruct, typename="std_msgs::msg::dds_::Header_"):
+    stamp: Time
+    frame_id: str
+
+
+@dataclass
+class Point(IdlStruct, typename="geometry_msgs::msg::dds_::Point_"):
+    x: float64
+    y: float64
+    z: float64
+
+
+@dataclass
+class Quaternion(IdlStruct, typename="geometry_msgs::msg::dds_::Quaternion_"):
+    x: float64
+    y: float64
+    z: float64
+    w: float64
+
+
+@dataclass
+class Pose(IdlStruct, typename="geometry_msgs::msg::dds_::Pose_"):
+    position: Point
+    orientation: Quaternion
+
+
+@dataclass
+class PoseWithCovariance(IdlStruct, typename="geometry_msgs::msg::dds_::PoseWithCovariance_"):
+    pose: Pose
+    covariance: array[float64, 36]
+
+
+@dataclass
+class PoseWithCovarianceStamped(
+    IdlStruct, typename="geometry_msgs::msg::dds_::PoseWithCovarianceStamped_"
+):
+    header: Header
+    pose: PoseWithCovariance
+
+
+@dataclass
+class Vector3(IdlStruct, typename="geometry_msgs::msg::dds_::Vector3_"):
+    x: float64
+    y: float64
+    z: float64
+
+
+@dataclass
+class Transform(IdlStruct, typename="geometry_msgs::msg::dds_::Transform_"):
+    translation: Vector3
+    rotation: Quaternion
+
+
+@dataclass
+class TransformStamped(IdlStruct, typename="geometry_msgs::msg::dds_::TransformStamped_"):
+    header: Header
+    child_frame_id: str
+    transform: Transform
+
+
+@dataclass
+class TFMessage(IdlStruct, typename="tf2_msgs::msg::dds_::TFMessage_"):
+    transforms: sequence[TransformStamped]
+
+
+@dataclass
+class KeyValue(IdlStruct, typename="diagnostic_msgs::msg::dds_::KeyValue_"):
+    key: str
+    value: str
+
+
+@dataclass
+class DiagnosticStatus(IdlStruct, typename="diagnostic_msgs::msg::dds_::DiagnosticStatus_"):
+    level: uint8
+    name: str
+    message: str
+    hardware_id: str
+    values: sequence[KeyValue]
+
+
+@dataclass
+class DiagnosticArray(IdlStruct, typename="diagnostic_msgs::msg::dds_::DiagnosticArray_"):
+    header: Header
+    status: sequence[DiagnosticStatus]
+
+
+def fail(message):
+    print(f"ros2 peer: FAIL: {message}")
+    sys.exit(1)
+
+
+def check(condition, message):
+    if not condition:
+        fail(message)
+
+
+def take_one(reader, what, timeout=20.0):
+    deadline = time.time() + timeout
+    while time.time() < deadline:
+        samples = reader.take(N=10)
+        if samples:
+            return samples
+        time.sleep(0.05)
+    fail(f"no {what} within {timeout} s")
+
+
+def rotation_from_quaternion(q):
+    x, y, z, w = q.x, q.y, q.z, q.w
+    return [
+        [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+        [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+        [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
+    ]
+
+
+def main():
+    tsloc, problem = sys.argv[1], sys.argv[2]
+    domain = 57
+    started = time.time()
+    proc = subprocess.Popen(
+        [tsloc, "solve", problem, "--ros2", "--ros-domain", str(domain),
+         "--ros-namespace", "/robot1", "--ros-linger", "30", "--ros-interface", "127.0.0.1"],
+        stdout=subprocess.PIPE, text=True)
+    try:
+        result = json.loads(proc.stdout.readline())
+        check(result["ok"], f"tsloc solve failed: {result}")
+        # tsloc has published; this node joins only now.
+        time.sleep(0.5)
+        dp = DomainParticipant(domain)
+        latched = Qos(Policy.Reliability.Reliable(max_blocking_time=1),
+                      Policy.Durability.TransientLocal, Policy.History.KeepLast(1))
+        poses = DataReader(dp, Topic(dp, "rt/robot1/tsloc/pose", PoseWithCovarianceStamped), latched)
+        tf_static = DataReader(dp, Topic(dp, "rt/tf_static", TFMessage), latched)
+        diagnostics = DataReader(dp, Topic(dp, "rt/robot1/tsloc/diagnostics", DiagnosticArray), latched)
+
+        pose = take_one(poses, "pose (transient local, late subscriber)")
+        check(len(pose) == 1, f"depth 1: one pose kept, got {len(pose)}")
+        msg = pose[0]
+        check(msg.header.frame_id == "map", f"frame_id {msg.header.frame_id!r}")
+        stamp = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+        check(started - 1 <= stamp <= time.time() + 1, f"stamp {stamp} not the solve's time")
+        p = msg.pose.pose.position
+        t = result["translation"]
+        check(max(abs(p.x - t[0]), abs(p.y - t[1]), abs(p.z - t[2])) < 1e-12,
+              f"position {p} vs {t}")
+        r = rotation_from_quaternion(msg.pose.pose.orientation)
+        worst = max(abs(r[i][j] - result["rotation"][i][j]) for i in range(3) for j in range(3))
+        check(worst < 1e-12, f"rotation off by {worst}")
+        q = msg.pose.pose.orientation
+        check(abs(math.sqrt(q.x**2 + q.y**2 + q.z**2 + q.w**2) - 1) < 1e-12, "unit quaternion")
+        # ROS's order (x, y, z, rotX, rotY, rotZ) from tsloc's (rotation, translation).
+        c = result["covariance"]
+        src = [3, 4, 5, 0, 1, 2]
+        for i in range(6):
+            for j in range(6):
+                got = msg.pose.covariance[6 * i + j]
+                want = c[src[i]][src[j]]
+                check(got == want, f"covariance ({i}, {j}): {got} vs tsloc's ({src[i]}, {src[j]}) {want}")
+        check(msg.pose.covariance[0] == c[3][3] and msg.pose.covariance[35] == c[2][2],
+              "x–x and yaw–yaw where ROS reads them")
+
+        tf = take_one(tf_static, "/tf_static (transient local)")[0]
+        check(len(tf.transforms) == 1, f"{len(tf.transforms)} transforms")
+        s = tf.transforms[0]
+        check((s.header.frame_id, s.child_frame_id) == ("map", "tsloc_station"),
+              f"tf {s.header.frame_id} -> {s.child_frame_id}")
+        check(abs(s.transform.rotation.w - 1) < 1e-12, "the station is the map's origin")
+
+        d = take_one(diagnostics, "diagnostics")[0]
+        status = d.status[0]
+        values = {kv.key: kv.value for kv in status.values}
+        check(status.level == 0 and values.get("gate_passed") == "true", f"diagnostics {status}")
+        check(abs(float(values["chi2"]) - result["chi2"]) < 1e-3, f"chi2 {values['chi2']}")
+        check(int(values["dof"]) == result["dof"], "dof")
+        targets = [k for k in values if k.startswith("target_")]
+        check(len(targets) == len(result["targets"]), f"targets {targets}")
+        print(f"ros2 peer: pose, covariance (36 entries in ROS order), /tf_static and diagnostics "
+              f"received by a late Cyclone DDS subscriber on domain {domain}")
+    finally:
+        proc.kill()
+        proc.wait()
+
+
+if __name__ == "__main__":
+    main()
