@@ -1,13 +1,15 @@
-"""An independent ROS 2 peer for `tsloc solve --ros2`: Eclipse Cyclone DDS (the `cyclonedds`
-package from the Python registry, the DDS that ROS 2's rmw_cyclonedds runs on) subscribes on
-loopback *after* tsloc has published, as a late ROS 2 node would, with ROS 2's type and topic
-names and QoS, and checks the pose, the covariance order, the frame ids, the stamp, /tf_static
-and the diagnostics against tsloc's own JSON result.
+"""An independent ROS 2 peer for `tsloc solve --ros2` and `tsloc localize --ros2`: Eclipse
+Cyclone DDS (the `cyclonedds` package from the Python registry, the DDS that ROS 2's
+rmw_cyclonedds runs on) subscribes on loopback *after* tsloc has published, as a late ROS 2
+node would, with ROS 2's type and topic names and QoS, and checks the pose, the covariance
+order, the frame ids, the stamp, /tf_static and the diagnostics against tsloc's own JSON result.
 
-    python ros2_pose_subscriber.py TSLOC_BINARY PROBLEM.json
+    python ros2_pose_subscriber.py solve TSLOC_BINARY PROBLEM.json
+    python ros2_pose_subscriber.py localize TSLOC_BINARY SITE.toml   (starts `tsloc sim site`)
 """
 
 import json
+import tempfile
 import math
 import os
 import subprocess
@@ -155,17 +157,68 @@ def rotation_from_quaternion(q):
     ]
 
 
+def rotation_from_rpy(roll, pitch, yaw):
+    """nalgebra's from_euler_angles: R = Rz(yaw) Ry(pitch) Rx(roll)."""
+    cr, sr = math.cos(roll), math.sin(roll)
+    cp, sp = math.cos(pitch), math.sin(pitch)
+    cy, sy = math.cos(yaw), math.sin(yaw)
+    return [
+        [cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
+        [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
+        [-sp, cp * sr, cp * cr],
+    ]
+
+
+def start_sim_site(tsloc, directory):
+    """`tsloc sim site` on free ports; returns (process, station link, rtde, primary)."""
+    link = os.path.join(directory, "station")
+    sim = subprocess.Popen(
+        [tsloc, "sim", "site", "--rtde-port", "0", "--primary-port", "0", "--json",
+         "--time-scale", "50", "--link", link],
+        stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
+    sim.stdout.readline()  # the pty
+    ready = json.loads(sim.stdout.readline())
+    port = lambda key: ready["listening"][key].rsplit(":", 1)[1]
+    return sim, link, port("rtde"), port("primary")
+
+
 def main():
-    tsloc, problem = sys.argv[1], sys.argv[2]
+    mode, tsloc, input_file = sys.argv[1], sys.argv[2], sys.argv[3]
     domain = 57
+    ros = ["--ros2", "--ros-domain", str(domain), "--ros-namespace", "/robot1",
+           "--ros-linger", "30", "--ros-interface", "127.0.0.1"]
     started = time.time()
-    proc = subprocess.Popen(
-        [tsloc, "solve", problem, "--ros2", "--ros-domain", str(domain),
-         "--ros-namespace", "/robot1", "--ros-linger", "30", "--ros-interface", "127.0.0.1"],
-        stdout=subprocess.PIPE, text=True)
+    helpers = []
+    if mode == "solve":
+        command = [tsloc, "solve", input_file] + ros
+    elif mode == "localize":
+        directory = tempfile.mkdtemp(prefix="tsloc-ros2-")
+        sim, link, rtde, primary = start_sim_site(tsloc, directory)
+        helpers.append(sim)
+        command = [tsloc, "localize", "--config", input_file, "--json",
+                   "--journal", os.path.join(directory, "journal.jsonl"),
+                   "--station-port", link, "--rtde-port", rtde, "--primary-port", primary] + ros
+    else:
+        fail(f"mode {mode!r}: solve or localize")
+    log = tempfile.TemporaryFile(mode="w+")
+    proc = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=log, text=True)
     try:
-        result = json.loads(proc.stdout.readline())
-        check(result["ok"], f"tsloc solve failed: {result}")
+        line = proc.stdout.readline()
+        if not line:
+            log.seek(0)
+            fail(f"tsloc printed no result: {log.read()[-2000:]}")
+        result = json.loads(line)
+        if mode == "solve":
+            check(result["ok"], f"tsloc solve failed: {result}")
+            t, rotation, covariance = result["translation"], result["rotation"], result["covariance"]
+            chi2, dof, targets = result["chi2"], result["dof"], len(result["targets"])
+            sigmas = None
+        else:
+            check(result["gate"]["passed"], f"tsloc localize did not pass its gate: {result}")
+            p = result["pose_station_from_base"]
+            t, rotation, covariance = p["translation_m"], rotation_from_rpy(*p["rotation_rpy_rad"]), None
+            sigmas = [s * 1e-3 for s in p["sigma_translation_mm"]] + [s * 1e-3 for s in p["sigma_rotation_mrad"]]
+            chi2, dof, targets = result["chi2"]["value"], result["chi2"]["dof"], len(result["targets"])
         # tsloc has published; this node joins only now.
         time.sleep(0.5)
         dp = DomainParticipant(domain)
@@ -180,47 +233,56 @@ def main():
         msg = pose[0]
         check(msg.header.frame_id == "map", f"frame_id {msg.header.frame_id!r}")
         stamp = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
-        check(started - 1 <= stamp <= time.time() + 1, f"stamp {stamp} not the solve's time")
-        p = msg.pose.pose.position
-        t = result["translation"]
-        check(max(abs(p.x - t[0]), abs(p.y - t[1]), abs(p.z - t[2])) < 1e-12,
-              f"position {p} vs {t}")
+        check(started - 1 <= stamp <= time.time() + 1, f"stamp {stamp} not the measurement's time")
+        position = msg.pose.pose.position
+        check(max(abs(position.x - t[0]), abs(position.y - t[1]), abs(position.z - t[2])) < 1e-12,
+              f"position {position} vs {t}")
         r = rotation_from_quaternion(msg.pose.pose.orientation)
-        worst = max(abs(r[i][j] - result["rotation"][i][j]) for i in range(3) for j in range(3))
+        worst = max(abs(r[i][j] - rotation[i][j]) for i in range(3) for j in range(3))
         check(worst < 1e-12, f"rotation off by {worst}")
         q = msg.pose.pose.orientation
         check(abs(math.sqrt(q.x**2 + q.y**2 + q.z**2 + q.w**2) - 1) < 1e-12, "unit quaternion")
-        # ROS's order (x, y, z, rotX, rotY, rotZ) from tsloc's (rotation, translation).
-        c = result["covariance"]
-        src = [3, 4, 5, 0, 1, 2]
-        for i in range(6):
-            for j in range(6):
-                got = msg.pose.covariance[6 * i + j]
-                want = c[src[i]][src[j]]
-                check(got == want, f"covariance ({i}, {j}): {got} vs tsloc's ({src[i]}, {src[j]}) {want}")
-        check(msg.pose.covariance[0] == c[3][3] and msg.pose.covariance[35] == c[2][2],
-              "x–x and yaw–yaw where ROS reads them")
+        c = msg.pose.covariance
+        if covariance is not None:
+            # ROS's order (x, y, z, rotX, rotY, rotZ) from tsloc's (rotation, translation).
+            src = [3, 4, 5, 0, 1, 2]
+            for i in range(6):
+                for j in range(6):
+                    want = covariance[src[i]][src[j]]
+                    check(c[6 * i + j] == want,
+                          f"covariance ({i}, {j}): {c[6 * i + j]} vs tsloc's ({src[i]}, {src[j]}) {want}")
+        else:
+            # The report gives the 1σ of x, y, z then of the rotations: the ROS diagonal's roots.
+            for i in range(6):
+                got = math.sqrt(c[7 * i])
+                check(abs(got - sigmas[i]) <= 1e-9 * max(sigmas[i], 1e-12),
+                      f"covariance diagonal {i}: 1σ {got} vs tsloc's {sigmas[i]}")
+            check(all(abs(c[6 * i + j] - c[6 * j + i]) <= 1e-18 for i in range(6) for j in range(6)),
+                  "symmetric")
 
         tf = take_one(tf_static, "/tf_static (transient local)")[0]
         check(len(tf.transforms) == 1, f"{len(tf.transforms)} transforms")
-        s = tf.transforms[0]
-        check((s.header.frame_id, s.child_frame_id) == ("map", "tsloc_station"),
-              f"tf {s.header.frame_id} -> {s.child_frame_id}")
-        check(abs(s.transform.rotation.w - 1) < 1e-12, "the station is the map's origin")
+        st = tf.transforms[0]
+        check((st.header.frame_id, st.child_frame_id) == ("map", "tsloc_station"),
+              f"tf {st.header.frame_id} -> {st.child_frame_id}")
+        check(abs(st.transform.rotation.w - 1) < 1e-12, "the station is the map's origin")
 
         d = take_one(diagnostics, "diagnostics")[0]
         status = d.status[0]
         values = {kv.key: kv.value for kv in status.values}
         check(status.level == 0 and values.get("gate_passed") == "true", f"diagnostics {status}")
-        check(abs(float(values["chi2"]) - result["chi2"]) < 1e-3, f"chi2 {values['chi2']}")
-        check(int(values["dof"]) == result["dof"], "dof")
-        targets = [k for k in values if k.startswith("target_")]
-        check(len(targets) == len(result["targets"]), f"targets {targets}")
-        print(f"ros2 peer: pose, covariance (36 entries in ROS order), /tf_static and diagnostics "
+        check(abs(float(values["chi2"]) - chi2) < 1e-3, f"chi2 {values['chi2']}")
+        check(int(values["dof"]) == dof, "dof")
+        got_targets = [k for k in values if k.startswith("target_")]
+        check(len(got_targets) == targets, f"targets {got_targets}")
+        print(f"ros2 peer ({mode}): pose, covariance in ROS order, /tf_static and diagnostics "
               f"received by a late Cyclone DDS subscriber on domain {domain}")
     finally:
         proc.kill()
         proc.wait()
+        for h in helpers:
+            h.kill()
+            h.wait()
 
 
 if __name__ == "__main__":

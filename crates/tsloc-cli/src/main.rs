@@ -132,6 +132,8 @@ enum Command {
         /// Write JSON instead of text (the result on stdout, progress as JSON lines on stderr).
         #[arg(long)]
         json: bool,
+        #[command(flatten)]
+        ros: tsloc_cli::ros2_command::RosArgs,
     },
     /// Talk to a robot controller.
     Robot {
@@ -766,6 +768,7 @@ fn run_cli(cli: Cli) -> Result<ExitCode> {
             overlap,
             no_overlap,
             json,
+            ros,
         } => {
             use tsloc::session::{
                 JournalMode, SessionConfig, SessionControl, default_journal, open_journal,
@@ -812,6 +815,7 @@ fn run_cli(cli: Cli) -> Result<ExitCode> {
             site.validate()
                 .map_err(|e| anyhow::anyhow!("{}: site file: {e}", journal_path.display()))?;
             let stop = install_signals()?;
+            let mut bridge = ros.bridge().context("ROS 2")?;
             // The journal first: a session that cannot write it never moves anything.
             let mut opened = open_journal(&journal_path, mode)?;
             let mut shown = Progress::new(ProgressMode::for_stderr(json), "points", 0);
@@ -852,8 +856,10 @@ fn run_cli(cli: Cli) -> Result<ExitCode> {
                     &mut opened,
                     &mut control,
                 )
-                .map(|(l, n)| (l, Some(n))),
+                .map(|run| (run.localization.clone(), Some(run))),
             };
+            // The last measurement has just been made: the poses are stamped with now.
+            let measured_at = tsloc_cli::ros2_command::now();
             drop(control);
             shown.finish();
             let (l, network) = result.map_err(|e| {
@@ -864,8 +870,9 @@ fn run_cli(cli: Cli) -> Result<ExitCode> {
                 fail_or_interrupted(&stop, code, e)
             })?;
             let registration = tsloc::session::report(&l, &site);
+            let network_passed = network.as_ref().is_none_or(|n| n.report.chi2.passed);
             let mut out = std::io::stdout().lock();
-            match (&network, json) {
+            match (network.as_ref().map(|run| &run.report), json) {
                 (None, true) => writeln!(out, "{}", serde_json::to_string(&registration)?)?,
                 (None, false) => write!(out, "{}", tsloc::session::report_text(&registration))?,
                 (Some(n), true) => writeln!(
@@ -880,7 +887,25 @@ fn run_cli(cli: Cli) -> Result<ExitCode> {
                     tsloc::network_localize::report_text(n)
                 )?,
             }
-            let network_passed = network.as_ref().is_none_or(|n| n.chi2.passed);
+            drop(out);
+            // After the result is out: a failure to publish does not hide it.
+            if let Some(b) = bridge.as_mut() {
+                let passed = l.gate.passed && network_passed;
+                let published = match &network {
+                    None => b.publish(
+                        &tsloc_cli::ros2_command::localize_localisation(&l, &site, measured_at),
+                        ros.ros_publish_failed,
+                    ),
+                    Some(run) => b.publish(
+                        &tsloc_cli::ros2_command::network_localisation(run, passed, measured_at),
+                        ros.ros_publish_failed,
+                    ),
+                };
+                published.context("ROS 2")?;
+            }
+            if let Some(b) = &bridge {
+                b.linger(ros.linger());
+            }
             Ok(if l.gate.passed && network_passed {
                 ExitCode::SUCCESS
             } else {

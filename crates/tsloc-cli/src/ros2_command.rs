@@ -1,11 +1,14 @@
-//! `--ros2` on `tsloc solve`: every localisation published for ROS 2 (see `tsloc_ros2`), with
-//! the options `tsloc solve` and `tsloc localize` share.
+//! `--ros2` on `tsloc solve` and `tsloc localize`: every localisation published for ROS 2 (see
+//! `tsloc_ros2`), with the options both share.
 
 use std::time::{Duration, SystemTime, UNIX_EPOCH};
 
+use tsloc::network_localize::NetworkRun;
+use tsloc::procedures::Localization;
+use tsloc::session::SessionConfig;
 use tsloc_ros2::publish::{Bridge, BridgeConfig, Localisation, domain_from_env};
 use tsloc_solver::nalgebra::Vector3;
-use tsloc_solver::{Pose, Registration, Station};
+use tsloc_solver::{Pose, Registration, Site, Station};
 
 /// The ROS 2 options.
 #[derive(Debug, Clone, clap::Args)]
@@ -99,23 +102,7 @@ pub fn registration_localisation(
 ) -> Localisation<Station> {
     let fit = &registration.fit;
     let sigmas = tsloc::procedures::target_sigmas(&registration.pose, targets);
-    let mut values = vec![
-        ("method".to_string(), registration.method.name().to_string()),
-        ("points".into(), registration.points.len().to_string()),
-        (
-            "rejected".into(),
-            registration.rejected().count().to_string(),
-        ),
-        ("chi2".into(), format!("{:.4}", fit.chi2)),
-        ("dof".into(), fit.dof.to_string()),
-        ("p".into(), format!("{:.6}", fit.p_value)),
-    ];
-    for (i, (t, s)) in targets.iter().zip(&sigmas).enumerate() {
-        values.push((
-            format!("target_{i}_horizontal_sigma_mm"),
-            format!("{:.3} at ({:.3}, {:.3}, {:.3}) m", s * 1e3, t.x, t.y, t.z),
-        ));
-    }
+    let values = figures(registration, targets, &sigmas);
     Localisation {
         stamp,
         pose: registration.pose,
@@ -128,6 +115,120 @@ pub fn registration_localisation(
                 "global test failed (p = {:.2e}): not a pose to navigate by",
                 fit.p_value
             )
+        },
+        values,
+    }
+}
+
+/// The diagnostics' figures of a localisation: the global test and the predicted error at each
+/// target.
+fn figures(
+    registration: &Registration,
+    targets: &[Vector3<f64>],
+    sigmas: &[f64],
+) -> Vec<(String, String)> {
+    let fit = &registration.fit;
+    let mut values = vec![
+        ("method".to_string(), registration.method.name().to_string()),
+        ("points".into(), registration.points.len().to_string()),
+        (
+            "rejected".into(),
+            registration.rejected().count().to_string(),
+        ),
+        ("chi2".into(), format!("{:.4}", fit.chi2)),
+        ("dof".into(), fit.dof.to_string()),
+        ("p".into(), format!("{:.6}", fit.p_value)),
+    ];
+    for (i, (t, s)) in targets.iter().zip(sigmas).enumerate() {
+        values.push((
+            format!("target_{i}_horizontal_sigma_mm"),
+            format!("{:.3} at ({:.3}, {:.3}, {:.3}) m", s * 1e3, t.x, t.y, t.z),
+        ));
+    }
+    values
+}
+
+/// A `tsloc localize` run (single registration) as a localisation in the station's frame,
+/// gated by its quality gate.
+pub fn localize_localisation(
+    l: &Localization,
+    config: &SessionConfig,
+    stamp: Duration,
+) -> Localisation<Station> {
+    let targets: Vec<Vector3<f64>> = config
+        .task
+        .targets
+        .iter()
+        .map(|t| Vector3::from(*t))
+        .collect();
+    let mut values = figures(&l.registration, &targets, &l.target_sigmas);
+    values.push((
+        "worst_sigma_mm".into(),
+        format!("{:.3}", l.gate.worst_sigma_m * 1e3),
+    ));
+    values.push((
+        "tolerance_mm".into(),
+        format!("{:.3}", l.gate.tolerance_m * 1e3),
+    ));
+    Localisation {
+        stamp,
+        pose: l.registration.pose,
+        station: Pose::identity(),
+        passed: l.gate.passed,
+        message: if l.gate.passed {
+            "quality gate passed".into()
+        } else {
+            format!(
+                "quality gate failed (χ² {}, worst predicted 1σ {:.1} mm against {:.1} mm)",
+                if l.gate.chi2_passed {
+                    "passed"
+                } else {
+                    "failed"
+                },
+                l.gate.worst_sigma_m * 1e3,
+                l.gate.tolerance_m * 1e3
+            )
+        },
+        values,
+    }
+}
+
+/// A network run as a localisation in setup 0's frame (the map), the run's setup on
+/// `/tf_static`, gated by the run's gate and the session's global test.
+pub fn network_localisation(run: &NetworkRun, passed: bool, stamp: Duration) -> Localisation<Site> {
+    let targets: Vec<Vector3<f64>> = run
+        .report
+        .targets
+        .iter()
+        .map(|t| Vector3::from(t.base_m))
+        .collect();
+    let sigmas: Vec<f64> = run
+        .report
+        .targets
+        .iter()
+        .map(|t| t.horizontal_sigma_mm * 1e-3)
+        .collect();
+    let mut values = figures(&run.localization.registration, &targets, &sigmas);
+    let chi2 = &run.report.chi2;
+    values.extend([
+        ("network_chi2".to_string(), format!("{:.4}", chi2.value)),
+        ("network_dof".into(), chi2.dof.to_string()),
+        ("network_p".into(), format!("{:.6}", chi2.p)),
+        ("setup".into(), run.report.setup.to_string()),
+        ("stop".into(), run.report.stop.to_string()),
+    ]);
+    for (i, w) in run.report.warnings.iter().enumerate() {
+        values.push((format!("warning_{i}"), w.clone()));
+    }
+    Localisation {
+        stamp,
+        pose: run.stop,
+        station: run.setup,
+        passed,
+        message: if passed {
+            format!("network of {} stop(s): passed", run.report.stops.len())
+        } else {
+            "the run's quality gate or the session's global test failed".into()
         },
         values,
     }

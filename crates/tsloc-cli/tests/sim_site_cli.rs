@@ -402,6 +402,21 @@ fn a_network_session_of_three_runs_localises_the_new_stop_in_the_first_setup() {
         let site_file = dir.join(format!("run-{run}.toml"));
         std::fs::write(&site_file, text).unwrap();
         let journal_path = dir.join(format!("run-{run}.jsonl"));
+        // The last run also publishes for ROS 2 (what a subscriber receives is checked by
+        // .ci/run with Cyclone DDS).
+        let ros: &[&str] = if run == 2 {
+            &[
+                "--ros2",
+                "--ros-domain",
+                "91",
+                "--ros-linger",
+                "0",
+                "--ros-interface",
+                "127.0.0.1",
+            ]
+        } else {
+            &[]
+        };
         let out = site
             .localize(&[
                 "--json",
@@ -410,6 +425,7 @@ fn a_network_session_of_three_runs_localises_the_new_stop_in_the_first_setup() {
                 "--journal",
             ])
             .arg(&journal_path)
+            .args(ros)
             .output()
             .expect("tsloc localize");
         let stderr = String::from_utf8_lossy(&out.stderr).into_owned();

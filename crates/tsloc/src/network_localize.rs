@@ -188,6 +188,19 @@ fn add_run(
     Ok(())
 }
 
+/// What a network run found.
+#[derive(Debug, Clone)]
+pub struct NetworkRun {
+    /// The run's own registration and its gate.
+    pub localization: Localization,
+    /// The session's adjustment, as printed and journalled.
+    pub report: NetworkReport,
+    /// This stop's pose in setup 0's frame with its full covariance.
+    pub stop: PoseWithCovariance<Base, Site>,
+    /// This run's setup in setup 0's frame.
+    pub setup: Pose<Station, Site>,
+}
+
 /// One run of a network session: localise (journalled), measure the ties from a setup that
 /// has not, adjust the session, append the network's report to the journal.
 pub fn run_network<S: TotalStation + Send, R: RobotController>(
@@ -196,7 +209,7 @@ pub fn run_network<S: TotalStation + Send, R: RobotController>(
     robot: &mut R,
     opened: &mut OpenedJournal,
     control: &mut SessionControl<'_>,
-) -> Result<(Localization, NetworkReport), SessionError>
+) -> Result<NetworkRun, SessionError>
 where
     S::Error: tsloc_station::StationError,
     R::Error: tsloc_robot::controller::RobotError,
@@ -302,13 +315,33 @@ where
         }
     }
     let report = network_report(config, section, &mut session, warnings);
+    let stop = stop_estimate(&session, section.stop);
+    let setup = session
+        .setup_pose(section.setup)
+        .unwrap_or_else(Pose::identity);
     opened
         .journal
         .append(&SessionRecord::NetworkResult {
             report: report.clone(),
         })
         .map_err(SessionError::Journal)?;
-    Ok((l, report))
+    Ok(NetworkRun {
+        localization: l,
+        report,
+        stop,
+        setup,
+    })
+}
+
+/// Stop `k` from the last adjustment with its covariance, or its approximation (the chain)
+/// without one when the adjustment failed.
+fn stop_estimate(session: &NetworkSession, k: usize) -> PoseWithCovariance<Base, Site> {
+    session.stop_in_site(k).unwrap_or_else(|| {
+        PoseWithCovariance::new(
+            session.stop_pose(k).unwrap_or_else(Pose::identity),
+            Default::default(),
+        )
+    })
 }
 
 /// Adjusts the session and states the result for this run's stop.
@@ -343,15 +376,7 @@ fn network_report(
             )
         }
     };
-    let stop_estimate = |k: usize| {
-        session.stop_in_site(k).unwrap_or_else(|| {
-            PoseWithCovariance::new(
-                session.stop_pose(k).unwrap_or_else(Pose::identity),
-                Default::default(),
-            )
-        })
-    };
-    let here = stop_estimate(section.stop);
+    let here = stop_estimate(session, section.stop);
     let targets = config
         .task
         .targets
@@ -385,7 +410,7 @@ fn network_report(
         pose_site_from_base: pose_report(&here),
         targets,
         stops: (0..session.stops())
-            .map(|k| pose_report(&stop_estimate(k)))
+            .map(|k| pose_report(&stop_estimate(session, k)))
             .collect(),
         ties,
         observations: session.network().observations.len(),
