@@ -6,10 +6,13 @@ order, the frame ids, the stamp, /tf_static and the diagnostics against tsloc's 
 
     python ros2_pose_subscriber.py solve TSLOC_BINARY PROBLEM.json
     python ros2_pose_subscriber.py localize TSLOC_BINARY SITE.toml   (starts `tsloc sim site`)
+    python ros2_pose_subscriber.py odom TSLOC_BINARY PROBLEM.json     (map -> odom on /tf)
+    python ros2_pose_subscriber.py odom-owned TSLOC_BINARY PROBLEM.json (another localiser owns it)
 """
 
 import json
 import tempfile
+import threading
 import math
 import os
 import subprocess
@@ -30,6 +33,7 @@ from cyclonedds.core import Policy, Qos  # noqa: E402
 from cyclonedds.domain import DomainParticipant  # noqa: E402
 from cyclonedds.idl import IdlStruct  # noqa: E402
 from cyclonedds.idl.types import array, float64, int32, sequence, uint8, uint32  # noqa: E402
+from cyclonedds.pub import DataWriter  # noqa: E402
 from cyclonedds.sub import DataReader  # noqa: E402
 from cyclonedds.topic import Topic  # noqa: E402
 
@@ -182,8 +186,95 @@ def start_sim_site(tsloc, directory):
     return sim, link, port("rtde"), port("primary")
 
 
+def compose(a, b):
+    """(R, t) of a ∘ b."""
+    (ra, ta), (rb, tb) = a, b
+    r = [[sum(ra[i][k] * rb[k][j] for k in range(3)) for j in range(3)] for i in range(3)]
+    t = [sum(ra[i][k] * tb[k] for k in range(3)) + ta[i] for i in range(3)]
+    return r, t
+
+
+def transform_rt(tr):
+    return rotation_from_quaternion(tr.rotation), [tr.translation.x, tr.translation.y, tr.translation.z]
+
+
+def odom_check(tsloc, problem, owned):
+    """The robot's odometry (odom -> base_link) goes out on /tf first; tsloc must publish
+    map -> odom with map -> odom -> base_link equal to its pose, or, while another localiser
+    publishes map -> odom, not at all."""
+    domain = 58
+    dp = DomainParticipant(domain)
+    tf_qos = Qos(Policy.Reliability.Reliable(max_blocking_time=1), Policy.Durability.Volatile,
+                 Policy.History.KeepLast(100))
+    tf_topic = Topic(dp, "rt/tf", TFMessage)
+    tf_writer = DataWriter(dp, tf_topic, tf_qos)
+    tf_reader = DataReader(dp, tf_topic, tf_qos)
+    yaw = 0.3
+    odom_base = Transform(Vector3(1.0, 2.0, 0.0),
+                          Quaternion(0.0, 0.0, math.sin(yaw / 2), math.cos(yaw / 2)))
+    other = Transform(Vector3(100.0, 0.0, 0.0), Quaternion(0.0, 0.0, 0.0, 1.0))
+    stop = threading.Event()
+
+    def odometry():
+        while not stop.is_set():
+            now = time.time()
+            stamp = Time(int(now), int((now % 1) * 1e9))
+            transforms = [TransformStamped(Header(stamp, "odom"), "base_link", odom_base)]
+            if owned:
+                transforms.append(TransformStamped(Header(stamp, "map"), "odom", other))
+            tf_writer.write(TFMessage(transforms))
+            time.sleep(0.05)
+
+    thread = threading.Thread(target=odometry, daemon=True)
+    thread.start()
+    time.sleep(1.0)
+    proc = subprocess.Popen(
+        [tsloc, "solve", problem, "--ros2", "--ros-domain", str(domain), "--ros-linger", "4",
+         "--ros-interface", "127.0.0.1", "--ros-odom-frame", "odom"],
+        stdout=subprocess.PIPE, text=True)
+    try:
+        result = json.loads(proc.stdout.readline())
+        map_base = (result["rotation"], result["translation"])
+        latched = Qos(Policy.Reliability.Reliable(max_blocking_time=1),
+                      Policy.Durability.TransientLocal, Policy.History.KeepLast(1))
+        diagnostics = DataReader(dp, Topic(dp, "rt/tsloc/diagnostics", DiagnosticArray), latched)
+        values = {kv.key: kv.value for kv in take_one(diagnostics, "diagnostics")[0].status[0].values}
+        verdict = values.get("map_to_odom", "")
+        corrections = []
+        deadline = time.time() + 8
+        while time.time() < deadline and len(corrections) < 5:
+            for msg in tf_reader.take(N=100):
+                for t in msg.transforms:
+                    if (t.header.frame_id, t.child_frame_id) == ("map", "odom") and \
+                            abs(t.transform.translation.x - 100.0) > 1e-9:
+                        corrections.append(t)
+            time.sleep(0.05)
+        if owned:
+            check(verdict.startswith("not published: another localiser"), f"map_to_odom: {verdict!r}")
+            check(not corrections, f"tsloc published map -> odom although another localiser owns it: {corrections[:1]}")
+            print("ros2 peer (odom-owned): no map -> odom from tsloc while another localiser publishes it")
+            return
+        check(verdict == "published" or verdict.startswith("waiting"), f"map_to_odom: {verdict!r}")
+        check(len(corrections) >= 5, f"map -> odom: {len(corrections)} messages in 8 s (republished at 10 Hz)")
+        r, t = compose(transform_rt(corrections[-1].transform), transform_rt(odom_base))
+        worst = max(max(abs(r[i][j] - map_base[0][i][j]) for i in range(3) for j in range(3)),
+                    max(abs(t[i] - map_base[1][i]) for i in range(3)))
+        check(worst < 1e-9, f"map -> odom -> base_link is off tsloc's pose by {worst}")
+        stamps = [c.header.stamp.sec + c.header.stamp.nanosec * 1e-9 for c in corrections]
+        check(all(b >= a for a, b in zip(stamps, stamps[1:])), "stamps advance")
+        print(f"ros2 peer (odom): {len(corrections)} map -> odom on /tf, map -> odom -> base_link "
+              f"equal to tsloc's pose within {worst:.1e}")
+    finally:
+        stop.set()
+        proc.kill()
+        proc.wait()
+
+
 def main():
     mode, tsloc, input_file = sys.argv[1], sys.argv[2], sys.argv[3]
+    if mode in ("odom", "odom-owned"):
+        odom_check(tsloc, input_file, mode == "odom-owned")
+        return
     domain = 57
     ros = ["--ros2", "--ros-domain", str(domain), "--ros-namespace", "/robot1",
            "--ros-linger", "30", "--ros-interface", "127.0.0.1"]

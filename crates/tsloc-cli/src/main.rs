@@ -666,8 +666,8 @@ fn run_cli(cli: Cli) -> Result<ExitCode> {
             if let Some(e) = ros_error {
                 return Err(anyhow::Error::new(e).context("ROS 2"));
             }
-            if let Some(b) = &bridge {
-                b.linger(ros.linger());
+            if let Some(b) = bridge.as_mut() {
+                b.linger(ros.linger()).context("ROS 2")?;
             }
             if total == 0 {
                 anyhow::bail!("the input holds no problem");
@@ -903,8 +903,8 @@ fn run_cli(cli: Cli) -> Result<ExitCode> {
                 };
                 published.context("ROS 2")?;
             }
-            if let Some(b) = &bridge {
-                b.linger(ros.linger());
+            if let Some(b) = bridge.as_mut() {
+                b.linger(ros.linger()).context("ROS 2")?;
             }
             Ok(if l.gate.passed && network_passed {
                 ExitCode::SUCCESS

@@ -44,6 +44,10 @@ pub struct RosArgs {
     /// 127.0.0.1 for loopback only).
     #[arg(long, requires = "ros2")]
     pub ros_interface: Vec<std::net::IpAddr>,
+    /// Also publish map → this frame on /tf, from the robot's own odom → base on /tf (as AMCL
+    /// does), never while another localiser publishes it.
+    #[arg(long, requires = "ros2")]
+    pub ros_odom_frame: Option<String>,
 }
 
 impl RosArgs {
@@ -74,6 +78,7 @@ impl RosArgs {
             base_frame: self.base_frame.clone(),
             origin,
             only_networks: self.ros_interface.clone(),
+            odom_frame: self.ros_odom_frame.clone(),
             ..BridgeConfig::default()
         })?;
         Ok(Some(bridge))

@@ -1,14 +1,17 @@
 //! The bridge: one DDS participant (RustDDS) that publishes every localisation as a ROS 2 node
 //! would — the base pose on `<ns>/tsloc/pose` (reliable, transient local, depth 1: a late
 //! subscriber gets the last pose), the station setup on `/tf_static` (reliable, transient
-//! local), and the quality gate on `<ns>/tsloc/diagnostics` (the same QoS).
+//! local), and the quality gate on `<ns>/tsloc/diagnostics` (the same QoS); optionally, as AMCL
+//! does, `map → odom` on `/tf` from the robot's own `odom → base_link` there, republished at
+//! 10 Hz while the bridge lingers, and never while another localiser publishes it.
 
 use std::time::{Duration, Instant};
 
-use rustdds::no_key::DataWriter;
+use rustdds::no_key::{DataReader, DataWriter};
 use rustdds::policy::{Durability, History, Reliability};
+use rustdds::{CDRDeserializerAdapter, GUID, RTPSEntity, ReadCondition};
 use rustdds::{DomainParticipant, DomainParticipantBuilder, QosPolicyBuilder, TopicKind};
-use tsloc_solver::nalgebra::Vector3 as Vec3;
+use tsloc_solver::nalgebra::{Quaternion as NaQuaternion, UnitQuaternion, Vector3 as Vec3};
 use tsloc_solver::{Base, Pose as TslocPose, PoseWithCovariance as TslocPoseWithCovariance};
 
 use crate::convert::{ros_pose_with_covariance, ros_transform};
@@ -35,6 +38,9 @@ pub struct BridgeConfig {
     /// Only these local interface addresses are used and advertised (empty: all), e.g.
     /// `127.0.0.1` for loopback only.
     pub only_networks: Vec<std::net::IpAddr>,
+    /// Publish `map → <odom_frame>` on `/tf` from the robot's `<odom_frame> → base` (REP 105),
+    /// as AMCL does; `None`: not at all.
+    pub odom_frame: Option<String>,
 }
 
 impl Default for BridgeConfig {
@@ -47,8 +53,16 @@ impl Default for BridgeConfig {
             station_frame: "tsloc_station".into(),
             origin: Vec3::zeros(),
             only_networks: Vec::new(),
+            odom_frame: None,
         }
     }
+}
+
+/// The host's time since the Unix epoch.
+fn wall_clock() -> Duration {
+    std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .unwrap_or_default()
 }
 
 /// The DDS domain from `ROS_DOMAIN_ID`, else 0; an unusable value is an error naming it.
@@ -153,13 +167,118 @@ pub struct Published {
     pub pose: bool,
 }
 
-/// The participant and its three writers.
+/// The robot's odometry frame (REP 105 `odom`).
+#[derive(Debug, Clone, Copy)]
+pub struct Odom;
+
+/// How long a localisation waits for the first message on `/tf` when none has come yet.
+const FIRST_TF_WAIT: Duration = Duration::from_secs(2);
+
+/// How long another localiser's `map → odom` keeps tsloc from publishing its own.
+const OWNED_FOR: Duration = Duration::from_secs(5);
+
+/// `map → odom` on `/tf`: the reader of the robot's odometry, the writer of the correction.
+struct OdomLink {
+    odom_frame: String,
+    reader: DataReader<TfMessage, CDRDeserializerAdapter<TfMessage>>,
+    writer: DataWriter<TfMessage>,
+    /// The latest base pose in odom (the robot's odometry).
+    odom_from_base: Option<TslocPose<Base, Odom>>,
+    /// When another writer last published map → odom.
+    owned_elsewhere: Option<Instant>,
+    /// The last localisation's base pose in the map.
+    pose: Option<TslocPose<Base, MapFrame>>,
+    /// The correction map ← odom of the last localisation.
+    correction: Option<crate::msg::Transform>,
+}
+
+/// The map frame, whatever tsloc's frame behind it (station, site).
+#[derive(Debug, Clone, Copy)]
+struct MapFrame;
+
+/// A ROS transform as a pose of the child in the parent.
+fn pose_of<F, T>(t: &crate::msg::Transform) -> TslocPose<F, T> {
+    let q = t.rotation;
+    let r = UnitQuaternion::from_quaternion(NaQuaternion::new(q.w, q.x, q.y, q.z));
+    TslocPose::new(
+        r.to_rotation_matrix(),
+        Vec3::new(t.translation.x, t.translation.y, t.translation.z),
+    )
+}
+
+impl OdomLink {
+    /// Reads what `/tf` brought: the robot's odometry, and whether someone else owns
+    /// map → odom.
+    fn poll(&mut self, map: &str, base: &str) {
+        let own: GUID = self.writer.guid();
+        while let Ok(samples) = self.reader.take(64, ReadCondition::any()) {
+            if samples.is_empty() {
+                break;
+            }
+            for s in samples {
+                let writer = s.sample_info().writer_guid();
+                for t in &s.value().transforms {
+                    let (parent, child) = (t.header.frame_id.as_str(), t.child_frame_id.as_str());
+                    if parent == self.odom_frame && child == base {
+                        self.odom_from_base = Some(pose_of(&t.transform));
+                    } else if parent == map && child == self.odom_frame && writer != own {
+                        self.owned_elsewhere = Some(Instant::now());
+                    }
+                }
+            }
+        }
+    }
+
+    fn owned_elsewhere(&self) -> bool {
+        self.owned_elsewhere
+            .is_some_and(|seen| seen.elapsed() < OWNED_FOR)
+    }
+
+    /// map ← odom = (map ← base) ∘ (odom ← base)⁻¹ from the last localisation and the latest
+    /// odometry; none while another localiser owns it.
+    fn update_correction(&mut self, origin: &Vec3<f64>) {
+        self.correction = match (self.pose, self.odom_from_base) {
+            _ if self.owned_elsewhere() => None,
+            (Some(map_from_base), Some(odom_from_base)) => {
+                let map_from_odom: TslocPose<Odom, MapFrame> =
+                    map_from_base.compose(&odom_from_base.inverse());
+                Some(ros_transform(&map_from_odom, origin))
+            }
+            _ => None,
+        };
+    }
+
+    /// Writes the correction stamped `stamp`.
+    fn send(&self, map: &str, stamp: Time) -> Result<(), BridgeError> {
+        let Some(transform) = self.correction else {
+            return Ok(());
+        };
+        self.writer
+            .write(
+                TfMessage {
+                    transforms: vec![TransformStamped {
+                        header: Header {
+                            stamp,
+                            frame_id: map.to_string(),
+                        },
+                        child_frame_id: self.odom_frame.clone(),
+                        transform,
+                    }],
+                },
+                None,
+            )
+            .map_err(dds)
+    }
+}
+
+/// The participant and its writers.
 pub struct Bridge {
     config: BridgeConfig,
     _participant: DomainParticipant,
     pose: DataWriter<PoseWithCovarianceStamped>,
     tf_static: DataWriter<TfMessage>,
     diagnostics: DataWriter<DiagnosticArray>,
+    odom: Option<OdomLink>,
     last: Instant,
 }
 
@@ -222,12 +341,51 @@ impl Bridge {
             format!("rt{namespace}/tsloc/diagnostics"),
             &latched,
         )?;
+        let odom = match &config.odom_frame {
+            None => None,
+            Some(odom_frame) => {
+                check_frame(odom_frame, "odom frame")?;
+                // /tf as tf2 publishes it: reliable, volatile, depth 100.
+                let tf_qos = QosPolicyBuilder::new()
+                    .reliability(Reliability::Reliable {
+                        max_blocking_time: rustdds::Duration::from_millis(100),
+                    })
+                    .durability(Durability::Volatile)
+                    .history(History::KeepLast { depth: 100 })
+                    .build();
+                let topic = participant
+                    .create_topic(
+                        "rt/tf".into(),
+                        TfMessage::TYPE_NAME.to_string(),
+                        &tf_qos,
+                        TopicKind::NoKey,
+                    )
+                    .map_err(dds)?;
+                let subscriber = participant.create_subscriber(&tf_qos).map_err(dds)?;
+                let reader = subscriber
+                    .create_datareader_no_key_cdr::<TfMessage>(&topic, Some(tf_qos.clone()))
+                    .map_err(dds)?;
+                let writer = publisher
+                    .create_datawriter_no_key_cdr::<TfMessage>(&topic, Some(tf_qos))
+                    .map_err(dds)?;
+                Some(OdomLink {
+                    odom_frame: odom_frame.clone(),
+                    reader,
+                    writer,
+                    odom_from_base: None,
+                    owned_elsewhere: None,
+                    pose: None,
+                    correction: None,
+                })
+            }
+        };
         Ok(Self {
             config,
             _participant: participant,
             pose,
             tf_static,
             diagnostics,
+            odom,
             last: Instant::now(),
         })
     }
@@ -272,6 +430,43 @@ impl Bridge {
             key: "gate_passed".into(),
             value: l.passed.to_string(),
         });
+        let send_pose = l.passed || publish_failed;
+        if let Some(link) = self.odom.as_mut() {
+            // The first localisation may come before /tf has been discovered: up to
+            // FIRST_TF_WAIT for the robot's odometry (or another localiser's map → odom).
+            let waited = Instant::now();
+            loop {
+                link.poll(&c.frame_id, &c.base_frame);
+                let heard = link.odom_from_base.is_some() || link.owned_elsewhere.is_some();
+                if heard || waited.elapsed() >= FIRST_TF_WAIT {
+                    break;
+                }
+                std::thread::sleep(Duration::from_millis(20));
+            }
+            if send_pose {
+                link.pose = Some(l.pose.pose.cast_frames());
+            }
+            link.update_correction(&c.origin);
+            let verdict = if !send_pose {
+                "not published: the pose did not pass the gate".to_string()
+            } else if link.owned_elsewhere() {
+                format!(
+                    "not published: another localiser publishes {} -> {}",
+                    c.frame_id, link.odom_frame
+                )
+            } else if link.correction.is_some() {
+                "published".to_string()
+            } else {
+                format!(
+                    "waiting for {} -> {} on /tf (published once it comes)",
+                    link.odom_frame, c.base_frame
+                )
+            };
+            values.push(KeyValue {
+                key: "map_to_odom".into(),
+                value: verdict,
+            });
+        }
         self.diagnostics
             .write(
                 DiagnosticArray {
@@ -287,7 +482,6 @@ impl Bridge {
                 None,
             )
             .map_err(dds)?;
-        let send_pose = l.passed || publish_failed;
         if send_pose {
             self.tf_static
                 .write(
@@ -311,17 +505,31 @@ impl Bridge {
                 )
                 .map_err(dds)?;
         }
+        if let Some(link) = &self.odom {
+            link.send(&c.frame_id, stamp)?;
+        }
         self.last = Instant::now();
         Ok(Published { pose: send_pose })
     }
 
     /// Keeps the participant up until `linger` after the last publication, so that late
-    /// subscribers get the transient-local pose and `/tf_static`.
-    pub fn linger(&self, linger: Duration) {
+    /// subscribers get the transient-local pose and `/tf_static`; `map → odom`, when published,
+    /// is sent again every 100 ms stamped with the time (tf keeps no transform for later
+    /// times), until another localiser takes it over.
+    pub fn linger(&mut self, linger: Duration) -> Result<(), BridgeError> {
         let until = self.last + linger;
-        let now = Instant::now();
-        if until > now {
-            std::thread::sleep(until - now);
+        loop {
+            let now = Instant::now();
+            if now >= until {
+                return Ok(());
+            }
+            let (map, base) = (self.config.frame_id.clone(), self.config.base_frame.clone());
+            if let Some(link) = self.odom.as_mut() {
+                link.poll(&map, &base);
+                link.update_correction(&self.config.origin);
+                link.send(&map, crate::convert::ros_time(wall_clock()))?;
+            }
+            std::thread::sleep((until - now).min(Duration::from_millis(100)));
         }
     }
 }
