@@ -19,12 +19,17 @@
 //!
 //! * [`controller`]: the vendor-neutral `RobotController` trait, its types, and the settle
 //!   statistics.
+//!
+//! * `abb` (feature `abb`, needs `alloc`): ABB's EGM messages as `egm.proto` defines them, and
+//!   the feedback they carry in tsloc's units.
 #![no_std]
 #![cfg_attr(
     not(test),
     deny(clippy::unwrap_used, clippy::expect_used, clippy::panic)
 )]
 
+#[cfg(feature = "abb")]
+pub mod abb;
 pub mod assembler;
 pub mod controller;
 pub mod envelope;

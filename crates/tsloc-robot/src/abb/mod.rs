@@ -1,0 +1,3 @@
+//! ABB robot controllers (feature `abb`): the EGM messages so far.
+
+pub mod egm;
