@@ -66,6 +66,19 @@ impl VirtualStationConfig {
     }
 }
 
+/// A target the instrument can see now.
+#[derive(Debug, Clone, Copy)]
+struct Sighting {
+    /// Its number: the scene's prisms first, then its reflectors.
+    index: usize,
+    /// Where it is, station frame.
+    local: Vector3<f64>,
+    /// Its exact direction and distance.
+    polar: PolarObservation,
+    /// Its own error, 1σ per axis per measurement, metres.
+    sigma: f64,
+}
+
 /// The instrument's state.
 pub struct VirtualStation {
     config: VirtualStationConfig,
@@ -143,8 +156,8 @@ impl VirtualStation {
             return;
         };
         let now = self.device_s();
-        let found = self.visible().into_iter().find(|(j, _, _)| *j == i);
-        let Some((_, _, p)) = found else {
+        let found = self.visible().into_iter().find(|s| s.index == i);
+        let Some(Sighting { polar: p, .. }) = found else {
             self.tracking = None;
             self.locked = None;
             return;
@@ -193,7 +206,7 @@ impl VirtualStation {
     /// Targets in the station frame with their exact polar direction, visible ones only: in
     /// the ATR's range and the target's own, within its acceptance angle, and no obstacle in
     /// the line of sight.
-    fn visible(&self) -> Vec<(usize, Vector3<f64>, PolarObservation)> {
+    fn visible(&self) -> Vec<Sighting> {
         let place = *self.placement.lock().unwrap_or_else(|p| p.into_inner());
         let to_station = place.station_to_site().inverse();
         let obstacles = self.scene.obstacles();
@@ -214,22 +227,24 @@ impl VirtualStation {
             .filter_map(|(i, t)| {
                 let local = to_station.transform_point(&t.position);
                 let polar = PolarObservation::from_cartesian(&local)?;
-                (polar.sd >= near && polar.sd <= far.min(t.max_range)).then_some((i, local, polar))
+                (polar.sd >= near && polar.sd <= far.min(t.max_range)).then_some(Sighting {
+                    index: i,
+                    local,
+                    polar,
+                    sigma: t.sigma,
+                })
             })
             .collect()
     }
 
     /// The visible prism nearest the telescope's direction among those `inside` accepts.
-    fn nearest_visible(
-        &self,
-        inside: impl Fn(&PolarObservation) -> bool,
-    ) -> Option<(usize, Vector3<f64>, PolarObservation)> {
+    fn nearest_visible(&self, inside: impl Fn(&PolarObservation) -> bool) -> Option<Sighting> {
         let (hz, v) = (self.hz, self.v);
         let off = |p: &PolarObservation| wrap(p.hz - hz).hypot(p.v - v);
         self.visible()
             .into_iter()
-            .filter(|(_, _, p)| inside(p))
-            .min_by(|a, b| off(&a.2).total_cmp(&off(&b.2)))
+            .filter(|s| inside(&s.polar))
+            .min_by(|a, b| off(&a.polar).total_cmp(&off(&b.polar)))
     }
 
     /// AUT_Search: turns the telescope onto the visible prism nearest the current direction
@@ -239,12 +254,12 @@ impl VirtualStation {
         let (hz, v) = (self.hz, self.v);
         let best =
             self.nearest_visible(|p| wrap(p.hz - hz).abs() <= half_hz && (p.v - v).abs() <= half_v);
-        let turn = best.as_ref().map_or(half_hz.max(half_v), |(_, _, p)| {
-            wrap(p.hz - hz).abs().max((p.v - v).abs())
+        let turn = best.as_ref().map_or(half_hz.max(half_v), |s| {
+            wrap(s.polar.hz - hz).abs().max((s.polar.v - v).abs())
         });
         self.work(0.5 + turn / 0.5);
         match best {
-            Some((_, _, p)) => {
+            Some(Sighting { polar: p, .. }) => {
                 self.hz = p.hz;
                 self.v = p.v;
                 0
@@ -260,7 +275,9 @@ impl VirtualStation {
         let best =
             self.nearest_visible(|p| wrap(p.hz - hz).abs() <= half_hz && (p.v - v).abs() <= half_v);
         match best {
-            Some((i, _, p)) => {
+            Some(Sighting {
+                index: i, polar: p, ..
+            }) => {
                 self.locked = Some(i);
                 self.hz = p.hz;
                 self.v = p.v;
@@ -285,7 +302,8 @@ impl VirtualStation {
         let Some(i) = self.locked else {
             return NO_TARGET;
         };
-        let Some((_, local, _)) = self.visible().into_iter().find(|(j, _, _)| *j == i) else {
+        let Some(Sighting { local, sigma, .. }) = self.visible().into_iter().find(|s| s.index == i)
+        else {
             self.locked = None;
             return NO_TARGET;
         };
@@ -303,11 +321,7 @@ impl VirtualStation {
                 place.yaw,
             ],
         );
-        let s = self
-            .targets()
-            .get(i)
-            .map_or(self.config.prism_sigma, |t| t.sigma);
-        let seen = local + Vector3::new(rng.normal(), rng.normal(), rng.normal()) * s;
+        let seen = local + Vector3::new(rng.normal(), rng.normal(), rng.normal()) * sigma;
         let Some(exact) = PolarObservation::from_cartesian(&seen) else {
             return NO_TARGET;
         };
@@ -352,7 +366,7 @@ impl VirtualStation {
                 let near =
                     self.nearest_visible(|p| wrap(p.hz - hz).hypot(p.v - v) < 1f64.to_radians());
                 match near {
-                    Some((i, _, _)) => {
+                    Some(Sighting { index: i, .. }) => {
                         self.locked = Some(i);
                         self.do_measure();
                     }
