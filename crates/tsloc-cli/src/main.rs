@@ -649,7 +649,7 @@ fn run_cli(cli: Cli) -> Result<ExitCode> {
                     let l = tsloc_cli::ros2_command::registration_localisation(
                         registration,
                         &problem.targets,
-                        tsloc_cli::ros2_command::now(),
+                        tsloc_ros2::convert::now(),
                     );
                     if let Err(e) = b.publish(&l, ros.ros_publish_failed) {
                         ros_error.get_or_insert(e);
@@ -859,7 +859,7 @@ fn run_cli(cli: Cli) -> Result<ExitCode> {
                 .map(|run| (run.localization.clone(), Some(run))),
             };
             // The last measurement has just been made: the poses are stamped with now.
-            let measured_at = tsloc_cli::ros2_command::now();
+            let measured_at = tsloc_ros2::convert::now();
             drop(control);
             shown.finish();
             let (l, network) = result.map_err(|e| {

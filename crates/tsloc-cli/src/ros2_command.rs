@@ -1,7 +1,7 @@
 //! `--ros2` on `tsloc solve` and `tsloc localize`: every localisation published for ROS 2 (see
 //! `tsloc_ros2`), with the options both share.
 
-use std::time::{Duration, SystemTime, UNIX_EPOCH};
+use std::time::Duration;
 
 use tsloc::network_localize::NetworkRun;
 use tsloc::procedures::Localization;
@@ -88,13 +88,6 @@ impl RosArgs {
     pub fn linger(&self) -> Duration {
         Duration::from_secs_f64(self.ros_linger.max(0.0))
     }
-}
-
-/// Now, since the Unix epoch.
-pub fn now() -> Duration {
-    SystemTime::now()
-        .duration_since(UNIX_EPOCH)
-        .unwrap_or_default()
 }
 
 /// A solved registration as a localisation in the station's frame (the map is the station

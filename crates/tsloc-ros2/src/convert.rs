@@ -83,6 +83,13 @@ pub fn ros_transform<F, T>(p: &TslocPose<F, T>, origin: &Vec3<f64>) -> Transform
     }
 }
 
+/// The host's time since the Unix epoch (what a stamp is counted from).
+pub fn now() -> std::time::Duration {
+    std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .unwrap_or_default()
+}
+
 /// A time since the Unix epoch as `builtin_interfaces/Time` (seconds saturate at i32's range).
 pub fn ros_time(since_epoch: std::time::Duration) -> Time {
     Time {

@@ -58,11 +58,15 @@ impl Default for BridgeConfig {
     }
 }
 
-/// The host's time since the Unix epoch.
-fn wall_clock() -> Duration {
-    std::time::SystemTime::now()
-        .duration_since(std::time::UNIX_EPOCH)
-        .unwrap_or_default()
+/// Reliable QoS with `durability`, keeping the last `depth` samples.
+fn reliable(durability: Durability, depth: i32) -> rustdds::QosPolicies {
+    QosPolicyBuilder::new()
+        .reliability(Reliability::Reliable {
+            max_blocking_time: rustdds::Duration::from_millis(100),
+        })
+        .durability(durability)
+        .history(History::KeepLast { depth })
+        .build()
 }
 
 /// The DDS domain from `ROS_DOMAIN_ID`, else 0; an unusable value is an error naming it.
@@ -305,13 +309,7 @@ impl Bridge {
             builder = builder.with_only_networks(config.only_networks.iter().copied());
         }
         let participant = builder.build().map_err(dds)?;
-        let latched = QosPolicyBuilder::new()
-            .reliability(Reliability::Reliable {
-                max_blocking_time: rustdds::Duration::from_millis(100),
-            })
-            .durability(Durability::TransientLocal)
-            .history(History::KeepLast { depth: 1 })
-            .build();
+        let latched = reliable(Durability::TransientLocal, 1);
         let publisher = participant.create_publisher(&latched).map_err(dds)?;
         fn writer<M: RosMessage>(
             participant: &DomainParticipant,
@@ -346,13 +344,7 @@ impl Bridge {
             Some(odom_frame) => {
                 check_frame(odom_frame, "odom frame")?;
                 // /tf as tf2 publishes it: reliable, volatile, depth 100.
-                let tf_qos = QosPolicyBuilder::new()
-                    .reliability(Reliability::Reliable {
-                        max_blocking_time: rustdds::Duration::from_millis(100),
-                    })
-                    .durability(Durability::Volatile)
-                    .history(History::KeepLast { depth: 100 })
-                    .build();
+                let tf_qos = reliable(Durability::Volatile, 100);
                 let topic = participant
                     .create_topic(
                         "rt/tf".into(),
@@ -527,7 +519,7 @@ impl Bridge {
             if let Some(link) = self.odom.as_mut() {
                 link.poll(&map, &base);
                 link.update_correction(&self.config.origin);
-                link.send(&map, crate::convert::ros_time(wall_clock()))?;
+                link.send(&map, crate::convert::ros_time(crate::convert::now()))?;
             }
             std::thread::sleep((until - now).min(Duration::from_millis(100)));
         }
