@@ -18,19 +18,21 @@ use tsloc_solver::nalgebra::Vector3;
 use tsloc_solver::plan::{Aabb, PlanMethod, Workspace};
 use tsloc_solver::{
     Base, Method, NoiseModel, Pose, PoseWithCovariance, Site, SolverConfig, Station,
+    horizontal_sigma,
 };
 use tsloc_station::TotalStation;
 use tsloc_station::geocom::{Framing, GeoCom, Timeouts};
 use tsloc_station::host::{HostPort, SerialSettings};
 
-use tsloc::network::{NetworkSession, SessionEstimate, TieAim, TieSpec, measure_ties};
+use tsloc::network::{
+    NetworkSession, SessionEstimate, TieAim, TieSpec, measure_ties, robot_points_config,
+};
 use tsloc::procedures::{
     LocalizeSettings, MeasureSettings, Measured, ProcedureError, Record, Sink, StoppableSink,
     chain_step, free_station, localize, robot_in_site,
 };
 use tsloc::session::{RobotSection, SessionConfig, StationSection, TaskSection, WorkspaceSection};
 use tsloc_solver::network::NetworkConfig;
-use tsloc_solver::network::ties::horizontal_sigma;
 
 /// What the demo runs.
 #[derive(Debug, Clone, PartialEq)]
@@ -188,6 +190,16 @@ fn site_json(site: &ExperimentSite, instrument: Instrument) -> serde_json::Value
     })
 }
 
+/// The task's targets at every stop: the working point `q`, and along the wall (base y) where
+/// the chain carries the frame next — the next stops, 4 and 8 m away.
+fn task_targets(q: &Vector3<f64>) -> Vec<Vector3<f64>> {
+    let mut t = vec![*q];
+    for y in [-8.0, -4.0, 4.0, 8.0] {
+        t.push(Vector3::new(q.x, y, q.z));
+    }
+    t
+}
+
 /// The wall as a box in a base frame (poses are levelled, so it stays axis-aligned).
 fn box_in_base(b: &Aabb, base: &Pose<Base, Site>) -> Aabb {
     let inv = base.inverse();
@@ -329,15 +341,6 @@ pub fn run_demo(
         overlap: tsloc::procedures::Overlap::Track,
     };
     let q = site.working_point;
-    // The task's targets: the working point, and along the wall (base y) where the chain
-    // carries the frame next — the next stops, 4 and 8 m away.
-    let wall_targets = |_: usize| -> Vec<Vector3<f64>> {
-        let mut t = vec![q];
-        for y in [-8.0, -4.0, 4.0, 8.0] {
-            t.push(Vector3::new(q.x, y, q.z));
-        }
-        t
-    };
     let methods = [
         (
             "paper",
@@ -398,7 +401,7 @@ pub fn run_demo(
         for (i, (_, _, plan_method, method, n, gate)) in methods.into_iter().enumerate() {
             let settings = LocalizeSettings {
                 workspace: WORKSPACE,
-                targets: wall_targets(stop),
+                targets: task_targets(&q),
                 obstacles: obstacles.clone(),
                 end_effector: None,
                 plan_method,
@@ -648,10 +651,7 @@ fn ties_of_setup(site: &ExperimentSite, setup: usize) -> Vec<usize> {
 /// prism's error, each arm configuration the rest of the stated point error (arm, kinematic,
 /// compliance), shared by every setup that sees it.
 fn network_config(p: &SiteParams, point_sigma: f64, noise: NoiseModel) -> NetworkConfig {
-    let shared = (point_sigma.powi(2) - p.prism_sigma.powi(2))
-        .max(1e-8)
-        .sqrt();
-    NetworkConfig::new(noise, shared)
+    robot_points_config(noise.instrument, point_sigma, p.prism_sigma)
 }
 
 /// The network session of the demo: datum setup 0, the site's ties at their planned places.
@@ -705,10 +705,7 @@ fn predicted_session(
             .iter()
             .map(|b| box_in_base(b, stop))
             .collect();
-        let mut targets = vec![site.working_point];
-        for y in [-8.0, -4.0, 4.0, 8.0] {
-            targets.push(Vector3::new(site.working_point.x, y, site.working_point.z));
-        }
+        let targets = task_targets(&site.working_point);
         let planned = tsloc_solver::plan::plan(
             &tsloc_solver::plan::Site {
                 workspace: WORKSPACE,

@@ -4,7 +4,8 @@ use std::fmt::Write as _;
 
 use tsloc_solver::ARCSEC;
 
-use tsloc::outcome::{Outcome, horizontal_sigma};
+use tsloc::outcome::Outcome;
+use tsloc_solver::horizontal_sigma;
 
 /// A readable block for one `tsloc solve` outcome.
 pub fn outcome_text(index: usize, outcome: &Outcome) -> String {

@@ -74,7 +74,7 @@ pub use nalgebra;
 pub use noise::{ARCSEC, InstrumentModel, NoiseModel};
 pub use observation::{PointPair, StationPoint};
 pub use polar::PolarObservation;
-pub use pose::{Pose, PoseWithCovariance};
+pub use pose::{Pose, PoseWithCovariance, horizontal_sigma};
 pub use registration::{
     Fit, LocalTest, Method, PointReport, Registration, SolverConfig, solve, solve_with_capacity,
 };

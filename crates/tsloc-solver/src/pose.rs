@@ -10,6 +10,12 @@ use nalgebra::{Matrix3, Matrix4, Matrix6, Rotation3, Vector3};
 
 use crate::so3::skew;
 
+/// Horizontal 1σ, √(Σxx + Σyy), of a point's 3 × 3 covariance in a levelled frame: the RMS
+/// of its horizontal error.
+pub fn horizontal_sigma(c: &Matrix3<f64>) -> f64 {
+    libm::sqrt((c[(0, 0)] + c[(1, 1)]).max(0.0))
+}
+
 /// A rigid transform mapping points from frame `From` into frame `To`: `p_to = R·p_from + t`.
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 #[cfg_attr(feature = "serde", serde(bound = ""))]

@@ -1,10 +1,9 @@
 //! Tie planning: which candidates qualify (range, acceptance angle, line of sight, clear of the
 //! robot and of other targets), which set the planner takes, and its predicted error.
 
+use tsloc_solver::horizontal_sigma;
 use tsloc_solver::nalgebra::{Rotation3, Vector3};
-use tsloc_solver::network::ties::{
-    TieCandidate, TieKind, TiePlanError, TiePlanning, horizontal_sigma, plan_ties,
-};
+use tsloc_solver::network::ties::{TieCandidate, TieKind, TiePlanError, TiePlanning, plan_ties};
 use tsloc_solver::plan::{Aabb, Workspace};
 use tsloc_solver::{Base, InstrumentModel, NoiseModel, Pose, Site, Station};
 

@@ -15,7 +15,9 @@ use tsloc_solver::network::{
     Network, NetworkAdjustment, NetworkConfig, NetworkError, NetworkObservation, NetworkTarget,
     SetupApproximation, adjust,
 };
-use tsloc_solver::{Base, PolarObservation, Pose, PoseWithCovariance, Site, Station};
+use tsloc_solver::{
+    Base, InstrumentModel, NoiseModel, PolarObservation, Pose, PoseWithCovariance, Site, Station,
+};
 use tsloc_station::{StationError, TotalStation};
 
 use crate::procedures::{Measured, ProcedureError, Record, Sink, measure_station_point};
@@ -62,6 +64,20 @@ pub struct NetworkSession {
     configuration_keys: Vec<(usize, [f64; 3])>,
     robot_sigma: f64,
     latest: Option<NetworkAdjustment>,
+}
+
+/// The configuration for robot points whose stated 1σ per axis, `point_sigma`, is the prism's
+/// `prism_sigma` per measurement plus an arm error shared by every setup that sees the same arm
+/// configuration: σ_configuration = √(point_sigma² − prism_sigma²).
+pub fn robot_points_config(
+    instrument: InstrumentModel,
+    point_sigma: f64,
+    prism_sigma: f64,
+) -> NetworkConfig {
+    let shared = (point_sigma * point_sigma - prism_sigma * prism_sigma)
+        .max(1e-12)
+        .sqrt();
+    NetworkConfig::new(NoiseModel::new(instrument, 0.0), shared)
 }
 
 /// The instrument's dual-axis compensator levels it: only the azimuth of an approximate

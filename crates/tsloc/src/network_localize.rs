@@ -11,15 +11,13 @@ use std::path::PathBuf;
 use serde::{Deserialize, Serialize};
 use tsloc_robot::controller::RobotController;
 use tsloc_solver::nalgebra::{Matrix3, Rotation3, Vector3};
-use tsloc_solver::network::NetworkConfig;
-use tsloc_solver::network::ties::horizontal_sigma;
-use tsloc_solver::{
-    Base, InstrumentModel, NoiseModel, PolarObservation, Pose, PoseWithCovariance, Site, Station,
-};
+use tsloc_solver::{Base, PolarObservation, Pose, PoseWithCovariance, Site, Station};
 use tsloc_station::TotalStation;
 
 use crate::journal::{self, JournalRecord, SessionRecord};
-use crate::network::{NetworkSession, SessionEstimate, TieAim, TieSpec, measure_ties};
+use crate::network::{
+    NetworkSession, SessionEstimate, TieAim, TieSpec, measure_ties, robot_points_config,
+};
 use crate::procedures::{Localization, Measured, Record};
 use crate::session::{
     Chi2Report, JournalSink, NetworkSection, OpenedJournal, PoseReport, SessionConfig,
@@ -145,19 +143,6 @@ pub struct NetworkReport {
     pub warnings: Vec<String>,
 }
 
-/// The network configuration of a site file: its instrument, each robot measurement with the
-/// prism's σ, each arm configuration with the rest of the point σ.
-fn network_config(config: &SessionConfig, section: &NetworkSection) -> (NetworkConfig, f64) {
-    let point = config.task.point_sigma_mm * 1e-3;
-    let prism = section.prism_sigma_mm * 1e-3;
-    let shared = (point * point - prism * prism).max(1e-12).sqrt();
-    let instrument: InstrumentModel = config.station.instrument.model();
-    (
-        NetworkConfig::new(NoiseModel::new(instrument, 0.0), shared),
-        prism,
-    )
-}
-
 /// Adds one run to the session: its setup or its stop is new (the first run adds stop 0 to
 /// the datum), then its points and tie sightings.
 fn add_run(
@@ -257,7 +242,12 @@ where
             kind: t.kind,
         })
         .collect();
-    let (network_config, prism) = network_config(config, section);
+    let prism = section.prism_sigma_mm * 1e-3;
+    let network_config = robot_points_config(
+        config.station.instrument.model(),
+        config.task.point_sigma_mm * 1e-3,
+        prism,
+    );
     let datum = PoseWithCovariance::<Station, Site>::new(Pose::identity(), Default::default());
     let mut session = NetworkSession::new(&datum, &ties, prism, network_config);
     for r in &previous {
@@ -385,7 +375,7 @@ fn network_report(
             let (_, c) = here.transform_point(&Vector3::from(*t));
             TargetReport {
                 base_m: *t,
-                horizontal_sigma_mm: horizontal_sigma(&c) * 1e3,
+                horizontal_sigma_mm: tsloc_solver::horizontal_sigma(&c) * 1e3,
             }
         })
         .collect();
@@ -415,12 +405,7 @@ fn network_report(
         ties,
         observations: session.network().observations.len(),
         rejected,
-        chi2: Chi2Report {
-            value: fit.chi2,
-            dof: fit.dof,
-            p: fit.p_value,
-            passed: fit.passed,
-        },
+        chi2: Chi2Report::from(&fit),
         warnings,
     }
 }

@@ -84,11 +84,6 @@ fn vec3(v: &Vector3<f64>) -> Value {
     json!([v.x, v.y, v.z])
 }
 
-/// Horizontal 1σ (√(Σxx + Σyy)) of a 3×3 covariance, metres.
-pub fn horizontal_sigma(cov: &Matrix3<f64>) -> f64 {
-    (cov[(0, 0)] + cov[(1, 1)]).max(0.0).sqrt()
-}
-
 /// The JSON object of one outcome, as documented in the README.
 pub fn outcome_json(outcome: &Outcome) -> Value {
     let (problem, r) = match (&outcome.problem, &outcome.result) {
@@ -111,7 +106,7 @@ pub fn outcome_json(outcome: &Outcome) -> Value {
         .map(|q| {
             let (y, cov) = r.target(q);
             json!({"robot": vec3(q), "station": vec3(&y), "covariance": rows3(&cov),
-                   "horizontal_sigma_mm": horizontal_sigma(&cov) * 1e3})
+                   "horizontal_sigma_mm": tsloc_solver::horizontal_sigma(&cov) * 1e3})
         })
         .collect();
     let local_tests: Vec<Value> = r

@@ -806,7 +806,7 @@ pub fn target_sigmas(
         .iter()
         .map(|q| {
             let (_, c) = pose.transform_point(q);
-            (c[(0, 0)] + c[(1, 1)]).max(0.0).sqrt()
+            tsloc_solver::horizontal_sigma(&c)
         })
         .collect()
 }

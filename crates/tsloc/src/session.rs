@@ -761,6 +761,17 @@ pub struct Chi2Report {
     pub passed: bool,
 }
 
+impl From<&tsloc_solver::Fit> for Chi2Report {
+    fn from(fit: &tsloc_solver::Fit) -> Self {
+        Self {
+            value: fit.chi2,
+            dof: fit.dof,
+            p: fit.p_value,
+            passed: fit.passed,
+        }
+    }
+}
+
 /// The result of a localisation for `config`'s targets.
 pub fn report(l: &Localization, config: &SessionConfig) -> Report {
     let fit = &l.registration.fit;
@@ -778,12 +789,7 @@ pub fn report(l: &Localization, config: &SessionConfig) -> Report {
             .collect(),
         points: l.measured.len(),
         rejected: l.registration.rejected().collect(),
-        chi2: Chi2Report {
-            value: fit.chi2,
-            dof: fit.dof,
-            p: fit.p_value,
-            passed: fit.passed,
-        },
+        chi2: Chi2Report::from(fit),
         gate: l.gate.clone(),
         rounds: l.rounds,
     }

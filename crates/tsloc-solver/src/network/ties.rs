@@ -24,7 +24,7 @@ use crate::frames::{Base, Site, Station};
 use crate::noise::NoiseModel;
 use crate::plan::{Aabb, Workspace};
 use crate::polar::PolarObservation;
-use crate::pose::Pose;
+use crate::pose::{Pose, horizontal_sigma};
 
 /// What a tie point is.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -240,11 +240,6 @@ pub fn predict(
         ..*config
     };
     adjust(&predicted, &config)
-}
-
-/// Horizontal 1σ of a site-frame point from its 3 × 3 covariance.
-pub fn horizontal_sigma(c: &nalgebra::Matrix3<f64>) -> f64 {
-    libm::sqrt((c[(0, 0)] + c[(1, 1)]).max(0.0))
 }
 
 /// Predicted horizontal 1σ at `target_site` of setup `to` relative to setup `from`, from the

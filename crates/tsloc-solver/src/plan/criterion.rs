@@ -67,7 +67,6 @@ impl TargetCriterion {
     /// Horizontal 1σ at robot-frame target `q` for pose covariance `c`, metres.
     pub(crate) fn horizontal_sigma(c: &Matrix6<f64>, q: &Vector3<f64>) -> f64 {
         let h = point_jacobian(q);
-        let s = h * c * h.transpose();
-        libm::sqrt((s[(0, 0)] + s[(1, 1)]).max(0.0))
+        crate::pose::horizontal_sigma(&(h * c * h.transpose()))
     }
 }
