@@ -7,6 +7,10 @@ extern crate tsloc_solver as _;
 extern crate tsloc_station as _;
 extern crate tsloc_robot as _;
 
+/// The heap the `alloc` users (tsloc-robot's ABB codecs) link against.
+#[global_allocator]
+static HEAP: linked_list_allocator::LockedHeap = linked_list_allocator::LockedHeap::empty();
+
 #[panic_handler]
 fn panic(_: &core::panic::PanicInfo<'_>) -> ! {
     loop {}

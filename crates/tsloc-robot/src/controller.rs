@@ -300,6 +300,62 @@ pub fn settle_statistics(samples: &[Pose]) -> Option<(Pose, [f64; 6])> {
     ))
 }
 
+/// Most settle samples a move can average.
+pub const MAX_SETTLE_SAMPLES: usize = 256;
+
+/// The settle rule applied to a stream of samples, whatever the vendor: the TCP must stay
+/// below both speed limits for the dwell, then the poses of the next samples are kept; any
+/// faster sample starts the wait again.
+#[derive(Debug, Clone)]
+pub struct SettleWindow {
+    settle: Settle,
+    still_since: Option<f64>,
+    samples: heapless::Vec<Pose, MAX_SETTLE_SAMPLES>,
+}
+
+impl SettleWindow {
+    /// A window for `settle`; `None` unless it asks for 1 to [`MAX_SETTLE_SAMPLES`] samples.
+    pub fn new(settle: Settle) -> Option<Self> {
+        (settle.samples > 0 && usize::from(settle.samples) <= MAX_SETTLE_SAMPLES).then_some(Self {
+            settle,
+            still_since: None,
+            samples: heapless::Vec::new(),
+        })
+    }
+
+    /// Feeds a sample taken at `time` (s, any clock that only moves forward) with the TCP's
+    /// linear (m/s) and angular (rad/s) speed; true once the rule's samples are all in.
+    pub fn feed(&mut self, time: f64, pose: Pose, linear: f64, angular: f64) -> bool {
+        // NaN speeds are not still.
+        if !(linear <= self.settle.max_speed && angular <= self.settle.max_angular_speed) {
+            self.still_since = None;
+            self.samples.clear();
+            return false;
+        }
+        let since = *self.still_since.get_or_insert(time);
+        if (time - since) * 1000.0 >= f64::from(self.settle.dwell_ms) {
+            // Capacity is checked in `new`; the window is done once it holds the samples.
+            let _ = self.samples.push(pose);
+        }
+        self.samples.len() >= usize::from(self.settle.samples)
+    }
+
+    /// Mean and spread of the samples kept (see [`settle_statistics`]).
+    pub fn statistics(&self) -> Option<(Pose, [f64; 6])> {
+        settle_statistics(&self.samples)
+    }
+
+    /// Samples kept so far.
+    pub fn len(&self) -> usize {
+        self.samples.len()
+    }
+
+    /// Whether none is kept yet.
+    pub fn is_empty(&self) -> bool {
+        self.samples.is_empty()
+    }
+}
+
 /// A robot controller driven from async code: the same operations as [`RobotController`],
 /// each a future. Firmware with an async controller link implements it directly; [`Blocking`]
 /// lends it to any blocking controller.

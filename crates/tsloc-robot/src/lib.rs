@@ -20,8 +20,10 @@
 //! * [`controller`]: the vendor-neutral `RobotController` trait, its types, and the settle
 //!   statistics.
 //!
-//! * `abb` (feature `abb`, needs `alloc`): ABB's EGM messages as `egm.proto` defines them, and
-//!   the feedback they carry in tsloc's units.
+//! * `abb` (feature `abb`, needs `alloc`): ABB controllers — EGM messages, HTTP framing,
+//!   Digest/Basic authentication, the Robot Web Services 1.0/2.0 resources, the RAPID move
+//!   server's protocol and its sans-IO move tracker; with feature `abb-client` (std) the client
+//!   implementing [`controller::RobotController`] over RWS (rustls for RWS 2.0) and EGM.
 #![no_std]
 #![cfg_attr(
     not(test),

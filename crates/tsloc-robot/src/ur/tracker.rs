@@ -7,13 +7,11 @@
 
 use core::fmt;
 
+pub use crate::controller::MAX_SETTLE_SAMPLES;
 use crate::controller::SafetyState;
-use crate::controller::{FrameId, MoveReport, Phase, Pose, Settle, StampedPose, settle_statistics};
+use crate::controller::{FrameId, MoveReport, Phase, Pose, Settle, SettleWindow, StampedPose};
 use crate::primary::{PROGRAM_STARTED, PROGRAM_STOPPED};
 use crate::ur::recipe::{UrSample, safety_state};
-
-/// Most settle samples a move can average.
-pub const MAX_SETTLE_SAMPLES: usize = 256;
 
 /// Host-time limits of the phases of a move, milliseconds.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -192,8 +190,7 @@ pub struct MoveTracker {
     phase: Phase,
     phase_since_ms: u64,
     stop_seen: bool,
-    still_since: Option<f64>,
-    samples: heapless::Vec<Pose, MAX_SETTLE_SAMPLES>,
+    window: SettleWindow,
     last_time: Option<f64>,
 }
 
@@ -208,9 +205,7 @@ impl MoveTracker {
         expected_ms: u64,
         now_ms: u64,
     ) -> Result<Self, MoveError> {
-        if settle.samples == 0 || usize::from(settle.samples) > MAX_SETTLE_SAMPLES {
-            return Err(MoveError::BadSettleRule);
-        }
+        let window = SettleWindow::new(settle).ok_or(MoveError::BadSettleRule)?;
         let mut name = heapless::String::new();
         name.push_str(program)
             .map_err(|_| MoveError::BadSettleRule)?;
@@ -223,8 +218,7 @@ impl MoveTracker {
             phase: Phase::Started,
             phase_since_ms: now_ms,
             stop_seen: false,
-            still_since: None,
-            samples: heapless::Vec::new(),
+            window,
             last_time: None,
         })
     }
@@ -319,17 +313,7 @@ impl MoveTracker {
         }
         if self.phase == Phase::Settled {
             let (linear, angular) = s.speeds();
-            if linear > self.settle.max_speed || angular > self.settle.max_angular_speed {
-                self.still_since = None;
-                self.samples.clear();
-                return self.poll(now_ms);
-            }
-            let since = *self.still_since.get_or_insert(s.timestamp);
-            if (s.timestamp - since) * 1000.0 >= f64::from(self.settle.dwell_ms) {
-                // Capacity is checked in `new`; a full buffer means the move is done below.
-                let _ = self.samples.push(s.pose());
-            }
-            if self.samples.len() >= usize::from(self.settle.samples) {
+            if self.window.feed(s.timestamp, s.pose(), linear, angular) {
                 return Ok(Progress::Done(self.report(s, now_ms)));
             }
         }
@@ -337,7 +321,7 @@ impl MoveTracker {
     }
 
     fn report(&self, last: &UrSample, now_ms: u64) -> MoveReport {
-        let (mean, spread) = settle_statistics(&self.samples).unwrap_or((last.pose(), [0.0; 6]));
+        let (mean, spread) = self.window.statistics().unwrap_or((last.pose(), [0.0; 6]));
         MoveReport {
             commanded: self.commanded,
             reached: StampedPose {
@@ -347,7 +331,7 @@ impl MoveTracker {
                 host_time_ms: Some(now_ms),
             },
             spread,
-            samples: self.samples.len() as u16,
+            samples: self.window.len() as u16,
         }
     }
 }

@@ -208,6 +208,18 @@ impl Arm {
         self.motion = motion;
     }
 
+    /// Whether a move (or a braking stop) is under way.
+    pub fn is_moving(&self) -> bool {
+        self.active.is_some()
+    }
+
+    /// How far the move under way is at `now`, 0 at its start to 1 at its end.
+    pub fn move_progress(&self, now: f64) -> Option<f64> {
+        self.active
+            .as_ref()
+            .map(|m| ((now - m.start) / m.duration.max(1e-9)).clamp(0.0, 1.0))
+    }
+
     /// Clears a protective stop (as the operator's "unlock" does).
     pub fn clear_stop(&mut self) {
         self.safety_bits = SAFETY_NORMAL;

@@ -1,0 +1,762 @@
+//! The ABB client (feature `abb-client`): Robot Web Services 1.0 (RobotWare 6) or 2.0
+//! (RobotWare 7) for state, poses and the RAPID move server, EGM over UDP for high-rate pose
+//! feedback when configured; implements [`RobotController`].
+//!
+//! A move: the safety envelope first (nothing is sent past a refusal), then the controller
+//! must be in `motoron` and `AUTO`; mastership is requested (RobotWare lets one client write
+//! RAPID data at a time), the target and speed written, the request number written last as
+//! the trigger, mastership released; then [`AbbMoveTracker`] follows the server's counters,
+//! RAPID execution, the motors and the event log to the finish, and the pose samples (EGM, or
+//! RWS robtargets) to the settle. Any failure after the trigger stops RAPID (best effort).
+
+extern crate std;
+
+#[allow(unused_imports)]
+use std::prelude::rust_2024::*;
+use std::{format, vec};
+
+pub mod egm_listener;
+pub mod session;
+
+use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
+
+use crate::abb::http::{Response, form_encode};
+use crate::abb::rapid::{self, RapidMove, RapidMoveError, prepare_rapid_move};
+use crate::abb::rws::{
+    self, ControllerState, EventLogEntry, OperationMode, RwsDecodeError, RwsVersion, START_BODY,
+};
+use crate::abb::tracker::{
+    AbbMoveError, AbbMoveEvent, AbbMoveTracker, AbbProgress, PhaseTimeouts, ServerState,
+};
+use crate::controller::{
+    ArmState, ControllerInfo, FrameId, Motion, MoveReport, Phase, Pose, RobotController,
+    RobotError, RobotFailureKind, RobotStatus, SafetyState, StampedPose,
+};
+use crate::envelope::SafetyEnvelope;
+use crate::stop::StopRequest;
+use crate::ur::tracker::expected_duration_ms;
+
+pub use egm_listener::EgmListener;
+pub use session::{Fingerprint, RwsEndpoint, RwsSession, SessionError, parse_fingerprint};
+
+/// RobotWare's default user, as it ships.
+pub const DEFAULT_USER: &str = "Default User";
+/// Its default password.
+pub const DEFAULT_PASSWORD: &str = "robotics";
+
+/// EGM feedback younger than this is used for settling; older, the client polls RWS.
+pub const EGM_FRESH: Duration = Duration::from_millis(200);
+
+/// Client settings.
+#[derive(Debug, Clone)]
+pub struct AbbConfig {
+    /// Where, and which generation.
+    pub endpoint: RwsEndpoint,
+    /// User.
+    pub user: String,
+    /// Password.
+    pub password: String,
+    /// The controller certificate's SHA-256 fingerprint (RWS 2.0); without it HTTPS is
+    /// refused, with the fingerprint seen in the error.
+    pub fingerprint: Option<Fingerprint>,
+    /// Listen for EGM feedback on this UDP port (the controller's UdpUc device sends to it).
+    pub egm_port: Option<u16>,
+    /// Address the EGM socket binds.
+    pub egm_bind: String,
+    /// Connecting.
+    pub connect_timeout: Duration,
+    /// Each request's answer.
+    pub request_timeout: Duration,
+    /// Between polls of a move.
+    pub poll_interval: Duration,
+    /// The phases of a move.
+    pub phases: PhaseTimeouts,
+    /// Checked before any move is sent.
+    pub envelope: SafetyEnvelope,
+    /// When raised, a running move is stopped and ends in [`AbbError::Interrupted`].
+    pub stop: Option<StopRequest>,
+}
+
+impl AbbConfig {
+    /// Defaults for `endpoint`: RobotWare's default user, no EGM, 3 s connect, 5 s per
+    /// request, 20 ms between polls, the default phases and envelope.
+    pub fn new(endpoint: RwsEndpoint) -> Self {
+        Self {
+            endpoint,
+            user: DEFAULT_USER.into(),
+            password: DEFAULT_PASSWORD.into(),
+            fingerprint: None,
+            egm_port: None,
+            egm_bind: "0.0.0.0".into(),
+            connect_timeout: Duration::from_secs(3),
+            request_timeout: Duration::from_secs(5),
+            poll_interval: Duration::from_millis(20),
+            phases: PhaseTimeouts::default(),
+            envelope: SafetyEnvelope::default(),
+            stop: None,
+        }
+    }
+}
+
+/// What went wrong.
+#[derive(Debug)]
+#[non_exhaustive]
+pub enum AbbError {
+    /// No connection could be made.
+    Connect(String),
+    /// The connection failed or closed.
+    ConnectionLost {
+        /// The phase.
+        phase: Phase,
+        /// What was seen.
+        detail: String,
+    },
+    /// TLS failed (a certificate not pinned, or not the pinned one).
+    Tls(String),
+    /// The credentials were refused.
+    Unauthorized(String),
+    /// The controller answered with an error status.
+    Http {
+        /// Method and path.
+        request: String,
+        /// HTTP status.
+        status: u16,
+        /// RobotWare's error code and message, when given.
+        rws: Option<(i64, String)>,
+    },
+    /// An answer did not fit the representation.
+    Protocol(String),
+    /// The motors are not on.
+    MotorsOff(ControllerState),
+    /// Not in automatic mode: a remote client may not run RAPID.
+    NotAuto(OperationMode),
+    /// Another client holds mastership.
+    MastershipHeld(String),
+    /// The RAPID move server is not loaded in the task.
+    ServerMissing(String),
+    /// Refused before anything was sent.
+    Refused(RapidMoveError),
+    /// The move failed.
+    Move(AbbMoveError),
+    /// The EGM socket could not be opened.
+    Egm(String),
+    /// A stop was requested.
+    Interrupted {
+        /// The phase.
+        phase: Phase,
+    },
+}
+
+impl std::fmt::Display for AbbError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            AbbError::Connect(d) => write!(f, "cannot connect: {d}"),
+            AbbError::ConnectionLost { phase, detail } => {
+                write!(f, "connection lost during {phase}: {detail}")
+            }
+            AbbError::Tls(d) => f.write_str(d),
+            AbbError::Unauthorized(d) => write!(f, "authentication refused: {d}"),
+            AbbError::Http {
+                request,
+                status,
+                rws,
+            } => {
+                write!(f, "{request}: HTTP {status}")?;
+                match rws {
+                    Some((code, msg)) => write!(f, ", RobotWare {code}: {msg}"),
+                    None => Ok(()),
+                }
+            }
+            AbbError::Protocol(d) => write!(f, "protocol error: {d}"),
+            AbbError::MotorsOff(s) => write!(
+                f,
+                "motors are not on (controller state {}): switch them on at the controller",
+                s.name()
+            ),
+            AbbError::NotAuto(m) => write!(
+                f,
+                "operation mode is {}, not AUTO: RAPID can be run remotely only in automatic mode",
+                m.name()
+            ),
+            AbbError::MastershipHeld(d) => write!(f, "mastership refused: {d}"),
+            AbbError::ServerMissing(d) => write!(
+                f,
+                "the RAPID move server {} is not loaded in {} ({d}): install it with `tsloc robot install --abb URL`",
+                rapid::MODULE,
+                rapid::TASK
+            ),
+            AbbError::Refused(e) => write!(f, "move refused, nothing sent: {e}"),
+            AbbError::Move(e) => write!(f, "move failed: {e}"),
+            AbbError::Egm(d) => write!(f, "EGM: {d}"),
+            AbbError::Interrupted { phase } => {
+                write!(f, "interrupted during {phase}: RAPID was stopped")
+            }
+        }
+    }
+}
+
+impl std::error::Error for AbbError {}
+
+impl RobotError for AbbError {
+    fn kind(&self) -> RobotFailureKind {
+        use RobotFailureKind as K;
+        match self {
+            AbbError::Connect(_) | AbbError::ConnectionLost { .. } | AbbError::Egm(_) => K::Link,
+            AbbError::Tls(_) | AbbError::Unauthorized(_) => K::Refused,
+            AbbError::Http { .. } | AbbError::Protocol(_) => K::Garbled,
+            AbbError::MotorsOff(_)
+            | AbbError::NotAuto(_)
+            | AbbError::MastershipHeld(_)
+            | AbbError::Refused(_)
+            | AbbError::Move(AbbMoveError::BadSettleRule) => K::Refused,
+            AbbError::ServerMissing(_) => K::Unsupported,
+            AbbError::Move(AbbMoveError::Timeout { .. }) => K::Timeout,
+            AbbError::Move(AbbMoveError::MotorsOff { .. }) => K::SafetyStop,
+            AbbError::Move(_) => K::Fault,
+            AbbError::Interrupted { .. } => K::Interrupted,
+        }
+    }
+}
+
+/// A connected ABB controller.
+#[derive(Debug)]
+pub struct AbbClient {
+    config: AbbConfig,
+    session: RwsSession,
+    egm: Option<EgmListener>,
+    epoch: Instant,
+    system: (String, Option<String>),
+}
+
+fn wall_ms() -> u64 {
+    SystemTime::now()
+        .duration_since(UNIX_EPOCH)
+        .map_or(0, |d| d.as_millis() as u64)
+}
+
+fn decode<T>(r: Result<T, RwsDecodeError>, what: &str) -> Result<T, AbbError> {
+    r.map_err(|e| AbbError::Protocol(format!("{what}: {e}")))
+}
+
+/// RobotWare's version text ("6.15.00.00", "7.21.0+229") as four numbers.
+fn version_numbers(text: &str) -> [u32; 4] {
+    let mut out = [0u32; 4];
+    for (o, part) in out.iter_mut().zip(
+        text.split(|c: char| !c.is_ascii_digit())
+            .filter(|p| !p.is_empty()),
+    ) {
+        *o = part.parse().unwrap_or(0);
+    }
+    out
+}
+
+impl AbbClient {
+    /// Opens the session (reads the system, which authenticates) and the EGM socket when
+    /// configured.
+    pub fn connect(config: AbbConfig) -> Result<Self, AbbError> {
+        let session = RwsSession::new(
+            config.endpoint.clone(),
+            &config.user,
+            &config.password,
+            config.fingerprint,
+            config.connect_timeout,
+            config.request_timeout,
+        );
+        let egm = config
+            .egm_port
+            .map(|port| EgmListener::start(&config.egm_bind, port))
+            .transpose()
+            .map_err(|e| AbbError::Egm(format!("cannot listen on UDP port: {e}")))?;
+        let mut client = Self {
+            config,
+            session,
+            egm,
+            epoch: Instant::now(),
+            system: (String::new(), None),
+        };
+        let version = client.version();
+        let body = client
+            .get(&version.system(), Phase::Connect)
+            .map_err(|e| match e {
+                AbbError::ConnectionLost { detail, .. } => AbbError::Connect(detail),
+                other => other,
+            })?;
+        client.system = decode(rws::decode_system(&body), "system")?;
+        Ok(client)
+    }
+
+    /// The settings in use.
+    pub fn config(&self) -> &AbbConfig {
+        &self.config
+    }
+
+    /// The EGM listener, when configured.
+    pub fn egm(&self) -> Option<&EgmListener> {
+        self.egm.as_ref()
+    }
+
+    /// RWS requests sent so far.
+    pub fn requests(&self) -> u64 {
+        self.session.requests
+    }
+
+    fn version(&self) -> RwsVersion {
+        self.config.endpoint.version
+    }
+
+    fn now_ms(&self) -> u64 {
+        self.epoch.elapsed().as_millis() as u64
+    }
+
+    fn send(
+        &mut self,
+        method: &str,
+        target: &str,
+        form: Option<&str>,
+        phase: Phase,
+    ) -> Result<Response, AbbError> {
+        let content_type = form.map(|_| self.version().form_type());
+        let body = form.unwrap_or("").as_bytes();
+        self.session
+            .request(method, target, content_type, body)
+            .map_err(|e| match e {
+                SessionError::Connect(e) => AbbError::Connect(e.to_string()),
+                SessionError::Lost(detail) => AbbError::ConnectionLost { phase, detail },
+                SessionError::Garbled(d) => AbbError::Protocol(d),
+                SessionError::Unauthorized(d) => AbbError::Unauthorized(d),
+                e @ SessionError::Tls { .. } => AbbError::Tls(e.to_string()),
+            })
+    }
+
+    fn checked(method: &str, target: &str, r: Response) -> Result<Response, AbbError> {
+        if (200..300).contains(&r.status) {
+            Ok(r)
+        } else {
+            Err(AbbError::Http {
+                request: format!("{method} {target}"),
+                status: r.status,
+                rws: rws::decode_error(&r.body),
+            })
+        }
+    }
+
+    fn get(&mut self, target: &str, phase: Phase) -> Result<Vec<u8>, AbbError> {
+        let r = self.send("GET", target, None, phase)?;
+        Ok(Self::checked("GET", target, r)?.body)
+    }
+
+    fn post(&mut self, target: &str, form: &str, phase: Phase) -> Result<(), AbbError> {
+        let r = self.send("POST", target, Some(form), phase)?;
+        Self::checked("POST", target, r).map(|_| ())
+    }
+
+    /// The controller state.
+    pub fn controller_state(&mut self) -> Result<ControllerState, AbbError> {
+        let t = self.version().controller_state();
+        let body = self.get(&t, Phase::Handshake)?;
+        decode(rws::decode_controller_state(&body), "controller state")
+    }
+
+    /// The operation mode.
+    pub fn operation_mode(&mut self) -> Result<OperationMode, AbbError> {
+        let t = self.version().operation_mode();
+        let body = self.get(&t, Phase::Handshake)?;
+        decode(rws::decode_operation_mode(&body), "operation mode")
+    }
+
+    /// Whether RAPID is running.
+    pub fn rapid_running(&mut self) -> Result<bool, AbbError> {
+        let t = self.version().execution();
+        let body = self.get(&t, Phase::Handshake)?;
+        Ok(decode(rws::decode_execution(&body), "execution state")?.running)
+    }
+
+    /// The joints of ROB_1, radians.
+    pub fn joints(&mut self) -> Result<[f64; 6], AbbError> {
+        let t = self.version().jointtarget(rapid::MECHUNIT);
+        let body = self.get(&t, Phase::Handshake)?;
+        Ok(decode(rws::decode_jointtarget(&body), "joint target")?.map(f64::to_radians))
+    }
+
+    /// The event log's messages (domain 0), newest first.
+    pub fn event_log(&mut self) -> Result<Vec<EventLogEntry>, AbbError> {
+        let t = self.version().event_log(0);
+        let body = self.get(&t, Phase::Handshake)?;
+        decode(rws::decode_event_log(&body), "event log")
+    }
+
+    fn robtarget(&mut self, phase: Phase) -> Result<Pose, AbbError> {
+        let t = self
+            .version()
+            .robtarget(rapid::MECHUNIT, rapid::TOOL, rapid::WOBJ, "Base");
+        let body = self.get(&t, phase)?;
+        let r = decode(rws::decode_robtarget(&body), "robtarget")?;
+        let norm = r.orientation.iter().map(|c| c * c).sum::<f64>().sqrt();
+        Ok(Pose {
+            translation: r.position_mm.map(|mm| mm / 1e3),
+            rotation: r.orientation.map(|c| c / norm),
+        })
+    }
+
+    fn symbol(&mut self, name: &str, phase: Phase) -> Result<String, AbbError> {
+        let t = self.version().symbol_read(rapid::TASK, rapid::MODULE, name);
+        let r = self.send("GET", &t, None, phase)?;
+        if r.status == 404 || r.status == 400 {
+            return Err(AbbError::ServerMissing(format!(
+                "{name}: HTTP {}",
+                r.status
+            )));
+        }
+        let body = Self::checked("GET", &t, r)?.body;
+        decode(rws::decode_symbol(&body), name)
+    }
+
+    fn num(&mut self, name: &str, phase: Phase) -> Result<f64, AbbError> {
+        let text = self.symbol(name, phase)?;
+        rapid::parse_num(&text)
+            .ok_or_else(|| AbbError::Protocol(format!("{name} = {text:?} is not a num")))
+    }
+
+    fn write_symbol(&mut self, name: &str, value: &str, phase: Phase) -> Result<(), AbbError> {
+        let t = self
+            .version()
+            .symbol_write(rapid::TASK, rapid::MODULE, name);
+        self.post(&t, &form_encode(&[("value", value)]), phase)
+    }
+
+    fn request_mastership(&mut self, phase: Phase) -> Result<(), AbbError> {
+        let t = self.version().mastership_request();
+        match self.post(&t, "", phase) {
+            Ok(()) => Ok(()),
+            Err(AbbError::Http {
+                status,
+                rws,
+                request,
+            }) if status == 403 || status == 409 || status == 503 => {
+                Err(AbbError::MastershipHeld(match rws {
+                    Some((code, msg)) => {
+                        format!("{request}: HTTP {status}, RobotWare {code}: {msg}")
+                    }
+                    None => format!("{request}: HTTP {status}"),
+                }))
+            }
+            Err(e) => Err(e),
+        }
+    }
+
+    fn release_mastership(&mut self, phase: Phase) -> Result<(), AbbError> {
+        let t = self.version().mastership_release();
+        self.post(&t, "", phase)
+    }
+
+    /// Runs `f` holding mastership, and releases it whatever `f` returns.
+    fn with_mastership<T>(
+        &mut self,
+        phase: Phase,
+        f: impl FnOnce(&mut Self) -> Result<T, AbbError>,
+    ) -> Result<T, AbbError> {
+        self.request_mastership(phase)?;
+        let result = f(self);
+        let released = self.release_mastership(phase);
+        let value = result?;
+        released.map(|()| value)
+    }
+
+    /// Uploads the RAPID move server to HOME and loads it into the motion task (mastership
+    /// held, RAPID stopped, as RobotWare requires), replacing an older copy.
+    pub fn install_server(&mut self) -> Result<(), AbbError> {
+        let v = self.version();
+        let file = v.home_file(rapid::MODULE_FILE);
+        let r = self.send_bytes("PUT", &file, rapid::MODULE_SOURCE.as_bytes())?;
+        Self::checked("PUT", &file, r)?;
+        let path = v.home_module_path(rapid::MODULE_FILE);
+        self.with_mastership(Phase::Handshake, |c| {
+            c.post(&v.execution_stop(), "stopmode=stop", Phase::Handshake)?;
+            c.post(
+                &v.load_module(rapid::TASK),
+                &form_encode(&[("modulepath", &path), ("replace", "true")]),
+                Phase::Handshake,
+            )?;
+            c.post(&v.execution_resetpp(), "", Phase::Handshake)
+        })
+    }
+
+    fn send_bytes(
+        &mut self,
+        method: &str,
+        target: &str,
+        body: &[u8],
+    ) -> Result<Response, AbbError> {
+        self.session
+            .request(method, target, Some("text/plain"), body)
+            .map_err(|e| match e {
+                SessionError::Lost(detail) => AbbError::ConnectionLost {
+                    phase: Phase::Handshake,
+                    detail,
+                },
+                other => AbbError::Protocol(other.to_string()),
+            })
+    }
+
+    fn stop_requested(&self) -> bool {
+        self.config
+            .stop
+            .as_ref()
+            .is_some_and(StopRequest::is_raised)
+    }
+
+    /// Checks that the controller may run the move: motors on, AUTO.
+    fn check_ready(&mut self) -> Result<(), AbbError> {
+        let state = self.controller_state()?;
+        if state != ControllerState::MotorOn {
+            return Err(AbbError::MotorsOff(state));
+        }
+        let mode = self.operation_mode()?;
+        if mode != OperationMode::Auto {
+            return Err(AbbError::NotAuto(mode));
+        }
+        Ok(())
+    }
+
+    /// The newest event-log sequence number (errors after it belong to the coming move).
+    fn event_log_mark(&mut self) -> Result<u32, AbbError> {
+        Ok(self
+            .event_log()?
+            .iter()
+            .map(|e| e.seqnum)
+            .max()
+            .unwrap_or(0))
+    }
+
+    /// Writes the move and triggers it: mastership held for the writes, RAPID started when it
+    /// is not running. Returns the request number.
+    fn trigger(&mut self, m: &RapidMove) -> Result<f64, AbbError> {
+        let v = self.version();
+        self.with_mastership(Phase::Started, |c| {
+            let done = c.num(rapid::DONE, Phase::Started)?;
+            let requested = c.num(rapid::REQUEST, Phase::Started)?;
+            let request = done.max(requested).floor() + 1.0;
+            c.write_symbol(rapid::TARGET, &m.target, Phase::Started)?;
+            c.write_symbol(rapid::SPEED, &m.speed, Phase::Started)?;
+            if !c.rapid_running()? {
+                c.post(
+                    &v.execution_start(),
+                    &form_encode(START_BODY),
+                    Phase::Started,
+                )?;
+            }
+            c.write_symbol(rapid::REQUEST, &format!("{request}"), Phase::Started)?;
+            Ok(request)
+        })
+    }
+
+    fn server_state(&mut self, phase: Phase) -> Result<ServerState, AbbError> {
+        let started = self.num(rapid::STARTED, phase)?;
+        let done = self.num(rapid::DONE, phase)?;
+        let error = self.num(rapid::ERROR, phase)?;
+        let v = self.version();
+        let exec = self.get(&v.execution(), phase)?;
+        let running = decode(rws::decode_execution(&exec), "execution state")?.running;
+        let ctrl = self.get(&v.controller_state(), phase)?;
+        let state = decode(rws::decode_controller_state(&ctrl), "controller state")?;
+        Ok(ServerState {
+            started,
+            done,
+            error,
+            running,
+            motors_on: state == ControllerState::MotorOn,
+        })
+    }
+
+    /// Pose samples for the settle: the EGM queue when it is fresh, else one RWS robtarget
+    /// stamped with the host time.
+    fn samples(&mut self, phase: Phase) -> Result<Vec<(f64, Pose)>, AbbError> {
+        if let Some(egm) = &self.egm
+            && egm.fresh(EGM_FRESH).is_some()
+        {
+            let queued: Vec<_> = egm.with_inbox(|i| i.queue.drain(..).collect());
+            return Ok(queued
+                .into_iter()
+                .filter_map(|f| {
+                    Some((
+                        f64::from(f.tm?) / 1e3,
+                        Pose {
+                            translation: f.position,
+                            rotation: f.orientation,
+                        },
+                    ))
+                })
+                .collect());
+        }
+        let pose = self.robtarget(phase)?;
+        Ok(vec![(self.epoch.elapsed().as_secs_f64(), pose)])
+    }
+
+    fn run_move(
+        &mut self,
+        tracker: &mut AbbMoveTracker,
+        mark: u32,
+    ) -> Result<MoveReport, AbbError> {
+        loop {
+            let phase = tracker.phase();
+            if self.stop_requested() {
+                return Err(AbbError::Interrupted { phase });
+            }
+            let state = self.server_state(phase)?;
+            let now = self.now_ms();
+            if !state.running && state.done < tracker.request() {
+                let errors: Vec<_> = self
+                    .event_log()?
+                    .into_iter()
+                    .filter(|e| e.seqnum > mark && e.msgtype >= 3)
+                    .collect();
+                tracker
+                    .on_event(AbbMoveEvent::Errors(&errors), now)
+                    .map_err(AbbError::Move)?;
+            }
+            if let AbbProgress::Done(r) = tracker
+                .on_event(AbbMoveEvent::Server(state), now)
+                .map_err(AbbError::Move)?
+            {
+                return Ok(r);
+            }
+            if tracker.phase() == Phase::Settled {
+                for (time, pose) in self.samples(phase)? {
+                    let now = self.now_ms();
+                    if let AbbProgress::Done(r) = tracker
+                        .on_event(AbbMoveEvent::Sample { time, pose }, now)
+                        .map_err(AbbError::Move)?
+                    {
+                        return Ok(r);
+                    }
+                }
+            }
+            tracker.poll(self.now_ms()).map_err(AbbError::Move)?;
+            std::thread::sleep(self.config.poll_interval);
+        }
+    }
+
+    /// Stops RAPID execution (mastership taken for it).
+    fn stop_rapid(&mut self) -> Result<(), AbbError> {
+        let t = self.version().execution_stop();
+        self.with_mastership(Phase::Finished, |c| {
+            c.post(&t, "stopmode=stop", Phase::Finished)
+        })
+    }
+}
+
+impl RobotController for AbbClient {
+    type Error = AbbError;
+
+    fn info(&mut self) -> Result<ControllerInfo, AbbError> {
+        let (version, name) = self.system.clone();
+        let software = version_numbers(&version);
+        let cabinet = if software[0] >= 7 { "OmniCore" } else { "IRC5" };
+        let text = match name {
+            Some(n) => format!("{cabinet} {n}"),
+            None => cabinet.to_string(),
+        };
+        let mut model = heapless::String::new();
+        for c in text.chars() {
+            if model.push(c).is_err() {
+                break;
+            }
+        }
+        let tool = self.symbol(rapid::PRISM_TOOL, Phase::Handshake)?;
+        let frame = rapid::parse_tool_frame(&tool).ok_or_else(|| {
+            AbbError::Protocol(format!(
+                "{} = {tool:?} is not a tooldata",
+                rapid::PRISM_TOOL
+            ))
+        })?;
+        let r =
+            crate::ur::script::quaternion_to_rotation_vector(frame.rotation).unwrap_or([0.0; 3]);
+        let t = frame.translation;
+        Ok(ControllerInfo {
+            vendor: "ABB",
+            model,
+            software,
+            tcp_offset: [t[0], t[1], t[2], r[0], r[1], r[2]],
+        })
+    }
+
+    fn status(&mut self) -> Result<RobotStatus, AbbError> {
+        let state = self.controller_state()?;
+        let running = self.rapid_running()?;
+        let (arm, safety) = match state {
+            ControllerState::MotorOn => (ArmState::Running, SafetyState::Normal),
+            ControllerState::MotorOff => (ArmState::PoweredOff, SafetyState::Normal),
+            ControllerState::Init => (ArmState::Starting, SafetyState::Normal),
+            ControllerState::GuardStop => (ArmState::PoweredOff, SafetyState::ProtectiveStop),
+            ControllerState::EmergencyStop | ControllerState::EmergencyStopReset => {
+                (ArmState::PoweredOff, SafetyState::EmergencyStop)
+            }
+            ControllerState::SysFail => (ArmState::Unavailable, SafetyState::OtherStop),
+        };
+        Ok(RobotStatus {
+            arm,
+            program_running: running,
+            safety,
+        })
+    }
+
+    fn tcp_pose(&mut self) -> Result<StampedPose, AbbError> {
+        let pose = self.robtarget(Phase::Handshake)?;
+        Ok(StampedPose {
+            frame: FrameId::ControllerBase,
+            pose,
+            controller_time: None,
+            host_time_ms: Some(wall_ms()),
+        })
+    }
+
+    fn move_linear(&mut self, target: &Pose, motion: &Motion) -> Result<MoveReport, AbbError> {
+        let m =
+            prepare_rapid_move(&self.config.envelope, target, motion).map_err(AbbError::Refused)?;
+        if self.stop_requested() {
+            return Err(AbbError::Interrupted {
+                phase: Phase::Started,
+            });
+        }
+        self.check_ready()?;
+        let current = self.robtarget(Phase::Started)?;
+        let mark = self.event_log_mark()?;
+        let length = (0..3)
+            .map(|k| (current.translation[k] - m.checked.translation[k]).powi(2))
+            .sum::<f64>()
+            .sqrt();
+        let expected = expected_duration_ms(length, motion.speed, motion.acceleration);
+        let request = self.trigger(&m)?;
+        let mut tracker = AbbMoveTracker::new(
+            request,
+            *target,
+            motion.settle,
+            self.config.phases,
+            expected,
+            self.now_ms(),
+        )
+        .map_err(AbbError::Move)?;
+        let result = self.run_move(&mut tracker, mark);
+        match &result {
+            Ok(_) | Err(AbbError::ConnectionLost { .. }) => {}
+            Err(_) => {
+                let _ = self.stop_rapid();
+            }
+        }
+        let mut result = result;
+        if let Ok(r) = &mut result {
+            r.reached.host_time_ms = Some(wall_ms());
+        }
+        result
+    }
+
+    fn stop(&mut self) -> Result<(), AbbError> {
+        self.stop_rapid()
+    }
+}
+
+impl Drop for AbbClient {
+    fn drop(&mut self) {
+        self.session.logout();
+    }
+}

@@ -1,0 +1,642 @@
+//! One Robot Web Services session over a kept-alive connection: plain TCP for RWS 1.0, TLS for
+//! RWS 2.0 with the controller's self-signed certificate accepted only when its SHA-256
+//! fingerprint is the one pinned; Digest or Basic authentication answered; the session cookies
+//! (`-http-session-`, `ABBCX`) kept so the controller's session pool is not filled.
+
+extern crate std;
+
+use std::format;
+#[allow(unused_imports)]
+use std::prelude::rust_2024::*;
+
+use std::io::{Read, Write};
+use std::net::{TcpStream, ToSocketAddrs};
+use std::sync::{Arc, Mutex};
+use std::time::Duration;
+
+use rustls::client::danger::{HandshakeSignatureValid, ServerCertVerified, ServerCertVerifier};
+use rustls::pki_types::{CertificateDer, ServerName, UnixTime};
+use rustls::{DigitallySignedStruct, SignatureScheme};
+use sha2::{Digest as _, Sha256};
+
+use crate::abb::auth::{DigestChallenge, basic_authorization, digest_authorization};
+use crate::abb::http::{Response, parse_response, write_request};
+use crate::abb::rws::RwsVersion;
+
+/// Where and how to reach a controller's web services.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct RwsEndpoint {
+    /// Host name or address.
+    pub host: String,
+    /// Port (80 for RWS 1.0, 443 for RWS 2.0).
+    pub port: u16,
+    /// TLS (RWS 2.0 on OmniCore).
+    pub tls: bool,
+    /// Which generation.
+    pub version: RwsVersion,
+}
+
+impl RwsEndpoint {
+    /// Reads `http://host[:port]` (RWS 1.0) or `https://host[:port]` (RWS 2.0).
+    pub fn parse(url: &str) -> Result<Self, String> {
+        let (tls, rest) = if let Some(r) = url.strip_prefix("https://") {
+            (true, r)
+        } else if let Some(r) = url.strip_prefix("http://") {
+            (false, r)
+        } else {
+            return Err(format!(
+                "{url:?}: give the controller as http://HOST[:PORT] (RobotWare 6, RWS 1.0) or https://HOST[:PORT] (RobotWare 7, RWS 2.0)"
+            ));
+        };
+        let authority = rest.trim_end_matches('/');
+        if authority.is_empty() || authority.contains('/') || authority.contains('@') {
+            return Err(format!(
+                "{url:?}: expected only a host and a port after the scheme"
+            ));
+        }
+        let (host, port) = match authority.rsplit_once(':') {
+            Some((h, p)) if !h.ends_with(']') || authority.starts_with('[') => {
+                let port = p
+                    .parse::<u16>()
+                    .ok()
+                    .filter(|p| *p > 0)
+                    .ok_or_else(|| format!("{url:?}: port {p:?} is not 1–65535"))?;
+                (
+                    h.trim_start_matches('[').trim_end_matches(']').to_string(),
+                    port,
+                )
+            }
+            _ => (authority.to_string(), if tls { 443 } else { 80 }),
+        };
+        Ok(Self {
+            host,
+            port,
+            tls,
+            version: if tls { RwsVersion::V2 } else { RwsVersion::V1 },
+        })
+    }
+
+    /// `host:port` as the `Host` header gives it.
+    pub fn authority(&self) -> String {
+        format!("{}:{}", self.host, self.port)
+    }
+}
+
+/// A SHA-256 certificate fingerprint.
+pub type Fingerprint = [u8; 32];
+
+/// Reads a fingerprint as 64 hexadecimal digits, with or without `:` between the bytes.
+pub fn parse_fingerprint(text: &str) -> Result<Fingerprint, String> {
+    let hex: String = text
+        .trim()
+        .trim_start_matches("sha256:")
+        .trim_start_matches("SHA256:")
+        .chars()
+        .filter(|c| *c != ':')
+        .collect();
+    if hex.len() != 64 || !hex.chars().all(|c| c.is_ascii_hexdigit()) {
+        return Err(format!(
+            "{text:?} is not a SHA-256 fingerprint (64 hexadecimal digits, ':' between bytes allowed)"
+        ));
+    }
+    let mut out = [0u8; 32];
+    for (i, o) in out.iter_mut().enumerate() {
+        *o = u8::from_str_radix(&hex[2 * i..2 * i + 2], 16).map_err(|e| e.to_string())?;
+    }
+    Ok(out)
+}
+
+/// A fingerprint as colon-separated upper-case hex bytes (`AB:CD:…`), as tools print them.
+pub fn format_fingerprint(f: &Fingerprint) -> String {
+    f.iter()
+        .map(|b| format!("{b:02X}"))
+        .collect::<Vec<_>>()
+        .join(":")
+}
+
+/// The SHA-256 fingerprint of a DER certificate.
+pub fn fingerprint_of(der: &[u8]) -> Fingerprint {
+    Sha256::digest(der).into()
+}
+
+/// Accepts exactly the certificate whose fingerprint is pinned (a controller's self-signed
+/// certificate names no authority a client could check); the handshake's signatures are still
+/// verified against that certificate. Records what it saw, so a refusal can say it.
+#[derive(Debug)]
+struct PinnedCertificate {
+    pinned: Option<Fingerprint>,
+    seen: Arc<Mutex<Option<Fingerprint>>>,
+    provider: Arc<rustls::crypto::CryptoProvider>,
+}
+
+impl ServerCertVerifier for PinnedCertificate {
+    fn verify_server_cert(
+        &self,
+        end_entity: &CertificateDer<'_>,
+        _intermediates: &[CertificateDer<'_>],
+        _server_name: &ServerName<'_>,
+        _ocsp_response: &[u8],
+        _now: UnixTime,
+    ) -> Result<ServerCertVerified, rustls::Error> {
+        let got = fingerprint_of(end_entity.as_ref());
+        *self.seen.lock().unwrap_or_else(|p| p.into_inner()) = Some(got);
+        if self.pinned == Some(got) {
+            Ok(ServerCertVerified::assertion())
+        } else {
+            Err(rustls::Error::General(
+                "certificate fingerprint is not the pinned one".into(),
+            ))
+        }
+    }
+
+    fn verify_tls12_signature(
+        &self,
+        message: &[u8],
+        cert: &CertificateDer<'_>,
+        dss: &DigitallySignedStruct,
+    ) -> Result<HandshakeSignatureValid, rustls::Error> {
+        rustls::crypto::verify_tls12_signature(
+            message,
+            cert,
+            dss,
+            &self.provider.signature_verification_algorithms,
+        )
+    }
+
+    fn verify_tls13_signature(
+        &self,
+        message: &[u8],
+        cert: &CertificateDer<'_>,
+        dss: &DigitallySignedStruct,
+    ) -> Result<HandshakeSignatureValid, rustls::Error> {
+        rustls::crypto::verify_tls13_signature(
+            message,
+            cert,
+            dss,
+            &self.provider.signature_verification_algorithms,
+        )
+    }
+
+    fn supported_verify_schemes(&self) -> Vec<SignatureScheme> {
+        self.provider
+            .signature_verification_algorithms
+            .supported_schemes()
+    }
+}
+
+/// Why a request got no answer.
+#[derive(Debug)]
+pub enum SessionError {
+    /// No connection could be made.
+    Connect(std::io::Error),
+    /// The TLS handshake failed; with the certificate's fingerprint when one was seen and it
+    /// was not the pinned one.
+    Tls {
+        /// What rustls said.
+        detail: String,
+        /// The fingerprint seen.
+        seen: Option<Fingerprint>,
+        /// Whether one was pinned.
+        pinned: bool,
+    },
+    /// The connection failed or closed mid-request.
+    Lost(String),
+    /// The controller's answer is not HTTP.
+    Garbled(String),
+    /// The credentials were refused.
+    Unauthorized(String),
+}
+
+impl std::fmt::Display for SessionError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            SessionError::Connect(e) => write!(f, "cannot connect: {e}"),
+            SessionError::Tls {
+                detail,
+                seen: Some(seen),
+                pinned,
+            } => write!(
+                f,
+                "TLS: {detail}; the controller's certificate has SHA-256 fingerprint {}{}",
+                format_fingerprint(seen),
+                if *pinned {
+                    ", not the one pinned"
+                } else {
+                    " and none is pinned: check it on the controller and give it with --fingerprint (or fingerprint = \"…\" in the site file)"
+                }
+            ),
+            SessionError::Tls { detail, .. } => write!(f, "TLS: {detail}"),
+            SessionError::Lost(d) => write!(f, "connection lost: {d}"),
+            SessionError::Garbled(d) => write!(f, "not an HTTP answer: {d}"),
+            SessionError::Unauthorized(d) => write!(f, "authentication refused: {d}"),
+        }
+    }
+}
+
+impl std::error::Error for SessionError {}
+
+enum Stream {
+    Plain(TcpStream),
+    Tls(Box<rustls::StreamOwned<rustls::ClientConnection, TcpStream>>),
+}
+
+impl Stream {
+    fn tcp(&self) -> &TcpStream {
+        match self {
+            Stream::Plain(s) => s,
+            Stream::Tls(s) => s.get_ref(),
+        }
+    }
+}
+
+impl Read for Stream {
+    fn read(&mut self, buf: &mut [u8]) -> std::io::Result<usize> {
+        match self {
+            Stream::Plain(s) => s.read(buf),
+            Stream::Tls(s) => s.read(buf),
+        }
+    }
+}
+
+impl Write for Stream {
+    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+        match self {
+            Stream::Plain(s) => s.write(buf),
+            Stream::Tls(s) => s.write(buf),
+        }
+    }
+
+    fn flush(&mut self) -> std::io::Result<()> {
+        match self {
+            Stream::Plain(s) => s.flush(),
+            Stream::Tls(s) => s.flush(),
+        }
+    }
+}
+
+/// The TLS configuration and where its verifier notes the certificate it saw.
+type TlsSetup = (Arc<rustls::ClientConfig>, Arc<Mutex<Option<Fingerprint>>>);
+
+/// A session with one controller.
+pub struct RwsSession {
+    endpoint: RwsEndpoint,
+    user: String,
+    password: String,
+    fingerprint: Option<Fingerprint>,
+    connect_timeout: Duration,
+    request_timeout: Duration,
+    stream: Option<Stream>,
+    challenge: Option<DigestChallenge>,
+    nonce_count: u32,
+    cookies: Vec<(String, String)>,
+    tls: Option<TlsSetup>,
+    /// Requests sent (for the statistics).
+    pub requests: u64,
+}
+
+impl std::fmt::Debug for RwsSession {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("RwsSession")
+            .field("endpoint", &self.endpoint)
+            .field("user", &self.user)
+            .field("connected", &self.stream.is_some())
+            .finish_non_exhaustive()
+    }
+}
+
+impl RwsSession {
+    /// A session (nothing is sent until the first request).
+    pub fn new(
+        endpoint: RwsEndpoint,
+        user: &str,
+        password: &str,
+        fingerprint: Option<Fingerprint>,
+        connect_timeout: Duration,
+        request_timeout: Duration,
+    ) -> Self {
+        Self {
+            endpoint,
+            user: user.to_string(),
+            password: password.to_string(),
+            fingerprint,
+            connect_timeout,
+            request_timeout,
+            stream: None,
+            challenge: None,
+            nonce_count: 0,
+            cookies: Vec::new(),
+            tls: None,
+            requests: 0,
+        }
+    }
+
+    /// The endpoint.
+    pub fn endpoint(&self) -> &RwsEndpoint {
+        &self.endpoint
+    }
+
+    fn tls_config(&mut self) -> Result<TlsSetup, SessionError> {
+        if let Some(c) = &self.tls {
+            return Ok(c.clone());
+        }
+        // ring: it builds with a C compiler alone (aws-lc-rs wants CMake); its missing
+        // post-quantum key exchange is why rustls marks it deprecated, and a controller's TLS
+        // offers none either.
+        #[allow(deprecated)]
+        let provider = Arc::new(rustls::crypto::ring::default_provider());
+        let seen = Arc::new(Mutex::new(None));
+        let verifier = Arc::new(PinnedCertificate {
+            pinned: self.fingerprint,
+            seen: seen.clone(),
+            provider: provider.clone(),
+        });
+        let config = rustls::ClientConfig::builder_with_provider(provider)
+            .with_safe_default_protocol_versions()
+            .map_err(|e| SessionError::Tls {
+                detail: e.to_string(),
+                seen: None,
+                pinned: self.fingerprint.is_some(),
+            })?
+            .dangerous()
+            .with_custom_certificate_verifier(verifier)
+            .with_no_client_auth();
+        let config = Arc::new(config);
+        self.tls = Some((config.clone(), seen.clone()));
+        Ok((config, seen))
+    }
+
+    fn connect(&mut self) -> Result<Stream, SessionError> {
+        let addrs = (self.endpoint.host.as_str(), self.endpoint.port)
+            .to_socket_addrs()
+            .map_err(SessionError::Connect)?;
+        let mut last = std::io::Error::new(std::io::ErrorKind::NotFound, "no address");
+        let mut tcp = None;
+        for addr in addrs {
+            match TcpStream::connect_timeout(&addr, self.connect_timeout) {
+                Ok(s) => {
+                    tcp = Some(s);
+                    break;
+                }
+                Err(e) => last = e,
+            }
+        }
+        let tcp = tcp.ok_or(SessionError::Connect(last))?;
+        let _ = tcp.set_nodelay(true);
+        tcp.set_read_timeout(Some(self.request_timeout))
+            .and_then(|()| tcp.set_write_timeout(Some(self.request_timeout)))
+            .map_err(SessionError::Connect)?;
+        if !self.endpoint.tls {
+            return Ok(Stream::Plain(tcp));
+        }
+        let (config, seen) = self.tls_config()?;
+        let name =
+            ServerName::try_from(self.endpoint.host.clone()).map_err(|e| SessionError::Tls {
+                detail: e.to_string(),
+                seen: None,
+                pinned: self.fingerprint.is_some(),
+            })?;
+        let conn = rustls::ClientConnection::new(config, name).map_err(|e| SessionError::Tls {
+            detail: e.to_string(),
+            seen: None,
+            pinned: self.fingerprint.is_some(),
+        })?;
+        let mut tls = rustls::StreamOwned::new(conn, tcp);
+        *seen.lock().unwrap_or_else(|p| p.into_inner()) = None;
+        // Drive the handshake now, so a wrong certificate is told apart from a lost link.
+        while tls.conn.is_handshaking() {
+            if let Err(e) = tls.conn.complete_io(&mut tls.sock) {
+                let got = *seen.lock().unwrap_or_else(|p| p.into_inner());
+                let rejected = got.is_some() && got != self.fingerprint;
+                if !rejected && e.kind() != std::io::ErrorKind::InvalidData {
+                    return Err(SessionError::Lost(format!("during the TLS handshake: {e}")));
+                }
+                return Err(SessionError::Tls {
+                    detail: e.to_string(),
+                    seen: got.filter(|_| rejected),
+                    pinned: self.fingerprint.is_some(),
+                });
+            }
+        }
+        Ok(Stream::Tls(Box::new(tls)))
+    }
+
+    fn cookie_header(&self) -> Option<String> {
+        (!self.cookies.is_empty()).then(|| {
+            self.cookies
+                .iter()
+                .map(|(k, v)| format!("{k}={v}"))
+                .collect::<Vec<_>>()
+                .join("; ")
+        })
+    }
+
+    fn keep_cookies(&mut self, response: &Response) {
+        for set in response.headers.all("set-cookie") {
+            let pair = set.split(';').next().unwrap_or("");
+            if let Some((k, v)) = pair.split_once('=') {
+                let (k, v) = (k.trim().to_string(), v.trim().to_string());
+                self.cookies.retain(|(n, _)| *n != k);
+                self.cookies.push((k, v));
+            }
+        }
+    }
+
+    fn authorization(
+        &mut self,
+        method: &str,
+        target: &str,
+    ) -> Result<Option<String>, SessionError> {
+        match self.endpoint.version {
+            RwsVersion::V2 => Ok(Some(basic_authorization(&self.user, &self.password))),
+            RwsVersion::V1 => {
+                let Some(c) = &self.challenge else {
+                    return Ok(None);
+                };
+                self.nonce_count += 1;
+                let cnonce = format!("{:016x}", cnonce_seed() ^ u64::from(self.nonce_count));
+                digest_authorization(
+                    &self.user,
+                    &self.password,
+                    method,
+                    target,
+                    c,
+                    self.nonce_count,
+                    &cnonce,
+                )
+                .map(Some)
+                .map_err(|e| SessionError::Unauthorized(e.to_string()))
+            }
+        }
+    }
+
+    /// Sends one request on the open connection (opening it first) and reads its answer.
+    fn exchange(
+        &mut self,
+        method: &str,
+        target: &str,
+        content_type: Option<&str>,
+        body: &[u8],
+    ) -> Result<Response, SessionError> {
+        let auth = self.authorization(method, target)?;
+        let cookie = self.cookie_header();
+        let mut headers: Vec<(&str, &str)> = Vec::new();
+        if self.endpoint.version == RwsVersion::V2 {
+            headers.push(("Accept", crate::abb::rws::ACCEPT_V2));
+        }
+        if let Some(a) = &auth {
+            headers.push(("Authorization", a));
+        }
+        if let Some(c) = &cookie {
+            headers.push(("Cookie", c));
+        }
+        if let Some(t) = content_type {
+            headers.push(("Content-Type", t));
+        }
+        let request = write_request(method, target, &self.endpoint.authority(), &headers, body);
+        if self.stream.is_none() {
+            self.stream = Some(self.connect()?);
+        }
+        let Some(stream) = self.stream.as_mut() else {
+            return Err(SessionError::Lost("no connection".into()));
+        };
+        self.requests += 1;
+        stream
+            .write_all(&request)
+            .and_then(|()| stream.flush())
+            .map_err(|e| SessionError::Lost(e.to_string()))?;
+        let mut buf = Vec::new();
+        let mut chunk = [0u8; 8192];
+        loop {
+            match parse_response(&buf, method == "HEAD", false) {
+                Ok(Some((response, _))) => {
+                    if response.headers.closes() {
+                        self.stream = None;
+                    }
+                    return Ok(response);
+                }
+                Ok(None) => {}
+                Err(e) => return Err(SessionError::Garbled(e.to_string())),
+            }
+            match stream.read(&mut chunk) {
+                Ok(0) => {
+                    return match parse_response(&buf, method == "HEAD", true) {
+                        Ok(Some((response, _))) => {
+                            self.stream = None;
+                            Ok(response)
+                        }
+                        _ if buf.is_empty() => Err(SessionError::Lost(
+                            "the controller closed the connection".into(),
+                        )),
+                        Ok(None) | Err(_) => Err(SessionError::Lost(
+                            "the controller closed the connection inside its answer".into(),
+                        )),
+                    };
+                }
+                Ok(n) => buf.extend_from_slice(chunk.get(..n).unwrap_or(&[])),
+                Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {}
+                Err(e) => return Err(SessionError::Lost(e.to_string())),
+            }
+        }
+    }
+
+    /// Sends a request and returns the controller's answer, whatever its status: answers a
+    /// Digest challenge (once per request; a new nonce is taken when the old one went stale),
+    /// keeps the cookies, and opens a new connection once when a kept-alive one turned out to
+    /// be closed before any byte of the answer.
+    pub fn request(
+        &mut self,
+        method: &str,
+        target: &str,
+        content_type: Option<&str>,
+        body: &[u8],
+    ) -> Result<Response, SessionError> {
+        let mut reconnected = false;
+        let mut answered = false;
+        loop {
+            let had_stream = self.stream.is_some();
+            let response = match self.exchange(method, target, content_type, body) {
+                Ok(r) => r,
+                Err(SessionError::Lost(_)) if had_stream && !reconnected => {
+                    // The controller closed an idle kept-alive connection.
+                    self.stream = None;
+                    reconnected = true;
+                    continue;
+                }
+                Err(e) => {
+                    self.stream = None;
+                    return Err(e);
+                }
+            };
+            self.keep_cookies(&response);
+            if response.status == 401 && !answered {
+                answered = true;
+                if self.endpoint.version == RwsVersion::V1 {
+                    let challenge = response
+                        .headers
+                        .all("www-authenticate")
+                        .find_map(DigestChallenge::parse)
+                        .ok_or_else(|| {
+                            SessionError::Unauthorized(
+                                "401 without a Digest challenge (is this RWS 2.0? use https://)"
+                                    .into(),
+                            )
+                        })?;
+                    self.challenge = Some(challenge);
+                    self.nonce_count = 0;
+                }
+                // A stale cookie goes; the credentials make a new session.
+                self.cookies.clear();
+                continue;
+            }
+            if response.status == 401 {
+                return Err(SessionError::Unauthorized(format!(
+                    "{} {target}: user {:?} refused",
+                    method, self.user
+                )));
+            }
+            return Ok(response);
+        }
+    }
+
+    /// Ends the session (`GET /logout`) and closes the connection; best effort.
+    pub fn logout(&mut self) {
+        if self.stream.is_some() {
+            let _ = self.exchange("GET", "/logout", None, &[]);
+        }
+        if let Some(s) = self.stream.take() {
+            let _ = s.tcp().shutdown(std::net::Shutdown::Both);
+        }
+    }
+}
+
+/// Seed of the client nonces: the clock's nanoseconds and the process id, enough to make
+/// each client's nonces differ (the digest's protection does not rest on it).
+fn cnonce_seed() -> u64 {
+    let t = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_nanos() as u64);
+    t ^ (u64::from(std::process::id()) << 32)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn urls_and_fingerprints_read() {
+        let e = RwsEndpoint::parse("http://192.168.125.1").unwrap();
+        assert_eq!((e.port, e.tls, e.version), (80, false, RwsVersion::V1));
+        let e = RwsEndpoint::parse("https://robot.local:8443/").unwrap();
+        assert_eq!(
+            (e.host.as_str(), e.port, e.version),
+            ("robot.local", 8443, RwsVersion::V2)
+        );
+        assert!(RwsEndpoint::parse("ftp://x").is_err());
+        assert!(RwsEndpoint::parse("http://x:0").is_err());
+        assert!(RwsEndpoint::parse("http://x/rw").is_err());
+        let f = [0xabu8; 32];
+        assert_eq!(parse_fingerprint(&format_fingerprint(&f)), Ok(f));
+        assert_eq!(parse_fingerprint(&"AB".repeat(32)), Ok(f));
+        assert!(parse_fingerprint("abcd").is_err());
+    }
+}
