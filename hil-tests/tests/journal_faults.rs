@@ -10,6 +10,7 @@ use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 
 use hil_tests::TempDir;
 use hil_tests::sim_site::{devices, site};
+use tsloc::devices::RobotFailure;
 use tsloc::journal::{self, DurableWrite, Journal, JournalError, Repair};
 use tsloc::procedures::{Localization, ProcedureError};
 use tsloc::session::{
@@ -25,12 +26,12 @@ use tsloc_sim::site::ExperimentSite;
 use tsloc_station::{InstrumentInfo, Observation, SearchWindow, Target, TotalStation};
 
 /// The error a killed process leaves: the link to the controller gone.
-fn killed() -> UrError {
-    UrError::ConnectionLost {
+fn killed() -> RobotFailure {
+    RobotFailure::Ur(UrError::ConnectionLost {
         interface: "primary",
         phase: tsloc_robot::controller::Phase::Started,
         detail: "killed".into(),
-    }
+    })
 }
 
 /// Raised once the journal has failed; every device command after it is counted.
@@ -88,22 +89,22 @@ struct Watched<R> {
     inner: R,
     alarm: Alarm,
     moves: usize,
-    die_after: Option<(usize, fn() -> UrError)>,
+    die_after: Option<(usize, fn() -> RobotFailure)>,
     raise_during: Option<(usize, StopRequest)>,
 }
 
-impl<R: RobotController<Error = UrError>> RobotController for Watched<R> {
-    type Error = UrError;
-    fn info(&mut self) -> Result<ControllerInfo, UrError> {
+impl<R: RobotController<Error = RobotFailure>> RobotController for Watched<R> {
+    type Error = RobotFailure;
+    fn info(&mut self) -> Result<ControllerInfo, RobotFailure> {
         self.inner.info()
     }
-    fn status(&mut self) -> Result<RobotStatus, UrError> {
+    fn status(&mut self) -> Result<RobotStatus, RobotFailure> {
         self.inner.status()
     }
-    fn tcp_pose(&mut self) -> Result<StampedPose, UrError> {
+    fn tcp_pose(&mut self) -> Result<StampedPose, RobotFailure> {
         self.inner.tcp_pose()
     }
-    fn move_linear(&mut self, target: &Pose, motion: &Motion) -> Result<MoveReport, UrError> {
+    fn move_linear(&mut self, target: &Pose, motion: &Motion) -> Result<MoveReport, RobotFailure> {
         self.alarm.command();
         self.alarm.moves.fetch_add(1, Ordering::SeqCst);
         if let Some((n, error)) = self.die_after
@@ -121,7 +122,7 @@ impl<R: RobotController<Error = UrError>> RobotController for Watched<R> {
         }
         report
     }
-    fn stop(&mut self) -> Result<(), UrError> {
+    fn stop(&mut self) -> Result<(), RobotFailure> {
         self.inner.stop()
     }
 }
@@ -175,7 +176,7 @@ fn run(
     site: &Arc<ExperimentSite>,
     opened: &mut OpenedJournal,
     alarm: &Alarm,
-    die_after: Option<(usize, fn() -> UrError)>,
+    die_after: Option<(usize, fn() -> RobotFailure)>,
     stop: Option<(usize, StopRequest)>,
 ) -> Result<Localization, SessionError> {
     let d = devices(site);
@@ -472,11 +473,11 @@ fn a_resume_with_one_point_aims_from_it_and_keeps_the_maximum() {
 fn a_move_the_controller_reports_interrupted_ends_the_procedure_as_interrupted() {
     // The robot's failure kind is acted on: an interrupted move is an interrupted procedure,
     // not a robot fault.
-    fn interrupted() -> UrError {
-        UrError::Interrupted {
+    fn interrupted() -> RobotFailure {
+        RobotFailure::Ur(UrError::Interrupted {
             phase: tsloc_robot::controller::Phase::Finished,
             at_rest: true,
-        }
+        })
     }
     let site = site();
     let dir = TempDir::new("journal-robot-interrupted");

@@ -31,7 +31,9 @@ fn run_with_fault(fault: UrFault, name: &str) -> (SessionError, Vec<serde_json::
     let mut d = devices(&site);
     // Healthy for the first points, then the fault strikes on a later move.
     let cfg = session_config(&site);
-    let ur = d.site.controller().clone();
+    let tsloc_sim::live::SiteController::Ur(ur) = d.site.controller().clone() else {
+        panic!("the demo site runs the UR controller by default");
+    };
     let mut moves = 0;
     let mut robot = FaultAfter {
         inner: &mut d.robot,

@@ -1,18 +1,17 @@
 //! `tsloc demo`: the paper's experiment (Ercan et al. 2019, Fig. 7) on the simulated site,
 //! through the real device paths — the GeoCOM driver over a pseudo-terminal to the virtual
-//! station, the UR client over loopback TCP to the simulated controller — with the paper's
+//! station, the UR (or ABB) client over loopback TCP to the simulated controller — with the paper's
 //! method and tsloc's side by side, Procedure A against the ground truth of Procedure B.
 
 use std::time::{Duration, Instant};
 
 use serde::Serialize;
 use tsloc::choice::{Instrument, Protocol, Vendor};
-use tsloc::devices::ur_config;
+use tsloc::devices::{Robot, RobotConfig, abb_config, ur_config};
 use tsloc_robot::controller::{Motion, RobotController, Settle};
 use tsloc_robot::envelope::SafetyEnvelope;
 use tsloc_robot::stop::StopRequest;
-use tsloc_robot::ur::client::UrClient;
-use tsloc_sim::live::{LiveSite, LiveSiteConfig};
+use tsloc_sim::live::{LiveSite, LiveSiteConfig, SimRobot, SiteController};
 use tsloc_sim::site::{ExperimentSite, SiteParams};
 use tsloc_solver::nalgebra::Vector3;
 use tsloc_solver::plan::{Aabb, PlanMethod, Workspace};
@@ -48,6 +47,8 @@ pub struct DemoSettings {
     pub verbose: bool,
     /// Raised (by a signal), the demo stops the arm and ends before its next device command.
     pub stop: Option<StopRequest>,
+    /// The simulated controller carrying the prism.
+    pub robot: SimRobot,
 }
 
 impl Default for DemoSettings {
@@ -58,6 +59,7 @@ impl Default for DemoSettings {
             speed: 200.0,
             verbose: false,
             stop: None,
+            robot: SimRobot::Ur,
         }
     }
 }
@@ -234,7 +236,7 @@ pub struct Devices {
     /// The station driver.
     pub station: GeoCom<HostPort>,
     /// The robot client.
-    pub robot: UrClient,
+    pub robot: Robot,
     /// The coupled site they talk to (re-place the station, drive the robot, read the truth).
     pub site: LiveSite,
 }
@@ -247,14 +249,27 @@ pub fn live_config(params: &SiteParams, s: &DemoSettings) -> LiveSiteConfig {
         speed: s.speed,
         rtde_port: 0,
         primary_port: 0,
+        robot: s.robot,
         ..LiveSiteConfig::new((s.instrument.virtual_name().into(), s.instrument.model()))
     }
 }
 
 /// Starts the coupled simulated site for `params` and connects to both of its devices.
 pub fn start(params: &SiteParams, s: &DemoSettings) -> Result<Devices, DemoError> {
-    let site =
-        LiveSite::start(&live_config(params, s)).map_err(|e| DemoError::Start(e.to_string()))?;
+    let mut live = live_config(params, s);
+    // An ABB arm settles from EGM (its time stamps run with the simulated clock); the port
+    // is a free one found now.
+    let egm_port = match s.robot {
+        SimRobot::Ur => None,
+        SimRobot::Abb(_) => Some(
+            std::net::UdpSocket::bind("127.0.0.1:0")
+                .and_then(|u| u.local_addr())
+                .map_err(|e| DemoError::Start(format!("EGM port: {e}")))?
+                .port(),
+        ),
+    };
+    live.egm_to = egm_port.map(|p| std::net::SocketAddr::from(([127, 0, 0, 1], p)));
+    let site = LiveSite::start(&live).map_err(|e| DemoError::Start(e.to_string()))?;
     let port = HostPort::open(
         site.station_path(),
         &SerialSettings::default(),
@@ -265,21 +280,38 @@ pub fn start(params: &SiteParams, s: &DemoSettings) -> Result<Devices, DemoError
     station
         .identify()
         .map_err(|e| DemoError::Start(format!("station: {e}")))?;
-    let mut config = ur_config(
-        "127.0.0.1",
-        site.rtde_port(),
-        site.primary_port(),
-        SafetyEnvelope {
-            reach_centre: [0.0, 0.0, WORKSPACE.h],
-            reach_radius: WORKSPACE.r + 0.01,
-            min_z: WORKSPACE.z_min - 0.01,
-            max_speed: 1.5,
-            max_acceleration: 3.0,
-        },
-    );
-    config.frequency = 500.0;
-    config.stop = s.stop.clone();
-    let robot = UrClient::connect(config).map_err(|e| DemoError::Start(format!("robot: {e}")))?;
+    let envelope = SafetyEnvelope {
+        reach_centre: [0.0, 0.0, WORKSPACE.h],
+        reach_radius: WORKSPACE.r + 0.01,
+        min_z: WORKSPACE.z_min - 0.01,
+        max_speed: 1.5,
+        max_acceleration: 3.0,
+    };
+    let config = match site.controller() {
+        SiteController::Ur(_) => {
+            let mut config =
+                ur_config("127.0.0.1", site.rtde_port(), site.primary_port(), envelope);
+            config.frequency = 500.0;
+            RobotConfig::Ur(config)
+        }
+        SiteController::Abb(c) => {
+            let mut config = abb_config(
+                &c.url("127.0.0.1"),
+                tsloc_robot::abb::client::DEFAULT_USER,
+                tsloc_robot::abb::client::DEFAULT_PASSWORD,
+                c.fingerprint(),
+                egm_port,
+                envelope,
+            )
+            .map_err(|e| DemoError::Start(format!("robot: {e}")))?;
+            config.egm_bind = "127.0.0.1".into();
+            RobotConfig::Abb(config)
+        }
+    };
+    let robot = config
+        .with_stop(s.stop.clone())
+        .connect()
+        .map_err(|e| DemoError::Start(format!("robot: {e}")))?;
     Ok(Devices {
         station,
         robot,
@@ -801,6 +833,10 @@ pub fn session_config(site: &ExperimentSite) -> SessionConfig {
         robot: RobotSection {
             vendor: Vendor::Ur,
             host: "127.0.0.1".into(),
+            user: tsloc_robot::abb::client::DEFAULT_USER.into(),
+            password: tsloc_robot::abb::client::DEFAULT_PASSWORD.into(),
+            fingerprint: None,
+            egm_port: None,
             rtde_port: 0,
             primary_port: 0,
             speed: 1.5,

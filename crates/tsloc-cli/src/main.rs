@@ -51,6 +51,8 @@ enum Command {
         /// Tie points per pair of consecutive setups for the network method (2 or 3).
         #[arg(long, default_value_t = 3, value_parser = clap::value_parser!(u8).range(2..=3))]
         ties: u8,
+        #[command(flatten)]
+        robot: tsloc_cli::sim_command::SimRobotArgs,
         /// Show every move and measurement.
         #[arg(short, long)]
         verbose: bool,
@@ -183,6 +185,14 @@ enum RobotAction {
         #[arg(long)]
         json: bool,
     },
+    /// ABB: upload tsloc's RAPID move server (TslocServer.mod) and load it into T_ROB1.
+    Install {
+        #[command(flatten)]
+        robot: RobotArgs,
+        /// Write JSON instead of text.
+        #[arg(long)]
+        json: bool,
+    },
     /// Move the TCP linearly, wait for the controller's finish and the settle, report the pose.
     Move {
         #[command(flatten)]
@@ -205,11 +215,36 @@ enum RobotAction {
     },
 }
 
+/// Which controller: exactly one of `--ur` and `--abb`.
 #[derive(clap::Args)]
-struct RobotArgs {
+#[group(required = true, multiple = false)]
+struct ControllerChoice {
     /// Universal Robots controller host.
     #[arg(long)]
-    ur: String,
+    ur: Option<String>,
+    /// ABB controller's Robot Web Services URL: http://HOST[:PORT] (RobotWare 6, RWS 1.0) or
+    /// https://HOST[:PORT] (RobotWare 7, RWS 2.0, with --fingerprint).
+    #[arg(long)]
+    abb: Option<String>,
+}
+
+#[derive(clap::Args)]
+struct RobotArgs {
+    #[command(flatten)]
+    controller: ControllerChoice,
+    /// ABB: RWS user.
+    #[arg(long, default_value = tsloc_robot::abb::client::DEFAULT_USER, requires = "abb")]
+    user: String,
+    /// ABB: RWS password.
+    #[arg(long, default_value = tsloc_robot::abb::client::DEFAULT_PASSWORD, requires = "abb")]
+    password: String,
+    /// ABB, RWS 2.0: the SHA-256 fingerprint of the controller's certificate (the only one
+    /// accepted; without it the error shows the certificate's).
+    #[arg(long, requires = "abb")]
+    fingerprint: Option<String>,
+    /// ABB: listen for EGM feedback on this UDP port (settles moves from it at up to 250 Hz).
+    #[arg(long, requires = "abb")]
+    egm_port: Option<u16>,
     /// RTDE port.
     #[arg(long, default_value_t = 30004)]
     rtde_port: u16,
@@ -231,6 +266,15 @@ struct RobotArgs {
 }
 
 impl RobotArgs {
+    /// The controller as named on the command line.
+    fn address(&self) -> &str {
+        self.controller
+            .ur
+            .as_deref()
+            .or(self.controller.abb.as_deref())
+            .unwrap_or("")
+    }
+
     /// The envelope of the command line, refused (a usage error) when a limit is not finite
     /// or outside its documented range.
     fn envelope(&self) -> Result<tsloc_robot::envelope::SafetyEnvelope> {
@@ -264,13 +308,34 @@ struct ControllerListen {
 
 #[derive(Subcommand)]
 enum SimAction {
-    /// A simulated robot controller (RTDE and primary interface on TCP).
+    /// A simulated robot controller: Universal Robots (RTDE and the primary interface on TCP)
+    /// or ABB (Robot Web Services 1.0 or 2.0, EGM).
+    #[command(group = clap::ArgGroup::new("vendor").required(true).args(["ur", "abb"]))]
     Robot {
-        /// Simulate a Universal Robots controller (the only one so far).
-        #[arg(long, required = true)]
+        /// Simulate a Universal Robots controller.
+        #[arg(long)]
         ur: bool,
+        /// Simulate an ABB controller (RWS 1.0 over HTTP with Digest by default).
+        #[arg(long)]
+        abb: bool,
         #[command(flatten)]
         listen: ControllerListen,
+        /// ABB: the RWS port (0 picks a free one; the URL is printed).
+        #[arg(long, default_value_t = 8080, requires = "abb")]
+        rws_port: u16,
+        /// ABB: 1 = RobotWare 6 (HTTP, Digest), 2 = RobotWare 7 (HTTPS with a certificate made
+        /// at start, its fingerprint printed; Basic).
+        #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u8).range(1..=2), requires = "abb")]
+        rws_version: u8,
+        /// ABB: stream EGM feedback (250 Hz) to this UDP HOST:PORT.
+        #[arg(long, requires = "abb")]
+        egm_to: Option<std::net::SocketAddr>,
+        /// ABB: start with this fault.
+        #[arg(long, value_enum, requires = "abb")]
+        fault: Option<tsloc_cli::sim_command::SimAbbFault>,
+        /// ABB: start without the RAPID move server loaded (install it with `tsloc robot install`).
+        #[arg(long, requires = "abb")]
+        no_server: bool,
         /// Seed of the arm's errors.
         #[arg(long, default_value_t = 1)]
         seed: u64,
@@ -314,6 +379,11 @@ enum SimAction {
         station_tcp: Option<u16>,
         #[command(flatten)]
         listen: ControllerListen,
+        #[command(flatten)]
+        robot: tsloc_cli::sim_command::SimRobotArgs,
+        /// ABB: the RWS port (0 picks a free one).
+        #[arg(long, default_value_t = 8080)]
+        rws_port: u16,
         /// Print JSON lines instead of text (after the first line, the pty path).
         #[arg(long)]
         json: bool,
@@ -415,10 +485,33 @@ fn robot_config(
     r: &RobotArgs,
     envelope: tsloc_robot::envelope::SafetyEnvelope,
     stop: Option<&SignalStop>,
-) -> tsloc_robot::ur::client::UrConfig {
-    let mut config = tsloc::devices::ur_config(&r.ur, r.rtde_port, r.primary_port, envelope);
-    config.stop = stop.map(SignalStop::request);
-    config
+) -> Result<tsloc::devices::RobotConfig> {
+    let config = match (&r.controller.ur, &r.controller.abb) {
+        (Some(host), _) => tsloc::devices::RobotConfig::Ur(tsloc::devices::ur_config(
+            host,
+            r.rtde_port,
+            r.primary_port,
+            envelope,
+        )),
+        (None, Some(url)) => tsloc::devices::RobotConfig::Abb(
+            tsloc::devices::abb_config(
+                url,
+                &r.user,
+                &r.password,
+                r.fingerprint.as_deref(),
+                r.egm_port,
+                envelope,
+            )
+            .map_err(|e| {
+                fail(
+                    exit::USAGE_OR_IO,
+                    anyhow::anyhow!("--abb/--fingerprint: {e}"),
+                )
+            })?,
+        ),
+        (None, None) => anyhow::bail!("give --ur HOST or --abb URL"),
+    };
+    Ok(config.with_stop(stop.map(SignalStop::request)))
 }
 
 /// Largest input file read whole (GSI files, traces, site files, a single solve problem),
@@ -497,7 +590,9 @@ fn json_requested(cli: &Cli) -> bool {
             StationAction::Info(a) | StationAction::Measure(a) => a.json,
         },
         Command::Robot { action } => match action {
-            RobotAction::Pose { json, .. } | RobotAction::Move { json, .. } => *json,
+            RobotAction::Pose { json, .. }
+            | RobotAction::Move { json, .. }
+            | RobotAction::Install { json, .. } => *json,
         },
         Command::Sim { .. } => false,
     }
@@ -590,6 +685,7 @@ fn run_cli(cli: Cli) -> Result<ExitCode> {
             seed,
             instrument,
             ties,
+            robot,
             verbose,
         } => {
             let stop = install_signals()?;
@@ -602,6 +698,7 @@ fn run_cli(cli: Cli) -> Result<ExitCode> {
                 instrument,
                 verbose,
                 stop: Some(stop.request()),
+                robot: robot.sim_robot(),
                 ..Default::default()
             };
             let mut shown = Progress::new(
@@ -918,8 +1015,22 @@ fn run_cli(cli: Cli) -> Result<ExitCode> {
                     robot,
                     *json,
                     None,
-                    tsloc_cli::robot_command::pose(robot_config(robot, robot.envelope()?, None)),
+                    tsloc_cli::robot_command::pose(robot_config(robot, robot.envelope()?, None)?),
                 ),
+                RobotAction::Install { robot, json } => {
+                    let result = match robot_config(robot, robot.envelope()?, None)? {
+                        tsloc::devices::RobotConfig::Abb(c) => tsloc_cli::robot_command::install(c),
+                        tsloc::devices::RobotConfig::Ur(_) => {
+                            return Err(fail(
+                                exit::USAGE_OR_IO,
+                                anyhow::anyhow!(
+                                    "install is for ABB controllers (--abb URL): a UR controller takes tsloc's programs as they are sent"
+                                ),
+                            ));
+                        }
+                    };
+                    (robot, *json, None, result)
+                }
                 RobotAction::Move {
                     robot,
                     to,
@@ -933,11 +1044,16 @@ fn run_cli(cli: Cli) -> Result<ExitCode> {
                     let envelope = robot.envelope()?;
                     let motion = tsloc_cli::robot_command::motion(*speed, *acceleration);
                     if *dry_run {
-                        let result = tsloc_cli::robot_command::dry_run(&envelope, &target, &motion);
+                        let result = tsloc_cli::robot_command::dry_run(
+                            &envelope,
+                            robot.controller.abb.is_some(),
+                            &target,
+                            &motion,
+                        );
                         (robot, *json, None, result)
                     } else {
                         let stop = install_signals()?;
-                        let config = robot_config(robot, envelope, Some(&stop));
+                        let config = robot_config(robot, envelope, Some(&stop))?;
                         let result = tsloc_cli::robot_command::move_to(config, &target, &motion);
                         (robot, *json, Some(stop), result)
                     }
@@ -949,7 +1065,7 @@ fn run_cli(cli: Cli) -> Result<ExitCode> {
                 Ok((_, text)) => write!(out, "{text}")?,
                 Err(e) => {
                     let code = device_code(&e);
-                    let error = anyhow::anyhow!("{}: {e}", robot.ur);
+                    let error = anyhow::anyhow!("{}: {e}", robot.address());
                     return Err(match &stop {
                         Some(stop) => fail_or_interrupted(stop, code, error),
                         None => fail(code, error),
@@ -961,7 +1077,39 @@ fn run_cli(cli: Cli) -> Result<ExitCode> {
         Command::Sim {
             action:
                 SimAction::Robot {
-                    ur: _,
+                    abb: true,
+                    listen: ControllerListen { host, .. },
+                    rws_port,
+                    rws_version,
+                    egm_to,
+                    fault,
+                    no_server,
+                    seed,
+                    ..
+                },
+        } => {
+            let config = tsloc_sim::abb::SimAbbConfig {
+                host,
+                rws_port,
+                version: tsloc_cli::sim_command::rws_version(rws_version),
+                egm_to,
+                fault: fault.map(Into::into),
+                server_loaded: !no_server,
+                seed,
+                ..Default::default()
+            };
+            let stop = install_signals()?;
+            tsloc_cli::sim_command::run_simulated_abb(config, &stop.request(), |line| {
+                let mut out = std::io::stdout().lock();
+                let _ = writeln!(out, "{line}");
+                let _ = out.flush();
+            })
+            .context("cannot start the simulated controller")?;
+            Ok(ExitCode::from(stop.exit_code().unwrap_or(0)))
+        }
+        Command::Sim {
+            action:
+                SimAction::Robot {
                     listen:
                         ControllerListen {
                             host,
@@ -969,6 +1117,7 @@ fn run_cli(cli: Cli) -> Result<ExitCode> {
                             primary_port,
                         },
                     seed,
+                    ..
                 },
         } => {
             let config = tsloc_sim::ur::SimUrConfig {
@@ -1026,9 +1175,16 @@ fn run_cli(cli: Cli) -> Result<ExitCode> {
                             rtde_port,
                             primary_port,
                         },
+                    robot,
+                    rws_port,
                     json,
                 },
         } => {
+            let sim_robot = robot.sim_robot();
+            let rtde_port = match sim_robot {
+                tsloc_sim::live::SimRobot::Ur => rtde_port,
+                tsloc_sim::live::SimRobot::Abb(_) => rws_port,
+            };
             anyhow::ensure!(
                 time_scale.is_finite() && time_scale > 0.0 && time_scale <= 1000.0,
                 "--time-scale {time_scale} must be in (0, 1000]"
@@ -1044,6 +1200,7 @@ fn run_cli(cli: Cli) -> Result<ExitCode> {
                     rtde_port,
                     primary_port,
                     station_tcp,
+                    robot: sim_robot,
                     ..tsloc_sim::live::LiveSiteConfig::new((
                         instrument.virtual_name().into(),
                         instrument.model(),

@@ -1,11 +1,11 @@
-//! `tsloc robot pose|move` against a Universal Robots controller.
+//! `tsloc robot pose|move|install` against a Universal Robots or an ABB controller.
 
 use serde_json::{Value, json};
+use tsloc::devices::{Robot, RobotConfig, RobotFailure};
 use tsloc_robot::controller::{
     ControllerInfo, Motion, MoveReport, Pose, RobotController, RobotStatus, Settle, StampedPose,
 };
 use tsloc_robot::envelope::SafetyEnvelope;
-use tsloc_robot::ur::client::{UrClient, UrConfig, UrError};
 use tsloc_robot::ur::{PreparedMove, prepare_move};
 
 use crate::failure::DeviceFailure;
@@ -75,23 +75,26 @@ fn info_json(i: &ControllerInfo, s: &RobotStatus) -> Value {
 
 /// Connects; a controller that cannot be reached is told apart from one that fails the
 /// handshake.
-fn connect(config: UrConfig) -> Result<UrClient, DeviceFailure> {
-    UrClient::connect(config).map_err(|e| match e {
-        UrError::Connect { .. } => DeviceFailure::Unreachable(e.to_string()),
-        other => failed(other),
+fn connect(config: RobotConfig) -> Result<Robot, DeviceFailure> {
+    config.connect().map_err(|e| {
+        if e.unreachable() {
+            DeviceFailure::Unreachable(e.to_string())
+        } else {
+            failed(e)
+        }
     })
 }
 
-fn failed(e: UrError) -> DeviceFailure {
+fn failed(e: RobotFailure) -> DeviceFailure {
     DeviceFailure::Failed(e.to_string())
 }
 
 /// Reads who the controller is, its status and the TCP pose: JSON and text.
-pub fn pose(config: UrConfig) -> Result<(Value, String), DeviceFailure> {
-    let mut ur = connect(config)?;
-    let info = ur.info().map_err(failed)?;
-    let status = ur.status().map_err(failed)?;
-    let p = ur.tcp_pose().map_err(failed)?;
+pub fn pose(config: RobotConfig) -> Result<(Value, String), DeviceFailure> {
+    let mut robot = connect(config)?;
+    let info = robot.info().map_err(failed)?;
+    let status = robot.status().map_err(failed)?;
+    let p = robot.tcp_pose().map_err(failed)?;
     let j = json!({"controller": info_json(&info, &status), "tcp": stamped_json(&p)});
     let [x, y, z] = p.pose.translation;
     let [qw, qx, qy, qz] = p.pose.rotation;
@@ -110,12 +113,31 @@ pub fn pose(config: UrConfig) -> Result<(Value, String), DeviceFailure> {
     Ok((j, text))
 }
 
-/// Checks a move against the envelope and writes its program, sending nothing.
+/// Checks a move against the envelope and writes what would be sent (the URScript program,
+/// or the RAPID values for ABB's move server), sending nothing.
 pub fn dry_run(
     envelope: &SafetyEnvelope,
+    abb: bool,
     target: &Pose,
     motion: &Motion,
 ) -> Result<(Value, String), DeviceFailure> {
+    if abb {
+        let m = tsloc_robot::abb::rapid::prepare_rapid_move(envelope, target, motion)
+            .map_err(|e| DeviceFailure::Failed(e.to_string()))?;
+        let j = json!({"dry_run": true, "rapid": {
+                           tsloc_robot::abb::rapid::TARGET: m.target,
+                           tsloc_robot::abb::rapid::SPEED: m.speed},
+                       "target": pose_json(target), "speed": motion.speed});
+        let text = format!(
+            "dry run: within the envelope; would write\n  {} := {}\n  {} := {}\nthen the next {}\n",
+            tsloc_robot::abb::rapid::TARGET,
+            m.target,
+            tsloc_robot::abb::rapid::SPEED,
+            m.speed,
+            tsloc_robot::abb::rapid::REQUEST
+        );
+        return Ok((j, text));
+    }
     let PreparedMove { name, script } = prepare_move(envelope, 0, target, motion)
         .map_err(|e| DeviceFailure::Failed(e.to_string()))?;
     let j = json!({"dry_run": true, "program": name.as_str(), "script": script.as_str(),
@@ -124,14 +146,35 @@ pub fn dry_run(
     Ok((j, text))
 }
 
+/// Installs the RAPID move server on an ABB controller (file service, load into T_ROB1).
+pub fn install(
+    config: tsloc_robot::abb::client::AbbConfig,
+) -> Result<(Value, String), DeviceFailure> {
+    let Robot::Abb(mut abb) = connect(RobotConfig::Abb(config))? else {
+        return Err(DeviceFailure::Failed("not an ABB controller".into()));
+    };
+    abb.install_server()
+        .map_err(|e| failed(RobotFailure::Abb(e)))?;
+    let j = json!({"installed": tsloc_robot::abb::rapid::MODULE_FILE,
+                   "task": tsloc_robot::abb::rapid::TASK,
+                   "bytes": tsloc_robot::abb::rapid::MODULE_SOURCE.len()});
+    let text = format!(
+        "installed {} in {} ({} bytes); RAPID is stopped, a move starts it\n",
+        tsloc_robot::abb::rapid::MODULE_FILE,
+        tsloc_robot::abb::rapid::TASK,
+        tsloc_robot::abb::rapid::MODULE_SOURCE.len()
+    );
+    Ok((j, text))
+}
+
 /// Moves, waits for the controller's finish and the settle, and reports the reached pose.
 pub fn move_to(
-    config: UrConfig,
+    config: RobotConfig,
     target: &Pose,
     motion: &Motion,
 ) -> Result<(Value, String), DeviceFailure> {
-    let mut ur = connect(config)?;
-    let r: MoveReport = ur.move_linear(target, motion).map_err(failed)?;
+    let mut robot = connect(config)?;
+    let r: MoveReport = robot.move_linear(target, motion).map_err(failed)?;
     let miss: f64 = (0..3)
         .map(|k| (r.reached.pose.translation[k] - target.translation[k]).powi(2))
         .sum::<f64>()

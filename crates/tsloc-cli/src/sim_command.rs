@@ -94,6 +94,120 @@ pub fn run_simulated_ur(
     Ok(())
 }
 
+/// Runs a simulated ABB controller until `stop` is raised; `ready` gets its URL (and, for RWS
+/// 2.0, the certificate's fingerprint to pin) first.
+pub fn run_simulated_abb(
+    config: tsloc_sim::abb::SimAbbConfig,
+    stop: &StopRequest,
+    ready: impl FnOnce(String),
+) -> std::io::Result<()> {
+    let host = config.host.clone();
+    let egm = config.egm_to;
+    let version = config.version;
+    let sim = tsloc_sim::abb::SimAbbController::start(config)?;
+    let mut line = format!(
+        "simulated ABB controller: {} RobotWare {} at {}",
+        match version {
+            tsloc_robot::abb::rws::RwsVersion::V1 => "RWS 1.0",
+            tsloc_robot::abb::rws::RwsVersion::V2 => "RWS 2.0",
+        },
+        tsloc_sim::abb::robotware_version(version),
+        sim.url(&host)
+    );
+    if let Some(f) = sim.fingerprint() {
+        line.push_str(&format!(" fingerprint {f}"));
+    }
+    if let Some(to) = egm {
+        line.push_str(&format!(" EGM to {to}"));
+    }
+    ready(line);
+    until_stopped(stop);
+    Ok(())
+}
+
+/// Which simulated controller carries the prism (`tsloc demo`, `tsloc sim site`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum RobotVendor {
+    /// Universal Robots: RTDE and the primary interface.
+    Ur,
+    /// ABB: Robot Web Services and the RAPID move server.
+    Abb,
+}
+
+/// The simulated robot controller's options.
+#[derive(Debug, Clone, Copy, clap::Args)]
+pub struct SimRobotArgs {
+    /// The controller carrying the prism.
+    #[arg(long, value_enum, default_value_t = RobotVendor::Ur)]
+    pub robot: RobotVendor,
+    /// ABB: 1 = RobotWare 6 (HTTP, Digest), 2 = RobotWare 7 (HTTPS, Basic).
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u8).range(1..=2))]
+    pub rws_version: u8,
+}
+
+impl SimRobotArgs {
+    /// The simulated controller these options ask for.
+    pub fn sim_robot(&self) -> tsloc_sim::live::SimRobot {
+        match self.robot {
+            RobotVendor::Ur => tsloc_sim::live::SimRobot::Ur,
+            RobotVendor::Abb => tsloc_sim::live::SimRobot::Abb(rws_version(self.rws_version)),
+        }
+    }
+}
+
+/// RWS 1.0 or 2.0 by its number.
+pub fn rws_version(n: u8) -> tsloc_robot::abb::rws::RwsVersion {
+    if n == 2 {
+        tsloc_robot::abb::rws::RwsVersion::V2
+    } else {
+        tsloc_robot::abb::rws::RwsVersion::V1
+    }
+}
+
+/// A fault the simulated ABB controller is started with.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum SimAbbFault {
+    /// Motors off.
+    MotorsOff,
+    /// Manual reduced-speed mode.
+    Manual,
+    /// Mastership refused to every client.
+    MastershipRefused,
+    /// Motion supervision (event 50204) halfway through the next move.
+    ExecutionError,
+    /// The network drops halfway through the next move.
+    DropConnection,
+}
+
+impl From<SimAbbFault> for tsloc_sim::abb::AbbFault {
+    fn from(f: SimAbbFault) -> Self {
+        use tsloc_sim::abb::AbbFault as F;
+        match f {
+            SimAbbFault::MotorsOff => F::MotorsOff,
+            SimAbbFault::Manual => F::ManualMode,
+            SimAbbFault::MastershipRefused => F::MastershipRefused,
+            SimAbbFault::ExecutionError => F::ExecutionErrorMidMove,
+            SimAbbFault::DropConnection => F::DropConnectionMidMove,
+        }
+    }
+}
+
+/// The simulated ABB controller's URL on a site, if it has one.
+fn abb_url(site: &LiveSite, host: &str) -> Option<String> {
+    match site.controller() {
+        tsloc_sim::live::SiteController::Abb(c) => Some(c.url(host)),
+        tsloc_sim::live::SiteController::Ur(_) => None,
+    }
+}
+
+/// The simulated ABB controller's certificate fingerprint (RWS 2.0), if any.
+fn abb_fingerprint(site: &LiveSite) -> Option<String> {
+    match site.controller() {
+        tsloc_sim::live::SiteController::Abb(c) => c.fingerprint().map(str::to_string),
+        tsloc_sim::live::SiteController::Ur(_) => None,
+    }
+}
+
 /// Which protocol the virtual station speaks.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
 pub enum SimProtocol {
@@ -339,13 +453,28 @@ pub fn run_simulated_site(options: &SimSiteOptions, stop: &StopRequest) -> Resul
         "station_pty": site.station_path(),
         "station_link": options.link.as_ref().map(|l| l.display().to_string()),
         "station_tcp": site.station_tcp_port().map(|p| format!("{host}:{p}")),
-        "rtde": format!("{host}:{}", site.rtde_port()),
-        "primary": format!("{host}:{}", site.primary_port()),
+        "rtde": (site.rtde_port() != 0).then(|| format!("{host}:{}", site.rtde_port())),
+        "primary": (site.primary_port() != 0).then(|| format!("{host}:{}", site.primary_port())),
+        "rws": abb_url(&site, host),
+        "fingerprint": abb_fingerprint(&site),
         "speed": options.config.speed,
         "seed": options.config.site.seed,
     });
+    let controller = match abb_url(&site, host) {
+        Some(url) => format!(
+            "ABB controller {url}{}",
+            abb_fingerprint(&site)
+                .map(|f| format!(" fingerprint {f}"))
+                .unwrap_or_default()
+        ),
+        None => format!(
+            "UR controller RTDE {host}:{} primary {host}:{}",
+            site.rtde_port(),
+            site.primary_port()
+        ),
+    };
     let mut text = format!(
-        "simulated site (seed {}, time scale {}): station on {}{}{}, UR controller RTDE {host}:{} primary {host}:{}",
+        "simulated site (seed {}, time scale {}): station on {}{}{}, {controller}",
         options.config.site.seed,
         options.config.speed,
         site.station_path(),
@@ -357,8 +486,6 @@ pub fn run_simulated_site(options: &SimSiteOptions, stop: &StopRequest) -> Resul
         site.station_tcp_port()
             .map(|p| format!(" and tcp:{host}:{p}"))
             .unwrap_or_default(),
-        site.rtde_port(),
-        site.primary_port(),
     );
     text += &format!(
         "\n{SITE_COMMANDS}\n{}",

@@ -14,10 +14,32 @@ use std::time::Duration;
 use tsloc_solver::nalgebra::Vector3;
 use tsloc_solver::{Base, InstrumentModel, Pose, Station};
 
+use crate::abb::{SimAbbConfig, SimAbbController};
+use crate::site::PrismCarrier;
 use crate::site::{ExperimentSite, LiveScene, RoughSetup, SiteParams};
 use crate::station::pty::{PtyDevice, serve_lines};
 use crate::station::{Placement, VirtualStation, VirtualStationConfig};
 use crate::ur::{ArmMotion, SimUrConfig, SimUrController};
+use tsloc_robot::abb::rws::RwsVersion;
+
+/// Which simulated controller carries the prism.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum SimRobot {
+    /// Universal Robots: RTDE and the primary interface.
+    #[default]
+    Ur,
+    /// ABB: Robot Web Services of this generation.
+    Abb(RwsVersion),
+}
+
+/// The running controller of a site.
+#[derive(Debug, Clone)]
+pub enum SiteController {
+    /// The simulated UR controller.
+    Ur(Arc<SimUrController>),
+    /// The simulated ABB controller.
+    Abb(Arc<SimAbbController>),
+}
 
 /// How the coupled site is started.
 #[derive(Debug, Clone, PartialEq)]
@@ -37,6 +59,10 @@ pub struct LiveSiteConfig {
     pub primary_port: u16,
     /// Also serve the station on this TCP port (0 picks a free one), one client at a time.
     pub station_tcp: Option<u16>,
+    /// The controller (ABB's RWS port is `rtde_port`, 0 for a free one).
+    pub robot: SimRobot,
+    /// ABB: stream EGM feedback here.
+    pub egm_to: Option<std::net::SocketAddr>,
 }
 
 impl LiveSiteConfig {
@@ -50,6 +76,8 @@ impl LiveSiteConfig {
             rtde_port: 30004,
             primary_port: 30001,
             station_tcp: None,
+            robot: SimRobot::Ur,
+            egm_to: None,
         }
     }
 }
@@ -61,7 +89,7 @@ pub struct LiveSite {
     stop: Arc<Mutex<usize>>,
     setup: Mutex<usize>,
     placement: Arc<Mutex<Placement>>,
-    ur: Arc<SimUrController>,
+    controller: SiteController,
     station: Arc<Mutex<VirtualStation>>,
     pty: PtyDevice,
     bridge: Option<TcpBridge>,
@@ -72,8 +100,7 @@ impl std::fmt::Debug for LiveSite {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.debug_struct("LiveSite")
             .field("pty", &self.pty.path)
-            .field("rtde_port", &self.ur.rtde_port())
-            .field("primary_port", &self.ur.primary_port())
+            .field("controller", &self.controller)
             .finish_non_exhaustive()
     }
 }
@@ -96,26 +123,49 @@ impl LiveSite {
         }
         let site = Arc::new(ExperimentSite::generate(config.site.clone()));
         let p = &site.params;
-        let ur = Arc::new(SimUrController::start(SimUrConfig {
-            host: config.host.clone(),
-            rtde_port: config.rtde_port,
-            primary_port: config.primary_port,
-            motion: ArmMotion {
-                calibration_sigma: p.arm_sigma,
-                kinematic_sigma: p.kinematic_sigma,
-                ..ArmMotion::default()
-            },
-            start_pose: ARM_START_POSE,
-            seed: p.seed,
-            time_scale: config.speed,
-            ..SimUrConfig::default()
-        })?);
+        let motion = ArmMotion {
+            calibration_sigma: p.arm_sigma,
+            kinematic_sigma: p.kinematic_sigma,
+            ..ArmMotion::default()
+        };
+        let controller = match config.robot {
+            SimRobot::Ur => SiteController::Ur(Arc::new(SimUrController::start(SimUrConfig {
+                host: config.host.clone(),
+                rtde_port: config.rtde_port,
+                primary_port: config.primary_port,
+                motion,
+                start_pose: ARM_START_POSE,
+                seed: p.seed,
+                time_scale: config.speed,
+                ..SimUrConfig::default()
+            })?)),
+            SimRobot::Abb(version) => {
+                SiteController::Abb(Arc::new(SimAbbController::start(SimAbbConfig {
+                    host: config.host.clone(),
+                    rws_port: config.rtde_port,
+                    version,
+                    egm_to: config.egm_to,
+                    motion: ArmMotion {
+                        settle_noise: SimAbbConfig::default().motion.settle_noise,
+                        ..motion
+                    },
+                    start_pose: ARM_START_POSE,
+                    seed: p.seed,
+                    time_scale: config.speed,
+                    ..SimAbbConfig::default()
+                })?))
+            }
+        };
+        let arm: Arc<dyn PrismCarrier> = match &controller {
+            SiteController::Ur(c) => c.clone(),
+            SiteController::Abb(c) => c.clone(),
+        };
         let stop = Arc::new(Mutex::new(0usize));
         let placement = Arc::new(Mutex::new(site.stations[0]));
         let scene = Arc::new(LiveScene {
             site: site.clone(),
             stop: stop.clone(),
-            ur: ur.clone(),
+            arm: arm.clone(),
         });
         let (name, instrument) = config.instrument.clone();
         let station_config = VirtualStationConfig {
@@ -140,7 +190,7 @@ impl LiveSite {
             stop,
             setup: Mutex::new(0),
             placement,
-            ur,
+            controller,
             station,
             pty,
             bridge,
@@ -158,19 +208,25 @@ impl LiveSite {
         self.bridge.as_ref().map(|b| b.port)
     }
 
-    /// The controller's RTDE port.
+    /// The UR controller's RTDE port (0 for an ABB controller).
     pub fn rtde_port(&self) -> u16 {
-        self.ur.rtde_port()
+        match &self.controller {
+            SiteController::Ur(c) => c.rtde_port(),
+            SiteController::Abb(_) => 0,
+        }
     }
 
-    /// The controller's primary-interface port.
+    /// The UR controller's primary-interface port (0 for an ABB controller).
     pub fn primary_port(&self) -> u16 {
-        self.ur.primary_port()
+        match &self.controller {
+            SiteController::Ur(c) => c.primary_port(),
+            SiteController::Abb(_) => 0,
+        }
     }
 
     /// The simulated controller (for its truth and its faults).
-    pub fn controller(&self) -> &Arc<SimUrController> {
-        &self.ur
+    pub fn controller(&self) -> &SiteController {
+        &self.controller
     }
 
     /// Requests the virtual station answered, on any link.
@@ -238,7 +294,10 @@ impl LiveSite {
 
     /// The prism's true position now, site frame.
     pub fn prism_in_site(&self) -> Vector3<f64> {
-        let tcp = self.ur.true_tcp_position();
+        let tcp = match &self.controller {
+            SiteController::Ur(c) => c.true_tcp_position(),
+            SiteController::Abb(c) => c.true_tcp_position(),
+        };
         self.site
             .prism_in_site(self.stop(), &Vector3::new(tcp[0], tcp[1], tcp[2]))
     }

@@ -11,7 +11,6 @@ use tsloc_solver::{Base, InstrumentModel, NoiseModel, Pose, Site};
 
 use crate::SimRng;
 use crate::station::{Placement, Reflector, Scene};
-use crate::ur::SimUrController;
 
 /// Everything that shapes the experiment; the defaults are the calibrated ones the README
 /// states.
@@ -379,13 +378,31 @@ pub struct LiveScene {
     /// The robot's current stop.
     pub stop: Arc<Mutex<usize>>,
     /// The simulated controller (for the prism's true position in the base frame).
-    pub ur: Arc<SimUrController>,
+    pub arm: Arc<dyn PrismCarrier>,
+}
+
+/// A simulated controller whose TCP carries the prism: where the prism truly is, base frame.
+pub trait PrismCarrier: Send + Sync {
+    /// The prism's true position now, metres (reported TCP plus the hidden errors).
+    fn true_tcp_position(&self) -> [f64; 3];
+}
+
+impl PrismCarrier for crate::ur::SimUrController {
+    fn true_tcp_position(&self) -> [f64; 3] {
+        crate::ur::SimUrController::true_tcp_position(self)
+    }
+}
+
+impl PrismCarrier for crate::abb::SimAbbController {
+    fn true_tcp_position(&self) -> [f64; 3] {
+        crate::abb::SimAbbController::true_tcp_position(self)
+    }
 }
 
 impl Scene for LiveScene {
     fn prisms(&self) -> Vec<Vector3<f64>> {
         let k = *self.stop.lock().unwrap_or_else(|p| p.into_inner());
-        let tcp = self.ur.true_tcp_position();
+        let tcp = self.arm.true_tcp_position();
         vec![
             self.site
                 .prism_in_site(k, &Vector3::new(tcp[0], tcp[1], tcp[2])),

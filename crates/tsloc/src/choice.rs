@@ -104,6 +104,8 @@ impl std::fmt::Display for Protocol {
 pub enum Vendor {
     /// Universal Robots (RTDE and the primary interface).
     Ur,
+    /// ABB (Robot Web Services 1.0 or 2.0, the RAPID move server, optionally EGM).
+    Abb,
 }
 
 impl Vendor {
@@ -111,6 +113,7 @@ impl Vendor {
     pub const fn name(self) -> &'static str {
         match self {
             Vendor::Ur => "ur",
+            Vendor::Abb => "abb",
         }
     }
 }

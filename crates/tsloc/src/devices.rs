@@ -1,14 +1,21 @@
 //! The devices of a site file, opened for a session: the GeoCOM driver over serial or TCP and
-//! the Universal Robots client.
+//! the robot controller of its vendor — the Universal Robots client or the ABB client — behind
+//! one [`Robot`] the procedures drive.
 
 use std::time::Duration;
 
+use tsloc_robot::abb::client::{AbbClient, AbbConfig, AbbError, RwsEndpoint, parse_fingerprint};
+use tsloc_robot::controller::{
+    ControllerInfo, Motion, MoveReport, Pose, RobotController, RobotError, RobotFailureKind,
+    RobotStatus, StampedPose,
+};
 use tsloc_robot::envelope::SafetyEnvelope;
 use tsloc_robot::stop::StopRequest;
-use tsloc_robot::ur::client::{UrConfig, UrEndpoint};
+use tsloc_robot::ur::client::{UrClient, UrConfig, UrEndpoint, UrError};
 use tsloc_station::TotalStation;
 
-use crate::session::{SessionConfig, SessionError};
+use crate::choice::Vendor;
+use crate::session::{RobotSection, SessionConfig, SessionError};
 
 /// The UR client configuration for a host with the given ports and envelope.
 pub fn ur_config(
@@ -26,15 +33,193 @@ pub fn ur_config(
     c
 }
 
-/// Opens the devices of a site file (GeoCOM over serial or TCP, the UR client, which stops
-/// its move when `stop` is raised).
+/// The ABB client configuration for an RWS URL (`http://` RobotWare 6, `https://`
+/// RobotWare 7), credentials, the certificate fingerprint to pin, EGM and the envelope; the
+/// error names what is wrong.
+pub fn abb_config(
+    url: &str,
+    user: &str,
+    password: &str,
+    fingerprint: Option<&str>,
+    egm_port: Option<u16>,
+    envelope: SafetyEnvelope,
+) -> Result<AbbConfig, String> {
+    let mut c = AbbConfig::new(RwsEndpoint::parse(url)?);
+    c.user = user.to_string();
+    c.password = password.to_string();
+    c.fingerprint = fingerprint.map(parse_fingerprint).transpose()?;
+    c.egm_port = egm_port;
+    c.envelope = envelope;
+    Ok(c)
+}
+
+/// Checks the vendor's part of `[robot]`: a UR host, or an ABB URL and fingerprint that parse.
+pub fn check_robot_section(r: &RobotSection) -> Result<(), String> {
+    match r.vendor {
+        Vendor::Ur if r.host.trim().is_empty() => Err("robot.host: the controller's host".into()),
+        Vendor::Ur => Ok(()),
+        Vendor::Abb => abb_config(
+            &r.host,
+            &r.user,
+            &r.password,
+            r.fingerprint.as_deref(),
+            r.egm_port,
+            SafetyEnvelope::default(),
+        )
+        .map(|_| ())
+        .map_err(|e| format!("robot.host / robot.fingerprint: {e}")),
+    }
+}
+
+/// How to reach a controller, whatever its vendor.
+#[derive(Debug, Clone)]
+pub enum RobotConfig {
+    /// Universal Robots.
+    Ur(UrConfig),
+    /// ABB.
+    Abb(AbbConfig),
+}
+
+impl RobotConfig {
+    /// The same settings with `stop` as the stop request.
+    pub fn with_stop(self, stop: Option<StopRequest>) -> Self {
+        match self {
+            RobotConfig::Ur(c) => RobotConfig::Ur(UrConfig { stop, ..c }),
+            RobotConfig::Abb(mut c) => {
+                c.stop = stop;
+                RobotConfig::Abb(c)
+            }
+        }
+    }
+
+    /// Connects.
+    pub fn connect(self) -> Result<Robot, RobotFailure> {
+        Ok(match self {
+            RobotConfig::Ur(c) => {
+                Robot::Ur(Box::new(UrClient::connect(c).map_err(RobotFailure::Ur)?))
+            }
+            RobotConfig::Abb(c) => {
+                Robot::Abb(Box::new(AbbClient::connect(c).map_err(RobotFailure::Abb)?))
+            }
+        })
+    }
+}
+
+/// A connected robot controller of either vendor.
+#[derive(Debug)]
+pub enum Robot {
+    /// Universal Robots.
+    Ur(Box<UrClient>),
+    /// ABB.
+    Abb(Box<AbbClient>),
+}
+
+/// A controller error of either vendor.
+#[derive(Debug)]
+pub enum RobotFailure {
+    /// From the UR client.
+    Ur(UrError),
+    /// From the ABB client.
+    Abb(AbbError),
+}
+
+impl RobotFailure {
+    /// Whether no connection could be made at all (the controller is not there).
+    pub fn unreachable(&self) -> bool {
+        matches!(
+            self,
+            RobotFailure::Ur(UrError::Connect { .. }) | RobotFailure::Abb(AbbError::Connect(_))
+        )
+    }
+}
+
+impl std::fmt::Display for RobotFailure {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            RobotFailure::Ur(e) => e.fmt(f),
+            RobotFailure::Abb(e) => e.fmt(f),
+        }
+    }
+}
+
+impl std::error::Error for RobotFailure {}
+
+impl RobotError for RobotFailure {
+    fn kind(&self) -> RobotFailureKind {
+        match self {
+            RobotFailure::Ur(e) => e.kind(),
+            RobotFailure::Abb(e) => e.kind(),
+        }
+    }
+}
+
+/// Calls `$method` on whichever client `$robot` holds, wrapping its error.
+macro_rules! dispatch {
+    ($robot:expr, $method:ident($($arg:expr),*)) => {
+        match $robot {
+            Robot::Ur(c) => c.$method($($arg),*).map_err(RobotFailure::Ur),
+            Robot::Abb(c) => c.$method($($arg),*).map_err(RobotFailure::Abb),
+        }
+    };
+}
+
+impl RobotController for Robot {
+    type Error = RobotFailure;
+
+    fn info(&mut self) -> Result<ControllerInfo, RobotFailure> {
+        dispatch!(self, info())
+    }
+
+    fn status(&mut self) -> Result<RobotStatus, RobotFailure> {
+        dispatch!(self, status())
+    }
+
+    fn tcp_pose(&mut self) -> Result<StampedPose, RobotFailure> {
+        dispatch!(self, tcp_pose())
+    }
+
+    fn move_linear(&mut self, target: &Pose, motion: &Motion) -> Result<MoveReport, RobotFailure> {
+        dispatch!(self, move_linear(target, motion))
+    }
+
+    fn stop(&mut self) -> Result<(), RobotFailure> {
+        dispatch!(self, stop())
+    }
+}
+
+/// The robot configuration of a site file.
+pub fn robot_config(config: &SessionConfig) -> Result<RobotConfig, SessionError> {
+    let r = &config.robot;
+    Ok(match r.vendor {
+        Vendor::Ur => RobotConfig::Ur(ur_config(
+            &r.host,
+            r.rtde_port,
+            r.primary_port,
+            config.envelope(),
+        )),
+        Vendor::Abb => RobotConfig::Abb(
+            abb_config(
+                &r.host,
+                &r.user,
+                &r.password,
+                r.fingerprint.as_deref(),
+                r.egm_port,
+                config.envelope(),
+            )
+            .map_err(|e| SessionError::Device(format!("robot: {e}")))?,
+        ),
+    })
+}
+
+/// Opens the devices of a site file (GeoCOM over serial or TCP, the vendor's robot client,
+/// which stops its move when `stop` is raised).
 pub fn open_devices(
     config: &SessionConfig,
     stop: Option<StopRequest>,
 ) -> Result<
     (
         tsloc_station::geocom::GeoCom<tsloc_station::host::HostPort>,
-        tsloc_robot::ur::client::UrClient,
+        Robot,
     ),
     SessionError,
 > {
@@ -53,14 +238,9 @@ pub fn open_devices(
     station
         .identify()
         .map_err(|e| SessionError::Device(format!("{}: {e}", config.station.port)))?;
-    let ur = ur_config(
-        &config.robot.host,
-        config.robot.rtde_port,
-        config.robot.primary_port,
-        config.envelope(),
-    );
-    let ur = tsloc_robot::ur::client::UrConfig { stop, ..ur };
-    let robot = tsloc_robot::ur::client::UrClient::connect(ur)
+    let robot = robot_config(config)?
+        .with_stop(stop)
+        .connect()
         .map_err(|e| SessionError::Device(format!("{}: {e}", config.robot.host)))?;
     Ok((station, robot))
 }

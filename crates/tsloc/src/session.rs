@@ -97,10 +97,23 @@ pub struct StationSection {
 #[derive(Debug, Clone, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct RobotSection {
-    /// `ur` (the only one so far).
+    /// `ur` or `abb`.
     pub vendor: Vendor,
-    /// Controller host.
+    /// Controller host (UR), or the Robot Web Services URL (ABB: `http://HOST[:PORT]` for
+    /// RobotWare 6, `https://HOST[:PORT]` for RobotWare 7).
     pub host: String,
+    /// ABB: the RWS user.
+    #[serde(default = "default_abb_user")]
+    pub user: String,
+    /// ABB: its password.
+    #[serde(default = "default_abb_password")]
+    pub password: String,
+    /// ABB, RWS 2.0: the SHA-256 fingerprint of the controller's certificate.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub fingerprint: Option<String>,
+    /// ABB: listen for EGM feedback on this UDP port.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub egm_port: Option<u16>,
     /// RTDE port.
     #[serde(default = "default_rtde")]
     pub rtde_port: u16,
@@ -198,6 +211,12 @@ fn default_max_speed() -> f64 {
 fn default_max_acceleration() -> f64 {
     1.2
 }
+fn default_abb_user() -> String {
+    tsloc_robot::abb::client::DEFAULT_USER.into()
+}
+fn default_abb_password() -> String {
+    tsloc_robot::abb::client::DEFAULT_PASSWORD.into()
+}
 fn default_points() -> usize {
     6
 }
@@ -232,6 +251,7 @@ impl SessionConfig {
         finite("station.position_in_base", &self.station.position_in_base)?;
         finite("station.base_x_hz_deg", &[self.station.base_x_hz_deg])?;
         finite("robot.tool_orientation", &self.robot.tool_orientation)?;
+        crate::devices::check_robot_section(&self.robot)?;
         if self.station.protocol != Protocol::Geocom {
             return Err(format!(
                 "station.protocol {:?}: localisation needs a motorised GeoCOM instrument",

@@ -17,14 +17,32 @@ fn site_files_are_checked_with_the_field_named() {
     ))
     .unwrap();
     SessionConfig::from_toml(&sim).expect("shipped example parses");
+    let abb = std::fs::read_to_string(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../examples/localize/paper-site-sim-abb.toml"
+    ))
+    .unwrap();
+    let c = SessionConfig::from_toml(&abb).expect("shipped ABB example parses");
+    assert_eq!(c.robot.vendor, tsloc::choice::Vendor::Abb);
     for (bad, needle) in [
         (
             good.replace("instrument = \"ts16\"", "instrument = \"xyz\""),
             "unknown variant `xyz`, expected `pos150` or `ts16`",
         ),
         (
+            good.replace("vendor = \"ur\"", "vendor = \"kuka\""),
+            "unknown variant `kuka`, expected `ur` or `abb`",
+        ),
+        (
             good.replace("vendor = \"ur\"", "vendor = \"abb\""),
-            "unknown variant `abb`, expected `ur`",
+            "robot.host",
+        ),
+        (
+            abb.replace(
+                "host = \"http://127.0.0.1:8080\"",
+                "host = \"https://127.0.0.1\"\nfingerprint = \"12:34\"",
+            ),
+            "not a SHA-256 fingerprint",
         ),
         (
             good.replace("speed = 0.25 ", "speedy = 0.25 "),

@@ -620,6 +620,13 @@ impl AbbClient {
             {
                 return Ok(r);
             }
+            if phase != Phase::Settled
+                && tracker.phase() == Phase::Settled
+                && let Some(egm) = &self.egm
+            {
+                // Feedback queued before the finish was seen is not the arm at rest.
+                egm.with_inbox(|i| i.queue.clear());
+            }
             if tracker.phase() == Phase::Settled {
                 for (time, pose) in self.samples(phase)? {
                     let now = self.now_ms();
