@@ -63,12 +63,20 @@ impl SimSite {
         let pty = next(&lines);
         assert!(pty.starts_with("/dev/pts/"), "first line {pty}");
         let ready: Value = serde_json::from_str(&next(&lines)).expect("JSON ready line");
+        // A UR site says where RTDE and the primary interface listen; an ABB one its RWS URL.
+        let abb = ready["listening"]["rws"].is_string();
         let port = |key: &str| -> u16 {
             ready["listening"][key]
                 .as_str()
                 .and_then(|a| a.rsplit(':').next())
                 .and_then(|p| p.parse().ok())
-                .unwrap_or_else(|| panic!("no {key} in {ready}"))
+                .unwrap_or_else(|| {
+                    if abb {
+                        0
+                    } else {
+                        panic!("no {key} in {ready}")
+                    }
+                })
         };
         let t = &ready["status"]["truth_station_from_base"]["translation_m"];
         let truth = [0, 1, 2].map(|i| t[i].as_f64().expect("truth"));
@@ -98,12 +106,14 @@ impl SimSite {
     /// `tsloc localize` with the device addresses of this site.
     fn localize(&self, args: &[&str]) -> Command {
         let mut c = Command::new(env!("CARGO_BIN_EXE_tsloc"));
-        c.arg("localize")
-            .arg("--station-port")
-            .arg(&self.link)
-            .args(["--rtde-port", &self.rtde.to_string()])
-            .args(["--primary-port", &self.primary.to_string()])
-            .args(args);
+        c.arg("localize").arg("--station-port").arg(&self.link);
+        match self.listening["rws"].as_str() {
+            Some(url) => c.args(["--robot-host", url]),
+            None => c
+                .args(["--rtde-port", &self.rtde.to_string()])
+                .args(["--primary-port", &self.primary.to_string()]),
+        };
+        c.args(args);
         c
     }
 }
@@ -236,6 +246,62 @@ fn the_shipped_example_localises_against_the_simulated_site() {
         );
     }
     let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn the_abb_example_localises_against_the_simulated_site_with_an_abb_arm() {
+    for version in ["1", "2"] {
+        let dir = temp_dir(&format!("sim-site-abb{version}"));
+        let site = SimSite::start(
+            &dir,
+            "20",
+            &[
+                "--robot",
+                "abb",
+                "--rws-port",
+                "0",
+                "--rws-version",
+                version,
+            ],
+        );
+        let url = site.listening["rws"].as_str().unwrap().to_string();
+        let mut text = std::fs::read_to_string(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../../examples/localize/paper-site-sim-abb.toml"
+        ))
+        .unwrap();
+        if let Some(f) = site.listening["fingerprint"].as_str() {
+            text = text.replace(
+                "host = \"http://127.0.0.1:8080\"",
+                &format!("host = \"{url}\"\nfingerprint = \"{f}\""),
+            );
+        }
+        let site_file = dir.join("abb.toml");
+        std::fs::write(&site_file, text).unwrap();
+        let journal_path = dir.join("journal.jsonl");
+        let out = site
+            .localize(&[
+                "--config",
+                site_file.to_str().unwrap(),
+                "--json",
+                "--journal",
+            ])
+            .arg(&journal_path)
+            .output()
+            .expect("run tsloc localize");
+        let (report, _) = passed(&out);
+        let t = &report["pose_station_from_base"]["translation_m"];
+        let sigma = &report["pose_station_from_base"]["sigma_translation_mm"];
+        for i in 0..3 {
+            let error_mm = (t[i].as_f64().unwrap() - site.truth[i]).abs() * 1e3;
+            let s = sigma[i].as_f64().unwrap();
+            assert!(
+                error_mm < 5.0 * s + 2.0,
+                "RWS {version}, axis {i}: {error_mm:.1} mm, 1σ {s:.1} mm"
+            );
+        }
+        let _ = std::fs::remove_dir_all(&dir);
+    }
 }
 
 #[test]

@@ -331,7 +331,10 @@ fn authenticate(
     };
     Err(Reply {
         status: 401,
-        headers: vec![("WWW-Authenticate".into(), challenge)],
+        headers: vec![
+            ("WWW-Authenticate".into(), challenge),
+            ("Content-Type".into(), "text/plain".into()),
+        ],
         body: b"Access denied. Login required".to_vec(),
     })
 }
