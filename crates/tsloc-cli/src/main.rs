@@ -476,6 +476,21 @@ impl StationArgs {
 /// Longest `--timeout`, seconds (an hour; a command's deadline, not a session's).
 const MAX_TIMEOUT_S: f64 = 3600.0;
 
+/// Runs a simulated controller until a signal: `run` gets the stop request and prints its
+/// ready line (where it listens) through the callback, flushed at once for a waiting client.
+fn run_simulated_controller(
+    run: impl FnOnce(&tsloc_robot::stop::StopRequest, &mut dyn FnMut(String)) -> std::io::Result<()>,
+) -> Result<ExitCode> {
+    let stop = install_signals()?;
+    let mut ready = |line: String| {
+        let mut out = std::io::stdout().lock();
+        let _ = writeln!(out, "{line}");
+        let _ = out.flush();
+    };
+    run(&stop.request(), &mut ready).context("cannot start the simulated controller")?;
+    Ok(ExitCode::from(stop.exit_code().unwrap_or(0)))
+}
+
 /// SIGINT and SIGTERM as a stop request for the command that installs them.
 fn install_signals() -> Result<SignalStop> {
     SignalStop::install().context("cannot install the signal handlers")
@@ -1098,14 +1113,9 @@ fn run_cli(cli: Cli) -> Result<ExitCode> {
                 seed,
                 ..Default::default()
             };
-            let stop = install_signals()?;
-            tsloc_cli::sim_command::run_simulated_abb(config, &stop.request(), |line| {
-                let mut out = std::io::stdout().lock();
-                let _ = writeln!(out, "{line}");
-                let _ = out.flush();
+            run_simulated_controller(|stop, ready| {
+                tsloc_cli::sim_command::run_simulated_abb(config, stop, ready)
             })
-            .context("cannot start the simulated controller")?;
-            Ok(ExitCode::from(stop.exit_code().unwrap_or(0)))
         }
         Command::Sim {
             action:
@@ -1127,14 +1137,9 @@ fn run_cli(cli: Cli) -> Result<ExitCode> {
                 seed,
                 ..Default::default()
             };
-            let stop = install_signals()?;
-            tsloc_cli::sim_command::run_simulated_ur(config, &stop.request(), |line| {
-                let mut out = std::io::stdout().lock();
-                let _ = writeln!(out, "{line}");
-                let _ = out.flush();
+            run_simulated_controller(|stop, ready| {
+                tsloc_cli::sim_command::run_simulated_ur(config, stop, ready)
             })
-            .context("cannot start the simulated controller")?;
-            Ok(ExitCode::from(stop.exit_code().unwrap_or(0)))
         }
         Command::Sim {
             action:

@@ -81,7 +81,7 @@ impl Drop for PtyLink {
 pub fn run_simulated_ur(
     config: SimUrConfig,
     stop: &StopRequest,
-    ready: impl FnOnce(String),
+    ready: &mut dyn FnMut(String),
 ) -> std::io::Result<()> {
     let host = config.host.clone();
     let sim = SimUrController::start(config)?;
@@ -99,7 +99,7 @@ pub fn run_simulated_ur(
 pub fn run_simulated_abb(
     config: tsloc_sim::abb::SimAbbConfig,
     stop: &StopRequest,
-    ready: impl FnOnce(String),
+    ready: &mut dyn FnMut(String),
 ) -> std::io::Result<()> {
     let host = config.host.clone();
     let egm = config.egm_to;

@@ -166,6 +166,21 @@ fn with_rough_setup(site_file: &str, rough: &Value) -> String {
 }
 
 /// The report of a localisation that passed its gate (exit 0), and its stderr.
+/// The report's pose is `truth` within its predicted uncertainty: 5σ per axis (the base
+/// compliance bends the arm's points, which the truth leaves out), plus 2 mm.
+fn assert_near_truth(report: &Value, truth: [f64; 3], what: &str) {
+    let t = &report["pose_station_from_base"]["translation_m"];
+    let sigma = &report["pose_station_from_base"]["sigma_translation_mm"];
+    for i in 0..3 {
+        let error_mm = (t[i].as_f64().unwrap() - truth[i]).abs() * 1e3;
+        let s = sigma[i].as_f64().unwrap();
+        assert!(
+            error_mm < 5.0 * s + 2.0,
+            "{what}, axis {i}: {error_mm:.1} mm, 1σ {s:.1} mm"
+        );
+    }
+}
+
 fn passed(out: &std::process::Output) -> (Value, String) {
     let stderr = String::from_utf8_lossy(&out.stderr).into_owned();
     assert!(out.status.success(), "{stderr}");
@@ -197,18 +212,7 @@ fn the_shipped_example_localises_against_the_simulated_site() {
         .filter(|p| p["progress"]["event"] == "done")
         .count();
     assert_eq!(done as u64, report["points"].as_u64().unwrap(), "{stderr}");
-    // The pose is the site's truth within its predicted uncertainty (5σ per axis; the base
-    // compliance bends the arm's points, which the truth leaves out).
-    let t = &report["pose_station_from_base"]["translation_m"];
-    let sigma = &report["pose_station_from_base"]["sigma_translation_mm"];
-    for i in 0..3 {
-        let error_mm = (t[i].as_f64().unwrap() - site.truth[i]).abs() * 1e3;
-        let s = sigma[i].as_f64().unwrap();
-        assert!(
-            error_mm < 5.0 * s + 2.0,
-            "axis {i}: {error_mm:.1} mm, 1σ {s:.1} mm"
-        );
-    }
+    assert_near_truth(&report, site.truth, "stop 0");
     // The journal reads back typed, from the session record to the result.
     let entries = journal::read(&journal_path).unwrap().entries;
     assert_eq!(entries.first().unwrap().kind(), "session");
@@ -235,16 +239,8 @@ fn the_shipped_example_localises_against_the_simulated_site() {
         .expect("localise at stop 1");
     let (report, _) = passed(&out);
     let truth = &moved["status"]["truth_station_from_base"]["translation_m"];
-    let t = &report["pose_station_from_base"]["translation_m"];
-    let sigma = &report["pose_station_from_base"]["sigma_translation_mm"];
-    for i in 0..3 {
-        let error_mm = (t[i].as_f64().unwrap() - truth[i].as_f64().unwrap()).abs() * 1e3;
-        let s = sigma[i].as_f64().unwrap();
-        assert!(
-            error_mm < 5.0 * s + 2.0,
-            "stop 1, axis {i}: {error_mm:.1} mm, 1σ {s:.1} mm"
-        );
-    }
+    let truth = [0, 1, 2].map(|i| truth[i].as_f64().unwrap());
+    assert_near_truth(&report, truth, "stop 1");
     let _ = std::fs::remove_dir_all(&dir);
 }
 
@@ -290,16 +286,7 @@ fn the_abb_example_localises_against_the_simulated_site_with_an_abb_arm() {
             .output()
             .expect("run tsloc localize");
         let (report, _) = passed(&out);
-        let t = &report["pose_station_from_base"]["translation_m"];
-        let sigma = &report["pose_station_from_base"]["sigma_translation_mm"];
-        for i in 0..3 {
-            let error_mm = (t[i].as_f64().unwrap() - site.truth[i]).abs() * 1e3;
-            let s = sigma[i].as_f64().unwrap();
-            assert!(
-                error_mm < 5.0 * s + 2.0,
-                "RWS {version}, axis {i}: {error_mm:.1} mm, 1σ {s:.1} mm"
-            );
-        }
+        assert_near_truth(&report, site.truth, &format!("RWS {version}"));
         let _ = std::fs::remove_dir_all(&dir);
     }
 }

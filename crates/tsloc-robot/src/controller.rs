@@ -300,6 +300,102 @@ pub fn settle_statistics(samples: &[Pose]) -> Option<(Pose, [f64; 6])> {
     ))
 }
 
+/// Host-time limits of the phases of a move, milliseconds.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct PhaseTimeouts {
+    /// From sending the program to its `PROGRAM_XXX_STARTED`.
+    pub started_ms: u64,
+    /// Added to the move's expected duration (path length, speed, ramps) for its finish.
+    pub finish_margin_ms: u64,
+    /// From the finish to the last settle sample, on top of the dwell.
+    pub settle_ms: u64,
+}
+
+impl Default for PhaseTimeouts {
+    fn default() -> Self {
+        Self {
+            started_ms: 3_000,
+            finish_margin_ms: 5_000,
+            settle_ms: 5_000,
+        }
+    }
+}
+
+/// Expected duration of a linear move of `length` m at `speed` m/s with `acceleration` m/s²
+/// (trapezoidal profile, or triangular when it never reaches `speed`), milliseconds.
+pub fn expected_duration_ms(length: f64, speed: f64, acceleration: f64) -> u64 {
+    let ramp_length = speed * speed / acceleration;
+    let seconds = if length >= ramp_length {
+        length / speed + speed / acceleration
+    } else {
+        2.0 * libm::sqrt(length / acceleration)
+    };
+    libm::ceil(seconds * 1000.0) as u64
+}
+
+/// The phases of one move on the host's clock: the one waited for, since when, and when it
+/// times out (started: its own limit; finished: the expected duration plus a margin; settled:
+/// the dwell plus a margin). Both vendors' trackers keep one.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct PhaseClock {
+    timeouts: PhaseTimeouts,
+    expected_ms: u64,
+    dwell_ms: u32,
+    phase: Phase,
+    since_ms: u64,
+}
+
+impl PhaseClock {
+    /// Waiting for the start from host time `now_ms`, the move expected to take `expected_ms`
+    /// and to settle over `dwell_ms`.
+    pub fn new(timeouts: PhaseTimeouts, expected_ms: u64, dwell_ms: u32, now_ms: u64) -> Self {
+        Self {
+            timeouts,
+            expected_ms,
+            dwell_ms,
+            phase: Phase::Started,
+            since_ms: now_ms,
+        }
+    }
+
+    /// The phase waited for.
+    pub fn phase(&self) -> Phase {
+        self.phase
+    }
+
+    /// Waits for `phase` from host time `now_ms`.
+    pub fn enter(&mut self, phase: Phase, now_ms: u64) {
+        self.phase = phase;
+        self.since_ms = now_ms;
+    }
+
+    fn limit_ms(&self) -> u64 {
+        match self.phase {
+            Phase::Finished => self.expected_ms + self.timeouts.finish_margin_ms,
+            Phase::Settled => self.timeouts.settle_ms + u64::from(self.dwell_ms),
+            _ => self.timeouts.started_ms,
+        }
+    }
+
+    /// The host time from which [`PhaseClock::check`] fails.
+    pub fn deadline(&self) -> u64 {
+        self.since_ms
+            .saturating_add(self.limit_ms())
+            .saturating_add(1)
+    }
+
+    /// The phase still waited for at host time `now_ms`, or the phase and the time waited in
+    /// it once its limit has passed.
+    pub fn check(&self, now_ms: u64) -> Result<Phase, (Phase, u64)> {
+        let waited_ms = now_ms.saturating_sub(self.since_ms);
+        if waited_ms > self.limit_ms() {
+            Err((self.phase, waited_ms))
+        } else {
+            Ok(self.phase)
+        }
+    }
+}
+
 /// Most settle samples a move can average.
 pub const MAX_SETTLE_SAMPLES: usize = 256;
 

@@ -18,6 +18,12 @@ pub const MAX_SPEED: f64 = 2.0;
 /// Largest acceleration limit an envelope may have, m/s².
 pub const MAX_ACCELERATION: f64 = 15.0;
 
+/// `x` rounded to `1 / per_unit` (the decimals a command is written with), NaN and ±∞ kept:
+/// what is checked against the envelope is what is sent.
+fn quantise(x: f64, per_unit: f64) -> f64 {
+    libm::round(x * per_unit) / per_unit
+}
+
 /// One limit of the envelope.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
@@ -207,6 +213,21 @@ impl SafetyEnvelope {
             });
         }
         Ok(())
+    }
+
+    /// Checks a move as it will be written: the position rounded to µm and the speed and
+    /// acceleration to 1e-4, then [`check`](Self::check)ed; returns the rounded values, the
+    /// ones to send.
+    pub fn check_as_sent(
+        &self,
+        target: [f64; 3],
+        speed: f64,
+        acceleration: f64,
+    ) -> Result<([f64; 3], f64, f64), EnvelopeError> {
+        let target = target.map(|x| quantise(x, 1e6));
+        let (speed, acceleration) = (quantise(speed, 1e4), quantise(acceleration, 1e4));
+        self.check(target, speed, acceleration)?;
+        Ok((target, speed, acceleration))
     }
 
     /// Checks a linear move to `target` (m) at `speed` and `acceleration`; an envelope that is

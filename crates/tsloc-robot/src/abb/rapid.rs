@@ -77,10 +77,6 @@ impl core::fmt::Display for RapidMoveError {
 
 impl core::error::Error for RapidMoveError {}
 
-fn quantise(x: f64, per_unit: f64) -> f64 {
-    libm::round(x * per_unit) / per_unit
-}
-
 /// Checks `target` and `motion` against `envelope` and writes the RAPID values. Position
 /// (µm) and speed (0.1 mm/s) are rounded to the decimals written before the check, so the
 /// controller never gets a value the envelope did not pass; ABB's acceleration is the
@@ -90,11 +86,8 @@ pub fn prepare_rapid_move(
     target: &Pose,
     motion: &Motion,
 ) -> Result<RapidMove, RapidMoveError> {
-    let translation = target.translation.map(|x| quantise(x, 1e6));
-    let speed = quantise(motion.speed, 1e4);
-    let acceleration = quantise(motion.acceleration, 1e4);
-    envelope
-        .check(translation, speed, acceleration)
+    let (translation, speed, _) = envelope
+        .check_as_sent(target.translation, motion.speed, motion.acceleration)
         .map_err(RapidMoveError::Envelope)?;
     let q = target.rotation;
     let norm = libm::sqrt(q.iter().map(|c| c * c).sum::<f64>());

@@ -321,6 +321,16 @@ pub fn number_field(
         .ok_or(RwsDecodeError::Field { field, value: text })
 }
 
+/// The name of `value` in a table of values and their RWS names.
+fn name_in<T: PartialEq + Copy>(all: &[(T, &'static str)], value: T) -> &'static str {
+    all.iter().find(|(v, _)| *v == value).map_or("", |(_, n)| n)
+}
+
+/// The value an RWS name stands for in such a table.
+fn named<T: Copy>(all: &[(T, &'static str)], name: &str) -> Option<T> {
+    all.iter().find(|(_, n)| *n == name).map(|(v, _)| *v)
+}
+
 /// The controller state (`ctrlstate`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum ControllerState {
@@ -354,15 +364,12 @@ impl ControllerState {
 
     /// The RWS name.
     pub fn name(self) -> &'static str {
-        Self::ALL
-            .iter()
-            .find(|(s, _)| *s == self)
-            .map_or("", |(_, n)| n)
+        name_in(&Self::ALL, self)
     }
 
     /// Reads an RWS name.
     pub fn from_name(name: &str) -> Option<Self> {
-        Self::ALL.iter().find(|(_, n)| *n == name).map(|(s, _)| *s)
+        named(&Self::ALL, name)
     }
 }
 
@@ -399,15 +406,12 @@ impl OperationMode {
 
     /// The RWS name.
     pub fn name(self) -> &'static str {
-        Self::ALL
-            .iter()
-            .find(|(s, _)| *s == self)
-            .map_or("", |(_, n)| n)
+        name_in(&Self::ALL, self)
     }
 
     /// Reads an RWS name.
     pub fn from_name(name: &str) -> Option<Self> {
-        Self::ALL.iter().find(|(_, n)| *n == name).map(|(s, _)| *s)
+        named(&Self::ALL, name)
     }
 }
 

@@ -12,8 +12,10 @@
 use core::fmt;
 
 use crate::abb::rws::EventLogEntry;
-use crate::controller::{FrameId, MoveReport, Phase, Pose, Settle, SettleWindow, StampedPose};
-pub use crate::ur::tracker::PhaseTimeouts;
+pub use crate::controller::PhaseTimeouts;
+use crate::controller::{
+    FrameId, MoveReport, Phase, PhaseClock, Pose, Settle, SettleWindow, StampedPose,
+};
 
 /// Shortest time between the two samples a speed is taken from, seconds: long enough that
 /// micrometre jitter of a standing arm reads as far less than the settle rule's 0.1 mm/s.
@@ -177,11 +179,7 @@ pub enum AbbProgress {
 pub struct AbbMoveTracker {
     request: f64,
     commanded: Pose,
-    settle: Settle,
-    timeouts: PhaseTimeouts,
-    expected_ms: u64,
-    phase: Phase,
-    phase_since_ms: u64,
+    clock: PhaseClock,
     window: SettleWindow,
     speeds: SpeedEstimate,
 }
@@ -200,11 +198,7 @@ impl AbbMoveTracker {
         Ok(Self {
             request,
             commanded,
-            settle,
-            timeouts,
-            expected_ms,
-            phase: Phase::Started,
-            phase_since_ms: now_ms,
+            clock: PhaseClock::new(timeouts, expected_ms, settle.dwell_ms, now_ms),
             window: SettleWindow::new(settle).ok_or(AbbMoveError::BadSettleRule)?,
             speeds: SpeedEstimate::default(),
         })
@@ -212,7 +206,7 @@ impl AbbMoveTracker {
 
     /// The phase waited for.
     pub fn phase(&self) -> Phase {
-        self.phase
+        self.clock.phase()
     }
 
     /// The request number followed.
@@ -220,36 +214,17 @@ impl AbbMoveTracker {
         self.request
     }
 
-    fn enter(&mut self, phase: Phase, now_ms: u64) {
-        self.phase = phase;
-        self.phase_since_ms = now_ms;
-    }
-
-    fn deadline_ms(&self) -> u64 {
-        match self.phase {
-            Phase::Finished => self.expected_ms + self.timeouts.finish_margin_ms,
-            Phase::Settled => self.timeouts.settle_ms + u64::from(self.settle.dwell_ms),
-            _ => self.timeouts.started_ms,
-        }
-    }
-
     /// The host time at which the current phase times out.
     pub fn deadline(&self) -> u64 {
-        self.phase_since_ms
-            .saturating_add(self.deadline_ms())
-            .saturating_add(1)
+        self.clock.deadline()
     }
 
     /// Checks the current phase's deadline at host time `now_ms`.
     pub fn poll(&self, now_ms: u64) -> Result<AbbProgress, AbbMoveError> {
-        let waited_ms = now_ms.saturating_sub(self.phase_since_ms);
-        if waited_ms > self.deadline_ms() {
-            return Err(AbbMoveError::Timeout {
-                phase: self.phase,
-                waited_ms,
-            });
-        }
-        Ok(AbbProgress::Waiting(self.phase))
+        self.clock
+            .check(now_ms)
+            .map(AbbProgress::Waiting)
+            .map_err(|(phase, waited_ms)| AbbMoveError::Timeout { phase, waited_ms })
     }
 
     /// Feeds one observation made at host time `now_ms`.
@@ -258,7 +233,7 @@ impl AbbMoveTracker {
         event: AbbMoveEvent<'_>,
         now_ms: u64,
     ) -> Result<AbbProgress, AbbMoveError> {
-        let phase = self.phase;
+        let phase = self.clock.phase();
         match event {
             AbbMoveEvent::Errors(errors) => {
                 if let Some(e) = errors
@@ -291,14 +266,14 @@ impl AbbMoveTracker {
                     });
                 }
                 if phase == Phase::Started && (s.started >= self.request || done) {
-                    self.enter(Phase::Finished, now_ms);
+                    self.clock.enter(Phase::Finished, now_ms);
                 }
-                if self.phase == Phase::Finished && done {
-                    self.enter(Phase::Settled, now_ms);
+                if self.clock.phase() == Phase::Finished && done {
+                    self.clock.enter(Phase::Settled, now_ms);
                 }
             }
             AbbMoveEvent::Sample { time, pose } => {
-                if self.phase != Phase::Settled {
+                if self.clock.phase() != Phase::Settled {
                     self.speeds.clear();
                     return self.poll(now_ms);
                 }

@@ -45,11 +45,6 @@ impl fmt::Display for PrepareError {
 
 impl core::error::Error for PrepareError {}
 
-/// `x` rounded to `1 / per_unit` (the decimals a program prints), NaN and ±∞ kept.
-fn quantise(x: f64, per_unit: f64) -> f64 {
-    libm::round(x * per_unit) / per_unit
-}
-
 /// Checks `target` and `motion` against `envelope` and writes program number `seq`. The
 /// position (µm), speed and acceleration (1e-4) are rounded to the program's decimals before
 /// the check, so the program never holds a value the envelope did not pass.
@@ -60,11 +55,8 @@ pub fn prepare_move(
     motion: &Motion,
 ) -> Result<PreparedMove, PrepareError> {
     // The values checked are the values sent: rounded to the program's decimals first.
-    let translation = target.translation.map(|x| quantise(x, 1e6));
-    let speed = quantise(motion.speed, 1e4);
-    let acceleration = quantise(motion.acceleration, 1e4);
-    envelope
-        .check(translation, speed, acceleration)
+    let (translation, speed, acceleration) = envelope
+        .check_as_sent(target.translation, motion.speed, motion.acceleration)
         .map_err(PrepareError::Envelope)?;
     let mut buf = [0u8; MAX_PROGRAM];
     let n = move_program(

@@ -7,32 +7,12 @@
 
 use core::fmt;
 
-pub use crate::controller::MAX_SETTLE_SAMPLES;
-use crate::controller::SafetyState;
-use crate::controller::{FrameId, MoveReport, Phase, Pose, Settle, SettleWindow, StampedPose};
+use crate::controller::{
+    FrameId, MoveReport, Phase, PhaseClock, Pose, SafetyState, Settle, SettleWindow, StampedPose,
+};
+pub use crate::controller::{MAX_SETTLE_SAMPLES, PhaseTimeouts, expected_duration_ms};
 use crate::primary::{PROGRAM_STARTED, PROGRAM_STOPPED};
 use crate::ur::recipe::{UrSample, safety_state};
-
-/// Host-time limits of the phases of a move, milliseconds.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct PhaseTimeouts {
-    /// From sending the program to its `PROGRAM_XXX_STARTED`.
-    pub started_ms: u64,
-    /// Added to the move's expected duration (path length, speed, ramps) for its finish.
-    pub finish_margin_ms: u64,
-    /// From the finish to the last settle sample, on top of the dwell.
-    pub settle_ms: u64,
-}
-
-impl Default for PhaseTimeouts {
-    fn default() -> Self {
-        Self {
-            started_ms: 3_000,
-            finish_margin_ms: 5_000,
-            settle_ms: 5_000,
-        }
-    }
-}
 
 /// Why a move did not end settled.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -167,28 +147,12 @@ pub enum Progress {
     Done(MoveReport),
 }
 
-/// Expected duration of a linear move of `length` m at `speed` m/s with `acceleration` m/s²
-/// (trapezoidal profile, or triangular when it never reaches `speed`), milliseconds.
-pub fn expected_duration_ms(length: f64, speed: f64, acceleration: f64) -> u64 {
-    let ramp_length = speed * speed / acceleration;
-    let seconds = if length >= ramp_length {
-        length / speed + speed / acceleration
-    } else {
-        2.0 * libm::sqrt(length / acceleration)
-    };
-    libm::ceil(seconds * 1000.0) as u64
-}
-
 /// The state of one move.
 #[derive(Debug, Clone)]
 pub struct MoveTracker {
     program: heapless::String<32>,
     commanded: Pose,
-    settle: Settle,
-    timeouts: PhaseTimeouts,
-    expected_ms: u64,
-    phase: Phase,
-    phase_since_ms: u64,
+    clock: PhaseClock,
     stop_seen: bool,
     window: SettleWindow,
     last_time: Option<f64>,
@@ -212,11 +176,7 @@ impl MoveTracker {
         Ok(Self {
             program: name,
             commanded,
-            settle,
-            timeouts,
-            expected_ms,
-            phase: Phase::Started,
-            phase_since_ms: now_ms,
+            clock: PhaseClock::new(timeouts, expected_ms, settle.dwell_ms, now_ms),
             stop_seen: false,
             window,
             last_time: None,
@@ -225,52 +185,33 @@ impl MoveTracker {
 
     /// The phase being waited for.
     pub fn phase(&self) -> Phase {
-        self.phase
-    }
-
-    fn enter(&mut self, phase: Phase, now_ms: u64) {
-        self.phase = phase;
-        self.phase_since_ms = now_ms;
-    }
-
-    fn deadline_ms(&self) -> u64 {
-        match self.phase {
-            Phase::Finished => self.expected_ms + self.timeouts.finish_margin_ms,
-            Phase::Settled => self.timeouts.settle_ms + u64::from(self.settle.dwell_ms),
-            _ => self.timeouts.started_ms,
-        }
+        self.clock.phase()
     }
 
     /// The host time at which the current phase times out ([`MoveTracker::poll`] fails from
     /// then on): a shell sleeps until an event arrives or this passes.
     pub fn deadline(&self) -> u64 {
-        self.phase_since_ms
-            .saturating_add(self.deadline_ms())
-            .saturating_add(1)
+        self.clock.deadline()
     }
 
     /// Checks the current phase's deadline at host time `now_ms`.
     pub fn poll(&self, now_ms: u64) -> Result<Progress, MoveError> {
-        let waited_ms = now_ms.saturating_sub(self.phase_since_ms);
-        if waited_ms > self.deadline_ms() {
-            return Err(MoveError::Timeout {
-                phase: self.phase,
-                waited_ms,
-            });
-        }
-        Ok(Progress::Waiting(self.phase))
+        self.clock
+            .check(now_ms)
+            .map(Progress::Waiting)
+            .map_err(|(phase, waited_ms)| MoveError::Timeout { phase, waited_ms })
     }
 
     /// Feeds one event received at host time `now_ms`.
     pub fn on_event(&mut self, event: MoveEvent<'_>, now_ms: u64) -> Result<Progress, MoveError> {
         match event {
             MoveEvent::Key { title, text } if text.trim() == self.program.as_str() => {
-                if title == PROGRAM_STARTED && self.phase == Phase::Started {
-                    self.enter(Phase::Finished, now_ms);
-                } else if title == PROGRAM_STOPPED && self.phase <= Phase::Finished {
+                if title == PROGRAM_STARTED && self.clock.phase() == Phase::Started {
+                    self.clock.enter(Phase::Finished, now_ms);
+                } else if title == PROGRAM_STOPPED && self.clock.phase() <= Phase::Finished {
                     // A stop before its start was seen still means the program ran and ended.
                     self.stop_seen = true;
-                    self.enter(Phase::Finished, now_ms);
+                    self.clock.enter(Phase::Finished, now_ms);
                 }
             }
             MoveEvent::Key { .. } => {}
@@ -291,7 +232,7 @@ impl MoveTracker {
     }
 
     fn on_sample(&mut self, s: &UrSample, now_ms: u64) -> Result<Progress, MoveError> {
-        let phase = self.phase;
+        let phase = self.clock.phase();
         match safety_state(s.safety_status_bits) {
             SafetyState::Normal => {}
             SafetyState::ProtectiveStop => return Err(MoveError::ProtectiveStop { phase }),
@@ -308,10 +249,10 @@ impl MoveTracker {
             return self.poll(now_ms);
         }
         self.last_time = Some(s.timestamp);
-        if self.phase == Phase::Finished && self.stop_seen && !s.program_running() {
-            self.enter(Phase::Settled, now_ms);
+        if self.clock.phase() == Phase::Finished && self.stop_seen && !s.program_running() {
+            self.clock.enter(Phase::Settled, now_ms);
         }
-        if self.phase == Phase::Settled {
+        if self.clock.phase() == Phase::Settled {
             let (linear, angular) = s.speeds();
             if self.window.feed(s.timestamp, s.pose(), linear, angular) {
                 return Ok(Progress::Done(self.report(s, now_ms)));

@@ -28,13 +28,13 @@ use crate::abb::rws::{
 use crate::abb::tracker::{
     AbbMoveError, AbbMoveEvent, AbbMoveTracker, AbbProgress, PhaseTimeouts, ServerState,
 };
+use crate::controller::expected_duration_ms;
 use crate::controller::{
     ArmState, ControllerInfo, FrameId, Motion, MoveReport, Phase, Pose, RobotController,
     RobotError, RobotFailureKind, RobotStatus, SafetyState, StampedPose,
 };
 use crate::envelope::SafetyEnvelope;
 use crate::stop::StopRequest;
-use crate::ur::tracker::expected_duration_ms;
 
 pub use egm_listener::EgmListener;
 pub use session::{Fingerprint, RwsEndpoint, RwsSession, SessionError, parse_fingerprint};
