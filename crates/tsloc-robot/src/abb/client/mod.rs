@@ -733,7 +733,17 @@ impl RobotController for AbbClient {
             .sum::<f64>()
             .sqrt();
         let expected = expected_duration_ms(length, motion.speed, motion.acceleration);
-        let request = self.trigger(&m)?;
+        let request = match self.trigger(&m) {
+            Ok(r) => r,
+            Err(e) => {
+                // The request may have been written before the failure: stop RAPID so that no
+                // move runs untracked (nothing to do when the link itself is gone).
+                if !matches!(e, AbbError::ConnectionLost { .. }) {
+                    let _ = self.stop_rapid();
+                }
+                return Err(e);
+            }
+        };
         let mut tracker = AbbMoveTracker::new(
             request,
             *target,
