@@ -22,3 +22,12 @@ cp fixtures/real/ur/ursim58-ur5e-primary-robot-state.bin fuzz/corpus/primary/
 head -c 2048 fixtures/ur-sim-primary-controller.bin > fuzz/corpus/primary/ur-sim-session
 for f in examples/solve/*; do cp "$f" fuzz/corpus/solve_json/; done
 for f in examples/plan/*.json; do cp "$f" fuzz/corpus/plan_json/; done
+mkdir -p fuzz/corpus/abb
+cp fixtures/abb/egm-robot.bin fixtures/abb/egm-sensor.bin fuzz/corpus/abb/
+printf '%s' '{"_embedded":{"_state":[{"_type":"ms-robtargets","_title":"ROB_1","x":"515","y":"0","z":"712","q1":"0.7071068","q2":"0","q3":"0.7071068","q4":"0","cf1":"0","cf4":"0","cf6":"0","cfx":"0"}]}}' > fuzz/corpus/abb/rws1-robtarget
+printf '%s' '{"_links":{},"state":[{"_type":"pnl-ctrlstate","_title":"ctrl-state","ctrlstate":"motoron"}]}' > fuzz/corpus/abb/rws2-ctrlstate
+printf '%s' '{"_embedded":{"_state":[{"_type":"elog-message-li","_title":"/rw/elog/0/42","msgtype":"3","code":"50204","tstamp":"2026-12-18 T  10:00:00","title":"Motion supervision","desc":"","argc":"0"}]}}' > fuzz/corpus/abb/rws1-elog
+printf 'HTTP/1.1 401 Unauthorized\r\nWWW-Authenticate: Digest realm="validusers@robapi.abb", nonce="n1", qop="auth", opaque="o"\r\nContent-Length: 0\r\n\r\n' > fuzz/corpus/abb/http-401
+printf 'HTTP/1.1 200 OK\r\nTransfer-Encoding: chunked\r\n\r\n3\r\nabc\r\n0\r\n\r\n' > fuzz/corpus/abb/http-chunked
+printf 'POST /rw/rapid/symbol/data/RAPID/T_ROB1/TslocServer/tsloc_request?action=set&json=1 HTTP/1.1\r\nHost: x\r\nContent-Length: 7\r\n\r\nvalue=1' > fuzz/corpus/abb/http-request
+printf '%s' '[[700.000,100.000,700.000],[0,1,0,0],[0,0,0,0],[9E+09,9E+09,9E+09,9E+09,9E+09,9E+09]]' > fuzz/corpus/abb/rapid-robtarget
