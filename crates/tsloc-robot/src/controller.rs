@@ -396,6 +396,18 @@ impl PhaseClock {
     }
 }
 
+/// As much of `text` as fits in `N` bytes, cut at a character boundary (model names, event
+/// titles).
+pub fn truncated<const N: usize>(text: &str) -> heapless::String<N> {
+    let mut out = heapless::String::new();
+    for c in text.chars() {
+        if out.push(c).is_err() {
+            break;
+        }
+    }
+    out
+}
+
 /// Most settle samples a move can average.
 pub const MAX_SETTLE_SAMPLES: usize = 256;
 

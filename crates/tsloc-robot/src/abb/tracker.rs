@@ -158,7 +158,11 @@ impl fmt::Display for AbbMoveError {
                 }
             }
             AbbMoveError::MotorsOff { phase } => write!(f, "motors off during {phase}"),
-            AbbMoveError::BadSettleRule => f.write_str("settle rule must ask for 1 to 256 samples"),
+            AbbMoveError::BadSettleRule => write!(
+                f,
+                "settle rule must ask for 1 to {} samples",
+                crate::controller::MAX_SETTLE_SAMPLES
+            ),
         }
     }
 }
@@ -241,16 +245,10 @@ impl AbbMoveTracker {
                     .filter(|e| e.msgtype >= 3)
                     .max_by_key(|e| e.seqnum)
                 {
-                    let mut title = heapless::String::new();
-                    for c in e.title.chars() {
-                        if title.push(c).is_err() {
-                            break;
-                        }
-                    }
                     return Err(AbbMoveError::ExecutionError {
                         phase,
                         code: e.code,
-                        title,
+                        title: crate::controller::truncated(&e.title),
                     });
                 }
             }

@@ -786,21 +786,15 @@ impl RobotController for UrClient {
         let sample = self.fresh_sample()?;
         // The primary interface reports the robot type at 10 Hz; wait for one.
         let configuration = self.wait_for(|inbox| inbox.configuration).ok();
-        let mut model = heapless::String::new();
         let name = match configuration {
             Some(c) => model_name(&c)
                 .map(str::to_string)
                 .unwrap_or_else(|| format!("UR type {}/{}", c.robot_type, c.robot_sub_type)),
             None => "UR (model not reported)".to_string(),
         };
-        for c in name.chars() {
-            if model.push(c).is_err() {
-                break;
-            }
-        }
         Ok(ControllerInfo {
             vendor: "Universal Robots",
-            model,
+            model: crate::controller::truncated(&name),
             software: self.software,
             tcp_offset: sample.tcp_offset,
         })

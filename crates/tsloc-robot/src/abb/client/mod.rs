@@ -308,6 +308,7 @@ impl AbbClient {
         self.epoch.elapsed().as_millis() as u64
     }
 
+    /// Sends a form (typed as this generation wants it), or nothing.
     fn send(
         &mut self,
         method: &str,
@@ -317,6 +318,18 @@ impl AbbClient {
     ) -> Result<Response, AbbError> {
         let content_type = form.map(|_| self.version().form_type());
         let body = form.unwrap_or("").as_bytes();
+        self.send_body(method, target, content_type, body, phase)
+    }
+
+    /// Sends `body` of `content_type`; the session's failures as the client's errors.
+    fn send_body(
+        &mut self,
+        method: &str,
+        target: &str,
+        content_type: Option<&str>,
+        body: &[u8],
+        phase: Phase,
+    ) -> Result<Response, AbbError> {
         self.session
             .request(method, target, content_type, body)
             .map_err(|e| match e {
@@ -352,8 +365,12 @@ impl AbbClient {
 
     /// The controller state.
     pub fn controller_state(&mut self) -> Result<ControllerState, AbbError> {
+        self.read_controller_state(Phase::Handshake)
+    }
+
+    fn read_controller_state(&mut self, phase: Phase) -> Result<ControllerState, AbbError> {
         let t = self.version().controller_state();
-        let body = self.get(&t, Phase::Handshake)?;
+        let body = self.get(&t, phase)?;
         decode(rws::decode_controller_state(&body), "controller state")
     }
 
@@ -366,8 +383,12 @@ impl AbbClient {
 
     /// Whether RAPID is running.
     pub fn rapid_running(&mut self) -> Result<bool, AbbError> {
+        self.read_rapid_running(Phase::Handshake)
+    }
+
+    fn read_rapid_running(&mut self, phase: Phase) -> Result<bool, AbbError> {
         let t = self.version().execution();
-        let body = self.get(&t, Phase::Handshake)?;
+        let body = self.get(&t, phase)?;
         Ok(decode(rws::decode_execution(&body), "execution state")?.running)
     }
 
@@ -467,7 +488,13 @@ impl AbbClient {
     pub fn install_server(&mut self) -> Result<(), AbbError> {
         let v = self.version();
         let file = v.home_file(rapid::MODULE_FILE);
-        let r = self.send_bytes("PUT", &file, rapid::MODULE_SOURCE.as_bytes())?;
+        let r = self.send_body(
+            "PUT",
+            &file,
+            Some("text/plain"),
+            rapid::MODULE_SOURCE.as_bytes(),
+            Phase::Handshake,
+        )?;
         Self::checked("PUT", &file, r)?;
         let path = v.home_module_path(rapid::MODULE_FILE);
         self.with_mastership(Phase::Handshake, |c| {
@@ -479,23 +506,6 @@ impl AbbClient {
             )?;
             c.post(&v.execution_resetpp(), "", Phase::Handshake)
         })
-    }
-
-    fn send_bytes(
-        &mut self,
-        method: &str,
-        target: &str,
-        body: &[u8],
-    ) -> Result<Response, AbbError> {
-        self.session
-            .request(method, target, Some("text/plain"), body)
-            .map_err(|e| match e {
-                SessionError::Lost(detail) => AbbError::ConnectionLost {
-                    phase: Phase::Handshake,
-                    detail,
-                },
-                other => AbbError::Protocol(other.to_string()),
-            })
     }
 
     fn stop_requested(&self) -> bool {
@@ -554,17 +564,12 @@ impl AbbClient {
         let started = self.num(rapid::STARTED, phase)?;
         let done = self.num(rapid::DONE, phase)?;
         let error = self.num(rapid::ERROR, phase)?;
-        let v = self.version();
-        let exec = self.get(&v.execution(), phase)?;
-        let running = decode(rws::decode_execution(&exec), "execution state")?.running;
-        let ctrl = self.get(&v.controller_state(), phase)?;
-        let state = decode(rws::decode_controller_state(&ctrl), "controller state")?;
         Ok(ServerState {
             started,
             done,
             error,
-            running,
-            motors_on: state == ControllerState::MotorOn,
+            running: self.read_rapid_running(phase)?,
+            motors_on: self.read_controller_state(phase)? == ControllerState::MotorOn,
         })
     }
 
@@ -663,12 +668,7 @@ impl RobotController for AbbClient {
             Some(n) => format!("{cabinet} {n}"),
             None => cabinet.to_string(),
         };
-        let mut model = heapless::String::new();
-        for c in text.chars() {
-            if model.push(c).is_err() {
-                break;
-            }
-        }
+        let model = crate::controller::truncated(&text);
         let tool = self.symbol(rapid::PRISM_TOOL, Phase::Handshake)?;
         let frame = rapid::parse_tool_frame(&tool).ok_or_else(|| {
             AbbError::Protocol(format!(
