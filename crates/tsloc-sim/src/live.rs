@@ -90,6 +90,7 @@ pub struct LiveSite {
     setup: Mutex<usize>,
     placement: Arc<Mutex<Placement>>,
     controller: SiteController,
+    arm: Arc<dyn PrismCarrier>,
     station: Arc<Mutex<VirtualStation>>,
     pty: PtyDevice,
     bridge: Option<TcpBridge>,
@@ -191,6 +192,7 @@ impl LiveSite {
             setup: Mutex::new(0),
             placement,
             controller,
+            arm,
             station,
             pty,
             bridge,
@@ -294,10 +296,7 @@ impl LiveSite {
 
     /// The prism's true position now, site frame.
     pub fn prism_in_site(&self) -> Vector3<f64> {
-        let tcp = match &self.controller {
-            SiteController::Ur(c) => c.true_tcp_position(),
-            SiteController::Abb(c) => c.true_tcp_position(),
-        };
+        let tcp = self.arm.true_tcp_position();
         self.site
             .prism_in_site(self.stop(), &Vector3::new(tcp[0], tcp[1], tcp[2]))
     }

@@ -142,13 +142,7 @@ fn tick(state: &mut super::AbbState) {
         match (state.fault, progress) {
             (Some(super::AbbFault::ExecutionErrorMidMove), Some(p)) if p >= 0.5 => {
                 state.fault = None;
-                let stop = Program {
-                    name: Some("stop".into()),
-                    command: Command::Stop { deceleration: 5.0 },
-                };
-                state.arm.submit(now, stop, "stop".into());
-                state.running = false;
-                state.moving = None;
+                halt(state);
                 log(
                     state,
                     3,
@@ -212,6 +206,20 @@ fn tick(state: &mut super::AbbState) {
     };
     state.arm.submit(now, program, "MoveL".into());
     state.moving = Some(request);
+}
+
+/// Stops RAPID, braking a move under way along its path (at 5 m/s², as a program stop does
+/// on the simulated IRB).
+pub fn halt(state: &mut super::AbbState) {
+    state.running = false;
+    if state.moving.take().is_some() {
+        let stop = Program {
+            name: Some("stop".into()),
+            command: Command::Stop { deceleration: 5.0 },
+        };
+        let now = state.now();
+        state.arm.submit(now, stop, "stop".into());
+    }
 }
 
 /// A num as RAPID prints it (integers without decimals).

@@ -404,6 +404,15 @@ fn not_allowed(why: &str) -> Outcome {
     Outcome::Error(400, E_NOT_ALLOWED, why.into())
 }
 
+/// The refusal of a write while another client holds mastership.
+fn mastership_held() -> Outcome {
+    Outcome::Error(
+        403,
+        E_MASTERSHIP,
+        "mastership is held by another client".into(),
+    )
+}
+
 /// Whether `session` may write: it holds mastership, or nobody does (implicit mastership).
 fn may_write(c: &AbbState, session: &str) -> bool {
     c.mastership.as_deref().is_none_or(|m| m == session)
@@ -512,11 +521,7 @@ fn route(
         )]),
         ("POST", "/rw/rapid/execution", Some("start")) => {
             if !may_write(&c, session) {
-                Outcome::Error(
-                    403,
-                    E_MASTERSHIP,
-                    "mastership is held by another client".into(),
-                )
+                mastership_held()
             } else if c.operation_mode != OperationMode::Auto {
                 not_allowed("Operation not allowed in current operating mode")
             } else if c.controller_state != ControllerState::MotorOn {
@@ -530,21 +535,9 @@ fn route(
         }
         ("POST", "/rw/rapid/execution", Some("stop")) => {
             if !may_write(&c, session) {
-                Outcome::Error(
-                    403,
-                    E_MASTERSHIP,
-                    "mastership is held by another client".into(),
-                )
+                mastership_held()
             } else {
-                c.running = false;
-                if c.moving.take().is_some() {
-                    let now = c.now();
-                    let stop = crate::ur::script::Program {
-                        name: Some("stop".into()),
-                        command: crate::ur::script::Command::Stop { deceleration: 5.0 },
-                    };
-                    c.arm.submit(now, stop, "stop".into());
-                }
+                super::controller::halt(&mut c);
                 Outcome::NoContent
             }
         }
@@ -666,11 +659,7 @@ fn route(
                 .get(&file)
                 .map(|b| String::from_utf8_lossy(b).into_owned());
             match source {
-                _ if !may_write(&c, session) => Outcome::Error(
-                    403,
-                    E_MASTERSHIP,
-                    "mastership is held by another client".into(),
-                ),
+                _ if !may_write(&c, session) => mastership_held(),
                 _ if c.running => not_allowed("RAPID must be stopped to load a module"),
                 Some(s) if s.contains(&format!("MODULE {}", rapid::MODULE)) => {
                     c.data = super::controller::module_defaults(&s);
@@ -729,11 +718,7 @@ fn symbol(
                 return Outcome::Error(400, E_VALUE, "no value given".into());
             };
             if !may_write(c, session) {
-                return Outcome::Error(
-                    403,
-                    E_MASTERSHIP,
-                    "mastership is held by another client".into(),
-                );
+                return mastership_held();
             }
             if !valid_literal(name, &value) {
                 return Outcome::Error(
