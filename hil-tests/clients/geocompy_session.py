@@ -1,6 +1,6 @@
 """A GeoCOM session by GeoComPy (a public client real users run against real instruments)
-against tsloc's virtual station: identify, read the angles, turn the telescope, search,
-fine-adjust and measure, lock onto the prism and release it, with or without the CRC field. Exits non-zero, naming the step, when
+against tsloc's virtual station: identify, read the angles, turn the telescope, be refused a
+search with the ATR off, switch it on, search, fine-adjust and measure, lock onto the prism and release it, with or without the CRC field. Exits non-zero, naming the step, when
 the station answers anything a real instrument would not.
 
 Usage: python geocompy_session.py PTY [--checksum]
@@ -31,6 +31,12 @@ def main() -> int:
         # The telescope starts on the robot's prism: turn 2 degrees off it, search back.
         off = math.radians(2.0)
         step("AUT_MakePositioning", gc.aut.turn_to(float(hz) + off, float(v)), False)
+        # An instrument starts in the mode its last user left; with ATR off, no search.
+        refused = gc.aut.search(math.radians(5.0), math.radians(5.0))
+        checks.append(("AUT_Search with ATR off is refused", refused.error.name == "AUT_NOT_ENABLED", str(refused)))
+        step("AUS_SetUserAtrState on", gc.aus.switch_user_atr(True), False)
+        atr_mode = step("AUS_GetUserAtrState", gc.aus.get_user_atr_state())
+        checks.append(("ATR mode read back on", atr_mode is True, str(atr_mode)))
         step("AUT_Search", gc.aut.search(math.radians(5.0), math.radians(5.0)), False)
         step("AUT_FineAdjust", gc.aut.fine_adjust(math.radians(1.0), math.radians(1.0)), False)
         step("TMC_DoMeasure", gc.tmc.do_measurement(), False)

@@ -160,7 +160,9 @@ fn a_late_reply_to_an_earlier_request_is_drained_not_taken() {
 
 #[test]
 fn no_target_and_a_lost_prism_are_typed_instrument_states() {
+    // The driver switches the ATR on before its first fine adjustment.
     let script = Script::new()
+        .answer(rpc::SET_USER_ATR_STATE, "0")
         .then(Step::Request(rpc::FINE_ADJUST))
         .then(Step::Reply("%R1P,0,{tr}:8710\r\n".into()))
         .answer(rpc::READ_LOCK_STATUS, "0,2");

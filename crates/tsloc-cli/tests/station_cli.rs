@@ -74,22 +74,26 @@ fn station_info_and_measure_over_tcp_with_a_recorded_trace() {
     let out = tsloc(&["trace", "replay", trace.to_str().unwrap(), "--json"]);
     assert_success(&out);
     let lines: Vec<Value> = json_lines(&out);
-    // identify (5 exchanges), fine-adjust (ATR present), measure (2): 8 requests, 8 replies.
-    assert_eq!(lines.len(), 16, "{lines:?}");
+    // identify (5 exchanges), the ATR switched on and a fine adjustment (ATR present), measure
+    // (2): 9 requests, 9 replies.
+    assert_eq!(lines.len(), 18, "{lines:?}");
     assert!(
         lines[0]["decoded"]
             .as_str()
             .unwrap()
             .starts_with("GeoCOM request RPC 5004")
     );
-    assert!(lines.iter().any(|l| {
-        l["decoded"]
-            .as_str()
-            .unwrap()
-            .starts_with("GeoCOM request RPC 9037")
-    }));
+    let request = |rpc: &str| {
+        lines.iter().position(|l| {
+            l["decoded"]
+                .as_str()
+                .unwrap()
+                .starts_with(&format!("GeoCOM request RPC {rpc} "))
+        })
+    };
+    assert!(request("18005") < request("9037") && request("18005").is_some());
     assert!(
-        lines[15]["decoded"]
+        lines[17]["decoded"]
             .as_str()
             .unwrap()
             .contains("RC 0 (GRC_OK), 8 parameter(s)")

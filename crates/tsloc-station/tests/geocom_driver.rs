@@ -84,14 +84,16 @@ fn a_late_reply_is_drained_and_noise_is_skipped() {
 #[test]
 fn instrument_errors_com_errors_and_bad_crc_are_typed() {
     let mut ts = driver(vec![
-        Step::Expect("%R1Q,9037,1:0.1,0.1,0\r\n"),
-        reply("%R1P,0,1:8710"),
-        Step::Expect("%R1Q,5004,2:\r\n"),
-        reply("%R1P,3081,2:0"),
-        Step::Expect("%R1Q,5003,3:\r\n"),
-        reply("%R1P,0,3,12345:0,1"),
+        Step::Expect("%R1Q,18005,1:1\r\n"),
+        reply("%R1P,0,1:0"),
+        Step::Expect("%R1Q,9037,2:0.1,0.1,0\r\n"),
+        reply("%R1P,0,2:8710"),
+        Step::Expect("%R1Q,5004,3:\r\n"),
+        reply("%R1P,3081,3:0"),
         Step::Expect("%R1Q,5003,4:\r\n"),
-        Step::Reply(b"%R1P,0,4:0,1".to_vec()),
+        reply("%R1P,0,4,12345:0,1"),
+        Step::Expect("%R1Q,5003,5:\r\n"),
+        Step::Reply(b"%R1P,0,5:0,1".to_vec()),
     ]);
     let err = ts.acquire(SearchWindow { hz: 0.1, v: 0.1 }).unwrap_err();
     assert_eq!(
@@ -122,6 +124,71 @@ fn instrument_errors_com_errors_and_bad_crc_are_typed() {
         ts.call(5003, &[], 100, |r| r.param(0)?.long()).unwrap_err(),
         DriverError::Closed
     );
+}
+
+#[test]
+fn fine_adjustment_switches_the_atr_on_once_and_again_after_it_was_refused() {
+    // An instrument keeps the aiming mode its last user left (GeoComPy `geo/aus.py`,
+    // `geo/aut.py`: AUT_FineAdjust answers AUT_NOT_ENABLED with the ATR off).
+    let window = SearchWindow { hz: 0.1, v: 0.1 };
+    let mut ts = driver(vec![
+        // On once; a fine adjustment that finds nothing leaves it on.
+        Step::Expect("%R1Q,18005,1:1\r\n"),
+        reply("%R1P,0,1:0"),
+        Step::Expect("%R1Q,9037,2:0.1,0.1,0\r\n"),
+        reply("%R1P,0,2:8710"),
+        Step::Expect("%R1Q,9037,3:0.1,0.1,0\r\n"),
+        reply("%R1P,0,3:0"),
+        // Switched off behind the driver's back (the keyboard): on again, once more.
+        Step::Expect("%R1Q,9037,4:0.1,0.1,0\r\n"),
+        reply("%R1P,0,4:8714"),
+        Step::Expect("%R1Q,18005,5:1\r\n"),
+        reply("%R1P,0,5:0"),
+        Step::Expect("%R1Q,9037,6:0.1,0.1,0\r\n"),
+        reply("%R1P,0,6:0"),
+        // Refused again after that: the error, not a loop.
+        Step::Expect("%R1Q,9029,7:0.1,0.1,0\r\n"),
+        reply("%R1P,0,7:8714"),
+        Step::Expect("%R1Q,18005,8:1\r\n"),
+        reply("%R1P,0,8:0"),
+        Step::Expect("%R1Q,9029,9:0.1,0.1,0\r\n"),
+        reply("%R1P,0,9:8714"),
+        // LOCK includes the ATR: switching ATR on now would end the LOCK mode, even when
+        // AUT_LockIn found nothing to lock on.
+        Step::Expect("%R1Q,18007,10:1\r\n"),
+        reply("%R1P,0,10:0"),
+        Step::Expect("%R1Q,9013,11:\r\n"),
+        reply("%R1P,0,11:8710"),
+        Step::Expect("%R1Q,9037,12:0.1,0.1,0\r\n"),
+        reply("%R1P,0,12:0"),
+        // LOCK off: the ATR is switched on again before the next fine adjustment.
+        Step::Expect("%R1Q,18007,13:0\r\n"),
+        reply("%R1P,0,13:0"),
+        Step::Expect("%R1Q,18005,14:1\r\n"),
+        reply("%R1P,0,14:0"),
+        Step::Expect("%R1Q,9037,15:0.1,0.1,0\r\n"),
+        reply("%R1P,0,15:0"),
+    ]);
+    assert_eq!(
+        ts.acquire(window).unwrap_err(),
+        DriverError::Instrument {
+            rpc: 9037,
+            code: 8710
+        }
+    );
+    ts.acquire(window).unwrap();
+    ts.acquire(window).unwrap();
+    assert_eq!(
+        ts.search(window).unwrap_err(),
+        DriverError::Instrument {
+            rpc: 9029,
+            code: 8714
+        }
+    );
+    assert!(ts.set_lock(true).is_err());
+    ts.acquire(window).unwrap();
+    ts.set_lock(false).unwrap();
+    ts.acquire(window).unwrap();
 }
 
 #[test]
@@ -208,10 +275,11 @@ fn typed_tracking_and_setup_calls() {
         reply("%R1P,0,1:5"),
         Step::Expect("%R1Q,108,2:\r\n"),
         reply("%R1P,0,2:0,9"),
-        Step::Expect("%R1Q,9029,3:0.1,0.05,0\r\n"),
-        reply("%R1P,0,3:8710"),
-        Step::Expect("%R1Q,18005,4:1\r\n"),
-        reply("%R1P,0,4:0"),
+        Step::Expect("%R1Q,18005,3:1\r\n"),
+        reply("%R1P,0,3:0"),
+        // ATR known on: the search goes out alone.
+        Step::Expect("%R1Q,9029,4:0.1,0.05,0\r\n"),
+        reply("%R1P,0,4:8710"),
         Step::Expect("%R1Q,9011,5:60.0,7.0\r\n"),
         reply("%R1P,0,5:0"),
         Step::Expect("%R1Q,6021,6:\r\n"),
@@ -226,6 +294,7 @@ fn typed_tracking_and_setup_calls() {
     ts.switch_on().unwrap(); // RC 5: already on
     assert_eq!(ts.read_double_precision().unwrap(), 9);
     // The driver now writes doubles with 9 decimals at most.
+    ts.set_atr(true).unwrap();
     assert_eq!(
         ts.search(SearchWindow { hz: 0.1, v: 0.05 }).unwrap_err(),
         DriverError::Instrument {
@@ -233,7 +302,6 @@ fn typed_tracking_and_setup_calls() {
             code: 8710
         }
     );
-    ts.set_atr(true).unwrap();
     ts.set_positioning_timeout(90.0, 2.0).unwrap();
     assert_eq!(
         ts.lock_status().unwrap(),

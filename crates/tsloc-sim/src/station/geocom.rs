@@ -7,7 +7,7 @@ use std::time::Duration;
 use tsloc_solver::nalgebra::Vector3;
 use tsloc_solver::{InstrumentModel, PolarObservation};
 use tsloc_station::geocom::driver::rpc;
-use tsloc_station::geocom::parse_request;
+use tsloc_station::geocom::{ReplyError, ReplyErrorKind, crc16_arc, parse_request};
 
 use crate::SimRng;
 use crate::station::{Reflector, Scene, SharedPlacement};
@@ -16,17 +16,57 @@ use crate::station::{Reflector, Scene, SharedPlacement};
 pub const NO_TARGET: u16 = 8710;
 /// GeoCOM TMC_ANGLE_OK: angles only, no distance.
 pub const ANGLES_ONLY: u16 = 1285;
-/// GeoCOM AUT_NOT_ENABLED: AUT_LockIn with the LOCK mode off (GeoComPy `geo/aut.py` lists it
-/// among AUT_LockIn's codes).
+/// GeoCOM AUT_NOT_ENABLED: AUT_Search, AUT_FineAdjust or AUT_LockIn while the mode they need
+/// is off (GeoComPy `geo/aut.py` lists it among the three calls' codes).
 pub const NOT_ENABLED: u16 = 8714;
+/// GeoCOM IVPARAM: a parameter missing, of the wrong type or out of its range.
+pub const INVALID_PARAMETER: u16 = 2;
+/// GeoCOM COM_PROC_UNAVAIL: an RPC the instrument does not have (GeoComPy issue #75 saw it for
+/// TMC_SetHandDist); carried in the reply's COM field, as GeoComPy reads it.
+pub const PROC_UNAVAILABLE: u16 = 3081;
+/// GeoCOM COM_SRVR_RX_CHECKSUM_ERROR: the request's CRC field does not match its text.
+pub const REQUEST_CHECKSUM_ERROR: u16 = 3101;
+/// COM_SwitchOnTPS on an instrument that is on (DMPACK; rvermeiren `GeoCom.py`).
+const ALREADY_ON: u16 = 5;
 
-/// The LOCK calls (TPS1100 on; GeoComPy `geo/aus.py`, `geo/aut.py`, `geo/mot.py`; the
-/// TPS1200/TS30 GeoCOM reference manual): AUS_SetUserLockState, AUS_GetUserLockState,
-/// AUT_LockIn, MOT_ReadLockStatus.
+/// The aiming calls (TPS1100 on; GeoComPy `geo/aus.py`, `geo/aut.py`, `geo/mot.py`; the
+/// TPS1200/TS30 GeoCOM reference manual): AUS_Set/GetUserAtrState, AUS_Set/GetUserLockState,
+/// AUT_LockIn, MOT_ReadLockStatus, AUT_SetTimeout, AUT_ChangeFace, TMC_QuickDist, BAP_SetTarget-
+/// Type, BAP_SetPrismType, COM_NullProc.
+const SET_USER_ATR_STATE: u16 = 18005;
+const GET_USER_ATR_STATE: u16 = 18006;
 const SET_USER_LOCK_STATE: u16 = 18007;
 const GET_USER_LOCK_STATE: u16 = 18008;
 const LOCK_IN: u16 = 9013;
 const READ_LOCK_STATUS: u16 = 6021;
+const SET_TIMEOUT: u16 = 9011;
+const CHANGE_FACE: u16 = 9028;
+const QUICK_DIST: u16 = 2117;
+const SET_TARGET_TYPE: u16 = 17021;
+const SET_PRISM_TYPE: u16 = 17008;
+const NULL_PROC: u16 = 0;
+const SWITCH_ON: u16 = 111;
+const SET_SEARCH_AREA: u16 = 9043;
+const POWER_SEARCH_WINDOW: u16 = 9052;
+/// AUT_NO_WORKING_AREA: PowerSearch without a search window (GeoComPy `geo/aut.py`).
+const NO_WORKING_AREA: u16 = 8720;
+/// The half-width of the ATR's view, radians, within which AUT_MakePositioning and
+/// AUT_ChangeFace with ATR mode "target" fine-adjust onto a prism (an assumption of the
+/// model, of the order of an ATR's field of view).
+const ATR_VIEW: f64 = 0.01;
+
+/// The instrument's aiming mode: one of the three a Leica instrument offers (its keyboard shows
+/// them as one choice). GeoComPy `geo/aus.py`: switching ATR on with LOCK on changes LOCK to ATR,
+/// switching ATR off leaves LOCK as it is.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum AimMode {
+    /// Neither: positioning only; the ATR calls answer AUT_NOT_ENABLED.
+    Off,
+    /// ATR: search and fine adjustment.
+    Atr,
+    /// LOCK: ATR, and following the prism after AUT_LockIn.
+    Lock,
+}
 
 /// Fastest the modelled instrument follows a locked prism, rad/s of telescope turn (an
 /// assumption of the model, of the order of the tangential lock speeds data sheets give at
@@ -87,10 +127,12 @@ pub struct VirtualStation {
     hz: f64,
     v: f64,
     locked: Option<usize>,
-    lock_mode: bool,
+    aim_mode: AimMode,
     /// The prism the instrument follows (LOCK), and the device time it last saw it.
     tracking: Option<(usize, f64)>,
     pending: Option<PolarObservation>,
+    /// The PowerSearch window (AUT_SetSearchArea): centre Hz, V, width, height, radians.
+    search_area: Option<[f64; 4]>,
     switched_on: std::time::Instant,
     /// Requests answered.
     pub answered: u64,
@@ -125,9 +167,11 @@ impl VirtualStation {
             hz: 0.0,
             v: std::f64::consts::FRAC_PI_2,
             locked: None,
-            lock_mode: false,
+            // An instrument keeps the mode its last user chose; the strict case is off.
+            aim_mode: AimMode::Off,
             tracking: None,
             pending: None,
+            search_area: None,
             switched_on: std::time::Instant::now(),
             answered: 0,
         }
@@ -251,9 +295,15 @@ impl VirtualStation {
     /// within ± the search ranges (the ATR then sees it; fine adjustment comes next), or
     /// returns to where it was with AUT_NO_TARGET.
     fn search(&mut self, half_hz: f64, half_v: f64) -> u16 {
-        let (hz, v) = (self.hz, self.v);
+        self.search_around((self.hz, self.v), half_hz, half_v)
+    }
+
+    /// A search for the visible prism nearest the current direction within ± the half-widths
+    /// around `(hz, v)` (AUT_Search around the current direction, PowerSearch in its window).
+    fn search_around(&mut self, (hz, v): (f64, f64), half_hz: f64, half_v: f64) -> u16 {
         let best =
             self.nearest_visible(|p| wrap(p.hz - hz).abs() <= half_hz && (p.v - v).abs() <= half_v);
+        let (hz, v) = (self.hz, self.v);
         let turn = best.as_ref().map_or(half_hz.max(half_v), |s| {
             wrap(s.polar.hz - hz).abs().max((s.polar.v - v).abs())
         });
@@ -282,7 +332,7 @@ impl VirtualStation {
                 self.hz = p.hz;
                 self.v = p.v;
                 // With the LOCK mode on, the instrument follows the prism from here.
-                if self.lock_mode {
+                if self.aim_mode == AimMode::Lock {
                     self.tracking = Some((i, self.device_s()));
                 }
                 0
@@ -293,6 +343,24 @@ impl VirtualStation {
                 NO_TARGET
             }
         }
+    }
+
+    /// Turns the telescope to Hz, V; with ATR mode 1 fine-adjusts onto the prism in view after
+    /// the turn, which needs the ATR (or LOCK) on. A turn ends a lock.
+    fn position(&mut self, hz: f64, v: f64, atr_mode: i64) -> u16 {
+        if atr_mode == 1 && self.aim_mode == AimMode::Off {
+            return NOT_ENABLED;
+        }
+        let turn = wrap(hz - self.hz).abs().max((v - self.v).abs());
+        self.work(0.3 + turn / 1.5);
+        self.hz = hz.rem_euclid(std::f64::consts::TAU);
+        self.v = v;
+        self.locked = None;
+        self.tracking = None;
+        if atr_mode == 1 {
+            return self.fine_adjust(ATR_VIEW, ATR_VIEW);
+        }
+        0
     }
 
     /// A distance measurement of the locked prism where it is now.
@@ -418,9 +486,22 @@ impl VirtualStation {
     }
 
     /// The reply line (with CR LF) to one request line, or `None` for a line that is not a
-    /// GeoCOM request.
+    /// GeoCOM request. A reply carries a CRC field when its request did; a request whose CRC
+    /// does not match is answered COM_SRVR_RX_CHECKSUM_ERROR, an RPC the model does not have
+    /// COM_PROC_UNAVAIL, a missing or out-of-range parameter IVPARAM.
     pub fn answer(&mut self, line: &[u8]) -> Option<String> {
-        let req = parse_request(line).ok()?;
+        let req = match parse_request(line) {
+            Ok(req) => req,
+            Err(ReplyError {
+                kind: ReplyErrorKind::CrcMismatch { .. },
+                ..
+            }) => {
+                self.answered += 1;
+                let transaction = request_transaction(line).unwrap_or(0);
+                return Some(reply(REQUEST_CHECKSUM_ERROR, transaction, false, "0"));
+            }
+            Err(_) => return None,
+        };
         self.track();
         let params: Vec<_> = req.tokens().filter_map(Result::ok).collect();
         let double = |i: usize| {
@@ -429,44 +510,112 @@ impl VirtualStation {
                 .and_then(|t| t.double().ok())
                 .filter(|x| x.is_finite())
         };
+        let long = |i: usize| params.get(i).and_then(|t| t.long().ok());
+        // A positioning mode (0 normal, 1 precise) and an ATR mode (0 position, 1 target) from
+        // parameter `i` on, each 0 when absent: the ATR mode, or `None` for another value.
+        let modes = |i: usize| {
+            let mode = |k: usize| match params.get(k) {
+                None => Some(0),
+                Some(t) => t.long().ok().filter(|m| matches!(m, 0 | 1)),
+            };
+            mode(i).and(mode(i + 1))
+        };
+        let invalid = || INVALID_PARAMETER.to_string();
         let escaped = self.config.name.replace('\\', "\\\\").replace('"', "\\\"");
+        let mut com = 0;
         let body = match req.rpc {
+            NULL_PROC => "0".into(),
+            SWITCH_ON => ALREADY_ON.to_string(),
             rpc::GET_INSTRUMENT_NAME => format!("0,\"{escaped}\""),
             rpc::GET_INSTRUMENT_NO => "0,4711".into(),
             rpc::GET_GEOCOM_VERSION => "0,1,50,0".into(),
             rpc::GET_FIRMWARE_VERSION => "0,7,20,1".into(),
             rpc::GET_DEVICE_CONFIG => "0,600,3084".into(),
-            rpc::MAKE_POSITIONING => match (double(0), double(1)) {
-                (Some(hz), Some(v)) => {
-                    let turn = wrap(hz - self.hz).abs().max((v - self.v).abs());
-                    self.work(0.3 + turn / 1.5);
-                    self.hz = hz.rem_euclid(std::f64::consts::TAU);
-                    self.v = v;
-                    self.locked = None;
-                    // Positioning ends a lock.
-                    self.tracking = None;
+            // AUT_MakePositioning(Hz, V, positioning mode, ATR mode, dummy): a TS16 takes the
+            // two angles alone (reference §2.2); ATR mode 1 ("target") fine-adjusts after the
+            // turn and needs the ATR (GeoComPy `geo/aut.py`: AUT_NOT_ENABLED).
+            rpc::MAKE_POSITIONING => match (double(0), double(1), modes(2)) {
+                (Some(hz), Some(v), Some(atr)) => self.position(hz, v, atr).to_string(),
+                _ => invalid(),
+            },
+            // AUT_ChangeFace(positioning mode, ATR mode, dummy).
+            CHANGE_FACE => match (params.len() >= 2, modes(0)) {
+                (true, Some(atr)) => {
+                    let hz = self.hz + std::f64::consts::PI;
+                    let v = std::f64::consts::TAU - self.v;
+                    self.position(hz, v, atr).to_string()
+                }
+                _ => invalid(),
+            },
+            // AUT_SetSearchArea(centre Hz, centre V, width, height, enabled).
+            SET_SEARCH_AREA => match (double(0), double(1), double(2), double(3), long(4)) {
+                (Some(hz), Some(v), Some(w), Some(h), Some(on @ (0 | 1))) if w > 0.0 && h > 0.0 => {
+                    self.search_area = (on == 1).then_some([hz, v, w, h]);
                     "0".into()
                 }
-                _ => "1".into(),
+                _ => invalid(),
+            },
+            // AUT_PS_SearchWindow: PowerSearch in the window AUT_SetSearchArea set.
+            POWER_SEARCH_WINDOW => match self.search_area {
+                None => NO_WORKING_AREA.to_string(),
+                Some([hz, v, w, h]) => self.search_around((hz, v), w / 2.0, h / 2.0).to_string(),
+            },
+            // AUT_SetTimeout: GeoComPy `geo/aut.py`, IVPARAM outside 7..60 s.
+            SET_TIMEOUT => match (double(0), double(1)) {
+                (Some(hz), Some(v)) if [hz, v].iter().all(|t| (7.0..=60.0).contains(t)) => {
+                    "0".into()
+                }
+                _ => invalid(),
             },
             rpc::GET_DOUBLE_PRECISION => "0,15".into(),
-            SET_USER_LOCK_STATE => match params.first().and_then(|t| t.long().ok()) {
-                Some(on @ (0 | 1)) => {
-                    self.lock_mode = on == 1;
-                    if !self.lock_mode {
+            // BAP_SetTargetType: 0 reflector, 1 reflectorless; BAP_SetPrismType: GeoComPy's
+            // `Prism` enumeration, 0..=12 (`geo/gcdata.py`).
+            SET_TARGET_TYPE => match long(0) {
+                Some(0 | 1) => "0".into(),
+                _ => invalid(),
+            },
+            SET_PRISM_TYPE => match long(0) {
+                Some(0..=12) => "0".into(),
+                _ => invalid(),
+            },
+            SET_USER_ATR_STATE => match long(0) {
+                Some(1) => {
+                    if self.aim_mode == AimMode::Lock {
                         self.tracking = None;
+                    }
+                    self.aim_mode = AimMode::Atr;
+                    "0".into()
+                }
+                Some(0) => {
+                    if self.aim_mode == AimMode::Atr {
+                        self.aim_mode = AimMode::Off;
                     }
                     "0".into()
                 }
-                _ => "1".into(),
+                _ => invalid(),
             },
-            GET_USER_LOCK_STATE => format!("0,{}", i32::from(self.lock_mode)),
+            GET_USER_ATR_STATE => format!("0,{}", i32::from(self.aim_mode == AimMode::Atr)),
+            SET_USER_LOCK_STATE => match long(0) {
+                Some(1) => {
+                    self.aim_mode = AimMode::Lock;
+                    "0".into()
+                }
+                Some(0) => {
+                    if self.aim_mode == AimMode::Lock {
+                        self.aim_mode = AimMode::Off;
+                    }
+                    self.tracking = None;
+                    "0".into()
+                }
+                _ => invalid(),
+            },
+            GET_USER_LOCK_STATE => format!("0,{}", i32::from(self.aim_mode == AimMode::Lock)),
             LOCK_IN => {
                 self.work(0.2);
-                match (self.lock_mode, self.locked) {
-                    (false, _) => NOT_ENABLED.to_string(),
-                    (true, None) => NO_TARGET.to_string(),
-                    (true, Some(i)) => {
+                match (self.aim_mode, self.locked) {
+                    (AimMode::Off | AimMode::Atr, _) => NOT_ENABLED.to_string(),
+                    (AimMode::Lock, None) => NO_TARGET.to_string(),
+                    (AimMode::Lock, Some(i)) => {
                         self.tracking = Some((i, self.device_s()));
                         "0".into()
                     }
@@ -475,27 +624,54 @@ impl VirtualStation {
             READ_LOCK_STATUS => format!("0,{}", i32::from(self.tracking.is_some())),
             // TMC_GetAngle5: Hz, V where the telescope points.
             rpc::GET_ANGLE5 => format!("0,{:.10},{:.10}", self.hz, self.v),
-            rpc::SEARCH => {
-                let (h, v) = (double(0).unwrap_or(0.1), double(1).unwrap_or(0.1));
-                self.search(h.abs(), v.abs()).to_string()
+            rpc::SEARCH | rpc::FINE_ADJUST if self.aim_mode == AimMode::Off => {
+                NOT_ENABLED.to_string()
             }
-            rpc::FINE_ADJUST => {
-                let (h, v) = (double(0).unwrap_or(0.01), double(1).unwrap_or(0.01));
-                self.fine_adjust(h.abs(), v.abs()).to_string()
-            }
-            rpc::DO_MEASURE => {
-                // TMC_DoMeasure starts the measurement program and answers RC_OK whether or not
-                // a prism is in view; a failure shows in the next TMC_GetSimpleMea /
-                // TMC_GetFullMeas. TMC_STOP (0) stops a running program, TMC_CLEAR (3) clears
-                // the data.
-                match params.first().and_then(|t| t.long().ok()).unwrap_or(1) {
-                    0 => {}
-                    3 => self.pending = None,
-                    _ => {
-                        self.do_measure();
-                    }
+            rpc::SEARCH | rpc::FINE_ADJUST => match (double(0), double(1)) {
+                (Some(h), Some(v)) if h > 0.0 && v > 0.0 => if req.rpc == rpc::SEARCH {
+                    self.search(h, v)
+                } else {
+                    self.fine_adjust(h, v)
                 }
-                "0".into()
+                .to_string(),
+                _ => invalid(),
+            },
+            rpc::DO_MEASURE => {
+                // TMC_DoMeasure(command, inclination mode) starts the measurement program and
+                // answers RC_OK whether or not a prism is in view; a failure shows in the next
+                // TMC_GetSimpleMea / TMC_GetFullMeas. TMC_STOP (0) stops a running program,
+                // TMC_CLEAR (3) clears the data; the distance programmes are DEF_DIST (1),
+                // DO_MEASURE (6), RTRK_DIST (8) and RED_TRK_DIST (10); SIGNAL (4) and FREQUENCY
+                // (11) measure no distance (GeoComPy `geo/gcdata.py`, `Measurement`). TRK_DIST
+                // (2) went with TPS1200: this Viva-class instrument answers it IVPARAM.
+                match (long(0), long(1)) {
+                    (Some(command), Some(0..=2)) => match command {
+                        0 => "0".into(),
+                        3 | 4 | 11 => {
+                            self.pending = None;
+                            "0".into()
+                        }
+                        1 | 6 | 8 | 10 => {
+                            self.do_measure();
+                            "0".into()
+                        }
+                        _ => invalid(),
+                    },
+                    _ => invalid(),
+                }
+            }
+            QUICK_DIST => {
+                self.do_measure();
+                match self.pending {
+                    Some(o) => format!("0,{:.10},{:.10},{:.4}", o.hz, o.v, o.sd),
+                    None => format!("{ANGLES_ONLY},{:.10},{:.10},0.0000", self.hz, self.v),
+                }
+            }
+            // TMC_GetSimpleMea / TMC_GetFullMeas(wait time ms, inclination mode).
+            rpc::GET_SIMPLE_MEA | rpc::GET_FULL_MEAS
+                if !matches!((long(0), long(1)), (Some(0..), Some(0..=2))) =>
+            {
+                invalid()
             }
             rpc::GET_SIMPLE_MEA | rpc::GET_FULL_MEAS => match self.pending {
                 Some(o) if req.rpc == rpc::GET_SIMPLE_MEA => {
@@ -518,14 +694,39 @@ impl VirtualStation {
                     self.hz, self.v
                 ),
             },
-            _ => "0".into(),
+            _ => {
+                com = PROC_UNAVAILABLE;
+                "0".into()
+            }
         };
         self.answered += 1;
-        Some(format!(
-            "%R1P,0,{}:{body}\r\n",
-            req.transaction.unwrap_or(0)
+        Some(reply(
+            com,
+            req.transaction.unwrap_or(0),
+            req.crc.is_some(),
+            &body,
         ))
     }
+}
+
+/// A reply line `%R1P,<com>,<transaction>[,<crc>]:<body>` with CR LF; the CRC (CRC-16/ARC, in
+/// decimal) covers the line without its CRC field, as GeoComPy's `docs/connections.rst`
+/// example `%R1P,0,11,22896:0` shows.
+fn reply(com: u16, transaction: u16, with_crc: bool, body: &str) -> String {
+    let plain = format!("%R1P,{com},{transaction}:{body}");
+    if !with_crc {
+        return plain + "\r\n";
+    }
+    let crc = crc16_arc(plain.as_bytes());
+    format!("%R1P,{com},{transaction},{crc}:{body}\r\n")
+}
+
+/// The transaction id of a request line whose header is readable (`%R1Q,<rpc>,<id>…:`).
+fn request_transaction(line: &[u8]) -> Option<u16> {
+    let text = std::str::from_utf8(line).ok()?;
+    let head = text.trim_start_matches('\n').strip_prefix("%R1Q,")?;
+    let head = head.split(':').next()?;
+    head.split(',').nth(1)?.trim().parse().ok()
 }
 
 #[cfg(test)]
@@ -569,8 +770,80 @@ mod tests {
     }
 
     #[test]
+    fn the_atr_calls_are_refused_until_the_atr_mode_is_on() {
+        let mut s = station();
+        // Hz 0, V 90° is the prism; an instrument left with ATR off neither searches nor
+        // fine-adjusts (GeoComPy `geo/aut.py`: AUT_NOT_ENABLED).
+        assert_eq!(ask(&mut s, "%R1Q,9027,1:0.01,1.5708,0,0,0\r\n"), ["0"]);
+        assert_eq!(ask(&mut s, "%R1Q,9037,2:0.05,0.05,0\r\n"), ["8714"]);
+        assert_eq!(ask(&mut s, "%R1Q,9029,3:0.05,0.05,0\r\n"), ["8714"]);
+        assert_eq!(ask(&mut s, "%R1Q,18006,4:\r\n"), ["0", "0"]);
+        // Positioning with ATR mode "target" needs the ATR too; PowerSearch needs its window.
+        assert_eq!(ask(&mut s, "%R1Q,9027,40:0.01,1.5708,0,1,0\r\n"), ["8714"]);
+        assert_eq!(ask(&mut s, "%R1Q,9028,41:0,1,0\r\n"), ["8714"]);
+        assert_eq!(ask(&mut s, "%R1Q,9052,42:\r\n"), ["8720"]);
+        assert_eq!(ask(&mut s, "%R1Q,9043,43:0,1.5708,0.2,0.2,1\r\n"), ["0"]);
+        assert_eq!(ask(&mut s, "%R1Q,9052,44:\r\n"), ["0"]);
+        let at = ask(&mut s, "%R1Q,2107,45:1\r\n");
+        assert!(at[1].parse::<f64>().unwrap().abs() < 1e-9, "{at:?}");
+        assert_eq!(ask(&mut s, "%R1Q,9027,46:0.01,1.5708,0,0,0\r\n"), ["0"]);
+        assert_eq!(ask(&mut s, "%R1Q,18005,5:1\r\n"), ["0"]);
+        assert_eq!(ask(&mut s, "%R1Q,18006,6:\r\n"), ["0", "1"]);
+        assert_eq!(ask(&mut s, "%R1Q,9037,7:0.05,0.05,0\r\n"), ["0"]);
+        // AUT_LockIn needs LOCK, not ATR; LOCK on, then ATR on again ends LOCK.
+        assert_eq!(ask(&mut s, "%R1Q,9013,8:\r\n"), ["8714"]);
+        assert_eq!(ask(&mut s, "%R1Q,18007,9:1\r\n"), ["0"]);
+        assert_eq!(ask(&mut s, "%R1Q,9013,10:\r\n"), ["0"]);
+        assert_eq!(ask(&mut s, "%R1Q,6021,11:\r\n"), ["0", "1"]);
+        assert_eq!(ask(&mut s, "%R1Q,18005,12:1\r\n"), ["0"]);
+        assert_eq!(ask(&mut s, "%R1Q,18008,13:\r\n"), ["0", "0"]);
+        assert_eq!(ask(&mut s, "%R1Q,6021,14:\r\n"), ["0", "0"]);
+    }
+
+    #[test]
+    fn missing_or_out_of_range_parameters_are_invalid_and_unknown_calls_unavailable() {
+        let mut s = station();
+        ask(&mut s, "%R1Q,18005,1:1\r\n");
+        for request in [
+            "%R1Q,9037,2:\r\n",
+            "%R1Q,9029,3:0.1\r\n",
+            "%R1Q,9037,4:-0.1,0.1,0\r\n",
+            "%R1Q,9027,5:0.1\r\n",
+            "%R1Q,2008,6:\r\n",
+            "%R1Q,2008,7:7,1\r\n",
+            "%R1Q,2108,8:\r\n",
+            "%R1Q,9011,9:90,2\r\n",
+            "%R1Q,17008,10:13\r\n",
+            "%R1Q,18007,11:2\r\n",
+            "%R1Q,9028,12:\r\n",
+            "%R1Q,9027,13:0.1,1.5,0,2,0\r\n",
+            "%R1Q,9043,14:0,1.5,-0.2,0.2,1\r\n",
+        ] {
+            assert_eq!(ask(&mut s, request), ["2"], "{request}");
+        }
+        // AUT_SetATRStatus went with TPS1100; this is a Viva-class instrument.
+        let reply = s.answer(b"%R1Q,9018,12:1\r\n").unwrap();
+        assert_eq!(reply, "%R1P,3081,12:0\r\n");
+    }
+
+    #[test]
+    fn a_request_with_a_crc_gets_a_reply_with_one_and_a_wrong_crc_is_refused() {
+        let mut s = station();
+        // GeoComPy `docs/connections.rst`: `%R1Q,0,11,<crc>:` → `%R1P,0,11,22896:0`.
+        let crc = crc16_arc(b"%R1Q,0,11:");
+        let request = format!("%R1Q,0,11,{crc}:\r\n");
+        assert_eq!(
+            s.answer(request.as_bytes()).unwrap(),
+            "%R1P,0,11,22896:0\r\n"
+        );
+        let wrong = format!("%R1Q,0,12,{}:\r\n", crc16_arc(b"%R1Q,0,11:"));
+        assert_eq!(s.answer(wrong.as_bytes()).unwrap(), "%R1P,3101,12:0\r\n");
+    }
+
+    #[test]
     fn the_full_measurement_writes_the_distance_time_as_a_double() {
         let mut s = station();
+        assert_eq!(ask(&mut s, "%R1Q,18005,1:1\r\n"), ["0"]);
         assert_eq!(ask(&mut s, "%R1Q,9027,1:0,1.5708,0,0,0\r\n"), ["0"]);
         assert_eq!(ask(&mut s, "%R1Q,9037,2:0.01,0.01,0\r\n"), ["0"]);
         assert_eq!(ask(&mut s, "%R1Q,2008,3:1,1\r\n"), ["0"]);
@@ -605,6 +878,7 @@ mod tests {
     /// a target there and the measured Cartesian point.
     fn sight(s: &mut VirtualStation, p: &Vector3<f64>) -> Option<Vector3<f64>> {
         let polar = PolarObservation::from_cartesian(p).unwrap();
+        ask(s, "%R1Q,18005,1:1\r\n");
         ask(
             s,
             &format!("%R1Q,9027,1:{},{},0,0,0\r\n", polar.hz, polar.v),
@@ -722,6 +996,7 @@ mod tests {
         }));
         let mut s = VirtualStation::new(config, place, prism.clone());
         // LOCK off: AUT_LockIn is refused.
+        assert_eq!(ask(&mut s, "%R1Q,18005,1:1\r\n"), ["0"]);
         assert_eq!(ask(&mut s, "%R1Q,9037,1:0.01,0.01,0\r\n"), ["0"]);
         assert_eq!(ask(&mut s, "%R1Q,9013,2:\r\n"), ["8714"]);
         assert_eq!(ask(&mut s, "%R1Q,18007,3:1\r\n"), ["0"]);

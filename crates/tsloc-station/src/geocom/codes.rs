@@ -40,6 +40,10 @@ const fn c(code: u16, name: &'static str, severity: Severity) -> CodeInfo {
 use Quality::*;
 use Severity::{Data, Error as E, Ok as OK, Retry};
 
+/// AUT_NOT_ENABLED: an ATR call (AUT_FineAdjust, AUT_Search, AUT_LockIn) while the ATR mode is
+/// off (GeoComPy `geo/aut.py`).
+pub const AUT_NOT_ENABLED: u16 = 8714;
+
 /// The codes tsloc maps, sorted by number.
 pub const CODES: &[CodeInfo] = &[
     c(0, "GRC_OK", OK),

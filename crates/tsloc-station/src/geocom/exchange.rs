@@ -14,7 +14,7 @@
 use core::convert::Infallible;
 
 use crate::framer::{Framed, LineFramer};
-use crate::geocom::codes::{Severity, severity};
+use crate::geocom::codes::{AUT_NOT_ENABLED, Severity, severity};
 use crate::geocom::driver::{DriverError, Timeouts};
 use crate::geocom::reply::{Reply, ReplyError, ReplyErrorKind, parse_reply};
 use crate::geocom::request::{Framing, Param, Request, TransactionId, encode_request};
@@ -69,6 +69,9 @@ pub struct Call<'a> {
     /// Return codes that count as success although the table calls them errors (e.g. 5,
     /// "already on", for COM_SwitchOnTPS).
     pub success_codes: &'static [u16],
+    /// What the call does to the ATR, once it succeeded: `Some(true)` when it leaves the ATR
+    /// (or LOCK, which includes it) on, `Some(false)` when it may leave it off.
+    pub sets_atr: Option<bool>,
 }
 
 impl<'a> Call<'a> {
@@ -79,7 +82,14 @@ impl<'a> Call<'a> {
             params,
             wait,
             success_codes: &[],
+            sets_atr: None,
         }
+    }
+
+    /// The call, recorded as switching the ATR `on` (or off) when it succeeds.
+    pub const fn setting_atr(mut self, on: bool) -> Self {
+        self.sets_atr = Some(on);
+        self
     }
 }
 
@@ -90,6 +100,7 @@ struct Pending {
     id: TransactionId,
     deadline_ms: u64,
     success_codes: &'static [u16],
+    sets_atr: Option<bool>,
     replied: bool,
 }
 
@@ -104,6 +115,7 @@ pub struct Exchange {
     framer: LineFramer<MAX_LINE>,
     pending: Option<Pending>,
     reply_time: ReplyTime,
+    atr_enabled: bool,
 }
 
 impl Exchange {
@@ -117,7 +129,21 @@ impl Exchange {
             framer: LineFramer::new(),
             pending: None,
             reply_time: ReplyTime::new(),
+            atr_enabled: false,
         }
+    }
+
+    /// Whether the instrument's ATR (or LOCK, which includes it) was switched on by this
+    /// exchange and not refused since: an instrument keeps its own mode from the last session,
+    /// and answers AUT_FineAdjust and AUT_Search with AUT_NOT_ENABLED while it is off.
+    pub const fn atr_enabled(&self) -> bool {
+        self.atr_enabled
+    }
+
+    /// Records the ATR mode as unknown-off (an instrument identified again may have been
+    /// restarted, or its user may have changed the mode).
+    pub fn forget_atr(&mut self) {
+        self.atr_enabled = false;
     }
 
     /// The instrument generation RPCs are checked against (unknown until identified).
@@ -192,6 +218,7 @@ impl Exchange {
             id,
             deadline_ms: now_ms.saturating_add(u64::from(timeout_ms)),
             success_codes: call.success_codes,
+            sets_atr: call.sets_atr,
             replied: false,
         });
         Ok(n)
@@ -311,6 +338,10 @@ impl Exchange {
                 code: reply.com_rc,
             });
         }
+        if reply.rc == AUT_NOT_ENABLED {
+            // Switched off behind our back (the keyboard, a restart): the next aim turns it on.
+            self.atr_enabled = false;
+        }
         let tolerated = pending.success_codes.contains(&reply.rc);
         match severity(reply.rc) {
             Severity::Ok | Severity::Data(_) => {}
@@ -323,6 +354,9 @@ impl Exchange {
             }
         }
         let value = decode(reply.rc, &reply).map_err(DriverError::Reply)?;
+        if let Some(on) = pending.sets_atr {
+            self.atr_enabled = on;
+        }
         Ok((reply.rc, value))
     }
 }

@@ -1,7 +1,7 @@
 //! Every GeoCOM operation the drivers offer, as a [`Sequence`] of calls: written once, run by
 //! the blocking and the async shell alike.
 
-use crate::geocom::codes::{Quality, quality_of};
+use crate::geocom::codes::{AUT_NOT_ENABLED, Quality, quality_of};
 use crate::geocom::exchange::{Call, Exchange, Sequence, Wait};
 use crate::geocom::reply::{Reply, ReplyError, ReplyErrorKind, Token};
 use crate::geocom::request::Param;
@@ -130,6 +130,7 @@ where
 
     fn next_call(&mut self, _exchange: &Exchange) -> Option<Call<'_>> {
         self.decode.is_some().then(|| Call {
+            sets_atr: None,
             rpc: self.rpc,
             params: self.params.as_params(),
             wait: self.wait,
@@ -243,6 +244,8 @@ impl Sequence for Identify {
 
     fn finish(self, exchange: &mut Exchange) -> Result<InstrumentInfo, ReplyError> {
         exchange.set_generation(self.generation);
+        // Identified again, the instrument may have been restarted or its mode changed.
+        exchange.forget_atr();
         Ok(self.info)
     }
 }
@@ -427,11 +430,15 @@ impl Sequence for SetLock {
 
     fn next_call(&mut self, exchange: &Exchange) -> Option<Call<'_>> {
         match self.step {
-            0 => Some(Call::new(
-                exchange.rpc_or(rpc::SET_USER_LOCK_STATE, rpc::SET_LOCK_STATUS_TPS1000),
-                &self.params,
-                Wait::Default,
-            )),
+            0 => Some(
+                Call::new(
+                    exchange.rpc_or(rpc::SET_USER_LOCK_STATE, rpc::SET_LOCK_STATUS_TPS1000),
+                    &self.params,
+                    Wait::Default,
+                )
+                // LOCK includes the ATR; once it is off, the next aim switches ATR on again.
+                .setting_atr(self.on),
+            ),
             1 if self.on => Some(Call::new(rpc::LOCK_IN, &[], Wait::FineAdjust)),
             _ => None,
         }
@@ -469,14 +476,84 @@ fn window_params(window: SearchWindow) -> [Param<'static>; 3] {
     ]
 }
 
-/// AUT_FineAdjust within the search window.
-pub fn acquire(window: SearchWindow) -> Single<[Param<'static>; 3], Ignore, ()> {
-    simple(rpc::FINE_ADJUST, window_params(window), Wait::FineAdjust)
+/// An ATR call (AUT_FineAdjust, AUT_Search) in a search window, the ATR switched on first
+/// unless the exchange knows it is on: an instrument starts in whatever mode its last user left
+/// it, and refuses these calls with AUT_NOT_ENABLED while neither ATR nor LOCK is on (GeoComPy
+/// `geo/aut.py`, `geo/aus.py`). Switching ATR on while LOCK is on would end the LOCK mode, so it
+/// is sent only when the exchange has not seen either switched on. An AUT_NOT_ENABLED reply
+/// (the mode switched off behind the driver's back) switches it on and tries once more.
+#[derive(Debug, Clone)]
+pub struct Aimed {
+    rpc: u16,
+    wait: Wait,
+    atr: SetAtr,
+    atr_checked: bool,
+    done: bool,
+    retried: bool,
+    window: [Param<'static>; 3],
 }
 
-/// AUT_Search in a window around the current direction.
-pub fn search(window: SearchWindow) -> Single<[Param<'static>; 3], Ignore, ()> {
-    simple(rpc::SEARCH, window_params(window), Wait::Positioning)
+/// The ATR call `rpc` in `window`, see [`Aimed`].
+fn aimed(rpc: u16, window: SearchWindow, wait: Wait) -> Aimed {
+    Aimed {
+        rpc,
+        wait,
+        atr: set_atr(true),
+        atr_checked: false,
+        done: false,
+        retried: false,
+        window: window_params(window),
+    }
+}
+
+/// AUT_FineAdjust within the search window (see [`Aimed`]).
+pub fn acquire(window: SearchWindow) -> Aimed {
+    aimed(rpc::FINE_ADJUST, window, Wait::FineAdjust)
+}
+
+/// AUT_Search in a window around the current direction (see [`Aimed`]).
+pub fn search(window: SearchWindow) -> Aimed {
+    aimed(rpc::SEARCH, window, Wait::Positioning)
+}
+
+impl Sequence for Aimed {
+    type Output = ();
+
+    fn next_call(&mut self, exchange: &Exchange) -> Option<Call<'_>> {
+        if !self.atr_checked {
+            if !exchange.atr_enabled() {
+                return self.atr.next_call(exchange);
+            }
+            self.atr_checked = true;
+        }
+        (!self.done).then(|| {
+            let mut call = Call::new(self.rpc, &self.window, self.wait);
+            if !self.retried {
+                call.success_codes = &[AUT_NOT_ENABLED];
+            }
+            call
+        })
+    }
+
+    fn accept(&mut self, rc: u16, reply: &Reply<'_>) -> Result<(), ReplyError> {
+        if !self.atr_checked {
+            self.atr_checked = true;
+            return self.atr.accept(rc, reply);
+        }
+        if rc == AUT_NOT_ENABLED {
+            // The exchange forgot the ATR on this reply: switch it on, then once more.
+            self.retried = true;
+            self.atr_checked = false;
+            self.atr = set_atr(true);
+        } else {
+            self.done = true;
+        }
+        Ok(())
+    }
+
+    fn finish(self, _exchange: &mut Exchange) -> Result<(), ReplyError> {
+        Ok(())
+    }
 }
 
 /// The decoder of MOT_ReadLockStatus.
@@ -555,6 +632,7 @@ impl Sequence for DoublePrecision {
 #[derive(Debug, Clone)]
 pub struct SetAtr {
     done: bool,
+    on: bool,
     params: [Param<'static>; 1],
 }
 
@@ -562,6 +640,7 @@ pub struct SetAtr {
 pub fn set_atr(on: bool) -> SetAtr {
     SetAtr {
         done: false,
+        on,
         params: [Param::Long(i64::from(on))],
     }
 }
@@ -576,6 +655,7 @@ impl Sequence for SetAtr {
                 &self.params,
                 Wait::Default,
             )
+            .setting_atr(self.on)
         })
     }
 
