@@ -368,3 +368,76 @@ fn the_blocking_client_serves_the_async_trait() {
     let pose = ready(ur.tcp_pose()).unwrap();
     assert!((pose.pose.translation[1] + 0.45).abs() < 2e-4);
 }
+
+/// One RTDE request on `s`, the controller's reply to it (data packages skipped).
+fn rtde_exchange(
+    s: &mut std::net::TcpStream,
+    encode: impl FnOnce(&mut [u8]) -> Result<usize, tsloc_robot::rtde::FrameError>,
+) -> (u8, String) {
+    use std::io::{Read, Write};
+    use tsloc_robot::rtde::{Reply, decode_reply};
+    let mut out = [0u8; 4096];
+    let n = encode(&mut out).unwrap();
+    s.write_all(&out[..n]).unwrap();
+    let mut buf = Vec::new();
+    loop {
+        let mut chunk = [0u8; 4096];
+        let got = s.read(&mut chunk).unwrap();
+        assert!(got > 0, "the simulator closed the connection");
+        buf.extend_from_slice(&chunk[..got]);
+        if let Ok((reply, _)) = decode_reply(&buf) {
+            return match reply {
+                Reply::Setup {
+                    recipe_id, types, ..
+                } => (recipe_id, types.to_string()),
+                Reply::ProtocolVersion { accepted } => (u8::from(accepted), String::new()),
+                other => panic!("unexpected reply {other:?}"),
+            };
+        }
+    }
+}
+
+#[test]
+fn the_simulator_refuses_what_a_controller_refuses_on_rtde() {
+    use tsloc_robot::rtde::{request_protocol_version, setup_inputs, setup_outputs};
+    let cb3 = SimUrController::start(SimUrConfig {
+        version: [3, 15, 0, 0],
+        ..SimUrConfig::default()
+    })
+    .unwrap();
+    let mut s = std::net::TcpStream::connect(("127.0.0.1", cb3.rtde_port())).unwrap();
+    s.set_read_timeout(Some(Duration::from_secs(5))).unwrap();
+    // Protocol 1 until 2 is accepted: a setup in protocol 2's form (frequency first) sent
+    // without asking names nothing the controller knows.
+    let (id, types) = rtde_exchange(&mut s, |o| setup_outputs(Some(125.0), "timestamp", o));
+    assert_eq!((id, types.as_str()), (0, "NOT_FOUND"));
+    assert_eq!(
+        rtde_exchange(&mut s, |o| request_protocol_version(3, o)).0,
+        0
+    );
+    assert_eq!(
+        rtde_exchange(&mut s, |o| request_protocol_version(2, o)).0,
+        1
+    );
+    // A CB3 streams at most 125 Hz.
+    assert_eq!(
+        rtde_exchange(&mut s, |o| setup_outputs(Some(500.0), "timestamp", o)).0,
+        0
+    );
+    assert!(rtde_exchange(&mut s, |o| setup_outputs(Some(125.0), "timestamp", o)).0 > 0);
+    // Single bit registers are 64–127 (the RTDE guide; the lower 64 only as packed words).
+    let (id, types) = rtde_exchange(&mut s, |o| {
+        setup_outputs(
+            Some(125.0),
+            "output_bit_register_3,output_bit_register_64",
+            o,
+        )
+    });
+    assert_eq!((id, types.as_str()), (0, "NOT_FOUND,BOOL"));
+    let (id, types) = rtde_exchange(&mut s, |o| {
+        setup_inputs("input_bit_register_63,input_bit_register_127", o)
+    });
+    assert_eq!((id, types.as_str()), (0, "NOT_FOUND,BOOL"));
+    let (id, types) = rtde_exchange(&mut s, |o| setup_inputs("input_bit_register_64", o));
+    assert!(id > 0 && types == "BOOL", "{id} {types}");
+}

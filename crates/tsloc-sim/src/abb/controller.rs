@@ -213,11 +213,11 @@ fn tick(state: &mut super::AbbState) {
     let t = target.translation;
     let program = Program {
         name: Some(format!("tsloc_{request}")),
-        command: Command::MoveLinear {
+        commands: vec![Command::MoveLinear {
             pose: [t[0], t[1], t[2], r[0], r[1], r[2]],
             acceleration: PATH_ACCELERATION,
             speed: speed.max(1e-4),
-        },
+        }],
     };
     state.arm.submit(now, program, "MoveL".into());
     state.moving = Some(request);
@@ -230,7 +230,7 @@ pub fn halt(state: &mut super::AbbState) {
     if state.moving.take().is_some() {
         let stop = Program {
             name: Some("stop".into()),
-            command: Command::Stop { deceleration: 5.0 },
+            commands: vec![Command::Stop { deceleration: 5.0 }],
         };
         let now = state.now();
         state.arm.submit(now, stop, "stop".into());

@@ -153,6 +153,9 @@ pub struct Arm {
     distortion: [[f64; 3]; 3],
     residual: Option<(f64, [f64; 3])>,
     active: Option<ActiveMove>,
+    /// The running program's name and the statements after the one under way.
+    program: String,
+    queued: VecDeque<Command>,
     safety_bits: u32,
     runtime_state: u32,
     rng: SimRng,
@@ -163,6 +166,8 @@ pub struct Arm {
     pub disconnect_generation: u64,
     /// Every program text received, in order.
     pub scripts: Vec<String>,
+    /// Programs received during a protective stop, which a controller does not start.
+    pub refused_in_stop: u64,
     /// The TCP offset reported.
     pub tcp_offset: [f64; 6],
 }
@@ -181,6 +186,8 @@ impl Arm {
             distortion,
             residual: None,
             active: None,
+            program: String::new(),
+            queued: VecDeque::new(),
             safety_bits: SAFETY_NORMAL,
             runtime_state: RUNTIME_STOPPED,
             rng: SimRng::new(seed),
@@ -189,6 +196,7 @@ impl Arm {
             next_message: 0,
             disconnect_generation: 0,
             scripts: Vec::new(),
+            refused_in_stop: 0,
             tcp_offset: [0.0; 6],
         }
     }
@@ -278,9 +286,14 @@ impl Arm {
         );
     }
 
-    /// Runs a received program (replacing a running one, as a real controller does).
+    /// Runs a received program (replacing a running one, as a real controller does); during a
+    /// protective stop nothing starts until the stop is cleared.
     pub fn submit(&mut self, now: f64, program: Program, text: String) {
         self.scripts.push(text);
+        if self.safety_bits != SAFETY_NORMAL {
+            self.refused_in_stop += 1;
+            return;
+        }
         let (current, speed_now) = self.reported_with_speed(now);
         let moving = self
             .active
@@ -292,76 +305,123 @@ impl Arm {
             self.rest = current;
             self.runtime_state = RUNTIME_STOPPED;
         }
-        let name = program.name.unwrap_or_else(|| "<unnamed>".to_string());
-        match program.command {
-            // A real controller brakes along the path at the given deceleration: the tool goes
-            // on v²/2a before it rests.
-            Command::Stop { deceleration } if moving.is_some() => {
-                let direction = moving.unwrap_or([0.0; 3]);
-                let length = speed_now * speed_now / (2.0 * deceleration);
-                let mut end = current;
-                for k in 0..3 {
-                    end[k] += direction[k] * length;
+        self.program = program.name.unwrap_or_else(|| "<unnamed>".to_string());
+        self.queued = program.commands.into();
+        self.run_next(now, current, speed_now, moving, false);
+    }
+
+    /// Starts the program's next statement from `current` (moving at `speed_now` along
+    /// `moving`, or at rest); `started` once the program's start was reported. A program whose
+    /// statements are all done reports its stop.
+    fn run_next(
+        &mut self,
+        now: f64,
+        current: [f64; 6],
+        speed_now: f64,
+        moving: Option<[f64; 3]>,
+        mut started: bool,
+    ) {
+        let name = self.program.clone();
+        while let Some(command) = self.queued.pop_front() {
+            match command {
+                // A real controller brakes along the path at the given deceleration: the tool
+                // goes on v²/2a before it rests.
+                Command::Stop { deceleration } if moving.is_some() => {
+                    let direction = moving.unwrap_or([0.0; 3]);
+                    let length = speed_now * speed_now / (2.0 * deceleration);
+                    let mut end = current;
+                    for k in 0..3 {
+                        end[k] += direction[k] * length;
+                    }
+                    if !started {
+                        self.key(now, PROGRAM_STARTED, &name);
+                    }
+                    self.runtime_state = RUNTIME_PLAYING;
+                    self.active = Some(ActiveMove {
+                        name,
+                        from: current,
+                        commanded: end,
+                        end,
+                        length,
+                        speed: speed_now,
+                        acceleration: deceleration,
+                        start: now,
+                        duration: speed_now / deceleration,
+                        started_sent: true,
+                        braking_from: Some(speed_now),
+                    });
+                    return;
                 }
-                self.key(now, PROGRAM_STARTED, &name);
-                self.runtime_state = RUNTIME_PLAYING;
-                self.active = Some(ActiveMove {
-                    name,
-                    from: current,
-                    commanded: end,
-                    end,
-                    length,
-                    speed: speed_now,
-                    acceleration: deceleration,
-                    start: now,
-                    duration: speed_now / deceleration,
-                    started_sent: true,
-                    braking_from: Some(speed_now),
-                });
-            }
-            Command::Stop { .. } => {
-                self.key(now, PROGRAM_STARTED, &name);
-                self.key(now, PROGRAM_STOPPED, &name);
-            }
-            Command::MoveLinear {
-                pose,
-                acceleration,
-                speed,
-            } => {
-                let factor = match self.fault {
-                    Some(UrFault::SlowMove { factor }) => factor,
-                    _ => 1.0,
-                } * self.motion.speed_factor;
-                // The errors of a move depend on its target, not on the moves before it.
-                let mut rng = SimRng::keyed(self.seed, &pose);
-                let sigma = self.motion.reached_sigma;
-                let mut end = pose;
-                for e in end.iter_mut().take(3) {
-                    *e += sigma * rng.normal();
+                // At rest there is nothing to brake.
+                Command::Stop { .. } => {
+                    if !started {
+                        self.key(now, PROGRAM_STARTED, &name);
+                        self.runtime_state = RUNTIME_PLAYING;
+                        started = true;
+                    }
                 }
-                let length = (0..3)
-                    .map(|k| (end[k] - current[k]).powi(2))
-                    .sum::<f64>()
-                    .sqrt();
-                let (v, a) = (speed * factor, acceleration * factor);
-                let c = self.motion.calibration_sigma;
-                self.calibration_error = [0; 3].map(|_| c * rng.normal());
-                self.residual = None;
-                self.active = Some(ActiveMove {
-                    name,
-                    from: current,
-                    commanded: pose,
-                    end,
-                    length,
-                    speed: v,
-                    acceleration: a,
-                    start: now + self.motion.start_latency,
-                    duration: profile_duration(length, v, a).max(0.008),
-                    started_sent: false,
-                    braking_from: None,
-                });
+                Command::MoveLinear {
+                    pose,
+                    acceleration,
+                    speed,
+                } => {
+                    self.begin_move(now, current, pose, (speed, acceleration), started);
+                    return;
+                }
             }
         }
+        if started {
+            self.runtime_state = RUNTIME_STOPPED;
+            self.key(now, PROGRAM_STOPPED, &name);
+        }
+    }
+
+    /// A `movel` of the running program from `current` to `pose` at (speed, acceleration); the
+    /// first statement of a program starts after the controller's start latency.
+    fn begin_move(
+        &mut self,
+        now: f64,
+        current: [f64; 6],
+        pose: [f64; 6],
+        (speed, acceleration): (f64, f64),
+        started: bool,
+    ) {
+        let factor = match self.fault {
+            Some(UrFault::SlowMove { factor }) => factor,
+            _ => 1.0,
+        } * self.motion.speed_factor;
+        // The errors of a move depend on its target, not on the moves before it.
+        let mut rng = SimRng::keyed(self.seed, &pose);
+        let sigma = self.motion.reached_sigma;
+        let mut end = pose;
+        for e in end.iter_mut().take(3) {
+            *e += sigma * rng.normal();
+        }
+        let length = (0..3)
+            .map(|k| (end[k] - current[k]).powi(2))
+            .sum::<f64>()
+            .sqrt();
+        let (v, a) = (speed * factor, acceleration * factor);
+        let c = self.motion.calibration_sigma;
+        self.calibration_error = [0; 3].map(|_| c * rng.normal());
+        self.residual = None;
+        self.active = Some(ActiveMove {
+            name: self.program.clone(),
+            from: current,
+            commanded: pose,
+            end,
+            length,
+            speed: v,
+            acceleration: a,
+            start: if started {
+                now
+            } else {
+                now + self.motion.start_latency
+            },
+            duration: profile_duration(length, v, a).max(0.008),
+            started_sent: started,
+            braking_from: None,
+        });
     }
 
     /// Advances the controller to time `now` (s): program start, faults, finish.
@@ -381,6 +441,7 @@ impl Arm {
             Some(UrFault::ProtectiveStopMidMove) if now >= half => {
                 self.rest = self.reported(now);
                 self.active = None;
+                self.queued.clear();
                 self.safety_bits = SAFETY_PROTECTIVE_STOP;
                 self.runtime_state = RUNTIME_STOPPED;
                 self.key(now, PROGRAM_STOPPED, &m.name);
@@ -399,8 +460,9 @@ impl Arm {
             let amp = self.motion.residual_amplitude;
             let dir = SimRng::keyed(self.seed ^ 1, &m.commanded).unit_vector();
             self.residual = Some((now, dir.map(|d| d * amp)));
-            self.runtime_state = RUNTIME_STOPPED;
-            self.key(now, PROGRAM_STOPPED, &m.name);
+            let ended = m.start + m.duration;
+            // The next statement starts where and when this one ended, not at the tick.
+            self.run_next(ended, m.end, 0.0, None, true);
         }
     }
 
@@ -526,5 +588,73 @@ mod tests {
         assert!(v.abs() < 1e-12, "{v}");
         assert!((d - 0.1 * 0.1 / 2.4).abs() < 1e-9, "braked over {d} m");
         assert!(arm.active.is_none());
+    }
+
+    /// The program keys the arm reported, as (title, program name).
+    fn keys(arm: &Arm) -> Vec<(String, String)> {
+        use tsloc_robot::primary::decode_robot_message;
+        arm.messages_since(0)
+            .0
+            .iter()
+            .filter_map(|m| match decode_robot_message(m) {
+                Ok((_, _, RobotMessage::Key { title, text, .. })) => {
+                    Some((title.to_string(), text.to_string()))
+                }
+                _ => None,
+            })
+            .collect()
+    }
+
+    #[test]
+    fn a_program_s_statements_run_in_order_between_one_start_and_one_stop() {
+        let start = [0.0, -0.4, 0.4, 0.0, std::f64::consts::PI, 0.0];
+        let mut arm = Arm::new(start, still(), None, 1);
+        let two = "def two():\n  movel(p[0.1,-0.4,0.4,0,3.14159,0], a=1.2, v=0.25)\n  movel(p[0.1,-0.3,0.4,0,3.14159,0], a=1.2, v=0.25)\nend\n";
+        arm.submit(0.0, parse_program(two).unwrap(), two.into());
+        let mut t = 0.0;
+        while t < 10.0 && (arm.is_moving() || t < 0.1) {
+            t += 0.004;
+            arm.advance(t);
+        }
+        let end = arm.reported(t);
+        assert!(
+            (end[0] - 0.1).abs() < 1e-9 && (end[1] + 0.3).abs() < 1e-9,
+            "{end:?}"
+        );
+        assert_eq!(
+            keys(&arm),
+            [
+                (PROGRAM_STARTED.to_string(), "two".to_string()),
+                (PROGRAM_STOPPED.to_string(), "two".to_string())
+            ]
+        );
+        // Two 0.1 m moves at 0.25 m/s with 1.2 m/s² ramps: 2 × (0.1/0.25 + 0.25/1.2) s.
+        assert!(t > 2.0 * (0.4 + 0.25 / 1.2), "ended at {t} s");
+    }
+
+    #[test]
+    fn nothing_starts_during_a_protective_stop() {
+        let start = [0.0, -0.4, 0.4, 0.0, std::f64::consts::PI, 0.0];
+        let mut arm = Arm::new(start, still(), Some(UrFault::ProtectiveStopMidMove), 1);
+        let go = "def go():\n  movel(p[0.2,-0.4,0.4,0,3.14159,0], a=1.2, v=0.25)\nend\n";
+        arm.submit(0.0, parse_program(go).unwrap(), go.into());
+        for k in 1..=2000 {
+            arm.advance(f64::from(k) * 0.001);
+        }
+        assert_eq!(arm.safety_bits, SAFETY_PROTECTIVE_STOP);
+        let stopped_at = arm.reported(2.0);
+        arm.submit(2.0, parse_program(go).unwrap(), go.into());
+        for k in 1..=2000 {
+            arm.advance(2.0 + f64::from(k) * 0.001);
+        }
+        assert_eq!(arm.refused_in_stop, 1);
+        assert_eq!(arm.reported(4.0), stopped_at);
+        // Unlocked, the same program runs.
+        arm.clear_stop();
+        arm.submit(4.0, parse_program(go).unwrap(), go.into());
+        for k in 1..=3000 {
+            arm.advance(4.0 + f64::from(k) * 0.001);
+        }
+        assert!((arm.reported(7.0)[0] - 0.2).abs() < 1e-9);
     }
 }

@@ -1,6 +1,8 @@
-//! The simulated controller's RTDE server (protocol 2): version negotiation, the controller
-//! version, output and input recipes with the standard names and types, start/pause, and data
-//! packages at the requested frequency.
+//! The simulated controller's RTDE server: version negotiation (protocol 1 until a client has
+//! 2 accepted, as on a controller: a setup in protocol 2's form sent without it is read as
+//! protocol 1's and names nothing known), the controller version, output and input recipes with
+//! the standard names and types, start/pause, and data packages at the requested frequency, up
+//! to the controller's rate (125 Hz before 5.0, 500 Hz on e-Series).
 
 use std::io::{ErrorKind, Read, Write};
 use std::net::TcpStream;
@@ -15,8 +17,15 @@ use crate::ur::arm::UrFault;
 use crate::ur::rtde_variables::{input_type, output_type, output_value};
 use crate::ur::{Controller, lock};
 
-/// The highest output frequency (e-Series), Hz.
-pub const MAX_FREQUENCY: f64 = 500.0;
+/// The highest output frequency of a controller of `major` version, Hz: CB3 (before 5.0) runs
+/// its control loop at 125 Hz, e-Series at 500 Hz (the UR client library's `rtde_client.h`,
+/// `CB3_MAX_FREQUENCY` and `URE_MAX_FREQUENCY`).
+pub fn max_frequency(major: u32) -> f64 {
+    if major >= 5 { 500.0 } else { 125.0 }
+}
+
+/// The output rate of a protocol 1 recipe, which names no frequency: the CB3 control rate.
+const PROTOCOL_1_FREQUENCY: f64 = 125.0;
 
 /// The names of a setup request; a trailing comma (ur_rtde sends one) names nothing, as on
 /// the controller.
@@ -46,7 +55,8 @@ pub(crate) fn serve(mut stream: TcpStream, controller: Controller, connection: u
     let generation = lock(&controller).arm.disconnect_generation;
     let mut buf = Vec::new();
     let mut out = vec![0u8; 65536];
-    let mut protocol = 0u16;
+    // A controller speaks protocol 1 until a client asks for 2.
+    let mut protocol = 1u16;
     let mut outputs: Option<Recipe> = None;
     let mut next_recipe = 1u8;
     let mut streaming = false;
@@ -68,7 +78,7 @@ pub(crate) fn serve(mut stream: TcpStream, controller: Controller, connection: u
             Err(_) => break,
         }
         loop {
-            let (request, used) = match decode_request(&buf, protocol.max(2)) {
+            let (request, used) = match decode_request(&buf, protocol) {
                 Ok((r, rest)) => (to_owned(&r), buf.len() - rest.len()),
                 Err(FrameError::Incomplete { .. }) => break,
                 Err(_) => break 'conn,
@@ -76,9 +86,9 @@ pub(crate) fn serve(mut stream: TcpStream, controller: Controller, connection: u
             buf.drain(..used);
             let n = match request {
                 Owned::ProtocolVersion(v) => {
-                    let ok = v == 2;
+                    let ok = matches!(v, 1 | 2);
                     if ok {
-                        protocol = 2;
+                        protocol = v;
                     }
                     write_protocol_version_reply(ok, &mut out)
                 }
@@ -86,13 +96,14 @@ pub(crate) fn serve(mut stream: TcpStream, controller: Controller, connection: u
                     write_urcontrol_version_reply(lock(&controller).version, &mut out)
                 }
                 Owned::SetupOutputs(frequency, names) => {
-                    let f = frequency.unwrap_or(125.0);
+                    let f = frequency.unwrap_or(PROTOCOL_1_FREQUENCY);
+                    let max = max_frequency(lock(&controller).version[0]);
                     let list = name_list(&names);
                     let types: Vec<&str> = list
                         .iter()
                         .map(|n| output_type(n).unwrap_or("NOT_FOUND"))
                         .collect();
-                    let ok = !types.contains(&"NOT_FOUND") && f > 0.0 && f <= MAX_FREQUENCY;
+                    let ok = !types.contains(&"NOT_FOUND") && f > 0.0 && f <= max;
                     let id = if ok { next_recipe } else { 0 };
                     let types = types.join(",");
                     if ok {

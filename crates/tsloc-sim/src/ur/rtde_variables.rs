@@ -107,21 +107,23 @@ const INPUTS: &[(&str, &str)] = &[
     ("input_bit_registers32_to_63", "UINT32"),
 ];
 
-/// The number of a register name `<prefix><n>` below `count`.
-fn register(name: &str, prefix: &str, count: u32) -> Option<u32> {
+/// The number of a register name `<prefix><n>` in `range`.
+fn register(name: &str, prefix: &str, range: std::ops::Range<u32>) -> Option<u32> {
     name.strip_prefix(prefix)?
         .parse::<u32>()
         .ok()
-        .filter(|n| *n < count)
+        .filter(|n| range.contains(n))
 }
 
-/// The general-purpose registers' type, inputs or outputs: 128 bits, 48 ints, 48 doubles.
+/// The general-purpose registers' type, inputs or outputs: bits 64–127 one by one (0–63 only
+/// as the two packed `*_bit_registers0_to_31` / `32_to_63` words; the RTDE guide's tables),
+/// 48 ints, 48 doubles.
 fn register_type(name: &str, side: &str) -> Option<&'static str> {
-    if register(name, &format!("{side}_bit_register_"), 128).is_some() {
+    if register(name, &format!("{side}_bit_register_"), 64..128).is_some() {
         Some("BOOL")
-    } else if register(name, &format!("{side}_int_register_"), 48).is_some() {
+    } else if register(name, &format!("{side}_int_register_"), 0..48).is_some() {
         Some("INT32")
-    } else if register(name, &format!("{side}_double_register_"), 48).is_some() {
+    } else if register(name, &format!("{side}_double_register_"), 0..48).is_some() {
         Some("DOUBLE")
     } else {
         None
