@@ -2,12 +2,15 @@
 Cyclone DDS (the `cyclonedds` package from the Python registry, the DDS that ROS 2's
 rmw_cyclonedds runs on) subscribes on loopback *after* tsloc has published, as a late ROS 2
 node would, with ROS 2's type and topic names and QoS, and checks the pose, the covariance
-order, the frame ids, the stamp, /tf_static and the diagnostics against tsloc's own JSON result.
+order, the frame ids, the stamp, /tf_static and the diagnostics against tsloc's own JSON result,
+and the node `tsloc` on ROS 2's graph (`ros_discovery_info`) with the writers DDS discovered.
 
     python ros2_pose_subscriber.py solve TSLOC_BINARY PROBLEM.json
     python ros2_pose_subscriber.py localize TSLOC_BINARY SITE.toml   (starts `tsloc sim site`)
     python ros2_pose_subscriber.py odom TSLOC_BINARY PROBLEM.json     (map -> odom on /tf)
     python ros2_pose_subscriber.py odom-owned TSLOC_BINARY PROBLEM.json (another localiser owns it)
+    python ros2_pose_subscriber.py solve TSLOC_BINARY PROBLEM.json --fastdds FASTDDS_SUBSCRIBER
+        (the same checks on what a plain Fast DDS subscriber, limited to 127.0.0.1, received)
 """
 
 import json
@@ -29,6 +32,7 @@ os.environ.setdefault(
     "</Interfaces><AllowMulticast>true</AllowMulticast></General></Domain></CycloneDDS>",
 )
 
+from cyclonedds.builtin import BuiltinDataReader, BuiltinTopicDcpsPublication  # noqa: E402
 from cyclonedds.core import Policy, Qos  # noqa: E402
 from cyclonedds.domain import DomainParticipant  # noqa: E402
 from cyclonedds.idl import IdlStruct  # noqa: E402
@@ -130,6 +134,49 @@ class DiagnosticStatus(IdlStruct, typename="diagnostic_msgs::msg::dds_::Diagnost
 class DiagnosticArray(IdlStruct, typename="diagnostic_msgs::msg::dds_::DiagnosticArray_"):
     header: Header
     status: sequence[DiagnosticStatus]
+
+
+# rmw_dds_common's graph message, Iron-or-later layout (16-byte Gid), on `ros_discovery_info`.
+@dataclass
+class Gid(IdlStruct, typename="rmw_dds_common::msg::dds_::Gid_"):
+    data: array[uint8, 16]
+
+
+@dataclass
+class NodeEntitiesInfo(IdlStruct, typename="rmw_dds_common::msg::dds_::NodeEntitiesInfo_"):
+    node_namespace: str
+    node_name: str
+    reader_gid_seq: sequence[Gid]
+    writer_gid_seq: sequence[Gid]
+
+
+@dataclass
+class ParticipantEntitiesInfo(IdlStruct, typename="rmw_dds_common::msg::dds_::ParticipantEntitiesInfo_"):
+    gid: Gid
+    node_entities_info_seq: sequence[NodeEntitiesInfo]
+
+
+def graph_check(dp, latched, namespace, topics):
+    """ROS 2's graph knows tsloc's node from `ros_discovery_info`: its participant's GUID, the
+    node `tsloc` in `namespace`, and as its writers the GUIDs that DDS discovery (Cyclone's
+    DCPSPublication) gives the writers of `topics`."""
+    graph = DataReader(dp, Topic(dp, "ros_discovery_info", ParticipantEntitiesInfo), latched)
+    publications = BuiltinDataReader(dp, BuiltinTopicDcpsPublication)
+    deadline = time.time() + 20
+    writers = {}
+    while time.time() < deadline and not set(topics) <= set(writers):
+        for p in publications.take(N=100):
+            writers[p.topic_name] = (p.key.bytes, p.participant_key.bytes)
+        time.sleep(0.05)
+    check(set(topics) <= set(writers), f"writers discovered: {sorted(writers)}")
+    info = take_one(graph, "ros_discovery_info (transient local)")[-1]
+    participant = writers[topics[0]][1]
+    check(bytes(info.gid.data) == participant, "the graph's participant GUID is the writers' participant")
+    nodes = [(n.node_namespace, n.node_name) for n in info.node_entities_info_seq]
+    check(nodes == [(namespace, "tsloc")], f"nodes {nodes}")
+    listed = {bytes(g.data) for g in info.node_entities_info_seq[0].writer_gid_seq}
+    for topic in topics:
+        check(writers[topic][0] in listed, f"the writer of {topic} is not the node's")
 
 
 def fail(message):
@@ -270,8 +317,28 @@ def odom_check(tsloc, problem, owned):
         proc.wait()
 
 
+def fastdds_receive(binary, domain, topics, timeout=20.0):
+    """One sample of each (topic, IDL type) through the Fast DDS late subscriber `binary`,
+    decoded with the type's IDL (the CDR bytes as Fast DDS received them)."""
+    names = [f"{name}={kind.__idl_typename__.replace('.', '::')}" for name, kind in topics]
+    run = subprocess.run([binary, str(domain), str(timeout)] + names,
+                         capture_output=True, text=True, timeout=timeout + 30)
+    got = {}
+    kinds = dict(topics)
+    for line in run.stdout.splitlines():
+        # Fast DDS may log to stdout too: only `<topic> <hex>` lines are samples.
+        name, _, payload = line.partition(" ")
+        if name in kinds and name not in got:
+            got[name] = bytes.fromhex(payload)
+    check(run.returncode == 0 and len(got) == len(topics),
+          f"Fast DDS received {sorted(got)}: {run.stderr.strip()[-2000:]}")
+    return {name: kinds[name].deserialize(data) for name, data in got.items()}
+
+
 def main():
     mode, tsloc, input_file = sys.argv[1], sys.argv[2], sys.argv[3]
+    # --fastdds BINARY: receive with the Fast DDS late subscriber instead of Cyclone.
+    fastdds = sys.argv[sys.argv.index("--fastdds") + 1] if "--fastdds" in sys.argv else None
     if mode in ("odom", "odom-owned"):
         odom_check(tsloc, input_file, mode == "odom-owned")
         return
@@ -312,16 +379,24 @@ def main():
             chi2, dof, targets = result["chi2"]["value"], result["chi2"]["dof"], len(result["targets"])
         # tsloc has published; this node joins only now.
         time.sleep(0.5)
-        dp = DomainParticipant(domain)
-        latched = Qos(Policy.Reliability.Reliable(max_blocking_time=1),
-                      Policy.Durability.TransientLocal, Policy.History.KeepLast(1))
-        poses = DataReader(dp, Topic(dp, "rt/robot1/tsloc/pose", PoseWithCovarianceStamped), latched)
-        tf_static = DataReader(dp, Topic(dp, "rt/tf_static", TFMessage), latched)
-        diagnostics = DataReader(dp, Topic(dp, "rt/diagnostics", DiagnosticArray), latched)
-
-        pose = take_one(poses, "pose (transient local, late subscriber)")
-        check(len(pose) == 1, f"depth 1: one pose kept, got {len(pose)}")
-        msg = pose[0]
+        topics = [("rt/robot1/tsloc/pose", PoseWithCovarianceStamped),
+                  ("rt/tf_static", TFMessage), ("rt/diagnostics", DiagnosticArray)]
+        if fastdds:
+            received = fastdds_receive(fastdds, domain, topics)
+            pose, tf, d = (received[name] for name, _ in topics)
+            peer = "Fast DDS (UDPv4 on 127.0.0.1 only, as ROS_LOCALHOST_ONLY=1)"
+        else:
+            dp = DomainParticipant(domain)
+            latched = Qos(Policy.Reliability.Reliable(max_blocking_time=1),
+                          Policy.Durability.TransientLocal, Policy.History.KeepLast(1))
+            readers = [DataReader(dp, Topic(dp, name, kind), latched) for name, kind in topics]
+            poses = take_one(readers[0], "pose (transient local, late subscriber)")
+            check(len(poses) == 1, f"depth 1: one pose kept, got {len(poses)}")
+            pose = poses[0]
+            tf = take_one(readers[1], "/tf_static (transient local)")[0]
+            d = take_one(readers[2], "diagnostics")[0]
+            peer = "Cyclone DDS"
+        msg = pose
         check(msg.header.frame_id == "map", f"frame_id {msg.header.frame_id!r}")
         stamp = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
         check(started - 1 <= stamp <= time.time() + 1, f"stamp {stamp} not the measurement's time")
@@ -351,14 +426,12 @@ def main():
             check(all(abs(c[6 * i + j] - c[6 * j + i]) <= 1e-18 for i in range(6) for j in range(6)),
                   "symmetric")
 
-        tf = take_one(tf_static, "/tf_static (transient local)")[0]
         check(len(tf.transforms) == 1, f"{len(tf.transforms)} transforms")
         st = tf.transforms[0]
         check((st.header.frame_id, st.child_frame_id) == ("map", "tsloc_station"),
               f"tf {st.header.frame_id} -> {st.child_frame_id}")
         check(abs(st.transform.rotation.w - 1) < 1e-12, "the station is the map's origin")
 
-        d = take_one(diagnostics, "diagnostics")[0]
         status = d.status[0]
         values = {kv.key: kv.value for kv in status.values}
         check(status.level == 0 and values.get("gate_passed") == "true", f"diagnostics {status}")
@@ -369,8 +442,12 @@ def main():
         check(int(values["dof"]) == dof, "dof")
         got_targets = [k for k in values if k.startswith("target_")]
         check(len(got_targets) == targets, f"targets {got_targets}")
-        print(f"ros2 peer ({mode}): pose, covariance in ROS order, /tf_static and diagnostics "
-              f"received by a late Cyclone DDS subscriber on domain {domain}")
+        if not fastdds:
+            graph_check(dp, latched, "/robot1",
+                        ["rt/robot1/tsloc/pose", "rt/tf_static", "rt/diagnostics"])
+        print(f"ros2 peer ({mode}): pose, covariance in ROS order, /tf_static, diagnostics"
+              f"{'' if fastdds else ' and the node on ROS 2' + chr(39) + 's graph'} received by a late "
+              f"{peer} subscriber on domain {domain}")
     finally:
         proc.kill()
         proc.wait()

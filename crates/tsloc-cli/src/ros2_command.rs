@@ -6,6 +6,7 @@ use std::time::Duration;
 use tsloc::network_localize::NetworkRun;
 use tsloc::procedures::Localization;
 use tsloc::session::SessionConfig;
+use tsloc_ros2::msg::GidLayout;
 use tsloc_ros2::publish::{Bridge, BridgeConfig, Localisation, domain_from_env};
 use tsloc_solver::nalgebra::Vector3;
 use tsloc_solver::{Pose, Registration, Site, Station};
@@ -51,6 +52,30 @@ pub struct RosArgs {
     /// does), never while another localiser publishes it.
     #[arg(long, requires = "ros2")]
     pub ros_odom_frame: Option<String>,
+    /// The ROS 2 distribution of the peers, which decides the layout of the graph message
+    /// (`ros_discovery_info`) that names the node: Humble's differs from every later one's.
+    #[arg(long, value_enum, default_value_t = RosDistro::Jazzy, requires = "ros2")]
+    pub ros_distro: RosDistro,
+}
+
+/// The ROS 2 distributions tsloc's node can appear in, by the layout of their graph message.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum RosDistro {
+    /// Humble Hawksbill (24-byte Gid).
+    Humble,
+    /// Jazzy Jalisco, and Iron, Kilted and every later distribution (16-byte Gid).
+    #[value(alias = "iron", alias = "kilted", alias = "rolling")]
+    Jazzy,
+}
+
+impl RosDistro {
+    /// The graph message's layout in this distribution.
+    pub fn gid_layout(self) -> GidLayout {
+        match self {
+            RosDistro::Humble => GidLayout::Humble,
+            RosDistro::Jazzy => GidLayout::IronOrLater,
+        }
+    }
 }
 
 impl RosArgs {
@@ -82,6 +107,7 @@ impl RosArgs {
             origin,
             only_networks: self.ros_interface.clone(),
             odom_frame: self.ros_odom_frame.clone(),
+            gid_layout: self.ros_distro.gid_layout(),
             ..BridgeConfig::default()
         })?;
         Ok(Some(bridge))

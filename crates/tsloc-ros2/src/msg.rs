@@ -187,6 +187,89 @@ impl RosMessage for DiagnosticArray {
     const TYPE_NAME: &'static str = "diagnostic_msgs::msg::dds_::DiagnosticArray_";
 }
 
+/// The ROS 2 distribution a graph message is laid out for: rmw_dds_common's `Gid` holds
+/// `char[24]` in Humble and `char[16]` from Iron on (RMW_GID_STORAGE_SIZE).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum GidLayout {
+    /// Humble: 24 bytes, the 16-byte DDS GUID then zeros.
+    Humble,
+    /// Iron, Jazzy, Kilted and later: the 16-byte GUID.
+    #[default]
+    IronOrLater,
+}
+
+impl GidLayout {
+    /// Bytes in a `Gid`.
+    pub const fn bytes(self) -> usize {
+        match self {
+            GidLayout::Humble => 24,
+            GidLayout::IronOrLater => 16,
+        }
+    }
+}
+
+/// `rmw_dds_common/Gid`: a DDS entity's GUID (12-byte prefix, 3-byte key, kind), zero-padded to
+/// the distribution's size.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Gid {
+    data: [u8; 24],
+    layout: GidLayout,
+}
+
+impl Gid {
+    /// The Gid of the entity whose GUID is `guid`.
+    pub fn new(guid: [u8; 16], layout: GidLayout) -> Self {
+        let mut data = [0; 24];
+        data[..16].copy_from_slice(&guid);
+        Self { data, layout }
+    }
+
+    /// The bytes on the wire.
+    pub fn bytes(&self) -> &[u8] {
+        &self.data[..self.layout.bytes()]
+    }
+}
+
+impl Serialize for Gid {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        use serde::ser::SerializeTuple;
+        // A fixed `char[N]`: N bytes, no length.
+        let mut t = s.serialize_tuple(self.layout.bytes())?;
+        for b in self.bytes() {
+            t.serialize_element(b)?;
+        }
+        t.end()
+    }
+}
+
+/// `rmw_dds_common/NodeEntitiesInfo`: a node and the readers and writers it owns.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct NodeEntitiesInfo {
+    /// The node's namespace (`/` at the root).
+    pub node_namespace: String,
+    /// The node's name.
+    pub node_name: String,
+    /// Its readers.
+    pub reader_gid_seq: Vec<Gid>,
+    /// Its writers.
+    pub writer_gid_seq: Vec<Gid>,
+}
+
+/// `rmw_dds_common/ParticipantEntitiesInfo`, on `ros_discovery_info`: the nodes of one
+/// participant. ROS 2's graph (`ros2 node list`, `ros2 topic info -v`) knows a node only from
+/// this message.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ParticipantEntitiesInfo {
+    /// The participant.
+    pub gid: Gid,
+    /// Its nodes.
+    pub node_entities_info_seq: Vec<NodeEntitiesInfo>,
+}
+
+impl RosMessage for ParticipantEntitiesInfo {
+    const TYPE_NAME: &'static str = "rmw_dds_common::msg::dds_::ParticipantEntitiesInfo_";
+}
+
 /// serde for a fixed `float64[36]`: a tuple of 36 (CDR writes a fixed array without a length).
 mod array36 {
     use serde::de::{Error, SeqAccess, Visitor};

@@ -18,8 +18,9 @@ use tsloc_solver::{Base, Pose as TslocPose, PoseWithCovariance as TslocPoseWithC
 
 use crate::convert::{ros_pose_with_covariance, ros_transform};
 use crate::msg::{
-    DiagnosticArray, DiagnosticStatus, Header, KeyValue, PoseWithCovarianceStamped, RosMessage,
-    TfMessage, Time, TransformStamped,
+    DiagnosticArray, DiagnosticStatus, Gid, GidLayout, Header, KeyValue, NodeEntitiesInfo,
+    ParticipantEntitiesInfo, PoseWithCovarianceStamped, RosMessage, TfMessage, Time,
+    TransformStamped,
 };
 
 /// How the bridge names things and where it publishes.
@@ -43,6 +44,8 @@ pub struct BridgeConfig {
     /// Publish `map → <odom_frame>` on `/tf` from the robot's `<odom_frame> → base` (REP 105),
     /// as AMCL does; `None`: not at all.
     pub odom_frame: Option<String>,
+    /// The ROS 2 distribution the graph message (`ros_discovery_info`) is laid out for.
+    pub gid_layout: GidLayout,
 }
 
 impl Default for BridgeConfig {
@@ -56,6 +59,7 @@ impl Default for BridgeConfig {
             origin: Vec3::zeros(),
             only_networks: Vec::new(),
             odom_frame: None,
+            gid_layout: GidLayout::default(),
         }
     }
 }
@@ -326,11 +330,16 @@ pub struct Bridge {
     pose: DataWriter<PoseWithCovarianceStamped>,
     tf_static: DataWriter<TfMessage>,
     diagnostics: DataWriter<DiagnosticArray>,
+    /// The node on ROS 2's graph, kept for late joiners.
+    _graph: DataWriter<ParticipantEntitiesInfo>,
     /// The status's name on `/diagnostics`: `tsloc<ns>: localisation`.
     status_name: String,
     odom: Option<OdomLink>,
     last: Instant,
 }
+
+/// The node's name on ROS 2's graph.
+pub const NODE_NAME: &str = "tsloc";
 
 /// Where the diagnostics go: the global topic ROS's diagnostics tools read (a namespaced one
 /// would be seen by none of them).
@@ -420,6 +429,45 @@ impl Bridge {
                 })
             }
         };
+        // ROS 2 knows a node only from `ros_discovery_info` (rmw_dds_common's graph cache): the
+        // participant's one node, `tsloc` in the namespace, with its readers and writers.
+        // The topic keeps ROS's conventions off (no `rt/`); reliable, transient local, depth 1.
+        let graph = writer::<ParticipantEntitiesInfo>(
+            &participant,
+            &publisher,
+            "ros_discovery_info".into(),
+            &latched,
+        )?;
+        let gid = |guid: GUID| Gid::new(guid.to_bytes(), config.gid_layout);
+        // rmw lists a node's own topics, not the graph writer (no `rt/`: outside ROS's names).
+        let mut writers = vec![
+            gid(pose.guid()),
+            gid(tf_static.guid()),
+            gid(diagnostics.guid()),
+        ];
+        let mut readers = Vec::new();
+        if let Some(link) = &odom {
+            writers.push(gid(link.writer.guid()));
+            readers.push(gid(link.reader.guid()));
+        }
+        graph
+            .write(
+                ParticipantEntitiesInfo {
+                    gid: gid(participant.guid()),
+                    node_entities_info_seq: vec![NodeEntitiesInfo {
+                        node_namespace: if namespace.is_empty() {
+                            "/".into()
+                        } else {
+                            namespace.clone()
+                        },
+                        node_name: NODE_NAME.into(),
+                        reader_gid_seq: readers,
+                        writer_gid_seq: writers,
+                    }],
+                },
+                None,
+            )
+            .map_err(dds)?;
         Ok(Self {
             config,
             status_name: format!("tsloc{namespace}: localisation"),
@@ -427,6 +475,7 @@ impl Bridge {
             pose,
             tf_static,
             diagnostics,
+            _graph: graph,
             odom,
             last: Instant::now(),
         })
@@ -579,6 +628,35 @@ impl Bridge {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_graph_message_has_the_gid_size_of_the_distribution() {
+        use rustdds::CDRSerializerAdapter;
+        use rustdds::no_key::SerializerAdapter;
+        let guid: [u8; 16] = core::array::from_fn(|i| i as u8 + 1);
+        let message = |layout| ParticipantEntitiesInfo {
+            gid: Gid::new(guid, layout),
+            node_entities_info_seq: vec![NodeEntitiesInfo {
+                node_namespace: "/".into(),
+                node_name: NODE_NAME.into(),
+                reader_gid_seq: vec![],
+                writer_gid_seq: vec![Gid::new(guid, layout)],
+            }],
+        };
+        let bytes = |layout| {
+            CDRSerializerAdapter::<ParticipantEntitiesInfo>::to_bytes(&message(layout))
+                .unwrap()
+                .to_vec()
+        };
+        let (humble, jazzy) = (bytes(GidLayout::Humble), bytes(GidLayout::IronOrLater));
+        // Gid, sequence length 1, "/" (4 + 2), "tsloc" (4 + 6, padded to 4), no readers, one
+        // writer: two Gids more in Humble's layout cost 2 × 8 bytes.
+        assert_eq!(&jazzy[..16], &guid);
+        assert_eq!(humble.len(), jazzy.len() + 16, "{humble:?}\n{jazzy:?}");
+        assert_eq!(&humble[16..24], &[0; 8]);
+        assert_eq!(&jazzy[16..20], &1u32.to_le_bytes());
+        assert_eq!(&jazzy[jazzy.len() - 16..], &guid);
+    }
 
     #[test]
     fn names_are_checked_as_ros_checks_them() {
