@@ -4,7 +4,7 @@
 
 use std::sync::Arc;
 
-use tsloc_cli::demo::{DemoSettings, Devices, start};
+use tsloc_experiment::{DemoSettings, Devices, start};
 use tsloc_sim::site::{ExperimentSite, SiteParams};
 
 /// The default simulated site.

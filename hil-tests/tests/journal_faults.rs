@@ -10,13 +10,12 @@ use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 
 use hil_tests::TempDir;
 use hil_tests::sim_site::{devices, site};
-use tsloc::devices::RobotFailure;
+use tsloc::error::SessionError;
 use tsloc::journal::{self, DurableWrite, Journal, JournalError, Repair};
 use tsloc::procedures::{Localization, ProcedureError};
-use tsloc::session::{
-    JournalMode, OpenedJournal, SessionControl, SessionError, open_journal, run_with_journal,
-};
-use tsloc_cli::demo::session_config;
+use tsloc::robot::RobotFailure;
+use tsloc::session::{JournalMode, OpenedJournal, SessionControl, open_journal, run_with_journal};
+use tsloc_experiment::session_config;
 use tsloc_robot::controller::{
     ControllerInfo, Motion, MoveReport, Pose, RobotController, RobotStatus, StampedPose,
 };
@@ -238,7 +237,7 @@ fn a_failed_journal_write_or_fsync_stops_before_the_next_device_command() {
             let err = run(&site, &mut opened, &alarm, None, None).unwrap_err();
             let text = err.to_string();
             assert!(
-                matches!(err, SessionError::Procedure(ProcedureError::Journal(_))),
+                matches!(&err, SessionError::Procedure(ProcedureError::Journal(e)) if e.downcast_ref::<JournalError>().is_some()),
                 "{what} at {fail_at}: {text}"
             );
             assert!(text.contains(&path.display().to_string()), "{text}");
@@ -286,7 +285,7 @@ fn a_full_tmpfs_stops_the_session_with_the_journal_readable() {
         .is_ok_and(|s| s.success());
     assert!(unmounted, "the test's tmpfs could not be unmounted");
     assert!(
-        matches!(err, SessionError::Procedure(ProcedureError::Journal(_))),
+        matches!(&err, SessionError::Procedure(ProcedureError::Journal(e)) if e.downcast_ref::<JournalError>().is_some()),
         "{text}"
     );
     assert!(text.contains("No space left on device"), "{text}");

@@ -4,13 +4,17 @@
 
 use hil_tests::TempDir;
 use hil_tests::sim_site::{devices, site};
-use tsloc::procedures::{LocalizeSettings, MeasureSettings, ProcedureError, localize};
-use tsloc::session::{SessionError, run_session};
-use tsloc_cli::demo::session_config;
+use tsloc::error::SessionError;
+use tsloc::procedures::{
+    DeviceFailure, LocalizeSettings, MeasureSettings, ProcedureError, localize,
+};
+use tsloc::session::run_session;
+use tsloc_experiment::session_config;
+use tsloc_robot::controller::RobotFailureKind;
 use tsloc_sim::ur::UrFault;
 use tsloc_solver::nalgebra::Vector3;
 use tsloc_solver::{Method, SolverConfig};
-use tsloc_station::{InstrumentInfo, Observation, SearchWindow, Target, TotalStation};
+use tsloc_station::{FailureKind, InstrumentInfo, Observation, SearchWindow, Target, TotalStation};
 
 /// Every line of the journal is a whole JSON object; returns the records.
 fn consistent_journal(path: &std::path::Path) -> Vec<serde_json::Value> {
@@ -87,7 +91,13 @@ fn the_controller_dropping_the_connection_mid_move_stops_with_the_journal_intact
     let (err, journal) = run_with_fault(UrFault::DisconnectMidMove, "disconnect");
     let text = err.to_string();
     assert!(
-        matches!(err, SessionError::Procedure(ProcedureError::Robot(_))),
+        matches!(
+            err,
+            SessionError::Procedure(ProcedureError::Robot(DeviceFailure {
+                kind: RobotFailureKind::Link,
+                ..
+            }))
+        ),
         "{text}"
     );
     assert!(
@@ -308,14 +318,17 @@ fn a_lost_link_during_acquisition_stops_the_procedure_and_only_a_real_miss_is_a_
     let site = site();
     let cfg = session_config(&site);
     for (error, lost) in [
-        (DriverError::Timeout { rpc: 9037 }, true),
-        (DriverError::Closed, true),
+        (
+            DriverError::Timeout { rpc: 9037 },
+            Some(FailureKind::Timeout),
+        ),
+        (DriverError::Closed, Some(FailureKind::Link)),
         (
             DriverError::Instrument {
                 rpc: 9037,
                 code: 8710,
             },
-            false,
+            None,
         ),
     ] {
         let what = error.to_string();
@@ -330,10 +343,10 @@ fn a_lost_link_during_acquisition_stops_the_procedure_and_only_a_real_miss_is_a_
         let result = run_session(&cfg, &mut station, &mut d.robot, &path, false);
         let journal = consistent_journal(&path);
         let missed = journal.iter().filter(|r| r["record"] == "missed").count();
-        if lost {
+        if let Some(kind) = lost {
             let err = result.unwrap_err();
             assert!(
-                matches!(err, SessionError::Procedure(ProcedureError::Station(_))),
+                matches!(&err, SessionError::Procedure(ProcedureError::Station(f)) if f.kind == kind),
                 "{what}: {err}"
             );
             assert_eq!(missed, 0, "{what}: recorded as a missed point");

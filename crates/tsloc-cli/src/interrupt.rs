@@ -128,3 +128,9 @@ fn name_of(signal: i32) -> &'static str {
         _ => "a signal",
     }
 }
+
+/// SIGINT and SIGTERM as a stop request for the command that installs them.
+pub fn install_signals() -> anyhow::Result<SignalStop> {
+    use anyhow::Context;
+    SignalStop::install().context("cannot install the signal handlers")
+}

@@ -1,15 +1,16 @@
-//! # tsloc-cli
-//!
-//! The `tsloc` command's modules: one per command (`tsloc solve`, `plan`, `gsi`, `station`,
-//! `robot`, `sim`, `study`, `demo`) with its text and JSON renderings, signal handling, and the
-//! failure kinds that choose exit codes. The work itself is in the `tsloc` library (procedures,
-//! session, journal, problem format) and the device crates; the binary (`src/main.rs`) only
-//! parses arguments and calls these.
+#![doc = include_str!("../README.md")]
+#![cfg_attr(
+    not(test),
+    deny(clippy::unwrap_used, clippy::expect_used, clippy::panic)
+)]
 
 pub mod demo;
+pub mod exit;
 pub mod failure;
 pub mod gsi_command;
+pub mod input;
 pub mod interrupt;
+pub mod localize_command;
 pub mod plan_command;
 pub mod progress;
 pub mod robot_command;

@@ -1,6 +1,6 @@
 //! The `tsloc` command: argument parsing and wiring only; the work is in the `tsloc` library.
 
-use std::io::{Read, Write};
+use std::io::Write;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -9,10 +9,11 @@ use clap::{Parser, Subcommand};
 use tsloc::choice::{Instrument, Protocol};
 use tsloc::outcome::outcome_json;
 use tsloc::plan_file::{SiteFile, plan_json, run_plan};
-use tsloc::procedures::Overlap;
-use tsloc_cli::interrupt::SignalStop;
+use tsloc_cli::exit::{self, device_code, fail, fail_or_interrupted, report_failure};
+use tsloc_cli::input::{open_input, read_input, read_text};
+use tsloc_cli::interrupt::{SignalStop, install_signals};
 use tsloc_cli::plan_command::plan_text;
-use tsloc_cli::progress::{Progress, ProgressMode, show_record};
+use tsloc_cli::progress::{Progress, ProgressMode};
 use tsloc_cli::sim_command::SimProtocol;
 use tsloc_cli::solve_command::solve_stream;
 use tsloc_cli::station_command::Connection;
@@ -98,45 +99,7 @@ enum Command {
         action: TraceAction,
     },
     /// Localise the robot with real devices from a site file; every step goes to a journal.
-    Localize {
-        /// The site file (TOML): station, robot, task.
-        #[arg(long, required_unless_present = "resume", conflicts_with = "resume")]
-        config: Option<PathBuf>,
-        /// Continue the session of this journal without re-measuring what it holds.
-        #[arg(long)]
-        resume: Option<PathBuf>,
-        /// The journal to write (default: next to the site file).
-        #[arg(long, conflicts_with = "resume")]
-        journal: Option<PathBuf>,
-        /// Replace an existing journal (without it, an existing journal is refused).
-        #[arg(long, conflicts_with = "resume")]
-        overwrite_journal: bool,
-        /// The station's port instead of the site file's (e.g. a re-enumerated adapter).
-        #[arg(long)]
-        station_port: Option<String>,
-        /// The robot controller's host instead of the site file's.
-        #[arg(long)]
-        robot_host: Option<String>,
-        /// The controller's RTDE port instead of the site file's.
-        #[arg(long)]
-        rtde_port: Option<u16>,
-        /// The controller's primary-interface port instead of the site file's.
-        #[arg(long)]
-        primary_port: Option<u16>,
-        /// What the instrument does while the arm moves: track (stay locked on the prism and
-        /// follow it; turn where the instrument has no LOCK), turn (to where the next point
-        /// will be), sequential (nothing: the baseline).
-        #[arg(long, value_enum, default_value_t = Overlap::Track)]
-        overlap: Overlap,
-        /// The same as --overlap sequential.
-        #[arg(long, conflicts_with = "overlap")]
-        no_overlap: bool,
-        /// Write JSON instead of text (the result on stdout, progress as JSON lines on stderr).
-        #[arg(long)]
-        json: bool,
-        #[command(flatten)]
-        ros: tsloc_cli::ros2_command::RosArgs,
-    },
+    Localize(tsloc_cli::localize_command::LocalizeArgs),
     /// Talk to a robot controller.
     Robot {
         #[command(subcommand)]
@@ -491,25 +454,20 @@ fn run_simulated_controller(
     Ok(ExitCode::from(stop.exit_code().unwrap_or(0)))
 }
 
-/// SIGINT and SIGTERM as a stop request for the command that installs them.
-fn install_signals() -> Result<SignalStop> {
-    SignalStop::install().context("cannot install the signal handlers")
-}
-
 fn robot_config(
     r: &RobotArgs,
     envelope: tsloc_robot::envelope::SafetyEnvelope,
     stop: Option<&SignalStop>,
-) -> Result<tsloc::devices::RobotConfig> {
+) -> Result<tsloc::robot::RobotConfig> {
     let config = match (&r.controller.ur, &r.controller.abb) {
-        (Some(host), _) => tsloc::devices::RobotConfig::Ur(tsloc::devices::ur_config(
+        (Some(host), _) => tsloc::robot::RobotConfig::Ur(tsloc::robot::ur_config(
             host,
             r.rtde_port,
             r.primary_port,
             envelope,
         )),
-        (None, Some(url)) => tsloc::devices::RobotConfig::Abb(
-            tsloc::devices::abb_config(
+        (None, Some(url)) => tsloc::robot::RobotConfig::Abb(
+            tsloc::robot::abb_config(
                 url,
                 &r.user,
                 &r.password,
@@ -529,66 +487,6 @@ fn robot_config(
     Ok(config.with_stop(stop.map(SignalStop::request)))
 }
 
-/// Largest input file read whole (GSI files, traces, site files, a single solve problem),
-/// bytes; larger inputs are refused before more is read. `tsloc solve` streams JSON Lines of
-/// any length, each line at most [`tsloc_cli::solve_command::MAX_PROBLEM_BYTES`].
-const MAX_INPUT_BYTES: u64 = 32 * 1024 * 1024;
-
-/// Opens `file` (stdin when absent or "-") with the name messages give it.
-fn open_input(file: Option<&PathBuf>) -> Result<(String, Box<dyn std::io::BufRead>)> {
-    Ok(match file {
-        Some(path) if path.as_os_str() != "-" => (
-            path.display().to_string(),
-            Box::new(std::io::BufReader::new(
-                std::fs::File::open(path)
-                    .with_context(|| format!("cannot read {}", path.display()))?,
-            )),
-        ),
-        _ => ("stdin".into(), Box::new(std::io::stdin().lock())),
-    })
-}
-
-/// Reads `file` (stdin when absent or "-"), at most [`MAX_INPUT_BYTES`].
-fn read_input(file: Option<&PathBuf>) -> Result<Vec<u8>> {
-    let (name, reader) = open_input(file)?;
-    let mut bytes = Vec::new();
-    reader
-        .take(MAX_INPUT_BYTES + 1)
-        .read_to_end(&mut bytes)
-        .with_context(|| format!("cannot read {name}"))?;
-    if bytes.len() as u64 > MAX_INPUT_BYTES {
-        return Err(fail(
-            exit::CONTENT,
-            anyhow::anyhow!("{name}: larger than the {MAX_INPUT_BYTES} bytes an input may have"),
-        ));
-    }
-    Ok(bytes)
-}
-
-/// Reads a UTF-8 text file, at most [`MAX_INPUT_BYTES`].
-fn read_text(path: &PathBuf) -> Result<String> {
-    String::from_utf8(read_input(Some(path))?).map_err(|e| {
-        fail(
-            exit::CONTENT,
-            anyhow::anyhow!(
-                "{}: not UTF-8 text (byte {} is not)",
-                path.display(),
-                e.utf8_error().valid_up_to()
-            ),
-        )
-    })
-}
-
-/// Exit codes, the same for every command (the README has the table).
-mod exit {
-    /// Bad content in an input, or a result refused (a failed problem, an envelope refusal).
-    pub(crate) const CONTENT: u8 = 1;
-    /// A usage error, or a file or device that could not be read, written or reached.
-    pub(crate) const USAGE_OR_IO: u8 = 2;
-    /// The localisation's quality gate failed.
-    pub(crate) const GATE: u8 = 3;
-}
-
 /// Whether the command line asks for JSON output (then errors are JSON objects too).
 fn json_requested(cli: &Cli) -> bool {
     match &cli.command {
@@ -596,11 +494,11 @@ fn json_requested(cli: &Cli) -> bool {
         Command::Solve { text, .. } => !text,
         Command::Plan { json, .. }
         | Command::Gsi { json, .. }
-        | Command::Localize { json, .. }
         | Command::Study { json, .. }
         | Command::Trace {
             action: TraceAction::Replay { json, .. },
         } => *json,
+        Command::Localize(args) => args.json,
         Command::Station { action } => match action {
             StationAction::Info(a) | StationAction::Measure(a) => a.json,
         },
@@ -611,15 +509,6 @@ fn json_requested(cli: &Cli) -> bool {
         },
         Command::Sim { .. } => false,
     }
-}
-
-/// Prints a failure: a sentence on stderr, and with `--json` a JSON object on stdout.
-fn report_failure(json: bool, code: u8, message: &str) {
-    if json {
-        let j = serde_json::json!({"ok": false, "exit_code": code, "error": message});
-        let _ = writeln!(std::io::stdout().lock(), "{j}");
-    }
-    eprintln!("tsloc: {message}");
 }
 
 fn main() -> ExitCode {
@@ -635,60 +524,10 @@ fn main() -> ExitCode {
             ExitCode::SUCCESS
         }
         Err(e) => {
-            let (code, e) = match e.downcast::<Failure>() {
-                Ok(f) => (f.code, f.error),
-                Err(e) => (exit::USAGE_OR_IO, e),
-            };
+            let (code, e) = exit::code_of(e);
             report_failure(json, code, &format!("{e:#}"));
             ExitCode::from(code)
         }
-    }
-}
-
-/// An error with an exit code other than [`exit::USAGE_OR_IO`].
-#[derive(Debug)]
-struct Failure {
-    code: u8,
-    error: anyhow::Error,
-}
-
-impl std::fmt::Display for Failure {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        write!(f, "{:#}", self.error)
-    }
-}
-
-impl std::error::Error for Failure {}
-
-/// Fails with `code`.
-fn fail(code: u8, error: impl Into<anyhow::Error>) -> anyhow::Error {
-    anyhow::Error::new(Failure {
-        code,
-        error: error.into(),
-    })
-}
-
-/// The exit code of a device command's failure: 2 when the device could not be reached, 1
-/// when it failed or refused.
-fn device_code(e: &tsloc_cli::failure::DeviceFailure) -> u8 {
-    match e {
-        tsloc_cli::failure::DeviceFailure::Unreachable(_) => exit::USAGE_OR_IO,
-        tsloc_cli::failure::DeviceFailure::Failed(_) => exit::CONTENT,
-    }
-}
-
-/// Fails with 130 / 143 when a stop signal came, else with `code`.
-fn fail_or_interrupted(
-    stop: &SignalStop,
-    code: u8,
-    error: impl Into<anyhow::Error>,
-) -> anyhow::Error {
-    match stop.exit_code() {
-        Some(signal_code) => fail(
-            signal_code,
-            anyhow::anyhow!("stopped by {}: {:#}", stop.signal_name(), error.into()),
-        ),
-        None => fail(code, error),
     }
 }
 
@@ -704,7 +543,7 @@ fn run_cli(cli: Cli) -> Result<ExitCode> {
             verbose,
         } => {
             let stop = install_signals()?;
-            let settings = tsloc_cli::demo::DemoSettings {
+            let settings = tsloc_experiment::DemoSettings {
                 site: tsloc_sim::site::SiteParams {
                     seed,
                     ties_per_pair: usize::from(ties),
@@ -721,10 +560,10 @@ fn run_cli(cli: Cli) -> Result<ExitCode> {
                 "cycles",
                 settings.site.cycles as u64,
             );
-            let report = tsloc_cli::demo::run_demo(&settings, &mut |step| match step {
-                tsloc_cli::demo::DemoStep::Doing(line) => shown.step(line),
-                tsloc_cli::demo::DemoStep::CycleDone(line) => shown.advance(line),
-                tsloc_cli::demo::DemoStep::Warning(line) => shown.note(format!("warning: {line}")),
+            let report = tsloc_experiment::run_demo(&settings, &mut |step| match step {
+                tsloc_experiment::DemoStep::Doing(line) => shown.step(line),
+                tsloc_experiment::DemoStep::CycleDone(line) => shown.advance(line),
+                tsloc_experiment::DemoStep::Warning(line) => shown.note(format!("warning: {line}")),
             });
             shown.finish();
             let report = report.map_err(|e| fail_or_interrupted(&stop, exit::CONTENT, e))?;
@@ -873,162 +712,7 @@ fn run_cli(cli: Cli) -> Result<ExitCode> {
             )?;
             Ok(ExitCode::SUCCESS)
         }
-        Command::Localize {
-            config,
-            resume,
-            journal,
-            overwrite_journal,
-            station_port,
-            robot_host,
-            rtde_port,
-            primary_port,
-            overlap,
-            no_overlap,
-            json,
-            ros,
-        } => {
-            use tsloc::session::{
-                JournalMode, SessionConfig, SessionControl, default_journal, open_journal,
-                run_with_journal,
-            };
-            let (mut site, journal_path, mode) = match (&config, &resume) {
-                (Some(path), _) => {
-                    let text = read_text(path)?;
-                    let site = SessionConfig::from_toml(&text)
-                        .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
-                    (
-                        site,
-                        journal.unwrap_or_else(|| default_journal(path)),
-                        JournalMode::New {
-                            overwrite: overwrite_journal,
-                        },
-                    )
-                }
-                (None, Some(path)) => {
-                    let contents = tsloc::journal::read(path)?;
-                    let site = tsloc::journal::last_config(&contents.entries)
-                        .with_context(|| {
-                            format!("{}: no session record with a site file", path.display())
-                        })?
-                        .clone();
-                    (site, path.clone(), JournalMode::Resume)
-                }
-                (None, None) => anyhow::bail!("give --config SITE.toml or --resume JOURNAL"),
-            };
-            // New device addresses (a re-enumerated port, a restarted controller); the site
-            // and the task stay those of the site file or the journal.
-            if let Some(port) = station_port {
-                site.station.port = port;
-            }
-            if let Some(host) = robot_host {
-                site.robot.host = host;
-            }
-            if let Some(port) = rtde_port {
-                site.robot.rtde_port = port;
-            }
-            if let Some(port) = primary_port {
-                site.robot.primary_port = port;
-            }
-            site.validate()
-                .map_err(|e| anyhow::anyhow!("{}: site file: {e}", journal_path.display()))?;
-            let stop = install_signals()?;
-            let mut bridge = ros.bridge().context("ROS 2")?;
-            // The journal first: a session that cannot write it never moves anything.
-            let mut opened = open_journal(&journal_path, mode)?;
-            let mut shown = Progress::new(ProgressMode::for_stderr(json), "points", 0);
-            if opened.repair != tsloc::journal::Repair::None {
-                shown.note(format!(
-                    "journal: {}: {}",
-                    journal_path.display(),
-                    opened.repair
-                ));
-            }
-            shown.step("connecting to the station and the robot");
-            let (mut station, mut robot) =
-                tsloc::devices::open_devices(&site, Some(stop.request()))?;
-            shown.note(format!(
-                "journal: {} ({} point(s) measured before)",
-                journal_path.display(),
-                opened.done.len()
-            ));
-            let mut progress = |r: &tsloc::procedures::Record| show_record(&mut shown, r);
-            let mut control = SessionControl {
-                stop: Some(stop.request()),
-                progress: &mut progress,
-                overlap: if no_overlap {
-                    Overlap::Sequential
-                } else {
-                    overlap
-                },
-            };
-            let result = match site.task.method {
-                tsloc::choice::LocalizeMethod::Single => {
-                    run_with_journal(&site, &mut station, &mut robot, &mut opened, &mut control)
-                        .map(|l| (l, None))
-                }
-                tsloc::choice::LocalizeMethod::Network => tsloc::network_localize::run_network(
-                    &site,
-                    &mut station,
-                    &mut robot,
-                    &mut opened,
-                    &mut control,
-                )
-                .map(|run| (run.localization.clone(), Some(run))),
-            };
-            // The last measurement has just been made: the poses are stamped with now.
-            let measured_at = tsloc_ros2::convert::now();
-            drop(control);
-            shown.finish();
-            let (l, network) = result.map_err(|e| {
-                let code = match e {
-                    tsloc::session::SessionError::Procedure(_) => exit::CONTENT,
-                    _ => exit::USAGE_OR_IO,
-                };
-                fail_or_interrupted(&stop, code, e)
-            })?;
-            let registration = tsloc::session::report(&l, &site);
-            let network_passed = network.as_ref().is_none_or(|n| n.report.chi2.passed);
-            let mut out = std::io::stdout().lock();
-            match (network.as_ref().map(|run| &run.report), json) {
-                (None, true) => writeln!(out, "{}", serde_json::to_string(&registration)?)?,
-                (None, false) => write!(out, "{}", tsloc::session::report_text(&registration))?,
-                (Some(n), true) => writeln!(
-                    out,
-                    "{}",
-                    serde_json::json!({"method": "network", "registration": registration, "network": n})
-                )?,
-                (Some(n), false) => write!(
-                    out,
-                    "{}{}",
-                    tsloc::session::report_text(&registration),
-                    tsloc::network_localize::report_text(n)
-                )?,
-            }
-            drop(out);
-            // After the result is out: a failure to publish does not hide it.
-            if let Some(b) = bridge.as_mut() {
-                let passed = l.gate.passed && network_passed;
-                let published = match &network {
-                    None => b.publish(
-                        &tsloc_cli::ros2_command::localize_localisation(&l, &site, measured_at),
-                        ros.ros_publish_failed,
-                    ),
-                    Some(run) => b.publish(
-                        &tsloc_cli::ros2_command::network_localisation(run, passed, measured_at),
-                        ros.ros_publish_failed,
-                    ),
-                };
-                published.context("ROS 2")?;
-            }
-            if let Some(b) = bridge.as_mut() {
-                b.linger(ros.linger()).context("ROS 2")?;
-            }
-            Ok(if l.gate.passed && network_passed {
-                ExitCode::SUCCESS
-            } else {
-                ExitCode::from(exit::GATE)
-            })
-        }
+        Command::Localize(args) => tsloc_cli::localize_command::run(args),
         Command::Robot { action } => {
             let (robot, json, stop, result) = match &action {
                 RobotAction::Pose { robot, json } => (
@@ -1039,8 +723,8 @@ fn run_cli(cli: Cli) -> Result<ExitCode> {
                 ),
                 RobotAction::Install { robot, json } => {
                     let result = match robot_config(robot, robot.envelope()?, None)? {
-                        tsloc::devices::RobotConfig::Abb(c) => tsloc_cli::robot_command::install(c),
-                        tsloc::devices::RobotConfig::Ur(_) => {
+                        tsloc::robot::RobotConfig::Abb(c) => tsloc_cli::robot_command::install(c),
+                        tsloc::robot::RobotConfig::Ur(_) => {
                             return Err(fail(
                                 exit::USAGE_OR_IO,
                                 anyhow::anyhow!(

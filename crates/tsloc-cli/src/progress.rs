@@ -173,7 +173,7 @@ impl Drop for Progress {
 /// Shows a localisation's records: a planned round adds its points, a move says which point
 /// is being measured, a measured or missed point is one done.
 pub fn show_record(progress: &mut Progress, record: &Record) {
-    let line = tsloc::session::progress_line(record).unwrap_or_default();
+    let line = tsloc::report::progress_line(record).unwrap_or_default();
     match record {
         Record::Planned { points, .. } => {
             progress.add_total(points.len() as u64);

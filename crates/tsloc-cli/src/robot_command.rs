@@ -1,7 +1,7 @@
 //! `tsloc robot pose|move|install` against a Universal Robots or an ABB controller.
 
 use serde_json::{Value, json};
-use tsloc::devices::{Robot, RobotConfig, RobotFailure};
+use tsloc::robot::{Robot, RobotConfig, RobotFailure};
 use tsloc_robot::controller::{
     ControllerInfo, Motion, MoveReport, Pose, RobotController, RobotStatus, Settle, StampedPose,
 };

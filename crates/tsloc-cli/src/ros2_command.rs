@@ -5,7 +5,7 @@ use std::time::Duration;
 
 use tsloc::network_localize::NetworkRun;
 use tsloc::procedures::Localization;
-use tsloc::session::SessionConfig;
+use tsloc::site::SessionConfig;
 use tsloc_ros2::msg::GidLayout;
 use tsloc_ros2::publish::{Bridge, BridgeConfig, Localisation, domain_from_env};
 use tsloc_solver::nalgebra::Vector3;

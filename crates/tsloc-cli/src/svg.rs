@@ -2,7 +2,7 @@
 
 use std::fmt::Write as _;
 
-use crate::demo::DemoReport;
+use tsloc_experiment::DemoReport;
 
 const COLOURS: [&str; 4] = ["#d62728", "#1f77b4", "#2ca02c", "#9467bd"];
 

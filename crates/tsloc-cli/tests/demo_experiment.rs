@@ -5,7 +5,7 @@
 
 mod common;
 
-use tsloc_cli::demo::{DemoSettings, DemoStep, run_demo};
+use tsloc_experiment::{DemoSettings, DemoStep, run_demo};
 
 #[test]
 fn procedure_a_drifts_procedure_b_stays_flat_and_tsloc_drifts_less() {

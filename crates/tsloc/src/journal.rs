@@ -18,7 +18,7 @@ use serde::{Deserialize, Serialize};
 use serde_json::Value;
 
 use crate::procedures::{Measured, Record};
-use crate::session::SessionConfig;
+use crate::site::SessionConfig;
 
 /// The session's own records, around the procedure's.
 #[derive(Debug, Clone, Serialize, Deserialize)]
@@ -41,12 +41,12 @@ pub enum SessionRecord {
     /// The localisation's report.
     Result {
         /// The report, as `tsloc localize --json` prints it.
-        report: crate::session::Report,
+        report: crate::report::Report,
     },
     /// A network run's adjustment of the session, after its `result`.
     NetworkResult {
         /// The report, as `tsloc localize --json` prints it under `network`.
-        report: crate::network_localize::NetworkReport,
+        report: crate::report::NetworkReport,
     },
     /// The procedure failed; the arm was stopped and the instrument aborted.
     Stopped {

@@ -8,22 +8,20 @@
 
 use std::path::PathBuf;
 
-use serde::{Deserialize, Serialize};
 use tsloc_robot::controller::RobotController;
 use tsloc_solver::nalgebra::{Matrix3, Rotation3, Vector3};
 use tsloc_solver::{Base, PolarObservation, Pose, PoseWithCovariance, Site, Station};
 use tsloc_station::TotalStation;
 
+use crate::error::SessionError;
 use crate::journal::{self, JournalRecord, SessionRecord};
 use crate::network::{
     NetworkSession, SessionEstimate, TieAim, TieSpec, measure_ties, robot_points_config,
 };
 use crate::procedures::{Localization, Measured, Record};
-use crate::session::{
-    Chi2Report, JournalSink, NetworkSection, OpenedJournal, PoseReport, SessionConfig,
-    SessionControl, SessionError, TargetReport, localize_with_journal, pose_report, pose_text,
-    stopped,
-};
+use crate::report::{Chi2Report, NetworkReport, PoseReport, TargetReport, TieReport, pose_report};
+use crate::session::{JournalSink, OpenedJournal, SessionControl, localize_with_journal, stopped};
+use crate::site::{NetworkSection, SessionConfig};
 
 /// An earlier run of the session, from its journal.
 #[derive(Debug, Clone)]
@@ -102,45 +100,6 @@ pub fn read_previous(paths: &[PathBuf]) -> Result<Vec<PreviousRun>, String> {
             })
         })
         .collect()
-}
-
-/// A tie's adjusted position.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct TieReport {
-    /// Its index in `[[network.ties]]`.
-    pub tie: usize,
-    /// Its position in the first setup's frame, m.
-    pub site_m: [f64; 3],
-    /// 1σ along x, y, z, mm.
-    pub sigma_mm: [f64; 3],
-}
-
-/// The network's result after a run.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct NetworkReport {
-    /// This run's setup.
-    pub setup: usize,
-    /// This run's stop.
-    pub stop: usize,
-    /// This stop's pose, first setup ← base, with its 1σ.
-    pub pose_site_from_base: PoseReport,
-    /// The predicted horizontal 1σ at each of the task's targets at this stop.
-    pub targets: Vec<TargetReport>,
-    /// Every stop so far, first setup ← base.
-    pub stops: Vec<PoseReport>,
-    /// Every tie measured so far.
-    pub ties: Vec<TieReport>,
-    /// Observations adjusted (robot points and tie sightings of every run).
-    pub observations: usize,
-    /// Observations the blunder tests removed (indices in the session's order).
-    pub rejected: Vec<usize>,
-    /// The global test of the adjustment.
-    pub chi2: Chi2Report,
-    /// What did not go as planned (a tie not measured; the adjustment failed and this stop is
-    /// on the chain).
-    pub warnings: Vec<String>,
 }
 
 /// Adds one run to the session: its setup or its stop is new (the first run adds stop 0 to
@@ -408,26 +367,6 @@ fn network_report(
         chi2: Chi2Report::from(&fit),
         warnings,
     }
-}
-
-/// The network's result for people.
-pub fn report_text(r: &NetworkReport) -> String {
-    let mut s = format!("network, setup {} stop {}: ", r.setup, r.stop);
-    s += &pose_text("setup 0 ← base", &r.pose_site_from_base, &r.targets);
-    s += &format!(
-        "{} stops, {} ties, {} observations, rejected {:?}, χ² {:.2} on {} dof ({})\n",
-        r.stops.len(),
-        r.ties.len(),
-        r.observations,
-        r.rejected,
-        r.chi2.value,
-        r.chi2.dof,
-        if r.chi2.passed { "passed" } else { "failed" }
-    );
-    for w in &r.warnings {
-        s += &format!("warning: {w}\n");
-    }
-    s
 }
 
 #[cfg(test)]

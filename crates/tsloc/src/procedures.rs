@@ -166,14 +166,49 @@ pub fn check_stop(stop: Option<&StopRequest>) -> Result<(), ProcedureError> {
     }
 }
 
+/// A device's failure as a procedure saw it: the vendor-neutral kind (what the operator does
+/// next and the exit code depend on it) and the driver's own message.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct DeviceFailure<K> {
+    /// The kind of failure.
+    pub kind: K,
+    /// The driver's message.
+    pub message: String,
+}
+
+impl<K> DeviceFailure<K> {
+    /// The failure of a driver error that tells its kind.
+    fn of<E: fmt::Display>(kind: K, e: &E) -> Self {
+        Self {
+            kind,
+            message: e.to_string(),
+        }
+    }
+}
+
+impl<K> fmt::Display for DeviceFailure<K> {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(&self.message)
+    }
+}
+
+/// The station failure of a driver error.
+fn station_failure<E: StationError>(e: E) -> ProcedureError {
+    ProcedureError::Station(DeviceFailure::of(e.kind(), &e))
+}
+
 /// Why a procedure stopped.
 #[derive(Debug)]
 #[non_exhaustive]
 pub enum ProcedureError {
-    /// The robot failed (its message).
-    Robot(String),
-    /// The station failed outside target acquisition (its message).
-    Station(String),
+    /// The robot failed.
+    Robot(DeviceFailure<RobotFailureKind>),
+    /// The station failed outside target acquisition.
+    Station(DeviceFailure<FailureKind>),
+    /// A point to aim at is where the instrument stands (station frame, metres).
+    PointAtInstrument([f64; 3]),
+    /// The instrument's turn beside the arm's move panicked.
+    TurnPanicked,
     /// Fewer points were measured than a registration needs.
     NotEnoughPoints {
         /// Measured.
@@ -185,8 +220,9 @@ pub enum ProcedureError {
     Solve(SolveError),
     /// The planner refused.
     Plan(PlanError),
-    /// A record could not be kept (the journal failed): nothing more was sent to a device.
-    Journal(String),
+    /// A record could not be kept (the sink failed: the journal's own error, which callers can
+    /// downcast): nothing more was sent to a device.
+    Journal(Box<dyn std::error::Error + Send + Sync>),
     /// A stop was requested (a signal): nothing more was sent to a device.
     Interrupted,
 }
@@ -196,6 +232,12 @@ impl fmt::Display for ProcedureError {
         match self {
             ProcedureError::Robot(e) => write!(f, "robot: {e}"),
             ProcedureError::Station(e) => write!(f, "station: {e}"),
+            ProcedureError::PointAtInstrument(p) => write!(
+                f,
+                "station: a point at the instrument ({:.3}, {:.3}, {:.3}) m",
+                p[0], p[1], p[2]
+            ),
+            ProcedureError::TurnPanicked => write!(f, "station: the turn panicked"),
             ProcedureError::NotEnoughPoints { measured, needed } => write!(
                 f,
                 "only {measured} point(s) measured, {needed} needed (lines of sight blocked or targets lost)"
@@ -281,16 +323,13 @@ fn aim_and_measure<S: TotalStation>(
 where
     S::Error: StationError,
 {
-    station
-        .aim(aim.hz, aim.v)
-        .map_err(|e| ProcedureError::Station(e.to_string()))?;
+    station.aim(aim.hz, aim.v).map_err(station_failure)?;
     acquire_and_measure(station, aim.sd, window, gate)
 }
 
 /// The direction and distance of a station-frame point, refused at the instrument itself.
 fn polar(p: &Vector3<f64>) -> Result<PolarObservation, ProcedureError> {
-    PolarObservation::from_cartesian(p)
-        .ok_or_else(|| ProcedureError::Station("a point at the instrument".into()))
+    PolarObservation::from_cartesian(p).ok_or(ProcedureError::PointAtInstrument([p.x, p.y, p.z]))
 }
 
 /// From where the telescope points: ATR inside ± `window`, then the measurement, refused when
@@ -312,7 +351,7 @@ where
     }) {
         Ok(()) => {}
         Err(e) if e.kind() == FailureKind::NoTarget => return Ok(Err(format!("no target: {e}"))),
-        Err(e) => return Err(ProcedureError::Station(e.to_string())),
+        Err(e) => return Err(station_failure(e)),
     }
     measure_gated(station, expected_sd, gate)
 }
@@ -327,9 +366,7 @@ fn measure_gated<S: TotalStation>(
 where
     S::Error: StationError,
 {
-    let obs = station
-        .measure()
-        .map_err(|e| ProcedureError::Station(e.to_string()))?;
+    let obs = station.measure().map_err(station_failure)?;
     let Some(sd) = obs.sd else {
         return Ok(Err("angles only: no distance".into()));
     };
@@ -410,9 +447,7 @@ where
     // this series switched it on, locked or lost since.
     if series.lock_mode_on {
         sink.checkpoint()?;
-        station
-            .set_lock(false)
-            .map_err(|e| ProcedureError::Station(e.to_string()))?;
+        station.set_lock(false).map_err(station_failure)?;
     }
     Ok(series.measured)
 }
@@ -457,7 +492,7 @@ where
     S::Error: StationError,
     R::Error: RobotError,
 {
-    let station_error = |e: S::Error| ProcedureError::Station(e.to_string());
+    let station_error = station_failure::<S::Error>;
     let target = RobotPose {
         translation: [p.x, p.y, p.z],
         rotation: settings.tool_orientation,
@@ -594,21 +629,15 @@ where
     let robot_error = |e: R::Error| match e.kind() {
         // The move was stopped on request: the procedure ends as interrupted.
         RobotFailureKind::Interrupted => ProcedureError::Interrupted,
-        _ => ProcedureError::Robot(e.to_string()),
+        kind => ProcedureError::Robot(DeviceFailure::of(kind, &e)),
     };
     let Some(turn) = turn_to else {
         return robot.move_linear(target, motion).map_err(robot_error);
     };
     let (moved, turned) = std::thread::scope(|scope| {
-        let turning = scope.spawn(|| {
-            station
-                .aim(turn.hz, turn.v)
-                .map_err(|e| ProcedureError::Station(e.to_string()))
-        });
+        let turning = scope.spawn(|| station.aim(turn.hz, turn.v).map_err(station_failure));
         let moved = robot.move_linear(target, motion).map_err(robot_error);
-        let turned = turning
-            .join()
-            .unwrap_or_else(|_| Err(ProcedureError::Station("the turn panicked".into())));
+        let turned = turning.join().unwrap_or(Err(ProcedureError::TurnPanicked));
         (moved, turned)
     });
     let report = moved?;

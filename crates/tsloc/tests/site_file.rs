@@ -1,7 +1,7 @@
 //! Site files (`tsloc localize --config`): the shipped ones parse, bad ones are refused with
 //! the field named. (The session itself on the simulated site is tested in `hil-tests`.)
 
-use tsloc::session::SessionConfig;
+use tsloc::site::SessionConfig;
 
 #[test]
 fn site_files_are_checked_with_the_field_named() {

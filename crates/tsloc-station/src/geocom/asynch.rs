@@ -10,7 +10,7 @@ use embedded_io::ErrorKind;
 use embedded_io_async::{Read, Write};
 
 use crate::asynch::{First, first};
-use crate::geocom::driver::{DriverError, Timeouts};
+use crate::geocom::error::{DriverError, Timeouts};
 use crate::geocom::exchange::{Exchange, MAX_REQUEST, Progress, Received, Sequence, Wait};
 use crate::geocom::operations;
 use crate::geocom::reply::{Reply, ReplyError};

@@ -11,19 +11,16 @@
 //! replies (noise on the line, also before a reply on its line) are skipped. RPCs the
 //! identified generation lacks are refused before anything is sent.
 
-use core::convert::Infallible;
-
 use crate::framer::{Framed, LineFramer};
 use crate::geocom::codes::{AUT_NOT_ENABLED, Severity, severity};
-use crate::geocom::driver::{DriverError, Timeouts};
+use crate::geocom::error::{DriverError, Timeouts};
 use crate::geocom::reply::{Reply, ReplyError, ReplyErrorKind, parse_reply};
 use crate::geocom::request::{Framing, Param, Request, TransactionId, encode_request};
 use crate::geocom::rpc::{Generation, supports};
 use crate::link::{MAX_LINE, ReplyTime};
 pub use crate::link::{Progress, Received};
 
-/// An error of the exchange itself: a [`DriverError`] that cannot be a transport error.
-pub type ExchangeError = DriverError<Infallible>;
+pub use crate::geocom::error::ExchangeError;
 
 /// Longest request [`Exchange::start`] writes (the caller's buffer needs no more).
 pub const MAX_REQUEST: usize = 256;
@@ -395,25 +392,6 @@ pub trait Sequence {
     /// The result, once [`Sequence::next_call`] has returned `None`; may update the exchange
     /// (the generation an identification found, the decimals of doubles).
     fn finish(self, exchange: &mut Exchange) -> Result<Self::Output, ReplyError>;
-}
-
-impl<E> DriverError<E> {
-    /// An exchange error as the error of a driver over a transport with error type `E`.
-    pub fn from_exchange(e: ExchangeError) -> Self {
-        match e {
-            DriverError::Io(never) => match never {},
-            DriverError::Timeout { rpc } => DriverError::Timeout { rpc },
-            DriverError::Closed => DriverError::Closed,
-            DriverError::Encode(e) => DriverError::Encode(e),
-            DriverError::Reply(e) => DriverError::Reply(e),
-            DriverError::LineTooLong => DriverError::LineTooLong,
-            DriverError::Com { rpc, code } => DriverError::Com { rpc, code },
-            DriverError::Unsupported { rpc, generation } => {
-                DriverError::Unsupported { rpc, generation }
-            }
-            DriverError::Instrument { rpc, code } => DriverError::Instrument { rpc, code },
-        }
-    }
 }
 
 #[cfg(test)]

@@ -6,6 +6,7 @@ pub mod asynch;
 pub mod codes;
 pub mod crc;
 pub mod driver;
+pub mod error;
 pub mod exchange;
 pub mod operations;
 pub mod reply;
@@ -15,7 +16,8 @@ pub mod rpc;
 pub use crate::station::LockStatus;
 pub use codes::{CodeInfo, Quality, Severity};
 pub use crc::{crc16_arc, crc16_arc_update};
-pub use driver::{DriverError, GeoCom, Timeouts};
+pub use driver::GeoCom;
+pub use error::{DriverError, Timeouts};
 pub use exchange::{Call, Exchange, ExchangeError, Progress, Sequence, Wait};
 pub use reply::{Reply, ReplyError, ReplyErrorKind, Token, Tokens, parse_reply};
 pub use request::{

@@ -1,0 +1,264 @@
+//! What a localisation reports, to the journal, as JSON and for people: the single run's pose,
+//! targets, tests and gate, and the network's adjustment after a run.
+
+use serde::{Deserialize, Serialize};
+use tsloc_solver::PoseWithCovariance;
+
+use crate::procedures::{Gate, Localization, Record};
+use crate::site::SessionConfig;
+
+/// A localisation's result: the pose (station ← base) and its uncertainty, the predicted error
+/// at each target, the tests and the gate. `tsloc localize --json` prints it and the journal's
+/// `result` record holds it.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Report {
+    /// The pose and its 1σ.
+    pub pose_station_from_base: PoseReport,
+    /// The predicted horizontal 1σ at each target.
+    pub targets: Vec<TargetReport>,
+    /// Points used.
+    pub points: usize,
+    /// Points rejected by the blunder tests (indices into the points).
+    pub rejected: Vec<usize>,
+    /// The global test.
+    pub chi2: Chi2Report,
+    /// The quality gate.
+    pub gate: Gate,
+    /// Planning rounds.
+    pub rounds: usize,
+}
+
+/// The pose station ← base with the 1σ of its covariance's diagonal.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PoseReport {
+    /// Translation, metres.
+    pub translation_m: [f64; 3],
+    /// Roll, pitch, yaw, radians.
+    pub rotation_rpy_rad: [f64; 3],
+    /// 1σ of the rotation about x, y, z, mrad.
+    pub sigma_rotation_mrad: [f64; 3],
+    /// 1σ of the translation along x, y, z, mm.
+    pub sigma_translation_mm: [f64; 3],
+}
+
+/// One target's predicted error.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TargetReport {
+    /// The target, base frame, metres.
+    pub base_m: [f64; 3],
+    /// Its predicted horizontal 1σ, mm.
+    pub horizontal_sigma_mm: f64,
+}
+
+/// The global χ² test.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Chi2Report {
+    /// Ω.
+    pub value: f64,
+    /// Degrees of freedom.
+    pub dof: u32,
+    /// P(χ²(dof) > Ω).
+    pub p: f64,
+    /// Whether it passed.
+    pub passed: bool,
+}
+
+impl From<&tsloc_solver::Fit> for Chi2Report {
+    fn from(fit: &tsloc_solver::Fit) -> Self {
+        Self {
+            value: fit.chi2,
+            dof: fit.dof,
+            p: fit.p_value,
+            passed: fit.passed,
+        }
+    }
+}
+
+/// The result of a localisation for `config`'s targets.
+pub fn report(l: &Localization, config: &SessionConfig) -> Report {
+    let fit = &l.registration.fit;
+    Report {
+        pose_station_from_base: pose_report(&l.registration.pose),
+        targets: config
+            .task
+            .targets
+            .iter()
+            .zip(&l.target_sigmas)
+            .map(|(t, s)| TargetReport {
+                base_m: *t,
+                horizontal_sigma_mm: s * 1e3,
+            })
+            .collect(),
+        points: l.measured.len(),
+        rejected: l.registration.rejected().collect(),
+        chi2: Chi2Report::from(fit),
+        gate: l.gate.clone(),
+        rounds: l.rounds,
+    }
+}
+
+/// Three numbers, comma-separated, with `digits` decimals.
+fn three(v: &[f64; 3], digits: usize) -> String {
+    v.iter()
+        .map(|x| format!("{x:.digits$}"))
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
+/// A pose named `what` (e.g. "station ← base") with its 1σ, and the predicted error at each
+/// target, for people.
+pub fn pose_text(what: &str, p: &PoseReport, targets: &[TargetReport]) -> String {
+    let mut s = format!(
+        "pose ({what}): t = [{}] m, rpy = [{}] rad\n1σ translation [{}] mm, rotation [{}] mrad\n",
+        three(&p.translation_m, 4),
+        three(&p.rotation_rpy_rad, 5),
+        three(&p.sigma_translation_mm, 2),
+        three(&p.sigma_rotation_mrad, 2)
+    );
+    for t in targets {
+        s += &format!(
+            "target [{}]: predicted horizontal 1σ {:.2} mm\n",
+            three(&t.base_m, 3),
+            t.horizontal_sigma_mm
+        );
+    }
+    s
+}
+
+/// A pose and the 1σ of its covariance's diagonal.
+pub fn pose_report<F, T>(p: &PoseWithCovariance<F, T>) -> PoseReport {
+    let t = p.pose.translation();
+    let (roll, pitch, yaw) = p.pose.rotation().euler_angles();
+    let sd = |i: usize, scale: f64| p.covariance[(i, i)].max(0.0).sqrt() * scale;
+    PoseReport {
+        translation_m: [t.x, t.y, t.z],
+        rotation_rpy_rad: [roll, pitch, yaw],
+        sigma_rotation_mrad: [sd(0, 1e3), sd(1, 1e3), sd(2, 1e3)],
+        sigma_translation_mm: [sd(3, 1e3), sd(4, 1e3), sd(5, 1e3)],
+    }
+}
+
+/// The result for people.
+pub fn report_text(r: &Report) -> String {
+    let mut s = pose_text("station ← base", &r.pose_station_from_base, &r.targets);
+    s += &format!(
+        "{} points, rejected {:?}, χ² {:.2} on {} dof ({}), quality gate {}\n",
+        r.points,
+        r.rejected,
+        r.chi2.value,
+        r.chi2.dof,
+        if r.chi2.passed { "passed" } else { "failed" },
+        if r.gate.passed { "PASSED" } else { "FAILED" }
+    );
+    s
+}
+
+/// One line of progress for people, for the records that mark a step.
+pub fn progress_line(record: &Record) -> Option<String> {
+    match record {
+        Record::Planned {
+            round,
+            remeasure,
+            points,
+        } => Some(format!(
+            "round {round}: {} {} point(s)",
+            if *remeasure {
+                "measuring again"
+            } else {
+                "measuring"
+            },
+            points.len()
+        )),
+        Record::Moved { commanded, .. } => Some(format!(
+            "moved to ({:.3}, {:.3}, {:.3}) m",
+            commanded[0], commanded[1], commanded[2]
+        )),
+        Record::Observed(m) => Some(format!(
+            "  measured: Hz {:.4}°, V {:.4}°, {:.4} m",
+            m.observation[0].to_degrees(),
+            m.observation[1].to_degrees(),
+            m.observation[2]
+        )),
+        Record::Missed { reason, .. } => Some(format!("  missed: {reason}")),
+        Record::Solved {
+            points, rejected, ..
+        } => Some(format!(
+            "solved with {points} point(s), {} rejected",
+            rejected.len()
+        )),
+        Record::Gate(g) => Some(format!(
+            "quality gate {}: worst predicted 1σ {:.2} mm (tolerance {:.2} mm)",
+            if g.passed { "passed" } else { "not passed" },
+            g.worst_sigma_m * 1e3,
+            g.tolerance_m * 1e3
+        )),
+        Record::Tie { tie, .. } => Some(format!("  tie {tie} measured")),
+        Record::TieMissed { tie, reason, .. } => Some(format!(
+            "  tie {tie} not measured ({reason}): this setup leans on the robot's points alone for it"
+        )),
+        Record::Control { .. } => None,
+    }
+}
+
+/// A tie's adjusted position.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TieReport {
+    /// Its index in `[[network.ties]]`.
+    pub tie: usize,
+    /// Its position in the first setup's frame, m.
+    pub site_m: [f64; 3],
+    /// 1σ along x, y, z, mm.
+    pub sigma_mm: [f64; 3],
+}
+
+/// The network's result after a run.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct NetworkReport {
+    /// This run's setup.
+    pub setup: usize,
+    /// This run's stop.
+    pub stop: usize,
+    /// This stop's pose, first setup ← base, with its 1σ.
+    pub pose_site_from_base: PoseReport,
+    /// The predicted horizontal 1σ at each of the task's targets at this stop.
+    pub targets: Vec<TargetReport>,
+    /// Every stop so far, first setup ← base.
+    pub stops: Vec<PoseReport>,
+    /// Every tie measured so far.
+    pub ties: Vec<TieReport>,
+    /// Observations adjusted (robot points and tie sightings of every run).
+    pub observations: usize,
+    /// Observations the blunder tests removed (indices in the session's order).
+    pub rejected: Vec<usize>,
+    /// The global test of the adjustment.
+    pub chi2: Chi2Report,
+    /// What did not go as planned (a tie not measured; the adjustment failed and this stop is
+    /// on the chain).
+    pub warnings: Vec<String>,
+}
+
+/// The network's result for people.
+pub fn network_report_text(r: &NetworkReport) -> String {
+    let mut s = format!("network, setup {} stop {}: ", r.setup, r.stop);
+    s += &pose_text("setup 0 ← base", &r.pose_site_from_base, &r.targets);
+    s += &format!(
+        "{} stops, {} ties, {} observations, rejected {:?}, χ² {:.2} on {} dof ({})\n",
+        r.stops.len(),
+        r.ties.len(),
+        r.observations,
+        r.rejected,
+        r.chi2.value,
+        r.chi2.dof,
+        if r.chi2.passed { "passed" } else { "failed" }
+    );
+    for w in &r.warnings {
+        s += &format!("warning: {w}\n");
+    }
+    s
+}

@@ -1,0 +1,586 @@
+//! The site file (`tsloc localize --config`): its schema, the limits every value is read
+//! within, and what its sections give the procedures (settings, the guess, the envelope).
+
+use std::path::PathBuf;
+
+use serde::{Deserialize, Serialize};
+use tsloc_robot::controller::{Motion, Settle};
+use tsloc_robot::envelope::{EnvelopeError, Limit, SafetyEnvelope};
+use tsloc_solver::nalgebra::{Rotation3, Vector3};
+use tsloc_solver::plan::{Aabb, PlanMethod, Workspace};
+use tsloc_solver::{Base, Method, NoiseModel, Pose, Station};
+
+use crate::choice::{Instrument, LocalizeMethod, Protocol, Vendor};
+use crate::procedures::{LocalizeSettings, MeasureSettings, Overlap};
+use crate::robot::abb_config;
+
+/// The site file.
+#[derive(Debug, Clone, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct SessionConfig {
+    /// The total station.
+    pub station: StationSection,
+    /// The robot.
+    pub robot: RobotSection,
+    /// What to localise for.
+    pub task: TaskSection,
+    /// The session this run belongs to (`task.method = "network"`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub network: Option<NetworkSection>,
+}
+
+/// `[network]`: where this run stands in a network session (the network variant of
+/// Procedure A) and the session's tie points. Each run localises the robot at one stop from
+/// one setup; a run at a new setup measures the ties too.
+#[derive(Debug, Clone, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct NetworkSection {
+    /// This run's instrument setup (0, the first, is the datum).
+    pub setup: usize,
+    /// This run's robot stop.
+    pub stop: usize,
+    /// The journals of the session's earlier runs, in the order they ran (paths as given, or
+    /// relative to the working directory).
+    #[serde(default, deserialize_with = "at_most::<_, PathBuf, MAX_RUNS>")]
+    pub previous: Vec<PathBuf>,
+    /// The per-measurement part of `task.point_sigma_mm` (the prism), mm; the rest is the
+    /// arm's error, shared by every setup that sees the same configuration.
+    pub prism_sigma_mm: f64,
+    /// The tie points.
+    #[serde(default, deserialize_with = "at_most::<_, TieSection, MAX_TIES>")]
+    pub ties: Vec<TieSection>,
+    /// The ties this run measures when its setup is new (indices into `ties`; default all):
+    /// those the crew set for this setup and its neighbours.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub measure_ties: Option<Vec<usize>>,
+}
+
+/// `[[network.ties]]`: a tie point the crew set.
+#[derive(Debug, Clone, Copy, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct TieSection {
+    /// Its rough position in the robot's base frame at stop 0 (taped from the robot), m.
+    pub position_in_base: [f64; 3],
+    /// `mini-prism`, `magnetic-prism` or `tape`.
+    pub kind: tsloc_solver::network::ties::TieKind,
+}
+
+/// `[station]`.
+#[derive(Debug, Clone, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct StationSection {
+    /// Serial device or `tcp:HOST:PORT`.
+    pub port: String,
+    /// `geocom` (ATR, motorised) — the procedure aims the instrument.
+    #[serde(default = "default_protocol")]
+    pub protocol: Protocol,
+    /// Baud rate.
+    #[serde(default = "default_baud")]
+    pub baud: u32,
+    /// Noise preset: `pos150` or `ts16`.
+    pub instrument: Instrument,
+    /// Where the instrument roughly is in the robot base frame (m), for aiming only.
+    pub position_in_base: [f64; 3],
+    /// The Hz reading (degrees) at which the instrument sees the robot's +x direction, roughly.
+    pub base_x_hz_deg: f64,
+    /// ATR search half-width before three points are in, degrees.
+    #[serde(default = "default_window")]
+    pub search_window_deg: f64,
+}
+
+/// `[robot]`.
+#[derive(Debug, Clone, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct RobotSection {
+    /// `ur` or `abb`.
+    pub vendor: Vendor,
+    /// Controller host (UR), or the Robot Web Services URL (ABB: `http://HOST[:PORT]` for
+    /// RobotWare 6, `https://HOST[:PORT]` for RobotWare 7).
+    pub host: String,
+    /// ABB: the RWS user.
+    #[serde(default = "default_abb_user")]
+    pub user: String,
+    /// ABB: its password.
+    #[serde(default = "default_abb_password")]
+    pub password: String,
+    /// ABB, RWS 2.0: the SHA-256 fingerprint of the controller's certificate.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub fingerprint: Option<String>,
+    /// ABB: listen for EGM feedback on this UDP port.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub egm_port: Option<u16>,
+    /// RTDE port.
+    #[serde(default = "default_rtde")]
+    pub rtde_port: u16,
+    /// Primary-interface port.
+    #[serde(default = "default_primary")]
+    pub primary_port: u16,
+    /// TCP speed, m/s.
+    pub speed: f64,
+    /// TCP acceleration, m/s².
+    #[serde(default = "default_acceleration")]
+    pub acceleration: f64,
+    /// Tool orientation for every point: unit quaternion w, x, y, z in the base frame.
+    #[serde(default = "default_tool")]
+    pub tool_orientation: [f64; 4],
+    /// The arm's reach for planning.
+    pub workspace: WorkspaceSection,
+    /// Highest speed the envelope allows, m/s.
+    #[serde(default = "default_max_speed")]
+    pub max_speed: f64,
+    /// Highest acceleration the envelope allows, m/s².
+    #[serde(default = "default_max_acceleration")]
+    pub max_acceleration: f64,
+}
+
+/// `[robot.workspace]`: reach sphere about (0, 0, h).
+#[derive(Debug, Clone, Copy, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct WorkspaceSection {
+    /// Arm base height, m.
+    pub h: f64,
+    /// Reach, m.
+    pub r: f64,
+    /// Lowest TCP height, m.
+    pub z_min: f64,
+}
+
+/// `[task]`.
+#[derive(Debug, Clone, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct TaskSection {
+    /// Target points in the base frame, m.
+    #[serde(deserialize_with = "at_most::<_, [f64; 3], { tsloc_solver::plan::MAX_TARGETS }>")]
+    pub targets: Vec<[f64; 3]>,
+    /// Largest predicted horizontal 1σ at any target, mm.
+    pub tolerance_mm: f64,
+    /// Prism + arm error, 1σ per axis, mm.
+    pub point_sigma_mm: f64,
+    /// Points in the first round.
+    #[serde(default = "default_points")]
+    pub points: usize,
+    /// Most points.
+    #[serde(default = "default_max_points")]
+    pub max_points: usize,
+    /// Structure boxes in the base frame.
+    #[serde(
+        default,
+        deserialize_with = "at_most::<_, BoxSection, { tsloc_solver::plan::MAX_OBSTACLES }>"
+    )]
+    pub obstacles: Vec<BoxSection>,
+    /// `single` (the default) or `network` (needs `[network]`).
+    #[serde(default)]
+    pub method: LocalizeMethod,
+}
+
+/// An obstacle box.
+#[derive(Debug, Clone, Copy, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct BoxSection {
+    /// Smallest corner, m.
+    pub min: [f64; 3],
+    /// Largest corner, m.
+    pub max: [f64; 3],
+}
+
+fn default_protocol() -> Protocol {
+    Protocol::Geocom
+}
+fn default_baud() -> u32 {
+    19_200
+}
+fn default_window() -> f64 {
+    10.0
+}
+fn default_rtde() -> u16 {
+    30004
+}
+fn default_primary() -> u16 {
+    30001
+}
+fn default_acceleration() -> f64 {
+    1.2
+}
+fn default_tool() -> [f64; 4] {
+    [0.0, 0.0, 1.0, 0.0]
+}
+fn default_max_speed() -> f64 {
+    0.25
+}
+fn default_max_acceleration() -> f64 {
+    1.2
+}
+fn default_abb_user() -> String {
+    tsloc_robot::abb::client::DEFAULT_USER.into()
+}
+fn default_abb_password() -> String {
+    tsloc_robot::abb::client::DEFAULT_PASSWORD.into()
+}
+fn default_points() -> usize {
+    6
+}
+fn default_max_points() -> usize {
+    12
+}
+
+/// Most tie points a network session takes.
+pub const MAX_TIES: usize = 64;
+
+/// Most earlier runs a network run names.
+pub const MAX_RUNS: usize = 256;
+
+/// Largest site file, bytes (the shipped ones are a few kB): larger is refused before it
+/// is parsed.
+pub const MAX_SITE_FILE_BYTES: usize = 1 << 20;
+
+/// Largest coordinate of a point in the robot's base frame, m: a site far larger than the
+/// arm's reach, yet a number that cannot turn the aiming or the plan into nonsense.
+pub const MAX_COORDINATE_M: f64 = 10_000.0;
+
+/// Longest host name (DNS allows 253) or device path taken.
+pub const MAX_ADDRESS_BYTES: usize = 512;
+
+/// A list of at most `N` items, refused while it is read (the item after the `N`th is an
+/// error), never collected whole first.
+fn at_most<'de, D, T, const N: usize>(d: D) -> Result<Vec<T>, D::Error>
+where
+    D: serde::Deserializer<'de>,
+    T: Deserialize<'de>,
+{
+    struct Bounded<T, const N: usize>(std::marker::PhantomData<T>);
+    impl<'de, T: Deserialize<'de>, const N: usize> serde::de::Visitor<'de> for Bounded<T, N> {
+        type Value = Vec<T>;
+        fn expecting(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+            write!(f, "a list of at most {N} items")
+        }
+        fn visit_seq<A: serde::de::SeqAccess<'de>>(self, mut seq: A) -> Result<Vec<T>, A::Error> {
+            let mut out = Vec::new();
+            while let Some(item) = seq.next_element()? {
+                if out.len() == N {
+                    return Err(serde::de::Error::custom(format!(
+                        "more than {N} items, the most this list takes"
+                    )));
+                }
+                out.push(item);
+            }
+            Ok(out)
+        }
+    }
+    d.deserialize_seq(Bounded::<T, N>(std::marker::PhantomData))
+}
+
+fn v(p: &[f64; 3]) -> Vector3<f64> {
+    Vector3::new(p[0], p[1], p[2])
+}
+
+impl SessionConfig {
+    /// Parses and checks a site file; errors name the field.
+    pub fn from_toml(text: &str) -> Result<Self, String> {
+        if text.len() > MAX_SITE_FILE_BYTES {
+            return Err(format!(
+                "{} bytes, more than the {MAX_SITE_FILE_BYTES} a site file may have",
+                text.len()
+            ));
+        }
+        let c: SessionConfig = toml::from_str(text).map_err(|e| e.to_string())?;
+        c.validate()?;
+        Ok(c)
+    }
+
+    /// Checks every field a site file must get right; the error names the field.
+    pub fn validate(&self) -> Result<(), String> {
+        let finite = |name: &str, xs: &[f64]| {
+            if xs.iter().all(|x| x.is_finite()) {
+                Ok(())
+            } else {
+                Err(format!("{name} must be finite numbers"))
+            }
+        };
+        // Every number that decides a motion (the aiming, the plan, the envelope) is checked
+        // here, before any device is opened.
+        let within = |name: &str, xs: &[f64], limit: f64, unit: &str| {
+            finite(name, xs)?;
+            match xs.iter().find(|x| x.abs() > limit) {
+                Some(x) if x.abs() >= 1e6 => {
+                    Err(format!("{name}: {x:e} is beyond ±{limit} {unit}"))
+                }
+                Some(x) => Err(format!("{name}: {x} is beyond ±{limit} {unit}")),
+                None => Ok(()),
+            }
+        };
+        let address = |name: &str, text: &str| {
+            if text.trim().is_empty() {
+                Err(format!("{name} is empty"))
+            } else if text.len() > MAX_ADDRESS_BYTES {
+                Err(format!(
+                    "{name}: {} bytes, longer than an address can be ({MAX_ADDRESS_BYTES})",
+                    text.len()
+                ))
+            } else {
+                Ok(())
+            }
+        };
+        address("station.port", &self.station.port)?;
+        address("robot.host", &self.robot.host)?;
+        let serial = tsloc_station::host::SerialSettings {
+            baud: self.station.baud,
+            ..tsloc_station::host::SerialSettings::default()
+        };
+        serial.check().map_err(|e| format!("station.baud: {e}"))?;
+        within(
+            "station.position_in_base",
+            &self.station.position_in_base,
+            MAX_COORDINATE_M,
+            "m",
+        )?;
+        within(
+            "station.base_x_hz_deg",
+            &[self.station.base_x_hz_deg],
+            360.0,
+            "degrees",
+        )?;
+        finite("robot.tool_orientation", &self.robot.tool_orientation)?;
+        check_robot_section(&self.robot)?;
+        if self.station.protocol != Protocol::Geocom {
+            return Err(format!(
+                "station.protocol {:?}: localisation needs a motorised GeoCOM instrument",
+                self.station.protocol.name()
+            ));
+        }
+        if self.task.targets.is_empty() {
+            return Err("task.targets: at least one target".into());
+        }
+        for (i, t) in self.task.targets.iter().enumerate() {
+            within(&format!("task.targets[{i}]"), t, MAX_COORDINATE_M, "m")?;
+        }
+        use tsloc_solver::plan::{MAX_OBSTACLES, MAX_PLAN_POINTS, MAX_TARGETS};
+        if self.task.targets.len() > MAX_TARGETS {
+            return Err(format!(
+                "task.targets: {} targets, the planner takes at most {MAX_TARGETS}",
+                self.task.targets.len()
+            ));
+        }
+        if self.task.obstacles.len() > MAX_OBSTACLES {
+            return Err(format!(
+                "task.obstacles: {} boxes, the planner takes at most {MAX_OBSTACLES}",
+                self.task.obstacles.len()
+            ));
+        }
+        for (i, b) in self.task.obstacles.iter().enumerate() {
+            within(
+                &format!("task.obstacles[{i}].min"),
+                &b.min,
+                MAX_COORDINATE_M,
+                "m",
+            )?;
+            within(
+                &format!("task.obstacles[{i}].max"),
+                &b.max,
+                MAX_COORDINATE_M,
+                "m",
+            )?;
+        }
+        if !(self.task.tolerance_mm > 0.0 && self.task.tolerance_mm <= 1000.0) {
+            return Err(format!(
+                "task.tolerance_mm {} must be a positive number of millimetres up to 1000",
+                self.task.tolerance_mm
+            ));
+        }
+        if !(self.task.point_sigma_mm >= 0.0 && self.task.point_sigma_mm <= 1000.0) {
+            return Err(format!(
+                "task.point_sigma_mm {} must be a non-negative number of millimetres up to 1000",
+                self.task.point_sigma_mm
+            ));
+        }
+        if !(3..=MAX_PLAN_POINTS).contains(&self.task.points) {
+            return Err(format!(
+                "task.points {} must be 3..={MAX_PLAN_POINTS} (the planner's capacity)",
+                self.task.points
+            ));
+        }
+        if !(self.task.points..=MAX_PLAN_POINTS).contains(&self.task.max_points) {
+            return Err(format!(
+                "task.max_points {} must be task.points ({})..={MAX_PLAN_POINTS}",
+                self.task.max_points, self.task.points
+            ));
+        }
+        let window = self.station.search_window_deg;
+        if !(window.is_finite() && window > 0.0 && window <= 180.0) {
+            return Err(format!(
+                "station.search_window_deg {window} must be in (0, 180] degrees"
+            ));
+        }
+        let q = self.robot.tool_orientation;
+        let norm = q.iter().map(|c| c * c).sum::<f64>().sqrt();
+        if (norm - 1.0).abs() > 1e-3 {
+            return Err(format!(
+                "robot.tool_orientation has norm {norm:.6}: it must be a unit quaternion w, x, y, z"
+            ));
+        }
+        match (self.task.method, &self.network) {
+            (LocalizeMethod::Network, None) => {
+                return Err("task.method = \"network\" needs a [network] section".into());
+            }
+            (LocalizeMethod::Single, Some(_)) => {
+                return Err("[network] is for task.method = \"network\"".into());
+            }
+            (LocalizeMethod::Network, Some(n)) => {
+                if !(n.prism_sigma_mm.is_finite()
+                    && n.prism_sigma_mm > 0.0
+                    && n.prism_sigma_mm < self.task.point_sigma_mm)
+                {
+                    return Err(format!(
+                        "network.prism_sigma_mm {} must be positive and below task.point_sigma_mm ({})",
+                        n.prism_sigma_mm, self.task.point_sigma_mm
+                    ));
+                }
+                for (i, t) in n.ties.iter().enumerate() {
+                    within(
+                        &format!("network.ties[{i}].position_in_base"),
+                        &t.position_in_base,
+                        MAX_COORDINATE_M,
+                        "m",
+                    )?;
+                }
+                if let Some(bad) = n
+                    .measure_ties
+                    .iter()
+                    .flatten()
+                    .find(|&&t| t >= n.ties.len())
+                {
+                    return Err(format!(
+                        "network.measure_ties: tie {bad} is not in network.ties (0..{})",
+                        n.ties.len()
+                    ));
+                }
+                if n.ties.len() > MAX_TIES {
+                    return Err(format!(
+                        "network.ties: {} ties, at most {MAX_TIES}",
+                        n.ties.len()
+                    ));
+                }
+                if n.setup > n.previous.len() || n.stop > n.previous.len() {
+                    return Err(format!(
+                        "network: setup {} and stop {} cannot both follow {} earlier run(s): a run adds at most one setup or one stop",
+                        n.setup,
+                        n.stop,
+                        n.previous.len()
+                    ));
+                }
+            }
+            (LocalizeMethod::Single, None) => {}
+        }
+        let w = self.robot.workspace;
+        finite("robot.workspace", &[w.h, w.r, w.z_min])?;
+        let r = &self.robot;
+        self.envelope()
+            .check_motion(r.speed, r.acceleration)
+            .map_err(|e| {
+                let field = match e {
+                    EnvelopeError::InvalidLimit { limit, .. } => match limit {
+                        Limit::ReachCentre => "robot.workspace.h",
+                        Limit::ReachRadius => "robot.workspace.r",
+                        Limit::MinZ => "robot.workspace.z_min",
+                        Limit::MaxSpeed => "robot.max_speed",
+                        Limit::MaxAcceleration => "robot.max_acceleration",
+                    },
+                    EnvelopeError::Speed { .. } => "robot.speed",
+                    EnvelopeError::Acceleration { .. } => "robot.acceleration",
+                    _ => "robot.workspace.z_min",
+                };
+                format!("{field}: {e}")
+            })?;
+        Ok(())
+    }
+
+    /// The instrument's noise with the task's point error.
+    pub fn noise(&self) -> NoiseModel {
+        NoiseModel::new(
+            self.station.instrument.model(),
+            self.task.point_sigma_mm * 1e-3,
+        )
+    }
+
+    /// The aiming guess station ← base from the rough placement.
+    pub fn guess(&self) -> Pose<Base, Station> {
+        // Hz is clockwise from the station's +y: the base x axis is seen along
+        // (sin Hz, cos Hz), a rotation about z by π/2 − Hz.
+        let phi = std::f64::consts::FRAC_PI_2 - self.station.base_x_hz_deg.to_radians();
+        let r = Rotation3::from_axis_angle(&Vector3::z_axis(), phi);
+        Pose::new(r, -(r * v(&self.station.position_in_base)))
+    }
+
+    /// The procedure's settings.
+    pub fn localize_settings(&self) -> LocalizeSettings {
+        let w = self.robot.workspace;
+        LocalizeSettings {
+            workspace: Workspace {
+                h: w.h,
+                r: w.r,
+                z_min: w.z_min,
+            },
+            targets: self.task.targets.iter().map(v).collect(),
+            obstacles: self
+                .task
+                .obstacles
+                .iter()
+                .map(|b| Aabb::new(v(&b.min), v(&b.max)))
+                .collect(),
+            end_effector: None,
+            plan_method: PlanMethod::TargetOptimal,
+            method: Method::Ml,
+            points: self.task.points,
+            max_points: self.task.max_points,
+            tolerance: self.task.tolerance_mm * 1e-3,
+            gate: true,
+            reuse_points: Vec::new(),
+        }
+    }
+
+    /// How points are moved to and measured.
+    pub fn measure_settings(&self) -> MeasureSettings {
+        MeasureSettings {
+            tool_orientation: self.robot.tool_orientation,
+            motion: Motion {
+                speed: self.robot.speed,
+                acceleration: self.robot.acceleration,
+                settle: Settle::default(),
+            },
+            initial_window: self.station.search_window_deg.to_radians(),
+            refined_window: 0.5f64.to_radians(),
+            distance_gate: 0.05,
+            initial_distance_gate: 1.5,
+            overlap: Overlap::default(),
+        }
+    }
+
+    /// The safety envelope of the robot section.
+    pub fn envelope(&self) -> SafetyEnvelope {
+        let w = self.robot.workspace;
+        SafetyEnvelope {
+            reach_centre: [0.0, 0.0, w.h],
+            reach_radius: w.r + 1e-3,
+            min_z: w.z_min - 1e-3,
+            max_speed: self.robot.max_speed,
+            max_acceleration: self.robot.max_acceleration,
+        }
+    }
+}
+
+/// Checks the vendor's part of `[robot]`: a UR host, or an ABB URL and fingerprint that parse.
+pub fn check_robot_section(r: &RobotSection) -> Result<(), String> {
+    match r.vendor {
+        Vendor::Ur if r.host.trim().is_empty() => Err("robot.host: the controller's host".into()),
+        Vendor::Ur => Ok(()),
+        Vendor::Abb => abb_config(
+            &r.host,
+            &r.user,
+            &r.password,
+            r.fingerprint.as_deref(),
+            r.egm_port,
+            SafetyEnvelope::default(),
+        )
+        .map(|_| ())
+        .map_err(|e| format!("robot.host / robot.fingerprint: {e}")),
+    }
+}
