@@ -9,6 +9,7 @@ use tsloc::procedures::{
     DeviceFailure, LocalizeSettings, MeasureSettings, ProcedureError, localize,
 };
 use tsloc::session::run_session;
+use tsloc::station::{StationDriver, StationFailure};
 use tsloc_experiment::session_config;
 use tsloc_robot::controller::RobotFailureKind;
 use tsloc_sim::ur::UrFault;
@@ -230,7 +231,7 @@ fn a_geometry_the_solver_refuses_is_a_typed_error() {
 /// `error` (a lost link, a timeout, or a genuine miss), and its LOCK never holds (it reads
 /// locked out) or, `lock_absent`, is refused as unsupported. Counts the lock calls.
 struct Faulty<'a> {
-    inner: &'a mut tsloc_station::geocom::GeoCom<tsloc_station::host::HostPort>,
+    inner: &'a mut StationDriver<tsloc_station::host::HostPort>,
     count: usize,
     at: usize,
     error: tsloc_station::geocom::DriverError<std::io::Error>,
@@ -241,7 +242,7 @@ struct Faulty<'a> {
 }
 
 impl<'a> Faulty<'a> {
-    fn new(inner: &'a mut tsloc_station::geocom::GeoCom<tsloc_station::host::HostPort>) -> Self {
+    fn new(inner: &'a mut StationDriver<tsloc_station::host::HostPort>) -> Self {
         Self {
             inner,
             count: 0,
@@ -255,7 +256,7 @@ impl<'a> Faulty<'a> {
     }
 }
 
-type GeoComError = tsloc_station::geocom::DriverError<std::io::Error>;
+type GeoComError = StationFailure<std::io::Error>;
 
 impl TotalStation for Faulty<'_> {
     type Error = GeoComError;
@@ -271,7 +272,7 @@ impl TotalStation for Faulty<'_> {
     fn acquire(&mut self, window: SearchWindow) -> Result<(), GeoComError> {
         self.count += 1;
         if self.count == self.at {
-            return Err(match &self.error {
+            return Err(StationFailure::Geocom(match &self.error {
                 tsloc_station::geocom::DriverError::Timeout { rpc } => {
                     tsloc_station::geocom::DriverError::Timeout { rpc: *rpc }
                 }
@@ -282,7 +283,7 @@ impl TotalStation for Faulty<'_> {
                     }
                 }
                 _ => tsloc_station::geocom::DriverError::Closed,
-            });
+            }));
         }
         self.inner.acquire(window)
     }
@@ -292,10 +293,12 @@ impl TotalStation for Faulty<'_> {
         }
         self.last_lock = Some(on);
         if self.lock_absent {
-            return Err(tsloc_station::geocom::DriverError::Unsupported {
-                rpc: 18007,
-                generation: tsloc_station::geocom::Generation::Tps1000,
-            });
+            return Err(StationFailure::Geocom(
+                tsloc_station::geocom::DriverError::Unsupported {
+                    rpc: 18007,
+                    generation: tsloc_station::geocom::Generation::Tps1000,
+                },
+            ));
         }
         self.inner.set_lock(on)
     }

@@ -8,15 +8,16 @@ use std::time::Duration;
 
 use serde_json::{Value, json};
 use tsloc_station::framer::{Framed, LineFramer};
-use tsloc_station::geocom::{Framing, GeoCom, Timeouts, codes, parse_reply, parse_request};
-use tsloc_station::gsi::{GsiOnline, OnlineReply, OnlineTimeouts, parse_online_reply};
+use tsloc_station::geocom::{codes, parse_reply, parse_request};
+use tsloc_station::gsi::{OnlineReply, parse_online_reply};
 use tsloc_station::host::{
     Direction, Explain, HostPort, Recorder, SerialSettings, TraceRecord, escape,
 };
-use tsloc_station::sokkia::{SokkiaSet, parse_set_reply};
+use tsloc_station::sokkia::parse_set_reply;
 use tsloc_station::{InstrumentInfo, Observation, SearchWindow, SetTimeout, TotalStation};
 
 use tsloc::choice::Protocol;
+use tsloc::station::{StationDriver, StationSettings};
 
 use crate::failure::DeviceFailure;
 
@@ -66,41 +67,13 @@ where
         + SetTimeout
         + 'static,
 {
-    let ms = u32::try_from(c.timeout.as_millis()).unwrap_or(u32::MAX);
-    match c.protocol {
-        Protocol::Geocom => {
-            let timeouts = Timeouts {
-                default_ms: ms,
-                ..Timeouts::default()
-            };
-            let mut d = GeoCom::new(
-                io,
-                Framing {
-                    leading_lf: true,
-                    ..Framing::default()
-                },
-                timeouts,
-            );
-            d.set_clock(unix_ms);
-            Box::new(Erased(d))
-        }
-        Protocol::Gsi => {
-            let mut d = GsiOnline::new(
-                io,
-                OnlineTimeouts {
-                    default_ms: ms,
-                    ..OnlineTimeouts::default()
-                },
-            );
-            d.set_clock(unix_ms);
-            Box::new(Erased(d))
-        }
-        Protocol::Sokkia => {
-            let mut d = SokkiaSet::new(io, ms.max(10_000));
-            d.set_clock(unix_ms);
-            Box::new(Erased(d))
-        }
-    }
+    let settings = StationSettings {
+        protocol: c.protocol,
+        timeout_ms: Some(u32::try_from(c.timeout.as_millis()).unwrap_or(u32::MAX)),
+        leading_lf: true,
+        clock: Some(unix_ms),
+    };
+    Box::new(Erased(StationDriver::new(io, &settings)))
 }
 
 /// The host clock: milliseconds since the Unix epoch.

@@ -21,7 +21,6 @@ use tsloc_solver::{
     horizontal_sigma,
 };
 use tsloc_station::TotalStation;
-use tsloc_station::geocom::{Framing, GeoCom, Timeouts};
 use tsloc_station::host::{HostPort, SerialSettings};
 
 use tsloc::network::{
@@ -32,6 +31,7 @@ use tsloc::procedures::{
     chain_step, free_station, localize, robot_in_site,
 };
 use tsloc::site::{RobotSection, SessionConfig, StationSection, TaskSection, WorkspaceSection};
+use tsloc::station::{StationDriver, StationSettings};
 use tsloc_solver::network::NetworkConfig;
 
 /// What the demo runs.
@@ -237,7 +237,7 @@ fn working_xy(pose: &Pose<Base, Site>, q: &Vector3<f64>) -> Vector3<f64> {
 /// pty of the virtual station, the UR client on the simulated controller's TCP ports.
 pub struct Devices {
     /// The station driver.
-    pub station: GeoCom<HostPort>,
+    pub station: StationDriver<HostPort>,
     /// The robot client.
     pub robot: Robot,
     /// The coupled site they talk to (re-place the station, drive the robot, read the truth).
@@ -273,13 +273,13 @@ pub fn start(params: &SiteParams, s: &DemoSettings) -> Result<Devices, DemoError
     };
     live.egm_to = egm_port.map(|p| std::net::SocketAddr::from(([127, 0, 0, 1], p)));
     let site = LiveSite::start(&live).map_err(|e| DemoError::Start(e.to_string()))?;
-    let port = HostPort::open(
+    let mut station = StationDriver::open(
         site.station_path(),
         &SerialSettings::default(),
         Duration::from_secs(5),
+        &StationSettings::new(Protocol::Geocom),
     )
     .map_err(|e| DemoError::Start(format!("{}: {e}", site.station_path())))?;
-    let mut station = GeoCom::new(port, Framing::default(), Timeouts::default());
     station
         .identify()
         .map_err(|e| DemoError::Start(format!("station: {e}")))?;

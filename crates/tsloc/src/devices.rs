@@ -10,6 +10,8 @@ use crate::choice::Vendor;
 use crate::error::SessionError;
 use crate::robot::{Robot, RobotConfig, abb_config, ur_config};
 use crate::site::SessionConfig;
+use crate::station::{StationDriver, StationSettings};
+use tsloc_station::host::{HostPort, SerialSettings};
 
 /// The robot configuration of a site file.
 pub fn robot_config(config: &SessionConfig) -> Result<RobotConfig, SessionError> {
@@ -40,25 +42,17 @@ pub fn robot_config(config: &SessionConfig) -> Result<RobotConfig, SessionError>
 pub fn open_devices(
     config: &SessionConfig,
     stop: Option<StopRequest>,
-) -> Result<
-    (
-        tsloc_station::geocom::GeoCom<tsloc_station::host::HostPort>,
-        Robot,
-    ),
-    SessionError,
-> {
-    use tsloc_station::geocom::{Framing, GeoCom, Timeouts};
-    use tsloc_station::host::{HostPort, SerialSettings};
-    let port = HostPort::open(
+) -> Result<(StationDriver<HostPort>, Robot), SessionError> {
+    let mut station = StationDriver::open(
         &config.station.port,
         &SerialSettings {
             baud: config.station.baud,
             ..SerialSettings::default()
         },
         Duration::from_secs(5),
+        &StationSettings::new(config.station.protocol),
     )
     .map_err(|e| SessionError::Device(format!("{}: {e}", config.station.port)))?;
-    let mut station = GeoCom::new(port, Framing::default(), Timeouts::default());
     station
         .identify()
         .map_err(|e| SessionError::Device(format!("{}: {e}", config.station.port)))?;

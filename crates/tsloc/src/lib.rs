@@ -19,3 +19,4 @@ pub mod report;
 pub mod robot;
 pub mod session;
 pub mod site;
+pub mod station;
