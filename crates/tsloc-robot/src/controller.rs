@@ -259,8 +259,8 @@ pub trait RobotError: fmt::Display {
 
 /// A robot controller.
 pub trait RobotController {
-    /// The client's error.
-    type Error;
+    /// The client's error, which tells its [`RobotFailureKind`] (bound here once).
+    type Error: RobotError;
     /// Vendor, model, software version, TCP offset in use.
     fn info(&mut self) -> Result<ControllerInfo, Self::Error>;
     /// Mode, program state, safety flags.
@@ -505,8 +505,8 @@ impl SettleWindow {
 #[cfg(feature = "async")]
 #[allow(async_fn_in_trait)] // firmware executors are single-threaded; no `Send` bound wanted
 pub trait AsyncRobotController {
-    /// The controller's error.
-    type Error;
+    /// The controller's error, which tells its [`RobotFailureKind`].
+    type Error: RobotError;
     /// Who the controller is.
     async fn info(&mut self) -> Result<ControllerInfo, Self::Error>;
     /// Its state.

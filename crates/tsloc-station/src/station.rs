@@ -184,8 +184,9 @@ pub enum LockStatus {
 
 /// A robotic total station.
 pub trait TotalStation {
-    /// The driver's error.
-    type Error;
+    /// The driver's error, which tells its [`FailureKind`] (bound here once, as embedded-hal's
+    /// `ErrorType` bounds its `Error`).
+    type Error: StationError;
     /// Name, serial, firmware, generation, capabilities.
     fn identify(&mut self) -> Result<InstrumentInfo, Self::Error>;
     /// Sets the target (prism type or reflectorless).
@@ -210,8 +211,8 @@ pub trait TotalStation {
 #[cfg(feature = "async")]
 #[allow(async_fn_in_trait)] // firmware executors are single-threaded; no `Send` bound wanted
 pub trait AsyncTotalStation {
-    /// The driver's error.
-    type Error;
+    /// The driver's error, which tells its [`FailureKind`].
+    type Error: StationError;
     /// Name, serial, firmware, generation, capabilities.
     async fn identify(&mut self) -> Result<InstrumentInfo, Self::Error>;
     /// Sets the target (prism type or reflectorless).

@@ -18,7 +18,7 @@ use tsloc_solver::network::{
 use tsloc_solver::{
     Base, InstrumentModel, NoiseModel, PolarObservation, Pose, PoseWithCovariance, Site, Station,
 };
-use tsloc_station::{StationError, TotalStation};
+use tsloc_station::TotalStation;
 
 use crate::procedures::{Measured, ProcedureError, Record, Sink, measure_station_point};
 
@@ -308,10 +308,7 @@ pub fn measure_ties<S: TotalStation>(
     ties: &[usize],
     aim: &TieAim,
     sink: &mut dyn Sink,
-) -> Result<Vec<MissedTie>, ProcedureError>
-where
-    S::Error: StationError,
-{
+) -> Result<Vec<MissedTie>, ProcedureError> {
     let mut missed = Vec::new();
     let Some(pose) = session.setup_pose(setup) else {
         return Ok(missed);

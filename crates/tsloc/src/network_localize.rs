@@ -153,11 +153,7 @@ pub fn run_network<S: TotalStation + Send, R: RobotController>(
     robot: &mut R,
     opened: &mut OpenedJournal,
     control: &mut SessionControl<'_>,
-) -> Result<NetworkRun, SessionError>
-where
-    S::Error: tsloc_station::StationError,
-    R::Error: tsloc_robot::controller::RobotError,
-{
+) -> Result<NetworkRun, SessionError> {
     let section = config
         .network
         .as_ref()

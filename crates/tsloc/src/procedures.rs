@@ -305,10 +305,7 @@ pub fn measure_station_point<S: TotalStation>(
     predicted: &Vector3<f64>,
     window: f64,
     gate: f64,
-) -> Result<Result<PolarObservation, String>, ProcedureError>
-where
-    S::Error: StationError,
-{
+) -> Result<Result<PolarObservation, String>, ProcedureError> {
     aim_and_measure(station, polar(predicted)?, window, gate)
 }
 
@@ -319,10 +316,7 @@ fn aim_and_measure<S: TotalStation>(
     aim: PolarObservation,
     window: f64,
     gate: f64,
-) -> Result<Result<PolarObservation, String>, ProcedureError>
-where
-    S::Error: StationError,
-{
+) -> Result<Result<PolarObservation, String>, ProcedureError> {
     station.aim(aim.hz, aim.v).map_err(station_failure)?;
     acquire_and_measure(station, aim.sd, window, gate)
 }
@@ -339,10 +333,7 @@ fn acquire_and_measure<S: TotalStation>(
     expected_sd: f64,
     window: f64,
     gate: f64,
-) -> Result<Result<PolarObservation, String>, ProcedureError>
-where
-    S::Error: StationError,
-{
+) -> Result<Result<PolarObservation, String>, ProcedureError> {
     // Only a genuine miss is a missed point; a lost link, a timeout or a garbled reply during
     // acquisition ends the procedure with that error.
     match station.acquire(SearchWindow {
@@ -362,10 +353,7 @@ fn measure_gated<S: TotalStation>(
     station: &mut S,
     expected_sd: f64,
     gate: f64,
-) -> Result<Result<PolarObservation, String>, ProcedureError>
-where
-    S::Error: StationError,
-{
+) -> Result<Result<PolarObservation, String>, ProcedureError> {
     let obs = station.measure().map_err(station_failure)?;
     let Some(sd) = obs.sd else {
         return Ok(Err("angles only: no distance".into()));
@@ -416,11 +404,7 @@ pub fn measure_robot_points<S: TotalStation + Send, R: RobotController>(
     noise: NoiseModel,
     settings: &MeasureSettings,
     sink: &mut dyn Sink,
-) -> Result<Vec<Measured>, ProcedureError>
-where
-    S::Error: StationError,
-    R::Error: RobotError,
-{
+) -> Result<Vec<Measured>, ProcedureError> {
     let mut series = Series {
         aim: *guess,
         measured: Vec::new(),
@@ -487,11 +471,7 @@ fn measure_one<S: TotalStation + Send, R: RobotController>(
     noise: NoiseModel,
     settings: &MeasureSettings,
     sink: &mut dyn Sink,
-) -> Result<bool, ProcedureError>
-where
-    S::Error: StationError,
-    R::Error: RobotError,
-{
+) -> Result<bool, ProcedureError> {
     let station_error = station_failure::<S::Error>;
     let target = RobotPose {
         translation: [p.x, p.y, p.z],
@@ -621,11 +601,7 @@ fn move_while_turning<S: TotalStation + Send, R: RobotController>(
     target: &RobotPose,
     motion: &Motion,
     turn_to: Option<PolarObservation>,
-) -> Result<tsloc_robot::controller::MoveReport, ProcedureError>
-where
-    S::Error: StationError,
-    R::Error: RobotError,
-{
+) -> Result<tsloc_robot::controller::MoveReport, ProcedureError> {
     let robot_error = |e: R::Error| match e.kind() {
         // The move was stopped on request: the procedure ends as interrupted.
         RobotFailureKind::Interrupted => ProcedureError::Interrupted,
@@ -678,10 +654,7 @@ pub fn free_station<S: TotalStation>(
     config: &SolverConfig,
     settings: &MeasureSettings,
     sink: &mut dyn Sink,
-) -> Result<PoseWithCovariance<Site, Station>, ProcedureError>
-where
-    S::Error: StationError,
-{
+) -> Result<PoseWithCovariance<Site, Station>, ProcedureError> {
     let mut pairs = Vec::new();
     for (index, p) in control.iter().enumerate() {
         let predicted = guess.transform_point(p);
@@ -853,11 +826,7 @@ pub fn localize<S: TotalStation + Send, R: RobotController>(
     measure: &MeasureSettings,
     done: &[Measured],
     sink: &mut dyn Sink,
-) -> Result<Localization, ProcedureError>
-where
-    S::Error: StationError,
-    R::Error: RobotError,
-{
+) -> Result<Localization, ProcedureError> {
     let mut measured: Vec<Measured> = done.to_vec();
     // A resumed session plans its first round as the interrupted one did (from the guess),
     // so it goes on with the same points, but aims from what its journal holds, however few

@@ -108,11 +108,7 @@ pub fn run_session<S: TotalStation + Send, R: RobotController>(
     robot: &mut R,
     journal_path: &Path,
     resume: bool,
-) -> Result<Localization, SessionError>
-where
-    S::Error: tsloc_station::StationError,
-    R::Error: tsloc_robot::controller::RobotError,
-{
+) -> Result<Localization, SessionError> {
     let mode = if resume {
         JournalMode::Resume
     } else {
@@ -138,11 +134,7 @@ pub fn run_with_journal<S: TotalStation + Send, R: RobotController>(
     robot: &mut R,
     opened: &mut OpenedJournal,
     control: &mut SessionControl<'_>,
-) -> Result<Localization, SessionError>
-where
-    S::Error: tsloc_station::StationError,
-    R::Error: tsloc_robot::controller::RobotError,
-{
+) -> Result<Localization, SessionError> {
     localize_with_journal(
         config,
         &config.localize_settings(),
@@ -162,11 +154,7 @@ pub(crate) fn localize_with_journal<S: TotalStation + Send, R: RobotController>(
     robot: &mut R,
     opened: &mut OpenedJournal,
     control: &mut SessionControl<'_>,
-) -> Result<Localization, SessionError>
-where
-    S::Error: tsloc_station::StationError,
-    R::Error: tsloc_robot::controller::RobotError,
-{
+) -> Result<Localization, SessionError> {
     let journal = &mut opened.journal;
     let head = if opened.resumed {
         SessionRecord::Resumed {
@@ -223,11 +211,7 @@ pub(crate) fn stopped<S: TotalStation, R: RobotController>(
     station: &mut S,
     robot: &mut R,
     e: ProcedureError,
-) -> SessionError
-where
-    S::Error: tsloc_station::StationError,
-    R::Error: tsloc_robot::controller::RobotError,
-{
+) -> SessionError {
     let robot_stop = robot.stop().err().map(|e| e.to_string());
     let station_abort = station.abort().err().map(|e| e.to_string());
     let (error, robot_stop_error, station_abort_error) = (e.to_string(), robot_stop, station_abort);
