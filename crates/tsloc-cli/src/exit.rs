@@ -63,7 +63,10 @@ pub fn device_code(e: &DeviceFailure) -> u8 {
 pub fn session_code(e: &SessionError) -> u8 {
     match e {
         SessionError::Procedure(_) => CONTENT,
-        SessionError::Config(_) | SessionError::Journal(_) | SessionError::Device(_) => USAGE_OR_IO,
+        SessionError::Config(_)
+        | SessionError::Journal(_)
+        | SessionError::Station(_)
+        | SessionError::Robot(_) => USAGE_OR_IO,
     }
 }
 

@@ -3,11 +3,13 @@
 
 use std::time::Duration;
 
+use tsloc_robot::controller::{RobotError, RobotFailureKind};
 use tsloc_robot::stop::StopRequest;
-use tsloc_station::TotalStation;
+use tsloc_station::{FailureKind, StationError, TotalStation};
 
 use crate::choice::Vendor;
 use crate::error::SessionError;
+use crate::procedures::DeviceFailure;
 use crate::robot::{Robot, RobotConfig, abb_config, ur_config};
 use crate::site::SessionConfig;
 use crate::station::{StationDriver, StationSettings};
@@ -32,7 +34,12 @@ pub fn robot_config(config: &SessionConfig) -> Result<RobotConfig, SessionError>
                 r.egm_port,
                 config.envelope(),
             )
-            .map_err(|e| SessionError::Device(format!("robot: {e}")))?,
+            .map_err(|e| {
+                SessionError::Robot(DeviceFailure::new(
+                    RobotFailureKind::Refused,
+                    format!("robot: {e}"),
+                ))
+            })?,
         ),
     })
 }
@@ -52,13 +59,26 @@ pub fn open_devices(
         Duration::from_secs(5),
         &StationSettings::new(config.station.protocol),
     )
-    .map_err(|e| SessionError::Device(format!("{}: {e}", config.station.port)))?;
-    station
-        .identify()
-        .map_err(|e| SessionError::Device(format!("{}: {e}", config.station.port)))?;
+    .map_err(|e| {
+        SessionError::Station(DeviceFailure::new(
+            FailureKind::Link,
+            format!("{}: {e}", config.station.port),
+        ))
+    })?;
+    station.identify().map_err(|e| {
+        SessionError::Station(DeviceFailure::new(
+            e.kind(),
+            format!("{}: {e}", config.station.port),
+        ))
+    })?;
     let robot = robot_config(config)?
         .with_stop(stop)
         .connect()
-        .map_err(|e| SessionError::Device(format!("{}: {e}", config.robot.host)))?;
+        .map_err(|e| {
+            SessionError::Robot(DeviceFailure::new(
+                e.kind(),
+                format!("{}: {e}", config.robot.host),
+            ))
+        })?;
     Ok((station, robot))
 }

@@ -1,6 +1,10 @@
 //! Why a session stopped: the site file, the journal, a device, or the procedure.
 
+use tsloc_robot::controller::RobotFailureKind;
+use tsloc_station::FailureKind;
+
 use crate::journal;
+use crate::procedures::DeviceFailure;
 
 /// Why a session stopped.
 #[derive(Debug)]
@@ -9,8 +13,11 @@ pub enum SessionError {
     Config(String),
     /// The journal.
     Journal(journal::JournalError),
-    /// A device could not be opened.
-    Device(String),
+    /// The instrument could not be opened or identified (the message names the port).
+    Station(DeviceFailure<FailureKind>),
+    /// The controller's configuration was refused or it could not be reached (the message
+    /// names the host).
+    Robot(DeviceFailure<RobotFailureKind>),
     /// The procedure (what was measured is in the journal).
     Procedure(crate::procedures::ProcedureError),
 }
@@ -20,7 +27,8 @@ impl std::fmt::Display for SessionError {
         match self {
             SessionError::Config(e) => write!(f, "site file: {e}"),
             SessionError::Journal(e) => write!(f, "journal: {e}"),
-            SessionError::Device(e) => write!(f, "{e}"),
+            SessionError::Station(e) => write!(f, "{e}"),
+            SessionError::Robot(e) => write!(f, "{e}"),
             SessionError::Procedure(e) => write!(f, "{e} (measurements so far are in the journal)"),
         }
     }

@@ -177,6 +177,11 @@ pub struct DeviceFailure<K> {
 }
 
 impl<K> DeviceFailure<K> {
+    /// A failure of `kind` with `message`.
+    pub fn new(kind: K, message: String) -> Self {
+        Self { kind, message }
+    }
+
     /// The failure of a driver error that tells its kind.
     fn of<E: fmt::Display>(kind: K, e: &E) -> Self {
         Self {
