@@ -3,6 +3,8 @@
 //! unblocked line of sight, and GeoCOM on a real pseudo-terminal.
 
 pub mod geocom;
+pub mod gsi;
+pub mod instrument;
 pub mod pty;
 
 use std::sync::{Arc, Mutex};
@@ -11,7 +13,7 @@ use tsloc_solver::nalgebra::{Rotation3, Vector3};
 use tsloc_solver::plan::Aabb;
 use tsloc_solver::{Pose, Site, Station};
 
-pub use geocom::{VirtualStation, VirtualStationConfig};
+pub use instrument::{VirtualStation, VirtualStationConfig};
 
 /// What the instrument can see: the prisms on the site now, other reflectors, and the
 /// structure.

@@ -1,0 +1,384 @@
+//! The virtual instrument itself: where it points, what it sees (range, acceptance angle, line
+//! of sight), its ATR, LOCK and distance measurement with the polar noise model, and its time.
+//! The protocols it speaks are the dialects beside it ([`super::geocom`], [`super::gsi`]).
+
+use std::sync::Arc;
+use std::time::Duration;
+
+use tsloc_solver::nalgebra::Vector3;
+use tsloc_solver::{InstrumentModel, PolarObservation};
+
+use crate::SimRng;
+use crate::station::{Reflector, Scene, SharedPlacement};
+
+/// GeoCOM AUT_NO_TARGET: no prism in the ATR search window.
+pub const NO_TARGET: u16 = 8710;
+/// GeoCOM TMC_ANGLE_OK: angles only, no distance.
+pub const ANGLES_ONLY: u16 = 1285;
+/// GeoCOM AUT_NOT_ENABLED: AUT_Search, AUT_FineAdjust or AUT_LockIn while the mode they need
+/// is off (GeoComPy `geo/aut.py` lists it among the three calls' codes).
+pub const NOT_ENABLED: u16 = 8714;
+/// The half-width of the ATR's view, radians, within which AUT_MakePositioning and
+/// AUT_ChangeFace with ATR mode "target" fine-adjust onto a prism (an assumption of the
+/// model, of the order of an ATR's field of view).
+pub(super) const ATR_VIEW: f64 = 0.01;
+
+/// The instrument's aiming mode: one of the three a Leica instrument offers (its keyboard shows
+/// them as one choice). GeoComPy `geo/aus.py`: switching ATR on with LOCK on changes LOCK to ATR,
+/// switching ATR off leaves LOCK as it is.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(super) enum AimMode {
+    /// Neither: positioning only; the ATR calls answer AUT_NOT_ENABLED.
+    Off,
+    /// ATR: search and fine adjustment.
+    Atr,
+    /// LOCK: ATR, and following the prism after AUT_LockIn.
+    Lock,
+}
+
+/// Fastest the modelled instrument follows a locked prism, rad/s of telescope turn (an
+/// assumption of the model, of the order of the tangential lock speeds data sheets give at
+/// 20 m); a prism that moves faster, or out of sight, is lost.
+pub const MAX_TRACK_RATE: f64 = 0.45;
+
+/// Settings of the virtual instrument.
+#[derive(Debug, Clone, PartialEq)]
+pub struct VirtualStationConfig {
+    /// Name reported by CSV_GetInstrumentName.
+    pub name: String,
+    /// Angle and distance noise.
+    pub instrument: InstrumentModel,
+    /// 1σ per axis of the prism centre as the instrument sees it (360° prism error), metres,
+    /// drawn per measurement.
+    pub prism_sigma: f64,
+    /// ATR range, metres.
+    pub atr_range: (f64, f64),
+    /// Real seconds per simulated second of instrument work (1 = real time).
+    pub time_scale: f64,
+    /// Seed of the noise.
+    pub seed: u64,
+}
+
+impl VirtualStationConfig {
+    /// An instrument reporting `name`, with `instrument`'s noise, no prism error, an ATR
+    /// range of 1.5–1000 m, at real time.
+    pub fn new(name: impl Into<String>, instrument: InstrumentModel, seed: u64) -> Self {
+        Self {
+            name: name.into(),
+            instrument,
+            prism_sigma: 0.0,
+            atr_range: (1.5, 1000.0),
+            time_scale: 1.0,
+            seed,
+        }
+    }
+}
+
+/// A target the instrument can see now.
+#[derive(Debug, Clone, Copy)]
+pub(super) struct Sighting {
+    /// Its number: the scene's prisms first, then its reflectors.
+    pub(super) index: usize,
+    /// Where it is, station frame.
+    pub(super) local: Vector3<f64>,
+    /// Its exact direction and distance.
+    pub(super) polar: PolarObservation,
+    /// Its own error, 1σ per axis per measurement, metres.
+    pub(super) sigma: f64,
+}
+
+/// The instrument's state.
+pub struct VirtualStation {
+    pub(super) config: VirtualStationConfig,
+    pub(super) placement: SharedPlacement,
+    pub(super) scene: Arc<dyn Scene>,
+    pub(super) hz: f64,
+    pub(super) v: f64,
+    pub(super) locked: Option<usize>,
+    pub(super) aim_mode: AimMode,
+    /// The prism the instrument follows (LOCK), and the device time it last saw it.
+    pub(super) tracking: Option<(usize, f64)>,
+    pub(super) pending: Option<PolarObservation>,
+    /// The PowerSearch window (AUT_SetSearchArea): centre Hz, V, width, height, radians.
+    pub(super) search_area: Option<[f64; 4]>,
+    pub(super) switched_on: std::time::Instant,
+    /// Requests answered.
+    pub answered: u64,
+}
+
+impl std::fmt::Debug for VirtualStation {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("VirtualStation")
+            .field("config", &self.config)
+            .field("hz", &self.hz)
+            .field("v", &self.v)
+            .field("locked", &self.locked)
+            .finish_non_exhaustive()
+    }
+}
+
+pub(super) fn wrap(a: f64) -> f64 {
+    (a + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI
+}
+
+impl VirtualStation {
+    /// An instrument at `placement` looking at `scene`.
+    pub fn new(
+        config: VirtualStationConfig,
+        placement: SharedPlacement,
+        scene: Arc<dyn Scene>,
+    ) -> Self {
+        Self {
+            config,
+            placement,
+            scene,
+            hz: 0.0,
+            v: std::f64::consts::FRAC_PI_2,
+            locked: None,
+            // An instrument keeps the mode its last user chose; the strict case is off.
+            aim_mode: AimMode::Off,
+            tracking: None,
+            pending: None,
+            search_area: None,
+            switched_on: std::time::Instant::now(),
+            answered: 0,
+        }
+    }
+
+    /// The instrument's clock: milliseconds since it was switched on, as its time stamps are.
+    pub(super) fn clock_ms(&self) -> f64 {
+        self.switched_on.elapsed().as_secs_f64() * 1e3
+    }
+
+    /// The instrument's own time, seconds (real time divided by the time scale).
+    pub(super) fn device_s(&self) -> f64 {
+        let real = self.switched_on.elapsed().as_secs_f64();
+        if self.config.time_scale > 0.0 {
+            real / self.config.time_scale
+        } else {
+            f64::INFINITY
+        }
+    }
+
+    /// LOCK: the telescope follows the locked prism to where it is now, when it is in sight
+    /// and has not moved faster than [`MAX_TRACK_RATE`] since it was last seen; otherwise the
+    /// lock is lost. Called on every request and, by a running site, many times a second.
+    pub fn track(&mut self) {
+        let Some((i, seen_at)) = self.tracking else {
+            return;
+        };
+        let now = self.device_s();
+        let found = self.visible().into_iter().find(|s| s.index == i);
+        let Some(Sighting { polar: p, .. }) = found else {
+            self.tracking = None;
+            self.locked = None;
+            return;
+        };
+        let turn = wrap(p.hz - self.hz).abs().max((p.v - self.v).abs());
+        // An instrument without durations (time scale 0) follows anything.
+        let allowed = if now.is_finite() {
+            MAX_TRACK_RATE * (now - seen_at) + 1e-6
+        } else {
+            f64::INFINITY
+        };
+        if turn <= allowed {
+            self.hz = p.hz.rem_euclid(std::f64::consts::TAU);
+            self.v = p.v;
+            self.tracking = Some((i, now));
+        } else {
+            self.tracking = None;
+            self.locked = None;
+        }
+    }
+
+    /// Whether the instrument is following a prism (MOT_ReadLockStatus 1).
+    pub fn is_tracking(&self) -> bool {
+        self.tracking.is_some()
+    }
+
+    pub(super) fn work(&self, seconds: f64) {
+        let s = seconds * self.config.time_scale;
+        if s > 0.0 {
+            std::thread::sleep(Duration::from_secs_f64(s));
+        }
+    }
+
+    /// Every target the scene has: its prisms with the configured prism error and the ATR's
+    /// full range, then its other reflectors.
+    pub(super) fn targets(&self) -> Vec<Reflector> {
+        let prisms = self.scene.prisms().into_iter().map(|position| Reflector {
+            position,
+            sigma: self.config.prism_sigma,
+            max_range: self.config.atr_range.1,
+            facing: None,
+        });
+        prisms.chain(self.scene.reflectors()).collect()
+    }
+
+    /// Targets in the station frame with their exact polar direction, visible ones only: in
+    /// the ATR's range and the target's own, within its acceptance angle, and no obstacle in
+    /// the line of sight.
+    pub(super) fn visible(&self) -> Vec<Sighting> {
+        let place = *self.placement.lock().unwrap_or_else(|p| p.into_inner());
+        let to_station = place.station_to_site().inverse();
+        let obstacles = self.scene.obstacles();
+        let (near, far) = self.config.atr_range;
+        self.targets()
+            .iter()
+            .enumerate()
+            .filter(|(_, t)| {
+                let facing_ok = t.facing.is_none_or(|(normal, limit)| {
+                    let line = place.position - t.position;
+                    normal.angle(&line) <= limit
+                });
+                facing_ok
+                    && !obstacles
+                        .iter()
+                        .any(|b| b.intersects_segment(&place.position, &t.position))
+            })
+            .filter_map(|(i, t)| {
+                let local = to_station.transform_point(&t.position);
+                let polar = PolarObservation::from_cartesian(&local)?;
+                (polar.sd >= near && polar.sd <= far.min(t.max_range)).then_some(Sighting {
+                    index: i,
+                    local,
+                    polar,
+                    sigma: t.sigma,
+                })
+            })
+            .collect()
+    }
+
+    /// The visible prism nearest the telescope's direction among those `inside` accepts.
+    pub(super) fn nearest_visible(
+        &self,
+        inside: impl Fn(&PolarObservation) -> bool,
+    ) -> Option<Sighting> {
+        let (hz, v) = (self.hz, self.v);
+        let off = |p: &PolarObservation| wrap(p.hz - hz).hypot(p.v - v);
+        self.visible()
+            .into_iter()
+            .filter(|s| inside(&s.polar))
+            .min_by(|a, b| off(&a.polar).total_cmp(&off(&b.polar)))
+    }
+
+    /// AUT_Search: turns the telescope onto the visible prism nearest the current direction
+    /// within ± the search ranges (the ATR then sees it; fine adjustment comes next), or
+    /// returns to where it was with AUT_NO_TARGET.
+    pub(super) fn search(&mut self, half_hz: f64, half_v: f64) -> u16 {
+        self.search_around((self.hz, self.v), half_hz, half_v)
+    }
+
+    /// A search for the visible prism nearest the current direction within ± the half-widths
+    /// around `(hz, v)` (AUT_Search around the current direction, PowerSearch in its window).
+    pub(super) fn search_around(&mut self, (hz, v): (f64, f64), half_hz: f64, half_v: f64) -> u16 {
+        let best =
+            self.nearest_visible(|p| wrap(p.hz - hz).abs() <= half_hz && (p.v - v).abs() <= half_v);
+        let (hz, v) = (self.hz, self.v);
+        let turn = best.as_ref().map_or(half_hz.max(half_v), |s| {
+            wrap(s.polar.hz - hz).abs().max((s.polar.v - v).abs())
+        });
+        self.work(0.5 + turn / 0.5);
+        match best {
+            Some(Sighting { polar: p, .. }) => {
+                self.hz = p.hz;
+                self.v = p.v;
+                0
+            }
+            None => NO_TARGET,
+        }
+    }
+
+    /// ATR: the visible prism nearest the current direction within ± the half-widths.
+    pub(super) fn fine_adjust(&mut self, half_hz: f64, half_v: f64) -> u16 {
+        self.work(1.0);
+        let (hz, v) = (self.hz, self.v);
+        let best =
+            self.nearest_visible(|p| wrap(p.hz - hz).abs() <= half_hz && (p.v - v).abs() <= half_v);
+        match best {
+            Some(Sighting {
+                index: i, polar: p, ..
+            }) => {
+                self.locked = Some(i);
+                self.hz = p.hz;
+                self.v = p.v;
+                // With the LOCK mode on, the instrument follows the prism from here.
+                if self.aim_mode == AimMode::Lock {
+                    self.tracking = Some((i, self.device_s()));
+                }
+                0
+            }
+            None => {
+                self.locked = None;
+                self.tracking = None;
+                NO_TARGET
+            }
+        }
+    }
+
+    /// Turns the telescope to Hz, V; with ATR mode 1 fine-adjusts onto the prism in view after
+    /// the turn, which needs the ATR (or LOCK) on. A turn ends a lock.
+    pub(super) fn position(&mut self, hz: f64, v: f64, atr_mode: i64) -> u16 {
+        if atr_mode == 1 && self.aim_mode == AimMode::Off {
+            return NOT_ENABLED;
+        }
+        let turn = wrap(hz - self.hz).abs().max((v - self.v).abs());
+        self.work(0.3 + turn / 1.5);
+        self.hz = hz.rem_euclid(std::f64::consts::TAU);
+        self.v = v;
+        self.locked = None;
+        self.tracking = None;
+        if atr_mode == 1 {
+            return self.fine_adjust(ATR_VIEW, ATR_VIEW);
+        }
+        0
+    }
+
+    /// A distance measurement of the locked prism where it is now.
+    pub(super) fn do_measure(&mut self) -> u16 {
+        self.work(1.5);
+        self.pending = None;
+        let Some(i) = self.locked else {
+            return NO_TARGET;
+        };
+        let Some(Sighting { local, sigma, .. }) = self.visible().into_iter().find(|s| s.index == i)
+        else {
+            self.locked = None;
+            return NO_TARGET;
+        };
+        // The noise of a measurement depends on what is measured from where (the prism's place
+        // and the setup), not on how many measurements came before.
+        let place = *self.placement.lock().unwrap_or_else(|p| p.into_inner());
+        let mut rng = SimRng::keyed(
+            self.config.seed,
+            &[
+                local.x,
+                local.y,
+                local.z,
+                place.position.x,
+                place.position.y,
+                place.yaw,
+            ],
+        );
+        let seen = local + Vector3::new(rng.normal(), rng.normal(), rng.normal()) * sigma;
+        let Some(exact) = PolarObservation::from_cartesian(&seen) else {
+            return NO_TARGET;
+        };
+        let inst = self.config.instrument;
+        let obs = PolarObservation::new(
+            (exact.hz + rng.normal() * inst.angle_sigma).rem_euclid(std::f64::consts::TAU),
+            exact.v + rng.normal() * inst.angle_sigma,
+            exact.sd + rng.normal() * inst.distance_sigma(exact.sd),
+        );
+        self.hz = obs.hz;
+        self.v = obs.v;
+        self.pending = Some(obs);
+        0
+    }
+
+    /// Turns the telescope (for clients without motorised positioning, e.g. GSI Online).
+    pub fn point(&mut self, hz: f64, v: f64) {
+        self.hz = hz;
+        self.v = v;
+    }
+}
