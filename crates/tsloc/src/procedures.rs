@@ -181,14 +181,6 @@ impl<K> DeviceFailure<K> {
     pub fn new(kind: K, message: String) -> Self {
         Self { kind, message }
     }
-
-    /// The failure of a driver error that tells its kind.
-    fn of<E: fmt::Display>(kind: K, e: &E) -> Self {
-        Self {
-            kind,
-            message: e.to_string(),
-        }
-    }
 }
 
 impl<K> fmt::Display for DeviceFailure<K> {
@@ -199,7 +191,7 @@ impl<K> fmt::Display for DeviceFailure<K> {
 
 /// The station failure of a driver error.
 fn station_failure<E: StationError>(e: E) -> ProcedureError {
-    ProcedureError::Station(DeviceFailure::of(e.kind(), &e))
+    ProcedureError::Station(DeviceFailure::new(e.kind(), e.to_string()))
 }
 
 /// Why a procedure stopped.
@@ -610,7 +602,7 @@ fn move_while_turning<S: TotalStation + Send, R: RobotController>(
     let robot_error = |e: R::Error| match e.kind() {
         // The move was stopped on request: the procedure ends as interrupted.
         RobotFailureKind::Interrupted => ProcedureError::Interrupted,
-        kind => ProcedureError::Robot(DeviceFailure::of(kind, &e)),
+        kind => ProcedureError::Robot(DeviceFailure::new(kind, e.to_string())),
     };
     let Some(turn) = turn_to else {
         return robot.move_linear(target, motion).map_err(robot_error);

@@ -262,6 +262,17 @@ impl VirtualStation {
             .min_by(|a, b| off(&a.polar).total_cmp(&off(&b.polar)))
     }
 
+    /// The visible prism nearest the telescope's direction within ± the half-widths around
+    /// `(hz, v)`.
+    fn nearest_in_window(
+        &self,
+        (hz, v): (f64, f64),
+        half_hz: f64,
+        half_v: f64,
+    ) -> Option<Sighting> {
+        self.nearest_visible(|p| wrap(p.hz - hz).abs() <= half_hz && (p.v - v).abs() <= half_v)
+    }
+
     /// AUT_Search: turns the telescope onto the visible prism nearest the current direction
     /// within ± the search ranges (the ATR then sees it; fine adjustment comes next), or
     /// returns to where it was with AUT_NO_TARGET.
@@ -271,9 +282,8 @@ impl VirtualStation {
 
     /// A search for the visible prism nearest the current direction within ± the half-widths
     /// around `(hz, v)` (AUT_Search around the current direction, PowerSearch in its window).
-    pub(super) fn search_around(&mut self, (hz, v): (f64, f64), half_hz: f64, half_v: f64) -> u16 {
-        let best =
-            self.nearest_visible(|p| wrap(p.hz - hz).abs() <= half_hz && (p.v - v).abs() <= half_v);
+    pub(super) fn search_around(&mut self, centre: (f64, f64), half_hz: f64, half_v: f64) -> u16 {
+        let best = self.nearest_in_window(centre, half_hz, half_v);
         let (hz, v) = (self.hz, self.v);
         let turn = best.as_ref().map_or(half_hz.max(half_v), |s| {
             wrap(s.polar.hz - hz).abs().max((s.polar.v - v).abs())
@@ -292,9 +302,7 @@ impl VirtualStation {
     /// ATR: the visible prism nearest the current direction within ± the half-widths.
     pub(super) fn fine_adjust(&mut self, half_hz: f64, half_v: f64) -> u16 {
         self.work(1.0);
-        let (hz, v) = (self.hz, self.v);
-        let best =
-            self.nearest_visible(|p| wrap(p.hz - hz).abs() <= half_hz && (p.v - v).abs() <= half_v);
+        let best = self.nearest_in_window((self.hz, self.v), half_hz, half_v);
         match best {
             Some(Sighting {
                 index: i, polar: p, ..

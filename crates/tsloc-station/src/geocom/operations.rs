@@ -486,11 +486,11 @@ fn window_params(window: SearchWindow) -> [Param<'static>; 3] {
 pub struct Aimed {
     rpc: u16,
     wait: Wait,
-    atr: SetAtr,
-    atr_checked: bool,
-    done: bool,
-    retried: bool,
     window: [Param<'static>; 3],
+    /// The last call made was the ATR's switch (the exchange records the mode it set).
+    switching: bool,
+    retried: bool,
+    done: bool,
 }
 
 /// The ATR call `rpc` in `window`, see [`Aimed`].
@@ -498,13 +498,26 @@ fn aimed(rpc: u16, window: SearchWindow, wait: Wait) -> Aimed {
     Aimed {
         rpc,
         wait,
-        atr: set_atr(true),
-        atr_checked: false,
-        done: false,
-        retried: false,
         window: window_params(window),
+        switching: false,
+        retried: false,
+        done: false,
     }
 }
+
+/// AUS_SetUserAtrState (AUT_SetATRStatus on TPS1000) with `params` (`[Long(0 | 1)]`),
+/// recorded by the exchange as switching the ATR `on`.
+fn atr_call<'a>(exchange: &Exchange, params: &'a [Param<'a>], on: bool) -> Call<'a> {
+    Call::new(
+        exchange.rpc_or(rpc::SET_USER_ATR_STATE, rpc::SET_ATR_STATUS_TPS1000),
+        params,
+        Wait::Default,
+    )
+    .setting_atr(on)
+}
+
+/// ATR on, as [`atr_call`] takes it.
+const ATR_ON: [Param<'static>; 1] = [Param::Long(1)];
 
 /// AUT_FineAdjust within the search window (see [`Aimed`]).
 pub fn acquire(window: SearchWindow) -> Aimed {
@@ -520,31 +533,28 @@ impl Sequence for Aimed {
     type Output = ();
 
     fn next_call(&mut self, exchange: &Exchange) -> Option<Call<'_>> {
-        if !self.atr_checked {
-            if !exchange.atr_enabled() {
-                return self.atr.next_call(exchange);
-            }
-            self.atr_checked = true;
+        if self.done {
+            return None;
         }
-        (!self.done).then(|| {
-            let mut call = Call::new(self.rpc, &self.window, self.wait);
-            if !self.retried {
-                call.success_codes = &[AUT_NOT_ENABLED];
-            }
-            call
-        })
+        // Off as far as the exchange knows (never seen on, or refused since): switch it on.
+        self.switching = !exchange.atr_enabled();
+        if self.switching {
+            return Some(atr_call(exchange, &ATR_ON, true));
+        }
+        let mut call = Call::new(self.rpc, &self.window, self.wait);
+        if !self.retried {
+            call.success_codes = &[AUT_NOT_ENABLED];
+        }
+        Some(call)
     }
 
-    fn accept(&mut self, rc: u16, reply: &Reply<'_>) -> Result<(), ReplyError> {
-        if !self.atr_checked {
-            self.atr_checked = true;
-            return self.atr.accept(rc, reply);
+    fn accept(&mut self, rc: u16, _reply: &Reply<'_>) -> Result<(), ReplyError> {
+        if self.switching {
+            return Ok(());
         }
         if rc == AUT_NOT_ENABLED {
-            // The exchange forgot the ATR on this reply: switch it on, then once more.
+            // The exchange forgot the ATR on this reply: it is switched on, then once more.
             self.retried = true;
-            self.atr_checked = false;
-            self.atr = set_atr(true);
         } else {
             self.done = true;
         }
@@ -649,14 +659,7 @@ impl Sequence for SetAtr {
     type Output = ();
 
     fn next_call(&mut self, exchange: &Exchange) -> Option<Call<'_>> {
-        (!self.done).then(|| {
-            Call::new(
-                exchange.rpc_or(rpc::SET_USER_ATR_STATE, rpc::SET_ATR_STATUS_TPS1000),
-                &self.params,
-                Wait::Default,
-            )
-            .setting_atr(self.on)
-        })
+        (!self.done).then(|| atr_call(exchange, &self.params, self.on))
     }
 
     fn accept(&mut self, _rc: u16, _reply: &Reply<'_>) -> Result<(), ReplyError> {
