@@ -25,7 +25,7 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 # below, never above. hil-tests and the CLI are the top; the simulators sit beside the CLI's
 # needs, above the library crates, and no library crate may depend on them.
 LAYERS = [
-    {"tsloc-solver"},
+    {"tsloc-time", "tsloc-solver"},
     {"tsloc-station", "tsloc-robot"},
     {"tsloc", "tsloc-ros2"},
     {"tsloc-sim"},

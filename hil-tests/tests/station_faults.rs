@@ -5,7 +5,7 @@
 use std::time::{Duration, Instant};
 
 use hil_tests::{Script, ScriptedDevice, Step, TempDir};
-use tsloc_station::geocom::driver::rpc;
+use tsloc_station::geocom::blocking::rpc;
 use tsloc_station::geocom::{DriverError, Framing, GeoCom, LockStatus, Timeouts, crc16_arc};
 use tsloc_station::host::{HostPort, SerialSettings};
 use tsloc_station::{SearchWindow, TotalStation};

@@ -4,6 +4,7 @@
 #![no_main]
 
 extern crate tsloc_solver as _;
+extern crate tsloc_time as _;
 extern crate tsloc_station as _;
 extern crate tsloc_robot as _;
 

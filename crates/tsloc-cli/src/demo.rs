@@ -1,6 +1,15 @@
 //! `tsloc demo`'s text: the per-cycle tables and the summary of the experiment's report
 //! (the experiment itself is the `tsloc-experiment` crate).
 
+use crate::exit::{self, fail_or_interrupted};
+use crate::interrupt::install_signals;
+use crate::progress::{Progress, ProgressMode};
+use anyhow::{Context as _, Result};
+use std::io::Write as _;
+use std::path::PathBuf;
+use std::process::ExitCode;
+use tsloc::choice::Instrument;
+
 use tsloc_experiment::DemoReport;
 
 /// The per-cycle table and the summary, for people.
@@ -52,4 +61,80 @@ pub fn report_text(r: &DemoReport) -> String {
     }
     let _ = writeln!(s);
     s
+}
+
+/// `tsloc demo`'s arguments.
+#[derive(Debug, Clone, clap::Args)]
+pub struct DemoArgs {
+    /// Write the JSON report here.
+    #[arg(long, default_value = "tsloc-demo.json")]
+    pub json: PathBuf,
+    /// Write the SVG plot here.
+    #[arg(long, default_value = "tsloc-demo.svg")]
+    pub svg: PathBuf,
+    /// Seed of the site.
+    #[arg(long, default_value_t = tsloc_sim::site::SiteParams::default().seed)]
+    pub seed: u64,
+    /// Instrument preset.
+    #[arg(long, value_enum, default_value_t = Instrument::Pos150)]
+    pub instrument: Instrument,
+    /// Tie points per pair of consecutive setups for the network method (2 or 3).
+    #[arg(long, default_value_t = 3, value_parser = clap::value_parser!(u8).range(2..=3))]
+    pub ties: u8,
+    /// The simulated controller.
+    #[command(flatten)]
+    pub robot: crate::sim_command::SimRobotArgs,
+    /// Show every move and measurement.
+    #[arg(short, long)]
+    pub verbose: bool,
+}
+
+/// Runs `tsloc demo`: the experiment with progress, the JSON report and the SVG written, the
+/// summary printed.
+pub fn execute(args: DemoArgs) -> Result<ExitCode> {
+    let DemoArgs {
+        json,
+        svg,
+        seed,
+        instrument,
+        ties,
+        robot,
+        verbose,
+    } = args;
+    let stop = install_signals()?;
+    let settings = tsloc_experiment::DemoSettings {
+        site: tsloc_sim::site::SiteParams {
+            seed,
+            ties_per_pair: usize::from(ties),
+            ..Default::default()
+        },
+        instrument,
+        verbose,
+        stop: Some(stop.request()),
+        robot: robot.sim_robot(),
+        ..Default::default()
+    };
+    let mut shown = Progress::new(
+        ProgressMode::for_stderr(false),
+        "cycles",
+        settings.site.cycles as u64,
+    );
+    let report = tsloc_experiment::run_demo(&settings, &mut |step| match step {
+        tsloc_experiment::DemoStep::Doing(line) => shown.step(line),
+        tsloc_experiment::DemoStep::CycleDone(line) => shown.advance(line),
+        tsloc_experiment::DemoStep::Warning(line) => shown.note(format!("warning: {line}")),
+    });
+    shown.finish();
+    let report = report.map_err(|e| fail_or_interrupted(&stop, exit::CONTENT, e))?;
+    let j = serde_json::to_string_pretty(&report)?;
+    std::fs::write(&json, j + "\n").with_context(|| format!("cannot write {}", json.display()))?;
+    std::fs::write(&svg, crate::svg::deviation_plot(&report))
+        .with_context(|| format!("cannot write {}", svg.display()))?;
+    write!(
+        std::io::stdout().lock(),
+        "{}",
+        crate::demo::report_text(&report)
+    )?;
+    println!("wrote {} and {}", json.display(), svg.display());
+    Ok(ExitCode::SUCCESS)
 }

@@ -1,5 +1,12 @@
 //! `tsloc gsi`: decode a Leica GSI file, one JSON line or one table row group per block.
 
+use crate::exit::{self, fail};
+use crate::input::read_input;
+use anyhow::Result;
+use std::io::Write as _;
+use std::path::PathBuf;
+use std::process::ExitCode;
+
 use std::fmt::Write as _;
 
 use tsloc::gsi_json::block_json;
@@ -76,4 +83,29 @@ pub fn decode(data: &[u8], json: bool) -> (String, usize) {
         }
     }
     (out, errors)
+}
+
+/// `tsloc gsi`'s arguments.
+#[derive(Debug, Clone, clap::Args)]
+pub struct GsiArgs {
+    /// The GSI file.
+    pub file: PathBuf,
+    /// Write one JSON line per block.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// Runs `tsloc gsi`: the file decoded block by block; any block that fails is a content error.
+pub fn execute(args: GsiArgs) -> Result<ExitCode> {
+    let GsiArgs { file, json } = args;
+    let data = read_input(Some(&file))?;
+    let (rendered, errors) = crate::gsi_command::decode(&data, json);
+    write!(std::io::stdout().lock(), "{rendered}")?;
+    if errors > 0 {
+        return Err(fail(
+            exit::CONTENT,
+            anyhow::anyhow!("{}: {errors} block(s) could not be decoded", file.display()),
+        ));
+    }
+    Ok(ExitCode::SUCCESS)
 }

@@ -4,6 +4,7 @@
     deny(clippy::unwrap_used, clippy::expect_used, clippy::panic)
 )]
 
+pub mod args;
 pub mod demo;
 pub mod exit;
 pub mod failure;

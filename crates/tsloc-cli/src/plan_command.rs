@@ -1,6 +1,14 @@
 //! `tsloc plan`: choose the prism positions for one setup from a site file; the readable
 //! report (the site file, the plan and its JSON are `tsloc::plan_file`).
 
+use crate::exit::{self, fail};
+use crate::input::read_input;
+use anyhow::Result;
+use std::io::Write as _;
+use std::path::PathBuf;
+use std::process::ExitCode;
+use tsloc::plan_file::{SiteFile, plan_json, run_plan};
+
 use std::fmt::Write as _;
 
 use tsloc::plan_file::PlanOutcome;
@@ -55,4 +63,33 @@ pub fn plan_text(outcome: &PlanOutcome) -> String {
     }
     s.push('\n');
     s
+}
+
+/// `tsloc plan`'s arguments.
+#[derive(Debug, Clone, clap::Args)]
+pub struct PlanArgs {
+    /// The site file (JSON).
+    pub site: PathBuf,
+    /// Write JSON instead of a readable report.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// Runs `tsloc plan`: the site file read, the setup planned, the plan printed.
+pub fn execute(args: PlanArgs) -> Result<ExitCode> {
+    let PlanArgs { site, json } = args;
+    let bytes = read_input(Some(&site))?;
+    let outcome = SiteFile::from_json(&bytes).and_then(|file| run_plan(&file));
+    let mut out = std::io::stdout().lock();
+    match outcome {
+        Ok(outcome) if json => writeln!(out, "{}", plan_json(&outcome))?,
+        Ok(outcome) => write!(out, "{}", plan_text(&outcome))?,
+        Err(e) => {
+            return Err(fail(
+                exit::CONTENT,
+                anyhow::anyhow!("{}: {} ({})", site.display(), e.message, e.kind),
+            ));
+        }
+    }
+    Ok(ExitCode::SUCCESS)
 }

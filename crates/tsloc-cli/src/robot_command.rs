@@ -1,5 +1,11 @@
 //! `tsloc robot pose|move|install` against a Universal Robots or an ABB controller.
 
+use crate::exit::{self, device_code, fail, fail_or_interrupted};
+use crate::interrupt::{SignalStop, install_signals};
+use anyhow::Result;
+use std::io::Write as _;
+use std::process::ExitCode;
+
 use serde_json::{Value, json};
 use tsloc::robot::{Robot, RobotConfig, RobotFailure};
 use tsloc_robot::controller::{
@@ -194,4 +200,228 @@ pub fn move_to(
         r.samples
     );
     Ok((j, text))
+}
+
+/// `tsloc robot`'s actions.
+#[derive(clap::Subcommand)]
+pub enum RobotAction {
+    /// Controller identity, status and the TCP pose in the base frame.
+    Pose {
+        /// The controller and the envelope.
+        #[command(flatten)]
+        robot: RobotArgs,
+        /// Write JSON instead of text.
+        #[arg(long)]
+        json: bool,
+    },
+    /// ABB: upload tsloc's RAPID move server (TslocServer.mod) and load it into T_ROB1.
+    Install {
+        /// The controller and the envelope.
+        #[command(flatten)]
+        robot: RobotArgs,
+        /// Write JSON instead of text.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Move the TCP linearly, wait for the controller's finish and the settle, report the pose.
+    Move {
+        /// The controller and the envelope.
+        #[command(flatten)]
+        robot: RobotArgs,
+        /// Target in the base frame: x,y,z (m),qw,qx,qy,qz.
+        #[arg(long, allow_hyphen_values = true)]
+        to: String,
+        /// TCP speed, m/s.
+        #[arg(long)]
+        speed: f64,
+        /// TCP acceleration, m/s².
+        #[arg(long, default_value_t = 1.2)]
+        acceleration: f64,
+        /// Check against the envelope and print the program; send nothing.
+        #[arg(long)]
+        dry_run: bool,
+        /// Write JSON instead of text.
+        #[arg(long)]
+        json: bool,
+    },
+}
+
+/// Which controller: exactly one of `--ur` and `--abb`.
+#[derive(clap::Args)]
+#[group(required = true, multiple = false)]
+pub struct ControllerChoice {
+    /// Universal Robots controller host.
+    #[arg(long)]
+    pub ur: Option<String>,
+    /// ABB controller's Robot Web Services URL: http://HOST[:PORT] (RobotWare 6, RWS 1.0) or
+    /// https://HOST[:PORT] (RobotWare 7, RWS 2.0, with --fingerprint).
+    #[arg(long)]
+    pub abb: Option<String>,
+}
+
+/// The controller to talk to and the safety envelope every move is checked against.
+#[derive(clap::Args)]
+pub struct RobotArgs {
+    /// Which controller.
+    #[command(flatten)]
+    pub controller: ControllerChoice,
+    /// ABB: RWS user.
+    #[arg(long, default_value = tsloc_robot::abb::client::DEFAULT_USER, requires = "abb")]
+    pub user: String,
+    /// ABB: RWS password.
+    #[arg(long, default_value = tsloc_robot::abb::client::DEFAULT_PASSWORD, requires = "abb")]
+    pub password: String,
+    /// ABB, RWS 2.0: the SHA-256 fingerprint of the controller's certificate (the only one
+    /// accepted; without it the error shows the certificate's).
+    #[arg(long, requires = "abb")]
+    pub fingerprint: Option<String>,
+    /// ABB: listen for EGM feedback on this UDP port (settles moves from it at up to 250 Hz).
+    #[arg(long, requires = "abb")]
+    pub egm_port: Option<u16>,
+    /// RTDE port.
+    #[arg(long, default_value_t = 30004)]
+    pub rtde_port: u16,
+    /// Primary-interface port (30001: the one that reports program start and stop).
+    #[arg(long, default_value_t = 30001)]
+    pub primary_port: u16,
+    /// Reach of the envelope about the arm base, metres.
+    #[arg(long, default_value_t = 0.85)]
+    pub reach: f64,
+    /// Lowest TCP height allowed, metres.
+    #[arg(long, default_value_t = 0.0)]
+    pub min_z: f64,
+    /// Highest TCP speed allowed, m/s.
+    #[arg(long, default_value_t = 0.25)]
+    pub max_speed: f64,
+    /// Highest TCP acceleration allowed, m/s².
+    #[arg(long, default_value_t = 1.2)]
+    pub max_acceleration: f64,
+}
+
+impl RobotArgs {
+    /// The controller as named on the command line.
+    pub fn address(&self) -> &str {
+        self.controller
+            .ur
+            .as_deref()
+            .or(self.controller.abb.as_deref())
+            .unwrap_or("")
+    }
+
+    /// The envelope of the command line, refused (a usage error) when a limit is not finite
+    /// or outside its documented range.
+    pub fn envelope(&self) -> Result<tsloc_robot::envelope::SafetyEnvelope> {
+        let envelope = tsloc_robot::envelope::SafetyEnvelope {
+            reach_radius: self.reach,
+            min_z: self.min_z,
+            max_speed: self.max_speed,
+            max_acceleration: self.max_acceleration,
+            ..Default::default()
+        };
+        envelope
+            .validate()
+            .map_err(|e| anyhow::anyhow!("--reach/--min-z/--max-speed/--max-acceleration: {e}"))?;
+        Ok(envelope)
+    }
+}
+
+/// The controller of the command line configured, with `envelope` and the signal stop (for
+/// a move).
+pub fn robot_config(
+    r: &RobotArgs,
+    envelope: tsloc_robot::envelope::SafetyEnvelope,
+    stop: Option<&SignalStop>,
+) -> Result<tsloc::robot::RobotConfig> {
+    let config = match (&r.controller.ur, &r.controller.abb) {
+        (Some(host), _) => tsloc::robot::RobotConfig::Ur(tsloc::robot::ur_config(
+            host,
+            r.rtde_port,
+            r.primary_port,
+            envelope,
+        )),
+        (None, Some(url)) => tsloc::robot::RobotConfig::Abb(
+            tsloc::robot::abb_config(
+                url,
+                &r.user,
+                &r.password,
+                r.fingerprint.as_deref(),
+                r.egm_port,
+                envelope,
+            )
+            .map_err(|e| {
+                fail(
+                    exit::USAGE_OR_IO,
+                    anyhow::anyhow!("--abb/--fingerprint: {e}"),
+                )
+            })?,
+        ),
+        (None, None) => anyhow::bail!("give --ur HOST or --abb URL"),
+    };
+    Ok(config.with_stop(stop.map(SignalStop::request)))
+}
+
+/// Runs `tsloc robot pose`, `install` or `move`.
+pub fn execute(action: RobotAction) -> Result<ExitCode> {
+    let (robot, json, stop, result) = match &action {
+        RobotAction::Pose { robot, json } => (
+            robot,
+            *json,
+            None,
+            crate::robot_command::pose(robot_config(robot, robot.envelope()?, None)?),
+        ),
+        RobotAction::Install { robot, json } => {
+            let result = match robot_config(robot, robot.envelope()?, None)? {
+                tsloc::robot::RobotConfig::Abb(c) => crate::robot_command::install(c),
+                tsloc::robot::RobotConfig::Ur(_) => {
+                    return Err(fail(
+                        exit::USAGE_OR_IO,
+                        anyhow::anyhow!(
+                            "install is for ABB controllers (--abb URL): a UR controller takes tsloc's programs as they are sent"
+                        ),
+                    ));
+                }
+            };
+            (robot, *json, None, result)
+        }
+        RobotAction::Move {
+            robot,
+            to,
+            speed,
+            acceleration,
+            dry_run,
+            json,
+        } => {
+            let target = crate::robot_command::parse_target(to).map_err(anyhow::Error::msg)?;
+            let envelope = robot.envelope()?;
+            let motion = crate::robot_command::motion(*speed, *acceleration);
+            if *dry_run {
+                let result = crate::robot_command::dry_run(
+                    &envelope,
+                    robot.controller.abb.is_some(),
+                    &target,
+                    &motion,
+                );
+                (robot, *json, None, result)
+            } else {
+                let stop = install_signals()?;
+                let config = robot_config(robot, envelope, Some(&stop))?;
+                let result = crate::robot_command::move_to(config, &target, &motion);
+                (robot, *json, Some(stop), result)
+            }
+        }
+    };
+    let mut out = std::io::stdout().lock();
+    match result {
+        Ok((j, _)) if json => writeln!(out, "{j}")?,
+        Ok((_, text)) => write!(out, "{text}")?,
+        Err(e) => {
+            let code = device_code(&e);
+            let error = anyhow::anyhow!("{}: {e}", robot.address());
+            return Err(match &stop {
+                Some(stop) => fail_or_interrupted(stop, code, error),
+                None => fail(code, error),
+            });
+        }
+    }
+    Ok(ExitCode::SUCCESS)
 }

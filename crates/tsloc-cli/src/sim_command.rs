@@ -1,6 +1,12 @@
 //! `tsloc sim robot`, `tsloc sim station` and `tsloc sim site`: the simulated devices in the
 //! foreground, for any client to talk to.
 
+use crate::exit::{self, fail};
+use crate::interrupt::install_signals;
+use anyhow::{Context as _, Result};
+use std::io::Write as _;
+use std::process::ExitCode;
+
 use std::path::{Path, PathBuf};
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
@@ -423,7 +429,7 @@ pub struct SimSiteOptions {
 /// station's pty path first, then where everything listens and the status; reads
 /// [`SiteCommand`]s on stdin and answers each on stdout.
 pub fn run_simulated_site(options: &SimSiteOptions, stop: &StopRequest) -> Result<(), String> {
-    use std::io::Write as _;
+    use std::io::Write;
     let site = Arc::new(
         LiveSite::start(&options.config)
             .map_err(|e| format!("cannot start the simulated site: {e}"))?,
@@ -518,4 +524,245 @@ pub fn run_simulated_site(options: &SimSiteOptions, stop: &StopRequest) -> Resul
     });
     until_stopped(stop);
     Ok(())
+}
+
+/// Where a simulated controller listens (the standard UR ports by default).
+#[derive(clap::Args)]
+pub struct ControllerListen {
+    /// Address to listen on.
+    #[arg(long, default_value = "127.0.0.1")]
+    pub host: String,
+    /// RTDE port (0 picks a free one).
+    #[arg(long, default_value_t = 30004)]
+    pub rtde_port: u16,
+    /// Primary-interface port (0 picks a free one).
+    #[arg(long, default_value_t = 30001)]
+    pub primary_port: u16,
+}
+
+/// `tsloc sim`'s devices.
+#[derive(clap::Subcommand)]
+pub enum SimAction {
+    /// A simulated robot controller: Universal Robots (RTDE and the primary interface on TCP)
+    /// or ABB (Robot Web Services 1.0 or 2.0, EGM).
+    #[command(group = clap::ArgGroup::new("vendor").required(true).args(["ur", "abb"]))]
+    Robot {
+        /// Simulate a Universal Robots controller.
+        #[arg(long)]
+        ur: bool,
+        /// Simulate an ABB controller (RWS 1.0 over HTTP with Digest by default).
+        #[arg(long)]
+        abb: bool,
+        /// Where the UR interfaces listen.
+        #[command(flatten)]
+        listen: ControllerListen,
+        /// ABB: the RWS port (0 picks a free one; the URL is printed).
+        #[arg(long, default_value_t = 8080, requires = "abb")]
+        rws_port: u16,
+        /// ABB: 1 = RobotWare 6 (HTTP, Digest), 2 = RobotWare 7 (HTTPS with a certificate made
+        /// at start, its fingerprint printed; Basic).
+        #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u8).range(1..=2), requires = "abb")]
+        rws_version: u8,
+        /// ABB: stream EGM feedback (250 Hz) to this UDP HOST:PORT.
+        #[arg(long, requires = "abb")]
+        egm_to: Option<std::net::SocketAddr>,
+        /// ABB: start with this fault.
+        #[arg(long, value_enum, requires = "abb")]
+        fault: Option<crate::sim_command::SimAbbFault>,
+        /// ABB: start without the RAPID move server loaded (install it with `tsloc robot install`).
+        #[arg(long, requires = "abb")]
+        no_server: bool,
+        /// Seed of the arm's errors.
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+    },
+    /// A virtual total station on a pseudo-terminal (its path is the first line printed).
+    Station {
+        /// Protocol.
+        #[arg(long, value_enum, default_value_t = SimProtocol::Geocom)]
+        protocol: SimProtocol,
+        /// Also make a symlink to the pty here.
+        #[arg(long)]
+        link: Option<PathBuf>,
+        /// Instrument preset.
+        #[arg(long, value_enum, default_value_t = Instrument::Pos150)]
+        instrument: Instrument,
+        /// Seed of the noise and of the site.
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+    },
+    /// The coupled simulated site `tsloc localize` runs against: the virtual station (on a
+    /// pseudo-terminal, its path the first line printed) and the simulated UR controller over
+    /// one site, the prism on the arm's TCP the one the station sees. Reads commands on stdin:
+    /// place K, drive K, status, help, quit.
+    Site {
+        /// Seed of the site (placements, the robot's errors, the noise).
+        #[arg(long, default_value_t = tsloc_sim::site::SiteParams::default().seed)]
+        seed: u64,
+        /// Instrument preset.
+        #[arg(long, value_enum, default_value_t = Instrument::Pos150)]
+        instrument: Instrument,
+        /// Device seconds per real second (1 = real time: positioning, ATR, measurement and
+        /// the arm's motion at their real speeds; 10 runs every duration ten times faster).
+        #[arg(long, default_value_t = 1.0)]
+        time_scale: f64,
+        /// Also make a symlink to the station's pty here.
+        #[arg(long)]
+        link: Option<PathBuf>,
+        /// Also serve the station on this TCP port, as a serial-to-network bridge would (0 picks
+        /// a free one).
+        #[arg(long)]
+        station_tcp: Option<u16>,
+        /// Where the UR interfaces listen.
+        #[command(flatten)]
+        listen: ControllerListen,
+        /// Which simulated controller.
+        #[command(flatten)]
+        robot: SimRobotArgs,
+        /// ABB: the RWS port (0 picks a free one).
+        #[arg(long, default_value_t = 8080)]
+        rws_port: u16,
+        /// Print JSON lines instead of text (after the first line, the pty path).
+        #[arg(long)]
+        json: bool,
+    },
+}
+
+/// Runs a simulated controller until a signal: `run` gets the stop request and prints its
+/// ready line (where it listens) through the callback, flushed at once for a waiting client.
+pub fn run_simulated_controller(
+    run: impl FnOnce(&tsloc_robot::stop::StopRequest, &mut dyn FnMut(String)) -> std::io::Result<()>,
+) -> Result<ExitCode> {
+    let stop = install_signals()?;
+    let mut ready = |line: String| {
+        let mut out = std::io::stdout().lock();
+        let _ = writeln!(out, "{line}");
+        let _ = out.flush();
+    };
+    run(&stop.request(), &mut ready).context("cannot start the simulated controller")?;
+    Ok(ExitCode::from(stop.exit_code().unwrap_or(0)))
+}
+
+/// Runs `tsloc sim robot`, `sim station` or `sim site` until a signal.
+pub fn execute(action: SimAction) -> Result<ExitCode> {
+    match action {
+        SimAction::Robot {
+            abb: true,
+            listen: ControllerListen { host, .. },
+            rws_port,
+            rws_version,
+            egm_to,
+            fault,
+            no_server,
+            seed,
+            ..
+        } => {
+            let config = tsloc_sim::abb::SimAbbConfig {
+                host,
+                rws_port,
+                version: crate::sim_command::rws_version(rws_version),
+                egm_to,
+                fault: fault.map(Into::into),
+                server_loaded: !no_server,
+                seed,
+                ..Default::default()
+            };
+            run_simulated_controller(|stop, ready| {
+                crate::sim_command::run_simulated_abb(config, stop, ready)
+            })
+        }
+        SimAction::Robot {
+            listen:
+                ControllerListen {
+                    host,
+                    rtde_port,
+                    primary_port,
+                },
+            seed,
+            ..
+        } => {
+            let config = tsloc_sim::ur::SimUrConfig {
+                host,
+                rtde_port,
+                primary_port,
+                seed,
+                ..Default::default()
+            };
+            run_simulated_controller(|stop, ready| {
+                crate::sim_command::run_simulated_ur(config, stop, ready)
+            })
+        }
+        SimAction::Station {
+            protocol,
+            link,
+            instrument,
+            seed,
+        } => {
+            let stop = install_signals()?;
+            crate::sim_command::run_simulated_station(
+                protocol,
+                instrument,
+                seed,
+                link.as_deref(),
+                &stop.request(),
+                |path| {
+                    let mut out = std::io::stdout().lock();
+                    let _ = writeln!(out, "{path}");
+                    let _ = out.flush();
+                },
+            )
+            .map_err(anyhow::Error::msg)?;
+            Ok(ExitCode::from(stop.exit_code().unwrap_or(0)))
+        }
+        SimAction::Site {
+            seed,
+            instrument,
+            time_scale,
+            link,
+            station_tcp,
+            listen:
+                ControllerListen {
+                    host,
+                    rtde_port,
+                    primary_port,
+                },
+            robot,
+            rws_port,
+            json,
+        } => {
+            let sim_robot = robot.sim_robot();
+            let rtde_port = match sim_robot {
+                tsloc_sim::live::SimRobot::Ur => rtde_port,
+                tsloc_sim::live::SimRobot::Abb(_) => rws_port,
+            };
+            anyhow::ensure!(
+                time_scale.is_finite() && time_scale > 0.0 && time_scale <= 1000.0,
+                "--time-scale {time_scale} must be in (0, 1000]"
+            );
+            let options = crate::sim_command::SimSiteOptions {
+                config: tsloc_sim::live::LiveSiteConfig {
+                    site: tsloc_sim::site::SiteParams {
+                        seed,
+                        ..Default::default()
+                    },
+                    speed: time_scale,
+                    host,
+                    rtde_port,
+                    primary_port,
+                    station_tcp,
+                    robot: sim_robot,
+                    ..tsloc_sim::live::LiveSiteConfig::new((
+                        instrument.virtual_name().into(),
+                        instrument.model(),
+                    ))
+                },
+                link,
+                json,
+            };
+            let stop = install_signals()?;
+            crate::sim_command::run_simulated_site(&options, &stop.request())
+                .map_err(|e| fail(exit::USAGE_OR_IO, anyhow::Error::msg(e)))?;
+            Ok(ExitCode::from(stop.exit_code().unwrap_or(0)))
+        }
+    }
 }

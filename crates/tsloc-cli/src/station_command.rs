@@ -1,6 +1,14 @@
 //! `tsloc station` and `tsloc trace replay`: talk to a real instrument over serial or TCP
 //! (optionally recording a trace), and decode a recorded trace.
 
+use crate::exit::{self, device_code, fail};
+use crate::input::read_text;
+use anyhow::Result;
+use std::io::Write as _;
+use std::path::PathBuf;
+use std::process::ExitCode;
+use tsloc_station::host::Parity;
+
 use std::fmt::Write as _;
 use std::fs::File;
 use std::io::BufWriter;
@@ -71,16 +79,9 @@ where
         protocol: c.protocol,
         timeout_ms: Some(u32::try_from(c.timeout.as_millis()).unwrap_or(u32::MAX)),
         leading_lf: true,
-        clock: Some(unix_ms),
+        clock: Some(tsloc_station::host::unix_now),
     };
     Box::new(Erased(StationDriver::new(io, &settings)))
-}
-
-/// The host clock: milliseconds since the Unix epoch.
-fn unix_ms() -> u64 {
-    std::time::SystemTime::now()
-        .duration_since(std::time::UNIX_EPOCH)
-        .map_or(0, |d| u64::try_from(d.as_millis()).unwrap_or(u64::MAX))
 }
 
 fn open(c: &Connection) -> Result<Box<dyn Station>, DeviceFailure> {
@@ -268,4 +269,155 @@ impl ReplayOutput {
         }
         framer.reset();
     }
+}
+
+/// `tsloc station`'s actions.
+#[derive(clap::Subcommand)]
+pub enum StationAction {
+    /// Name, serial, firmware, family, capabilities.
+    Info(StationArgs),
+    /// Fine-adjust with ATR when the instrument has it, then measure once: Hz, V, slope distance.
+    Measure(StationArgs),
+}
+
+/// `tsloc trace`'s actions.
+#[derive(clap::Subcommand)]
+pub enum TraceAction {
+    /// Decode the exchanges of a trace recorded with --record.
+    Replay {
+        /// The trace file.
+        file: PathBuf,
+        /// One JSON line per decoded line.
+        #[arg(long)]
+        json: bool,
+    },
+}
+
+/// The station's link (port, serial settings, protocol, timeout) and the output form.
+#[derive(clap::Args)]
+pub struct StationArgs {
+    /// Serial device (e.g. /dev/ttyUSB0) or tcp:HOST:PORT.
+    #[arg(long)]
+    pub port: String,
+    /// Baud rate.
+    #[arg(long, default_value_t = 19200)]
+    pub baud: u32,
+    /// Data bits (5-8).
+    #[arg(long, default_value_t = 8)]
+    pub data_bits: u8,
+    /// Parity.
+    #[arg(long, value_enum, default_value_t = ParityArg::None)]
+    pub parity: ParityArg,
+    /// Stop bits (1 or 2).
+    #[arg(long, default_value_t = 1)]
+    pub stop_bits: u8,
+    /// Protocol.
+    #[arg(long, value_enum, default_value_t = Protocol::Geocom)]
+    pub protocol: Protocol,
+    /// Timeout of ordinary commands, seconds (positioning and search take longer).
+    #[arg(long, default_value_t = 3.0)]
+    pub timeout: f64,
+    /// Record every byte into this trace file.
+    #[arg(long)]
+    pub record: Option<PathBuf>,
+    /// Write JSON instead of text.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// Serial parity on the command line (the station crate's `Parity` has no clap: it builds
+/// without std).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum ParityArg {
+    /// No parity bit.
+    None,
+    /// Even parity.
+    Even,
+    /// Odd parity.
+    Odd,
+}
+
+impl StationArgs {
+    /// The connection the arguments name; a timeout out of range is refused.
+    pub fn connection(&self) -> Result<Connection> {
+        let protocol = self.protocol;
+        let parity = match self.parity {
+            ParityArg::None => Parity::None,
+            ParityArg::Even => Parity::Even,
+            ParityArg::Odd => Parity::Odd,
+        };
+        anyhow::ensure!(
+            self.timeout.is_finite() && self.timeout > 0.0 && self.timeout <= MAX_TIMEOUT_S,
+            "--timeout {} must be a number of seconds in (0, {MAX_TIMEOUT_S}]",
+            self.timeout
+        );
+        Ok(Connection {
+            port: self.port.clone(),
+            serial: SerialSettings {
+                baud: self.baud,
+                data_bits: self.data_bits,
+                parity,
+                stop_bits: self.stop_bits,
+            },
+            protocol,
+            timeout: std::time::Duration::from_secs_f64(self.timeout),
+            record: self.record.clone(),
+        })
+    }
+}
+
+/// Longest `--timeout`, seconds (an hour; a command's deadline, not a session's).
+pub const MAX_TIMEOUT_S: f64 = 3600.0;
+
+/// Runs `tsloc station info` or `tsloc station measure`.
+pub fn execute(action: StationAction) -> Result<ExitCode> {
+    let (args, measure) = match &action {
+        StationAction::Info(a) => (a, false),
+        StationAction::Measure(a) => (a, true),
+    };
+    let c = args.connection()?;
+    let mut out = std::io::stdout().lock();
+    let result = if measure {
+        crate::station_command::measure(&c).map(|(info, o)| {
+            if args.json {
+                format!("{}\n", crate::station_command::observation_json(&o))
+            } else {
+                format!(
+                    "{}: {}",
+                    info.name,
+                    crate::station_command::observation_text(&o)
+                )
+            }
+        })
+    } else {
+        crate::station_command::info(&c).map(|info| {
+            let j = crate::station_command::info_json(&info);
+            if args.json {
+                format!("{j}\n")
+            } else {
+                format!("{}\n", serde_json::to_string_pretty(&j).unwrap_or_default())
+            }
+        })
+    };
+    match result {
+        Ok(text) => write!(out, "{text}")?,
+        Err(e) => {
+            return Err(fail(device_code(&e), anyhow::anyhow!("{}: {e}", c.port)));
+        }
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+/// Runs `tsloc trace replay`: the trace decoded exchange by exchange.
+pub fn execute_trace(action: TraceAction) -> Result<ExitCode> {
+    let TraceAction::Replay { file, json } = action;
+    let text = read_text(&file)?;
+    let records = tsloc_station::host::parse_trace(&text)
+        .map_err(|e| fail(exit::CONTENT, anyhow::anyhow!("{}: {e}", file.display())))?;
+    write!(
+        std::io::stdout().lock(),
+        "{}",
+        crate::station_command::replay(&records, json)
+    )?;
+    Ok(ExitCode::SUCCESS)
 }

@@ -1,6 +1,12 @@
 //! `tsloc study`: the seeded Monte Carlo study behind the README's accuracy figures — each
 //! estimator against the Cramér–Rao bound on the paper's designs, and blunder identification.
 
+use crate::progress::{Progress, ProgressMode};
+use anyhow::Result;
+use std::io::Write as _;
+use std::process::ExitCode;
+use tsloc::choice::Instrument;
+
 use serde_json::{Value, json};
 use tsloc_sim::geometry::{
     PAPER_DESIGN_4, PAPER_DESIGN_6, PAPER_L_LAYOUT, STATION_HEIGHT, points, target_ring,
@@ -284,4 +290,71 @@ pub fn render_json(report: &StudyReport) -> Value {
             "paper_rms_mm": r.paper * 1e3, "target_optimal_rms_mm": r.target_optimal * 1e3,
         })).collect::<Vec<_>>(),
     })
+}
+
+/// `tsloc study`'s arguments.
+#[derive(Debug, Clone, clap::Args)]
+pub struct StudyArgs {
+    /// Trials per scenario.
+    #[arg(long, default_value_t = 2000)]
+    pub trials: usize,
+    /// Seed of the first scenario.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Prism/arm error, 1σ per axis, millimetres.
+    #[arg(long, default_value_t = 0.5)]
+    pub point_sigma_mm: f64,
+    /// Instrument preset.
+    #[arg(long, value_enum, default_value_t = Instrument::Pos150)]
+    pub instrument: Instrument,
+    /// Write JSON instead of tables.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// Runs `tsloc study` with progress and prints its tables or JSON.
+pub fn execute(args: StudyArgs) -> Result<ExitCode> {
+    let StudyArgs {
+        trials,
+        seed,
+        point_sigma_mm,
+        instrument,
+        json,
+    } = args;
+    let instrument = instrument.model();
+    anyhow::ensure!(
+        point_sigma_mm.is_finite() && point_sigma_mm >= 0.0,
+        "--point-sigma-mm must be a non-negative number"
+    );
+    anyhow::ensure!(trials > 0, "--trials must be at least 1");
+    let settings = StudySettings {
+        trials,
+        seed,
+        point_sigma: point_sigma_mm * 1e-3,
+        instrument,
+    };
+    let mut shown = Progress::new(
+        ProgressMode::for_stderr(json),
+        "steps",
+        crate::study_command::STUDY_STEPS,
+    );
+    let mut previous: Option<String> = None;
+    let report = run(settings, |line| {
+        if let Some(done) = previous.replace(line.to_string()) {
+            shown.advance(done);
+        }
+        shown.step(line);
+    });
+    if let (Ok(_), Some(done)) = (&report, previous) {
+        shown.advance(done);
+    }
+    shown.finish();
+    let report = report?;
+    let mut out = std::io::stdout().lock();
+    if json {
+        writeln!(out, "{}", render_json(&report))?;
+    } else {
+        write!(out, "{}", render_text(&report))?;
+    }
+    Ok(ExitCode::SUCCESS)
 }

@@ -4,6 +4,8 @@
 
 use core::fmt;
 
+use tsloc_time::{Duration, Instant};
+
 /// A pose of the TCP in the controller's base frame: metres and a unit quaternion (w, x, y, z).
 #[derive(Debug, Clone, Copy, PartialEq)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
@@ -350,15 +352,16 @@ impl Default for PhaseTimeouts {
 }
 
 /// Expected duration of a linear move of `length` m at `speed` m/s with `acceleration` m/s²
-/// (trapezoidal profile, or triangular when it never reaches `speed`), milliseconds.
-pub fn expected_duration_ms(length: f64, speed: f64, acceleration: f64) -> u64 {
+/// (trapezoidal profile, or triangular when it never reaches `speed`), rounded up to whole
+/// milliseconds.
+pub fn expected_duration(length: f64, speed: f64, acceleration: f64) -> Duration {
     let ramp_length = speed * speed / acceleration;
     let seconds = if length >= ramp_length {
         length / speed + speed / acceleration
     } else {
         2.0 * libm::sqrt(length / acceleration)
     };
-    libm::ceil(seconds * 1000.0) as u64
+    Duration::from_millis(libm::ceil(seconds * 1000.0) as u64)
 }
 
 /// The phases of one move on the host's clock: the one waited for, since when, and when it
@@ -367,22 +370,22 @@ pub fn expected_duration_ms(length: f64, speed: f64, acceleration: f64) -> u64 {
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct PhaseClock {
     timeouts: PhaseTimeouts,
-    expected_ms: u64,
+    expected: Duration,
     dwell_ms: u32,
     phase: Phase,
-    since_ms: u64,
+    since: Instant,
 }
 
 impl PhaseClock {
-    /// Waiting for the start from host time `now_ms`, the move expected to take `expected_ms`
-    /// and to settle over `dwell_ms`.
-    pub fn new(timeouts: PhaseTimeouts, expected_ms: u64, dwell_ms: u32, now_ms: u64) -> Self {
+    /// Waiting for the start from host time `now`, the move expected to take `expected` and to
+    /// settle over `dwell_ms`.
+    pub fn new(timeouts: PhaseTimeouts, expected: Duration, dwell_ms: u32, now: Instant) -> Self {
         Self {
             timeouts,
-            expected_ms,
+            expected,
             dwell_ms,
             phase: Phase::Started,
-            since_ms: now_ms,
+            since: now,
         }
     }
 
@@ -391,33 +394,32 @@ impl PhaseClock {
         self.phase
     }
 
-    /// Waits for `phase` from host time `now_ms`.
-    pub fn enter(&mut self, phase: Phase, now_ms: u64) {
+    /// Waits for `phase` from host time `now`.
+    pub fn enter(&mut self, phase: Phase, now: Instant) {
         self.phase = phase;
-        self.since_ms = now_ms;
+        self.since = now;
     }
 
-    fn limit_ms(&self) -> u64 {
+    fn limit(&self) -> Duration {
+        let ms = Duration::from_millis;
         match self.phase {
-            Phase::Finished => self.expected_ms + self.timeouts.finish_margin_ms,
-            Phase::Settled => self.timeouts.settle_ms + u64::from(self.dwell_ms),
-            _ => self.timeouts.started_ms,
+            Phase::Finished => self.expected + ms(self.timeouts.finish_margin_ms),
+            Phase::Settled => ms(self.timeouts.settle_ms) + ms(u64::from(self.dwell_ms)),
+            _ => ms(self.timeouts.started_ms),
         }
     }
 
     /// The host time from which [`PhaseClock::check`] fails.
-    pub fn deadline(&self) -> u64 {
-        self.since_ms
-            .saturating_add(self.limit_ms())
-            .saturating_add(1)
+    pub fn deadline(&self) -> Instant {
+        self.since + self.limit() + Duration::from_millis(1)
     }
 
-    /// The phase still waited for at host time `now_ms`, or the phase and the time waited in
-    /// it once its limit has passed.
-    pub fn check(&self, now_ms: u64) -> Result<Phase, (Phase, u64)> {
-        let waited_ms = now_ms.saturating_sub(self.since_ms);
-        if waited_ms > self.limit_ms() {
-            Err((self.phase, waited_ms))
+    /// The phase still waited for at host time `now`, or the phase and the time waited in it
+    /// once its limit has passed.
+    pub fn check(&self, now: Instant) -> Result<Phase, (Phase, Duration)> {
+        let waited = now - self.since;
+        if waited > self.limit() {
+            Err((self.phase, waited))
         } else {
             Ok(self.phase)
         }

@@ -120,14 +120,14 @@ fn the_tracker_settles_only_after_the_controller_says_stopped() {
         goal,
         settle,
         PhaseTimeouts::default(),
-        400,
-        0,
+        ms(400),
+        at(0),
     )
     .unwrap();
     // Still and idle before the program starts: says nothing about the move.
     let idle = sample(1.000, 0.0, 0.0, false);
     assert_eq!(
-        t.on_event(MoveEvent::Sample(&idle), 1).unwrap(),
+        t.on_event(MoveEvent::Sample(&idle), at(1)).unwrap(),
         Progress::Waiting(Phase::Started)
     );
     // Another program's keys are ignored.
@@ -136,7 +136,7 @@ fn the_tracker_settles_only_after_the_controller_says_stopped() {
         text: "tsloc_move_2",
     };
     assert_eq!(
-        t.on_event(other, 2).unwrap(),
+        t.on_event(other, at(2)).unwrap(),
         Progress::Waiting(Phase::Started)
     );
     let started = MoveEvent::Key {
@@ -144,20 +144,20 @@ fn the_tracker_settles_only_after_the_controller_says_stopped() {
         text: "tsloc_move_3",
     };
     assert_eq!(
-        t.on_event(started, 3).unwrap(),
+        t.on_event(started, at(3)).unwrap(),
         Progress::Waiting(Phase::Finished)
     );
     // Arrived (by distance) but the controller has not said so: still waiting.
     let there = sample(1.2, 0.1, 0.0, true);
     assert_eq!(
-        t.on_event(MoveEvent::Sample(&there), 4).unwrap(),
+        t.on_event(MoveEvent::Sample(&there), at(4)).unwrap(),
         Progress::Waiting(Phase::Finished)
     );
     let stopped = MoveEvent::Key {
         title: PROGRAM_STOPPED,
         text: "tsloc_move_3",
     };
-    t.on_event(stopped, 5).unwrap();
+    t.on_event(stopped, at(5)).unwrap();
     let mut time = 1.3;
     let mut done = None;
     // Moving fast, then still, 8 ms apart: a sample counts after 20 ms of stillness, so the
@@ -169,7 +169,7 @@ fn the_tracker_settles_only_after_the_controller_says_stopped() {
     {
         time += 0.008;
         if let Progress::Done(r) = t
-            .on_event(MoveEvent::Sample(&sample(time, x, speed, false)), 6)
+            .on_event(MoveEvent::Sample(&sample(time, x, speed, false)), at(6))
             .unwrap()
         {
             assert!(done.is_none());
@@ -193,24 +193,25 @@ fn the_tracker_times_out_each_phase_with_its_own_name() {
         finish_margin_ms: 50,
         settle_ms: 70,
     };
-    let mut t = MoveTracker::new("p", pose, Settle::default(), timeouts, 200, 1000).unwrap();
+    let mut t =
+        MoveTracker::new("p", pose, Settle::default(), timeouts, ms(200), at(1000)).unwrap();
     // The deadline it gives a shell to sleep until is the first time poll fails.
-    assert_eq!(t.deadline(), 1101);
-    assert!(t.poll(1100).is_ok());
-    let e = t.poll(1101).unwrap_err().to_string();
+    assert_eq!(t.deadline(), at(1101));
+    assert!(t.poll(at(1100)).is_ok());
+    let e = t.poll(at(1101)).unwrap_err().to_string();
     assert!(e.contains("program start"), "{e}");
     t.on_event(
         MoveEvent::Key {
             title: PROGRAM_STARTED,
             text: "p",
         },
-        1050,
+        at(1050),
     )
     .unwrap();
-    assert_eq!(t.deadline(), 1301);
-    assert!(t.poll(1300).is_ok());
+    assert_eq!(t.deadline(), at(1301));
+    assert!(t.poll(at(1300)).is_ok());
     assert!(
-        t.poll(1301)
+        t.poll(at(1301))
             .unwrap_err()
             .to_string()
             .contains("program finish")
@@ -224,8 +225,8 @@ fn the_tracker_times_out_each_phase_with_its_own_name() {
                 ..Settle::default()
             },
             timeouts,
-            1,
-            0
+            ms(1),
+            at(0)
         )
         .is_err()
     );
@@ -447,8 +448,8 @@ fn developer_levels_never_fail_a_move_and_c210_always_does() {
         },
         Settle::default(),
         PhaseTimeouts::default(),
-        1000,
-        t0,
+        ms(1000),
+        at(t0),
     )
     .unwrap();
     assert!(
@@ -458,7 +459,7 @@ fn developer_levels_never_fail_a_move_and_c210_always_does() {
                     code: 1001,
                     level: 130
                 },
-                5
+                at(5)
             )
             .is_ok()
     );
@@ -468,7 +469,7 @@ fn developer_levels_never_fail_a_move_and_c210_always_does() {
                 code: 210,
                 level: 1,
             },
-            6,
+            at(6),
         )
         .unwrap_err();
     assert_eq!(err, MoveError::RemoteControlOff);
@@ -598,4 +599,12 @@ fn an_empty_name_from_a_trailing_comma_names_nothing() {
     let (recipe_id, types) = setup_outputs(&mut s, &mut pending, 500.0, "timestamp,actual_q,");
     assert_ne!(recipe_id, 0);
     assert_eq!(types, "DOUBLE,VECTOR6D");
+}
+
+fn at(ms: u64) -> tsloc_time::Instant {
+    tsloc_time::Instant::from_millis(ms)
+}
+
+fn ms(ms: u64) -> tsloc_time::Duration {
+    tsloc_time::Duration::from_millis(ms)
 }

@@ -18,12 +18,11 @@ pub mod sokkia;
 pub mod station;
 pub mod trace;
 
-pub use link::{
-    Clock, FixedTimeout, LineLink, LinkError, Polled, PolledError, ProtocolError, SetTimeout,
-};
+pub use link::{FixedTimeout, LineLink, LinkError, Polled, PolledError, ProtocolError, SetTimeout};
 #[cfg(feature = "async")]
 pub use station::AsyncTotalStation;
 pub use station::{
     Capabilities, FailureKind, InstrumentInfo, LockStatus, Observation, Quality, Reflector,
     SearchWindow, StationError, Target, TotalStation, Version,
 };
+pub use tsloc_time::{Clock, Duration, Instant};

@@ -1,6 +1,8 @@
 //! The `TotalStation` trait: what a localisation needs from any robotic total station, in SI
 //! units, blocking, with explicit capabilities.
 
+use tsloc_time::Instant;
+
 /// What the instrument can do.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
@@ -167,8 +169,15 @@ pub trait StationError: core::fmt::Display {
     fn kind(&self) -> FailureKind;
 }
 
-/// A host clock for time-stamping measurements: milliseconds since any fixed epoch.
-pub type HostClock = fn() -> u64;
+/// The clock a shell time-stamps replies with and holds deadlines to: any `fn` giving the
+/// current [`Instant`] (a host's `std::time::Instant` since a fixed start, a firmware timer).
+pub type HostClock = fn() -> Instant;
+
+/// `clock`'s current instant, or [`Instant::ZERO`] for a shell without one (whose exchange
+/// then neither stamps replies nor holds deadlines to it).
+pub(crate) fn read_clock(clock: Option<HostClock>) -> Instant {
+    clock.map_or(Instant::ZERO, |clock| clock())
+}
 
 /// How a lock-capable instrument is following its prism (GeoCOM MOT_ReadLockStatus).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

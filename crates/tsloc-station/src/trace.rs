@@ -470,7 +470,7 @@ where
 }
 
 impl<S> SetTimeout for Replay<S> {
-    fn set_read_timeout(&mut self, _ms: u32) {}
+    fn set_read_timeout(&mut self, _timeout: tsloc_time::Duration) {}
 }
 
 #[cfg(test)]

@@ -48,8 +48,8 @@ fn measurement_keeps_the_quality_and_drops_a_stale_distance() {
         Step::Expect("%R1Q,2108,4:14000,1\r\n"),
         reply("%R1P,0,4:1285,1.25,1.5,10.3"),
     ]);
-    fn host_clock() -> u64 {
-        1_700_000_000_123
+    fn host_clock() -> tsloc_station::Instant {
+        tsloc_station::Instant::from_millis(1_700_000_000_123)
     }
     ts.set_clock(host_clock);
     let full = ts.measure().unwrap();
@@ -384,7 +384,7 @@ fn abort_stops_the_measurement_program_with_tmc_stop() {
 #[test]
 fn device_class_350_is_a_tdra6000() {
     assert_eq!(
-        tsloc_station::geocom::driver::generation_of(350),
+        tsloc_station::geocom::blocking::generation_of(350),
         Generation::Ts30
     );
 }
@@ -439,7 +439,7 @@ fn a_uart_without_read_timeouts_gets_each_deadline_from_the_firmware_clock() {
     let nanos = std::rc::Rc::new(std::cell::Cell::new(0u64));
     let clock = {
         let nanos = nanos.clone();
-        move || nanos.get() / 1_000_000
+        move || tsloc_station::Instant::from_millis(nanos.get() / 1_000_000)
     };
     let fifo = Fifo {
         rx: b"%R1P,0,1:0,1234567\r\n".iter().copied().collect(),

@@ -11,6 +11,8 @@
 
 use core::fmt;
 
+use tsloc_time::{Duration, Instant};
+
 use crate::abb::rws::EventLogEntry;
 pub use crate::controller::PhaseTimeouts;
 use crate::controller::{
@@ -189,20 +191,20 @@ pub struct AbbMoveTracker {
 }
 
 impl AbbMoveTracker {
-    /// Starts tracking request number `request`, triggered at host time `now_ms`, expected to
-    /// take `expected_ms`.
+    /// Starts tracking request number `request`, triggered at host time `now`, expected to
+    /// take `expected`.
     pub fn new(
         request: f64,
         commanded: Pose,
         settle: Settle,
         timeouts: PhaseTimeouts,
-        expected_ms: u64,
-        now_ms: u64,
+        expected: Duration,
+        now: Instant,
     ) -> Result<Self, AbbMoveError> {
         Ok(Self {
             request,
             commanded,
-            clock: PhaseClock::new(timeouts, expected_ms, settle.dwell_ms, now_ms),
+            clock: PhaseClock::new(timeouts, expected, settle.dwell_ms, now),
             window: SettleWindow::new(settle).ok_or(AbbMoveError::BadSettleRule)?,
             speeds: SpeedEstimate::default(),
         })
@@ -227,23 +229,26 @@ impl AbbMoveTracker {
     }
 
     /// The host time at which the current phase times out.
-    pub fn deadline(&self) -> u64 {
+    pub fn deadline(&self) -> Instant {
         self.clock.deadline()
     }
 
-    /// Checks the current phase's deadline at host time `now_ms`.
-    pub fn poll(&self, now_ms: u64) -> Result<AbbProgress, AbbMoveError> {
+    /// Checks the current phase's deadline at host time `now`.
+    pub fn poll(&self, now: Instant) -> Result<AbbProgress, AbbMoveError> {
         self.clock
-            .check(now_ms)
+            .check(now)
             .map(AbbProgress::Waiting)
-            .map_err(|(phase, waited_ms)| AbbMoveError::Timeout { phase, waited_ms })
+            .map_err(|(phase, waited)| AbbMoveError::Timeout {
+                phase,
+                waited_ms: waited.as_millis(),
+            })
     }
 
-    /// Feeds one observation made at host time `now_ms`.
+    /// Feeds one observation made at host time `now`.
     pub fn on_event(
         &mut self,
         event: AbbMoveEvent<'_>,
-        now_ms: u64,
+        now: Instant,
     ) -> Result<AbbProgress, AbbMoveError> {
         let phase = self.clock.phase();
         match event {
@@ -272,28 +277,28 @@ impl AbbMoveTracker {
                     });
                 }
                 if phase == Phase::Started && (s.started >= self.request || done) {
-                    self.clock.enter(Phase::Finished, now_ms);
+                    self.clock.enter(Phase::Finished, now);
                 }
                 if self.clock.phase() == Phase::Finished && done {
-                    self.clock.enter(Phase::Settled, now_ms);
+                    self.clock.enter(Phase::Settled, now);
                 }
             }
             AbbMoveEvent::Sample { time, pose } => {
                 if self.clock.phase() != Phase::Settled {
                     self.speeds.clear();
-                    return self.poll(now_ms);
+                    return self.poll(now);
                 }
                 if let Some((linear, angular)) = self.speeds.push(time, pose)
                     && self.window.feed(time, pose, linear, angular)
                 {
-                    return Ok(AbbProgress::Done(self.report(pose, time, now_ms)));
+                    return Ok(AbbProgress::Done(self.report(pose, time, now)));
                 }
             }
         }
-        self.poll(now_ms)
+        self.poll(now)
     }
 
-    fn report(&self, last: Pose, time: f64, now_ms: u64) -> MoveReport {
+    fn report(&self, last: Pose, time: f64, now: Instant) -> MoveReport {
         let (mean, spread) = self.window.statistics().unwrap_or((last, [0.0; 6]));
         MoveReport {
             commanded: self.commanded,
@@ -301,7 +306,7 @@ impl AbbMoveTracker {
                 frame: FrameId::ControllerBase,
                 pose: mean,
                 controller_time: Some(time),
-                host_time_ms: Some(now_ms),
+                host_time_ms: Some(now.as_millis()),
             },
             spread,
             samples: self.window.len() as u16,
@@ -330,14 +335,22 @@ mod tests {
         })
     }
 
+    fn at(ms: u64) -> Instant {
+        Instant::from_millis(ms)
+    }
+
+    fn ms(ms: u64) -> Duration {
+        Duration::from_millis(ms)
+    }
+
     fn tracker() -> AbbMoveTracker {
         AbbMoveTracker::new(
             3.0,
             pose(0.4),
             Settle::default(),
             PhaseTimeouts::default(),
-            1000,
-            0,
+            ms(1000),
+            at(0),
         )
         .unwrap()
     }
@@ -346,7 +359,7 @@ mod tests {
     fn started_finished_settled_in_order_with_samples_only_after_the_finish() {
         let mut t = tracker();
         assert_eq!(
-            t.on_event(server(2.0, 2.0), 10),
+            t.on_event(server(2.0, 2.0), at(10)),
             Ok(AbbProgress::Waiting(Phase::Started))
         );
         // A sample before the finish says nothing about the settle.
@@ -355,14 +368,14 @@ mod tests {
                 time: 0.0,
                 pose: pose(0.4),
             },
-            10,
+            at(10),
         );
         assert_eq!(
-            t.on_event(server(3.0, 2.0), 20),
+            t.on_event(server(3.0, 2.0), at(20)),
             Ok(AbbProgress::Waiting(Phase::Finished))
         );
         assert_eq!(
-            t.on_event(server(3.0, 3.0), 900),
+            t.on_event(server(3.0, 3.0), at(900)),
             Ok(AbbProgress::Waiting(Phase::Settled))
         );
         let mut done = None;
@@ -375,7 +388,7 @@ mod tests {
                     time,
                     pose: pose(0.4 + jitter),
                 },
-                1000 + u64::from(k),
+                at(1000 + u64::from(k)),
             ) {
                 done = Some((k, r));
                 break;
@@ -391,7 +404,7 @@ mod tests {
     #[test]
     fn a_moving_arm_does_not_settle_and_errors_end_the_move() {
         let mut t = tracker();
-        let _ = t.on_event(server(3.0, 3.0), 10);
+        let _ = t.on_event(server(3.0, 3.0), at(10));
         for k in 0..400u32 {
             let time = f64::from(k) * 0.004;
             // 1 mm/s: over the 0.1 mm/s rule.
@@ -400,7 +413,7 @@ mod tests {
                     time,
                     pose: pose(0.4 + time * 1e-3),
                 },
-                10 + u64::from(k),
+                at(10 + u64::from(k)),
             );
             assert!(
                 matches!(r, Ok(AbbProgress::Waiting(Phase::Settled))),
@@ -416,7 +429,7 @@ mod tests {
             motors_on: true,
         });
         assert_eq!(
-            t.on_event(stopped, 10),
+            t.on_event(stopped, at(10)),
             Err(AbbMoveError::RapidStopped {
                 phase: Phase::Started,
                 errno: Some(41617)
@@ -438,12 +451,12 @@ mod tests {
             ..entry.clone()
         };
         assert!(matches!(
-            t.on_event(AbbMoveEvent::Errors(&[entry, info]), 10),
+            t.on_event(AbbMoveEvent::Errors(&[entry, info]), at(10)),
             Err(AbbMoveError::ExecutionError { code: 50204, .. })
         ));
         let t = tracker();
         assert!(matches!(
-            t.poll(3_002),
+            t.poll(at(3_002)),
             Err(AbbMoveError::Timeout {
                 phase: Phase::Started,
                 ..

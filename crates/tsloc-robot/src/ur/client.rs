@@ -14,9 +14,12 @@ use std::net::{Shutdown, TcpStream, ToSocketAddrs};
 use std::string::{String, ToString};
 use std::sync::{Arc, Condvar, Mutex, MutexGuard};
 use std::thread::JoinHandle;
-use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
+use std::time::{Duration, Instant};
 use std::vec::Vec;
+
 use std::{fmt, format, vec};
+use tsloc_time as clock;
+use tsloc_time::host::{SinceStart, unix_now};
 
 use crate::assembler::{FrameAssembler, FrameLength, primary_packet_length, rtde_frame_length};
 use crate::controller::{
@@ -36,7 +39,7 @@ use crate::ur::recipe::{
     INPUT_NAMES, OUTPUT_NAMES, OUTPUT_TYPES, ROBOT_MODE_RUNNING, UrSample, arm_state, safety_state,
 };
 use crate::ur::tracker::{
-    MoveError, MoveEvent, MoveTracker, PhaseTimeouts, Progress, expected_duration_ms,
+    MoveError, MoveEvent, MoveTracker, PhaseTimeouts, Progress, expected_duration,
 };
 
 /// How long an interrupted move waits for the arm to come to rest after `stopl`.
@@ -283,8 +286,8 @@ pub struct LinkStatistics {
 
 #[derive(Debug, Default)]
 struct Inbox {
-    items: VecDeque<(u64, Item)>,
-    latest: Option<(u64, UrSample)>,
+    items: VecDeque<(clock::Instant, Item)>,
+    latest: Option<(clock::Instant, UrSample)>,
     configuration: Option<ConfigurationData>,
     rtde_lost: Option<ReaderEnd>,
     primary_lost: Option<ReaderEnd>,
@@ -292,12 +295,12 @@ struct Inbox {
 }
 
 impl Inbox {
-    fn push(&mut self, host_ms: u64, item: Item) {
+    fn push(&mut self, at: clock::Instant, item: Item) {
         if self.items.len() >= INBOX_CAPACITY {
             self.items.pop_front();
             self.stats.dropped_items += 1;
         }
-        self.items.push_back((host_ms, item));
+        self.items.push_back((at, item));
     }
 }
 
@@ -306,13 +309,6 @@ type Shared = Arc<(Mutex<Inbox>, Condvar)>;
 fn lock(shared: &Shared) -> MutexGuard<'_, Inbox> {
     // A reader thread that panicked leaves its data valid: keep using it.
     shared.0.lock().unwrap_or_else(|p| p.into_inner())
-}
-
-/// Milliseconds since the Unix epoch.
-fn wall_ms() -> u64 {
-    SystemTime::now()
-        .duration_since(UNIX_EPOCH)
-        .map_or(0, |d| d.as_millis() as u64)
 }
 
 /// Whole frames (RTDE frames, primary packets) from a blocking stream, reassembled by the
@@ -401,7 +397,7 @@ pub struct UrClient {
     readers: Vec<JoinHandle<()>>,
     software: [u32; 4],
     seq: u32,
-    epoch: Instant,
+    epoch: SinceStart,
 }
 
 fn connect(endpoint: &UrEndpoint, port: u16, timeout: Duration) -> Result<TcpStream, UrError> {
@@ -482,10 +478,12 @@ impl UrClient {
             "RTDE frame",
         );
         let mut writer = rtde.try_clone().map_err(lost)?;
-        let started = Instant::now();
-        let since = |t: Instant| t.duration_since(started).as_millis() as u64;
-        let timeout_ms = config.handshake_timeout.as_millis() as u64;
-        let mut handshake = Handshake::new(config.frequency, 0, timeout_ms);
+        let started = SinceStart::new();
+        let mut handshake = Handshake::new(
+            config.frequency,
+            started.now(),
+            clock::Duration::from_core(config.handshake_timeout),
+        );
         let mut request = vec![0u8; 4096];
         while let Some(n) = handshake
             .next_request(&mut request)
@@ -496,7 +494,7 @@ impl UrClient {
                 .map_err(lost)?;
             loop {
                 handshake
-                    .handle_timeout(since(Instant::now()))
+                    .handle_timeout(started.now())
                     .map_err(handshake_error)?;
                 let Some(frame) = reader.next().map_err(lost)? else {
                     return Err(handshake_error(HandshakeError::Timeout));
@@ -508,7 +506,7 @@ impl UrClient {
         }
         let software = handshake.software();
         let output_recipe = handshake.output_recipe();
-        let epoch = Instant::now();
+        let epoch = SinceStart::new();
         let shared: Shared = Arc::default();
         reader.stream.set_read_timeout(None).map_err(lost)?;
         let readers = vec![
@@ -535,8 +533,8 @@ impl UrClient {
         })
     }
 
-    fn now_ms(&self) -> u64 {
-        self.epoch.elapsed().as_millis() as u64
+    fn now(&self) -> clock::Instant {
+        self.epoch.now()
     }
 
     /// What the readers have counted so far.
@@ -675,10 +673,10 @@ impl UrClient {
                     at_rest: false,
                 });
             }
-            let now = self.now_ms();
+            let now = self.now();
             tracker.poll(now).map_err(UrError::Move)?;
             // Until the next event, the phase's deadline, or the next look at the stop request.
-            let wait = tracker.deadline().saturating_sub(now).clamp(1, 20);
+            let wait = (tracker.deadline() - now).as_millis().clamp(1, 20);
             inbox = self
                 .shared
                 .1
@@ -695,7 +693,7 @@ fn spawn_rtde_reader(
     mut reader: FrameStream<RTDE_MAX_FRAME>,
     recipe: u8,
     shared: Shared,
-    epoch: Instant,
+    epoch: SinceStart,
 ) -> JoinHandle<()> {
     std::thread::spawn(move || {
         // The controller's period as its timestamps show it (the smallest gap seen; a
@@ -719,7 +717,7 @@ fn spawn_rtde_reader(
                 Ok(_) => continue,
                 Err(e) => break ReaderEnd::garbled(format!("RTDE frame: {e}")),
             };
-            let t = epoch.elapsed().as_millis() as u64;
+            let t = epoch.now();
             let mut inbox = lock(&shared);
             inbox.stats.samples += 1;
             if let Some(prev) = last_time {
@@ -768,7 +766,7 @@ impl ReaderEnd {
     }
 }
 
-fn spawn_primary_reader(stream: TcpStream, shared: Shared, epoch: Instant) -> JoinHandle<()> {
+fn spawn_primary_reader(stream: TcpStream, shared: Shared, epoch: SinceStart) -> JoinHandle<()> {
     std::thread::spawn(move || {
         let mut packets =
             FrameStream::<MAX_PACKET>::new(stream, primary_packet_length, "primary packet");
@@ -778,7 +776,7 @@ fn spawn_primary_reader(stream: TcpStream, shared: Shared, epoch: Instant) -> Jo
                 Ok(None) => continue,
                 Err(e) => break ReaderEnd::of(&e),
             };
-            let t = epoch.elapsed().as_millis() as u64;
+            let t = epoch.now();
             let mut inbox = lock(&shared);
             inbox.stats.primary_packets += 1;
             match packet.get(4) {
@@ -860,7 +858,7 @@ impl RobotController for UrClient {
             frame: FrameId::ControllerBase,
             pose: s.pose(),
             controller_time: Some(s.timestamp),
-            host_time_ms: Some(wall_ms()),
+            host_time_ms: Some(unix_now().as_millis()),
         })
     }
 
@@ -889,14 +887,14 @@ impl RobotController for UrClient {
             .map(|(a, b)| (a - b) * (a - b))
             .sum::<f64>()
             .sqrt();
-        let sent_ms = self.now_ms();
+        let sent = self.now();
         let mut tracker = MoveTracker::new(
             &prepared.name,
             *target,
             motion.settle,
             self.config.phases,
-            expected_duration_ms(length, motion.speed, motion.acceleration),
-            sent_ms,
+            expected_duration(length, motion.speed, motion.acceleration),
+            sent,
         )
         .map_err(UrError::Move)?;
         // Only what arrives after the program is sent belongs to this move.
@@ -912,7 +910,7 @@ impl RobotController for UrClient {
                     .map_err(|distance_m| UrError::OffTarget { distance_m })
             });
         match &mut result {
-            Ok(report) => report.reached.host_time_ms = Some(wall_ms()),
+            Ok(report) => report.reached.host_time_ms = Some(unix_now().as_millis()),
             Err(UrError::ConnectionLost { .. }) => {}
             Err(UrError::Interrupted { at_rest, .. }) => {
                 let _ = self.stop();

@@ -5,6 +5,8 @@
 
 use core::fmt;
 
+use tsloc_time::{Duration, Instant};
+
 use crate::rtde::{self, FrameError, Reply, decode_reply};
 use crate::ur::recipe::{INPUT_NAMES, OUTPUT_NAMES, OUTPUT_TYPES};
 
@@ -150,19 +152,18 @@ pub enum Step {
 pub struct Handshake {
     step: Step,
     frequency: f64,
-    deadline_ms: u64,
+    deadline: Instant,
     software: [u32; 4],
     output_recipe: u8,
 }
 
 impl Handshake {
-    /// A setup for outputs at `frequency` Hz, started at `now_ms`, to be done within
-    /// `timeout_ms`.
-    pub fn new(frequency: f64, now_ms: u64, timeout_ms: u64) -> Self {
+    /// A setup for outputs at `frequency` Hz, started at `now`, to be done within `timeout`.
+    pub fn new(frequency: f64, now: Instant, timeout: Duration) -> Self {
         Self {
             step: Step::Version,
             frequency,
-            deadline_ms: now_ms.saturating_add(timeout_ms),
+            deadline: now + timeout,
             software: [0; 4],
             output_recipe: 0,
         }
@@ -174,8 +175,8 @@ impl Handshake {
     }
 
     /// When the whole setup must be done.
-    pub const fn deadline(&self) -> u64 {
-        self.deadline_ms
+    pub const fn deadline(&self) -> Instant {
+        self.deadline
     }
 
     /// The URControl version (major, minor, bugfix, build) once read.
@@ -201,9 +202,9 @@ impl Handshake {
         written.map(Some).map_err(HandshakeError::Frame)
     }
 
-    /// Fails once `now_ms` has passed the deadline before streaming.
-    pub fn handle_timeout(&self, now_ms: u64) -> Result<(), HandshakeError> {
-        if self.step != Step::Streaming && now_ms >= self.deadline_ms {
+    /// Fails once `now` has passed the deadline before streaming.
+    pub fn handle_timeout(&self, now: Instant) -> Result<(), HandshakeError> {
+        if self.step != Step::Streaming && now >= self.deadline {
             Err(HandshakeError::Timeout)
         } else {
             Ok(())
@@ -310,7 +311,7 @@ mod tests {
 
     #[test]
     fn a_controller_that_agrees_gets_to_streaming_with_text_in_between() {
-        let mut hs = Handshake::new(125.0, 0, 1000);
+        let mut hs = Handshake::new(125.0, Instant::ZERO, Duration::from_millis(1000));
         let mut out = [0u8; 1024];
         let mut reply = [0u8; 256];
         assert!(hs.next_request(&mut out).unwrap().is_some());
@@ -332,7 +333,7 @@ mod tests {
             (Step::Streaming, 1, [5, 8, 0, 0])
         );
         assert_eq!(hs.next_request(&mut out), Ok(None));
-        assert_eq!(hs.handle_timeout(5000), Ok(()));
+        assert_eq!(hs.handle_timeout(Instant::from_millis(5000)), Ok(()));
     }
 
     /// Feeds the reply that `write` makes.
@@ -347,7 +348,7 @@ mod tests {
 
     #[test]
     fn refusals_name_what_was_refused() {
-        let mut hs = Handshake::new(500.0, 0, 1000);
+        let mut hs = Handshake::new(500.0, Instant::ZERO, Duration::from_millis(1000));
         feed(&mut hs, |b| write_protocol_version_reply(true, b)).unwrap();
         assert!(matches!(
             feed(&mut hs, |b| write_urcontrol_version_reply([3, 15, 0, 0], b)),
@@ -356,10 +357,10 @@ mod tests {
                 ..
             })
         ));
-        let mut hs = Handshake::new(125.0, 0, 1000);
+        let mut hs = Handshake::new(125.0, Instant::ZERO, Duration::from_millis(1000));
         feed(&mut hs, |b| write_protocol_version_reply(true, b)).unwrap();
         feed(&mut hs, |b| write_urcontrol_version_reply([5, 8, 0, 0], b)).unwrap();
-        let mut missing = Handshake::new(125.0, 0, 1000);
+        let mut missing = Handshake::new(125.0, Instant::ZERO, Duration::from_millis(1000));
         feed(&mut missing, |b| write_protocol_version_reply(true, b)).unwrap();
         feed(&mut missing, |b| {
             write_urcontrol_version_reply([5, 8, 0, 0], b)
@@ -380,7 +381,10 @@ mod tests {
         let mut text = String::new();
         core::fmt::write(&mut text, format_args!("{e}")).unwrap();
         assert!(text.ends_with("input_int_register_24"), "{text}");
-        assert_eq!(hs.handle_timeout(999), Ok(()));
-        assert_eq!(hs.handle_timeout(1000), Err(HandshakeError::Timeout));
+        assert_eq!(hs.handle_timeout(Instant::from_millis(999)), Ok(()));
+        assert_eq!(
+            hs.handle_timeout(Instant::from_millis(1000)),
+            Err(HandshakeError::Timeout)
+        );
     }
 }

@@ -7,10 +7,12 @@
 
 use core::fmt;
 
+use tsloc_time::{Duration, Instant};
+
 use crate::controller::{
     FrameId, MoveReport, Phase, PhaseClock, Pose, SafetyState, Settle, SettleWindow, StampedPose,
 };
-pub use crate::controller::{MAX_SETTLE_SAMPLES, PhaseTimeouts, expected_duration_ms};
+pub use crate::controller::{MAX_SETTLE_SAMPLES, PhaseTimeouts, expected_duration};
 use crate::primary::{PROGRAM_STARTED, PROGRAM_STOPPED};
 use crate::ur::recipe::{UrSample, safety_state};
 
@@ -159,15 +161,15 @@ pub struct MoveTracker {
 }
 
 impl MoveTracker {
-    /// Starts tracking `program`, sent at host time `now_ms`, moving to `commanded` over
-    /// `expected_ms` (see [`expected_duration_ms`]).
+    /// Starts tracking `program`, sent at host time `now`, moving to `commanded` over
+    /// `expected` (see [`expected_duration`]).
     pub fn new(
         program: &str,
         commanded: Pose,
         settle: Settle,
         timeouts: PhaseTimeouts,
-        expected_ms: u64,
-        now_ms: u64,
+        expected: Duration,
+        now: Instant,
     ) -> Result<Self, MoveError> {
         let window = SettleWindow::new(settle).ok_or(MoveError::BadSettleRule)?;
         let mut name = heapless::String::new();
@@ -176,7 +178,7 @@ impl MoveTracker {
         Ok(Self {
             program: name,
             commanded,
-            clock: PhaseClock::new(timeouts, expected_ms, settle.dwell_ms, now_ms),
+            clock: PhaseClock::new(timeouts, expected, settle.dwell_ms, now),
             stop_seen: false,
             window,
             last_time: None,
@@ -190,28 +192,31 @@ impl MoveTracker {
 
     /// The host time at which the current phase times out ([`MoveTracker::poll`] fails from
     /// then on): a shell sleeps until an event arrives or this passes.
-    pub fn deadline(&self) -> u64 {
+    pub fn deadline(&self) -> Instant {
         self.clock.deadline()
     }
 
-    /// Checks the current phase's deadline at host time `now_ms`.
-    pub fn poll(&self, now_ms: u64) -> Result<Progress, MoveError> {
+    /// Checks the current phase's deadline at host time `now`.
+    pub fn poll(&self, now: Instant) -> Result<Progress, MoveError> {
         self.clock
-            .check(now_ms)
+            .check(now)
             .map(Progress::Waiting)
-            .map_err(|(phase, waited_ms)| MoveError::Timeout { phase, waited_ms })
+            .map_err(|(phase, waited)| MoveError::Timeout {
+                phase,
+                waited_ms: waited.as_millis(),
+            })
     }
 
-    /// Feeds one event received at host time `now_ms`.
-    pub fn on_event(&mut self, event: MoveEvent<'_>, now_ms: u64) -> Result<Progress, MoveError> {
+    /// Feeds one event received at host time `now`.
+    pub fn on_event(&mut self, event: MoveEvent<'_>, now: Instant) -> Result<Progress, MoveError> {
         match event {
             MoveEvent::Key { title, text } if text.trim() == self.program.as_str() => {
                 if title == PROGRAM_STARTED && self.clock.phase() == Phase::Started {
-                    self.clock.enter(Phase::Finished, now_ms);
+                    self.clock.enter(Phase::Finished, now);
                 } else if title == PROGRAM_STOPPED && self.clock.phase() <= Phase::Finished {
                     // A stop before its start was seen still means the program ran and ended.
                     self.stop_seen = true;
-                    self.clock.enter(Phase::Finished, now_ms);
+                    self.clock.enter(Phase::Finished, now);
                 }
             }
             MoveEvent::Key { .. } => {}
@@ -226,12 +231,12 @@ impl MoveTracker {
                 });
             }
             MoveEvent::ErrorCode { .. } => {}
-            MoveEvent::Sample(sample) => return self.on_sample(sample, now_ms),
+            MoveEvent::Sample(sample) => return self.on_sample(sample, now),
         }
-        self.poll(now_ms)
+        self.poll(now)
     }
 
-    fn on_sample(&mut self, s: &UrSample, now_ms: u64) -> Result<Progress, MoveError> {
+    fn on_sample(&mut self, s: &UrSample, now: Instant) -> Result<Progress, MoveError> {
         let phase = self.clock.phase();
         match safety_state(s.safety_status_bits) {
             SafetyState::Normal => {}
@@ -246,22 +251,22 @@ impl MoveTracker {
         }
         if self.last_time.is_some_and(|t| s.timestamp <= t) {
             // A repeated package says nothing new about stillness.
-            return self.poll(now_ms);
+            return self.poll(now);
         }
         self.last_time = Some(s.timestamp);
         if self.clock.phase() == Phase::Finished && self.stop_seen && !s.program_running() {
-            self.clock.enter(Phase::Settled, now_ms);
+            self.clock.enter(Phase::Settled, now);
         }
         if self.clock.phase() == Phase::Settled {
             let (linear, angular) = s.speeds();
             if self.window.feed(s.timestamp, s.pose(), linear, angular) {
-                return Ok(Progress::Done(self.report(s, now_ms)));
+                return Ok(Progress::Done(self.report(s, now)));
             }
         }
-        self.poll(now_ms)
+        self.poll(now)
     }
 
-    fn report(&self, last: &UrSample, now_ms: u64) -> MoveReport {
+    fn report(&self, last: &UrSample, now: Instant) -> MoveReport {
         let (mean, spread) = self.window.statistics().unwrap_or((last.pose(), [0.0; 6]));
         MoveReport {
             commanded: self.commanded,
@@ -269,7 +274,7 @@ impl MoveTracker {
                 frame: FrameId::ControllerBase,
                 pose: mean,
                 controller_time: Some(last.timestamp),
-                host_time_ms: Some(now_ms),
+                host_time_ms: Some(now.as_millis()),
             },
             spread,
             samples: self.window.len() as u16,

@@ -2,7 +2,7 @@
 //! instrument's state ([`super::instrument`]) with the codes a Leica instrument gives, and the
 //! refusals it makes (unknown RPCs, bad parameters, a wrong CRC).
 
-use tsloc_station::geocom::driver::rpc;
+use tsloc_station::geocom::blocking::rpc;
 use tsloc_station::geocom::{ReplyError, ReplyErrorKind, crc16_arc, parse_request};
 
 use crate::station::instrument::{ANGLES_ONLY, AimMode, NO_TARGET, NOT_ENABLED, VirtualStation};

@@ -9,15 +9,16 @@ use embedded_hal_async::delay::DelayNs;
 use embedded_io::ErrorKind;
 use embedded_io_async::{Read, Write};
 
-use crate::asynch::{First, first};
 use crate::geocom::error::{DriverError, Timeouts};
 use crate::geocom::exchange::{Exchange, MAX_REQUEST, Progress, Received, Sequence, Wait};
 use crate::geocom::operations;
 use crate::geocom::reply::{Reply, ReplyError};
 use crate::geocom::request::{Framing, Param};
 use crate::geocom::rpc::Generation;
+use crate::link::asynch::{First, first};
 use crate::station::{
     AsyncTotalStation, HostClock, InstrumentInfo, LockStatus, Observation, SearchWindow, Target,
+    read_clock,
 };
 
 /// A GeoCOM instrument on an async transport, with a timer for its deadlines.
@@ -49,7 +50,7 @@ async fn await_reply<T: Read>(
                 Err(e) => return Err(DriverError::Io(e)),
             }
         }
-        let now = clock.map_or(0, |c| c());
+        let now = read_clock(clock);
         if rx
             .feed(|input| exchange.handle_input(input, now))
             .map_err(DriverError::from_exchange)?
@@ -105,7 +106,7 @@ where
     ) -> Result<S::Output, DriverError<T::Error>> {
         let mut out = [0u8; MAX_REQUEST];
         loop {
-            let now = self.clock.map_or(0, |c| c());
+            let now = read_clock(self.clock);
             let started = self
                 .exchange
                 .start_next(&mut operation, &self.timeouts, now, &mut out)
@@ -119,7 +120,7 @@ where
                 .map_err(DriverError::Io)?;
             self.io.flush().await.map_err(DriverError::Io)?;
             let reply = await_reply(&mut self.io, &mut self.exchange, &mut self.rx, self.clock);
-            match first(reply, self.delay.delay_ms(timeout)).await {
+            match first(reply, self.delay.delay_ms(timeout.as_millis_u32())).await {
                 First::Left(result) => result?,
                 First::Right(()) => {
                     return Err(DriverError::from_exchange(self.exchange.abandon()));

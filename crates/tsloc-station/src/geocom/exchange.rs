@@ -11,6 +11,8 @@
 //! replies (noise on the line, also before a reply on its line) are skipped. RPCs the
 //! identified generation lacks are refused before anything is sent.
 
+use tsloc_time::{Duration, Instant};
+
 use crate::framer::{Framed, LineFramer};
 use crate::geocom::codes::{AUT_NOT_ENABLED, Severity, severity};
 use crate::geocom::error::{DriverError, Timeouts};
@@ -42,15 +44,16 @@ pub enum Wait {
 }
 
 impl Timeouts {
-    /// The timeout of a wait class, milliseconds.
-    pub const fn of(&self, wait: Wait) -> u32 {
-        match wait {
+    /// The timeout of a wait class.
+    pub const fn of(&self, wait: Wait) -> Duration {
+        let ms = match wait {
             Wait::Default => self.default_ms,
             Wait::Positioning => self.positioning_ms,
             Wait::FineAdjust => self.fine_adjust_ms,
             Wait::Measure => self.measure_ms,
             Wait::Millis(ms) => ms,
-        }
+        };
+        Duration::from_millis(ms as u64)
     }
 }
 
@@ -95,7 +98,7 @@ impl<'a> Call<'a> {
 struct Pending {
     rpc: u16,
     id: TransactionId,
-    deadline_ms: u64,
+    deadline: Instant,
     success_codes: &'static [u16],
     sets_atr: Option<bool>,
     replied: bool,
@@ -164,14 +167,14 @@ impl Exchange {
     }
 
     /// Whether the times passed in are a real clock's, to be reported with the replies (a
-    /// shell without a clock passes zeros and leaves this off).
+    /// shell without a clock passes [`Instant::ZERO`] and leaves this off).
     pub fn set_timestamps(&mut self, on: bool) {
         self.reply_time.set_clocked(on);
     }
 
     /// The time (as passed to [`Exchange::handle_input`]) at which the last reply arrived, when
     /// the times are a clock's ([`Exchange::set_timestamps`]).
-    pub const fn reply_time_ms(&self) -> Option<u64> {
+    pub const fn reply_time(&self) -> Option<Instant> {
         self.reply_time.get()
     }
 
@@ -185,14 +188,14 @@ impl Exchange {
         }
     }
 
-    /// Starts `call` at `now_ms` with `timeout_ms` for its reply: writes the request into `out`
+    /// Starts `call` at `now` with `timeout` for its reply: writes the request into `out`
     /// and returns its length. A call still in progress is abandoned (its late reply will be
     /// drained).
     pub fn start(
         &mut self,
         call: &Call<'_>,
-        timeout_ms: u32,
-        now_ms: u64,
+        timeout: Duration,
+        now: Instant,
         out: &mut [u8],
     ) -> Result<usize, ExchangeError> {
         self.pending = None;
@@ -213,7 +216,7 @@ impl Exchange {
         self.pending = Some(Pending {
             rpc: call.rpc,
             id,
-            deadline_ms: now_ms.saturating_add(u64::from(timeout_ms)),
+            deadline: now + timeout,
             success_codes: call.success_codes,
             sets_atr: call.sets_atr,
             replied: false,
@@ -222,19 +225,19 @@ impl Exchange {
     }
 
     /// The time by which the reply of the call in progress must have arrived.
-    pub fn deadline(&self) -> Option<u64> {
+    pub fn deadline(&self) -> Option<Instant> {
         self.pending
             .filter(|p| !p.replied)
-            .map(|pending| pending.deadline_ms)
+            .map(|pending| pending.deadline)
     }
 
-    /// Takes bytes that arrived at `now_ms`: returns how many it consumed (also when the call
+    /// Takes bytes that arrived at `now`: returns how many it consumed (also when the call
     /// failed on them) and whether the reply is complete; the bytes after it stay with the
     /// caller for the next call. Without a call in progress every byte is consumed and dropped.
     pub fn handle_input(
         &mut self,
         bytes: &[u8],
-        now_ms: u64,
+        now: Instant,
     ) -> (usize, Result<Progress, ExchangeError>) {
         for (index, &byte) in bytes.iter().enumerate() {
             let outcome = match self.framer.push(byte) {
@@ -246,7 +249,7 @@ impl Exchange {
                 Framed::Line(_) => match self.take_line() {
                     Ok(false) => continue,
                     Ok(true) => {
-                        self.reply_time.record(now_ms);
+                        self.reply_time.record(now);
                         Ok(Progress::Replied)
                     }
                     Err(e) => Err(e),
@@ -291,11 +294,11 @@ impl Exchange {
         }
     }
 
-    /// Abandons the call in progress when `now_ms` has reached its deadline
+    /// Abandons the call in progress when `now` has reached its deadline
     /// ([`DriverError::Timeout`]); its partial line is dropped and a late reply will be drained.
-    pub fn handle_timeout(&mut self, now_ms: u64) -> Result<(), ExchangeError> {
+    pub fn handle_timeout(&mut self, now: Instant) -> Result<(), ExchangeError> {
         match self.deadline() {
-            Some(deadline) if now_ms >= deadline => Err(self.abandon()),
+            Some(deadline) if now >= deadline => Err(self.abandon()),
             _ => Ok(()),
         }
     }
@@ -365,14 +368,14 @@ impl Exchange {
         &mut self,
         operation: &mut S,
         timeouts: &Timeouts,
-        now_ms: u64,
+        now: Instant,
         out: &mut [u8],
-    ) -> Result<Option<(usize, u32)>, ExchangeError> {
+    ) -> Result<Option<(usize, Duration)>, ExchangeError> {
         let Some(call) = operation.next_call(self) else {
             return Ok(None);
         };
         let timeout = timeouts.of(call.wait);
-        let n = self.start(&call, timeout, now_ms, out)?;
+        let n = self.start(&call, timeout, now, out)?;
         Ok(Some((n, timeout)))
     }
 }
@@ -398,6 +401,14 @@ pub trait Sequence {
 mod tests {
     use super::*;
 
+    fn at(ms: u64) -> Instant {
+        Instant::from_millis(ms)
+    }
+
+    fn ms(ms: u64) -> Duration {
+        Duration::from_millis(ms)
+    }
+
     fn call(rpc: u16) -> Call<'static> {
         Call::new(rpc, &[], Wait::Default)
     }
@@ -406,18 +417,18 @@ mod tests {
     fn a_reply_in_any_chunks_completes_the_call_and_leaves_the_rest() {
         let mut ex = Exchange::new(Framing::default());
         let mut out = [0u8; MAX_REQUEST];
-        let n = ex.start(&call(5003), 3000, 100, &mut out).unwrap();
+        let n = ex.start(&call(5003), ms(3000), at(100), &mut out).unwrap();
         assert_eq!(&out[..n], b"%R1Q,5003,1:\r\n");
-        assert_eq!(ex.deadline(), Some(3100));
+        assert_eq!(ex.deadline(), Some(at(3100)));
         let input = b"noise\r\n%R1P,0,1:0,1234567\r\n%R1P";
-        let (used, progress) = ex.handle_input(&input[..10], 150);
+        let (used, progress) = ex.handle_input(&input[..10], at(150));
         assert_eq!((used, progress), (10, Ok(Progress::Waiting)));
-        let (used, progress) = ex.handle_input(&input[10..], 160);
+        let (used, progress) = ex.handle_input(&input[10..], at(160));
         assert_eq!(progress, Ok(Progress::Replied));
         assert_eq!(&input[10 + used..], b"\n%R1P");
-        assert_eq!(ex.reply_time_ms(), None);
+        assert_eq!(ex.reply_time(), None);
         ex.set_timestamps(true);
-        assert_eq!(ex.reply_time_ms(), Some(160));
+        assert_eq!(ex.reply_time(), Some(at(160)));
         assert_eq!(ex.deadline(), None);
         let (rc, serial) = ex.finish(|_, r| r.param(0)?.long()).unwrap();
         assert_eq!((rc, serial), (0, 1234567));
@@ -427,15 +438,15 @@ mod tests {
     fn the_deadline_abandons_the_call_and_its_late_reply_is_drained() {
         let mut ex = Exchange::new(Framing::default());
         let mut out = [0u8; MAX_REQUEST];
-        ex.start(&call(0), 1000, 0, &mut out).unwrap();
-        assert_eq!(ex.handle_timeout(999), Ok(()));
-        ex.handle_input(b"%R1P,0,1", 999).1.unwrap();
+        ex.start(&call(0), ms(1000), at(0), &mut out).unwrap();
+        assert_eq!(ex.handle_timeout(at(999)), Ok(()));
+        ex.handle_input(b"%R1P,0,1", at(999)).1.unwrap();
         assert_eq!(
-            ex.handle_timeout(1000),
+            ex.handle_timeout(at(1000)),
             Err(DriverError::Timeout { rpc: 0 })
         );
-        ex.start(&call(0), 1000, 2000, &mut out).unwrap();
-        let (_, progress) = ex.handle_input(b"%R1P,0,1:0\r\n%R1P,0,2:0\r\n", 2100);
+        ex.start(&call(0), ms(1000), at(2000), &mut out).unwrap();
+        let (_, progress) = ex.handle_input(b"%R1P,0,1:0\r\n%R1P,0,2:0\r\n", at(2100));
         assert_eq!((progress, ex.drained()), (Ok(Progress::Replied), 1));
         assert_eq!(ex.finish(|_, _| Ok(())), Ok((0, ())));
     }
@@ -446,18 +457,18 @@ mod tests {
         let mut out = [0u8; MAX_REQUEST];
         let mut switch_on = Call::new(111, &[Param::Long(1)], Wait::Positioning);
         switch_on.success_codes = &[5];
-        ex.start(&switch_on, 1000, 0, &mut out).unwrap();
-        ex.handle_input(b"%R1P,0,1:5\r\n", 1).1.unwrap();
+        ex.start(&switch_on, ms(1000), at(0), &mut out).unwrap();
+        ex.handle_input(b"%R1P,0,1:5\r\n", at(1)).1.unwrap();
         assert_eq!(ex.finish(|_, _| Ok(())), Ok((5, ())));
-        ex.start(&call(111), 1000, 0, &mut out).unwrap();
-        ex.handle_input(b"%R1P,0,2:5\r\n", 1).1.unwrap();
+        ex.start(&call(111), ms(1000), at(0), &mut out).unwrap();
+        ex.handle_input(b"%R1P,0,2:5\r\n", at(1)).1.unwrap();
         assert_eq!(
             ex.finish(|_, _| Ok(())),
             Err(DriverError::Instrument { rpc: 111, code: 5 })
         );
         ex.set_generation(Generation::Tps1000);
         assert_eq!(
-            ex.start(&call(2167), 1000, 0, &mut out),
+            ex.start(&call(2167), ms(1000), at(0), &mut out),
             Err(DriverError::Unsupported {
                 rpc: 2167,
                 generation: Generation::Tps1000

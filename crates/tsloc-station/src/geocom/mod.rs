@@ -3,9 +3,9 @@
 
 #[cfg(feature = "async")]
 pub mod asynch;
+pub mod blocking;
 pub mod codes;
 pub mod crc;
-pub mod driver;
 pub mod error;
 pub mod exchange;
 pub mod operations;
@@ -14,9 +14,9 @@ pub mod request;
 pub mod rpc;
 
 pub use crate::station::LockStatus;
+pub use blocking::GeoCom;
 pub use codes::{CodeInfo, Quality, Severity};
 pub use crc::{crc16_arc, crc16_arc_update};
-pub use driver::GeoCom;
 pub use error::{DriverError, Timeouts};
 pub use exchange::{Call, Exchange, ExchangeError, Progress, Sequence, Wait};
 pub use reply::{Reply, ReplyError, ReplyErrorKind, Token, Tokens, parse_reply};

@@ -343,7 +343,7 @@ impl Sequence for Measure {
             sd: (!angles_only).then_some(self.sd),
             quality,
             instrument_time_ms: self.instrument_time_ms.filter(|_| !angles_only),
-            host_time_ms: exchange.reply_time_ms(),
+            host_time_ms: exchange.reply_time().map(tsloc_time::Instant::as_millis),
         })
     }
 }

@@ -1,16 +1,16 @@
 //! GSI Online: the serial command set of older Leica TPS (`GET/M/WI21/WI22/WI31`, `?`,
-//! `@Wnnn`, `@Ennn`, `c`). No transaction ids, no checksums: one request at a time.
+//! `@Wnnn`, `@Ennn`, `c`). No transaction ids, no checksums: one request at a time. The
+//! replies' codec and the operations, written once for the blocking shell
+//! ([`super::blocking::GsiOnline`]) and the async one (`super::asynch::GsiOnline`).
 
 use core::convert::Infallible;
 
-use embedded_io::{Read, Write};
-
 use crate::gsi::block::Block;
 use crate::gsi::word::Value;
-use crate::link::{
-    LineLink, LineOperation, ProtocolError, SetTimeout, SingleLine, single_line, stamp_observation,
-};
-use crate::station::{HostClock, InstrumentInfo, Observation, Quality, TotalStation};
+use tsloc_time::{Duration, Instant};
+
+use crate::link::{LineOperation, ProtocolError, SingleLine, single_line, stamp_observation};
+use crate::station::{InstrumentInfo, Observation, Quality};
 
 /// A GSI Online reply.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -85,7 +85,7 @@ pub mod operations {
     #[derive(Debug, Clone)]
     pub struct Identify {
         step: u8,
-        timeout_ms: u32,
+        timeout: Duration,
         name: heapless::String<48>,
         serial: heapless::String<48>,
     }
@@ -94,7 +94,7 @@ pub mod operations {
     pub fn identify(timeouts: &OnlineTimeouts) -> Identify {
         Identify {
             step: 0,
-            timeout_ms: timeouts.default_ms,
+            timeout: Duration::from_millis(u64::from(timeouts.default_ms)),
             name: heapless::String::new(),
             serial: heapless::String::new(),
         }
@@ -106,7 +106,7 @@ pub mod operations {
         fn next_request(
             &mut self,
             out: &mut [u8],
-        ) -> Result<Option<(usize, u32)>, ProtocolError<Infallible>> {
+        ) -> Result<Option<(usize, Duration)>, ProtocolError<Infallible>> {
             let command: &[u8] = match self.step {
                 0 => b"GET/I/WI13\r\n",
                 1 => b"GET/I/WI12\r\n",
@@ -115,7 +115,7 @@ pub mod operations {
             out.get_mut(..command.len())
                 .ok_or(ProtocolError::Malformed { offset: 0 })?
                 .copy_from_slice(command);
-            Ok(Some((command.len(), self.timeout_ms)))
+            Ok(Some((command.len(), self.timeout)))
         }
 
         fn accept(&mut self, line: &[u8]) -> Result<(), ProtocolError<Infallible>> {
@@ -140,7 +140,7 @@ pub mod operations {
 
         fn finish(
             self,
-            _reply_time_ms: Option<u64>,
+            _reply_time: Option<Instant>,
         ) -> Result<InstrumentInfo, ProtocolError<Infallible>> {
             Ok(InstrumentInfo::named(
                 self.name,
@@ -200,58 +200,5 @@ pub mod operations {
             Ok(OnlineReply::Data(_)) => Err(ProtocolError::Malformed { offset: 0 }),
             Err(offset) => Err(ProtocolError::Malformed { offset }),
         }
-    }
-}
-
-/// A GSI Online instrument on a transport.
-#[derive(Debug)]
-pub struct GsiOnline<T> {
-    link: LineLink<T>,
-    timeouts: OnlineTimeouts,
-}
-
-impl<T, E> GsiOnline<T>
-where
-    T: Read<Error = E> + Write<Error = E> + SetTimeout,
-    E: embedded_io::Error,
-{
-    /// A driver on `io`.
-    pub fn new(io: T, timeouts: OnlineTimeouts) -> Self {
-        Self {
-            link: LineLink::new(io),
-            timeouts,
-        }
-    }
-
-    /// Gives the transport back.
-    pub fn into_inner(self) -> T {
-        self.link.into_inner()
-    }
-
-    /// Time-stamps every measurement with `clock` when its reply arrives.
-    pub fn set_clock(&mut self, clock: HostClock) {
-        self.link.set_clock(clock);
-    }
-}
-
-impl<T, E> TotalStation for GsiOnline<T>
-where
-    T: Read<Error = E> + Write<Error = E> + SetTimeout,
-    E: embedded_io::Error,
-{
-    type Error = ProtocolError<E>;
-
-    fn identify(&mut self) -> Result<InstrumentInfo, Self::Error> {
-        self.link.run(operations::identify(&self.timeouts))
-    }
-
-    crate::link::no_motion!();
-
-    fn measure(&mut self) -> Result<Observation, Self::Error> {
-        self.link.run(operations::measure(&self.timeouts))
-    }
-
-    fn abort(&mut self) -> Result<(), Self::Error> {
-        self.link.run(operations::abort(&self.timeouts))
     }
 }

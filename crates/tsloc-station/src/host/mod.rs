@@ -8,3 +8,5 @@ pub use crate::trace::{Direction, ReplayError, TraceError};
 pub use explain::Explain;
 pub use port::{HostPort, Parity, SerialSettings};
 pub use trace::{Recorder, Replay, TraceRecord, escape, parse_trace};
+
+pub use tsloc_time::host::{SinceStart, unix_now};

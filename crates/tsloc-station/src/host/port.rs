@@ -203,9 +203,9 @@ impl HostPort {
 }
 
 impl SetTimeout for HostPort {
-    /// Starts the deadline of a command: reads fail with `TimedOut` once `ms` have passed.
-    fn set_read_timeout(&mut self, ms: u32) {
-        self.deadline = Some(Instant::now() + Duration::from_millis(u64::from(ms.max(1))));
+    /// Starts the deadline of a command: reads fail with `TimedOut` once `timeout` has passed.
+    fn set_read_timeout(&mut self, timeout: tsloc_time::Duration) {
+        self.deadline = Some(Instant::now() + timeout.to_core().max(Duration::from_millis(1)));
     }
 }
 

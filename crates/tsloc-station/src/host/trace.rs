@@ -125,8 +125,8 @@ where
 }
 
 impl<T: SetTimeout, W> SetTimeout for Recorder<T, W> {
-    fn set_read_timeout(&mut self, ms: u32) {
-        self.inner.set_read_timeout(ms);
+    fn set_read_timeout(&mut self, timeout: tsloc_time::Duration) {
+        self.inner.set_read_timeout(timeout);
     }
 }
 

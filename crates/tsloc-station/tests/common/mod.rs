@@ -113,8 +113,8 @@ impl embedded_io::Read for Script {
 }
 
 impl SetTimeout for Script {
-    fn set_read_timeout(&mut self, ms: u32) {
-        self.timeouts.push(ms);
+    fn set_read_timeout(&mut self, timeout: tsloc_station::Duration) {
+        self.timeouts.push(timeout.as_millis_u32());
     }
 }
 

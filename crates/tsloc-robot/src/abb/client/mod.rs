@@ -19,7 +19,9 @@ pub mod egm_listener;
 pub mod session;
 
 use std::net::ToSocketAddrs;
-use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
+use std::time::{Duration, Instant};
+
+use tsloc_time::host::{SinceStart, unix_now};
 
 use crate::abb::http::{Response, form_encode};
 use crate::abb::rapid::{self, RapidMove, RapidMoveError, prepare_rapid_move};
@@ -29,7 +31,7 @@ use crate::abb::rws::{
 use crate::abb::tracker::{
     AbbMoveError, AbbMoveEvent, AbbMoveTracker, AbbProgress, PhaseTimeouts, ServerState,
 };
-use crate::controller::expected_duration_ms;
+use crate::controller::expected_duration;
 use crate::controller::{
     ArmState, ControllerInfo, FrameId, Motion, MoveReport, Phase, Pose, REACH_TOLERANCE_M,
     RobotController, RobotError, RobotFailureKind, RobotStatus, SafetyState, StampedPose, distance,
@@ -307,15 +309,9 @@ pub struct AbbClient {
     config: AbbConfig,
     session: RwsSession,
     egm: Option<EgmListener>,
-    epoch: Instant,
+    epoch: SinceStart,
     system: (String, Option<String>),
     mastership_held: bool,
-}
-
-fn wall_ms() -> u64 {
-    SystemTime::now()
-        .duration_since(UNIX_EPOCH)
-        .map_or(0, |d| d.as_millis() as u64)
 }
 
 fn decode<T>(r: Result<T, RwsDecodeError>, what: &str) -> Result<T, AbbError> {
@@ -351,7 +347,7 @@ impl AbbClient {
             config,
             session,
             egm: None,
-            epoch: Instant::now(),
+            epoch: SinceStart::new(),
             system: (String::new(), None),
             mastership_held: false,
         };
@@ -389,8 +385,8 @@ impl AbbClient {
         self.config.endpoint.version
     }
 
-    fn now_ms(&self) -> u64 {
-        self.epoch.elapsed().as_millis() as u64
+    fn now(&self) -> tsloc_time::Instant {
+        self.epoch.now()
     }
 
     /// Sends a form (typed as this generation wants it), or nothing.
@@ -707,7 +703,7 @@ impl AbbClient {
             return Ok((samples, true));
         }
         let pose = self.robtarget(phase)?;
-        Ok((vec![(self.epoch.elapsed().as_secs_f64(), pose)], false))
+        Ok((vec![(self.epoch.elapsed_seconds(), pose)], false))
     }
 
     /// Follows the move to its settle; the report, and whether EGM samples settled it.
@@ -723,7 +719,7 @@ impl AbbClient {
                 return Err(AbbError::Interrupted { phase, stop: None });
             }
             let state = self.server_state(phase)?;
-            let now = self.now_ms();
+            let now = self.now();
             if !state.running && state.done < tracker.request() {
                 let errors: Vec<_> = self
                     .event_log()?
@@ -756,7 +752,7 @@ impl AbbClient {
                 }
                 source = Some(from_egm);
                 for (time, pose) in samples {
-                    let now = self.now_ms();
+                    let now = self.now();
                     if let AbbProgress::Done(r) = tracker
                         .on_event(AbbMoveEvent::Sample { time, pose }, now)
                         .map_err(AbbError::Move)?
@@ -765,7 +761,7 @@ impl AbbClient {
                     }
                 }
             }
-            tracker.poll(self.now_ms()).map_err(AbbError::Move)?;
+            tracker.poll(self.now()).map_err(AbbError::Move)?;
             std::thread::sleep(self.config.poll_interval);
         }
     }
@@ -917,7 +913,7 @@ impl RobotController for AbbClient {
             frame: FrameId::ControllerBase,
             pose,
             controller_time: None,
-            host_time_ms: Some(wall_ms()),
+            host_time_ms: Some(unix_now().as_millis()),
         })
     }
 
@@ -934,7 +930,7 @@ impl RobotController for AbbClient {
         let current = self.robtarget(Phase::Started)?;
         let mark = self.event_log_mark()?;
         let length = distance(current.translation, m.checked.translation);
-        let expected = expected_duration_ms(length, motion.speed, motion.acceleration);
+        let expected = expected_duration(length, motion.speed, motion.acceleration);
         // From the trigger's first write the arm may move: a stop is owed until RAPID is
         // stopped or the move is over.
         let motion_flag = self.config.stop.clone().unwrap_or_default();
@@ -946,7 +942,7 @@ impl RobotController for AbbClient {
                 motion.settle,
                 self.config.phases,
                 expected,
-                self.now_ms(),
+                self.now(),
             )
             .map_err(AbbError::Move)?;
             let (report, from_egm) = self.run_move(&mut tracker, mark)?;
@@ -954,7 +950,7 @@ impl RobotController for AbbClient {
         });
         let result = match result {
             Ok(mut r) => {
-                r.reached.host_time_ms = Some(wall_ms());
+                r.reached.host_time_ms = Some(unix_now().as_millis());
                 Ok(r)
             }
             // The request may have been written before the failure, or the move is running:

@@ -9,6 +9,7 @@
 //! deadline applies as well. The driver stays usable after a timeout: the late reply is drained.
 
 use embedded_io::{ErrorKind, Read, Write};
+use tsloc_time::Instant;
 
 use crate::geocom::codes::{Quality, quality_of};
 pub use crate::geocom::error::{DriverError, Timeouts};
@@ -20,6 +21,7 @@ use crate::geocom::rpc::Generation;
 use crate::link::SetTimeout;
 use crate::station::{
     HostClock, InstrumentInfo, LockStatus, Observation, SearchWindow, Target, TotalStation,
+    read_clock,
 };
 
 pub use crate::geocom::operations::{capabilities_of, generation_of, rpc};
@@ -73,8 +75,8 @@ where
         self.exchange.drained()
     }
 
-    fn now(&self) -> u64 {
-        self.clock.map_or(0, |clock| clock())
+    fn now(&self) -> Instant {
+        read_clock(self.clock)
     }
 
     /// Runs an operation to its end: each call is sent with its timeout set on the transport,

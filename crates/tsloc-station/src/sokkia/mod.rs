@@ -5,16 +5,19 @@
 //!
 //! Known answer (reference §6.2): `0002624 0941455 0244103 88` = 2.624 m, V 94°14'55",
 //! Hz 24°41'03"; edm-arch's live driver reads the three-field form without a checksum. The
-//! request is a bare DC1 by default, as edm-arch sends it; DC1 CR LF is an option.
+//! request is a bare DC1 by default, as edm-arch sends it; DC1 CR LF is an option. The codec
+//! and the measurement operation are here, the shells in [`blocking`] and `asynch`.
 
 use core::convert::Infallible;
 
-use embedded_io::{Read, Write};
+use crate::link::{ProtocolError, SingleLine, single_line, stamp_observation};
+use crate::station::{InstrumentInfo, Observation, Quality};
 
-use crate::link::{
-    LineLink, ProtocolError, SetTimeout, SingleLine, single_line, stamp_observation,
-};
-use crate::station::{HostClock, InstrumentInfo, Observation, Quality, TotalStation};
+#[cfg(feature = "async")]
+pub mod asynch;
+pub mod blocking;
+
+pub use blocking::SokkiaSet;
 
 /// The measurement request: a bare DC1.
 pub const MEASURE_REQUEST: &[u8] = b"\x11";
@@ -168,68 +171,6 @@ fn measurement(line: &[u8]) -> Result<Observation, ProtocolError<Infallible>> {
             computed: u16::from(computed),
         },
     })
-}
-
-/// A Sokkia SET instrument on a transport.
-#[derive(Debug)]
-pub struct SokkiaSet<T> {
-    link: LineLink<T>,
-    measure_timeout_ms: u32,
-    framing: RequestFraming,
-}
-
-impl<T, E> SokkiaSet<T>
-where
-    T: Read<Error = E> + Write<Error = E> + SetTimeout,
-    E: embedded_io::Error,
-{
-    /// A driver on `io`.
-    pub fn new(io: T, measure_timeout_ms: u32) -> Self {
-        Self {
-            link: LineLink::new(io),
-            measure_timeout_ms,
-            framing: RequestFraming::default(),
-        }
-    }
-
-    /// Frames the measurement request as `framing` (a bare DC1 by default).
-    pub fn set_request_framing(&mut self, framing: RequestFraming) {
-        self.framing = framing;
-    }
-
-    /// Gives the transport back.
-    pub fn into_inner(self) -> T {
-        self.link.into_inner()
-    }
-
-    /// Time-stamps every measurement with `clock` when its reply arrives.
-    pub fn set_clock(&mut self, clock: HostClock) {
-        self.link.set_clock(clock);
-    }
-}
-
-impl<T, E> TotalStation for SokkiaSet<T>
-where
-    T: Read<Error = E> + Write<Error = E> + SetTimeout,
-    E: embedded_io::Error,
-{
-    type Error = ProtocolError<E>;
-
-    /// The SET request set has no identification command: the name says so.
-    fn identify(&mut self) -> Result<InstrumentInfo, Self::Error> {
-        Ok(unidentified())
-    }
-
-    crate::link::no_motion!();
-
-    fn measure(&mut self) -> Result<Observation, Self::Error> {
-        self.link
-            .run(measure(self.framing, self.measure_timeout_ms))
-    }
-
-    fn abort(&mut self) -> Result<(), Self::Error> {
-        Err(ProtocolError::Unsupported { operation: "abort" })
-    }
 }
 
 #[cfg(test)]
