@@ -5,6 +5,7 @@
 pub mod geocom;
 pub mod gsi;
 pub mod instrument;
+pub mod pair;
 pub mod pty;
 
 use std::sync::{Arc, Mutex};

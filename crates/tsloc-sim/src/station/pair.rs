@@ -1,0 +1,362 @@
+//! An in-memory pair, as quinn-proto's `Pair` tests its connections: one of the station
+//! crate's sans-IO exchanges and the virtual station wired together with no pty, no thread
+//! and no clock. Each request the exchange writes is answered by the instrument at once; the
+//! reply reaches the exchange in chunks of a chosen size after a chosen latency, on a virtual
+//! clock that only the pair moves; a reply can be held back (lost on the wire, then arriving
+//! late, before the next one), and every line that crossed is in the log. [`GeoComPair`] runs
+//! GeoCOM [`Sequence`]s through [`Exchange`], [`LinePair`] GSI Online [`LineOperation`]s
+//! through [`LineExchange`]: the same operations the blocking and async drivers run.
+
+use std::convert::Infallible;
+
+use tsloc_station::geocom::{DriverError, Exchange, ExchangeError, Framing, Sequence, Timeouts};
+use tsloc_station::link::{LineExchange, LineOperation, LinkError, ProtocolError};
+use tsloc_station::{Duration, Instant, link::Progress};
+
+use crate::station::VirtualStation;
+
+/// One line that crossed the pair: the request, and the reply the instrument gave (`None`
+/// when it gave none).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Crossing {
+    /// The request line, as the exchange wrote it.
+    pub request: Vec<u8>,
+    /// The instrument's reply line.
+    pub reply: Option<Vec<u8>>,
+}
+
+/// The wire between an exchange and the instrument: the virtual clock, the chunking, the
+/// latency, the replies held back, the bytes left after a reply, the log.
+#[derive(Debug, Clone)]
+struct Wire {
+    now: Instant,
+    chunk: usize,
+    latency: Duration,
+    hold_back: usize,
+    held: Vec<u8>,
+    left_over: Vec<u8>,
+    log: Vec<Crossing>,
+}
+
+impl Wire {
+    fn new() -> Self {
+        Self {
+            now: Instant::ZERO,
+            chunk: usize::MAX,
+            latency: Duration::from_millis(20),
+            hold_back: 0,
+            held: Vec::new(),
+            left_over: Vec::new(),
+            log: Vec::new(),
+        }
+    }
+
+    /// What reaches the exchange after `request` was answered with `reply`: replies held back
+    /// before come first; this one is held back instead when a loss was asked for.
+    fn carry(&mut self, request: &[u8], reply: Option<Vec<u8>>) -> Vec<u8> {
+        self.log.push(Crossing {
+            request: request.to_vec(),
+            reply: reply.clone(),
+        });
+        let mut bytes = std::mem::take(&mut self.left_over);
+        match reply {
+            Some(reply) if self.hold_back > 0 => {
+                self.hold_back -= 1;
+                self.held.extend(reply);
+            }
+            Some(reply) => {
+                bytes.append(&mut self.held);
+                bytes.extend(reply);
+            }
+            None => {}
+        }
+        self.now += self.latency;
+        bytes
+    }
+
+    /// Hands `bytes` to `handle` in chunks until it says the reply is complete; what follows
+    /// the reply stays on the wire for the next call. `Ok(false)`: no reply in `bytes`.
+    fn deliver<E>(
+        &mut self,
+        bytes: &[u8],
+        mut handle: impl FnMut(&[u8], Instant) -> (usize, Result<Progress, E>),
+    ) -> Result<bool, E> {
+        let mut offset = 0;
+        while offset < bytes.len() {
+            let end = bytes.len().min(offset.saturating_add(self.chunk));
+            let mut piece = bytes.get(offset..end).unwrap_or(&[]);
+            while !piece.is_empty() {
+                let (used, progress) = handle(piece, self.now);
+                piece = piece.get(used..).unwrap_or(&[]);
+                if progress? == Progress::Replied {
+                    self.left_over = [piece, bytes.get(end..).unwrap_or(&[])].concat();
+                    return Ok(true);
+                }
+            }
+            offset = end;
+        }
+        Ok(false)
+    }
+}
+
+/// Builder-style settings both pairs share.
+macro_rules! wire_settings {
+    () => {
+        /// Delivers replies `bytes` at a time (at least 1; all at once by default).
+        pub fn with_chunk(mut self, bytes: usize) -> Self {
+            self.wire.chunk = bytes.max(1);
+            self
+        }
+
+        /// Each reply arrives `latency` after its request (20 ms by default).
+        pub fn with_latency(mut self, latency: Duration) -> Self {
+            self.wire.latency = latency;
+            self
+        }
+
+        /// The next `n` replies are held back: their calls time out, and they arrive late,
+        /// before the reply to the call after.
+        pub fn hold_back(&mut self, n: usize) {
+            self.wire.hold_back = n;
+        }
+
+        /// The virtual clock.
+        pub fn now(&self) -> Instant {
+            self.wire.now
+        }
+
+        /// Every line that crossed, in order.
+        pub fn log(&self) -> &[Crossing] {
+            &self.wire.log
+        }
+    };
+}
+
+/// A GeoCOM [`Exchange`] and the virtual station, in memory.
+#[derive(Debug)]
+pub struct GeoComPair {
+    /// The exchange (its generation, ATR state and drained replies can be read).
+    pub exchange: Exchange,
+    /// The instrument.
+    pub station: VirtualStation,
+    /// The timeouts each call is started with.
+    pub timeouts: Timeouts,
+    wire: Wire,
+}
+
+impl GeoComPair {
+    /// `station` behind a fresh exchange with the default framing and timeouts.
+    pub fn new(station: VirtualStation) -> Self {
+        Self {
+            exchange: Exchange::new(Framing::default()),
+            station,
+            timeouts: Timeouts::default(),
+            wire: Wire::new(),
+        }
+    }
+
+    wire_settings!();
+
+    /// Runs `operation` to its end, as a driver would: each call started on the virtual
+    /// clock, answered, delivered, and read; a call whose reply does not come times out at its
+    /// deadline.
+    pub fn run<S: Sequence>(&mut self, mut operation: S) -> Result<S::Output, ExchangeError> {
+        let mut out = [0u8; tsloc_station::geocom::exchange::MAX_REQUEST];
+        while let Some((n, _timeout)) =
+            self.exchange
+                .start_next(&mut operation, &self.timeouts, self.wire.now, &mut out)?
+        {
+            let request = out.get(..n).unwrap_or(&[]);
+            let reply = self.station.answer(request).map(String::into_bytes);
+            let bytes = self.wire.carry(request, reply);
+            let exchange = &mut self.exchange;
+            let replied = self
+                .wire
+                .deliver(&bytes, |input, now| exchange.handle_input(input, now))?;
+            if !replied {
+                if let Some(deadline) = self.exchange.deadline() {
+                    self.wire.now = self.wire.now.max(deadline);
+                }
+                self.exchange.handle_timeout(self.wire.now)?;
+                return Err(self.exchange.abandon());
+            }
+            self.exchange
+                .finish(|rc, reply| operation.accept(rc, reply))?;
+        }
+        operation
+            .finish(&mut self.exchange)
+            .map_err(DriverError::Reply)
+    }
+}
+
+/// A line-protocol [`LineExchange`] and the virtual station's GSI Online dialect, in memory.
+#[derive(Debug)]
+pub struct LinePair {
+    /// The exchange.
+    pub exchange: LineExchange,
+    /// The instrument.
+    pub station: VirtualStation,
+    wire: Wire,
+}
+
+impl LinePair {
+    /// `station` behind a fresh line exchange, its replies time-stamped on the virtual clock.
+    pub fn new(station: VirtualStation) -> Self {
+        let mut exchange = LineExchange::new();
+        exchange.set_timestamps(true);
+        Self {
+            exchange,
+            station,
+            wire: Wire::new(),
+        }
+    }
+
+    wire_settings!();
+
+    /// Runs `operation` to its end against the GSI Online dialect.
+    pub fn run<O: LineOperation>(
+        &mut self,
+        mut operation: O,
+    ) -> Result<O::Output, ProtocolError<Infallible>> {
+        let mut out = [0u8; tsloc_station::link::MAX_LINE_REQUEST];
+        while let Some((n, timeout)) = operation.next_request(&mut out)? {
+            self.exchange.start(timeout, self.wire.now);
+            let request = out.get(..n).unwrap_or(&[]);
+            let reply = self.station.answer_gsi(request).map(String::into_bytes);
+            let bytes = self.wire.carry(request, reply);
+            let exchange = &mut self.exchange;
+            let replied = self
+                .wire
+                .deliver(&bytes, |input, now| exchange.handle_input(input, now))?;
+            if !replied {
+                if let Some(deadline) = self.exchange.deadline() {
+                    self.wire.now = self.wire.now.max(deadline);
+                }
+                self.exchange.handle_timeout(self.wire.now)?;
+                return Err(ProtocolError::Link(LinkError::Timeout));
+            }
+            operation.accept(self.exchange.line())?;
+        }
+        operation.finish(self.exchange.reply_time())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use std::sync::{Arc, Mutex};
+
+    use tsloc_solver::InstrumentModel;
+    use tsloc_solver::nalgebra::Vector3;
+    use tsloc_station::SearchWindow;
+    use tsloc_station::geocom::operations;
+    use tsloc_station::geocom::operations::rpc;
+    use tsloc_station::gsi::OnlineTimeouts;
+    use tsloc_station::gsi::online::operations as gsi;
+
+    use super::*;
+    use crate::station::{Placement, StaticScene, VirtualStationConfig};
+
+    /// A TS16 at the origin with one prism 10 m along +y (Hz 0, V 90°), ATR off.
+    fn station() -> VirtualStation {
+        let mut config = VirtualStationConfig::new("Virtual TS16", InstrumentModel::TS16, 1);
+        config.time_scale = 0.0;
+        let scene = Arc::new(StaticScene {
+            prisms: vec![Vector3::new(0.0, 10.0, 0.0)],
+            obstacles: Vec::new(),
+        });
+        let placement = Arc::new(Mutex::new(Placement {
+            position: Vector3::zeros(),
+            yaw: 0.0,
+        }));
+        VirtualStation::new(config, placement, scene)
+    }
+
+    fn window() -> SearchWindow {
+        SearchWindow { hz: 0.05, v: 0.05 }
+    }
+
+    #[test]
+    fn identify_aim_acquire_and_measure_agree_at_every_chunk_size() {
+        let mut results = Vec::new();
+        for chunk in [1, 2, 3, 7, 64, usize::MAX] {
+            let mut pair = GeoComPair::new(station()).with_chunk(chunk);
+            let info = pair.run(operations::identify()).unwrap();
+            pair.run(operations::aim(0.01, 1.56)).unwrap();
+            pair.run(operations::acquire(window())).unwrap();
+            let o = pair.run(operations::measure(5000)).unwrap();
+            results.push((info.name.to_string(), o.hz, o.v, o.sd));
+        }
+        assert_eq!(results[0].0, "Virtual TS16");
+        assert!(
+            (results[0].3.unwrap() - 10.0).abs() < 0.01,
+            "{:?}",
+            results[0]
+        );
+        assert!(results.iter().all(|r| *r == results[0]), "{results:?}");
+    }
+
+    #[test]
+    fn the_exchange_switches_the_atr_on_before_the_fine_adjustment_the_strict_station_needs() {
+        let mut pair = GeoComPair::new(station());
+        pair.run(operations::identify()).unwrap();
+        let identified = pair.log().len();
+        pair.run(operations::acquire(window())).unwrap();
+        let rpcs: Vec<u16> = pair.log()[identified..]
+            .iter()
+            .filter_map(|c| {
+                let text = std::str::from_utf8(&c.request).ok()?;
+                text.strip_prefix("%R1Q,")?
+                    .split([',', ':'])
+                    .next()?
+                    .parse()
+                    .ok()
+            })
+            .collect();
+        // The ATR switched on (AUS_SetUserAtrState) before the fine adjustment, which the
+        // strict station refuses with ATR off, and nothing refused on the way.
+        assert_eq!(rpcs.first(), Some(&rpc::SET_USER_ATR_STATE), "{rpcs:?}");
+        assert_eq!(rpcs.len(), 2, "{rpcs:?}");
+        assert!(pair.exchange.atr_enabled());
+    }
+
+    #[test]
+    fn a_reply_lost_on_the_wire_times_out_at_its_deadline_and_is_drained_when_it_comes() {
+        let mut pair = GeoComPair::new(station()).with_latency(Duration::from_millis(5));
+        pair.run(operations::identify()).unwrap();
+        let started = pair.now();
+        pair.hold_back(1);
+        let lost = pair.run(operations::angles());
+        assert!(matches!(lost, Err(DriverError::Timeout { .. })), "{lost:?}");
+        // The deadline is the call's timeout after it started, on the virtual clock.
+        let waited = pair.now() - started;
+        assert_eq!(
+            waited,
+            Duration::from_millis(u64::from(pair.timeouts.default_ms))
+        );
+        // The late reply arrives before the next one and is dropped by its transaction id.
+        let (_, (hz, v)) = pair.run(operations::angles()).unwrap();
+        assert!(hz.is_finite() && v.is_finite());
+        assert_eq!(pair.exchange.drained(), 1);
+    }
+
+    #[test]
+    fn gsi_online_identifies_and_measures_with_reply_times_on_the_virtual_clock() {
+        let timeouts = OnlineTimeouts::default();
+        let mut pair = LinePair::new(station())
+            .with_chunk(3)
+            .with_latency(Duration::from_millis(40));
+        let info = pair.run(gsi::identify(&timeouts)).unwrap();
+        // GSI-8 carries eight characters of the name (WI 13).
+        assert_eq!(info.name.as_str(), "VIRTUAL");
+        let o = pair.run(gsi::measure(&timeouts)).unwrap();
+        assert!((o.sd.unwrap() - 10.0).abs() < 0.01, "{o:?}");
+        // Two identification requests and one measurement, 40 ms each.
+        assert_eq!(o.host_time_ms, Some(120));
+        assert_eq!(pair.log().len(), 3);
+        pair.hold_back(1);
+        assert_eq!(
+            pair.run(gsi::measure(&timeouts)).unwrap_err(),
+            ProtocolError::Link(LinkError::Timeout)
+        );
+    }
+}
