@@ -54,7 +54,7 @@ pub fn fail(code: u8, error: impl Into<anyhow::Error>) -> anyhow::Error {
 pub fn device_code(e: &DeviceFailure) -> u8 {
     match e {
         DeviceFailure::Unreachable(_) => USAGE_OR_IO,
-        DeviceFailure::Failed(_) => CONTENT,
+        DeviceFailure::Station(_) | DeviceFailure::Robot(_) => CONTENT,
     }
 }
 

@@ -9,7 +9,8 @@ use std::process::ExitCode;
 use serde_json::{Value, json};
 use tsloc::robot::{Robot, RobotConfig, RobotFailure};
 use tsloc_robot::controller::{
-    ControllerInfo, Motion, MoveReport, Pose, RobotController, RobotStatus, Settle, StampedPose,
+    ControllerInfo, Motion, MoveReport, Pose, RobotController, RobotError as _, RobotFailureKind,
+    RobotStatus, Settle, StampedPose,
 };
 use tsloc_robot::envelope::SafetyEnvelope;
 use tsloc_robot::ur::{PreparedMove, prepare_move};
@@ -92,7 +93,7 @@ fn failed(e: RobotFailure) -> DeviceFailure {
     if e.unreachable() {
         DeviceFailure::Unreachable(e.to_string())
     } else {
-        DeviceFailure::Failed(e.to_string())
+        DeviceFailure::robot(e.kind(), e.to_string())
     }
 }
 
@@ -130,7 +131,7 @@ pub fn dry_run(
 ) -> Result<(Value, String), DeviceFailure> {
     if abb {
         let m = tsloc_robot::abb::rapid::prepare_rapid_move(envelope, target, motion)
-            .map_err(|e| DeviceFailure::Failed(e.to_string()))?;
+            .map_err(|e| DeviceFailure::robot(RobotFailureKind::Refused, e.to_string()))?;
         let j = json!({"dry_run": true, "rapid": {
                            tsloc_robot::abb::rapid::TARGET: m.target,
                            tsloc_robot::abb::rapid::SPEED: m.speed},
@@ -146,7 +147,7 @@ pub fn dry_run(
         return Ok((j, text));
     }
     let PreparedMove { name, script } = prepare_move(envelope, 0, target, motion)
-        .map_err(|e| DeviceFailure::Failed(e.to_string()))?;
+        .map_err(|e| DeviceFailure::robot(RobotFailureKind::Refused, e.to_string()))?;
     let j = json!({"dry_run": true, "program": name.as_str(), "script": script.as_str(),
                    "target": pose_json(target), "speed": motion.speed});
     let text = format!("dry run: within the envelope; would send\n{script}");
@@ -158,7 +159,10 @@ pub fn install(
     config: tsloc_robot::abb::client::AbbConfig,
 ) -> Result<(Value, String), DeviceFailure> {
     let Robot::Abb(mut abb) = connect(RobotConfig::Abb(config))? else {
-        return Err(DeviceFailure::Failed("not an ABB controller".into()));
+        return Err(DeviceFailure::robot(
+            RobotFailureKind::Unsupported,
+            "not an ABB controller",
+        ));
     };
     abb.install_server()
         .map_err(|e| failed(RobotFailure::Abb(e)))?;

@@ -22,10 +22,12 @@ use tsloc_station::host::{
     Direction, Explain, HostPort, Recorder, SerialSettings, TraceRecord, escape,
 };
 use tsloc_station::sokkia::parse_set_reply;
-use tsloc_station::{InstrumentInfo, Observation, SearchWindow, SetTimeout, TotalStation};
+use tsloc_station::{
+    InstrumentInfo, Observation, SearchWindow, SetTimeout, StationError as _, TotalStation,
+};
 
 use tsloc::choice::Protocol;
-use tsloc::station::{StationDriver, StationSettings};
+use tsloc::station::{StationDriver, StationFailure, StationSettings};
 
 use crate::failure::DeviceFailure;
 
@@ -44,78 +46,94 @@ pub struct Connection {
     pub record: Option<std::path::PathBuf>,
 }
 
-/// The operations the commands need, with errors rendered for people.
-trait Station {
-    fn identify(&mut self) -> Result<InstrumentInfo, String>;
-    fn acquire(&mut self, window: SearchWindow) -> Result<(), String>;
-    fn measure(&mut self) -> Result<Observation, String>;
+/// The instrument's transport: the port itself, or the port with every byte recorded.
+enum StationPort {
+    Direct(HostPort),
+    Recorded(Recorder<HostPort, BufWriter<File>>),
 }
 
-struct Erased<S>(S);
+impl embedded_io::ErrorType for StationPort {
+    type Error = std::io::Error;
+}
 
-impl<S: TotalStation> Station for Erased<S>
-where
-    S::Error: Explain,
-{
-    fn identify(&mut self) -> Result<InstrumentInfo, String> {
-        self.0.identify().map_err(|e| e.explain())
-    }
-    fn acquire(&mut self, window: SearchWindow) -> Result<(), String> {
-        self.0.acquire(window).map_err(|e| e.explain())
-    }
-    fn measure(&mut self) -> Result<Observation, String> {
-        self.0.measure().map_err(|e| e.explain())
+impl embedded_io::Read for StationPort {
+    fn read(&mut self, buf: &mut [u8]) -> Result<usize, Self::Error> {
+        match self {
+            StationPort::Direct(p) => p.read(buf),
+            StationPort::Recorded(r) => r.read(buf),
+        }
     }
 }
 
-fn driver<T>(io: T, c: &Connection) -> Box<dyn Station>
-where
-    T: embedded_io::Read<Error = std::io::Error>
-        + embedded_io::Write<Error = std::io::Error>
-        + SetTimeout
-        + 'static,
-{
-    let settings = StationSettings {
-        protocol: c.protocol,
-        timeout_ms: Some(u32::try_from(c.timeout.as_millis()).unwrap_or(u32::MAX)),
-        leading_lf: true,
-        clock: Some(tsloc_station::host::unix_now),
-    };
-    Box::new(Erased(StationDriver::new(io, &settings)))
+impl embedded_io::Write for StationPort {
+    fn write(&mut self, buf: &[u8]) -> Result<usize, Self::Error> {
+        match self {
+            StationPort::Direct(p) => p.write(buf),
+            StationPort::Recorded(r) => r.write(buf),
+        }
+    }
+
+    fn flush(&mut self) -> Result<(), Self::Error> {
+        match self {
+            StationPort::Direct(p) => p.flush(),
+            StationPort::Recorded(r) => r.flush(),
+        }
+    }
 }
 
-fn open(c: &Connection) -> Result<Box<dyn Station>, DeviceFailure> {
+impl SetTimeout for StationPort {
+    fn set_read_timeout(&mut self, timeout: tsloc_station::Duration) {
+        match self {
+            StationPort::Direct(p) => p.set_read_timeout(timeout),
+            StationPort::Recorded(r) => r.set_read_timeout(timeout),
+        }
+    }
+}
+
+/// The instrument opened on its port (recording when asked), through the one opener every
+/// command uses.
+fn open(c: &Connection) -> Result<StationDriver<StationPort>, DeviceFailure> {
     let port = HostPort::open(&c.port, &c.serial, c.timeout)
         .map_err(|e| DeviceFailure::Unreachable(format!("{}: {e}", c.port)))?;
-    match &c.record {
-        None => Ok(driver(port, c)),
+    let port = match &c.record {
+        None => StationPort::Direct(port),
         Some(path) => {
             let file = File::create(path)
                 .map_err(|e| DeviceFailure::Unreachable(format!("{}: {e}", path.display())))?;
             let comment = format!("tsloc station, port {}, protocol {:?}", c.port, c.protocol);
             let recorder = Recorder::new(port, BufWriter::new(file), &comment)
                 .map_err(|e| DeviceFailure::Unreachable(format!("{}: {e}", path.display())))?;
-            Ok(driver(recorder, c))
+            StationPort::Recorded(recorder)
         }
-    }
+    };
+    let settings = StationSettings {
+        protocol: c.protocol,
+        timeout_ms: Some(u32::try_from(c.timeout.as_millis()).unwrap_or(u32::MAX)),
+        leading_lf: true,
+        clock: Some(tsloc_station::host::unix_now),
+    };
+    Ok(StationDriver::new(port, &settings))
+}
+
+/// The driver's failure with its kind, in the operating system's words for an I/O error.
+fn failed(e: StationFailure<std::io::Error>) -> DeviceFailure {
+    DeviceFailure::Station(tsloc::procedures::DeviceFailure::new(e.kind(), e.explain()))
 }
 
 /// `tsloc station info`.
 pub fn info(c: &Connection) -> Result<InstrumentInfo, DeviceFailure> {
-    open(c)?.identify().map_err(DeviceFailure::Failed)
+    open(c)?.identify().map_err(failed)
 }
 
 /// `tsloc station measure`: fine-adjust with ATR when the instrument has it, then measure once.
 pub fn measure(c: &Connection) -> Result<(InstrumentInfo, Observation), DeviceFailure> {
     let mut s = open(c)?;
-    let exchange = |s: &mut Box<dyn Station>| {
-        let info = s.identify()?;
-        if info.capabilities.atr {
-            s.acquire(SearchWindow { hz: 0.01, v: 0.01 })?;
-        }
-        Ok((info, s.measure()?))
-    };
-    exchange(&mut s).map_err(DeviceFailure::Failed)
+    let info = s.identify().map_err(failed)?;
+    if info.capabilities.atr {
+        s.acquire(SearchWindow { hz: 0.01, v: 0.01 })
+            .map_err(failed)?;
+    }
+    Ok((info, s.measure().map_err(failed)?))
 }
 
 /// The instrument as JSON.
