@@ -251,6 +251,8 @@ pub enum RobotAction {
 }
 
 /// Which controller: exactly one of `--ur` and `--abb`.
+// The help text is the doc comments verbatim: its `[:PORT]` is not a link.
+#[allow(rustdoc::broken_intra_doc_links)]
 #[derive(clap::Args)]
 #[group(required = true, multiple = false)]
 pub struct ControllerChoice {

@@ -3,7 +3,7 @@
 //! ([`Received`]), reply time stamps ([`ReplyTime`]), the errors ([`LinkError`],
 //! [`ProtocolError`]), and the line protocols' sans-IO exchange ([`LineExchange`]) with its
 //! operations ([`LineOperation`]), blocking shell ([`LineLink`]) and, with feature `async`, async
-//! shell ([`crate::asynch::LineLink`]). Time is [`tsloc_time`]'s `Instant` and `Duration`.
+//! shell (`asynch::LineLink`). Time is [`tsloc_time`]'s `Instant` and `Duration`.
 
 #[cfg(feature = "async")]
 pub(crate) mod asynch;
