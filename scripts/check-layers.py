@@ -2,9 +2,10 @@
 """Checks that the house holds (docs/architecture.md): no circle among the modules of any crate,
 and no crate depending on one above it.
 
-Modules: every `crate::a::b` path in a crate's `src/` (in `use` lines and in code) is an edge from
-the file's module to the module it names, taken at the depth of the crate's top-level modules and,
-inside a module directory, of its direct children (`geocom::exchange` -> `geocom::driver`). Test
+Modules: every `crate::a::b` path in a crate's `src/` (in `use` lines and in code), and every
+`super::…` path resolved against the file's module, is an edge from the file's module to the module
+it names, taken at the depth of the crate's top-level modules and, inside a module directory, of
+its direct children (`geocom::exchange` -> `geocom::blocking`, `link::error` -> `link::exchange`). Test
 modules (`#[cfg(test)]` to the end of the file) and doc comments are left out: a test may use
 anything. Crates: `cargo metadata`'s normal dependencies between workspace members, against the
 layers below.
@@ -78,6 +79,17 @@ def node(module, target):
 
 USE_GROUP = re.compile(r"crate::\{([^}]*)\}")
 PATH = re.compile(r"crate::((?:[a-z_][a-z0-9_]*)(?:::[a-z_][a-z0-9_]*)*)")
+SUPER_GROUP = re.compile(r"\b((?:super::)+)\{([^}]*)\}")
+SUPER_PATH = re.compile(r"\b((?:super::)+)((?:[a-z_][a-z0-9_]*)(?:::[a-z_][a-z0-9_]*)*)")
+
+
+def resolve_super(module, supers, path):
+    """`super::…::path` written in `module`, as a path from the crate root (`None` above it)."""
+    up = supers.count("super::")
+    parts = module.split("::")
+    if up > len(parts):
+        return None
+    return "::".join(parts[: len(parts) - up] + [path]).strip(":")
 
 
 def crate_edges(src):
@@ -97,6 +109,17 @@ def crate_edges(src):
                     item = item.strip().split("::")[0]
                     if re.fullmatch(r"[a-z_][a-z0-9_]*", item):
                         targets.add(item)
+            for supers, path in SUPER_PATH.findall(text):
+                target = resolve_super(module, supers, path)
+                if target:
+                    targets.add(target)
+            for supers, group in SUPER_GROUP.findall(text):
+                for item in group.split(","):
+                    item = item.strip().split("::")[0]
+                    if re.fullmatch(r"[a-z_][a-z0-9_]*", item) and item != "self":
+                        target = resolve_super(module, supers, item)
+                        if target:
+                            targets.add(target)
             for target in targets:
                 to, frm = node(module, target)
                 if to and to != frm:

@@ -170,7 +170,9 @@ pub trait StationError: core::fmt::Display {
 }
 
 /// The clock a shell time-stamps replies with and holds deadlines to: any `fn` giving the
-/// current [`Instant`] (a host's `std::time::Instant` since a fixed start, a firmware timer).
+/// current [`Instant`]. By convention the wall clock in Unix milliseconds
+/// (`tsloc_time::host::unix_now`), so that [`Observation::host_time_ms`] is Unix time; the
+/// deadlines then follow a step of the wall clock, the transport's own deadline does not.
 pub type HostClock = fn() -> Instant;
 
 /// `clock`'s current instant, or [`Instant::ZERO`] for a shell without one (whose exchange

@@ -51,31 +51,39 @@ impl Wire {
         }
     }
 
-    /// What reaches the exchange after `request` was answered with `reply`: replies held back
-    /// before come first; this one is held back instead when a loss was asked for.
+    /// What reaches the exchange, `latency` after `request` was answered with `reply`: the bytes
+    /// left after the last reply, then the replies held back before, then this one, unless a
+    /// loss was asked for (then it is held back in turn).
     fn carry(&mut self, request: &[u8], reply: Option<Vec<u8>>) -> Vec<u8> {
         self.log.push(Crossing {
             request: request.to_vec(),
             reply: reply.clone(),
         });
         let mut bytes = std::mem::take(&mut self.left_over);
-        match reply {
-            Some(reply) if self.hold_back > 0 => {
+        bytes.append(&mut self.held);
+        if let Some(reply) = reply {
+            if self.hold_back > 0 {
                 self.hold_back -= 1;
                 self.held.extend(reply);
-            }
-            Some(reply) => {
-                bytes.append(&mut self.held);
+            } else {
                 bytes.extend(reply);
             }
-            None => {}
         }
         self.now += self.latency;
         bytes
     }
 
-    /// Hands `bytes` to `handle` in chunks until it says the reply is complete; what follows
-    /// the reply stays on the wire for the next call. `Ok(false)`: no reply in `bytes`.
+    /// `bytes` arrive only after the deadline: they stay on the wire, ahead of anything held
+    /// back, and the clock stands at the deadline.
+    fn too_late(&mut self, mut bytes: Vec<u8>, deadline: Instant) {
+        bytes.append(&mut self.held);
+        self.held = bytes;
+        self.now = deadline;
+    }
+
+    /// Hands `bytes` to `handle` in chunks until it says the reply is complete or fails; what
+    /// follows stays on the wire for the next call, as a shell's receive buffer keeps it.
+    /// `Ok(false)`: no reply in `bytes`.
     fn deliver<E>(
         &mut self,
         bytes: &[u8],
@@ -88,10 +96,13 @@ impl Wire {
             while !piece.is_empty() {
                 let (used, progress) = handle(piece, self.now);
                 piece = piece.get(used..).unwrap_or(&[]);
-                if progress? == Progress::Replied {
-                    self.left_over = [piece, bytes.get(end..).unwrap_or(&[])].concat();
-                    return Ok(true);
-                }
+                let ended = match progress {
+                    Ok(Progress::Waiting) => continue,
+                    Ok(Progress::Replied) => Ok(true),
+                    Err(e) => Err(e),
+                };
+                self.left_over = [piece, bytes.get(end..).unwrap_or(&[])].concat();
+                return ended;
             }
             offset = end;
         }
@@ -112,6 +123,12 @@ macro_rules! wire_settings {
         pub fn with_latency(mut self, latency: Duration) -> Self {
             self.wire.latency = latency;
             self
+        }
+
+        /// From now on each reply arrives `latency` after its request; one later than its
+        /// call's timeout times the call out and arrives late.
+        pub fn set_latency(&mut self, latency: Duration) {
+            self.wire.latency = latency;
         }
 
         /// The next `n` replies are held back: their calls time out, and they arrive late,
@@ -169,14 +186,17 @@ impl GeoComPair {
             let request = out.get(..n).unwrap_or(&[]);
             let reply = self.station.answer(request).map(String::into_bytes);
             let bytes = self.wire.carry(request, reply);
+            let deadline = self.exchange.deadline().unwrap_or(self.wire.now);
             let exchange = &mut self.exchange;
-            let replied = self
-                .wire
-                .deliver(&bytes, |input, now| exchange.handle_input(input, now))?;
+            let replied = if self.wire.now >= deadline {
+                self.wire.too_late(bytes, deadline);
+                false
+            } else {
+                self.wire
+                    .deliver(&bytes, |input, now| exchange.handle_input(input, now))?
+            };
             if !replied {
-                if let Some(deadline) = self.exchange.deadline() {
-                    self.wire.now = self.wire.now.max(deadline);
-                }
+                self.wire.now = self.wire.now.max(deadline);
                 self.exchange.handle_timeout(self.wire.now)?;
                 return Err(self.exchange.abandon());
             }
@@ -221,17 +241,20 @@ impl LinePair {
         let mut out = [0u8; tsloc_station::link::MAX_LINE_REQUEST];
         while let Some((n, timeout)) = operation.next_request(&mut out)? {
             self.exchange.start(timeout, self.wire.now);
+            let deadline = self.wire.now + timeout;
             let request = out.get(..n).unwrap_or(&[]);
             let reply = self.station.answer_gsi(request).map(String::into_bytes);
             let bytes = self.wire.carry(request, reply);
             let exchange = &mut self.exchange;
-            let replied = self
-                .wire
-                .deliver(&bytes, |input, now| exchange.handle_input(input, now))?;
+            let replied = if self.wire.now >= deadline {
+                self.wire.too_late(bytes, deadline);
+                false
+            } else {
+                self.wire
+                    .deliver(&bytes, |input, now| exchange.handle_input(input, now))?
+            };
             if !replied {
-                if let Some(deadline) = self.exchange.deadline() {
-                    self.wire.now = self.wire.now.max(deadline);
-                }
+                self.wire.now = self.wire.now.max(deadline);
                 self.exchange.handle_timeout(self.wire.now)?;
                 return Err(ProtocolError::Link(LinkError::Timeout));
             }
@@ -250,8 +273,9 @@ mod tests {
     use tsloc_station::SearchWindow;
     use tsloc_station::geocom::operations;
     use tsloc_station::geocom::operations::rpc;
-    use tsloc_station::gsi::OnlineTimeouts;
     use tsloc_station::gsi::online::operations as gsi;
+    use tsloc_station::gsi::{OnlineReply, OnlineTimeouts, parse_online_reply};
+    use tsloc_station::link::single_line;
 
     use super::*;
     use crate::station::{Placement, StaticScene, VirtualStationConfig};
@@ -337,6 +361,38 @@ mod tests {
         let (_, (hz, v)) = pair.run(operations::angles()).unwrap();
         assert!(hz.is_finite() && v.is_finite());
         assert_eq!(pair.exchange.drained(), 1);
+    }
+
+    #[test]
+    fn a_reply_slower_than_its_timeout_times_the_call_out_and_arrives_before_the_next() {
+        let mut pair = GeoComPair::new(station());
+        pair.run(operations::identify()).unwrap();
+        let timeout = Duration::from_millis(u64::from(pair.timeouts.default_ms));
+        let started = pair.now();
+        pair.set_latency(timeout + Duration::from_millis(1));
+        let slow = pair.run(operations::angles());
+        assert!(matches!(slow, Err(DriverError::Timeout { .. })), "{slow:?}");
+        assert_eq!(pair.now() - started, timeout);
+        pair.set_latency(Duration::from_millis(20));
+        pair.run(operations::angles()).unwrap();
+        assert_eq!(pair.exchange.drained(), 1);
+    }
+
+    #[test]
+    fn a_held_reply_still_arrives_when_the_next_request_gets_no_answer() {
+        let timeouts = OnlineTimeouts::default();
+        let mut pair = LinePair::new(station());
+        pair.hold_back(1);
+        assert!(pair.run(gsi::measure(&timeouts)).is_err());
+        // No reply to this one of its own: the late measurement reply is what arrives, and
+        // the exchange takes it as this call's line, as a real link would hand it over.
+        let blank = single_line(b"\r\n", 1000, |l| Ok(l.to_vec()), |v, _| v);
+        let got = pair.run(blank).unwrap();
+        let Ok(OnlineReply::Data(block)) = parse_online_reply(&got) else {
+            panic!("{:?}", String::from_utf8_lossy(&got));
+        };
+        let words: Vec<u16> = block.words().map(|w| w.wi).collect();
+        assert_eq!(words, [21, 22, 31]);
     }
 
     #[test]

@@ -205,7 +205,8 @@ impl HostPort {
 impl SetTimeout for HostPort {
     /// Starts the deadline of a command: reads fail with `TimedOut` once `timeout` has passed.
     fn set_read_timeout(&mut self, timeout: tsloc_time::Duration) {
-        self.deadline = Some(Instant::now() + timeout.to_core().max(Duration::from_millis(1)));
+        // A deadline past what the OS clock can hold is no deadline (no overflow, no panic).
+        self.deadline = Instant::now().checked_add(timeout.to_core().max(Duration::from_millis(1)));
     }
 }
 

@@ -1,5 +1,6 @@
-//! The receive buffer every shell reads into and hands to its exchange ([`Received`]), and what
-//! the input so far amounts to ([`Progress`]).
+//! The receive buffer every shell reads into and hands to its exchange ([`Received`]), the
+//! longest line an exchange keeps ([`MAX_LINE`]), and what the input so far amounts to
+//! ([`Progress`]).
 
 /// What the input so far amounts to, in every protocol's exchange.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -10,6 +11,9 @@ pub enum Progress {
     /// The reply is complete.
     Replied,
 }
+
+/// Longest reply line accepted.
+pub const MAX_LINE: usize = 512;
 
 /// Bytes read at a time by the shells.
 pub const RX_CHUNK: usize = 64;

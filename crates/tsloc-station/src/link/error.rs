@@ -5,7 +5,7 @@ use core::convert::Infallible;
 
 use embedded_io::ErrorKind;
 
-use super::exchange::MAX_LINE;
+use super::buffer::MAX_LINE;
 use crate::station::{FailureKind, StationError};
 
 /// Why no line arrived.

@@ -6,13 +6,10 @@ use core::convert::Infallible;
 
 use tsloc_time::{Duration, Instant};
 
-use super::buffer::Progress;
+use super::buffer::{MAX_LINE, Progress};
 use super::error::{LinkError, ProtocolError};
 use super::stamp::ReplyTime;
 use crate::framer::{Framed, LineFramer};
-
-/// Longest reply line accepted.
-pub const MAX_LINE: usize = 512;
 
 /// Longest request a line operation writes.
 pub const MAX_LINE_REQUEST: usize = 128;

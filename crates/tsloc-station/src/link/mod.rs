@@ -15,11 +15,9 @@ mod stamp;
 mod transport;
 
 pub use blocking::LineLink;
-pub use buffer::{Progress, RX_CHUNK, Received};
+pub use buffer::{MAX_LINE, Progress, RX_CHUNK, Received};
 pub use error::{LinkError, ProtocolError, transport_error_text};
-pub use exchange::{
-    LineExchange, LineOperation, MAX_LINE, MAX_LINE_REQUEST, SingleLine, single_line,
-};
+pub use exchange::{LineExchange, LineOperation, MAX_LINE_REQUEST, SingleLine, single_line};
 pub use stamp::{ReplyTime, stamp_observation};
 pub use transport::{FixedTimeout, Polled, PolledError, SetTimeout};
 
