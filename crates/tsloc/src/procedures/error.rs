@@ -1,0 +1,96 @@
+//! Why a procedure stopped ([`ProcedureError`]), a device's failure keeping its kind
+//! ([`DeviceFailure`]).
+
+use std::fmt;
+
+use tsloc_robot::controller::RobotFailureKind;
+use tsloc_solver::SolveError;
+use tsloc_solver::plan::PlanError;
+use tsloc_station::{FailureKind, StationError};
+
+/// A device's failure as a procedure saw it: the vendor-neutral kind (what the operator does
+/// next and the exit code depend on it) and the driver's own message.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct DeviceFailure<K> {
+    /// The kind of failure.
+    pub kind: K,
+    /// The driver's message.
+    pub message: String,
+}
+
+impl<K> DeviceFailure<K> {
+    /// A failure of `kind` with `message`.
+    pub fn new(kind: K, message: String) -> Self {
+        Self { kind, message }
+    }
+}
+
+impl<K> fmt::Display for DeviceFailure<K> {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(&self.message)
+    }
+}
+
+/// The station failure of a driver error.
+pub(super) fn station_failure<E: StationError>(e: E) -> ProcedureError {
+    ProcedureError::Station(DeviceFailure::new(e.kind(), e.to_string()))
+}
+
+/// Why a procedure stopped.
+#[derive(Debug)]
+#[non_exhaustive]
+pub enum ProcedureError {
+    /// The robot failed.
+    Robot(DeviceFailure<RobotFailureKind>),
+    /// The station failed outside target acquisition.
+    Station(DeviceFailure<FailureKind>),
+    /// A point to aim at is where the instrument stands (station frame, metres).
+    PointAtInstrument([f64; 3]),
+    /// The instrument's turn beside the arm's move panicked.
+    TurnPanicked,
+    /// Fewer points were measured than a registration needs.
+    NotEnoughPoints {
+        /// Measured.
+        measured: usize,
+        /// Needed.
+        needed: usize,
+    },
+    /// The solver refused.
+    Solve(SolveError),
+    /// The planner refused.
+    Plan(PlanError),
+    /// A record could not be kept (the sink failed: the journal's own error, which callers can
+    /// downcast): nothing more was sent to a device.
+    Journal(Box<dyn std::error::Error + Send + Sync>),
+    /// A stop was requested (a signal): nothing more was sent to a device.
+    Interrupted,
+}
+
+impl fmt::Display for ProcedureError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            ProcedureError::Robot(e) => write!(f, "robot: {e}"),
+            ProcedureError::Station(e) => write!(f, "station: {e}"),
+            ProcedureError::PointAtInstrument(p) => write!(
+                f,
+                "station: a point at the instrument ({:.3}, {:.3}, {:.3}) m",
+                p[0], p[1], p[2]
+            ),
+            ProcedureError::TurnPanicked => write!(f, "station: the turn panicked"),
+            ProcedureError::NotEnoughPoints { measured, needed } => write!(
+                f,
+                "only {measured} point(s) measured, {needed} needed (lines of sight blocked or targets lost)"
+            ),
+            ProcedureError::Solve(e) => write!(f, "solver: {e}"),
+            ProcedureError::Plan(e) => write!(f, "planner: {e}"),
+            ProcedureError::Journal(e) => {
+                write!(f, "journal: {e}; stopped before the next command")
+            }
+            ProcedureError::Interrupted => {
+                write!(f, "interrupted: stopped before the next command")
+            }
+        }
+    }
+}
+
+impl std::error::Error for ProcedureError {}

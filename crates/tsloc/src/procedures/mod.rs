@@ -1,0 +1,25 @@
+//! The localisation procedures, as plain functions generic over [`TotalStation`] and
+//! [`RobotController`]: the same code runs against real devices, the simulated site and mocks.
+//!
+//! * [`measure_robot_points`]: move the prism to each point, wait for the settle, aim, ATR,
+//!   measure — aiming from a guess that sharpens once three points are in.
+//! * [`localize`]: plan, measure, solve, then the quality gate (χ² test and the predicted error
+//!   at the task's targets against a tolerance); blunders are re-measured and a failed gate
+//!   plans and measures more points.
+//! * [`free_station`]: the instrument set up on fixed control points (Procedure B).
+//! * [`chain_step`] and [`robot_in_site`]: Procedure A's open chain and Procedure B's
+//!   localisation in the site frame.
+
+mod error;
+mod localize;
+mod measure;
+mod record;
+mod setup;
+
+pub use error::{DeviceFailure, ProcedureError};
+pub use localize::{Localization, LocalizeSettings, localize, route, target_sigmas};
+pub use measure::{
+    MeasureSettings, Overlap, measure_robot_points, measure_station_point, sharpened_aim,
+};
+pub use record::{Gate, Measured, Record, Sink, StoppableSink, check_stop};
+pub use setup::{chain_step, free_station, register, robot_in_site};

@@ -1,0 +1,163 @@
+//! What a procedure records as it goes ([`Record`], with each [`Measured`] point) and where
+//! it goes ([`Sink`]); a stop request checked between steps ([`check_stop`]).
+
+use serde::Serialize;
+use tsloc_robot::stop::StopRequest;
+use tsloc_solver::nalgebra::Vector3;
+use tsloc_solver::{PointPair, PolarObservation};
+
+use super::error::ProcedureError;
+
+/// One point measured: where the arm was sent, where the controller says it settled (base
+/// frame), and what the station saw.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, serde::Deserialize)]
+pub struct Measured {
+    /// Commanded TCP, base frame, metres.
+    pub commanded: [f64; 3],
+    /// Reached TCP (mean of the settle samples), base frame, metres.
+    pub reached: [f64; 3],
+    /// Hz, V (rad), slope distance (m).
+    pub observation: [f64; 3],
+}
+
+impl Measured {
+    pub(super) fn pair(&self) -> PointPair {
+        let [x, y, z] = self.reached;
+        let [hz, v, sd] = self.observation;
+        PointPair::polar(Vector3::new(x, y, z), PolarObservation::new(hz, v, sd))
+    }
+}
+
+/// What a procedure did, in order: the journal's records and the progress shown.
+#[derive(Debug, Clone, PartialEq, Serialize, serde::Deserialize)]
+#[serde(tag = "record", rename_all = "snake_case", deny_unknown_fields)]
+pub enum Record {
+    /// The points a round is about to measure (base frame), in order.
+    Planned {
+        /// The planning round (1, 2, …).
+        round: usize,
+        /// Measuring again the points the blunder tests rejected.
+        remeasure: bool,
+        /// The points, base frame, metres.
+        points: Vec<[f64; 3]>,
+    },
+    /// A move finished and settled.
+    Moved {
+        /// Commanded, base frame.
+        commanded: [f64; 3],
+        /// Reached, base frame.
+        reached: [f64; 3],
+        /// Spread of the settle samples, metres.
+        spread_m: [f64; 3],
+    },
+    /// A point measured.
+    Observed(Measured),
+    /// A point the station could not measure (no target, wrong target), and why.
+    Missed {
+        /// Commanded, base frame.
+        commanded: [f64; 3],
+        /// Why.
+        reason: String,
+    },
+    /// A control point measured.
+    Control {
+        /// Its index.
+        index: usize,
+        /// Hz, V, slope distance.
+        observation: [f64; 3],
+    },
+    /// A tie point measured.
+    Tie {
+        /// The setup (0 is the datum).
+        setup: usize,
+        /// The tie's index in the site file.
+        tie: usize,
+        /// Hz, V, slope distance.
+        observation: [f64; 3],
+    },
+    /// A tie point the station could not measure, and why.
+    TieMissed {
+        /// The setup.
+        setup: usize,
+        /// The tie's index.
+        tie: usize,
+        /// Why.
+        reason: String,
+    },
+    /// A registration.
+    Solved {
+        /// Method.
+        method: String,
+        /// Points used.
+        points: usize,
+        /// Rejected as blunders (indices into the points).
+        rejected: Vec<usize>,
+        /// Global test passed.
+        chi2_passed: bool,
+    },
+    /// The quality gate.
+    Gate(Gate),
+}
+
+/// Where a procedure's records go (the journal, the progress shown) and whether it may go on.
+///
+/// A record that cannot be kept stops the procedure before its next command to any device;
+/// [`Sink::checkpoint`] is asked before every such command, so a stop request ends the
+/// procedure there. Any `FnMut(Record)` closure is a sink that keeps everything and never stops.
+pub trait Sink {
+    /// Keeps one record; an error stops the procedure.
+    fn record(&mut self, record: Record) -> Result<(), ProcedureError>;
+    /// Asked before every command to a device; an error (a stop was requested) ends the
+    /// procedure.
+    fn checkpoint(&mut self) -> Result<(), ProcedureError> {
+        Ok(())
+    }
+}
+
+impl<F: FnMut(Record)> Sink for F {
+    fn record(&mut self, record: Record) -> Result<(), ProcedureError> {
+        self(record);
+        Ok(())
+    }
+}
+
+/// A sink that hands every record to `keep` and stops the procedure once `stop` is raised.
+#[derive(Debug)]
+pub struct StoppableSink<F> {
+    /// Gets every record.
+    pub keep: F,
+    /// Checked before every device command.
+    pub stop: Option<StopRequest>,
+}
+
+impl<F: FnMut(Record)> Sink for StoppableSink<F> {
+    fn record(&mut self, record: Record) -> Result<(), ProcedureError> {
+        (self.keep)(record);
+        Ok(())
+    }
+
+    fn checkpoint(&mut self) -> Result<(), ProcedureError> {
+        check_stop(self.stop.as_ref())
+    }
+}
+
+/// `Err(Interrupted)` when `stop` is raised.
+pub fn check_stop(stop: Option<&StopRequest>) -> Result<(), ProcedureError> {
+    match stop {
+        Some(s) if s.is_raised() => Err(ProcedureError::Interrupted),
+        _ => Ok(()),
+    }
+}
+
+/// The quality gate's verdict.
+#[derive(Debug, Clone, PartialEq, Serialize, serde::Deserialize)]
+pub struct Gate {
+    /// The global χ² test passed.
+    pub chi2_passed: bool,
+    /// The worst predicted horizontal 1σ at the targets, metres.
+    pub worst_sigma_m: f64,
+    /// The tolerance, metres.
+    pub tolerance_m: f64,
+    /// Both hold.
+    pub passed: bool,
+}
