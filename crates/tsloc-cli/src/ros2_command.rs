@@ -42,8 +42,8 @@ pub struct RosArgs {
     pub ros_publish_failed: bool,
     /// Subtract this point (x,y,z, metres, map frame) from every published position, so that
     /// float32 consumers keep millimetres at national-grid coordinates.
-    #[arg(long, value_delimiter = ',', num_args = 3, requires = "ros2")]
-    pub local_origin: Option<Vec<f64>>,
+    #[arg(long, value_parser = parse_point, requires = "ros2")]
+    pub local_origin: Option<[f64; 3]>,
     /// Use and advertise only this local interface address for DDS (repeatable; e.g.
     /// 127.0.0.1 for loopback only).
     #[arg(long, requires = "ros2")]
@@ -94,11 +94,7 @@ impl RosArgs {
             Some(d) => d,
             None => domain_from_env()?,
         };
-        let origin = match &self.local_origin {
-            Some(v) if v.len() == 3 => Vector3::new(v[0], v[1], v[2]),
-            Some(_) => anyhow::bail!("--local-origin takes x,y,z"),
-            None => Vector3::zeros(),
-        };
+        let origin = self.local_origin.map_or_else(Vector3::zeros, Vector3::from);
         let bridge = Bridge::new(BridgeConfig {
             domain,
             namespace: self.ros_namespace.clone(),
@@ -258,5 +254,32 @@ pub fn network_localisation(run: &NetworkRun, passed: bool, stamp: Duration) -> 
             "the run's quality gate or the session's global test failed".into()
         },
         values,
+    }
+}
+
+/// `x,y,z` as three finite numbers (`--local-origin`).
+fn parse_point(text: &str) -> Result<[f64; 3], String> {
+    let values: Vec<f64> = text
+        .split(',')
+        .map(|v| v.trim().parse::<f64>().map_err(|e| format!("{v:?}: {e}")))
+        .collect::<Result<_, _>>()?;
+    match values.as_slice() {
+        [x, y, z] if values.iter().all(|v| v.is_finite()) => Ok([*x, *y, *z]),
+        [_, _, _] => Err("x, y and z must be finite".into()),
+        _ => Err(format!("x,y,z: three numbers, not {}", values.len())),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::parse_point;
+
+    #[test]
+    fn a_local_origin_is_three_finite_numbers_in_one_word() {
+        assert_eq!(parse_point("1,2.5,-3e3"), Ok([1.0, 2.5, -3000.0]));
+        assert!(parse_point("1,2").unwrap_err().contains("three numbers"));
+        assert!(parse_point("1,2,3,4").is_err());
+        assert!(parse_point("1,NaN,3").unwrap_err().contains("finite"));
+        assert!(parse_point("1,,3").is_err());
     }
 }
