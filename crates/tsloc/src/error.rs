@@ -9,8 +9,8 @@ use crate::procedures::DeviceFailure;
 /// Why a session stopped.
 #[derive(Debug)]
 pub enum SessionError {
-    /// The site file.
-    Config(String),
+    /// The site file: what is wrong and at which key.
+    Config(crate::site::SiteError),
     /// The journal.
     Journal(journal::JournalError),
     /// The instrument could not be opened or identified (the message names the port).

@@ -21,7 +21,7 @@ use crate::network::{
 use crate::procedures::{Localization, Measured, Record};
 use crate::report::{Chi2Report, NetworkReport, PoseReport, TargetReport, TieReport, pose_report};
 use crate::session::{JournalSink, OpenedJournal, SessionControl, localize_with_journal, stopped};
-use crate::site::{NetworkSection, SessionConfig};
+use crate::site::{NetworkSection, SessionConfig, SiteError, SiteErrorKind};
 
 /// An earlier run of the session, from its journal.
 #[derive(Debug, Clone)]
@@ -51,18 +51,20 @@ fn registration_of(report: &PoseReport) -> Pose<Base, Station> {
 }
 
 /// Reads the earlier runs' journals: each must be a finished network run.
-pub fn read_previous(paths: &[PathBuf]) -> Result<Vec<PreviousRun>, String> {
+pub fn read_previous(paths: &[PathBuf]) -> Result<Vec<PreviousRun>, SiteError> {
     paths
         .iter()
         .map(|path| {
             let name = path.display();
-            let contents = journal::read(path).map_err(|e| format!("{name}: {e}"))?;
+            let unusable =
+                |why: String| SiteError::new(SiteErrorKind::EarlierRun, "network.previous", why);
+            let contents = journal::read(path).map_err(|e| unusable(format!("{name}: {e}")))?;
             let config = journal::last_config(&contents.entries)
-                .ok_or_else(|| format!("{name}: no session record with a site file"))?;
+                .ok_or_else(|| unusable(format!("{name}: no session record with a site file")))?;
             let network = config
                 .network
                 .as_ref()
-                .ok_or_else(|| format!("{name}: not a run of a network session"))?;
+                .ok_or_else(|| unusable(format!("{name}: not a run of a network session")))?;
             let report = contents
                 .entries
                 .iter()
@@ -75,7 +77,9 @@ pub fn read_previous(paths: &[PathBuf]) -> Result<Vec<PreviousRun>, String> {
                     JournalRecord::Procedure(_) => None,
                 })
                 .ok_or_else(|| {
-                    format!("{name}: the run has no result (finish it with --resume first)")
+                    unusable(format!(
+                        "{name}: the run has no result (finish it with --resume first)"
+                    ))
                 })?;
             let ties = contents
                 .entries
@@ -111,18 +115,23 @@ fn add_run(
     registration: &Pose<Base, Station>,
     measured: &[Measured],
     ties: &[(usize, PolarObservation)],
-) -> Result<(), String> {
+) -> Result<(), SiteError> {
     let (setups, stops) = (session.setups(), session.stops());
+    let inconsistent = |why: String| SiteError::new(SiteErrorKind::Inconsistent, "network", why);
     if setup > setups || stop > stops || (setup == setups && stop == stops) {
-        return Err(format!(
+        return Err(inconsistent(format!(
             "setup {setup}, stop {stop}: a run must keep the setup or the stop of an earlier one (the session has setups 0..{setups} and stops 0..{stops} so far)"
-        ));
+        )));
     }
     if stop == stops {
-        let at = session.setup_pose(setup).ok_or("no setup")?;
+        let at = session
+            .setup_pose(setup)
+            .ok_or_else(|| inconsistent("no setup".into()))?;
         session.add_stop(&at.compose(registration));
     } else if setup == setups {
-        let at = session.stop_pose(stop).ok_or("no stop")?;
+        let at = session
+            .stop_pose(stop)
+            .ok_or_else(|| inconsistent("no stop".into()))?;
         session.add_setup(&at.compose(&registration.inverse()));
     }
     session.add_robot_points(setup, stop, measured);
@@ -154,10 +163,13 @@ pub fn run_network<S: TotalStation + Send, R: RobotController>(
     opened: &mut OpenedJournal,
     control: &mut SessionControl<'_>,
 ) -> Result<NetworkRun, SessionError> {
-    let section = config
-        .network
-        .as_ref()
-        .ok_or_else(|| SessionError::Config("task.method = \"network\" needs [network]".into()))?;
+    let section = config.network.as_ref().ok_or_else(|| {
+        SessionError::Config(SiteError::new(
+            SiteErrorKind::Inconsistent,
+            "network",
+            "task.method = \"network\" needs [network]",
+        ))
+    })?;
     let previous = read_previous(&section.previous).map_err(SessionError::Config)?;
     let first_ok = previous
         .first()
@@ -165,9 +177,11 @@ pub fn run_network<S: TotalStation + Send, R: RobotController>(
             r.setup == 0 && r.stop == 0
         });
     if !first_ok {
-        return Err(SessionError::Config(
-            "network: the session's first run is setup 0, stop 0".into(),
-        ));
+        return Err(SessionError::Config(SiteError::new(
+            SiteErrorKind::Inconsistent,
+            "network",
+            "network: the session's first run is setup 0, stop 0",
+        )));
     }
     // The points of the last earlier run at this stop are measured first: their arm
     // configurations are the same as then.
@@ -214,7 +228,12 @@ pub fn run_network<S: TotalStation + Send, R: RobotController>(
             &r.measured,
             &r.ties,
         )
-        .map_err(|e| SessionError::Config(format!("{}: {e}", r.path.display())))?;
+        .map_err(|e| {
+            SessionError::Config(SiteError {
+                message: format!("{}: {}", r.path.display(), e.message),
+                ..e
+            })
+        })?;
     }
     add_run(
         &mut session,

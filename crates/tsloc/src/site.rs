@@ -273,27 +273,95 @@ fn v(p: &[f64; 3]) -> Vector3<f64> {
     Vector3::new(p[0], p[1], p[2])
 }
 
+/// What is wrong with a site file: the kind of problem, the field's key, and the problem in
+/// words (which name the key, as the messages always have).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct SiteError {
+    /// The kind of problem.
+    pub kind: SiteErrorKind,
+    /// The field's key as the file writes it (`station.baud`, `task.targets[2]`, `network`);
+    /// empty for the file as a whole.
+    pub key: String,
+    /// The problem in words.
+    pub message: String,
+}
+
+/// The kinds of problem a site file can have.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum SiteErrorKind {
+    /// Larger than a site file may be.
+    TooLarge,
+    /// Not TOML, or not the site file's schema (an unknown key, a wrong type, a list too long).
+    Syntax,
+    /// A number that is not finite or lies outside its range, or more items than allowed.
+    OutOfRange,
+    /// An address that is empty or too long.
+    BadAddress,
+    /// Fields that do not fit together (a section for another method, a tie not in the list,
+    /// a run that adds neither a setup nor a stop).
+    Inconsistent,
+    /// Something tsloc does not do with this site (localisation with a non-GeoCOM instrument).
+    Unsupported,
+    /// An earlier run's journal that the site file names cannot be used.
+    EarlierRun,
+}
+
+impl SiteError {
+    /// A problem of `kind` with the field `key`, in words.
+    pub fn new(kind: SiteErrorKind, key: impl Into<String>, message: impl Into<String>) -> Self {
+        Self {
+            kind,
+            key: key.into(),
+            message: message.into(),
+        }
+    }
+}
+
+/// A field's problem (the key borrowed, as the checks have it).
+fn invalid(kind: SiteErrorKind, key: &str, message: impl Into<String>) -> SiteError {
+    SiteError::new(kind, key, message)
+}
+
+impl std::fmt::Display for SiteError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.message)
+    }
+}
+
+impl std::error::Error for SiteError {}
+
 impl SessionConfig {
     /// Parses and checks a site file; errors name the field.
-    pub fn from_toml(text: &str) -> Result<Self, String> {
+    pub fn from_toml(text: &str) -> Result<Self, SiteError> {
         if text.len() > MAX_SITE_FILE_BYTES {
-            return Err(format!(
-                "{} bytes, more than the {MAX_SITE_FILE_BYTES} a site file may have",
-                text.len()
+            return Err(SiteError::new(
+                SiteErrorKind::TooLarge,
+                "",
+                format!(
+                    "{} bytes, more than the {MAX_SITE_FILE_BYTES} a site file may have",
+                    text.len()
+                ),
             ));
         }
-        let c: SessionConfig = toml::from_str(text).map_err(|e| e.to_string())?;
+        let c: SessionConfig = toml::from_str(text)
+            .map_err(|e| SiteError::new(SiteErrorKind::Syntax, "", e.to_string()))?;
         c.validate()?;
         Ok(c)
     }
 
     /// Checks every field a site file must get right; the error names the field.
-    pub fn validate(&self) -> Result<(), String> {
+    pub fn validate(&self) -> Result<(), SiteError> {
+        use SiteErrorKind::{BadAddress, Inconsistent, OutOfRange, Unsupported};
         let finite = |name: &str, xs: &[f64]| {
             if xs.iter().all(|x| x.is_finite()) {
                 Ok(())
             } else {
-                Err(format!("{name} must be finite numbers"))
+                Err(invalid(
+                    OutOfRange,
+                    name,
+                    format!("{name} must be finite numbers"),
+                ))
             }
         };
         // Every number that decides a motion (the aiming, the plan, the envelope) is checked
@@ -301,20 +369,30 @@ impl SessionConfig {
         let within = |name: &str, xs: &[f64], limit: f64, unit: &str| {
             finite(name, xs)?;
             match xs.iter().find(|x| x.abs() > limit) {
-                Some(x) if x.abs() >= 1e6 => {
-                    Err(format!("{name}: {x:e} is beyond ±{limit} {unit}"))
-                }
-                Some(x) => Err(format!("{name}: {x} is beyond ±{limit} {unit}")),
+                Some(x) if x.abs() >= 1e6 => Err(invalid(
+                    OutOfRange,
+                    name,
+                    format!("{name}: {x:e} is beyond ±{limit} {unit}"),
+                )),
+                Some(x) => Err(invalid(
+                    OutOfRange,
+                    name,
+                    format!("{name}: {x} is beyond ±{limit} {unit}"),
+                )),
                 None => Ok(()),
             }
         };
         let address = |name: &str, text: &str| {
             if text.trim().is_empty() {
-                Err(format!("{name} is empty"))
+                Err(invalid(BadAddress, name, format!("{name} is empty")))
             } else if text.len() > MAX_ADDRESS_BYTES {
-                Err(format!(
-                    "{name}: {} bytes, longer than an address can be ({MAX_ADDRESS_BYTES})",
-                    text.len()
+                Err(invalid(
+                    BadAddress,
+                    name,
+                    format!(
+                        "{name}: {} bytes, longer than an address can be ({MAX_ADDRESS_BYTES})",
+                        text.len()
+                    ),
                 ))
             } else {
                 Ok(())
@@ -326,7 +404,9 @@ impl SessionConfig {
             baud: self.station.baud,
             ..tsloc_station::host::SerialSettings::default()
         };
-        serial.check().map_err(|e| format!("station.baud: {e}"))?;
+        serial
+            .check()
+            .map_err(|e| invalid(OutOfRange, "station.baud", format!("station.baud: {e}")))?;
         within(
             "station.position_in_base",
             &self.station.position_in_base,
@@ -342,28 +422,44 @@ impl SessionConfig {
         finite("robot.tool_orientation", &self.robot.tool_orientation)?;
         check_robot_section(&self.robot)?;
         if self.station.protocol != Protocol::Geocom {
-            return Err(format!(
-                "station.protocol {:?}: localisation needs a motorised GeoCOM instrument",
-                self.station.protocol.name()
+            return Err(invalid(
+                Unsupported,
+                "station.protocol",
+                format!(
+                    "station.protocol {:?}: localisation needs a motorised GeoCOM instrument",
+                    self.station.protocol.name()
+                ),
             ));
         }
         if self.task.targets.is_empty() {
-            return Err("task.targets: at least one target".into());
+            return Err(invalid(
+                OutOfRange,
+                "task.targets",
+                "task.targets: at least one target",
+            ));
         }
         for (i, t) in self.task.targets.iter().enumerate() {
             within(&format!("task.targets[{i}]"), t, MAX_COORDINATE_M, "m")?;
         }
         use tsloc_solver::plan::{MAX_OBSTACLES, MAX_PLAN_POINTS, MAX_TARGETS};
         if self.task.targets.len() > MAX_TARGETS {
-            return Err(format!(
-                "task.targets: {} targets, the planner takes at most {MAX_TARGETS}",
-                self.task.targets.len()
+            return Err(invalid(
+                OutOfRange,
+                "task.targets",
+                format!(
+                    "task.targets: {} targets, the planner takes at most {MAX_TARGETS}",
+                    self.task.targets.len()
+                ),
             ));
         }
         if self.task.obstacles.len() > MAX_OBSTACLES {
-            return Err(format!(
-                "task.obstacles: {} boxes, the planner takes at most {MAX_OBSTACLES}",
-                self.task.obstacles.len()
+            return Err(invalid(
+                OutOfRange,
+                "task.obstacles",
+                format!(
+                    "task.obstacles: {} boxes, the planner takes at most {MAX_OBSTACLES}",
+                    self.task.obstacles.len()
+                ),
             ));
         }
         for (i, b) in self.task.obstacles.iter().enumerate() {
@@ -381,57 +477,91 @@ impl SessionConfig {
             )?;
         }
         if !(self.task.tolerance_mm > 0.0 && self.task.tolerance_mm <= 1000.0) {
-            return Err(format!(
-                "task.tolerance_mm {} must be a positive number of millimetres up to 1000",
-                self.task.tolerance_mm
+            return Err(invalid(
+                OutOfRange,
+                "task.tolerance_mm",
+                format!(
+                    "task.tolerance_mm {} must be a positive number of millimetres up to 1000",
+                    self.task.tolerance_mm
+                ),
             ));
         }
         if !(self.task.point_sigma_mm >= 0.0 && self.task.point_sigma_mm <= 1000.0) {
-            return Err(format!(
-                "task.point_sigma_mm {} must be a non-negative number of millimetres up to 1000",
-                self.task.point_sigma_mm
+            return Err(invalid(
+                OutOfRange,
+                "task.point_sigma_mm",
+                format!(
+                    "task.point_sigma_mm {} must be a non-negative number of millimetres up to 1000",
+                    self.task.point_sigma_mm
+                ),
             ));
         }
         if !(3..=MAX_PLAN_POINTS).contains(&self.task.points) {
-            return Err(format!(
-                "task.points {} must be 3..={MAX_PLAN_POINTS} (the planner's capacity)",
-                self.task.points
+            return Err(invalid(
+                OutOfRange,
+                "task.points",
+                format!(
+                    "task.points {} must be 3..={MAX_PLAN_POINTS} (the planner's capacity)",
+                    self.task.points
+                ),
             ));
         }
         if !(self.task.points..=MAX_PLAN_POINTS).contains(&self.task.max_points) {
-            return Err(format!(
-                "task.max_points {} must be task.points ({})..={MAX_PLAN_POINTS}",
-                self.task.max_points, self.task.points
+            return Err(invalid(
+                OutOfRange,
+                "task.max_points",
+                format!(
+                    "task.max_points {} must be task.points ({})..={MAX_PLAN_POINTS}",
+                    self.task.max_points, self.task.points
+                ),
             ));
         }
         let window = self.station.search_window_deg;
         if !(window.is_finite() && window > 0.0 && window <= 180.0) {
-            return Err(format!(
-                "station.search_window_deg {window} must be in (0, 180] degrees"
+            return Err(invalid(
+                OutOfRange,
+                "station.search_window_deg",
+                format!("station.search_window_deg {window} must be in (0, 180] degrees"),
             ));
         }
         let q = self.robot.tool_orientation;
         let norm = q.iter().map(|c| c * c).sum::<f64>().sqrt();
         if (norm - 1.0).abs() > 1e-3 {
-            return Err(format!(
-                "robot.tool_orientation has norm {norm:.6}: it must be a unit quaternion w, x, y, z"
+            return Err(invalid(
+                OutOfRange,
+                "robot.tool_orientation",
+                format!(
+                    "robot.tool_orientation has norm {norm:.6}: it must be a unit quaternion w, x, y, z"
+                ),
             ));
         }
         match (self.task.method, &self.network) {
             (LocalizeMethod::Network, None) => {
-                return Err("task.method = \"network\" needs a [network] section".into());
+                return Err(invalid(
+                    Inconsistent,
+                    "network",
+                    "task.method = \"network\" needs a [network] section",
+                ));
             }
             (LocalizeMethod::Single, Some(_)) => {
-                return Err("[network] is for task.method = \"network\"".into());
+                return Err(invalid(
+                    Inconsistent,
+                    "network",
+                    "[network] is for task.method = \"network\"",
+                ));
             }
             (LocalizeMethod::Network, Some(n)) => {
                 if !(n.prism_sigma_mm.is_finite()
                     && n.prism_sigma_mm > 0.0
                     && n.prism_sigma_mm < self.task.point_sigma_mm)
                 {
-                    return Err(format!(
-                        "network.prism_sigma_mm {} must be positive and below task.point_sigma_mm ({})",
-                        n.prism_sigma_mm, self.task.point_sigma_mm
+                    return Err(invalid(
+                        OutOfRange,
+                        "network.prism_sigma_mm",
+                        format!(
+                            "network.prism_sigma_mm {} must be positive and below task.point_sigma_mm ({})",
+                            n.prism_sigma_mm, self.task.point_sigma_mm
+                        ),
                     ));
                 }
                 for (i, t) in n.ties.iter().enumerate() {
@@ -448,23 +578,32 @@ impl SessionConfig {
                     .flatten()
                     .find(|&&t| t >= n.ties.len())
                 {
-                    return Err(format!(
-                        "network.measure_ties: tie {bad} is not in network.ties (0..{})",
-                        n.ties.len()
+                    return Err(invalid(
+                        Inconsistent,
+                        "network.measure_ties",
+                        format!(
+                            "network.measure_ties: tie {bad} is not in network.ties (0..{})",
+                            n.ties.len()
+                        ),
                     ));
                 }
                 if n.ties.len() > MAX_TIES {
-                    return Err(format!(
-                        "network.ties: {} ties, at most {MAX_TIES}",
-                        n.ties.len()
+                    return Err(invalid(
+                        OutOfRange,
+                        "network.ties",
+                        format!("network.ties: {} ties, at most {MAX_TIES}", n.ties.len()),
                     ));
                 }
                 if n.setup > n.previous.len() || n.stop > n.previous.len() {
-                    return Err(format!(
-                        "network: setup {} and stop {} cannot both follow {} earlier run(s): a run adds at most one setup or one stop",
-                        n.setup,
-                        n.stop,
-                        n.previous.len()
+                    return Err(invalid(
+                        Inconsistent,
+                        "network",
+                        format!(
+                            "network: setup {} and stop {} cannot both follow {} earlier run(s): a run adds at most one setup or one stop",
+                            n.setup,
+                            n.stop,
+                            n.previous.len()
+                        ),
                     ));
                 }
             }
@@ -488,7 +627,7 @@ impl SessionConfig {
                     EnvelopeError::Acceleration { .. } => "robot.acceleration",
                     _ => "robot.workspace.z_min",
                 };
-                format!("{field}: {e}")
+                invalid(OutOfRange, field, format!("{field}: {e}"))
             })?;
         Ok(())
     }
@@ -568,9 +707,13 @@ impl SessionConfig {
 }
 
 /// Checks the vendor's part of `[robot]`: a UR host, or an ABB URL and fingerprint that parse.
-pub fn check_robot_section(r: &RobotSection) -> Result<(), String> {
+pub fn check_robot_section(r: &RobotSection) -> Result<(), SiteError> {
     match r.vendor {
-        Vendor::Ur if r.host.trim().is_empty() => Err("robot.host: the controller's host".into()),
+        Vendor::Ur if r.host.trim().is_empty() => Err(SiteError::new(
+            SiteErrorKind::BadAddress,
+            "robot.host",
+            "robot.host: the controller's host",
+        )),
         Vendor::Ur => Ok(()),
         Vendor::Abb => abb_config(
             &r.host,
@@ -581,6 +724,12 @@ pub fn check_robot_section(r: &RobotSection) -> Result<(), String> {
             SafetyEnvelope::default(),
         )
         .map(|_| ())
-        .map_err(|e| format!("robot.host / robot.fingerprint: {e}")),
+        .map_err(|e| {
+            SiteError::new(
+                SiteErrorKind::BadAddress,
+                "robot.host",
+                format!("robot.host / robot.fingerprint: {e}"),
+            )
+        }),
     }
 }

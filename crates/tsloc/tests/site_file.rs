@@ -109,7 +109,9 @@ fn site_files_are_checked_with_the_field_named() {
         ),
     ] {
         let e = SessionConfig::from_toml(&bad).unwrap_err();
-        assert!(e.contains(needle), "{needle}: {e}");
+        assert!(e.message.contains(needle), "{needle}: {e}");
+        // The key is the field the message names.
+        assert!(e.message.contains(&e.key), "{e:?}");
     }
 }
 
@@ -154,6 +156,53 @@ fn a_network_site_file_is_checked_with_the_field_named() {
         ),
     ] {
         let e = SessionConfig::from_toml(&bad).unwrap_err();
-        assert!(e.contains(needle), "{needle}: {e}");
+        assert!(e.message.contains(needle), "{needle}: {e}");
+        // The key is the field the message names.
+        assert!(e.message.contains(&e.key), "{e:?}");
+    }
+}
+
+#[test]
+fn a_site_file_error_tells_its_kind_and_its_key() {
+    use tsloc::site::SiteErrorKind::{
+        BadAddress, Inconsistent, OutOfRange, Syntax, TooLarge, Unsupported,
+    };
+    let good = std::fs::read_to_string(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../examples/localize/ur5e-geocom.toml"
+    ))
+    .unwrap();
+    let net = std::fs::read_to_string(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../examples/localize/network-sim-setup0.toml"
+    ))
+    .unwrap();
+    for (bad, kind, key) in [
+        (good.replace("baud = 19200", "baud = 0"), OutOfRange, "station.baud"),
+        (
+            good.replace("port = \"/dev/ttyUSB0\"", "port = \"\""),
+            BadAddress,
+            "station.port",
+        ),
+        (
+            good.replace("targets = [[1.5, 0.0, 1.0]", "targets = [[1.5e9, 0.0, 1.0]"),
+            OutOfRange,
+            "task.targets[0]",
+        ),
+        (
+            good.replace("protocol = \"geocom\"", "protocol = \"gsi\""),
+            Unsupported,
+            "station.protocol",
+        ),
+        (good.replace("[task]", "[task]\nno_such_key = 1"), Syntax, ""),
+        (format!("{good}\n# {}\n", "x".repeat(2 << 20)), TooLarge, ""),
+        (
+            net.replace("measure_ties = [0, 1, 2]", "measure_ties = [0, 7]"),
+            Inconsistent,
+            "network.measure_ties",
+        ),
+    ] {
+        let e = SessionConfig::from_toml(&bad).unwrap_err();
+        assert_eq!((e.kind, e.key.as_str()), (kind, key), "{e}");
     }
 }
