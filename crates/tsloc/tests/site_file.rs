@@ -178,7 +178,11 @@ fn a_site_file_error_tells_its_kind_and_its_key() {
     ))
     .unwrap();
     for (bad, kind, key) in [
-        (good.replace("baud = 19200", "baud = 0"), OutOfRange, "station.baud"),
+        (
+            good.replace("baud = 19200", "baud = 0"),
+            OutOfRange,
+            "station.baud",
+        ),
         (
             good.replace("port = \"/dev/ttyUSB0\"", "port = \"\""),
             BadAddress,
@@ -194,7 +198,11 @@ fn a_site_file_error_tells_its_kind_and_its_key() {
             Unsupported,
             "station.protocol",
         ),
-        (good.replace("[task]", "[task]\nno_such_key = 1"), Syntax, ""),
+        (
+            good.replace("[task]", "[task]\nno_such_key = 1"),
+            Syntax,
+            "",
+        ),
         (format!("{good}\n# {}\n", "x".repeat(2 << 20)), TooLarge, ""),
         (
             net.replace("measure_ties = [0, 1, 2]", "measure_ties = [0, 7]"),

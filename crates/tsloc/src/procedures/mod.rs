@@ -1,5 +1,7 @@
-//! The localisation procedures, as plain functions generic over [`TotalStation`] and
-//! [`RobotController`]: the same code runs against real devices, the simulated site and mocks.
+//! The localisation procedures, as plain functions generic over
+//! [`TotalStation`](tsloc_station::TotalStation) and
+//! [`RobotController`](tsloc_robot::controller::RobotController): the same code runs against
+//! real devices, the simulated site and mocks.
 //!
 //! * [`measure_robot_points`]: move the prism to each point, wait for the settle, aim, ATR,
 //!   measure — aiming from a guess that sharpens once three points are in.

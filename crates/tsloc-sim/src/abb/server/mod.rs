@@ -1,7 +1,7 @@
 //! The simulated controller's web server: HTTP/1.1 with kept-alive connections, plain for
-//! RWS 1.0 and TLS ([`tls`]) for RWS 2.0; each request authenticated ([`auth`]), routed to its
-//! resource ([`routes`]) and its outcome written in the generation's representation
-//! ([`outcome`]).
+//! RWS 1.0 and TLS (`tls`, [`self_signed`]) for RWS 2.0; each request authenticated (`auth`),
+//! routed to its resource (`routes`) and its outcome written in the generation's
+//! representation (`outcome`).
 
 mod auth;
 mod outcome;
