@@ -295,22 +295,9 @@ mod tests {
     use super::*;
     use crate::station::Scene;
     use crate::station::instrument::VirtualStationConfig;
-    use crate::station::{Placement, Reflector, StaticScene};
+    use crate::station::{Placement, Reflector};
 
-    /// A station at the origin with one prism 10 m along +y (Hz 0, V 90°).
-    fn station() -> VirtualStation {
-        let mut config = VirtualStationConfig::new("Virtual TS16", InstrumentModel::TS16, 1);
-        config.time_scale = 0.0;
-        let scene = Arc::new(StaticScene {
-            prisms: vec![Vector3::new(0.0, 10.0, 0.0)],
-            obstacles: Vec::new(),
-        });
-        let placement = Arc::new(std::sync::Mutex::new(Placement {
-            position: Vector3::zeros(),
-            yaw: 0.0,
-        }));
-        VirtualStation::new(config, placement, scene)
-    }
+    use crate::station::one_prism_station as station;
 
     fn ask(s: &mut VirtualStation, request: &str) -> Vec<String> {
         let reply = s.answer(request.as_bytes()).unwrap();

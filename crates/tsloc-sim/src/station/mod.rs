@@ -85,3 +85,21 @@ impl Placement {
 
 /// A placement the site can change while the instrument runs (re-placing it between setups).
 pub type SharedPlacement = Arc<Mutex<Placement>>;
+
+/// A TS16 at the origin with one prism 10 m along +y (Hz 0, V 90°), ATR off, its device time
+/// standing still: the instrument the dialect and pair tests talk to.
+#[cfg(test)]
+pub(crate) fn one_prism_station() -> VirtualStation {
+    let mut config =
+        VirtualStationConfig::new("Virtual TS16", tsloc_solver::InstrumentModel::TS16, 1);
+    config.time_scale = 0.0;
+    let scene = Arc::new(StaticScene {
+        prisms: vec![Vector3::new(0.0, 10.0, 0.0)],
+        obstacles: Vec::new(),
+    });
+    let placement = Arc::new(Mutex::new(Placement {
+        position: Vector3::zeros(),
+        yaw: 0.0,
+    }));
+    VirtualStation::new(config, placement, scene)
+}

@@ -81,6 +81,26 @@ impl Wire {
         self.now = deadline;
     }
 
+    /// One call's reply: `bytes` reach the exchange through `handle`, unless they come after
+    /// `deadline` (then they stay on the wire to arrive late). `Ok(false)`: no reply in time,
+    /// and the clock stands at the deadline.
+    fn round<E>(
+        &mut self,
+        bytes: Vec<u8>,
+        deadline: Instant,
+        handle: impl FnMut(&[u8], Instant) -> (usize, Result<Progress, E>),
+    ) -> Result<bool, E> {
+        if self.now >= deadline {
+            self.too_late(bytes, deadline);
+            return Ok(false);
+        }
+        let replied = self.deliver(&bytes, handle)?;
+        if !replied {
+            self.now = self.now.max(deadline);
+        }
+        Ok(replied)
+    }
+
     /// Hands `bytes` to `handle` in chunks until it says the reply is complete or fails; what
     /// follows stays on the wire for the next call, as a shell's receive buffer keeps it.
     /// `Ok(false)`: no reply in `bytes`.
@@ -188,15 +208,10 @@ impl GeoComPair {
             let bytes = self.wire.carry(request, reply);
             let deadline = self.exchange.deadline().unwrap_or(self.wire.now);
             let exchange = &mut self.exchange;
-            let replied = if self.wire.now >= deadline {
-                self.wire.too_late(bytes, deadline);
-                false
-            } else {
-                self.wire
-                    .deliver(&bytes, |input, now| exchange.handle_input(input, now))?
-            };
+            let replied = self.wire.round(bytes, deadline, |input, now| {
+                exchange.handle_input(input, now)
+            })?;
             if !replied {
-                self.wire.now = self.wire.now.max(deadline);
                 self.exchange.handle_timeout(self.wire.now)?;
                 return Err(self.exchange.abandon());
             }
@@ -246,15 +261,10 @@ impl LinePair {
             let reply = self.station.answer_gsi(request).map(String::into_bytes);
             let bytes = self.wire.carry(request, reply);
             let exchange = &mut self.exchange;
-            let replied = if self.wire.now >= deadline {
-                self.wire.too_late(bytes, deadline);
-                false
-            } else {
-                self.wire
-                    .deliver(&bytes, |input, now| exchange.handle_input(input, now))?
-            };
+            let replied = self.wire.round(bytes, deadline, |input, now| {
+                exchange.handle_input(input, now)
+            })?;
             if !replied {
-                self.wire.now = self.wire.now.max(deadline);
                 self.exchange.handle_timeout(self.wire.now)?;
                 return Err(ProtocolError::Link(LinkError::Timeout));
             }
@@ -266,10 +276,7 @@ impl LinePair {
 
 #[cfg(test)]
 mod tests {
-    use std::sync::{Arc, Mutex};
 
-    use tsloc_solver::InstrumentModel;
-    use tsloc_solver::nalgebra::Vector3;
     use tsloc_station::SearchWindow;
     use tsloc_station::geocom::operations;
     use tsloc_station::geocom::operations::rpc;
@@ -278,22 +285,8 @@ mod tests {
     use tsloc_station::link::single_line;
 
     use super::*;
-    use crate::station::{Placement, StaticScene, VirtualStationConfig};
 
-    /// A TS16 at the origin with one prism 10 m along +y (Hz 0, V 90°), ATR off.
-    fn station() -> VirtualStation {
-        let mut config = VirtualStationConfig::new("Virtual TS16", InstrumentModel::TS16, 1);
-        config.time_scale = 0.0;
-        let scene = Arc::new(StaticScene {
-            prisms: vec![Vector3::new(0.0, 10.0, 0.0)],
-            obstacles: Vec::new(),
-        });
-        let placement = Arc::new(Mutex::new(Placement {
-            position: Vector3::zeros(),
-            yaw: 0.0,
-        }));
-        VirtualStation::new(config, placement, scene)
-    }
+    use crate::station::one_prism_station as station;
 
     fn window() -> SearchWindow {
         SearchWindow { hz: 0.05, v: 0.05 }
