@@ -411,7 +411,7 @@ impl PhaseClock {
 
     /// The host time from which [`PhaseClock::check`] fails.
     pub fn deadline(&self) -> Instant {
-        self.since + self.limit() + Duration::from_millis(1)
+        self.since + self.limit() + Duration::from_micros(1)
     }
 
     /// The phase still waited for at host time `now`, or the phase and the time waited in it

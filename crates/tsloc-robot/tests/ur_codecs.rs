@@ -196,9 +196,10 @@ fn the_tracker_times_out_each_phase_with_its_own_name() {
     let mut t =
         MoveTracker::new("p", pose, Settle::default(), timeouts, ms(200), at(1000)).unwrap();
     // The deadline it gives a shell to sleep until is the first time poll fails.
-    assert_eq!(t.deadline(), at(1101));
+    let just_after = |ms: u64| tsloc_time::Instant::from_micros(ms * 1000 + 1);
+    assert_eq!(t.deadline(), just_after(1100));
     assert!(t.poll(at(1100)).is_ok());
-    let e = t.poll(at(1101)).unwrap_err().to_string();
+    let e = t.poll(just_after(1100)).unwrap_err().to_string();
     assert!(e.contains("program start"), "{e}");
     t.on_event(
         MoveEvent::Key {
@@ -208,10 +209,10 @@ fn the_tracker_times_out_each_phase_with_its_own_name() {
         at(1050),
     )
     .unwrap();
-    assert_eq!(t.deadline(), at(1301));
+    assert_eq!(t.deadline(), just_after(1300));
     assert!(t.poll(at(1300)).is_ok());
     assert!(
-        t.poll(at(1301))
+        t.poll(just_after(1300))
             .unwrap_err()
             .to_string()
             .contains("program finish")

@@ -11,36 +11,54 @@ extern crate std;
 use core::fmt;
 use core::ops::{Add, AddAssign, Sub};
 
-/// A point on a monotonic clock: whole milliseconds since the clock's own start (a host's
+/// A point on a monotonic clock: whole microseconds since the clock's own start (a host's
 /// process start, a firmware's boot). Two instants compare only when they come from one clock.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, Default)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub struct Instant {
-    millis: u64,
+    micros: u64,
 }
 
 impl Instant {
     /// The clock's start.
-    pub const ZERO: Instant = Instant { millis: 0 };
+    pub const ZERO: Instant = Instant { micros: 0 };
 
-    /// The instant `millis` milliseconds after the clock's start.
+    /// The instant `millis` milliseconds after the clock's start (saturating).
     pub const fn from_millis(millis: u64) -> Self {
-        Self { millis }
+        Self {
+            micros: millis.saturating_mul(1000),
+        }
     }
 
-    /// Milliseconds since the clock's start (what records and journals store).
+    /// The instant `micros` microseconds after the clock's start.
+    pub const fn from_micros(micros: u64) -> Self {
+        Self { micros }
+    }
+
+    /// Whole milliseconds since the clock's start, rounded down (what records and journals
+    /// store).
     pub const fn as_millis(self) -> u64 {
-        self.millis
+        self.micros / 1000
+    }
+
+    /// Microseconds since the clock's start.
+    pub const fn as_micros(self) -> u64 {
+        self.micros
+    }
+
+    /// Seconds since the clock's start (for estimators that work in seconds).
+    pub fn as_secs_f64(self) -> f64 {
+        self.micros as f64 * 1e-6
     }
 
     /// The time from `earlier` to this instant; zero when `earlier` is later.
     pub const fn saturating_duration_since(self, earlier: Instant) -> Duration {
-        Duration::from_millis(self.millis.saturating_sub(earlier.millis))
+        Duration::from_micros(self.micros.saturating_sub(earlier.micros))
     }
 
     /// This instant `duration` later, at most the clock's last representable instant.
     pub const fn saturating_add(self, duration: Duration) -> Instant {
-        Instant::from_millis(self.millis.saturating_add(duration.millis))
+        Instant::from_micros(self.micros.saturating_add(duration.micros))
     }
 }
 
@@ -70,24 +88,31 @@ impl Sub<Instant> for Instant {
 
 impl fmt::Display for Instant {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        write!(f, "t = {} ms", self.millis)
+        write!(f, "t = {}.{:03} ms", self.micros / 1000, self.micros % 1000)
     }
 }
 
-/// A span of time in whole milliseconds: a timeout, a time waited.
+/// A span of time in whole microseconds: a timeout, a time waited.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, Default)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub struct Duration {
-    millis: u64,
+    micros: u64,
 }
 
 impl Duration {
     /// No time.
-    pub const ZERO: Duration = Duration { millis: 0 };
+    pub const ZERO: Duration = Duration { micros: 0 };
 
-    /// `millis` milliseconds.
+    /// `millis` milliseconds (saturating).
     pub const fn from_millis(millis: u64) -> Self {
-        Self { millis }
+        Self {
+            micros: millis.saturating_mul(1000),
+        }
+    }
+
+    /// `micros` microseconds.
+    pub const fn from_micros(micros: u64) -> Self {
+        Self { micros }
     }
 
     /// `secs` seconds, saturating.
@@ -95,35 +120,45 @@ impl Duration {
         Self::from_millis(secs.saturating_mul(1000))
     }
 
-    /// The span in milliseconds.
+    /// The span in whole milliseconds, rounded down.
     pub const fn as_millis(self) -> u64 {
-        self.millis
+        self.micros / 1000
     }
 
-    /// The span in milliseconds as a `u32`, saturating (what `embedded_hal::delay::DelayNs`
-    /// and a transport's timeout take).
+    /// The span in microseconds.
+    pub const fn as_micros(self) -> u64 {
+        self.micros
+    }
+
+    /// The span in seconds.
+    pub fn as_secs_f64(self) -> f64 {
+        self.micros as f64 * 1e-6
+    }
+
+    /// The span in whole milliseconds as a `u32`, rounded down and saturating (what
+    /// `embedded_hal::delay::DelayNs` and a transport's timeout take).
     pub fn as_millis_u32(self) -> u32 {
-        u32::try_from(self.millis).unwrap_or(u32::MAX)
+        u32::try_from(self.as_millis()).unwrap_or(u32::MAX)
     }
 
     /// The span as `core::time::Duration` (for a host's timers and sleeps).
     pub const fn to_core(self) -> core::time::Duration {
-        core::time::Duration::from_millis(self.millis)
+        core::time::Duration::from_micros(self.micros)
     }
 
-    /// A `core::time::Duration` in whole milliseconds (rounded down, saturating).
+    /// A `core::time::Duration` in whole microseconds (rounded down, saturating).
     pub fn from_core(duration: core::time::Duration) -> Self {
-        Self::from_millis(u64::try_from(duration.as_millis()).unwrap_or(u64::MAX))
+        Self::from_micros(u64::try_from(duration.as_micros()).unwrap_or(u64::MAX))
     }
 
     /// The sum, saturating.
     pub const fn saturating_add(self, other: Duration) -> Duration {
-        Duration::from_millis(self.millis.saturating_add(other.millis))
+        Duration::from_micros(self.micros.saturating_add(other.micros))
     }
 
     /// The difference, zero when `other` is longer.
     pub const fn saturating_sub(self, other: Duration) -> Duration {
-        Duration::from_millis(self.millis.saturating_sub(other.millis))
+        Duration::from_micros(self.micros.saturating_sub(other.micros))
     }
 }
 
@@ -147,7 +182,7 @@ impl Sub for Duration {
 
 impl fmt::Display for Duration {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        write!(f, "{} ms", self.millis)
+        write!(f, "{}.{:03} ms", self.micros / 1000, self.micros % 1000)
     }
 }
 
@@ -231,10 +266,14 @@ mod tests {
 
     #[test]
     fn arithmetic_saturates_instead_of_wrapping() {
-        let late = Instant::from_millis(u64::MAX - 5);
+        let late = Instant::from_micros(u64::MAX - 5);
         assert_eq!(
             late + Duration::from_millis(10),
-            Instant::from_millis(u64::MAX)
+            Instant::from_micros(u64::MAX)
+        );
+        assert_eq!(
+            Instant::from_millis(u64::MAX),
+            Instant::from_micros(u64::MAX)
         );
         assert_eq!(Instant::ZERO - late, Duration::ZERO);
         assert_eq!(
@@ -250,13 +289,20 @@ mod tests {
     }
 
     #[test]
-    fn core_durations_convert_in_whole_milliseconds() {
-        let d = Duration::from_core(core::time::Duration::from_micros(2_999));
-        assert_eq!(d, Duration::from_millis(2));
-        assert_eq!(d.to_core(), core::time::Duration::from_millis(2));
+    fn core_durations_convert_in_whole_microseconds() {
+        let d = Duration::from_core(core::time::Duration::from_nanos(2_999_999));
+        assert_eq!(d, Duration::from_micros(2_999));
+        assert_eq!(d.as_millis(), 2);
+        assert_eq!(d.to_core(), core::time::Duration::from_micros(2_999));
         assert_eq!(
             Duration::from_core(core::time::Duration::MAX),
-            Duration::from_millis(u64::MAX)
+            Duration::from_micros(u64::MAX)
+        );
+        assert_eq!(Instant::from_micros(1_500).as_secs_f64(), 0.0015);
+        extern crate alloc;
+        assert_eq!(
+            alloc::format!("{}", Duration::from_micros(20_050)),
+            "20.050 ms"
         );
     }
 
