@@ -8,6 +8,8 @@
 #[cfg(feature = "std")]
 extern crate std;
 
+pub mod clock_map;
+
 use core::fmt;
 use core::ops::{Add, AddAssign, Sub};
 
