@@ -59,6 +59,8 @@ pub enum Parameter {
     GeometryThreshold,
     /// The duplicate-point tolerance.
     DuplicateTolerance,
+    /// The 1σ of a time stamp.
+    TimingSigma,
 }
 
 impl Parameter {
@@ -72,6 +74,7 @@ impl Parameter {
             Parameter::Alpha => "significance level alpha",
             Parameter::GeometryThreshold => "geometry threshold",
             Parameter::DuplicateTolerance => "duplicate tolerance",
+            Parameter::TimingSigma => "time stamp sigma",
         }
     }
 }

@@ -9,6 +9,7 @@ mod error;
 mod frames;
 mod information;
 mod kabsch;
+pub mod kinematic;
 mod linearized;
 mod ml;
 #[cfg(feature = "network")]

@@ -499,20 +499,30 @@ mod tests {
     #[test]
     fn offset_and_drift_come_out_of_the_shortest_round_trips() {
         // 10 Hz for 5 min over a link of 5, 20 or 50 ms each way with 5 ms of jitter each way;
-        // seeded. Over 20 seeds (release) the RMS is 0.13-0.15 ms and 2σ covers 96-98 %.
+        // 20 seeds each (`cargo test -p tsloc-time clock_map -- --nocapture` prints the figures).
         for (drift, latency) in [(50.0, 20.0), (200.0, 50.0), (-120.0, 5.0)] {
-            let (mut rms, mut covered) = (0.0, 0.0);
-            for seed in 1..=3 {
+            let seeds = 20;
+            let (mut rms, mut covered, mut drift_sq, mut sigma) = (0.0, 0.0, 0.0, 0.0);
+            for seed in 1..=seeds {
                 let (r, c, m) = study(drift, latency, 300, seed);
-                assert!(libm::fabs(m.drift_ppm - drift) < 15.0, "{m:?}");
                 assert!(m.asymmetry_ms >= latency, "{m:?}");
-                // Honest, not wide: the stated 1σ stays at the scale of the error.
-                assert!(m.offset_sigma_ms < 0.3, "{m:?}");
-                rms += r / 3.0;
-                covered += c / 3.0;
+                let n = seeds as f64;
+                rms += r * r / n;
+                covered += c / n;
+                drift_sq += (m.drift_ppm - drift) * (m.drift_ppm - drift) / n;
+                sigma += m.offset_sigma_ms / n;
             }
-            assert!(rms < 0.3, "drift {drift}, latency {latency}: RMS {rms} ms");
-            assert!(covered >= 0.85, "2σ covers {covered}");
+            let (rms, drift_rms) = (libm::sqrt(rms), libm::sqrt(drift_sq));
+            extern crate std;
+            std::eprintln!(
+                "drift {drift} ppm, {latency} ms each way: mapped stamps {rms:.3} ms RMS, 2σ covers {:.1} %, drift {drift_rms:.2} ppm RMS, stated offset 1σ {sigma:.3} ms",
+                covered * 100.0
+            );
+            assert!(rms < 0.3, "RMS {rms} ms");
+            assert!(covered >= 0.9, "2σ covers {covered}");
+            assert!(drift_rms < 10.0, "drift RMS {drift_rms} ppm");
+            // Honest, not wide: the stated 1σ stays at the scale of the error.
+            assert!(sigma < 0.3, "stated 1σ {sigma} ms");
         }
     }
 

@@ -1,0 +1,463 @@
+//! Kinematic registration: the base pose, and the time offset that is left between the station's
+//! stamps and the robot's, from a station tracking the prism while the arm moves it.
+//!
+//! Each station sample (a host time and Hz, V, slope distance) pairs with where the robot's
+//! pose stream puts the prism at that instant plus the unknown offset δ: interpolated between the
+//! stream's samples with their velocities (cubic Hermite; never the nearest sample, never beyond
+//! the stream's ends). Unknowns: the rotation and translation of the base in the station frame
+//! and δ. Each residual's covariance is the instrument's polar noise (the tracking programme's
+//! model, which the caller gives) plus the prism/arm error plus a timing term `σ_t² (R v)(R v)ᵀ`
+//! along the velocity. Gauss–Newton on SE(3) × ℝ in centred coordinates; the covariance is the
+//! inverse of the Fisher information at the solution (a-priori, as the static estimator's); a
+//! sample whose residual fails a χ² test at the configured level is left out, the worst first,
+//! and the fit repeated. A motion that cannot show δ (too slow, or all along the line of sight)
+//! is refused with a typed error instead of a guess.
+
+use nalgebra::{Rotation3, SMatrix, SVector, Vector3};
+
+use crate::error::SolveError;
+use crate::frames::{Base, Station};
+use crate::noise::NoiseModel;
+use crate::polar::PolarObservation;
+use crate::pose::{Pose, PoseWithCovariance, point_jacobian};
+use crate::so3::{exp, skew};
+use crate::stats::chi2_critical;
+
+/// The number of samples [`register_kinematic`] takes at most (firmware chooses its own with
+/// [`register_kinematic_with_capacity`]).
+pub const MAX_KINEMATIC_SAMPLES: usize = 1024;
+
+/// Rejections at most, worst first.
+pub const MAX_REJECTED: usize = 16;
+
+/// One sample of the robot's pose stream: where the prism was, and how fast it moved.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TrackSample {
+    /// Host time, seconds.
+    pub t: f64,
+    /// The prism in the robot base frame, metres.
+    pub position: Vector3<f64>,
+    /// Its velocity in the base frame, m/s.
+    pub velocity: Vector3<f64>,
+}
+
+/// One station sample while tracking: its host time (the device's stamp mapped onto the host
+/// clock) and the polar observation.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TrackedObservation {
+    /// Host time, seconds.
+    pub t: f64,
+    /// Hz, V, slope distance.
+    pub polar: PolarObservation,
+}
+
+/// How the kinematic registration is made.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct KinematicConfig {
+    /// The tracking programme's polar noise and the prism/arm error.
+    pub noise: NoiseModel,
+    /// 1σ of each sample's time stamp after the clock mapping, seconds.
+    pub timing_sigma: f64,
+    /// Whether δ is estimated; without it δ is 0 and only the pose is.
+    pub estimate_time_offset: bool,
+    /// Gauss–Newton iterations at most.
+    pub max_iterations: u32,
+    /// The level of each sample's χ² test (3 dof) for leaving it out.
+    pub alpha: f64,
+    /// δ's 1σ beyond which the motion is taken not to show it, seconds (refused as
+    /// unobservable rather than reported).
+    pub max_time_offset_sigma: f64,
+}
+
+impl Default for KinematicConfig {
+    fn default() -> Self {
+        Self {
+            noise: NoiseModel::new(crate::noise::InstrumentModel::TS16, 0.0002),
+            timing_sigma: 0.0002,
+            estimate_time_offset: true,
+            max_iterations: 50,
+            alpha: 0.001,
+            max_time_offset_sigma: 0.05,
+        }
+    }
+}
+
+/// Why a kinematic registration was refused.
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub enum KinematicError {
+    /// A sample, the stream or the configuration was bad, or the system singular.
+    Solve(SolveError),
+    /// The pose stream's times do not increase at this sample.
+    TrackOutOfOrder {
+        /// The stream's sample.
+        index: usize,
+    },
+    /// A station sample's instant (with δ) lies outside the pose stream: it is not
+    /// extrapolated.
+    OutsideTrack {
+        /// The station sample.
+        sample: usize,
+    },
+    /// More station samples than the capacity ([`MAX_KINEMATIC_SAMPLES`] by default).
+    TooManySamples {
+        /// How many were given.
+        count: usize,
+    },
+    /// The motion cannot show the time offset (the prism too slow, or moving along the line
+    /// of sight only): estimate the pose alone, or move across the line of sight.
+    TimeOffsetUnobservable,
+}
+
+impl core::fmt::Display for KinematicError {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        match self {
+            KinematicError::Solve(e) => write!(f, "{e}"),
+            KinematicError::TrackOutOfOrder { index } => {
+                write!(
+                    f,
+                    "the pose stream's times do not increase at its sample {index}"
+                )
+            }
+            KinematicError::OutsideTrack { sample } => write!(
+                f,
+                "station sample {sample} lies outside the pose stream (it is not extrapolated)"
+            ),
+            KinematicError::TooManySamples { count } => write!(
+                f,
+                "{count} station samples, more than this registration's capacity"
+            ),
+            KinematicError::TimeOffsetUnobservable => f.write_str(
+                "the motion cannot show the time offset: move the prism across the line of sight",
+            ),
+        }
+    }
+}
+
+impl core::error::Error for KinematicError {}
+
+impl From<SolveError> for KinematicError {
+    fn from(e: SolveError) -> Self {
+        KinematicError::Solve(e)
+    }
+}
+
+/// The kinematic registration.
+#[derive(Debug, Clone, PartialEq)]
+pub struct KinematicFit {
+    /// The base in the station frame, with its 6×6 covariance (δθ, δt).
+    pub pose: PoseWithCovariance<Base, Station>,
+    /// δ: the station's stamps plus δ are the robot's instants, seconds.
+    pub time_offset: f64,
+    /// δ's 1σ, seconds (0 when it was not estimated).
+    pub time_offset_sigma: f64,
+    /// The joint 7×7 covariance (δθ, δt, δ); δ's row and column zero when not estimated.
+    pub covariance: SMatrix<f64, 7, 7>,
+    /// Σ rᵀ Σ⁻¹ r over the samples used.
+    pub chi2: f64,
+    /// Its degrees of freedom.
+    pub dof: usize,
+    /// The samples used.
+    pub used: usize,
+    /// The samples left out, in the order they were.
+    pub rejected: heapless::Vec<usize, MAX_REJECTED>,
+    /// Gauss–Newton iterations of the last fit.
+    pub iterations: u32,
+}
+
+/// The prism's position and velocity at host time `t`, cubic Hermite between the stream's
+/// samples; `None` outside the stream.
+pub fn interpolate(track: &[TrackSample], t: f64) -> Option<(Vector3<f64>, Vector3<f64>)> {
+    let (first, last) = (track.first()?, track.last()?);
+    if !(t >= first.t && t <= last.t) {
+        return None;
+    }
+    let k = track
+        .partition_point(|s| s.t <= t)
+        .clamp(1, track.len().max(2) - 1);
+    let (a, b) = (track.get(k - 1)?, track.get(k)?);
+    let h = b.t - a.t;
+    if !(h > 0.0) {
+        return Some((a.position, a.velocity));
+    }
+    let s = (t - a.t) / h;
+    let (s2, s3) = (s * s, s * s * s);
+    let position = a.position * (2.0 * s3 - 3.0 * s2 + 1.0)
+        + a.velocity * (h * (s3 - 2.0 * s2 + s))
+        + b.position * (-2.0 * s3 + 3.0 * s2)
+        + b.velocity * (h * (s3 - s2));
+    let velocity = a.position * ((6.0 * s2 - 6.0 * s) / h)
+        + a.velocity * (3.0 * s2 - 4.0 * s + 1.0)
+        + b.position * ((-6.0 * s2 + 6.0 * s) / h)
+        + b.velocity * (3.0 * s2 - 2.0 * s);
+    Some((position, velocity))
+}
+
+type Matrix7 = SMatrix<f64, 7, 7>;
+type Vector7 = SVector<f64, 7>;
+
+/// Where the fit stands.
+struct State {
+    rotation: Rotation3<f64>,
+    t_centred: Vector3<f64>,
+    delta: f64,
+}
+
+/// One sample's residual, its weight and its Jacobian at `state`.
+struct Linearised {
+    residual: Vector3<f64>,
+    weight: nalgebra::Matrix3<f64>,
+    h: SMatrix<f64, 3, 7>,
+}
+
+struct Problem<'a, const N: usize> {
+    track: &'a [TrackSample],
+    samples: &'a [TrackedObservation],
+    stations: heapless::Vec<Vector3<f64>, N>,
+    config: &'a KinematicConfig,
+    p_bar: Vector3<f64>,
+    m_bar: Vector3<f64>,
+}
+
+impl<const N: usize> Problem<'_, N> {
+    fn linearise(&self, i: usize, s: &State) -> Result<Linearised, KinematicError> {
+        let sample = self.samples.get(i).ok_or(SolveError::SingularSystem)?;
+        let (p, v) = interpolate(self.track, sample.t + s.delta)
+            .ok_or(KinematicError::OutsideTrack { sample: i })?;
+        let m = self.stations.get(i).ok_or(SolveError::SingularSystem)?;
+        let q = s.rotation * (p - self.p_bar);
+        let rv = s.rotation * v;
+        let residual = (m - self.m_bar) - q - s.t_centred;
+        let sigma_t = self.config.timing_sigma;
+        let cov =
+            self.config.noise.covariance(&sample.polar) + rv * rv.transpose() * (sigma_t * sigma_t);
+        let weight = cov
+            .cholesky()
+            .map(|c| c.inverse())
+            .ok_or(SolveError::InvalidCovariance { point: i })?;
+        let mut h = SMatrix::<f64, 3, 7>::zeros();
+        h.fixed_view_mut::<3, 6>(0, 0)
+            .copy_from(&point_jacobian(&q));
+        if self.config.estimate_time_offset {
+            h.fixed_view_mut::<3, 1>(0, 6).copy_from(&rv);
+        }
+        Ok(Linearised {
+            residual,
+            weight,
+            h,
+        })
+    }
+
+    fn normal_equations(
+        &self,
+        active: &[bool],
+        s: &State,
+    ) -> Result<(Matrix7, Vector7, f64), KinematicError> {
+        let (mut f, mut g, mut chi2) = (Matrix7::zeros(), Vector7::zeros(), 0.0);
+        for (i, _) in active.iter().enumerate().filter(|(_, a)| **a) {
+            let l = self.linearise(i, s)?;
+            let ht_w = l.h.transpose() * l.weight;
+            f += ht_w * l.h;
+            g += ht_w * l.residual;
+            chi2 += (l.residual.transpose() * l.weight * l.residual)[0];
+        }
+        if !self.config.estimate_time_offset {
+            // δ held at zero: a unit diagonal keeps the system regular and its step zero.
+            f[(6, 6)] = 1.0;
+            g[6] = 0.0;
+        }
+        Ok((f, g, chi2))
+    }
+
+    fn refine(&self, active: &[bool], mut s: State) -> Result<(State, u32), KinematicError> {
+        for iteration in 1..=self.config.max_iterations {
+            let (f, g, _) = self.normal_equations(active, &s)?;
+            let step = f.cholesky().ok_or(SolveError::SingularSystem)?.solve(&g);
+            if !step.iter().all(|x| x.is_finite()) {
+                return Err(SolveError::SingularSystem.into());
+            }
+            let d_theta = Vector3::new(step[0], step[1], step[2]);
+            let d_t = Vector3::new(step[3], step[4], step[5]);
+            s.rotation = exp(&d_theta) * s.rotation;
+            s.t_centred += d_t;
+            s.delta += step[6];
+            if d_theta.norm() < 1e-12 && d_t.norm() < 1e-10 && libm::fabs(step[6]) < 1e-10 {
+                s.rotation.renormalize();
+                return Ok((s, iteration));
+            }
+        }
+        Err(SolveError::NotConverged {
+            iterations: self.config.max_iterations,
+        }
+        .into())
+    }
+}
+
+/// The base pose (and δ) from the station's samples against the robot's pose stream; see the
+/// module's documentation. At most [`MAX_KINEMATIC_SAMPLES`] samples.
+pub fn register_kinematic(
+    track: &[TrackSample],
+    samples: &[TrackedObservation],
+    config: &KinematicConfig,
+) -> Result<KinematicFit, KinematicError> {
+    register_kinematic_with_capacity::<MAX_KINEMATIC_SAMPLES>(track, samples, config)
+}
+
+/// [`register_kinematic`] with room for `N` samples (on the stack: about 50 bytes a sample).
+pub fn register_kinematic_with_capacity<const N: usize>(
+    track: &[TrackSample],
+    samples: &[TrackedObservation],
+    config: &KinematicConfig,
+) -> Result<KinematicFit, KinematicError> {
+    config.noise.validate()?;
+    let invalid = |parameter| Err(SolveError::InvalidParameter { parameter }.into());
+    if !(config.timing_sigma.is_finite() && config.timing_sigma >= 0.0) {
+        return invalid(crate::error::Parameter::TimingSigma);
+    }
+    if !(config.alpha > 0.0 && config.alpha < 1.0) {
+        return invalid(crate::error::Parameter::Alpha);
+    }
+    if samples.len() > N {
+        return Err(KinematicError::TooManySamples {
+            count: samples.len(),
+        });
+    }
+    let unknowns = if config.estimate_time_offset { 7 } else { 6 };
+    if samples.len() * 3 <= unknowns {
+        return Err(SolveError::TooFewPoints {
+            count: samples.len(),
+            required: 3,
+        }
+        .into());
+    }
+    for (index, pair) in track.windows(2).enumerate() {
+        let finite = |s: &TrackSample| {
+            s.t.is_finite()
+                && s.position.iter().all(|x| x.is_finite())
+                && s.velocity.iter().all(|x| x.is_finite())
+        };
+        if !finite(&pair[0]) || !finite(&pair[1]) {
+            return Err(SolveError::NotFinite {
+                point: index,
+                quantity: crate::error::Quantity::RobotPoint,
+            }
+            .into());
+        }
+        if !(pair[1].t > pair[0].t) {
+            return Err(KinematicError::TrackOutOfOrder { index: index + 1 });
+        }
+    }
+    let mut stations = heapless::Vec::new();
+    let mut robots: heapless::Vec<Vector3<f64>, N> = heapless::Vec::new();
+    for (i, s) in samples.iter().enumerate() {
+        let o = &s.polar;
+        if !(s.t.is_finite() && o.hz.is_finite() && o.v.is_finite() && o.sd.is_finite()) {
+            return Err(SolveError::NotFinite {
+                point: i,
+                quantity: crate::error::Quantity::StationPoint,
+            }
+            .into());
+        }
+        if !(o.sd > 0.0) {
+            return Err(SolveError::NonPositiveDistance { point: i }.into());
+        }
+        let (p, _) = interpolate(track, s.t).ok_or(KinematicError::OutsideTrack { sample: i })?;
+        stations
+            .push(o.to_cartesian())
+            .map_err(|_| KinematicError::TooManySamples {
+                count: samples.len(),
+            })?;
+        robots.push(p).map_err(|_| KinematicError::TooManySamples {
+            count: samples.len(),
+        })?;
+    }
+    if config.estimate_time_offset {
+        // A prism that stands still shows no time at all.
+        let moving = samples
+            .iter()
+            .any(|s| interpolate(track, s.t).is_some_and(|(_, v)| v.norm() > 1e-6));
+        if !moving {
+            return Err(KinematicError::TimeOffsetUnobservable);
+        }
+    }
+    // The start: the closed-form rigid fit of the samples at δ = 0.
+    let (rotation, translation) = crate::kabsch::rigid_fit(&robots, &stations)?;
+    let n = samples.len() as f64;
+    let p_bar = robots.iter().sum::<Vector3<f64>>() / n;
+    let m_bar = stations.iter().sum::<Vector3<f64>>() / n;
+    let problem = Problem::<N> {
+        track,
+        samples,
+        stations,
+        config,
+        p_bar,
+        m_bar,
+    };
+    let mut active = [false; N];
+    active[..samples.len()].fill(true);
+    let active = &mut active[..samples.len()];
+    let mut state = State {
+        t_centred: rotation * p_bar + translation - m_bar,
+        rotation,
+        delta: 0.0,
+    };
+    let mut rejected = heapless::Vec::new();
+    let critical = chi2_critical(config.alpha, 3);
+    loop {
+        let (fitted, iterations) = problem.refine(active, state)?;
+        state = fitted;
+        let worst = active
+            .iter()
+            .enumerate()
+            .filter(|(_, a)| **a)
+            .map(|(i, _)| {
+                problem
+                    .linearise(i, &state)
+                    .map(|l| (i, (l.residual.transpose() * l.weight * l.residual)[0]))
+            })
+            .try_fold(None::<(usize, f64)>, |worst, next| {
+                next.map(|(i, t)| match worst {
+                    Some((_, w)) if w >= t => worst,
+                    _ => Some((i, t)),
+                })
+            })?;
+        let used = active.iter().filter(|a| **a).count();
+        match worst {
+            Some((i, statistic))
+                if statistic > critical && !rejected.is_full() && (used - 1) * 3 > unknowns =>
+            {
+                active[i] = false;
+                let _ = rejected.push(i);
+                continue;
+            }
+            _ => {}
+        }
+        let (f, _, chi2) = problem.normal_equations(active, &state)?;
+        let c_centred = f.cholesky().ok_or(SolveError::SingularSystem)?.inverse();
+        // Back to uncentred: t = m̄ + t_c − R p̄, δt = δt_c + [R p̄]× δθ.
+        let rp = state.rotation * p_bar;
+        let mut j = Matrix7::identity();
+        j.fixed_view_mut::<3, 3>(3, 0).copy_from(&skew(&rp));
+        let mut covariance = j * c_centred * j.transpose();
+        if !config.estimate_time_offset {
+            covariance.fixed_view_mut::<7, 1>(0, 6).fill(0.0);
+            covariance.fixed_view_mut::<1, 7>(6, 0).fill(0.0);
+        }
+        let time_offset_sigma = libm::sqrt(covariance[(6, 6)]);
+        if config.estimate_time_offset && !(time_offset_sigma <= config.max_time_offset_sigma) {
+            return Err(KinematicError::TimeOffsetUnobservable);
+        }
+        let pose = Pose::new(state.rotation, m_bar + state.t_centred - rp);
+        return Ok(KinematicFit {
+            pose: PoseWithCovariance::new(pose, covariance.fixed_view::<6, 6>(0, 0).into_owned()),
+            time_offset: state.delta,
+            time_offset_sigma,
+            covariance,
+            chi2,
+            dof: used * 3 - unknowns,
+            used,
+            rejected,
+            iterations,
+        });
+    }
+}

@@ -1,0 +1,204 @@
+//! Kinematic registration against a seeded simulation: a prism swept along a Lissajous path in
+//! front of a station 10 m away, sampled at 10 Hz in LOCK with a tracking programme's noise,
+//! the station's stamps late by a time offset, the pose stream at 125 Hz; the truth is kept to
+//! score the estimate and its covariance (NEES over many draws).
+
+use tsloc_sim::rng::SimRng;
+use tsloc_solver::kinematic::{
+    KinematicConfig, KinematicError, TrackSample, TrackedObservation, interpolate,
+    register_kinematic,
+};
+use tsloc_solver::nalgebra::{Rotation3, SVector, Vector3};
+use tsloc_solver::{InstrumentModel, NoiseModel, PolarObservation};
+
+/// A tracking programme: angles of the TS16's class, distance 3 mm + 1.5 ppm.
+const TRACKING: InstrumentModel = InstrumentModel::from_datasheet(1.0, 3.0, 1.5);
+
+/// The prism's path in the base frame (metres) and its velocity, at time `t` (s).
+fn path(t: f64) -> (Vector3<f64>, Vector3<f64>) {
+    let (a, w) = ([0.35, 0.30, 0.20], [0.9, 1.3, 0.7]);
+    let phase = [0.0, 0.8, 1.9];
+    let centre = Vector3::new(0.6, 0.1, 0.9);
+    let p = Vector3::from_fn(|i, _| centre[i] + a[i] * (w[i] * t + phase[i]).sin());
+    let v = Vector3::from_fn(|i, _| a[i] * w[i] * (w[i] * t + phase[i]).cos());
+    (p, v)
+}
+
+struct Scene {
+    rotation: Rotation3<f64>,
+    translation: Vector3<f64>,
+    track: Vec<TrackSample>,
+}
+
+fn scene() -> Scene {
+    let track = (0..=30 * 125)
+        .map(|k| {
+            let t = f64::from(k) / 125.0;
+            let (position, velocity) = path(t);
+            TrackSample {
+                t,
+                position,
+                velocity,
+            }
+        })
+        .collect();
+    Scene {
+        rotation: Rotation3::from_euler_angles(0.01, -0.02, 0.6),
+        translation: Vector3::new(8.0, 5.5, -1.2),
+        track,
+    }
+}
+
+fn gaussian3(rng: &mut SimRng) -> Vector3<f64> {
+    Vector3::new(rng.normal(), rng.normal(), rng.normal())
+}
+
+/// Station samples at 10 Hz from 2 s to 28 s: each the prism at its true instant, the stamp
+/// `offset` early plus timing jitter, polar noise of `TRACKING` and the arm's error.
+fn samples(
+    s: &Scene,
+    config: &KinematicConfig,
+    offset: f64,
+    rng: &mut SimRng,
+) -> Vec<TrackedObservation> {
+    (20..280)
+        .map(|k| {
+            let truth = f64::from(k) / 10.0;
+            let (p, _) = path(truth);
+            let arm = gaussian3(rng) * config.noise.point_sigma;
+            let m = s.rotation * (p + arm) + s.translation;
+            let exact = PolarObservation::from_cartesian(&m).unwrap();
+            let c = TRACKING.covariance(&exact);
+            let noisy = m + c.cholesky().unwrap().l() * gaussian3(rng);
+            TrackedObservation {
+                t: truth - offset + rng.normal() * config.timing_sigma,
+                polar: PolarObservation::from_cartesian(&noisy).unwrap(),
+            }
+        })
+        .collect()
+}
+
+fn config() -> KinematicConfig {
+    KinematicConfig {
+        noise: NoiseModel::new(TRACKING, 0.0002),
+        timing_sigma: 0.0002,
+        ..KinematicConfig::default()
+    }
+}
+
+/// The 7-vector error (rotation, translation, offset) of a fit against the truth.
+fn error(fit: &tsloc_solver::kinematic::KinematicFit, s: &Scene, offset: f64) -> SVector<f64, 7> {
+    let pose = &fit.pose.pose;
+    // δθ: the left perturbation that takes the truth to the estimate.
+    let d_rot = (pose.rotation() * s.rotation.inverse()).scaled_axis();
+    let d_t = pose.translation() - s.translation;
+    SVector::<f64, 7>::from_iterator(
+        d_rot
+            .iter()
+            .chain(d_t.iter())
+            .copied()
+            .chain([fit.time_offset - offset]),
+    )
+}
+
+#[test]
+fn the_pose_and_a_20_ms_offset_come_out_of_a_sweep_with_an_honest_covariance() {
+    let s = scene();
+    let c = config();
+    let (draws, offset) = (500, 0.020);
+    let (mut nees, mut offset_sq, mut translation_sq) = (0.0, 0.0, 0.0);
+    let mut rng = SimRng::new(2028);
+    for _ in 0..draws {
+        let obs = samples(&s, &c, offset, &mut rng);
+        let fit = register_kinematic(&s.track, &obs, &c).unwrap();
+        let e = error(&fit, &s, offset);
+        let information = fit.covariance.try_inverse().unwrap();
+        nees += (e.transpose() * information * e)[0] / f64::from(draws);
+        offset_sq += e[6] * e[6] / f64::from(draws);
+        translation_sq += (e[3] * e[3] + e[4] * e[4] + e[5] * e[5]) / f64::from(draws);
+    }
+    let offset_rms_ms = offset_sq.sqrt() * 1e3;
+    eprintln!(
+        "NEES {nees:.2} (7 dof), offset RMS {offset_rms_ms:.4} ms, translation RMS {:.3} mm",
+        translation_sq.sqrt() * 1e3
+    );
+    // Within ±10 % of its dimension over 500 draws.
+    assert!((6.3..=7.7).contains(&nees), "NEES {nees}");
+    assert!(offset_rms_ms < 1.0, "offset RMS {offset_rms_ms} ms");
+}
+
+#[test]
+fn a_large_offset_and_a_blunder_are_both_dealt_with() {
+    let s = scene();
+    let c = config();
+    let mut rng = SimRng::new(7);
+    let mut obs = samples(&s, &c, 0.150, &mut rng);
+    // One sample 2 cm off across the line of sight: left out, not averaged in.
+    let bad = 100;
+    let m = obs[bad].polar.to_cartesian() + Vector3::new(0.0, 0.0, 0.02);
+    obs[bad].polar = PolarObservation::from_cartesian(&m).unwrap();
+    let fit = register_kinematic(&s.track, &obs, &c).unwrap();
+    assert_eq!(fit.rejected.as_slice(), &[bad]);
+    assert!(
+        (fit.time_offset - 0.150).abs() < 0.001,
+        "{}",
+        fit.time_offset
+    );
+    assert!((fit.pose.pose.translation() - s.translation).norm() < 0.002);
+}
+
+#[test]
+fn a_still_prism_or_a_stream_that_does_not_cover_the_samples_is_refused() {
+    let s = scene();
+    let c = config();
+    let mut rng = SimRng::new(3);
+    let obs = samples(&s, &c, 0.0, &mut rng);
+    // The stream stops before the last samples: nothing is extrapolated.
+    let short = &s.track[..20 * 125];
+    assert!(matches!(
+        register_kinematic(short, &obs, &c),
+        Err(KinematicError::OutsideTrack { .. })
+    ));
+    // A prism held still: δ cannot be seen; without estimating it the pose still can be.
+    let still: Vec<TrackSample> = s
+        .track
+        .iter()
+        .map(|t| TrackSample {
+            velocity: Vector3::zeros(),
+            position: path(5.0).0 + Vector3::new(0.0, 0.0, t.t * 1e-9),
+            ..*t
+        })
+        .collect();
+    assert_eq!(
+        register_kinematic(&still, &obs, &c).unwrap_err(),
+        KinematicError::TimeOffsetUnobservable
+    );
+    let mut out_of_order = s.track.clone();
+    out_of_order[50].t = out_of_order[49].t;
+    assert_eq!(
+        register_kinematic(&out_of_order, &obs, &c).unwrap_err(),
+        KinematicError::TrackOutOfOrder { index: 50 }
+    );
+    let mut nan = obs.clone();
+    nan[3].polar.sd = f64::NAN;
+    assert!(matches!(
+        register_kinematic(&s.track, &nan, &c),
+        Err(KinematicError::Solve(_))
+    ));
+}
+
+#[test]
+fn interpolation_follows_the_path_between_samples_and_stops_at_its_ends() {
+    let s = scene();
+    for k in 0..200 {
+        let t = 1.0 + f64::from(k) * 0.0137;
+        let (p, v) = interpolate(&s.track, t).unwrap();
+        let (tp, tv) = path(t);
+        // Cubic Hermite at 125 Hz on this path: well below a micrometre.
+        assert!((p - tp).norm() < 1e-7, "{t}: {}", (p - tp).norm());
+        assert!((v - tv).norm() < 1e-4, "{t}: {}", (v - tv).norm());
+    }
+    assert!(interpolate(&s.track, -0.001).is_none());
+    assert!(interpolate(&s.track, 30.001).is_none());
+    assert_eq!(interpolate(&s.track, 30.0).unwrap().0, path(30.0).0);
+}
