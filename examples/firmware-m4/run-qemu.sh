@@ -10,10 +10,13 @@
 set -euo pipefail
 cd "$(dirname "$0")"
 
-# Budgets (bytes): ML solve of 12 points, GeoCOM identify + measure, text + rodata + data.
+# Budgets (bytes): ML solve of 12 points, GeoCOM identify + measure, the clock mapping (32
+# exchanges kept), the kinematic registration (48 samples), text + rodata + data.
 max_stack_solve=12288
 max_stack_measure=4096
-max_flash=98304
+max_stack_clock=1024
+max_stack_kinematic=8192
+max_flash=131072
 
 target=thumbv7em-none-eabihf
 if ! rustup target list --installed | grep -qx "$target"; then
@@ -58,7 +61,11 @@ check() { # name, value, budget
 }
 [ "$(value solve_ok)" = 1 ] || { echo "the solve did not reject the blunder and only it" >&2; status=1; }
 [ "$(value replay_finished)" = 1 ] || { echo "the trace was not replayed to its end" >&2; status=1; }
+[ "$(value clock_ok)" = 1 ] || { echo "the clock mapping missed the device's time by 1 ms or more" >&2; status=1; }
+[ "$(value kinematic_ok)" = 1 ] || { echo "the kinematic registration missed the offset or the pose" >&2; status=1; }
 check stack_solve_bytes "$(value stack_solve_bytes)" "$max_stack_solve"
 check stack_measure_bytes "$(value stack_measure_bytes)" "$max_stack_measure"
+check stack_clock_bytes "$(value stack_clock_bytes)" "$max_stack_clock"
+check stack_kinematic_bytes "$(value stack_kinematic_bytes)" "$max_stack_kinematic"
 check flash_bytes "$flash" "$max_flash"
 exit "$status"

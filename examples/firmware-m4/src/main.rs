@@ -4,6 +4,9 @@
 //!    (`fixtures/geocom-pty-identify-measure.trace`) replayed from flash.
 //! 2. The ML solver registers a robot base from twelve measured points, one of them a 20 mm
 //!    blunder it must reject.
+//! 3. Tracking: a device clock mapped onto the host's from 200 exchanges, and the kinematic
+//!    registration of a 10 s sweep sampled at 6 Hz with its stamps 20 ms early (the pose and
+//!    the time offset).
 //!
 //! It prints one `key=value` per line over semihosting: what was decoded, and what it cost —
 //! the stack each part used (painted stack: the words below the stack pointer are filled with a
@@ -16,6 +19,7 @@
 mod cost;
 mod fixed;
 mod scene;
+mod tracking;
 
 use cortex_m_rt::entry;
 use cortex_m_semihosting::{debug, hprintln};
@@ -107,7 +111,51 @@ fn run() -> bool {
     hprintln!("solve_ok={}", u8::from(solve_ok));
     hprintln!("stack_solve_bytes={}", stack_solve);
     hprintln!("solve_instructions={}", clock.instructions(solve_ticks));
-    replay_finished && solve_ok && observation.quality == Quality::Full
+
+    // 3. Tracking: the clock mapping, then the kinematic registration.
+    let start = clock.ticks();
+    let (mapped, stack_clock) = cost::stack_used(tracking::map_clock);
+    let clock_ticks = clock.ticks().wrapping_sub(start);
+    let clock_ok = match mapped {
+        Ok(error_ms) => {
+            hprintln!("clock_exchanges={}", tracking::EXCHANGES);
+            hprintln!("clock_error_ms={}", fixed(error_ms, 3));
+            libm::fabs(error_ms) < 1.0
+        }
+        Err(e) => {
+            hprintln!("error=clock {}", tracking::clock_error_name(&e));
+            false
+        }
+    };
+    hprintln!("clock_ok={}", u8::from(clock_ok));
+    hprintln!("stack_clock_bytes={}", stack_clock);
+    hprintln!("clock_instructions={}", clock.instructions(clock_ticks));
+    let (track, samples, kinematic_config) =
+        (tracking::track(), tracking::samples(), tracking::config());
+    let start = clock.ticks();
+    let (fitted, stack_kinematic) =
+        cost::stack_used(|| tracking::register(&track, &samples, &kinematic_config));
+    let kinematic_ticks = clock.ticks().wrapping_sub(start);
+    let kinematic_ok = match fitted {
+        Ok(k) => {
+            hprintln!("kinematic_samples={}", samples.len());
+            hprintln!("kinematic_offset_ms={}", fixed(k.offset_ms, 3));
+            hprintln!("kinematic_offset_sigma_ms={}", fixed(k.offset_sigma_ms, 3));
+            hprintln!("kinematic_error_mm={}", fixed(k.error_mm, 3));
+            libm::fabs(k.offset_ms - tracking::OFFSET_S * 1e3) < 1.0 && k.error_mm < 5.0
+        }
+        Err(e) => {
+            hprintln!("error=kinematic {}", tracking::kinematic_error_name(&e));
+            false
+        }
+    };
+    hprintln!("kinematic_ok={}", u8::from(kinematic_ok));
+    hprintln!("stack_kinematic_bytes={}", stack_kinematic);
+    hprintln!(
+        "kinematic_instructions={}",
+        clock.instructions(kinematic_ticks)
+    );
+    replay_finished && solve_ok && clock_ok && kinematic_ok && observation.quality == Quality::Full
 }
 
 #[panic_handler]

@@ -24,10 +24,10 @@ fn truth() -> (Rotation3<f64>, Vector3<f64>) {
 }
 
 /// A 64-bit linear congruential generator (Knuth's MMIX constants) with Box–Muller normals.
-struct Normal(u64);
+pub struct Normal(pub u64);
 
 impl Normal {
-    fn uniform(&mut self) -> f64 {
+    pub fn uniform(&mut self) -> f64 {
         self.0 = self
             .0
             .wrapping_mul(6_364_136_223_846_793_005)
@@ -35,7 +35,7 @@ impl Normal {
         ((self.0 >> 11) as f64 + 0.5) / (1u64 << 53) as f64
     }
 
-    fn sample(&mut self, sigma: f64) -> f64 {
+    pub fn sample(&mut self, sigma: f64) -> f64 {
         let (u, v) = (self.uniform(), self.uniform());
         sigma * sqrt(-2.0 * log(u)) * cos(core::f64::consts::TAU * v)
     }
