@@ -17,6 +17,7 @@ pub mod link;
 pub mod sokkia;
 pub mod station;
 pub mod trace;
+pub mod tracking;
 
 pub use link::{FixedTimeout, LineLink, LinkError, Polled, PolledError, ProtocolError, SetTimeout};
 #[cfg(feature = "async")]

@@ -458,3 +458,64 @@ fn a_uart_without_read_timeouts_gets_each_deadline_from_the_firmware_clock() {
     let (fifo, _, _) = ts.into_inner().into_inner();
     assert_eq!(fifo.sent, b"%R1Q,5003,1:\r\n%R1Q,5004,2:\r\n");
 }
+
+#[test]
+fn tracking_locks_starts_rapid_tracking_reads_full_measurements_and_clears() {
+    use tsloc_station::tracking::TrackingStation;
+    let mut steps = identify_viva("%R1P,0,1:0,\"TS16\"", "%R1P,0,2:0,7");
+    steps.extend([
+        // LOCK on (AUS_SetUserLockState), AUT_LockIn, TMC_DoMeasure(RTRK_DIST, AUTO_INC).
+        Step::Expect("%R1Q,18007,6:1\r\n"),
+        reply("%R1P,0,6:0"),
+        Step::Expect("%R1Q,9013,7:\r\n"),
+        reply("%R1P,0,7:0"),
+        Step::Expect("%R1Q,2008,8:8,1\r\n"),
+        reply("%R1P,0,8:0"),
+        Step::Expect("%R1Q,2167,9:0,1\r\n"),
+        reply("%R1P,0,9:0,1.25,1.5,0.0000048,0,0,0.0000048,10.3004,123456"),
+        // The prism hidden: angles only, no distance and no time.
+        Step::Expect("%R1Q,2167,10:0,1\r\n"),
+        reply("%R1P,0,10:1285,1.26,1.5,0.0000048,0,0,0.0000048,0,0"),
+        // TMC_DoMeasure(CLEAR), LOCK off.
+        Step::Expect("%R1Q,2008,11:3,1\r\n"),
+        reply("%R1P,0,11:0"),
+        Step::Expect("%R1Q,18007,12:0\r\n"),
+        reply("%R1P,0,12:0"),
+    ]);
+    let mut ts = driver(steps);
+    ts.identify().unwrap();
+    ts.start_tracking().unwrap();
+    let first = ts.tracking_reading().unwrap();
+    assert_eq!(
+        (first.sd, first.instrument_time_ms),
+        (Some(10.3004), Some(123_456))
+    );
+    let hidden = ts.tracking_reading().unwrap();
+    assert_eq!((hidden.sd, hidden.instrument_time_ms), (None, None));
+    ts.stop_tracking().unwrap();
+}
+
+#[test]
+fn tracking_is_refused_before_sending_on_an_instrument_without_full_measurements() {
+    use tsloc_station::tracking::TrackingStation;
+    let mut ts = driver(vec![
+        Step::Expect("%R1Q,5004,1:\r\n"),
+        reply("%R1P,0,1:0,\"TC1800\""),
+        Step::Expect("%R1Q,5003,2:\r\n"),
+        reply("%R1P,0,2:0,42"),
+        Step::Expect("%R1Q,110,3:\r\n"),
+        reply("%R1P,0,3:0,1,0,0"),
+        Step::Expect("%R1Q,5034,4:\r\n"),
+        reply("%R1P,0,4:0,2,0,0"),
+        Step::Expect("%R1Q,5035,5:\r\n"),
+        reply("%R1P,0,5:0,2,12"),
+    ]);
+    ts.identify().unwrap();
+    assert_eq!(
+        ts.start_tracking().unwrap_err(),
+        DriverError::Unsupported {
+            rpc: 2167,
+            generation: Generation::Tps1000
+        }
+    );
+}

@@ -9,6 +9,7 @@ use tsloc_station::gsi::{GsiOnline, OnlineTimeouts};
 use tsloc_station::host::{Explain, HostPort, SerialSettings};
 use tsloc_station::sokkia::SokkiaSet;
 use tsloc_station::station::HostClock;
+use tsloc_station::tracking::TrackingStation;
 use tsloc_station::{
     FailureKind, InstrumentInfo, LockStatus, Observation, ProtocolError, SearchWindow, SetTimeout,
     StationError, Target, TotalStation,
@@ -206,5 +207,46 @@ where
 
     fn abort(&mut self) -> Result<(), Self::Error> {
         dispatch!(self, d => d.abort())
+    }
+}
+
+/// Tracking with the GeoCOM driver; GSI Online and Sokkia SET have no tracking programme and
+/// refuse it with `ProtocolError::Unsupported`.
+impl<T, E> TrackingStation for StationDriver<T>
+where
+    T: embedded_io::Read<Error = E> + embedded_io::Write<Error = E> + SetTimeout,
+    E: embedded_io::Error,
+{
+    fn start_tracking(&mut self) -> Result<(), Self::Error> {
+        self.tracking(|d| d.start_tracking())
+    }
+
+    fn tracking_reading(&mut self) -> Result<Observation, Self::Error> {
+        self.tracking(|d| d.tracking_reading())
+    }
+
+    fn stop_tracking(&mut self) -> Result<(), Self::Error> {
+        self.tracking(|d| d.stop_tracking())
+    }
+}
+
+impl<T, E> StationDriver<T>
+where
+    T: embedded_io::Read<Error = E> + embedded_io::Write<Error = E> + SetTimeout,
+    E: embedded_io::Error,
+{
+    /// Runs a tracking call on the GeoCOM driver; the line protocols refuse it.
+    fn tracking<R>(
+        &mut self,
+        call: impl FnOnce(&mut GeoCom<T>) -> Result<R, DriverError<E>>,
+    ) -> Result<R, StationFailure<E>> {
+        match self {
+            StationDriver::Geocom(d) => call(d).map_err(StationFailure::Geocom),
+            StationDriver::Gsi(_) | StationDriver::Sokkia(_) => {
+                Err(StationFailure::Line(ProtocolError::Unsupported {
+                    operation: "track a moving prism",
+                }))
+            }
+        }
     }
 }

@@ -199,14 +199,26 @@ impl VirtualStation {
                 // DO_MEASURE (6), RTRK_DIST (8) and RED_TRK_DIST (10); SIGNAL (4) and FREQUENCY
                 // (11) measure no distance (GeoComPy `geo/gcdata.py`, `Measurement`). TRK_DIST
                 // (2) went with TPS1200: this Viva-class instrument answers it IVPARAM.
+                // RTRK_DIST (8) starts rapid tracking: a new measurement at each tick of the
+                // tracking rate until STOP or CLEAR (reference §2.15).
                 match (long(0), long(1)) {
                     (Some(command), Some(0..=2)) => match command {
-                        0 => "0".into(),
+                        0 => {
+                            self.rapid = None;
+                            "0".into()
+                        }
                         3 | 4 | 11 => {
+                            self.rapid = None;
                             self.pending = None;
                             "0".into()
                         }
-                        1 | 6 | 8 | 10 => {
+                        8 => {
+                            self.rapid = Some(None);
+                            self.tracking_measurement();
+                            "0".into()
+                        }
+                        1 | 6 | 10 => {
+                            self.rapid = None;
                             self.do_measure();
                             "0".into()
                         }
@@ -228,7 +240,7 @@ impl VirtualStation {
             {
                 invalid()
             }
-            rpc::GET_SIMPLE_MEA | rpc::GET_FULL_MEAS => match self.pending {
+            rpc::GET_SIMPLE_MEA | rpc::GET_FULL_MEAS => match self.latest_measurement() {
                 Some(o) if req.rpc == rpc::GET_SIMPLE_MEA => {
                     format!("0,{:.10},{:.10},{:.4}", o.hz, o.v, o.sd)
                 }
@@ -236,10 +248,7 @@ impl VirtualStation {
                 // accuracy, slope distance, and the distance time in ms as a double.
                 Some(o) => format!(
                     "0,{:.10},{:.10},0.0000048,0.0000012,-0.0000007,0.0000048,{:.4},{:.1}",
-                    o.hz,
-                    o.v,
-                    o.sd,
-                    self.clock_ms()
+                    o.hz, o.v, o.sd, self.pending_ms
                 ),
                 None if req.rpc == rpc::GET_SIMPLE_MEA => {
                     format!("{ANGLES_ONLY},{:.10},{:.10},0.0000", self.hz, self.v)

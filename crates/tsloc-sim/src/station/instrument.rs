@@ -57,6 +57,14 @@ pub struct VirtualStationConfig {
     pub time_scale: f64,
     /// Seed of the noise.
     pub seed: u64,
+    /// Measurements a second in rapid tracking (TMC_DoMeasure RTRK_DIST), on the real clock.
+    pub tracking_rate_hz: f64,
+    /// The noise of a tracking measurement: the angles' class, a distance of 3 mm + 1.5 ppm.
+    pub tracking_instrument: InstrumentModel,
+    /// The instrument clock's offset from the host's start, ms (its time stamps' zero).
+    pub clock_offset_ms: f64,
+    /// How much faster the instrument's clock runs than the host's, ppm.
+    pub clock_drift_ppm: f64,
 }
 
 impl VirtualStationConfig {
@@ -70,6 +78,14 @@ impl VirtualStationConfig {
             atr_range: (1.5, 1000.0),
             time_scale: 1.0,
             seed,
+            tracking_rate_hz: 10.0,
+            tracking_instrument: InstrumentModel {
+                distance_sigma_constant: 0.003,
+                distance_sigma_ppm: 1.5,
+                ..instrument
+            },
+            clock_offset_ms: 0.0,
+            clock_drift_ppm: 0.0,
         }
     }
 }
@@ -99,6 +115,10 @@ pub struct VirtualStation {
     /// The prism the instrument follows (LOCK), and the device time it last saw it.
     pub(super) tracking: Option<(usize, f64)>,
     pub(super) pending: Option<PolarObservation>,
+    /// Rapid tracking on (TMC_DoMeasure RTRK_DIST), and the tick of its last measurement.
+    pub(super) rapid: Option<Option<u64>>,
+    /// The instrument clock's time of the pending measurement, ms.
+    pub(super) pending_ms: f64,
     /// The PowerSearch window (AUT_SetSearchArea): centre Hz, V, width, height, radians.
     pub(super) search_area: Option<[f64; 4]>,
     pub(super) switched_on: std::time::Instant,
@@ -139,15 +159,23 @@ impl VirtualStation {
             aim_mode: AimMode::Off,
             tracking: None,
             pending: None,
+            rapid: None,
+            pending_ms: 0.0,
             search_area: None,
             switched_on: std::time::Instant::now(),
             answered: 0,
         }
     }
 
-    /// The instrument's clock: milliseconds since it was switched on, as its time stamps are.
+    /// The instrument's clock, ms: real seconds since it was switched on, with its offset and
+    /// drift, as its time stamps are.
     pub(super) fn clock_ms(&self) -> f64 {
-        self.switched_on.elapsed().as_secs_f64() * 1e3
+        self.clock_at(self.switched_on.elapsed().as_secs_f64())
+    }
+
+    /// The instrument clock's reading `seconds` of real time after it was switched on.
+    fn clock_at(&self, seconds: f64) -> f64 {
+        self.config.clock_offset_ms + seconds * 1e3 * (1.0 + self.config.clock_drift_ppm * 1e-6)
     }
 
     /// The instrument's own time, seconds (real time divided by the time scale).
@@ -345,6 +373,38 @@ impl VirtualStation {
     /// A distance measurement of the locked prism where it is now.
     pub(super) fn do_measure(&mut self) -> u16 {
         self.work(1.5);
+        let rc = self.measure_locked(self.config.instrument, None);
+        self.pending_ms = self.clock_ms();
+        rc
+    }
+
+    /// In rapid tracking, the latest measurement: a new one of the locked prism once each
+    /// `1 / tracking_rate_hz` of real time, with the tracking programme's noise and the
+    /// instrument clock's time of its tick; between ticks the same one again.
+    pub(super) fn tracking_measurement(&mut self) {
+        let Some(last) = self.rapid else {
+            return;
+        };
+        let rate = self.config.tracking_rate_hz.max(1e-3);
+        let tick = (self.switched_on.elapsed().as_secs_f64() * rate).floor() as u64;
+        if last == Some(tick) {
+            return;
+        }
+        self.rapid = Some(Some(tick));
+        self.measure_locked(self.config.tracking_instrument, Some(tick));
+        self.pending_ms = self.clock_at(tick as f64 / rate);
+    }
+
+    /// The measurement a reading gets: in rapid tracking the latest tick's, else the pending
+    /// one.
+    pub(super) fn latest_measurement(&mut self) -> Option<PolarObservation> {
+        self.tracking_measurement();
+        self.pending
+    }
+
+    /// Measures the locked prism with `model`'s noise (keyed by what is measured from where,
+    /// and by the tracking tick when there is one).
+    fn measure_locked(&mut self, model: InstrumentModel, tick: Option<u64>) -> u16 {
         self.pending = None;
         let Some(i) = self.locked else {
             return NO_TARGET;
@@ -366,13 +426,14 @@ impl VirtualStation {
                 place.position.x,
                 place.position.y,
                 place.yaw,
+                tick.map_or(-1.0, |t| t as f64),
             ],
         );
         let seen = local + Vector3::new(rng.normal(), rng.normal(), rng.normal()) * sigma;
         let Some(exact) = PolarObservation::from_cartesian(&seen) else {
             return NO_TARGET;
         };
-        let inst = self.config.instrument;
+        let inst = model;
         let obs = PolarObservation::new(
             (exact.hz + rng.normal() * inst.angle_sigma).rem_euclid(std::f64::consts::TAU),
             exact.v + rng.normal() * inst.angle_sigma,

@@ -389,6 +389,53 @@ mod tests {
     }
 
     #[test]
+    fn rapid_tracking_gives_a_new_measurement_each_tick_stamped_on_the_instruments_clock() {
+        use tsloc_station::geocom::tracking;
+        use tsloc_station::tracking::{TrackingEvent, TrackingStream};
+        let mut instrument = station();
+        instrument.config.tracking_rate_hz = 20.0;
+        instrument.config.clock_offset_ms = 3_600_000.0;
+        instrument.config.clock_drift_ppm = 200.0;
+        let mut pair = GeoComPair::new(instrument);
+        pair.run(operations::identify()).unwrap();
+        pair.run(operations::acquire(window())).unwrap();
+        pair.run(tracking::start_tracking()).unwrap();
+        let mut stream = TrackingStream::new(50.0);
+        let mut times = Vec::new();
+        for _ in 0..60 {
+            std::thread::sleep(std::time::Duration::from_millis(10));
+            match stream
+                .accept(pair.run(tracking::reading(0)).unwrap())
+                .unwrap()
+            {
+                TrackingEvent::Sample(s) | TrackingEvent::AfterGap { sample: s, .. } => {
+                    assert_eq!(s.number as usize, times.len());
+                    assert!((s.observation.sd.unwrap() - 10.0).abs() < 0.02);
+                    times.push(s.device_ms);
+                }
+                TrackingEvent::Repeat => {}
+                other => panic!("{other:?}"),
+            }
+        }
+        pair.run(tracking::stop_tracking()).unwrap();
+        // About 0.6 s of readings at 20 Hz: a dozen measurements, the rest repeats, and every
+        // step a whole number of the instrument's 50.01 ms ticks.
+        assert!((8..=16).contains(&times.len()), "{times:?}");
+        assert!(stream.repeats() >= 30, "{}", stream.repeats());
+        assert!(times[0] >= 3_600_000, "{times:?}");
+        for w in times.windows(2) {
+            let ticks = (w[1] - w[0]) as f64 / 50.01;
+            assert!(
+                (ticks - ticks.round()).abs() < 0.05 && ticks >= 0.95,
+                "{times:?}"
+            );
+        }
+        // Cleared: a reading now has no distance.
+        let after = pair.run(tracking::reading(0)).unwrap();
+        assert_eq!(after.sd, None);
+    }
+
+    #[test]
     fn gsi_online_identifies_and_measures_with_reply_times_on_the_virtual_clock() {
         let timeouts = OnlineTimeouts::default();
         let mut pair = LinePair::new(station())

@@ -195,3 +195,25 @@ where
         self.run(operations::abort()).await.map(drop)
     }
 }
+
+impl<T, D> crate::tracking::AsyncTrackingStation for GeoCom<T, D>
+where
+    T: Read + Write,
+    D: DelayNs,
+{
+    /// Refused before anything is sent on an instrument older than TPS1200 (no
+    /// TMC_GetFullMeas, so no time of its distance), as the blocking driver does.
+    async fn start_tracking(&mut self) -> Result<(), Self::Error> {
+        crate::geocom::tracking::check_generation(self.exchange.generation())
+            .map_err(DriverError::from_exchange)?;
+        self.run(crate::geocom::tracking::start_tracking()).await
+    }
+
+    async fn tracking_reading(&mut self) -> Result<Observation, Self::Error> {
+        self.run(crate::geocom::tracking::reading(0)).await
+    }
+
+    async fn stop_tracking(&mut self) -> Result<(), Self::Error> {
+        self.run(crate::geocom::tracking::stop_tracking()).await
+    }
+}

@@ -250,3 +250,26 @@ where
         self.run(operations::abort()).map(drop)
     }
 }
+
+impl<T, E> crate::tracking::TrackingStation for GeoCom<T>
+where
+    T: Read<Error = E> + Write<Error = E> + SetTimeout,
+    E: embedded_io::Error,
+{
+    /// Refused before anything is sent on an instrument identified as older than TPS1200: it
+    /// has no TMC_GetFullMeas, so no time of its distance.
+    fn start_tracking(&mut self) -> Result<(), Self::Error> {
+        crate::geocom::tracking::check_generation(self.exchange.generation())
+            .map_err(DriverError::from_exchange)?;
+        self.run(crate::geocom::tracking::start_tracking())
+    }
+
+    fn tracking_reading(&mut self) -> Result<Observation, Self::Error> {
+        // No waiting for a distance: the reading is the latest the programme has.
+        self.run(crate::geocom::tracking::reading(0))
+    }
+
+    fn stop_tracking(&mut self) -> Result<(), Self::Error> {
+        self.run(crate::geocom::tracking::stop_tracking())
+    }
+}

@@ -12,6 +12,7 @@ pub mod operations;
 pub mod reply;
 pub mod request;
 pub mod rpc;
+pub mod tracking;
 
 pub use crate::station::LockStatus;
 pub use blocking::GeoCom;

@@ -253,7 +253,7 @@ impl Sequence for Identify {
 /// TMC_GetFullMeas's `dDistTime`, the instrument's time of the distance measurement in ms: a
 /// double on the wire (GeoComPy types it float, DMPACK REAL64), written as an integer, a decimal
 /// or with an exponent; rounded to whole milliseconds.
-fn distance_time_ms(token: &Token<'_>) -> Result<i64, ReplyError> {
+pub(crate) fn distance_time_ms(token: &Token<'_>) -> Result<i64, ReplyError> {
     let ms = token.double()?;
     if ms.abs() < 9.0e15 {
         Ok(libm::round(ms) as i64)

@@ -1,0 +1,177 @@
+//! Tracking on a GeoCOM instrument (TPS1200 on): the distance programme started while LOCK
+//! follows the prism, each reading TMC_GetFullMeas with the instrument's time of its distance,
+//! and the programme cleared at the end (reference §2.15: LOCK on, AUT_LockIn, TMC_DoMeasure
+//! RTRK_DIST with automatic inclination, poll TMC_GetFullMeas, TMC_DoMeasure CLEAR, LOCK off).
+//! Instruments before TPS1200 have no TMC_GetFullMeas and so no time of their distance: the
+//! driver refuses tracking on them with `DriverError::Unsupported` before sending anything.
+
+use crate::geocom::codes::quality_of;
+use crate::geocom::error::{DriverError, ExchangeError};
+use crate::geocom::exchange::{Call, Exchange, Sequence, Wait};
+use crate::geocom::operations::{self, rpc};
+use crate::geocom::reply::{Reply, ReplyError};
+use crate::geocom::request::Param;
+use crate::geocom::rpc::{Generation, supports};
+use crate::station::Observation;
+use crate::station::Quality;
+
+/// TMC_MEASURE_PRG RTRK_DIST: rapid tracking, the distance programme of a moving prism.
+pub const RAPID_TRACKING: i64 = 8;
+/// TMC_MEASURE_PRG CLEAR: stops the programme and clears its distance.
+pub const CLEAR: i64 = 3;
+
+/// Whether `generation` can track: refused (`DriverError::Unsupported` for TMC_GetFullMeas) on
+/// an instrument known to lack TMC_GetFullMeas, before anything is sent.
+pub fn check_generation(generation: Generation) -> Result<(), ExchangeError> {
+    if supports(generation, rpc::GET_FULL_MEAS) == Some(false) {
+        return Err(DriverError::Unsupported {
+            rpc: rpc::GET_FULL_MEAS,
+            generation,
+        });
+    }
+    Ok(())
+}
+
+/// LOCK on (and AUT_LockIn), then TMC_DoMeasure(RTRK_DIST, AUTO_INC).
+#[derive(Debug, Clone)]
+pub struct StartTracking {
+    lock: operations::SetLock,
+    locked: bool,
+    sent: bool,
+}
+
+/// See [`StartTracking`].
+pub fn start_tracking() -> StartTracking {
+    StartTracking {
+        lock: operations::set_lock(true),
+        locked: false,
+        sent: false,
+    }
+}
+
+impl Sequence for StartTracking {
+    type Output = ();
+
+    fn next_call(&mut self, exchange: &Exchange) -> Option<Call<'_>> {
+        const PROGRAMME: [Param<'static>; 2] = [Param::Long(RAPID_TRACKING), Param::Long(1)];
+        if !self.locked {
+            if let Some(call) = self.lock.next_call(exchange) {
+                return Some(call);
+            }
+            self.locked = true;
+        }
+        (!self.sent).then(|| Call::new(rpc::DO_MEASURE, &PROGRAMME, Wait::Measure))
+    }
+
+    fn accept(&mut self, rc: u16, reply: &Reply<'_>) -> Result<(), ReplyError> {
+        if self.locked {
+            self.sent = true;
+            Ok(())
+        } else {
+            self.lock.accept(rc, reply)
+        }
+    }
+
+    fn finish(self, _exchange: &mut Exchange) -> Result<(), ReplyError> {
+        Ok(())
+    }
+}
+
+/// One tracking reading: TMC_GetFullMeas(wait, AUTO_INC): Hz, V and, with a distance, the
+/// slope distance and the instrument's time of it. Angles only (the prism not seen, the lock
+/// lost) come without a distance or a time.
+#[derive(Debug, Clone)]
+pub struct Reading {
+    params: [Param<'static>; 2],
+    value: Option<(u16, f64, f64, f64, Option<i64>)>,
+    sent: bool,
+}
+
+/// See [`Reading`]; `wait_ms` is how long the instrument may wait for a distance.
+pub fn reading(wait_ms: u32) -> Reading {
+    Reading {
+        params: [Param::Long(i64::from(wait_ms)), Param::Long(1)],
+        value: None,
+        sent: false,
+    }
+}
+
+impl Sequence for Reading {
+    type Output = Observation;
+
+    fn next_call(&mut self, _exchange: &Exchange) -> Option<Call<'_>> {
+        (!self.sent).then(|| Call::new(rpc::GET_FULL_MEAS, &self.params, Wait::Measure))
+    }
+
+    fn accept(&mut self, rc: u16, r: &Reply<'_>) -> Result<(), ReplyError> {
+        self.sent = true;
+        let (hz, v) = (r.param(0)?.double()?, r.param(1)?.double()?);
+        let full = quality_of(rc) != Quality::AnglesOnly;
+        let (sd, time) = if full {
+            (
+                r.param(6)?.double()?,
+                Some(operations::distance_time_ms(&r.param(7)?)?),
+            )
+        } else {
+            (0.0, None)
+        };
+        self.value = Some((rc, hz, v, sd, time));
+        Ok(())
+    }
+
+    fn finish(self, exchange: &mut Exchange) -> Result<Observation, ReplyError> {
+        let (rc, hz, v, sd, time) = self.value.ok_or(ReplyError {
+            kind: crate::geocom::reply::ReplyErrorKind::MissingParameter,
+            offset: 0,
+        })?;
+        let quality = quality_of(rc);
+        Ok(Observation {
+            hz,
+            v,
+            sd: (quality != Quality::AnglesOnly).then_some(sd),
+            quality,
+            instrument_time_ms: time,
+            host_time_ms: exchange.reply_time().map(tsloc_time::Instant::as_millis),
+        })
+    }
+}
+
+/// TMC_DoMeasure(CLEAR, AUTO_INC), then LOCK off.
+#[derive(Debug, Clone)]
+pub struct StopTracking {
+    cleared: bool,
+    unlock: operations::SetLock,
+}
+
+/// See [`StopTracking`].
+pub fn stop_tracking() -> StopTracking {
+    StopTracking {
+        cleared: false,
+        unlock: operations::set_lock(false),
+    }
+}
+
+impl Sequence for StopTracking {
+    type Output = ();
+
+    fn next_call(&mut self, exchange: &Exchange) -> Option<Call<'_>> {
+        const PROGRAMME: [Param<'static>; 2] = [Param::Long(CLEAR), Param::Long(1)];
+        if !self.cleared {
+            return Some(Call::new(rpc::DO_MEASURE, &PROGRAMME, Wait::Default));
+        }
+        self.unlock.next_call(exchange)
+    }
+
+    fn accept(&mut self, rc: u16, reply: &Reply<'_>) -> Result<(), ReplyError> {
+        if self.cleared {
+            self.unlock.accept(rc, reply)
+        } else {
+            self.cleared = true;
+            Ok(())
+        }
+    }
+
+    fn finish(self, _exchange: &mut Exchange) -> Result<(), ReplyError> {
+        Ok(())
+    }
+}
