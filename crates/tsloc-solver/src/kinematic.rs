@@ -56,7 +56,8 @@ pub struct TrackedObservation {
 pub struct KinematicConfig {
     /// The tracking programme's polar noise and the prism/arm error.
     pub noise: NoiseModel,
-    /// 1σ of each sample's time stamp after the clock mapping, seconds.
+    /// 1σ of each sample's own timing jitter after the clock mapping, seconds (independent
+    /// from sample to sample; an error the mapping shares between all samples is part of δ).
     pub timing_sigma: f64,
     /// Whether δ is estimated; without it δ is 0 and only the pose is.
     pub estimate_time_offset: bool,
@@ -159,8 +160,11 @@ pub struct KinematicFit {
     pub dof: usize,
     /// The samples used.
     pub used: usize,
-    /// The samples left out, in the order they were.
+    /// The samples left out by the χ² test, in the order they were.
     pub rejected: heapless::Vec<usize, MAX_REJECTED>,
+    /// The samples left out because the offset put their instant past an end of the pose
+    /// stream (never extrapolated).
+    pub outside: heapless::Vec<usize, MAX_REJECTED>,
     /// Gauss–Newton iterations of the last fit.
     pub iterations: u32,
 }
@@ -269,9 +273,29 @@ impl<const N: usize> Problem<'_, N> {
         Ok((f, g, chi2))
     }
 
-    fn refine(&self, active: &[bool], mut s: State) -> Result<(State, u32), KinematicError> {
+    /// Gauss–Newton from `s`; a sample that the offset moves past either end of the stream is
+    /// left out (into `outside`) and the iteration goes on without it.
+    fn refine(
+        &self,
+        active: &mut [bool],
+        outside: &mut heapless::Vec<usize, MAX_REJECTED>,
+        unknowns: usize,
+        mut s: State,
+    ) -> Result<(State, u32), KinematicError> {
         for iteration in 1..=self.config.max_iterations {
-            let (f, g, _) = self.normal_equations(active, &s)?;
+            let (f, g, _) = match self.normal_equations(active, &s) {
+                Err(KinematicError::OutsideTrack { sample })
+                    if active.get(sample) == Some(&true) && !outside.is_full() =>
+                {
+                    active[sample] = false;
+                    let _ = outside.push(sample);
+                    if active.iter().filter(|a| **a).count() * 3 <= unknowns {
+                        return Err(KinematicError::OutsideTrack { sample });
+                    }
+                    continue;
+                }
+                other => other?,
+            };
             let step = f.cholesky().ok_or(SolveError::SingularSystem)?.solve(&g);
             if !step.iter().all(|x| x.is_finite()) {
                 return Err(SolveError::SingularSystem.into());
@@ -336,12 +360,14 @@ pub fn register_kinematic_with_capacity<const N: usize>(
                 && s.position.iter().all(|x| x.is_finite())
                 && s.velocity.iter().all(|x| x.is_finite())
         };
-        if !finite(&pair[0]) || !finite(&pair[1]) {
-            return Err(SolveError::NotFinite {
-                point: index,
-                quantity: crate::error::Quantity::RobotPoint,
+        for (at, sample) in [(index, &pair[0]), (index + 1, &pair[1])] {
+            if !finite(sample) {
+                return Err(SolveError::NotFinite {
+                    point: at,
+                    quantity: crate::error::Quantity::RobotPoint,
+                }
+                .into());
             }
-            .into());
         }
         if !(pair[1].t > pair[0].t) {
             return Err(KinematicError::TrackOutOfOrder { index: index + 1 });
@@ -402,9 +428,10 @@ pub fn register_kinematic_with_capacity<const N: usize>(
         delta: 0.0,
     };
     let mut rejected = heapless::Vec::new();
+    let mut outside = heapless::Vec::new();
     let critical = chi2_critical(config.alpha, 3);
     loop {
-        let (fitted, iterations) = problem.refine(active, state)?;
+        let (fitted, iterations) = problem.refine(active, &mut outside, unknowns, state)?;
         state = fitted;
         let worst = active
             .iter()
@@ -457,6 +484,7 @@ pub fn register_kinematic_with_capacity<const N: usize>(
             dof: used * 3 - unknowns,
             used,
             rejected,
+            outside,
             iterations,
         });
     }

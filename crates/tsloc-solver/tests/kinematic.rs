@@ -173,6 +173,19 @@ fn a_still_prism_or_a_stream_that_does_not_cover_the_samples_is_refused() {
         register_kinematic(&still, &obs, &c).unwrap_err(),
         KinematicError::TimeOffsetUnobservable
     );
+    // Stamps 150 ms early and a stream that ends 50 ms after the last stamp: the samples the
+    // offset moves past its end are left out, not extrapolated.
+    let late = samples(&s, &c, 0.150, &mut rng);
+    let end = late.last().unwrap().t + 0.05;
+    let cut: Vec<TrackSample> = s.track.iter().filter(|t| t.t <= end).copied().collect();
+    let fit = register_kinematic(&cut, &late, &c).unwrap();
+    assert!(!fit.outside.is_empty(), "{:?}", fit.outside);
+    assert!(
+        fit.outside.iter().all(|&i| i + 3 >= late.len()),
+        "{:?}",
+        fit.outside
+    );
+    assert!((fit.time_offset - 0.150).abs() < 0.001);
     let mut out_of_order = s.track.clone();
     out_of_order[50].t = out_of_order[49].t;
     assert_eq!(

@@ -2,8 +2,9 @@
 //! that follows a moving prism offers, and [`TrackingStream`], the sans-IO bookkeeping of its
 //! readings — each new measurement numbered, a reading that repeats the last measurement (the
 //! instrument had none newer) passed over and counted, the measurements the instrument's
-//! clock says were missed reported as a gap, the lock lost and found again reported once each.
-//! A sample is never invented: a gap stays a gap.
+//! clock says were missed reported as a gap, the lock lost reported once and the first sample
+//! after it marked, no measurement yet after the start told apart from a lost lock. A sample is
+//! never invented: a gap stays a gap.
 
 use crate::station::{Observation, Quality, TotalStation};
 
@@ -40,6 +41,8 @@ pub struct TrackingSample {
     pub observation: Observation,
     /// The instrument's time of it, ms.
     pub device_ms: i64,
+    /// The first sample after the lock was lost: the prism found again.
+    pub after_loss: bool,
 }
 
 /// What a reading amounts to.
@@ -70,6 +73,8 @@ pub enum TrackingEvent {
     },
     /// Still not seen (reported once as [`TrackingEvent::LockLost`]).
     StillLost,
+    /// No measurement yet since the programme started (the first distance takes a moment).
+    NotYet,
 }
 
 /// Why a reading cannot belong to the stream.
@@ -78,6 +83,8 @@ pub enum TrackingEvent {
 pub enum TrackingError {
     /// A measurement with a distance but no time of it: it cannot be placed in time.
     NoTime,
+    /// The stream's rate is not a positive, finite period.
+    BadPeriod,
     /// The instrument's time went back (it restarted, or the stamp is not its clock).
     TimeBackwards {
         /// The last sample's time, ms.
@@ -90,6 +97,7 @@ pub enum TrackingError {
 impl core::fmt::Display for TrackingError {
     fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
         match self {
+            TrackingError::BadPeriod => f.write_str("a tracking period must be positive"),
             TrackingError::NoTime => {
                 f.write_str("a tracking measurement came without the instrument's time of it")
             }
@@ -117,18 +125,17 @@ pub struct TrackingStream {
 impl TrackingStream {
     /// A stream whose instrument measures every `period_ms` (its tracking rate); a step of
     /// more than 1.5 periods between two measurements is a gap.
-    pub fn new(period_ms: f64) -> Self {
-        Self {
-            period_ms: if period_ms.is_finite() && period_ms > 0.0 {
-                period_ms
-            } else {
-                f64::INFINITY
-            },
+    pub fn new(period_ms: f64) -> Result<Self, TrackingError> {
+        if !(period_ms.is_finite() && period_ms > 0.0) {
+            return Err(TrackingError::BadPeriod);
+        }
+        Ok(Self {
+            period_ms,
             next: 0,
             last: None,
             lost: false,
             repeats: 0,
-        }
+        })
     }
 
     /// Samples numbered so far.
@@ -144,6 +151,9 @@ impl TrackingStream {
     /// Takes one reading.
     pub fn accept(&mut self, observation: Observation) -> Result<TrackingEvent, TrackingError> {
         if observation.quality == Quality::AnglesOnly || observation.sd.is_none() {
+            if self.last.is_none() && !self.lost {
+                return Ok(TrackingEvent::NotYet);
+            }
             let was = core::mem::replace(&mut self.lost, true);
             return Ok(if was {
                 TrackingEvent::StillLost
@@ -168,11 +178,11 @@ impl TrackingStream {
                 });
             }
         }
-        self.lost = false;
         let sample = TrackingSample {
             number: self.next,
             observation,
             device_ms,
+            after_loss: core::mem::replace(&mut self.lost, false),
         };
         self.next = self.next.saturating_add(1);
         let previous = self.last.replace((sample.number, device_ms));
@@ -213,7 +223,13 @@ mod tests {
 
     #[test]
     fn new_measurements_are_numbered_repeats_passed_over_and_gaps_reported_not_filled() {
-        let mut s = TrackingStream::new(100.0);
+        assert_eq!(
+            TrackingStream::new(0.0).unwrap_err(),
+            TrackingError::BadPeriod
+        );
+        let mut s = TrackingStream::new(100.0).unwrap();
+        // No distance yet right after the start: not a lost lock.
+        assert_eq!(s.accept(reading(None)), Ok(TrackingEvent::NotYet));
         let number = |e: TrackingEvent| match e {
             TrackingEvent::Sample(x) | TrackingEvent::AfterGap { sample: x, .. } => Some(x.number),
             _ => None,
@@ -236,6 +252,7 @@ mod tests {
                 gap_ms,
             } => {
                 assert_eq!((sample.number, after, missed, gap_ms), (2, 1, 5, 600));
+                assert!(sample.after_loss);
             }
             other => panic!("{other:?}"),
         }

@@ -146,9 +146,13 @@ pub enum Taken {
     Kept,
     /// Its round trip was too long to say anything: left out.
     TooSlow,
+    /// Its stamp repeats the last one (an older sample read again): no exchange for the
+    /// mapping, left out.
+    Repeat,
 }
 
-/// The mapping as fitted: device time = host time + offset + drift × (host time − reference).
+/// The mapping as fitted: device time = host time + offset + drift × 10⁻⁶ × (host time −
+/// reference), all in ms.
 #[derive(Debug, Clone, Copy, PartialEq)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub struct Mapping {
@@ -238,6 +242,9 @@ impl<const N: usize> ClockMap<N> {
         if let Some(last) = self.last {
             if exchange.sent < last.sent || exchange.received < last.received {
                 return Err(ClockError::HostBackwards);
+            }
+            if exchange.device_ms == last.device_ms {
+                return Ok(Taken::Repeat);
             }
             if exchange.device_ms < last.device_ms {
                 return Err(ClockError::DeviceBackwards {
@@ -386,8 +393,10 @@ impl<const N: usize> ClockMap<N> {
         self.too_slow
     }
 
-    /// A device stamp on the host clock, with its uncertainty (the offset's, and the drift's
-    /// grown over the time from the reference).
+    /// The host instant at which the device clock read `device_ms` exactly, with its
+    /// uncertainty (the offset's, and the drift's grown over the time from the reference). A
+    /// stamp truncated to the resolution was taken somewhere in the following tick: its middle
+    /// is `to_host(stamp + resolution / 2)`, and the tick adds `resolution / √12` of spread.
     pub fn to_host(&self, device_ms: f64) -> Result<HostTime, ClockError> {
         if !device_ms.is_finite() {
             return Err(ClockError::NotFinite);
@@ -563,8 +572,15 @@ mod tests {
             }),
             Err(ClockError::ReplyBeforeRequest)
         );
-        // A refused exchange changed nothing: the honest one after it is taken.
+        // A refused exchange changed nothing: the honest one after it is taken, and the same
+        // stamp again (an older sample read once more) is no exchange.
         assert_eq!(map.add(e), Ok(Taken::Kept));
+        let again = Exchange {
+            sent: e.sent + Duration::from_millis(100),
+            received: e.received + Duration::from_millis(100),
+            ..e
+        };
+        assert_eq!(map.add(again), Ok(Taken::Repeat));
         let old = Exchange {
             sent: Instant::from_millis(10),
             received: Instant::from_millis(40),

@@ -115,8 +115,9 @@ pub struct VirtualStation {
     /// The prism the instrument follows (LOCK), and the device time it last saw it.
     pub(super) tracking: Option<(usize, f64)>,
     pub(super) pending: Option<PolarObservation>,
-    /// Rapid tracking on (TMC_DoMeasure RTRK_DIST), and the tick of its last measurement.
-    pub(super) rapid: Option<Option<u64>>,
+    /// Rapid tracking on (TMC_DoMeasure RTRK_DIST), and the real time (s since switched on)
+    /// of its last measurement.
+    pub(super) rapid: Option<Option<f64>>,
     /// The instrument clock's time of the pending measurement, ms.
     pub(super) pending_ms: f64,
     /// The PowerSearch window (AUT_SetSearchArea): centre Hz, V, width, height, radians.
@@ -378,21 +379,24 @@ impl VirtualStation {
         rc
     }
 
-    /// In rapid tracking, the latest measurement: a new one of the locked prism once each
-    /// `1 / tracking_rate_hz` of real time, with the tracking programme's noise and the
-    /// instrument clock's time of its tick; between ticks the same one again.
+    /// In rapid tracking, the latest measurement: a new one of the locked prism once
+    /// `1 / tracking_rate_hz` of real time has passed since the last (never more often than
+    /// the rate), with the tracking programme's noise, stamped with the instrument's clock when
+    /// it is taken, where the prism is then; until then the same one again.
     pub(super) fn tracking_measurement(&mut self) {
         let Some(last) = self.rapid else {
             return;
         };
-        let rate = self.config.tracking_rate_hz.max(1e-3);
-        let tick = (self.switched_on.elapsed().as_secs_f64() * rate).floor() as u64;
-        if last == Some(tick) {
+        let period = 1.0 / self.config.tracking_rate_hz.max(1e-3);
+        let now = self.switched_on.elapsed().as_secs_f64();
+        if last.is_some_and(|at| now - at < period) {
             return;
         }
-        self.rapid = Some(Some(tick));
-        self.measure_locked(self.config.tracking_instrument, Some(tick));
-        self.pending_ms = self.clock_at(tick as f64 / rate);
+        self.rapid = Some(Some(now));
+        // The noise is keyed by the measurement's number in the programme as well.
+        let number = (now / period).floor() as u64;
+        self.measure_locked(self.config.tracking_instrument, Some(number));
+        self.pending_ms = self.clock_ms();
     }
 
     /// The measurement a reading gets: in rapid tracking the latest tick's, else the pending

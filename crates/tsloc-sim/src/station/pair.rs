@@ -400,8 +400,9 @@ mod tests {
         pair.run(operations::identify()).unwrap();
         pair.run(operations::acquire(window())).unwrap();
         pair.run(tracking::start_tracking()).unwrap();
-        let mut stream = TrackingStream::new(50.0);
+        let mut stream = TrackingStream::new(50.0).unwrap();
         let mut times = Vec::new();
+        let started = std::time::Instant::now();
         for _ in 0..60 {
             std::thread::sleep(std::time::Duration::from_millis(10));
             match stream
@@ -418,17 +419,19 @@ mod tests {
             }
         }
         pair.run(tracking::stop_tracking()).unwrap();
-        // About 0.6 s of readings at 20 Hz: a dozen measurements, the rest repeats, and every
-        // step a whole number of the instrument's 50.01 ms ticks.
-        assert!((8..=16).contains(&times.len()), "{times:?}");
-        assert!(stream.repeats() >= 30, "{}", stream.repeats());
+        // 60 readings 10 ms apart (or more, on a busy machine) at 20 Hz: every reading a new
+        // measurement or a repeat, never more measurements than 50 ms periods went by, never
+        // two within one period of the instrument's clock (200 ppm fast), each stamped on that
+        // clock (3 600 s ahead).
+        let periods = started.elapsed().as_secs_f64() / 0.05;
+        assert_eq!(times.len() as u32 + stream.repeats(), 60);
+        assert!(
+            times.len() >= 8 && times.len() as f64 <= periods + 1.0,
+            "{times:?}"
+        );
         assert!(times[0] >= 3_600_000, "{times:?}");
         for w in times.windows(2) {
-            let ticks = (w[1] - w[0]) as f64 / 50.01;
-            assert!(
-                (ticks - ticks.round()).abs() < 0.05 && ticks >= 0.95,
-                "{times:?}"
-            );
+            assert!(w[1] - w[0] >= 50, "{times:?}");
         }
         // Cleared: a reading now has no distance.
         let after = pair.run(tracking::reading(0)).unwrap();

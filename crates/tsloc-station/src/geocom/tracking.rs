@@ -1,7 +1,10 @@
-//! Tracking on a GeoCOM instrument (TPS1200 on): the distance programme started while LOCK
-//! follows the prism, each reading TMC_GetFullMeas with the instrument's time of its distance,
-//! and the programme cleared at the end (reference §2.15: LOCK on, AUT_LockIn, TMC_DoMeasure
-//! RTRK_DIST with automatic inclination, poll TMC_GetFullMeas, TMC_DoMeasure CLEAR, LOCK off).
+//! Tracking on a GeoCOM instrument (TPS1200 on): LOCK on and AUT_LockIn, the rapid-tracking
+//! distance programme (TMC_DoMeasure RTRK_DIST, automatic inclination), each reading
+//! TMC_GetFullMeas with the instrument's time of its distance, and at the end TMC_DoMeasure
+//! CLEAR and LOCK off. The reference's sequence (§2.15) sets a tracking EDM mode and starts
+//! TRK_DIST (2); TRK_DIST went with TPS1200 (the reference's §2.14 lists RTRK_DIST, 8, and the
+//! Viva-class virtual station answers 2 with IVPARAM), so these drivers use RTRK_DIST, which
+//! chooses its own EDM mode — a choice of this project, to check on a real instrument.
 //! Instruments before TPS1200 have no TMC_GetFullMeas and so no time of their distance: the
 //! driver refuses tracking on them with `DriverError::Unsupported` before sending anything.
 
