@@ -84,6 +84,9 @@ pub struct DemoArgs {
     /// The simulated controller.
     #[command(flatten)]
     pub robot: crate::sim_command::SimRobotArgs,
+    /// The virtual station's latency, clock drift and tracking rate.
+    #[command(flatten)]
+    pub station: crate::sim_command::StationTimingArgs,
     /// Show every move and measurement.
     #[arg(short, long)]
     pub verbose: bool,
@@ -99,8 +102,10 @@ pub fn execute(args: DemoArgs) -> Result<ExitCode> {
         instrument,
         ties,
         robot,
+        station,
         verbose,
     } = args;
+    let station_timing = station.timing()?;
     let stop = install_signals()?;
     let settings = tsloc_experiment::DemoSettings {
         site: tsloc_sim::site::SiteParams {
@@ -112,6 +117,7 @@ pub fn execute(args: DemoArgs) -> Result<ExitCode> {
         verbose,
         stop: Some(stop.request()),
         robot: robot.sim_robot(),
+        station_timing,
         ..Default::default()
     };
     let mut shown = Progress::new(

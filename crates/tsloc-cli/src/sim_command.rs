@@ -526,6 +526,35 @@ pub fn run_simulated_site(options: &SimSiteOptions, stop: &StopRequest) -> Resul
     Ok(())
 }
 
+/// The virtual station's timing as a tracking instrument (`tsloc sim site`, `tsloc demo`).
+#[derive(Debug, Clone, Copy, clap::Args)]
+pub struct StationTimingArgs {
+    /// The virtual station's reply latency, device milliseconds.
+    #[arg(long, default_value_t = 20.0)]
+    pub station_latency_ms: f64,
+    /// How much faster the virtual station's clock runs than the host's, ppm.
+    #[arg(long, default_value_t = 50.0, allow_hyphen_values = true)]
+    pub station_clock_drift_ppm: f64,
+    /// The virtual station's measurements a second in rapid tracking.
+    #[arg(long, default_value_t = 10.0)]
+    pub station_rate_hz: f64,
+}
+
+impl StationTimingArgs {
+    /// The timing, its numbers checked (a usage error names the flag's range).
+    pub fn timing(&self) -> anyhow::Result<tsloc_sim::live::StationTiming> {
+        let timing = tsloc_sim::live::StationTiming {
+            latency_ms: self.station_latency_ms,
+            clock_drift_ppm: self.station_clock_drift_ppm,
+            rate_hz: self.station_rate_hz,
+        };
+        timing.check().map_err(|e| {
+            anyhow::anyhow!("--station-latency-ms/--station-clock-drift-ppm/--station-rate-hz: {e}")
+        })?;
+        Ok(timing)
+    }
+}
+
 /// Where a simulated controller listens (the standard UR ports by default).
 #[derive(clap::Args)]
 pub struct ControllerListen {
@@ -622,6 +651,9 @@ pub enum SimAction {
         /// ABB: the RWS port (0 picks a free one).
         #[arg(long, default_value_t = 8080)]
         rws_port: u16,
+        /// The virtual station's latency, clock drift and tracking rate.
+        #[command(flatten)]
+        station: StationTimingArgs,
         /// Print JSON lines instead of text (after the first line, the pty path).
         #[arg(long)]
         json: bool,
@@ -728,8 +760,10 @@ pub fn execute(action: SimAction) -> Result<ExitCode> {
                 },
             robot,
             rws_port,
+            station,
             json,
         } => {
+            let station_timing = station.timing()?;
             let sim_robot = robot.sim_robot();
             let rtde_port = match sim_robot {
                 tsloc_sim::live::SimRobot::Ur => rtde_port,
@@ -751,6 +785,7 @@ pub fn execute(action: SimAction) -> Result<ExitCode> {
                     primary_port,
                     station_tcp,
                     robot: sim_robot,
+                    station_timing,
                     ..tsloc_sim::live::LiveSiteConfig::new((
                         instrument.virtual_name().into(),
                         instrument.model(),

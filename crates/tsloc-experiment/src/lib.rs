@@ -50,6 +50,8 @@ pub struct DemoSettings {
     pub stop: Option<StopRequest>,
     /// The simulated controller carrying the prism.
     pub robot: SimRobot,
+    /// The virtual station's latency, clock drift and tracking rate.
+    pub station_timing: tsloc_sim::live::StationTiming,
 }
 
 impl Default for DemoSettings {
@@ -61,6 +63,7 @@ impl Default for DemoSettings {
             verbose: false,
             stop: None,
             robot: SimRobot::Ur,
+            station_timing: tsloc_sim::live::StationTiming::default(),
         }
     }
 }
@@ -253,6 +256,7 @@ pub fn live_config(params: &SiteParams, s: &DemoSettings) -> LiveSiteConfig {
         rtde_port: 0,
         primary_port: 0,
         robot: s.robot,
+        station_timing: s.station_timing,
         ..LiveSiteConfig::new((s.instrument.virtual_name().into(), s.instrument.model()))
     }
 }

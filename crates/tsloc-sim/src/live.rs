@@ -41,6 +41,54 @@ pub enum SiteController {
     Abb(Arc<SimAbbController>),
 }
 
+/// The virtual station's timing as a tracking instrument shows it (issue 28's defaults): the
+/// reply latency, its clock's drift against the host's, its rate in rapid tracking.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StationTiming {
+    /// Device milliseconds between a request line and its reply.
+    pub latency_ms: f64,
+    /// How much faster the instrument's clock runs, ppm.
+    pub clock_drift_ppm: f64,
+    /// Measurements a second in rapid tracking.
+    pub rate_hz: f64,
+}
+
+impl Default for StationTiming {
+    fn default() -> Self {
+        Self {
+            latency_ms: 20.0,
+            clock_drift_ppm: 50.0,
+            rate_hz: 10.0,
+        }
+    }
+}
+
+impl StationTiming {
+    /// Checks every number: a latency of 0–10 000 ms, a drift within ±10 000 ppm, a rate in
+    /// (0, 100] Hz.
+    pub fn check(&self) -> Result<(), String> {
+        if !(self.latency_ms.is_finite() && (0.0..=10_000.0).contains(&self.latency_ms)) {
+            return Err(format!(
+                "station latency {} ms must be in 0..=10000",
+                self.latency_ms
+            ));
+        }
+        if !(self.clock_drift_ppm.is_finite() && self.clock_drift_ppm.abs() <= 10_000.0) {
+            return Err(format!(
+                "station clock drift {} ppm must be within ±10000",
+                self.clock_drift_ppm
+            ));
+        }
+        if !(self.rate_hz.is_finite() && self.rate_hz > 0.0 && self.rate_hz <= 100.0) {
+            return Err(format!(
+                "station rate {} Hz must be in (0, 100]",
+                self.rate_hz
+            ));
+        }
+        Ok(())
+    }
+}
+
 /// How the coupled site is started.
 #[derive(Debug, Clone, PartialEq)]
 pub struct LiveSiteConfig {
@@ -63,6 +111,8 @@ pub struct LiveSiteConfig {
     pub robot: SimRobot,
     /// ABB: stream EGM feedback here.
     pub egm_to: Option<std::net::SocketAddr>,
+    /// The station's latency, clock drift and tracking rate.
+    pub station_timing: StationTiming,
 }
 
 impl LiveSiteConfig {
@@ -78,6 +128,7 @@ impl LiveSiteConfig {
             station_tcp: None,
             robot: SimRobot::Ur,
             egm_to: None,
+            station_timing: StationTiming::default(),
         }
     }
 }
@@ -169,22 +220,29 @@ impl LiveSite {
             arm: arm.clone(),
         });
         let (name, instrument) = config.instrument.clone();
+        let timing = config.station_timing;
+        timing.check().map_err(io::Error::other)?;
         let station_config = VirtualStationConfig {
             prism_sigma: p.prism_sigma,
             time_scale: 1.0 / config.speed,
+            tracking_rate_hz: timing.rate_hz,
+            clock_drift_ppm: timing.clock_drift_ppm,
             ..VirtualStationConfig::new(name, instrument, p.seed ^ 0x5eed)
         };
+        // The reply latency in real time: device milliseconds over the site's speed.
+        let latency = Duration::from_secs_f64(timing.latency_ms * 1e-3 / config.speed);
         let station = Arc::new(Mutex::new(VirtualStation::new(
             station_config,
             placement.clone(),
             scene,
         )));
         let on_pty = station.clone();
-        let pty = serve_lines(move |line| lock(&on_pty).answer(line).map(String::into_bytes))?;
+        let pty =
+            serve_lines(move |line| answer_after(&on_pty, line, latency).map(String::into_bytes))?;
         let tracker = start_tracker(station.clone());
         let bridge = config
             .station_tcp
-            .map(|port| TcpBridge::start(&config.host, port, station.clone()))
+            .map(|port| TcpBridge::start(&config.host, port, station.clone(), latency))
             .transpose()?;
         Ok(Self {
             site,
@@ -354,14 +412,19 @@ struct TcpBridge {
 const MAX_TCP_LINE: usize = 4096;
 
 impl TcpBridge {
-    fn start(host: &str, port: u16, station: Arc<Mutex<VirtualStation>>) -> io::Result<Self> {
+    fn start(
+        host: &str,
+        port: u16,
+        station: Arc<Mutex<VirtualStation>>,
+        latency: Duration,
+    ) -> io::Result<Self> {
         let listener = TcpListener::bind((host, port))?;
         let port = listener.local_addr()?.port();
         listener.set_nonblocking(true)?;
         let worker = Worker::spawn(move |stop| {
             while !stop.load(Ordering::Relaxed) {
                 match listener.accept() {
-                    Ok((stream, _)) => serve_client(stream, &station, stop),
+                    Ok((stream, _)) => serve_client(stream, &station, stop, latency),
                     Err(_) => std::thread::sleep(Duration::from_millis(10)),
                 }
             }
@@ -373,7 +436,12 @@ impl TcpBridge {
     }
 }
 
-fn serve_client(stream: TcpStream, station: &Mutex<VirtualStation>, stop: &AtomicBool) {
+fn serve_client(
+    stream: TcpStream,
+    station: &Mutex<VirtualStation>,
+    stop: &AtomicBool,
+    latency: Duration,
+) {
     let _ = stream.set_nonblocking(false);
     let _ = stream.set_read_timeout(Some(Duration::from_millis(50)));
     let Ok(mut writer) = stream.try_clone() else {
@@ -401,7 +469,7 @@ fn serve_client(stream: TcpStream, station: &Mutex<VirtualStation>, stop: &Atomi
         if !line.ends_with(b"\n") {
             continue;
         }
-        let reply = lock(station).answer(&line);
+        let reply = answer_after(station, &line, latency);
         line.clear();
         if let Some(reply) = reply
             && writer.write_all(reply.as_bytes()).is_err()
@@ -409,4 +477,14 @@ fn serve_client(stream: TcpStream, station: &Mutex<VirtualStation>, stop: &Atomi
             return;
         }
     }
+}
+
+/// The station's answer to `line`, given `latency` after it (the instrument is free meanwhile:
+/// the lock is not held while the reply is on its way).
+fn answer_after(station: &Mutex<VirtualStation>, line: &[u8], latency: Duration) -> Option<String> {
+    let reply = lock(station).answer(line);
+    if reply.is_some() && !latency.is_zero() {
+        std::thread::sleep(latency);
+    }
+    reply
 }
