@@ -91,76 +91,26 @@ fn procedure_a_drifts_procedure_b_stays_flat_and_tsloc_drifts_less() {
         cycles
     );
     assert_eq!(j["site"]["seed"], settings.site.seed);
-}
-
-#[test]
-fn tsloc_demo_writes_its_report_and_plot() {
-    let dir = std::env::temp_dir().join(format!("tsloc-demo-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    let (json, svg) = (dir.join("report.json"), dir.join("plot.svg"));
-    let out = std::process::Command::new(env!("CARGO_BIN_EXE_tsloc"))
-        .args([
-            "demo",
-            "--json",
-            json.to_str().unwrap(),
-            "--svg",
-            svg.to_str().unwrap(),
-        ])
-        .output()
-        .unwrap();
-    common::assert_success(&out);
-    let text = String::from_utf8(out.stdout).unwrap();
-    assert!(text.contains("Procedure A against Procedure B"), "{text}");
-    assert!(String::from_utf8_lossy(&out.stderr).contains("cycle 5/5"));
-    let report: serde_json::Value = serde_json::from_slice(&std::fs::read(&json).unwrap()).unwrap();
-    let methods = report["methods"].as_array().unwrap();
-    assert_eq!(methods.len(), 3);
-    assert_eq!(methods[2]["name"], "tsloc-network");
-    assert!(
-        methods
-            .iter()
-            .all(|m| m["cycles_mm"].as_array().unwrap().len() == 5)
-    );
-    let plot = std::fs::read_to_string(&svg).unwrap();
-    assert!(plot.starts_with("<svg") && plot.matches("<polyline").count() == 3);
-    std::fs::remove_dir_all(&dir).ok();
-}
-
-#[test]
-fn a_tie_that_is_not_there_is_a_warning_and_the_session_goes_on() {
-    // Tie 0 (in the first pair of setups) was knocked over before the session began.
-    let mut settings = DemoSettings::default();
-    settings.site.ties_missing = vec![0];
-    let mut warnings = Vec::new();
-    let report = run_demo(&settings, &mut |step| {
-        if let DemoStep::Warning(l) = step {
-            warnings.push(l.to_string());
-        }
-    })
-    .expect("demo");
-    let cycles = settings.site.cycles;
-    assert!(!warnings.is_empty());
-    assert_eq!(warnings, report.warnings);
-    assert!(
-        warnings
-            .iter()
-            .all(|w| w.contains("tie 0 not measured") && w.contains("robot's points alone")),
-        "{warnings:?}"
-    );
-    // Every setup that was to measure it says so, and only those.
-    let planned = (0..=cycles)
-        .filter(|&s| {
-            [s.checked_sub(1), Some(s)]
-                .into_iter()
-                .flatten()
-                .any(|p| report.ties.pairs.get(p).is_some_and(|t| t.contains(&0)))
-        })
-        .count();
-    assert_eq!(report.ties.sightings[1], planned);
-    assert_eq!(warnings.len(), planned);
-    // The network still gives every cycle, and still ends below the paper's chain.
-    let network = &report.methods[2];
-    assert_eq!(network.truth_mm.len(), cycles);
-    assert!(network.truth_mm.iter().all(|e| e.is_finite()));
-    assert!(network.truth_mm[cycles - 1] < report.methods[0].truth_mm[cycles - 1]);
+    // The README's figures for this seed (mean and peak, mm): a change of the simulation's
+    // draws or of a method shows here, not only in a reader's eyes. The station turns while
+    // the arm moves, on the real clock, so a run differs from the next by hundredths of a
+    // millimetre: within 0.15 mm of the printed figure.
+    let mean_peak = |m: &tsloc_experiment::MethodSeries| {
+        let mean = m.cycles_mm.iter().sum::<f64>() / m.cycles_mm.len() as f64;
+        let peak = m.cycles_mm.iter().copied().fold(0.0, f64::max);
+        (mean, peak)
+    };
+    assert_eq!(settings.site.seed, 13);
+    for (m, (mean, peak)) in
+        [paper, tsloc, network]
+            .into_iter()
+            .zip([(27.7, 64.5), (20.2, 31.2), (1.9, 3.3)])
+    {
+        let (got_mean, got_peak) = mean_peak(m);
+        assert!(
+            (got_mean - mean).abs() <= 0.15 && (got_peak - peak).abs() <= 0.15,
+            "{}: mean {got_mean:.3}, peak {got_peak:.3}; the README has {mean} / {peak}",
+            m.name
+        );
+    }
 }

@@ -420,19 +420,26 @@ impl VirtualStation {
         };
         // The noise of a measurement depends on what is measured from where (the prism's place
         // and the setup), not on how many measurements came before.
+        // A tracking measurement is keyed by its number in the programme as well; a static one
+        // by exactly what it always was, so that its draws never change.
         let place = *self.placement.lock().unwrap_or_else(|p| p.into_inner());
-        let mut rng = SimRng::keyed(
-            self.config.seed,
-            &[
-                local.x,
-                local.y,
-                local.z,
-                place.position.x,
-                place.position.y,
-                place.yaw,
-                tick.map_or(-1.0, |t| t as f64),
-            ],
-        );
+        let what = [
+            local.x,
+            local.y,
+            local.z,
+            place.position.x,
+            place.position.y,
+            place.yaw,
+        ];
+        let mut rng = match tick {
+            None => SimRng::keyed(self.config.seed, &what),
+            Some(t) => {
+                let mut keyed = [0.0; 7];
+                keyed[..6].copy_from_slice(&what);
+                keyed[6] = t as f64;
+                SimRng::keyed(self.config.seed, &keyed)
+            }
+        };
         let seen = local + Vector3::new(rng.normal(), rng.normal(), rng.normal()) * sigma;
         let Some(exact) = PolarObservation::from_cartesian(&seen) else {
             return NO_TARGET;
