@@ -231,23 +231,15 @@ fn target_lock_and_crc_framing() {
 
 #[test]
 fn rpcs_the_generation_lacks_are_refused_before_sending() {
-    let mut ts = driver(vec![
-        Step::Expect("%R1Q,5004,1:\r\n"),
-        reply("%R1P,0,1:0,\"TC1800\""),
-        Step::Expect("%R1Q,5003,2:\r\n"),
-        reply("%R1P,0,2:0,42"),
-        Step::Expect("%R1Q,110,3:\r\n"),
-        reply("%R1P,0,3:0,1,0,0"),
-        Step::Expect("%R1Q,5034,4:\r\n"),
-        reply("%R1P,0,4:0,2,0,0"),
-        Step::Expect("%R1Q,5035,5:\r\n"),
-        reply("%R1P,0,5:0,2,12"),
+    let mut steps = identify_tps1000();
+    steps.extend([
         // TPS1000: lock through AUT_SetLockStatus, then AUT_LockIn.
         Step::Expect("%R1Q,9020,6:1\r\n"),
         reply("%R1P,0,6:0"),
         Step::Expect("%R1Q,9013,7:\r\n"),
         reply("%R1P,0,7:0"),
     ]);
+    let mut ts = driver(steps);
     assert_eq!(ts.identify().unwrap().family, "TPS1000");
     assert_eq!(ts.generation(), Generation::Tps1000);
     ts.set_lock(true).unwrap();
@@ -310,6 +302,22 @@ fn typed_tracking_and_setup_calls() {
     assert_eq!(ts.angles().unwrap(), (0.5, 1.6, Quality::AnglesOnly));
     assert_eq!(ts.quick_distance().unwrap(), (0.5, 1.6, 33.25));
     ts.change_face().unwrap();
+}
+
+/// The five identify exchanges of a TPS1000 (a TC1800, device class 2), ids 1–5.
+fn identify_tps1000() -> Vec<Step> {
+    vec![
+        Step::Expect("%R1Q,5004,1:\r\n"),
+        reply("%R1P,0,1:0,\"TC1800\""),
+        Step::Expect("%R1Q,5003,2:\r\n"),
+        reply("%R1P,0,2:0,42"),
+        Step::Expect("%R1Q,110,3:\r\n"),
+        reply("%R1P,0,3:0,1,0,0"),
+        Step::Expect("%R1Q,5034,4:\r\n"),
+        reply("%R1P,0,4:0,2,0,0"),
+        Step::Expect("%R1Q,5035,5:\r\n"),
+        reply("%R1P,0,5:0,2,12"),
+    ]
 }
 
 /// The five identify exchanges of a Viva instrument (device class 600), ids 1–5, with the
@@ -498,18 +506,7 @@ fn tracking_locks_starts_rapid_tracking_reads_full_measurements_and_clears() {
 #[test]
 fn tracking_is_refused_before_sending_on_an_instrument_without_full_measurements() {
     use tsloc_station::tracking::TrackingStation;
-    let mut ts = driver(vec![
-        Step::Expect("%R1Q,5004,1:\r\n"),
-        reply("%R1P,0,1:0,\"TC1800\""),
-        Step::Expect("%R1Q,5003,2:\r\n"),
-        reply("%R1P,0,2:0,42"),
-        Step::Expect("%R1Q,110,3:\r\n"),
-        reply("%R1P,0,3:0,1,0,0"),
-        Step::Expect("%R1Q,5034,4:\r\n"),
-        reply("%R1P,0,4:0,2,0,0"),
-        Step::Expect("%R1Q,5035,5:\r\n"),
-        reply("%R1P,0,5:0,2,12"),
-    ]);
+    let mut ts = driver(identify_tps1000());
     ts.identify().unwrap();
     assert_eq!(
         ts.start_tracking().unwrap_err(),
