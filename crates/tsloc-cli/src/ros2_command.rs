@@ -42,7 +42,13 @@ pub struct RosArgs {
     pub ros_publish_failed: bool,
     /// Subtract this point (x,y,z, metres, map frame) from every published position, so that
     /// float32 consumers keep millimetres at national-grid coordinates.
-    #[arg(long, value_parser = parse_point, requires = "ros2")]
+    #[arg(
+        long,
+        value_name = "X,Y,Z",
+        value_parser = parse_point,
+        allow_hyphen_values = true,
+        requires = "ros2"
+    )]
     pub local_origin: Option<[f64; 3]>,
     /// Use and advertise only this local interface address for DDS (repeatable; e.g.
     /// 127.0.0.1 for loopback only).

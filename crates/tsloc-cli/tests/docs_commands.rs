@@ -1,5 +1,5 @@
-//! Every `tsloc` command line the README and the guides in `docs/` show is one this `tsloc`
-//! takes: parsed by the command's own argument types, in its shortest form (the optional
+//! Every `tsloc` command line the README and the guides in `docs/` show (also as
+//! `cargo run … -p tsloc-cli -- ARGS`) is one this `tsloc` takes: parsed by the command's own argument types, in its shortest form (the optional
 //! `[...]` parts left out) and with each optional part that holds no placeholder. A flag
 //! renamed or removed fails here before a reader finds it.
 
@@ -37,6 +37,13 @@ fn command_lines(text: &str) -> Vec<String> {
         let first = command.split_whitespace().next().unwrap_or("");
         if first == "tsloc" || first.ends_with("/tsloc") {
             out.push(command.to_string());
+        } else if let Some((_, args)) = command
+            .strip_prefix("cargo run")
+            .filter(|rest| rest.contains("-p tsloc-cli"))
+            .and_then(|rest| rest.split_once(" -- "))
+        {
+            // `cargo run … -p tsloc-cli -- ARGS` runs `tsloc ARGS`.
+            out.push(format!("tsloc {}", args.trim()));
         }
     }
     out
@@ -160,7 +167,7 @@ fn every_command_line_in_the_readme_and_the_guides_parses() {
     }
     assert!(failures.is_empty(), "{}", failures.join("\n"));
     // The guides show at least these many: a parser that finds nothing proves nothing.
-    assert!(commands >= 16, "only {commands} command lines found");
+    assert!(commands >= 17, "only {commands} command lines found");
     eprintln!("{commands} command lines, {checked_groups} optional parts parsed");
     assert!(
         checked_groups >= 15,
@@ -170,6 +177,8 @@ fn every_command_line_in_the_readme_and_the_guides_parses() {
 
 #[test]
 fn the_parts_of_a_command_line_are_read_as_a_reader_reads_them() {
+    let cargo = "```sh\ncargo run --release -p tsloc-cli -- demo --seed 3\n```\n";
+    assert_eq!(command_lines(cargo), ["tsloc demo --seed 3"]);
     let text = "```sh\ntsloc station info --port /dev/ttyUSB0 [--baud 19200] [--protocol geocom|gsi] \\\n  [--json]   # a comment\nnot a command\n```\ntsloc outside a block\n";
     let lines = command_lines(text);
     assert_eq!(
@@ -195,4 +204,14 @@ fn the_parts_of_a_command_line_are_read_as_a_reader_reads_them() {
         ])
         .is_err()
     );
+    // A local origin west and south of the map's origin is a value, not a flag.
+    let words = [
+        "tsloc",
+        "solve",
+        "p.json",
+        "--ros2",
+        "--local-origin",
+        "-1.5,-2,3",
+    ];
+    assert!(parse(&words.map(String::from)).is_ok());
 }

@@ -41,8 +41,9 @@ pub enum SiteController {
     Abb(Arc<SimAbbController>),
 }
 
-/// The virtual station's timing as a tracking instrument shows it (issue 28's defaults): the
-/// reply latency, its clock's drift against the host's, its rate in rapid tracking.
+/// The virtual station's timing as a tracking instrument shows it: the reply latency, its
+/// clock's drift against the host's, its rate in rapid tracking. The default is the command
+/// line's (20 ms, 50 ppm, 10 Hz); a site configured in code starts with [`StationTiming::IDEAL`].
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct StationTiming {
     /// Device milliseconds between a request line and its reply.
@@ -64,6 +65,15 @@ impl Default for StationTiming {
 }
 
 impl StationTiming {
+    /// An ideal link: no latency, no drift, tracking at 10 Hz (what a site is started with
+    /// unless its configuration asks for more; `tsloc sim site` and `tsloc demo` ask for
+    /// [`StationTiming::default`]).
+    pub const IDEAL: StationTiming = StationTiming {
+        latency_ms: 0.0,
+        clock_drift_ppm: 0.0,
+        rate_hz: 10.0,
+    };
+
     /// Checks every number: a latency of 0–10 000 ms, a drift within ±10 000 ppm, a rate in
     /// (0, 100] Hz.
     pub fn check(&self) -> Result<(), String> {
@@ -128,7 +138,7 @@ impl LiveSiteConfig {
             station_tcp: None,
             robot: SimRobot::Ur,
             egm_to: None,
-            station_timing: StationTiming::default(),
+            station_timing: StationTiming::IDEAL,
         }
     }
 }
@@ -173,6 +183,13 @@ impl LiveSite {
                 format!("time scale {} must be a positive number", config.speed),
             ));
         }
+        let timing = config.station_timing;
+        timing
+            .check()
+            .map_err(|e| io::Error::new(io::ErrorKind::InvalidInput, e))?;
+        // The reply latency in real time: device milliseconds over the site's speed.
+        let latency = Duration::try_from_secs_f64(timing.latency_ms * 1e-3 / config.speed)
+            .map_err(|e| io::Error::new(io::ErrorKind::InvalidInput, e))?;
         let site = Arc::new(ExperimentSite::generate(config.site.clone()));
         let p = &site.params;
         let motion = ArmMotion {
@@ -220,8 +237,6 @@ impl LiveSite {
             arm: arm.clone(),
         });
         let (name, instrument) = config.instrument.clone();
-        let timing = config.station_timing;
-        timing.check().map_err(io::Error::other)?;
         let station_config = VirtualStationConfig {
             prism_sigma: p.prism_sigma,
             time_scale: 1.0 / config.speed,
@@ -229,8 +244,6 @@ impl LiveSite {
             clock_drift_ppm: timing.clock_drift_ppm,
             ..VirtualStationConfig::new(name, instrument, p.seed ^ 0x5eed)
         };
-        // The reply latency in real time: device milliseconds over the site's speed.
-        let latency = Duration::from_secs_f64(timing.latency_ms * 1e-3 / config.speed);
         let station = Arc::new(Mutex::new(VirtualStation::new(
             station_config,
             placement.clone(),

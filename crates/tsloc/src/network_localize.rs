@@ -117,7 +117,8 @@ fn add_run(
     ties: &[(usize, PolarObservation)],
 ) -> Result<(), SiteError> {
     let (setups, stops) = (session.setups(), session.stops());
-    let inconsistent = |why: String| SiteError::new(SiteErrorKind::Inconsistent, "network", why);
+    let inconsistent =
+        |why: String| SiteError::new(SiteErrorKind::Inconsistent, "network.setup", why);
     if setup > setups || stop > stops || (setup == setups && stop == stops) {
         return Err(inconsistent(format!(
             "setup {setup}, stop {stop}: a run must keep the setup or the stop of an earlier one (the session has setups 0..{setups} and stops 0..{stops} so far)"
@@ -229,10 +230,12 @@ pub fn run_network<S: TotalStation + Send, R: RobotController>(
             &r.ties,
         )
         .map_err(|e| {
-            SessionError::Config(SiteError {
-                message: format!("{}: {}", r.path.display(), e.message),
-                ..e
-            })
+            // An earlier run that does not fit the session is that run's problem.
+            SessionError::Config(SiteError::new(
+                SiteErrorKind::EarlierRun,
+                "network.previous",
+                format!("{}: {}", r.path.display(), e.message),
+            ))
         })?;
     }
     add_run(

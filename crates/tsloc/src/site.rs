@@ -725,9 +725,10 @@ pub fn check_robot_section(r: &RobotSection) -> Result<(), SiteError> {
         )
         .map(|_| ())
         .map_err(|e| {
+            // The URL, the fingerprint or the credentials: the section is what is known.
             SiteError::new(
                 SiteErrorKind::BadAddress,
-                "robot.host",
+                "robot",
                 format!("robot.host / robot.fingerprint: {e}"),
             )
         }),
