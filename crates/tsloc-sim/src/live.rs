@@ -76,28 +76,46 @@ impl StationTiming {
 
     /// Checks every number: a latency of 0–10 000 ms, a drift within ±10 000 ppm, a rate in
     /// (0, 100] Hz.
-    pub fn check(&self) -> Result<(), String> {
+    pub fn check(&self) -> Result<(), StationTimingError> {
         if !(self.latency_ms.is_finite() && (0.0..=10_000.0).contains(&self.latency_ms)) {
-            return Err(format!(
-                "station latency {} ms must be in 0..=10000",
-                self.latency_ms
-            ));
+            return Err(StationTimingError::Latency(self.latency_ms));
         }
         if !(self.clock_drift_ppm.is_finite() && self.clock_drift_ppm.abs() <= 10_000.0) {
-            return Err(format!(
-                "station clock drift {} ppm must be within ±10000",
-                self.clock_drift_ppm
-            ));
+            return Err(StationTimingError::Drift(self.clock_drift_ppm));
         }
         if !(self.rate_hz.is_finite() && self.rate_hz > 0.0 && self.rate_hz <= 100.0) {
-            return Err(format!(
-                "station rate {} Hz must be in (0, 100]",
-                self.rate_hz
-            ));
+            return Err(StationTimingError::Rate(self.rate_hz));
         }
         Ok(())
     }
 }
+
+/// Which number of a [`StationTiming`] is out of its range, and its value.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum StationTimingError {
+    /// The latency, ms (0–10 000).
+    Latency(f64),
+    /// The clock drift, ppm (within ±10 000).
+    Drift(f64),
+    /// The tracking rate, Hz ((0, 100]).
+    Rate(f64),
+}
+
+impl std::fmt::Display for StationTimingError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            StationTimingError::Latency(v) => {
+                write!(f, "station latency {v} ms must be in 0..=10000")
+            }
+            StationTimingError::Drift(v) => {
+                write!(f, "station clock drift {v} ppm must be within ±10000")
+            }
+            StationTimingError::Rate(v) => write!(f, "station rate {v} Hz must be in (0, 100]"),
+        }
+    }
+}
+
+impl std::error::Error for StationTimingError {}
 
 /// How the coupled site is started.
 #[derive(Debug, Clone, PartialEq)]
