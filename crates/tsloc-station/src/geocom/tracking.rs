@@ -2,9 +2,10 @@
 //! distance programme (TMC_DoMeasure RTRK_DIST, automatic inclination), each reading
 //! TMC_GetFullMeas with the instrument's time of its distance, and at the end TMC_DoMeasure
 //! CLEAR and LOCK off. The reference's sequence (§2.15) sets a tracking EDM mode and starts
-//! TRK_DIST (2); TRK_DIST went with TPS1200 (the reference's §2.14 lists RTRK_DIST, 8, and the
-//! Viva-class virtual station answers 2 with IVPARAM), so these drivers use RTRK_DIST, which
-//! chooses its own EDM mode — a choice of this project, to check on a real instrument.
+//! TRK_DIST (2); TRK_DIST went with TPS1200 (GeoComPy 1.0 `geo/gcdata.py` marks it removed in
+//! TPS1200 and lists RTRK_DIST, 8, without a tag; the reference's §2.14 lists both), so these
+//! drivers use RTRK_DIST, which chooses its own EDM mode — a choice of this project, to check on
+//! a real instrument.
 //! Instruments before TPS1200 have no TMC_GetFullMeas and so no time of their distance: the
 //! driver refuses tracking on them with `DriverError::Unsupported` before sending anything.
 
