@@ -272,6 +272,7 @@ pub(crate) fn distance_time_ms(token: &Token<'_>) -> Result<i64, ReplyError> {
 pub struct Measure {
     step: u8,
     full: bool,
+    full_only: bool,
     params: [Param<'static>; 2],
     rc: u16,
     hz: f64,
@@ -286,7 +287,25 @@ pub fn measure(measure_timeout_ms: u32) -> Measure {
     Measure {
         step: 0,
         full: false,
+        full_only: false,
         params: [Param::Long(wait), Param::Long(1)],
+        rc: 0,
+        hz: 0.0,
+        v: 0.0,
+        sd: 0.0,
+        instrument_time_ms: None,
+    }
+}
+
+/// The latest measurement of a running distance programme (tracking): TMC_GetFullMeas alone,
+/// without starting a measurement, waiting at most `wait_ms` for a distance; read as
+/// [`Measure`] reads it (angles only come without a distance or a time).
+pub fn latest_full_measurement(wait_ms: u32) -> Measure {
+    Measure {
+        step: 1,
+        full: true,
+        full_only: true,
+        params: [Param::Long(i64::from(wait_ms)), Param::Long(1)],
         rc: 0,
         hz: 0.0,
         v: 0.0,
@@ -303,7 +322,8 @@ impl Sequence for Measure {
         match self.step {
             0 => Some(Call::new(rpc::DO_MEASURE, &DEFAULT_DISTANCE, Wait::Measure)),
             1 => {
-                self.full = supports(exchange.generation(), rpc::GET_FULL_MEAS) == Some(true);
+                self.full = self.full_only
+                    || supports(exchange.generation(), rpc::GET_FULL_MEAS) == Some(true);
                 let rpc = if self.full {
                     rpc::GET_FULL_MEAS
                 } else {

@@ -9,15 +9,12 @@
 //! Instruments before TPS1200 have no TMC_GetFullMeas and so no time of their distance: the
 //! driver refuses tracking on them with `DriverError::Unsupported` before sending anything.
 
-use crate::geocom::codes::quality_of;
 use crate::geocom::error::{DriverError, ExchangeError};
 use crate::geocom::exchange::{Call, Exchange, Sequence, Wait};
 use crate::geocom::operations::{self, rpc};
 use crate::geocom::reply::{Reply, ReplyError};
 use crate::geocom::request::Param;
 use crate::geocom::rpc::{Generation, supports};
-use crate::station::Observation;
-use crate::station::Quality;
 
 /// TMC_MEASURE_PRG RTRK_DIST: rapid tracking, the distance programme of a moving prism.
 pub const RAPID_TRACKING: i64 = 8;
@@ -81,63 +78,12 @@ impl Sequence for StartTracking {
     }
 }
 
-/// One tracking reading: TMC_GetFullMeas(wait, AUTO_INC): Hz, V and, with a distance, the
-/// slope distance and the instrument's time of it. Angles only (the prism not seen, the lock
-/// lost) come without a distance or a time.
-#[derive(Debug, Clone)]
-pub struct Reading {
-    params: [Param<'static>; 2],
-    value: Option<(u16, f64, f64, f64, Option<i64>)>,
-    sent: bool,
-}
-
-/// See [`Reading`]; `wait_ms` is how long the instrument may wait for a distance.
-pub fn reading(wait_ms: u32) -> Reading {
-    Reading {
-        params: [Param::Long(i64::from(wait_ms)), Param::Long(1)],
-        value: None,
-        sent: false,
-    }
-}
-
-impl Sequence for Reading {
-    type Output = Observation;
-
-    fn next_call(&mut self, _exchange: &Exchange) -> Option<Call<'_>> {
-        (!self.sent).then(|| Call::new(rpc::GET_FULL_MEAS, &self.params, Wait::Measure))
-    }
-
-    fn accept(&mut self, rc: u16, r: &Reply<'_>) -> Result<(), ReplyError> {
-        self.sent = true;
-        let (hz, v) = (r.param(0)?.double()?, r.param(1)?.double()?);
-        let full = quality_of(rc) != Quality::AnglesOnly;
-        let (sd, time) = if full {
-            (
-                r.param(6)?.double()?,
-                Some(operations::distance_time_ms(&r.param(7)?)?),
-            )
-        } else {
-            (0.0, None)
-        };
-        self.value = Some((rc, hz, v, sd, time));
-        Ok(())
-    }
-
-    fn finish(self, exchange: &mut Exchange) -> Result<Observation, ReplyError> {
-        let (rc, hz, v, sd, time) = self.value.ok_or(ReplyError {
-            kind: crate::geocom::reply::ReplyErrorKind::MissingParameter,
-            offset: 0,
-        })?;
-        let quality = quality_of(rc);
-        Ok(Observation {
-            hz,
-            v,
-            sd: (quality != Quality::AnglesOnly).then_some(sd),
-            quality,
-            instrument_time_ms: time,
-            host_time_ms: exchange.reply_time().map(tsloc_time::Instant::as_millis),
-        })
-    }
+/// One tracking reading: TMC_GetFullMeas(wait, AUTO_INC) alone — Hz, V and, with a distance,
+/// the slope distance and the instrument's time of it; angles only (the prism not seen, the
+/// lock lost) come without a distance or a time. `wait_ms` is how long the instrument may wait
+/// for a distance.
+pub fn reading(wait_ms: u32) -> operations::Measure {
+    operations::latest_full_measurement(wait_ms)
 }
 
 /// TMC_DoMeasure(CLEAR, AUTO_INC), then LOCK off.
