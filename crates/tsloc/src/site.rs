@@ -318,11 +318,6 @@ impl SiteError {
     }
 }
 
-/// A field's problem (the key borrowed, as the checks have it).
-fn invalid(kind: SiteErrorKind, key: &str, message: impl Into<String>) -> SiteError {
-    SiteError::new(kind, key, message)
-}
-
 impl std::fmt::Display for SiteError {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.write_str(&self.message)
@@ -357,7 +352,7 @@ impl SessionConfig {
             if xs.iter().all(|x| x.is_finite()) {
                 Ok(())
             } else {
-                Err(invalid(
+                Err(SiteError::new(
                     OutOfRange,
                     name,
                     format!("{name} must be finite numbers"),
@@ -369,12 +364,12 @@ impl SessionConfig {
         let within = |name: &str, xs: &[f64], limit: f64, unit: &str| {
             finite(name, xs)?;
             match xs.iter().find(|x| x.abs() > limit) {
-                Some(x) if x.abs() >= 1e6 => Err(invalid(
+                Some(x) if x.abs() >= 1e6 => Err(SiteError::new(
                     OutOfRange,
                     name,
                     format!("{name}: {x:e} is beyond ±{limit} {unit}"),
                 )),
-                Some(x) => Err(invalid(
+                Some(x) => Err(SiteError::new(
                     OutOfRange,
                     name,
                     format!("{name}: {x} is beyond ±{limit} {unit}"),
@@ -384,9 +379,9 @@ impl SessionConfig {
         };
         let address = |name: &str, text: &str| {
             if text.trim().is_empty() {
-                Err(invalid(BadAddress, name, format!("{name} is empty")))
+                Err(SiteError::new(BadAddress, name, format!("{name} is empty")))
             } else if text.len() > MAX_ADDRESS_BYTES {
-                Err(invalid(
+                Err(SiteError::new(
                     BadAddress,
                     name,
                     format!(
@@ -404,9 +399,9 @@ impl SessionConfig {
             baud: self.station.baud,
             ..tsloc_station::host::SerialSettings::default()
         };
-        serial
-            .check()
-            .map_err(|e| invalid(OutOfRange, "station.baud", format!("station.baud: {e}")))?;
+        serial.check().map_err(|e| {
+            SiteError::new(OutOfRange, "station.baud", format!("station.baud: {e}"))
+        })?;
         within(
             "station.position_in_base",
             &self.station.position_in_base,
@@ -422,7 +417,7 @@ impl SessionConfig {
         finite("robot.tool_orientation", &self.robot.tool_orientation)?;
         check_robot_section(&self.robot)?;
         if self.station.protocol != Protocol::Geocom {
-            return Err(invalid(
+            return Err(SiteError::new(
                 Unsupported,
                 "station.protocol",
                 format!(
@@ -432,7 +427,7 @@ impl SessionConfig {
             ));
         }
         if self.task.targets.is_empty() {
-            return Err(invalid(
+            return Err(SiteError::new(
                 OutOfRange,
                 "task.targets",
                 "task.targets: at least one target",
@@ -443,7 +438,7 @@ impl SessionConfig {
         }
         use tsloc_solver::plan::{MAX_OBSTACLES, MAX_PLAN_POINTS, MAX_TARGETS};
         if self.task.targets.len() > MAX_TARGETS {
-            return Err(invalid(
+            return Err(SiteError::new(
                 OutOfRange,
                 "task.targets",
                 format!(
@@ -453,7 +448,7 @@ impl SessionConfig {
             ));
         }
         if self.task.obstacles.len() > MAX_OBSTACLES {
-            return Err(invalid(
+            return Err(SiteError::new(
                 OutOfRange,
                 "task.obstacles",
                 format!(
@@ -477,7 +472,7 @@ impl SessionConfig {
             )?;
         }
         if !(self.task.tolerance_mm > 0.0 && self.task.tolerance_mm <= 1000.0) {
-            return Err(invalid(
+            return Err(SiteError::new(
                 OutOfRange,
                 "task.tolerance_mm",
                 format!(
@@ -487,7 +482,7 @@ impl SessionConfig {
             ));
         }
         if !(self.task.point_sigma_mm >= 0.0 && self.task.point_sigma_mm <= 1000.0) {
-            return Err(invalid(
+            return Err(SiteError::new(
                 OutOfRange,
                 "task.point_sigma_mm",
                 format!(
@@ -497,7 +492,7 @@ impl SessionConfig {
             ));
         }
         if !(3..=MAX_PLAN_POINTS).contains(&self.task.points) {
-            return Err(invalid(
+            return Err(SiteError::new(
                 OutOfRange,
                 "task.points",
                 format!(
@@ -507,7 +502,7 @@ impl SessionConfig {
             ));
         }
         if !(self.task.points..=MAX_PLAN_POINTS).contains(&self.task.max_points) {
-            return Err(invalid(
+            return Err(SiteError::new(
                 OutOfRange,
                 "task.max_points",
                 format!(
@@ -518,7 +513,7 @@ impl SessionConfig {
         }
         let window = self.station.search_window_deg;
         if !(window.is_finite() && window > 0.0 && window <= 180.0) {
-            return Err(invalid(
+            return Err(SiteError::new(
                 OutOfRange,
                 "station.search_window_deg",
                 format!("station.search_window_deg {window} must be in (0, 180] degrees"),
@@ -527,7 +522,7 @@ impl SessionConfig {
         let q = self.robot.tool_orientation;
         let norm = q.iter().map(|c| c * c).sum::<f64>().sqrt();
         if (norm - 1.0).abs() > 1e-3 {
-            return Err(invalid(
+            return Err(SiteError::new(
                 OutOfRange,
                 "robot.tool_orientation",
                 format!(
@@ -537,14 +532,14 @@ impl SessionConfig {
         }
         match (self.task.method, &self.network) {
             (LocalizeMethod::Network, None) => {
-                return Err(invalid(
+                return Err(SiteError::new(
                     Inconsistent,
                     "network",
                     "task.method = \"network\" needs a [network] section",
                 ));
             }
             (LocalizeMethod::Single, Some(_)) => {
-                return Err(invalid(
+                return Err(SiteError::new(
                     Inconsistent,
                     "network",
                     "[network] is for task.method = \"network\"",
@@ -555,7 +550,7 @@ impl SessionConfig {
                     && n.prism_sigma_mm > 0.0
                     && n.prism_sigma_mm < self.task.point_sigma_mm)
                 {
-                    return Err(invalid(
+                    return Err(SiteError::new(
                         OutOfRange,
                         "network.prism_sigma_mm",
                         format!(
@@ -578,7 +573,7 @@ impl SessionConfig {
                     .flatten()
                     .find(|&&t| t >= n.ties.len())
                 {
-                    return Err(invalid(
+                    return Err(SiteError::new(
                         Inconsistent,
                         "network.measure_ties",
                         format!(
@@ -588,14 +583,14 @@ impl SessionConfig {
                     ));
                 }
                 if n.ties.len() > MAX_TIES {
-                    return Err(invalid(
+                    return Err(SiteError::new(
                         OutOfRange,
                         "network.ties",
                         format!("network.ties: {} ties, at most {MAX_TIES}", n.ties.len()),
                     ));
                 }
                 if n.setup > n.previous.len() || n.stop > n.previous.len() {
-                    return Err(invalid(
+                    return Err(SiteError::new(
                         Inconsistent,
                         "network",
                         format!(
@@ -627,7 +622,7 @@ impl SessionConfig {
                     EnvelopeError::Acceleration { .. } => "robot.acceleration",
                     _ => "robot.workspace.z_min",
                 };
-                invalid(OutOfRange, field, format!("{field}: {e}"))
+                SiteError::new(OutOfRange, field, format!("{field}: {e}"))
             })?;
         Ok(())
     }

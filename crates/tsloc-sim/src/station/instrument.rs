@@ -171,11 +171,7 @@ impl VirtualStation {
     /// The instrument's clock, ms: real seconds since it was switched on, with its offset and
     /// drift, as its time stamps are.
     pub(super) fn clock_ms(&self) -> f64 {
-        self.clock_at(self.switched_on.elapsed().as_secs_f64())
-    }
-
-    /// The instrument clock's reading `seconds` of real time after it was switched on.
-    fn clock_at(&self, seconds: f64) -> f64 {
+        let seconds = self.switched_on.elapsed().as_secs_f64();
         self.config.clock_offset_ms + seconds * 1e3 * (1.0 + self.config.clock_drift_ppm * 1e-6)
     }
 
