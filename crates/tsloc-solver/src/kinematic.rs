@@ -214,6 +214,13 @@ struct Linearised {
     h: SMatrix<f64, 3, 7>,
 }
 
+impl Linearised {
+    /// `rᵀ Σ⁻¹ r`: the sample's χ² (3 dof).
+    fn statistic(&self) -> f64 {
+        (self.residual.transpose() * self.weight * self.residual)[0]
+    }
+}
+
 struct Problem<'a, const N: usize> {
     track: &'a [TrackSample],
     samples: &'a [TrackedObservation],
@@ -263,7 +270,7 @@ impl<const N: usize> Problem<'_, N> {
             let ht_w = l.h.transpose() * l.weight;
             f += ht_w * l.h;
             g += ht_w * l.residual;
-            chi2 += (l.residual.transpose() * l.weight * l.residual)[0];
+            chi2 += l.statistic();
         }
         if !self.config.estimate_time_offset {
             // δ held at zero: a unit diagonal keeps the system regular and its step zero.
@@ -433,21 +440,13 @@ pub fn register_kinematic_with_capacity<const N: usize>(
     loop {
         let (fitted, iterations) = problem.refine(active, &mut outside, unknowns, state)?;
         state = fitted;
-        let worst = active
-            .iter()
-            .enumerate()
-            .filter(|(_, a)| **a)
-            .map(|(i, _)| {
-                problem
-                    .linearise(i, &state)
-                    .map(|l| (i, (l.residual.transpose() * l.weight * l.residual)[0]))
-            })
-            .try_fold(None::<(usize, f64)>, |worst, next| {
-                next.map(|(i, t)| match worst {
-                    Some((_, w)) if w >= t => worst,
-                    _ => Some((i, t)),
-                })
-            })?;
+        let mut worst: Option<(usize, f64)> = None;
+        for (i, _) in active.iter().enumerate().filter(|(_, a)| **a) {
+            let statistic = problem.linearise(i, &state)?.statistic();
+            if worst.is_none_or(|(_, w)| statistic > w) {
+                worst = Some((i, statistic));
+            }
+        }
         let used = active.iter().filter(|a| **a).count();
         match worst {
             Some((i, statistic))
