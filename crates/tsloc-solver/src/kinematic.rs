@@ -137,6 +137,20 @@ impl core::fmt::Display for KinematicError {
 
 impl core::error::Error for KinematicError {}
 
+impl KinematicError {
+    /// A stable kebab-case name for machine consumers and firmware logs: the solver error's
+    /// [`SolveError::kind`], or the kinematic refusal's own.
+    pub const fn kind(&self) -> &'static str {
+        match self {
+            KinematicError::Solve(e) => e.kind(),
+            KinematicError::TrackOutOfOrder { .. } => "track-out-of-order",
+            KinematicError::OutsideTrack { .. } => "outside-track",
+            KinematicError::TooManySamples { .. } => "capacity",
+            KinematicError::TimeOffsetUnobservable => "time-offset-unobservable",
+        }
+    }
+}
+
 impl From<SolveError> for KinematicError {
     fn from(e: SolveError) -> Self {
         KinematicError::Solve(e)

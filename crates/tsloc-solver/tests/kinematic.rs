@@ -169,10 +169,9 @@ fn a_still_prism_or_a_stream_that_does_not_cover_the_samples_is_refused() {
             ..*t
         })
         .collect();
-    assert_eq!(
-        register_kinematic(&still, &obs, &c).unwrap_err(),
-        KinematicError::TimeOffsetUnobservable
-    );
+    let unobservable = register_kinematic(&still, &obs, &c).unwrap_err();
+    assert_eq!(unobservable, KinematicError::TimeOffsetUnobservable);
+    assert_eq!(unobservable.kind(), "time-offset-unobservable");
     // Stamps 150 ms early and a stream that ends 50 ms after the last stamp: the samples the
     // offset moves past its end are left out, not extrapolated.
     let late = samples(&s, &c, 0.150, &mut rng);

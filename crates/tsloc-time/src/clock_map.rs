@@ -138,6 +138,22 @@ impl core::fmt::Display for ClockError {
 
 impl core::error::Error for ClockError {}
 
+impl ClockError {
+    /// A stable kebab-case name for machine consumers and firmware logs (the `Display` text
+    /// formats numbers, kilobytes of flash).
+    pub const fn kind(&self) -> &'static str {
+        match self {
+            ClockError::NotFinite => "not-finite",
+            ClockError::BadConfig => "bad-config",
+            ClockError::ReplyBeforeRequest => "reply-before-request",
+            ClockError::HostBackwards => "host-backwards",
+            ClockError::DeviceBackwards { .. } => "device-backwards",
+            ClockError::Jump { .. } => "jump",
+            ClockError::NotEnoughExchanges => "not-enough-exchanges",
+        }
+    }
+}
+
 /// What became of an exchange.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
@@ -556,7 +572,9 @@ mod tests {
             device_ms: e.device_ms + 5_000.0,
             ..e
         };
-        assert!(matches!(map.add(jumped), Err(ClockError::Jump { .. })));
+        let jump = map.add(jumped).unwrap_err();
+        assert!(matches!(jump, ClockError::Jump { .. }));
+        assert_eq!(jump.kind(), "jump");
         assert_eq!(
             map.add(Exchange {
                 device_ms: f64::NAN,

@@ -123,7 +123,7 @@ fn run() -> bool {
             libm::fabs(error_ms) < 1.0
         }
         Err(e) => {
-            hprintln!("error=clock {}", tracking::clock_error_name(&e));
+            hprintln!("error=clock {}", e.kind());
             false
         }
     };
@@ -145,7 +145,7 @@ fn run() -> bool {
             libm::fabs(k.offset_ms - tracking::OFFSET_S * 1e3) < 1.0 && k.error_mm < 5.0
         }
         Err(e) => {
-            hprintln!("error=kinematic {}", tracking::kinematic_error_name(&e));
+            hprintln!("error=kinematic {}", e.kind());
             false
         }
     };

@@ -138,27 +138,3 @@ pub fn map_clock() -> Result<f64, ClockError> {
     }
     Ok(error)
 }
-
-/// A clock error's name (its `Display` formats numbers: kilobytes of flash).
-pub fn clock_error_name(e: &ClockError) -> &'static str {
-    match e {
-        ClockError::NotFinite => "not finite",
-        ClockError::BadConfig => "bad config",
-        ClockError::ReplyBeforeRequest => "reply before request",
-        ClockError::HostBackwards => "host clock backwards",
-        ClockError::DeviceBackwards { .. } => "device clock backwards",
-        ClockError::Jump { .. } => "device clock jump",
-        ClockError::NotEnoughExchanges => "not enough exchanges",
-    }
-}
-
-/// A kinematic error's name.
-pub fn kinematic_error_name(e: &KinematicError) -> &'static str {
-    match e {
-        KinematicError::Solve(e) => e.kind(),
-        KinematicError::TrackOutOfOrder { .. } => "track out of order",
-        KinematicError::OutsideTrack { .. } => "outside the track",
-        KinematicError::TooManySamples { .. } => "too many samples",
-        KinematicError::TimeOffsetUnobservable => "time offset unobservable",
-    }
-}
