@@ -197,6 +197,9 @@ pub fn show_record(progress: &mut Progress, record: &Record) {
             progress.step("quality gate");
         }
         Record::Gate(_) | Record::Tie { .. } | Record::TieMissed { .. } => progress.note(line),
-        Record::Control { .. } => {}
+        Record::Control { .. } | Record::Tracked { .. } | Record::Streamed { .. } => {}
+        Record::TrackingGap { .. } | Record::LockLost { .. } | Record::Relocked { .. } => {
+            progress.note(line)
+        }
     }
 }

@@ -113,4 +113,39 @@ fn procedure_a_drifts_procedure_b_stays_flat_and_tsloc_drifts_less() {
             m.name
         );
     }
+    // Continuous tracking: one static point and a sweep per localisation, in less device time
+    // than tsloc's static design (its figures depend on the host's timing, run to run: bounds
+    // here, the seeded study in the README).
+    let tracking = &report.methods[3];
+    assert_eq!(tracking.name, "tsloc-tracking");
+    assert!(
+        tracking.points.iter().all(|p| *p == [1, 1]),
+        "{:?}",
+        tracking.points
+    );
+    assert!(
+        tracking.truth_mm.iter().all(|e| e.is_finite() && *e < 80.0),
+        "{:?}",
+        tracking.truth_mm
+    );
+    for (k, (t, s)) in tracking.device_s.iter().zip(&tsloc.device_s).enumerate() {
+        assert!(
+            *t > 5.0 && t < s,
+            "cycle {}: tracking {t:.1} s, tsloc {s:.1} s",
+            k + 1
+        );
+    }
+    let offsets = tracking
+        .time_offset_error_ms
+        .as_ref()
+        .expect("offset errors");
+    assert_eq!(offsets.len(), cycles);
+    // All finite; a debug build on a busy host has once paired one sweep 310 ms off (the
+    // host's timing enters the clock mappings at 200×: an open defect of issue 28), so the
+    // median within 25 ms.
+    assert!(offsets.iter().all(|e| e.is_finite()), "{offsets:?}");
+    let mut magnitudes: Vec<f64> = offsets.iter().map(|e| e.abs()).collect();
+    magnitudes.sort_by(f64::total_cmp);
+    assert!(magnitudes[cycles / 2] < 25.0, "{offsets:?}");
+    assert!(paper.time_offset_error_ms.is_none());
 }

@@ -27,11 +27,13 @@ use tsloc::network::{
     NetworkSession, SessionEstimate, TieAim, TieSpec, measure_ties, robot_points_config,
 };
 use tsloc::procedures::{
-    LocalizeSettings, MeasureSettings, Measured, ProcedureError, Record, Sink, StoppableSink,
-    chain_step, free_station, localize, robot_in_site,
+    DeviceClocks, LocalizeSettings, MeasureSettings, Measured, ProcedureError, Record, Sink,
+    StoppableSink, SweepSettings, chain_step, free_station, localize, localize_tracking,
+    robot_in_site,
 };
 use tsloc::site::{RobotSection, SessionConfig, StationSection, TaskSection, WorkspaceSection};
 use tsloc::station::{StationDriver, StationSettings};
+use tsloc_solver::kinematic::KinematicConfig;
 use tsloc_solver::network::NetworkConfig;
 
 /// What the demo runs.
@@ -85,6 +87,14 @@ pub struct MethodSeries {
     /// The method's own horizontal 1σ at the working point, per cycle, mm (from the
     /// covariance it reports).
     pub sigma_mm: Vec<f64>,
+    /// Device seconds one localisation took, per cycle (the mean of the cycle's two, before
+    /// and after the move): the devices' work at their own speed (moves, settles, searches,
+    /// measurements), from the simulated site's clock.
+    pub device_s: Vec<f64>,
+    /// For continuous tracking: the time offset it paired the two clocks with, minus the
+    /// simulator's truth, per cycle (the localisation after the move), ms.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub time_offset_error_ms: Option<Vec<f64>>,
 }
 
 /// The demo's result.
@@ -157,17 +167,52 @@ impl From<ProcedureError> for DemoError {
 struct Registered {
     pose: PoseWithCovariance<Base, Station>,
     measured: Vec<Measured>,
+    /// Where its points were commanded, or its sweep's waypoints (to measure them again from
+    /// the next setup).
+    commanded: Vec<Vector3<f64>>,
+    /// Device seconds it took.
+    device_s: f64,
+    /// A sweep's time offset error against the simulator's truth, ms.
+    time_offset_error_ms: Option<f64>,
 }
 
 impl Registered {
-    /// Where its points were commanded (to measure them again from the next setup).
-    fn commanded(&self) -> Vec<Vector3<f64>> {
-        self.measured
+    /// A static registration's points.
+    fn of_points(
+        pose: PoseWithCovariance<Base, Station>,
+        measured: Vec<Measured>,
+        device_s: f64,
+    ) -> Self {
+        let commanded = measured
             .iter()
             .map(|m| Vector3::from(m.commanded))
-            .collect()
+            .collect();
+        Self {
+            pose,
+            measured,
+            commanded,
+            device_s,
+            time_offset_error_ms: None,
+        }
     }
 }
+
+/// How a tracking sweep moves: slower than between static points (the lock follows it at
+/// short range, the timing term stays small) and without the settle's dwell mattering.
+const SWEEP_MOTION: Motion = Motion {
+    speed: 1.0,
+    acceleration: 2.0,
+    settle: Settle {
+        max_speed: 1e-4,
+        max_angular_speed: 1e-3,
+        dwell_ms: 500,
+        samples: 10,
+    },
+};
+
+/// Prism positions a tracking sweep passes through (the first measured statically): the
+/// static design's first points, in its order.
+const SWEEP_WAYPOINTS: usize = 4;
 
 /// The robot's reach for the demo: the paper's In-Situ Fabricator (h = 1 m, r = 2.55 m).
 pub const WORKSPACE: Workspace = Workspace {
@@ -380,6 +425,20 @@ pub fn run_demo(
         overlap: tsloc::procedures::Overlap::Track,
     };
     let q = site.working_point;
+    let tracking_noise =
+        NoiseModel::new(settings.instrument.tracking_model(), stated_point_sigma(p));
+    // The host clock a sweep's instants are taken on: the simulated site's, so that the
+    // devices' time and the host's run at the same speed.
+    let epoch = Instant::now();
+    let speed = settings.speed;
+    let device_clock = move || {
+        tsloc_time::Instant::from_micros((epoch.elapsed().as_secs_f64() * speed * 1e6) as u64)
+    };
+    // The devices' clocks, mapped over the whole session; only the UR client streams its pose
+    // while the arm moves (ABB's EGM feedback is not followed during a move yet).
+    let mut clocks = DeviceClocks::new();
+    let tracking = settings.robot == SimRobot::Ur;
+    let mut swept_again = 0usize;
     let methods = [
         (
             "paper",
@@ -421,11 +480,11 @@ pub fn run_demo(
     };
 
     // One registration per method at the robot's current stop from the current setup.
-    let register_all = |dev: &mut Devices,
-                        stop: usize,
-                        setup: usize,
-                        reuse: &[Vec<Vector3<f64>>],
-                        sink: &mut dyn Sink|
+    let mut register_all = |dev: &mut Devices,
+                            stop: usize,
+                            setup: usize,
+                            reuse: &[Vec<Vector3<f64>>],
+                            sink: &mut dyn Sink|
      -> Result<Vec<Registered>, DemoError> {
         dev.site.drive_robot(stop).map_err(DemoError::Start)?;
         let guess_station = site.station_guesses[setup].station_to_site();
@@ -457,6 +516,7 @@ pub fn run_demo(
                     Vec::new()
                 },
             };
+            let started = dev.site.device_seconds();
             let l = localize(
                 &mut dev.station,
                 &mut dev.robot,
@@ -470,11 +530,73 @@ pub fn run_demo(
             // The next method aims from this one's pose (aiming only: its points and its
             // estimate are its own).
             guess = l.registration.pose.pose;
-            out.push(Registered {
-                pose: l.registration.pose,
-                measured: l.measured,
-            });
+            out.push(Registered::of_points(
+                l.registration.pose,
+                l.measured,
+                dev.site.device_seconds() - started,
+            ));
         }
+        if !tracking {
+            return Ok(out);
+        }
+        // Continuous tracking: a sweep through the first points of tsloc's design (or the
+        // ones it swept at this stop from the setup before), locked onto the first.
+        let waypoints: Vec<Vector3<f64>> = match reuse.get(2) {
+            Some(w) if !w.is_empty() => w.clone(),
+            _ => out[1]
+                .commanded
+                .iter()
+                .take(SWEEP_WAYPOINTS)
+                .copied()
+                .collect(),
+        };
+        let sweep = SweepSettings {
+            waypoints: waypoints.clone(),
+            motion: SWEEP_MOTION,
+            rate_hz: settings.station_timing.rate_hz,
+            kinematic: KinematicConfig {
+                noise: tracking_noise,
+                timing_sigma: 1e-3,
+                ..KinematicConfig::default()
+            },
+            readings_at_rest: 5,
+        };
+        let started = dev.site.device_seconds();
+        let mut sweep_once = |dev: &mut Devices, sink: &mut dyn Sink| {
+            localize_tracking(
+                &mut dev.station,
+                &mut dev.robot,
+                &guess,
+                &sweep,
+                &measure,
+                (&device_clock, &mut clocks),
+                sink,
+            )
+        };
+        // A sweep whose data gave no pose (the devices worked) is swept once more, as a crew
+        // would, and said; a second failure ends the demo.
+        let tracked = match sweep_once(dev, sink) {
+            Err(ProcedureError::Sweep(e)) => {
+                sink.record(Record::Missed {
+                    commanded: [waypoints[0].x, waypoints[0].y, waypoints[0].z],
+                    reason: format!("sweep at stop {stop} swept again: {e}"),
+                })?;
+                swept_again += 1;
+                sweep_once(dev, sink)?
+            }
+            other => other?,
+        };
+        let time_offset_error_ms = dev
+            .site
+            .controller_time_of_station_clock(tracked.pairing.0)
+            .map(|truth| (tracked.pairing.1 - truth) * 1e3);
+        out.push(Registered {
+            pose: tracked.fit.pose,
+            measured: vec![tracked.start],
+            commanded: waypoints,
+            device_s: dev.site.device_seconds() - started,
+            time_offset_error_ms,
+        });
         Ok(out)
     };
 
@@ -498,11 +620,12 @@ pub fn run_demo(
         &mut sink,
     )?;
     let first = register_all(&mut dev, 0, 0, &[], &mut sink)?;
-    let mut last_points: Vec<Vec<Vector3<f64>>> = first.iter().map(Registered::commanded).collect();
+    let mut last_points: Vec<Vec<Vector3<f64>>> =
+        first.iter().map(|r| r.commanded.clone()).collect();
     // Both chains and the network start from Procedure B's pose at stop 0: the network's datum
     // is setup 0 as the free station placed it.
     let start_pose = robot_in_site(&free0, &first[1].pose);
-    let mut chains = [start_pose, start_pose];
+    let mut chains = [start_pose, start_pose, start_pose];
     let mut network = network_session(&site, &free0.inverse(), p, stated_point_sigma(p), noise);
     network.add_stop(&start_pose.pose);
     network.add_robot_points(0, 0, &first[1].measured);
@@ -551,13 +674,22 @@ pub fn run_demo(
                 p.ties_per_pair
             ),
         )))
+        .chain(tracking.then(|| (
+            "tsloc-tracking".to_string(),
+            format!(
+                "continuous tracking: the first of tsloc's points measured and locked onto, a sweep through {} of them with the station's stream (LOCK, rapid tracking) and the controller's pose stream, both clocks mapped onto the host's, kinematic registration with the time offset",
+                SWEEP_WAYPOINTS
+            ),
+        )))
         .map(|(name, description)| MethodSeries {
+            time_offset_error_ms: (name == "tsloc-tracking").then(Vec::new),
             name,
             description,
             cycles_mm: Vec::new(),
             truth_mm: Vec::new(),
             points: Vec::new(),
             sigma_mm: Vec::new(),
+            device_s: Vec::new(),
         })
         .collect();
     let mut b_series = Vec::new();
@@ -574,6 +706,7 @@ pub fn run_demo(
         let approximate = previous_stop.compose(&before[1].pose.pose.inverse());
         let setup = network.add_setup(&approximate);
         network.add_robot_points(setup, k - 1, &before[1].measured);
+        let ties_started = dev.site.device_seconds();
         let ties_seen = tie_step(
             &mut dev,
             &mut network,
@@ -582,12 +715,13 @@ pub fn run_demo(
             progress,
             &mut warnings,
         )?;
+        let ties_device_s = dev.site.device_seconds() - ties_started;
         progress(DemoStep::Doing(&format!(
             "cycle {k}/{}: robot drove {:.0} m; robot points at stop {k}",
             p.cycles, p.step
         )));
         let after = register_all(&mut dev, k, k, &[], &mut sink)?;
-        last_points = after.iter().map(Registered::commanded).collect();
+        last_points = after.iter().map(|r| r.commanded.clone()).collect();
         let setup_pose = network.setup_pose(setup).unwrap_or(approximate);
         let stop = network.add_stop(&setup_pose.compose(&after[1].pose.pose));
         network.add_robot_points(setup, stop, &after[1].measured);
@@ -605,8 +739,8 @@ pub fn run_demo(
         )?;
         let b = robot_in_site(&free, &after[1].pose);
         b_series.push(b_truth(&b.pose, k));
-        for i in 0..2 {
-            chains[i] = chain_step(&chains[i], &before[i].pose, &after[i].pose);
+        for ((chain, before), after) in chains.iter_mut().zip(&before).zip(&after) {
+            *chain = chain_step(chain, &before.pose, &after.pose);
         }
         let networked = match network.adjust() {
             SessionEstimate::Network(_) => network.stop_in_site(stop).unwrap_or(chains[1]),
@@ -619,30 +753,41 @@ pub fn run_demo(
                 chains[1]
             }
         };
-        let estimates = [chains[0], chains[1], networked];
-        let counts = [
-            [before[0].measured.len(), after[0].measured.len()],
-            [before[1].measured.len(), after[1].measured.len()],
-            [
-                before[1].measured.len() + ties_seen,
-                after[1].measured.len(),
-            ],
-        ];
         for (i, s) in series.iter_mut().enumerate() {
-            let a = &estimates[i].pose;
+            // The series' own registrations: the network's are tsloc's and its ties.
+            let own = if i >= 2 { i - 1 } else { i };
+            let (estimate, ties, ties_s) = if i == 2 {
+                (networked, ties_seen, ties_device_s)
+            } else {
+                (chains[own], 0, 0.0)
+            };
+            let a = &estimate.pose;
             s.cycles_mm
                 .push((working_xy(a, &q) - working_xy(&b.pose, &q)).norm() * 1e3);
             s.truth_mm.push(b_truth(a, k));
-            s.points.push(counts[i]);
-            s.sigma_mm.push(sigma_mm(&estimates[i]));
+            s.points
+                .push([before[own].measured.len() + ties, after[own].measured.len()]);
+            s.sigma_mm.push(sigma_mm(&estimate));
+            s.device_s
+                .push((before[own].device_s + after[own].device_s + ties_s) / 2.0);
+            if let Some(errors) = s.time_offset_error_ms.as_mut() {
+                errors.push(after[own].time_offset_error_ms.unwrap_or(f64::NAN));
+            }
         }
         progress(DemoStep::CycleDone(&format!(
-            "cycle {k}/{}: XY deviation A − B at the working point: paper {:.1} mm, tsloc {:.1} mm, tsloc-network {:.1} mm",
+            "cycle {k}/{}: XY deviation A − B at the working point: {}",
             p.cycles,
-            series[0].cycles_mm[k - 1],
-            series[1].cycles_mm[k - 1],
-            series[2].cycles_mm[k - 1]
+            series
+                .iter()
+                .map(|s| format!("{} {:.1} mm", s.name, s.cycles_mm[k - 1]))
+                .collect::<Vec<_>>()
+                .join(", ")
         )));
+    }
+    if swept_again > 0 {
+        warnings.push(format!(
+            "{swept_again} tracking sweep(s) gave no pose and were swept again (their first try is in the journal as a missed point)"
+        ));
     }
     let _ = dev.robot.stop();
     let rws_requests = match dev.site.controller() {

@@ -14,4 +14,5 @@ pub mod primary;
 pub mod rtde;
 #[cfg(feature = "std")]
 pub mod stop;
+pub mod stream;
 pub mod ur;

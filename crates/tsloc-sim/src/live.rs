@@ -174,6 +174,8 @@ pub struct LiveSite {
     pty: PtyDevice,
     bridge: Option<TcpBridge>,
     _tracker: Worker,
+    started: std::time::Instant,
+    speed: f64,
 }
 
 impl std::fmt::Debug for LiveSite {
@@ -286,6 +288,8 @@ impl LiveSite {
             pty,
             bridge,
             _tracker: tracker,
+            started: std::time::Instant::now(),
+            speed: config.speed,
         })
     }
 
@@ -381,6 +385,22 @@ impl LiveSite {
         station
             .inverse()
             .compose(&self.site.robot_true[self.stop()])
+    }
+
+    /// Device seconds since the site started: the time its devices have worked at their own
+    /// speed (real time × the site's speed), the clock a localisation's duration is told in.
+    pub fn device_seconds(&self) -> f64 {
+        self.started.elapsed().as_secs_f64() * self.speed
+    }
+
+    /// The truth of a time mapping: the UR controller's clock (RTDE `timestamp`, s) at the
+    /// instant the instrument's clock read `station_ms`; `None` for an ABB controller.
+    pub fn controller_time_of_station_clock(&self, station_ms: f64) -> Option<f64> {
+        let at = lock(&self.station).instant_of_clock(station_ms)?;
+        match &self.controller {
+            SiteController::Ur(c) => Some(c.controller_time_at(at)),
+            SiteController::Abb(_) => None,
+        }
     }
 
     /// The prism's true position now, site frame.

@@ -53,7 +53,8 @@ pub struct ClockMapConfig {
     /// The share of the window's exchanges, the shortest round trips first, that the fit takes
     /// (the minimum-delay filter), in (0, 1].
     pub keep_fraction: f64,
-    /// The largest drift a working device clock has, parts per million.
+    /// The largest drift a working device clock has, parts per million: the 1σ of what the
+    /// drift is taken to be before the exchanges show it (and the bound of the jump test).
     pub max_drift_ppm: f64,
     /// A device stamp farther than this from where the mapping (widened by the round trip and
     /// the drift bound) puts it is a jump of the device clock.
@@ -188,6 +189,14 @@ pub struct Mapping {
     pub drift_sigma_ppm: f64,
     /// The exchanges the fit took.
     pub exchanges: usize,
+}
+
+impl Mapping {
+    /// The device clock's reading at host time `host_ms`, ms (the mapping's own line; its
+    /// inverse is [`ClockMap::to_host`]).
+    pub fn to_device(&self, host_ms: f64) -> f64 {
+        host_ms + self.offset_ms + self.drift_ppm * 1e-6 * (host_ms - self.reference_ms)
+    }
 }
 
 /// A device stamp on the host clock.
@@ -387,7 +396,19 @@ impl<const N: usize> ClockMap<N> {
             1.0 / 12.0
         };
         let offset_variance = scale / sw;
-        let drift_variance = if swxx > 0.0 { scale / swxx } else { 0.0 };
+        // The drift the exchanges show, weighed against what a working clock can have (0 ±
+        // the drift bound): over a span too short to see it, the bound says more than the
+        // scatter, and a long span leaves the estimate as it is.
+        let prior = (self.config.max_drift_ppm * 1e-6) * (self.config.max_drift_ppm * 1e-6);
+        let (b, drift_variance) = if swxx > 0.0 && prior > 0.0 {
+            let measured = scale / swxx;
+            (
+                b * prior / (prior + measured),
+                measured * prior / (prior + measured),
+            )
+        } else {
+            (0.0, prior)
+        };
         Some(Mapping {
             reference_ms: reference,
             offset_ms: a,

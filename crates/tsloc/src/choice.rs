@@ -52,6 +52,18 @@ impl Instrument {
         }
     }
 
+    /// The noise of the instrument's tracking distance programme: the angles of its class, a
+    /// distance of 3 mm + 1.5 ppm (tracking programmes trade accuracy for rate: a few mm + 1.5
+    /// ppm on the data sheets, against the static programme's 1–2 mm).
+    pub const fn tracking_model(self) -> InstrumentModel {
+        let model = self.model();
+        InstrumentModel {
+            distance_sigma_constant: 0.003,
+            distance_sigma_ppm: 1.5,
+            ..model
+        }
+    }
+
     /// The name a virtual instrument of this kind reports (CSV_GetInstrumentName).
     pub const fn virtual_name(self) -> &'static str {
         match self {

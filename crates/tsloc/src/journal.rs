@@ -123,6 +123,11 @@ impl Entry {
                 Record::TieMissed { .. } => "tie_missed",
                 Record::Solved { .. } => "solved",
                 Record::Gate(_) => "gate",
+                Record::Tracked { .. } => "tracked",
+                Record::TrackingGap { .. } => "tracking_gap",
+                Record::LockLost { .. } => "lock_lost",
+                Record::Relocked { .. } => "relocked",
+                Record::Streamed { .. } => "streamed",
             },
             JournalRecord::Session(s) => match s.as_ref() {
                 SessionRecord::Session { .. } => "session",

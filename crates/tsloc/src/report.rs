@@ -200,7 +200,26 @@ pub fn progress_line(record: &Record) -> Option<String> {
         Record::TieMissed { tie, reason, .. } => Some(format!(
             "  tie {tie} not measured ({reason}): this setup leans on the robot's points alone for it"
         )),
-        Record::Control { .. } => None,
+        Record::TrackingGap {
+            after,
+            missed,
+            gap_ms,
+        } => Some(format!(
+            "  tracking gap after sample {after}: {missed} measurement(s) missed ({gap_ms} ms)"
+        )),
+        Record::LockLost { after } => Some(match after {
+            Some(n) => format!("  lock lost after sample {n}"),
+            None => "  lock lost before the first sample".to_string(),
+        }),
+        Record::Relocked { found, .. } => Some(
+            if *found {
+                "  prism found and locked onto again"
+            } else {
+                "  prism not found again: the sweep goes on without the lock"
+            }
+            .to_string(),
+        ),
+        Record::Control { .. } | Record::Tracked { .. } | Record::Streamed { .. } => None,
     }
 }
 

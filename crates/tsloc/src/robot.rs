@@ -9,6 +9,7 @@ use tsloc_robot::controller::{
 };
 use tsloc_robot::envelope::SafetyEnvelope;
 use tsloc_robot::stop::StopRequest;
+use tsloc_robot::stream::{MotionProgress, MotionSample, PoseStream};
 use tsloc_robot::ur::client::{UrClient, UrConfig, UrEndpoint, UrError};
 
 /// The UR client configuration for a host with the given ports and envelope.
@@ -105,6 +106,9 @@ pub enum RobotFailure {
     Ur(UrError),
     /// From the ABB client.
     Abb(AbbError),
+    /// The controller's client streams no pose while the arm moves (ABB's EGM feedback is not
+    /// followed during a move yet): its vendor.
+    NoPoseStream(&'static str),
 }
 
 impl RobotFailure {
@@ -120,6 +124,10 @@ impl std::fmt::Display for RobotFailure {
         match self {
             RobotFailure::Ur(e) => e.fmt(f),
             RobotFailure::Abb(e) => e.fmt(f),
+            RobotFailure::NoPoseStream(vendor) => write!(
+                f,
+                "the {vendor} client streams no pose while the arm moves: continuous tracking needs one"
+            ),
         }
     }
 }
@@ -131,6 +139,7 @@ impl RobotError for RobotFailure {
         match self {
             RobotFailure::Ur(e) => e.kind(),
             RobotFailure::Abb(e) => e.kind(),
+            RobotFailure::NoPoseStream(_) => RobotFailureKind::Unsupported,
         }
     }
 }
@@ -166,5 +175,24 @@ impl RobotController for Robot {
 
     fn stop(&mut self) -> Result<(), RobotFailure> {
         dispatch!(self, stop())
+    }
+}
+
+impl PoseStream for Robot {
+    fn start_linear(&mut self, target: &Pose, motion: &Motion) -> Result<(), RobotFailure> {
+        match self {
+            Robot::Ur(c) => c.start_linear(target, motion).map_err(RobotFailure::Ur),
+            Robot::Abb(_) => Err(RobotFailure::NoPoseStream("ABB")),
+        }
+    }
+
+    fn poll_motion(
+        &mut self,
+        sample: &mut dyn FnMut(MotionSample),
+    ) -> Result<MotionProgress, RobotFailure> {
+        match self {
+            Robot::Ur(c) => c.poll_motion(sample).map_err(RobotFailure::Ur),
+            Robot::Abb(_) => Err(RobotFailure::NoPoseStream("ABB")),
+        }
     }
 }

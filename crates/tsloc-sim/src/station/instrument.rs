@@ -57,7 +57,8 @@ pub struct VirtualStationConfig {
     pub time_scale: f64,
     /// Seed of the noise.
     pub seed: u64,
-    /// Measurements a second in rapid tracking (TMC_DoMeasure RTRK_DIST), on the real clock.
+    /// Measurements a second in rapid tracking (TMC_DoMeasure RTRK_DIST), on the instrument's
+    /// clock.
     pub tracking_rate_hz: f64,
     /// The noise of a tracking measurement: the angles' class, a distance of 3 mm + 1.5 ppm.
     pub tracking_instrument: InstrumentModel,
@@ -115,8 +116,8 @@ pub struct VirtualStation {
     /// The prism the instrument follows (LOCK), and the device time it last saw it.
     pub(super) tracking: Option<(usize, f64)>,
     pub(super) pending: Option<PolarObservation>,
-    /// Rapid tracking on (TMC_DoMeasure RTRK_DIST), and the real time (s since switched on)
-    /// of its last measurement.
+    /// Rapid tracking on (TMC_DoMeasure RTRK_DIST), and the instrument's time (s since
+    /// switched on) of its last measurement.
     pub(super) rapid: Option<Option<f64>>,
     /// The instrument clock's time of the pending measurement, ms.
     pub(super) pending_ms: f64,
@@ -168,18 +169,43 @@ impl VirtualStation {
         }
     }
 
-    /// The instrument's clock, ms: real seconds since it was switched on, with its offset and
-    /// drift, as its time stamps are.
-    pub(super) fn clock_ms(&self) -> f64 {
-        let seconds = self.switched_on.elapsed().as_secs_f64();
-        self.config.clock_offset_ms + seconds * 1e3 * (1.0 + self.config.clock_drift_ppm * 1e-6)
-    }
-
-    /// The instrument's own time, seconds (real time divided by the time scale).
-    pub(super) fn device_s(&self) -> f64 {
+    /// Seconds of the instrument's own time since it was switched on: real time over the time
+    /// scale (real time itself for an instrument without durations, time scale 0).
+    fn seconds_on(&self) -> f64 {
         let real = self.switched_on.elapsed().as_secs_f64();
         if self.config.time_scale > 0.0 {
             real / self.config.time_scale
+        } else {
+            real
+        }
+    }
+
+    /// The instrument's clock, ms: its own time since it was switched on, with its offset and
+    /// drift, as its time stamps are.
+    pub(super) fn clock_ms(&self) -> f64 {
+        self.config.clock_offset_ms
+            + self.seconds_on() * 1e3 * (1.0 + self.config.clock_drift_ppm * 1e-6)
+    }
+
+    /// The real instant the instrument's clock read `clock_ms` (the inverse of its clock, for
+    /// scoring a time mapping against the truth); `None` for an instrument without durations
+    /// or a reading before it was switched on.
+    pub fn instant_of_clock(&self, clock_ms: f64) -> Option<std::time::Instant> {
+        let own_s = (clock_ms - self.config.clock_offset_ms)
+            / 1e3
+            / (1.0 + self.config.clock_drift_ppm * 1e-6);
+        let real = own_s * self.config.time_scale;
+        if !(self.config.time_scale > 0.0 && real.is_finite() && real >= 0.0) {
+            return None;
+        }
+        self.switched_on.checked_add(Duration::from_secs_f64(real))
+    }
+
+    /// The instrument's own time, seconds (real time divided by the time scale); infinite for
+    /// an instrument without durations.
+    pub(super) fn device_s(&self) -> f64 {
+        if self.config.time_scale > 0.0 {
+            self.seconds_on()
         } else {
             f64::INFINITY
         }
@@ -376,7 +402,7 @@ impl VirtualStation {
     }
 
     /// In rapid tracking, the latest measurement: a new one of the locked prism once
-    /// `1 / tracking_rate_hz` of real time has passed since the last (never more often than
+    /// `1 / tracking_rate_hz` of the instrument's time has passed since the last (never more often than
     /// the rate), with the tracking programme's noise, stamped with the instrument's clock when
     /// it is taken, where the prism is then; until then the same one again.
     pub(super) fn tracking_measurement(&mut self) {
@@ -384,7 +410,7 @@ impl VirtualStation {
             return;
         };
         let period = 1.0 / self.config.tracking_rate_hz.max(1e-3);
-        let now = self.switched_on.elapsed().as_secs_f64();
+        let now = self.seconds_on();
         if last.is_some_and(|at| now - at < period) {
             return;
         }

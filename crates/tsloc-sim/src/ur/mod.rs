@@ -207,6 +207,17 @@ impl SimUrController {
         })
     }
 
+    /// The controller's clock (RTDE `timestamp`) at the real instant `at`, seconds.
+    pub fn controller_time_at(&self, at: Instant) -> f64 {
+        self.with_state(|c| {
+            let host = match at.checked_duration_since(c.epoch) {
+                Some(d) => d.as_secs_f64(),
+                None => -c.epoch.saturating_duration_since(at).as_secs_f64(),
+            };
+            c.controller_time(host)
+        })
+    }
+
     /// Every program received, in order.
     pub fn scripts(&self) -> Vec<String> {
         self.with_state(|c| c.arm.scripts.clone())

@@ -45,6 +45,22 @@ struct Recipe {
     period: f64,
 }
 
+/// The fastest a sped-up controller streams, packages per second of real time.
+pub const FASTEST_REAL_RATE_HZ: f64 = 2000.0;
+
+/// Real seconds between packages at `frequency` of controller time, for a controller whose
+/// clock runs `speed` times the host's: the requested rate in its own time, as a controller
+/// at that speed would stream, but never faster than [`FASTEST_REAL_RATE_HZ`] of real time (a
+/// controller at 200× would otherwise send 100 000 packages a second).
+fn real_period(frequency: f64, speed: f64) -> f64 {
+    let wanted = 1.0 / (frequency * speed.max(1e-9));
+    if speed > 1.0 {
+        wanted.max(1.0 / FASTEST_REAL_RATE_HZ)
+    } else {
+        wanted
+    }
+}
+
 /// Serves one RTDE connection until it closes, the controller shuts down, or a scripted
 /// disconnect.
 pub(crate) fn serve(mut stream: TcpStream, controller: Controller, connection: u64) {
@@ -112,7 +128,7 @@ pub(crate) fn serve(mut stream: TcpStream, controller: Controller, connection: u
                             id,
                             names: list,
                             types: types.clone(),
-                            period: 1.0 / f,
+                            period: real_period(f, lock(&controller).controller_time(1.0)),
                         });
                     }
                     write_setup_reply(true, id, &types, &mut out)

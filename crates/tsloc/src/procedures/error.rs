@@ -5,8 +5,11 @@ use std::fmt;
 
 use tsloc_robot::controller::RobotFailureKind;
 use tsloc_solver::SolveError;
+use tsloc_solver::kinematic::KinematicError;
 use tsloc_solver::plan::PlanError;
+use tsloc_station::tracking::TrackingError;
 use tsloc_station::{FailureKind, StationError};
+use tsloc_time::clock_map::ClockError;
 
 /// A device's failure as a procedure saw it: the vendor-neutral kind (what the operator does
 /// next and the exit code depend on it) and the driver's own message.
@@ -64,6 +67,8 @@ pub enum ProcedureError {
     Journal(Box<dyn std::error::Error + Send + Sync>),
     /// A stop was requested (a signal): nothing more was sent to a device.
     Interrupted,
+    /// A sweep's data gave no pose (its stream, its clocks, its registration).
+    Sweep(SweepError),
 }
 
 impl fmt::Display for ProcedureError {
@@ -89,8 +94,52 @@ impl fmt::Display for ProcedureError {
             ProcedureError::Interrupted => {
                 write!(f, "interrupted: stopped before the next command")
             }
+            ProcedureError::Sweep(e) => write!(f, "sweep: {e}"),
         }
     }
 }
 
 impl std::error::Error for ProcedureError {}
+
+/// Why a sweep could not give a pose (the devices worked; the data did not do).
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[non_exhaustive]
+pub enum SweepError {
+    /// Fewer than two waypoints, or a rate that is not a positive number.
+    BadSettings,
+    /// The station's stream: a measurement without its time, time running backwards.
+    Stream(TrackingError),
+    /// A clock mapping refused a stamp (a jump, a restart, time backwards, not finite).
+    Clock {
+        /// Which device's clock: "station" or "robot".
+        device: &'static str,
+        /// Why.
+        error: ClockError,
+    },
+    /// Too few stamps to map a clock.
+    Unmapped {
+        /// Which device's clock.
+        device: &'static str,
+    },
+    /// The kinematic registration refused.
+    Kinematic(KinematicError),
+}
+
+impl fmt::Display for SweepError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            SweepError::BadSettings => f.write_str(
+                "a sweep needs two waypoints at least and a positive, finite tracking rate",
+            ),
+            SweepError::Stream(e) => write!(f, "tracking stream: {e}"),
+            SweepError::Clock { device, error } => write!(f, "{device} clock: {error}"),
+            SweepError::Unmapped { device } => {
+                write!(
+                    f,
+                    "{device} clock: too few time stamps to map it onto the host's"
+                )
+            }
+            SweepError::Kinematic(e) => write!(f, "kinematic registration: {e}"),
+        }
+    }
+}

@@ -9,6 +9,9 @@
 //!   at the task's targets against a tolerance); blunders are re-measured and a failed gate
 //!   plans and measures more points.
 //! * [`free_station`]: the instrument set up on fixed control points (Procedure B).
+//! * [`localize_tracking`]: continuous tracking — one static point locked onto, a sweep with
+//!   the station's stream and the controller's pose stream read together, both clocks mapped
+//!   onto the host's, the kinematic registration with the time offset left between them.
 //! * [`chain_step`] and [`robot_in_site`]: Procedure A's open chain and Procedure B's
 //!   localisation in the site frame.
 
@@ -17,11 +20,13 @@ mod localize;
 mod measure;
 mod record;
 mod setup;
+mod sweep;
 
-pub use error::{DeviceFailure, ProcedureError};
+pub use error::{DeviceFailure, ProcedureError, SweepError};
 pub use localize::{Localization, LocalizeSettings, localize, route, target_sigmas};
 pub use measure::{
     MeasureSettings, Overlap, measure_robot_points, measure_station_point, sharpened_aim,
 };
 pub use record::{Gate, Measured, Record, Sink, StoppableSink, check_stop};
 pub use setup::{chain_step, free_station, register, robot_in_site};
+pub use sweep::{DeviceClocks, SweepLocalization, SweepSettings, localize_tracking};

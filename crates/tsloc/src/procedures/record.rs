@@ -97,6 +97,45 @@ pub enum Record {
     },
     /// The quality gate.
     Gate(Gate),
+    /// A station sample while tracking.
+    Tracked {
+        /// Its number in the stream.
+        number: u32,
+        /// Hz, V (rad), slope distance (m).
+        observation: [f64; 3],
+        /// The instrument's time of it, ms on its clock.
+        device_ms: i64,
+    },
+    /// Measurements the instrument's clock says were missed.
+    TrackingGap {
+        /// The sample before the gap.
+        after: u32,
+        /// Measurements missed at the stream's rate.
+        missed: u32,
+        /// Device time between the two samples, ms.
+        gap_ms: i64,
+    },
+    /// The lock on the prism was lost.
+    LockLost {
+        /// The last sample before (none before the first).
+        after: Option<u32>,
+    },
+    /// A lost lock looked for again with the arm at rest.
+    Relocked {
+        /// Where the prism was, base frame, metres.
+        position: [f64; 3],
+        /// Whether it was found and locked onto.
+        found: bool,
+    },
+    /// A pose the controller streamed while the arm moved.
+    Streamed {
+        /// The controller's clock, seconds.
+        controller_time: f64,
+        /// The TCP, base frame, metres.
+        position: [f64; 3],
+        /// Its velocity, m/s.
+        velocity: [f64; 3],
+    },
 }
 
 /// Where a procedure's records go (the journal, the progress shown) and whether it may go on.

@@ -63,6 +63,12 @@ pub enum UrError {
         /// The distance, m.
         distance_m: f64,
     },
+    /// A move was asked for while one is under way, or a move followed with none under way:
+    /// whether one was.
+    MoveSequence {
+        /// Whether a move was under way.
+        under_way: bool,
+    },
 }
 
 impl fmt::Display for UrError {
@@ -111,6 +117,12 @@ impl fmt::Display for UrError {
                 distance_m * 1e3,
                 REACH_TOLERANCE_M * 1e3
             ),
+            UrError::MoveSequence { under_way: true } => {
+                f.write_str("refused, nothing sent: a move is under way")
+            }
+            UrError::MoveSequence { under_way: false } => {
+                f.write_str("refused: no move under way to follow")
+            }
         }
     }
 }
@@ -126,9 +138,10 @@ impl crate::controller::RobotError for UrError {
                 K::Unsupported
             }
             UrError::Protocol(_) => K::Garbled,
-            UrError::NotReady(..) | UrError::Refused(_) | UrError::Move(M::BadSettleRule) => {
-                K::Refused
-            }
+            UrError::NotReady(..)
+            | UrError::Refused(_)
+            | UrError::MoveSequence { .. }
+            | UrError::Move(M::BadSettleRule) => K::Refused,
             UrError::Move(
                 M::ProtectiveStop { .. } | M::EmergencyStop { .. } | M::SafetyStop { .. },
             ) => K::SafetyStop,

@@ -37,6 +37,7 @@ use crate::controller::{
 };
 use crate::primary::model_name;
 use crate::stop::StopRequest;
+use crate::stream::{MotionProgress, MotionSample, PoseStream};
 use crate::ur::handshake::{Handshake, HandshakeError, write_names};
 use crate::ur::prepare::prepare_move;
 use crate::ur::recipe::{
@@ -55,6 +56,16 @@ pub struct UrClient {
     software: [u32; 4],
     seq: u32,
     epoch: SinceStart,
+    /// The move under way, started by [`PoseStream::start_linear`] or
+    /// [`RobotController::move_linear`].
+    active: Option<ActiveMove>,
+}
+
+/// A move sent and not yet ended: its tracker and the stop request told of it.
+#[derive(Debug)]
+struct ActiveMove {
+    tracker: MoveTracker,
+    stop: StopRequest,
 }
 
 fn connect(endpoint: &UrEndpoint, port: u16, timeout: Duration) -> Result<TcpStream, UrError> {
@@ -187,6 +198,7 @@ impl UrClient {
             software,
             seq: 0,
             epoch,
+            active: None,
         })
     }
 
@@ -204,23 +216,6 @@ impl UrClient {
         &self.config
     }
 
-    fn lost(&self, inbox: &Inbox, phase: Phase) -> Option<UrError> {
-        let (interface, end) = match (&inbox.rtde_lost, &inbox.primary_lost) {
-            (Some(d), _) => ("RTDE", d),
-            (None, Some(d)) => ("primary", d),
-            (None, None) => return None,
-        };
-        Some(if end.garbled {
-            UrError::Protocol(format!("{interface}: {}", end.detail))
-        } else {
-            UrError::ConnectionLost {
-                interface,
-                phase,
-                detail: end.detail.clone(),
-            }
-        })
-    }
-
     /// Waits up to the handshake timeout until `ready` finds what it needs in the inbox.
     fn wait_for<T>(&self, mut ready: impl FnMut(&Inbox) -> Option<T>) -> Result<T, UrError> {
         let deadline = Instant::now() + self.config.handshake_timeout;
@@ -229,7 +224,7 @@ impl UrClient {
             if let Some(found) = ready(&inbox) {
                 return Ok(found);
             }
-            if let Some(e) = self.lost(&inbox, Phase::Handshake) {
+            if let Some(e) = lost(&inbox, Phase::Handshake) {
                 return Err(e);
             }
             let now = Instant::now();
@@ -298,48 +293,198 @@ impl UrClient {
                 .0;
         }
     }
+}
 
-    fn run_move(&mut self, tracker: &mut MoveTracker) -> Result<MoveReport, UrError> {
-        let mut inbox = lock(&self.shared);
-        loop {
-            while let Some((t, item)) = inbox.items.pop_front() {
-                let event = match &item {
-                    Item::Sample(s) => MoveEvent::Sample(s),
-                    Item::Message(Message::Key { title, text }) => MoveEvent::Key { title, text },
-                    Item::Message(Message::RuntimeException { line, column, .. }) => {
-                        MoveEvent::RuntimeException {
-                            line: *line,
-                            column: *column,
-                        }
-                    }
-                    Item::Message(Message::ErrorCode { code, level, .. }) => MoveEvent::ErrorCode {
-                        code: *code,
-                        level: *level,
-                    },
-                };
-                if let Progress::Done(report) = tracker.on_event(event, t).map_err(UrError::Move)? {
-                    return Ok(report);
+/// How a reader's end shows to the caller, if one ended.
+fn lost(inbox: &Inbox, phase: Phase) -> Option<UrError> {
+    let (interface, end) = match (&inbox.rtde_lost, &inbox.primary_lost) {
+        (Some(d), _) => ("RTDE", d),
+        (None, Some(d)) => ("primary", d),
+        (None, None) => return None,
+    };
+    Some(if end.garbled {
+        UrError::Protocol(format!("{interface}: {}", end.detail))
+    } else {
+        UrError::ConnectionLost {
+            interface,
+            phase,
+            detail: end.detail.clone(),
+        }
+    })
+}
+
+/// One pass over the inbox for the move `tracker` follows: every item fed to it, every
+/// sample handed to `sample`; `Some` once the move ended (done, failed, lost or stopped).
+fn step_move(
+    inbox: &mut Inbox,
+    tracker: &mut MoveTracker,
+    stop_requested: bool,
+    now: clock::Instant,
+    sample: &mut dyn FnMut(MotionSample),
+) -> Option<Result<MoveReport, UrError>> {
+    while let Some((t, item)) = inbox.items.pop_front() {
+        let event = match &item {
+            Item::Sample(s) => {
+                sample(MotionSample {
+                    controller_time: s.timestamp,
+                    pose: s.pose(),
+                    velocity: s.actual_tcp_speed,
+                });
+                MoveEvent::Sample(s)
+            }
+            Item::Message(Message::Key { title, text }) => MoveEvent::Key { title, text },
+            Item::Message(Message::RuntimeException { line, column, .. }) => {
+                MoveEvent::RuntimeException {
+                    line: *line,
+                    column: *column,
                 }
             }
-            if let Some(e) = self.lost(&inbox, tracker.phase()) {
-                return Err(e);
+            Item::Message(Message::ErrorCode { code, level, .. }) => MoveEvent::ErrorCode {
+                code: *code,
+                level: *level,
+            },
+        };
+        match tracker.on_event(event, t) {
+            Ok(Progress::Done(report)) => return Some(Ok(report)),
+            Ok(_) => {}
+            Err(e) => return Some(Err(UrError::Move(e))),
+        }
+    }
+    if let Some(e) = lost(inbox, tracker.phase()) {
+        return Some(Err(e));
+    }
+    if stop_requested {
+        return Some(Err(UrError::Interrupted {
+            phase: tracker.phase(),
+            at_rest: false,
+        }));
+    }
+    tracker.poll(now).map_err(UrError::Move).err().map(Err)
+}
+
+impl UrClient {
+    /// Checks and sends a linear move, and keeps its tracker as the move under way.
+    fn begin_move(&mut self, target: &Pose, motion: &Motion) -> Result<(), UrError> {
+        if self.active.is_some() {
+            return Err(UrError::MoveSequence { under_way: true });
+        }
+        let prepared = prepare_move(&self.config.envelope, self.seq, target, motion)
+            .map_err(UrError::Refused)?;
+        if self.stop_requested() {
+            return Err(UrError::Interrupted {
+                phase: Phase::Started,
+                at_rest: true,
+            });
+        }
+        let current = self.fresh_sample()?;
+        let status = status_of(&current);
+        if current.robot_mode != ROBOT_MODE_RUNNING {
+            return Err(UrError::NotReady(status, "robot mode is not RUNNING"));
+        }
+        if safety_state(current.safety_status_bits) != SafetyState::Normal {
+            return Err(UrError::NotReady(status, "a safety stop is active"));
+        }
+        let length = current
+            .pose()
+            .translation
+            .iter()
+            .zip(target.translation)
+            .map(|(a, b)| (a - b) * (a - b))
+            .sum::<f64>()
+            .sqrt();
+        let tracker = MoveTracker::new(
+            &prepared.name,
+            *target,
+            motion.settle,
+            self.config.phases,
+            expected_duration(length, motion.speed, motion.acceleration),
+            self.now(),
+        )
+        .map_err(UrError::Move)?;
+        // Only what arrives after the program is sent belongs to this move.
+        lock(&self.shared).items.clear();
+        self.seq = self.seq.wrapping_add(1);
+        let stop = self.config.stop.clone().unwrap_or_default();
+        stop.motion_sent();
+        self.active = Some(ActiveMove { tracker, stop });
+        if let Err(e) = self.send_script(&prepared.script, Phase::Started) {
+            // A failed send ends the move as any failure does (a lost link stops nothing).
+            return self.finish_move(Err(e)).map(drop);
+        }
+        Ok(())
+    }
+
+    /// Ends the move under way with `result`: a settled pose off its target is a failure; a
+    /// failure stops the arm (an interrupted one waits for it to come to rest), a lost link
+    /// cannot; the stop request hears the motion is over.
+    fn finish_move(&mut self, result: Result<MoveReport, UrError>) -> Result<MoveReport, UrError> {
+        let stop = self.active.take().map(|a| a.stop).unwrap_or_default();
+        let mut result = result.and_then(|r| {
+            r.within_reach_tolerance()
+                .map_err(|distance_m| UrError::OffTarget { distance_m })
+        });
+        match &mut result {
+            Ok(report) => report.reached.host_time_ms = Some(unix_now().as_millis()),
+            Err(UrError::ConnectionLost { .. }) => {}
+            Err(UrError::Interrupted { at_rest, .. }) => {
+                let _ = self.stop();
+                stop.motion_over();
+                *at_rest = self.wait_at_rest(STOP_SETTLE_TIMEOUT);
             }
-            if self.stop_requested() {
-                return Err(UrError::Interrupted {
-                    phase: tracker.phase(),
-                    at_rest: false,
-                });
+            Err(UrError::OffTarget { .. }) => {}
+            Err(_) => {
+                let _ = self.stop();
             }
+        }
+        stop.motion_over();
+        result
+    }
+
+    /// One pass over the inbox for the move under way (see [`step_move`]), or `None` when
+    /// none is.
+    fn step_active(
+        &mut self,
+        sample: &mut dyn FnMut(MotionSample),
+    ) -> Option<Option<Result<MoveReport, UrError>>> {
+        let now = self.now();
+        let stop_requested = self.stop_requested();
+        let active = self.active.as_mut()?;
+        let mut inbox = lock(&self.shared);
+        Some(step_move(
+            &mut inbox,
+            &mut active.tracker,
+            stop_requested,
+            now,
+            sample,
+        ))
+    }
+
+    /// Follows the move under way to its end, waiting on the inbox between passes.
+    fn run_move(&mut self) -> Result<MoveReport, UrError> {
+        loop {
             let now = self.now();
-            tracker.poll(now).map_err(UrError::Move)?;
+            let stop_requested = self.stop_requested();
+            let Some(active) = self.active.as_mut() else {
+                return Err(UrError::MoveSequence { under_way: false });
+            };
+            let mut inbox = lock(&self.shared);
+            if let Some(result) = step_move(
+                &mut inbox,
+                &mut active.tracker,
+                stop_requested,
+                now,
+                &mut |_| {},
+            ) {
+                drop(inbox);
+                return self.finish_move(result);
+            }
             // Until the next event, the phase's deadline, or the next look at the stop request.
-            let wait = (tracker.deadline() - now).as_millis().clamp(1, 20);
-            inbox = self
+            let wait = (active.tracker.deadline() - now).as_millis().clamp(1, 20);
+            let _unused = self
                 .shared
                 .1
                 .wait_timeout(inbox, Duration::from_millis(wait))
-                .unwrap_or_else(|p| p.into_inner())
-                .0;
+                .unwrap_or_else(|p| p.into_inner());
         }
     }
 }
@@ -382,71 +527,29 @@ impl RobotController for UrClient {
     }
 
     fn move_linear(&mut self, target: &Pose, motion: &Motion) -> Result<MoveReport, UrError> {
-        let prepared = prepare_move(&self.config.envelope, self.seq, target, motion)
-            .map_err(UrError::Refused)?;
-        if self.stop_requested() {
-            return Err(UrError::Interrupted {
-                phase: Phase::Started,
-                at_rest: true,
-            });
-        }
-        let current = self.fresh_sample()?;
-        let status = status_of(&current);
-        if current.robot_mode != ROBOT_MODE_RUNNING {
-            return Err(UrError::NotReady(status, "robot mode is not RUNNING"));
-        }
-        if safety_state(current.safety_status_bits) != SafetyState::Normal {
-            return Err(UrError::NotReady(status, "a safety stop is active"));
-        }
-        let length = current
-            .pose()
-            .translation
-            .iter()
-            .zip(target.translation)
-            .map(|(a, b)| (a - b) * (a - b))
-            .sum::<f64>()
-            .sqrt();
-        let sent = self.now();
-        let mut tracker = MoveTracker::new(
-            &prepared.name,
-            *target,
-            motion.settle,
-            self.config.phases,
-            expected_duration(length, motion.speed, motion.acceleration),
-            sent,
-        )
-        .map_err(UrError::Move)?;
-        // Only what arrives after the program is sent belongs to this move.
-        lock(&self.shared).items.clear();
-        self.seq = self.seq.wrapping_add(1);
-        let motion = self.config.stop.clone().unwrap_or_default();
-        motion.motion_sent();
-        let sent = self.send_script(&prepared.script, Phase::Started);
-        let mut result = sent
-            .and_then(|()| self.run_move(&mut tracker))
-            .and_then(|r| {
-                r.within_reach_tolerance()
-                    .map_err(|distance_m| UrError::OffTarget { distance_m })
-            });
-        match &mut result {
-            Ok(report) => report.reached.host_time_ms = Some(unix_now().as_millis()),
-            Err(UrError::ConnectionLost { .. }) => {}
-            Err(UrError::Interrupted { at_rest, .. }) => {
-                let _ = self.stop();
-                motion.motion_over();
-                *at_rest = self.wait_at_rest(STOP_SETTLE_TIMEOUT);
-            }
-            Err(UrError::OffTarget { .. }) => {}
-            Err(_) => {
-                let _ = self.stop();
-            }
-        }
-        motion.motion_over();
-        result
+        self.begin_move(target, motion)?;
+        self.run_move()
     }
 
     fn stop(&mut self) -> Result<(), UrError> {
         self.send_script("def tsloc_stop():\n  stopl(1.2)\nend\n", Phase::Finished)
+    }
+}
+
+impl PoseStream for UrClient {
+    fn start_linear(&mut self, target: &Pose, motion: &Motion) -> Result<(), UrError> {
+        self.begin_move(target, motion)
+    }
+
+    fn poll_motion(
+        &mut self,
+        sample: &mut dyn FnMut(MotionSample),
+    ) -> Result<MotionProgress, UrError> {
+        match self.step_active(sample) {
+            None => Err(UrError::MoveSequence { under_way: false }),
+            Some(None) => Ok(MotionProgress::Moving),
+            Some(Some(result)) => self.finish_move(result).map(MotionProgress::Done),
+        }
     }
 }
 

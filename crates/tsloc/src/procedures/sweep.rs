@@ -1,0 +1,531 @@
+//! Localising while the arm moves (continuous tracking): the prism is measured once at the
+//! sweep's first point, the instrument locks onto it and starts its tracking programme, the
+//! arm sweeps through the other points without stopping to be measured while the station's
+//! stream is read as fast as the link allows and the controller's pose stream is followed; both
+//! device clocks are mapped onto the host's from the exchanges themselves, and the kinematic
+//! registration gives the base pose with the time offset left between the two clocks.
+//!
+//! Every station sample, gap and lost lock and every streamed pose goes to the sink as it comes,
+//! so that nothing measured is lost; a failure or a stop request stops the arm before anything
+//! else happens.
+
+use tsloc_robot::controller::{Motion, Pose as RobotPose, RobotError, RobotFailureKind};
+use tsloc_robot::stream::{MotionProgress, MotionSample, PoseStream};
+use tsloc_solver::kinematic::{
+    KinematicConfig, KinematicFit, TrackSample, TrackedObservation, register_kinematic,
+};
+use tsloc_solver::nalgebra::Vector3;
+use tsloc_solver::{Base, PolarObservation, Pose, Station};
+use tsloc_station::tracking::{TrackingEvent, TrackingStation, TrackingStream};
+use tsloc_station::{FailureKind, SearchWindow, StationError};
+use tsloc_time::clock_map::{ClockError, ClockMap, ClockMapConfig, Exchange, Mapping};
+use tsloc_time::{Duration, Instant};
+
+use super::error::{DeviceFailure, ProcedureError, SweepError, station_failure};
+use super::measure::{
+    MeasureSettings, Overlap, measure_robot_points, polar, sharpened_aim, vector,
+};
+use super::record::{Measured, Record, Sink};
+
+/// Exchanges each clock mapping keeps (the whole of a sweep at 500 Hz for 16 s).
+const MAP_CAPACITY: usize = 8192;
+
+/// How a sweep is made.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SweepSettings {
+    /// The prism's path, base frame, metres: measured statically and locked onto at the first
+    /// point, swept through the others in straight lines.
+    pub waypoints: Vec<Vector3<f64>>,
+    /// The sweep's speed and acceleration (its settle rule ends each straight line).
+    pub motion: Motion,
+    /// The instrument's tracking rate, Hz (a step of more than 1.5 periods is a gap).
+    pub rate_hz: f64,
+    /// The kinematic registration: the tracking programme's noise, the timing term, the tests.
+    pub kinematic: KinematicConfig,
+    /// Readings taken with the arm at rest at the first point before it moves (they start the
+    /// station's clock mapping).
+    pub readings_at_rest: usize,
+}
+
+/// What a sweep gave.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SweepLocalization {
+    /// The kinematic registration.
+    pub fit: KinematicFit,
+    /// The point measured statically at the sweep's start.
+    pub start: Measured,
+    /// Station samples (new measurements) read.
+    pub samples: usize,
+    /// Readings that repeated a measurement (nothing new yet).
+    pub repeats: u32,
+    /// Gaps in the stream: the sample before, measurements missed.
+    pub gaps: Vec<(u32, u32)>,
+    /// Times the lock was lost.
+    pub lock_losses: usize,
+    /// Pose samples streamed by the controller.
+    pub robot_samples: usize,
+    /// The station's clock on the host's.
+    pub station_clock: Mapping,
+    /// The controller's clock on the host's.
+    pub robot_clock: Mapping,
+    /// The time mapping the fit settled on, at the sweep's middle sample: its station stamp
+    /// (ms) and the controller time it was paired with (s).
+    pub pairing: (f64, f64),
+}
+
+/// Both device clocks mapped onto the host's, kept from one sweep to the next for a whole
+/// session: the longer the mapping runs, the better it knows each clock's drift.
+#[derive(Debug, Clone)]
+pub struct DeviceClocks {
+    station: ClockMap<MAP_CAPACITY>,
+    robot: ClockMap<MAP_CAPACITY>,
+    late: u32,
+}
+
+impl DeviceClocks {
+    /// Both clocks unmapped, each mapping fitted over the last hour at most.
+    pub fn new() -> Self {
+        let config = ClockMapConfig {
+            window: Duration::from_secs(3600),
+            ..ClockMapConfig::default()
+        };
+        // The configuration is a valid one: the maps cannot be refused.
+        let map = || ClockMap::new(config).unwrap_or_else(|_| unreachable!());
+        Self {
+            station: map(),
+            robot: map(),
+            late: 0,
+        }
+    }
+
+    /// The station's clock on the host's, once mapped.
+    pub fn station(&self) -> Option<Mapping> {
+        self.station.mapping()
+    }
+
+    /// The controller's clock on the host's, once mapped.
+    pub fn robot(&self) -> Option<Mapping> {
+        self.robot.mapping()
+    }
+
+    /// Pose samples the controller's link delivered late (older than the drain before them),
+    /// left out of the controller's mapping.
+    pub fn late_robot_samples(&self) -> u32 {
+        self.late
+    }
+}
+
+impl Default for DeviceClocks {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+/// One station sample kept for the fit.
+struct Kept {
+    device_ms: f64,
+    polar: PolarObservation,
+}
+
+/// Both streams as they are read: the station's bookkeeping and clock, the controller's
+/// samples and clock, what was kept.
+struct Streams<'c> {
+    stream: TrackingStream,
+    clocks: &'c mut DeviceClocks,
+    kept: Vec<Kept>,
+    robot: Vec<MotionSample>,
+    gaps: Vec<(u32, u32)>,
+    lock_losses: usize,
+    /// The lock is lost now (no sample since it was).
+    lost: bool,
+    /// When the last station reading and the last drain of the pose stream were sent.
+    last_reading: Option<Instant>,
+    last_drain: Option<Instant>,
+}
+
+fn clock_error(device: &'static str) -> impl Fn(ClockError) -> ProcedureError {
+    move |error| ProcedureError::Sweep(SweepError::Clock { device, error })
+}
+
+impl Streams<'_> {
+    /// Reads the station's stream once: a new measurement is journalled, kept and given to
+    /// the station's clock mapping (as an exchange from the previous reading's request, after
+    /// which it was taken, to this reply); a gap or a lost lock is journalled.
+    fn read_station<S: TrackingStation>(
+        &mut self,
+        station: &mut S,
+        clock: &dyn Fn() -> Instant,
+        sink: &mut dyn Sink,
+    ) -> Result<(), ProcedureError> {
+        let sent = clock();
+        let reading = station.tracking_reading().map_err(station_failure)?;
+        let received = clock();
+        let since = self.last_reading.replace(sent).unwrap_or(sent);
+        let event = self
+            .stream
+            .accept(reading)
+            .map_err(|e| ProcedureError::Sweep(SweepError::Stream(e)))?;
+        let sample = match event {
+            TrackingEvent::Sample(s) => s,
+            TrackingEvent::AfterGap {
+                sample,
+                after,
+                missed,
+                gap_ms,
+            } => {
+                self.gaps.push((after, missed));
+                sink.record(Record::TrackingGap {
+                    after,
+                    missed,
+                    gap_ms,
+                })?;
+                sample
+            }
+            TrackingEvent::LockLost { after } => {
+                self.lock_losses += 1;
+                self.lost = true;
+                return sink.record(Record::LockLost { after });
+            }
+            TrackingEvent::Repeat | TrackingEvent::StillLost | TrackingEvent::NotYet => {
+                return Ok(());
+            }
+        };
+        self.lost = false;
+        let o = sample.observation;
+        let sd = o.sd.unwrap_or(f64::NAN);
+        sink.record(Record::Tracked {
+            number: sample.number,
+            observation: [o.hz, o.v, sd],
+            device_ms: sample.device_ms,
+        })?;
+        let device_ms = sample.device_ms as f64;
+        self.clocks
+            .station
+            .add(Exchange {
+                sent: since,
+                received,
+                device_ms,
+            })
+            .map_err(clock_error("station"))?;
+        self.kept.push(Kept {
+            device_ms,
+            polar: PolarObservation::new(o.hz, o.v, sd),
+        });
+        Ok(())
+    }
+
+    /// Drains the pose stream once: every sample journalled and kept, the newest given to the
+    /// controller's clock mapping (it arrived after the previous drain); the move's end, if it
+    /// came.
+    fn drain_robot<R: PoseStream>(
+        &mut self,
+        robot: &mut R,
+        clock: &dyn Fn() -> Instant,
+        sink: &mut dyn Sink,
+    ) -> Result<MotionProgress, ProcedureError> {
+        let drained = clock();
+        let before = self.robot.len();
+        let progress = robot
+            .poll_motion(&mut |s| self.robot.push(s))
+            .map_err(robot_failure::<R>)?;
+        let since = self.last_drain.replace(drained).unwrap_or(drained);
+        for s in self.robot.get(before..).unwrap_or(&[]) {
+            let [x, y, z] = s.pose.translation;
+            sink.record(Record::Streamed {
+                controller_time: s.controller_time,
+                position: [x, y, z],
+                velocity: [s.velocity[0], s.velocity[1], s.velocity[2]],
+            })?;
+        }
+        if let Some(newest) = self.robot.get(before..).and_then(<[MotionSample]>::last)
+            && since < drained
+        {
+            let taken = self.clocks.robot.add(Exchange {
+                sent: since,
+                received: drained,
+                device_ms: newest.controller_time * 1e3,
+            });
+            match taken {
+                // Older than the mapping puts it: the link held it back (its delay is not
+                // bounded by the drain before), which is no step of the controller's clock.
+                Err(ClockError::Jump {
+                    expected_ms,
+                    device_ms,
+                }) if device_ms < expected_ms => self.clocks.late += 1,
+                other => {
+                    other.map_err(clock_error("robot"))?;
+                }
+            }
+        }
+        Ok(progress)
+    }
+}
+
+/// A robot failure as the procedure's error (a stop on request is an interruption).
+fn robot_failure<R: PoseStream>(e: R::Error) -> ProcedureError {
+    match e.kind() {
+        RobotFailureKind::Interrupted => ProcedureError::Interrupted,
+        kind => ProcedureError::Robot(DeviceFailure::new(kind, e.to_string())),
+    }
+}
+
+/// Measures the prism at the first waypoint, locks onto it, sweeps through the others while
+/// both streams are read, stops tracking and registers kinematically. `clock` is the host
+/// clock every instant is taken from (the same for both devices); `clocks` the devices'
+/// mappings onto it, carried on from earlier sweeps of the session.
+#[allow(clippy::too_many_arguments)]
+pub fn localize_tracking<S: TrackingStation + Send, R: PoseStream>(
+    station: &mut S,
+    robot: &mut R,
+    guess: &Pose<Base, Station>,
+    sweep: &SweepSettings,
+    measure: &MeasureSettings,
+    (clock, clocks): (&dyn Fn() -> Instant, &mut DeviceClocks),
+    sink: &mut dyn Sink,
+) -> Result<SweepLocalization, ProcedureError> {
+    let bad = || ProcedureError::Sweep(SweepError::BadSettings);
+    let (first, path) = sweep.waypoints.split_first().ok_or_else(bad)?;
+    if path.is_empty() || !(sweep.rate_hz.is_finite() && sweep.rate_hz > 0.0) {
+        return Err(bad());
+    }
+    // The first point as any static point: moved to, aimed at, acquired and measured (the
+    // instrument turning while the arm moves).
+    let static_settings = MeasureSettings {
+        overlap: Overlap::Turn,
+        ..*measure
+    };
+    let start = measure_robot_points(
+        station,
+        robot,
+        core::slice::from_ref(first),
+        guess,
+        sweep.kinematic.noise,
+        &static_settings,
+        sink,
+    )?
+    .into_iter()
+    .next()
+    .ok_or(ProcedureError::NotEnoughPoints {
+        measured: 0,
+        needed: 1,
+    })?;
+    sink.checkpoint()?;
+    station.start_tracking().map_err(station_failure)?;
+    let mut streams = Streams {
+        stream: TrackingStream::new(1e3 / sweep.rate_hz)
+            .map_err(|e| ProcedureError::Sweep(SweepError::Stream(e)))?,
+        clocks,
+        kept: Vec::new(),
+        robot: Vec::new(),
+        gaps: Vec::new(),
+        lock_losses: 0,
+        lost: false,
+        last_reading: None,
+        last_drain: None,
+    };
+    // Where a lost lock is looked for again: the guess put right by the point just measured.
+    let aim = sharpened_aim(guess, core::slice::from_ref(&start), sweep.kinematic.noise);
+    let swept = sweep_path(
+        station,
+        robot,
+        path,
+        Relock {
+            sweep,
+            orientation: measure.tool_orientation,
+            aim,
+            window: measure.refined_window,
+        },
+        &mut streams,
+        clock,
+        sink,
+    );
+    // The programme and LOCK end whatever happened; the arm was stopped by the move's own
+    // failure handling.
+    let stopped = station.stop_tracking().map_err(station_failure);
+    swept?;
+    stopped?;
+    finish(streams, start, sweep, sink)
+}
+
+/// The sweep itself: readings at rest, then each straight line with both streams read until
+/// the move has settled. A failure stops the arm.
+fn sweep_path<S: TrackingStation, R: PoseStream>(
+    station: &mut S,
+    robot: &mut R,
+    path: &[Vector3<f64>],
+    Relock {
+        sweep,
+        orientation,
+        aim,
+        window,
+    }: Relock<'_>,
+    streams: &mut Streams<'_>,
+    clock: &dyn Fn() -> Instant,
+    sink: &mut dyn Sink,
+) -> Result<(), ProcedureError> {
+    for _ in 0..sweep.readings_at_rest {
+        sink.checkpoint()?;
+        streams.read_station(station, clock, sink)?;
+    }
+    for point in path {
+        sink.checkpoint()?;
+        let target = RobotPose {
+            translation: [point.x, point.y, point.z],
+            rotation: orientation,
+        };
+        robot
+            .start_linear(&target, &sweep.motion)
+            .map_err(robot_failure::<R>)?;
+        streams.last_drain = None;
+        let report = loop {
+            let step = sink
+                .checkpoint()
+                .and_then(|()| streams.read_station(station, clock, sink))
+                .and_then(|()| streams.drain_robot(robot, clock, sink));
+            match step {
+                Ok(MotionProgress::Moving) => {}
+                Ok(MotionProgress::Done(report)) => break report,
+                Err(e) => {
+                    let _ = robot.stop();
+                    return Err(e);
+                }
+            }
+        };
+        let reached = report.reached.pose.translation;
+        sink.record(Record::Moved {
+            commanded: target.translation,
+            reached,
+            spread_m: [report.spread[0], report.spread[1], report.spread[2]],
+        })?;
+        // Lost on the way (out of sight, too fast, too close): with the arm at rest, the
+        // prism is aimed at where the pose puts it, acquired and locked onto again.
+        if streams.lost {
+            let predicted = polar(&aim.transform_point(&vector(&reached)))?;
+            sink.checkpoint()?;
+            station
+                .aim(predicted.hz, predicted.v)
+                .map_err(station_failure)?;
+            sink.checkpoint()?;
+            let found = match station.acquire(SearchWindow {
+                hz: window,
+                v: window,
+            }) {
+                Ok(()) => true,
+                Err(e) if e.kind() == FailureKind::NoTarget => false,
+                Err(e) => return Err(station_failure(e)),
+            };
+            if found {
+                sink.checkpoint()?;
+                station.start_tracking().map_err(station_failure)?;
+            }
+            sink.record(Record::Relocked {
+                position: reached,
+                found,
+            })?;
+        }
+    }
+    Ok(())
+}
+
+/// What the sweep needs besides its path: its settings, the tool's orientation, and where
+/// and how widely a lost lock is looked for again.
+struct Relock<'a> {
+    sweep: &'a SweepSettings,
+    orientation: [f64; 4],
+    aim: Pose<Base, Station>,
+    window: f64,
+}
+
+/// Station samples a fit takes at most; a longer sweep is thinned evenly.
+const MAX_FIT_SAMPLES: usize = tsloc_solver::kinematic::MAX_KINEMATIC_SAMPLES;
+
+/// Both clocks mapped, the pose stream and the samples put on the host clock, the kinematic
+/// registration and its record.
+fn finish(
+    streams: Streams<'_>,
+    start: Measured,
+    sweep: &SweepSettings,
+    sink: &mut dyn Sink,
+) -> Result<SweepLocalization, ProcedureError> {
+    let unmapped = |device| ProcedureError::Sweep(SweepError::Unmapped { device });
+    let station_clock = streams
+        .clocks
+        .station
+        .mapping()
+        .ok_or_else(|| unmapped("station"))?;
+    let robot_clock = streams
+        .clocks
+        .robot
+        .mapping()
+        .ok_or_else(|| unmapped("robot"))?;
+    let mut track: Vec<TrackSample> = Vec::with_capacity(streams.robot.len());
+    for s in &streams.robot {
+        let t = streams
+            .clocks
+            .robot
+            .to_host(s.controller_time * 1e3)
+            .map_err(clock_error("robot"))?
+            .host_ms
+            * 1e-3;
+        // The controller's own order; a repeated stamp adds nothing.
+        if track.last().is_some_and(|last| t <= last.t) {
+            continue;
+        }
+        let [x, y, z] = s.pose.translation;
+        track.push(TrackSample {
+            t,
+            position: Vector3::new(x, y, z),
+            velocity: Vector3::new(s.velocity[0], s.velocity[1], s.velocity[2]),
+        });
+    }
+    let span = match (track.first(), track.last()) {
+        (Some(a), Some(b)) => a.t..=b.t,
+        _ => return Err(unmapped("robot")),
+    };
+    let mut samples: Vec<(f64, TrackedObservation)> = Vec::new();
+    for k in &streams.kept {
+        let t = streams
+            .clocks
+            .station
+            .to_host(k.device_ms)
+            .map_err(clock_error("station"))?
+            .host_ms
+            * 1e-3;
+        // Samples before the pose stream began (at rest, before the first line) or after it
+        // ended have no prism position to pair with.
+        if span.contains(&t) && k.polar.sd.is_finite() {
+            samples.push((k.device_ms, TrackedObservation { t, polar: k.polar }));
+        }
+    }
+    let step = samples.len().div_ceil(MAX_FIT_SAMPLES).max(1);
+    let samples: Vec<(f64, TrackedObservation)> = samples.into_iter().step_by(step).collect();
+    let observations: Vec<TrackedObservation> = samples.iter().map(|(_, o)| *o).collect();
+    let fit = register_kinematic(&track, &observations, &sweep.kinematic)
+        .map_err(|e| ProcedureError::Sweep(SweepError::Kinematic(e)))?;
+    let critical = tsloc_solver::stats::chi2_critical(sweep.kinematic.alpha, fit.dof as u32);
+    sink.record(Record::Solved {
+        method: "kinematic".into(),
+        points: fit.used,
+        rejected: fit.rejected.iter().copied().collect(),
+        chi2_passed: fit.chi2 <= critical,
+    })?;
+    let pairing = samples
+        .get(samples.len() / 2)
+        .map(|(device_ms, o)| {
+            let robot_host_ms = (o.t + fit.time_offset) * 1e3;
+            (*device_ms, robot_clock.to_device(robot_host_ms) * 1e-3)
+        })
+        .unwrap_or((f64::NAN, f64::NAN));
+    Ok(SweepLocalization {
+        fit,
+        start,
+        samples: streams.kept.len(),
+        repeats: streams.stream.repeats(),
+        gaps: streams.gaps,
+        lock_losses: streams.lock_losses,
+        robot_samples: streams.robot.len(),
+        station_clock,
+        robot_clock,
+        pairing,
+    })
+}
