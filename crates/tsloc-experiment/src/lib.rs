@@ -197,19 +197,6 @@ impl Registered {
     }
 }
 
-/// How a tracking sweep moves: slower than between static points (the lock follows it at
-/// short range, the timing term stays small) and without the settle's dwell mattering.
-const SWEEP_MOTION: Motion = Motion {
-    speed: 1.0,
-    acceleration: 2.0,
-    settle: Settle {
-        max_speed: 1e-4,
-        max_angular_speed: 1e-3,
-        dwell_ms: 500,
-        samples: 10,
-    },
-};
-
 /// Prism positions a tracking sweep passes through (the first measured statically): the
 /// static design's first points, in its order.
 const SWEEP_WAYPOINTS: usize = 4;
@@ -220,6 +207,58 @@ pub const WORKSPACE: Workspace = Workspace {
     r: 2.55,
     z_min: 0.05,
 };
+
+/// How the demo moves to and measures a static point: 1.5 m/s, 3 m/s², the default settle,
+/// ATR windows of 10° from the first guess and 0.5° once three points are in, the instrument
+/// locked on the prism between points.
+pub fn measure_settings() -> MeasureSettings {
+    MeasureSettings {
+        tool_orientation: [0.0, 0.0, 1.0, 0.0],
+        motion: Motion {
+            speed: 1.5,
+            acceleration: 3.0,
+            settle: Settle::default(),
+        },
+        initial_window: 10f64.to_radians(),
+        refined_window: 0.5f64.to_radians(),
+        distance_gate: 0.05,
+        initial_distance_gate: 1.5,
+        overlap: tsloc::procedures::Overlap::Track,
+    }
+}
+
+/// How the demo sweeps through `waypoints` on the site of `settings`: 1 m/s and 2 m/s², slower
+/// than between static points (the lock follows it at short range, the timing term stays
+/// small), at the virtual station's tracking rate, with the instrument's tracking noise and the
+/// stated point error.
+pub fn sweep_settings(waypoints: Vec<Vector3<f64>>, settings: &DemoSettings) -> SweepSettings {
+    SweepSettings {
+        waypoints,
+        motion: Motion {
+            speed: 1.0,
+            acceleration: 2.0,
+            settle: Settle::default(),
+        },
+        rate_hz: settings.station_timing.rate_hz,
+        kinematic: KinematicConfig {
+            noise: NoiseModel::new(
+                settings.instrument.tracking_model(),
+                stated_point_sigma(&settings.site),
+            ),
+            timing_sigma: 1e-3,
+            ..KinematicConfig::default()
+        },
+        readings_at_rest: 5,
+    }
+}
+
+/// The host clock of a site running `speed` times the devices' own pace: real time since now,
+/// times `speed`, so that the devices' time and the host's agree (a sweep's instants are
+/// taken on it).
+pub fn site_clock(speed: f64) -> impl Fn() -> tsloc_time::Instant {
+    let epoch = Instant::now();
+    move || tsloc_time::Instant::from_micros((epoch.elapsed().as_secs_f64() * speed * 1e6) as u64)
+}
 
 fn site_json(site: &ExperimentSite, instrument: Instrument) -> serde_json::Value {
     let p = &site.params;
@@ -411,29 +450,9 @@ pub fn run_demo(
         instrument,
         p.control_sigma.hypot(p.control_prism_sigma),
     ));
-    let measure = MeasureSettings {
-        tool_orientation: [0.0, 0.0, 1.0, 0.0],
-        motion: Motion {
-            speed: 1.5,
-            acceleration: 3.0,
-            settle: Settle::default(),
-        },
-        initial_window: 10f64.to_radians(),
-        refined_window: 0.5f64.to_radians(),
-        distance_gate: 0.05,
-        initial_distance_gate: 1.5,
-        overlap: tsloc::procedures::Overlap::Track,
-    };
+    let measure = measure_settings();
     let q = site.working_point;
-    let tracking_noise =
-        NoiseModel::new(settings.instrument.tracking_model(), stated_point_sigma(p));
-    // The host clock a sweep's instants are taken on: the simulated site's, so that the
-    // devices' time and the host's run at the same speed.
-    let epoch = Instant::now();
-    let speed = settings.speed;
-    let device_clock = move || {
-        tsloc_time::Instant::from_micros((epoch.elapsed().as_secs_f64() * speed * 1e6) as u64)
-    };
+    let device_clock = site_clock(settings.speed);
     // The devices' clocks, mapped over the whole session; only the UR client streams its pose
     // while the arm moves (ABB's EGM feedback is not followed during a move yet).
     let mut clocks = DeviceClocks::new();
@@ -550,17 +569,7 @@ pub fn run_demo(
                 .copied()
                 .collect(),
         };
-        let sweep = SweepSettings {
-            waypoints: waypoints.clone(),
-            motion: SWEEP_MOTION,
-            rate_hz: settings.station_timing.rate_hz,
-            kinematic: KinematicConfig {
-                noise: tracking_noise,
-                timing_sigma: 1e-3,
-                ..KinematicConfig::default()
-            },
-            readings_at_rest: 5,
-        };
+        let sweep = sweep_settings(waypoints.clone(), settings);
         let started = dev.site.device_seconds();
         let mut sweep_once = |dev: &mut Devices, sink: &mut dyn Sink| {
             localize_tracking(

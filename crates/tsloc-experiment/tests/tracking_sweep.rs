@@ -5,37 +5,24 @@
 //! pose stream are refused with their own errors.
 
 use tsloc::procedures::{
-    DeviceClocks, ProcedureError, Record, SweepError, SweepSettings, localize_tracking,
+    DeviceClocks, ProcedureError, Record, SweepError, SweepLocalization, SweepSettings,
+    localize_tracking,
 };
-use tsloc_experiment::{DemoSettings, start};
-use tsloc_robot::controller::{Motion, RobotError, RobotFailureKind, Settle};
+use tsloc_experiment::{
+    DemoSettings, Devices, measure_settings, site_clock, start, sweep_settings,
+};
+use tsloc_robot::controller::{RobotError, RobotFailureKind};
 use tsloc_robot::stream::PoseStream;
 use tsloc_sim::live::SimRobot;
-use tsloc_solver::NoiseModel;
-use tsloc_solver::kinematic::KinematicConfig;
 use tsloc_solver::nalgebra::Vector3;
+use tsloc_solver::{Base, Pose, Station};
 
 /// Slower than the demo's 200×: a debug build on a busy machine reads the link slowly, and at 200×
 /// each real millisecond is 200 of the devices'.
 const SPEED: f64 = 20.0;
 
 fn settings(waypoints: Vec<Vector3<f64>>) -> SweepSettings {
-    let demo = DemoSettings::default();
-    SweepSettings {
-        waypoints,
-        motion: Motion {
-            speed: 1.0,
-            acceleration: 2.0,
-            settle: Settle::default(),
-        },
-        rate_hz: 10.0,
-        kinematic: KinematicConfig {
-            noise: NoiseModel::new(demo.instrument.tracking_model(), 0.001),
-            timing_sigma: 1e-3,
-            ..KinematicConfig::default()
-        },
-        readings_at_rest: 5,
-    }
+    sweep_settings(waypoints, &DemoSettings::default())
 }
 
 /// A path in front of the base, in reach, seen by the station of the default site.
@@ -48,26 +35,23 @@ fn path() -> Vec<Vector3<f64>> {
     ]
 }
 
-fn measure() -> tsloc::procedures::MeasureSettings {
-    tsloc::procedures::MeasureSettings {
-        tool_orientation: [0.0, 0.0, 1.0, 0.0],
-        motion: Motion {
-            speed: 1.5,
-            acceleration: 3.0,
-            settle: Settle::default(),
-        },
-        initial_window: 10f64.to_radians(),
-        refined_window: 0.5f64.to_radians(),
-        distance_gate: 0.05,
-        initial_distance_gate: 1.5,
-        overlap: tsloc::procedures::Overlap::Track,
-    }
-}
-
-/// The host clock at the site's speed.
-fn site_clock() -> impl Fn() -> tsloc_time::Instant {
-    let epoch = std::time::Instant::now();
-    move || tsloc_time::Instant::from_micros((epoch.elapsed().as_secs_f64() * SPEED * 1e6) as u64)
+/// One sweep on the site's clock with fresh clock mappings, every record kept.
+fn sweep(
+    dev: &mut Devices,
+    guess: &Pose<Base, Station>,
+    settings: &SweepSettings,
+    records: &mut Vec<Record>,
+) -> Result<SweepLocalization, ProcedureError> {
+    let clock = site_clock(SPEED);
+    localize_tracking(
+        &mut dev.station,
+        &mut dev.robot,
+        guess,
+        settings,
+        &measure_settings(),
+        (&clock, &mut DeviceClocks::new()),
+        &mut |r: Record| records.push(r),
+    )
 }
 
 #[test]
@@ -82,20 +66,8 @@ fn a_sweep_gives_the_base_pose_and_the_time_offset_and_numbers_every_sample() {
         *truth.rotation(),
         truth.translation() + Vector3::new(0.05, -0.04, 0.02),
     );
-    let clock = site_clock();
-    let mut clocks = DeviceClocks::new();
     let mut records = Vec::new();
-    let mut sink = |r: Record| records.push(r);
-    let swept = localize_tracking(
-        &mut dev.station,
-        &mut dev.robot,
-        &guess,
-        &settings(path()),
-        &measure(),
-        (&clock, &mut clocks),
-        &mut sink,
-    )
-    .expect("sweep");
+    let swept = sweep(&mut dev, &guess, &settings(path()), &mut records).expect("sweep");
     let fit = &swept.fit;
     // The base against the truth: the arm's own errors (its calibration, its kinematics)
     // are in every point, static or swept: a few centimetres at most, as a static design of
@@ -150,7 +122,6 @@ fn a_sweep_that_cannot_work_is_refused_before_anything_moves() {
         ..DemoSettings::default()
     };
     let mut dev = start(&demo.site, &demo).expect("site");
-    let clock = site_clock();
     let truth = dev.site.true_pose();
     for bad in [
         settings(path()[..1].to_vec()),
@@ -160,16 +131,7 @@ fn a_sweep_that_cannot_work_is_refused_before_anything_moves() {
         },
     ] {
         let mut records = Vec::new();
-        let mut sink = |r: Record| records.push(r);
-        let refused = localize_tracking(
-            &mut dev.station,
-            &mut dev.robot,
-            &truth,
-            &bad,
-            &measure(),
-            (&clock, &mut DeviceClocks::new()),
-            &mut sink,
-        );
+        let refused = sweep(&mut dev, &truth, &bad, &mut records);
         assert!(
             matches!(refused, Err(ProcedureError::Sweep(SweepError::BadSettings))),
             "{refused:?}"
@@ -205,18 +167,8 @@ fn a_controller_without_a_pose_stream_is_refused_as_unsupported_after_the_static
     };
     let mut dev = start(&demo.site, &demo).expect("site");
     let truth = dev.site.true_pose();
-    let clock = site_clock();
     let mut records = Vec::new();
-    let mut sink = |r: Record| records.push(r);
-    let refused = localize_tracking(
-        &mut dev.station,
-        &mut dev.robot,
-        &truth,
-        &settings(path()),
-        &measure(),
-        (&clock, &mut DeviceClocks::new()),
-        &mut sink,
-    );
+    let refused = sweep(&mut dev, &truth, &settings(path()), &mut records);
     match refused {
         Err(ProcedureError::Robot(f)) => assert_eq!(f.kind, RobotFailureKind::Unsupported),
         other => panic!("{other:?}"),

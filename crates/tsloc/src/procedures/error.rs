@@ -3,7 +3,7 @@
 
 use std::fmt;
 
-use tsloc_robot::controller::RobotFailureKind;
+use tsloc_robot::controller::{RobotError, RobotFailureKind};
 use tsloc_solver::SolveError;
 use tsloc_solver::kinematic::KinematicError;
 use tsloc_solver::plan::PlanError;
@@ -37,6 +37,15 @@ impl<K> fmt::Display for DeviceFailure<K> {
 /// The station failure of a driver error.
 pub(super) fn station_failure<E: StationError>(e: E) -> ProcedureError {
     ProcedureError::Station(DeviceFailure::new(e.kind(), e.to_string()))
+}
+
+/// The robot failure of a client error; a move stopped on request ends the procedure as
+/// interrupted.
+pub(super) fn robot_failure<E: RobotError>(e: E) -> ProcedureError {
+    match e.kind() {
+        RobotFailureKind::Interrupted => ProcedureError::Interrupted,
+        kind => ProcedureError::Robot(DeviceFailure::new(kind, e.to_string())),
+    }
 }
 
 /// Why a procedure stopped.

@@ -2,16 +2,14 @@
 //! meanwhile), settled, the prism aimed at, fine-adjusted and measured, aiming from a guess that
 //! sharpens once three points are in.
 
-use tsloc_robot::controller::{
-    Motion, Pose as RobotPose, RobotController, RobotError, RobotFailureKind,
-};
+use tsloc_robot::controller::{Motion, Pose as RobotPose, RobotController};
 use tsloc_solver::nalgebra::Vector3;
 use tsloc_solver::{
     Base, Method, NoiseModel, PointPair, PolarObservation, Pose, SolverConfig, Station, solve,
 };
 use tsloc_station::{FailureKind, LockStatus, SearchWindow, StationError, TotalStation};
 
-use super::error::{DeviceFailure, ProcedureError, station_failure};
+use super::error::{ProcedureError, robot_failure, station_failure};
 use super::record::{Measured, Record, Sink};
 
 /// How points are moved to and measured.
@@ -92,17 +90,27 @@ pub(super) fn acquire_and_measure<S: TotalStation>(
     window: f64,
     gate: f64,
 ) -> Result<Result<PolarObservation, String>, ProcedureError> {
-    // Only a genuine miss is a missed point; a lost link, a timeout or a garbled reply during
-    // acquisition ends the procedure with that error.
+    if let Err(reason) = acquire(station, window)? {
+        return Ok(Err(reason));
+    }
+    measure_gated(station, expected_sd, gate)
+}
+
+/// ATR inside ± `window` from where the telescope points; `Ok(Err(reason))` when no target was
+/// found. Only a genuine miss is a miss: a lost link, a timeout or a garbled reply during
+/// acquisition ends the procedure with that error.
+pub(super) fn acquire<S: TotalStation>(
+    station: &mut S,
+    window: f64,
+) -> Result<Result<(), String>, ProcedureError> {
     match station.acquire(SearchWindow {
         hz: window,
         v: window,
     }) {
-        Ok(()) => {}
-        Err(e) if e.kind() == FailureKind::NoTarget => return Ok(Err(format!("no target: {e}"))),
-        Err(e) => return Err(station_failure(e)),
+        Ok(()) => Ok(Ok(())),
+        Err(e) if e.kind() == FailureKind::NoTarget => Ok(Err(format!("no target: {e}"))),
+        Err(e) => Err(station_failure(e)),
     }
-    measure_gated(station, expected_sd, gate)
 }
 
 /// Measures where the telescope points; refused when the distance is off `expected_sd` by
@@ -245,11 +253,7 @@ pub(super) fn measure_one<S: TotalStation + Send, R: RobotController>(
     };
     let report = move_while_turning(station, robot, &target, &settings.motion, turn_to)?;
     let reached = report.reached.pose.translation;
-    sink.record(Record::Moved {
-        commanded: target.translation,
-        reached,
-        spread_m: [report.spread[0], report.spread[1], report.spread[2]],
-    })?;
+    sink.record(Record::moved(target.translation, &report))?;
     let (window, gate) = if series.measured.len() >= 3 {
         (settings.refined_window, settings.distance_gate)
     } else {
@@ -360,17 +364,12 @@ pub(super) fn move_while_turning<S: TotalStation + Send, R: RobotController>(
     motion: &Motion,
     turn_to: Option<PolarObservation>,
 ) -> Result<tsloc_robot::controller::MoveReport, ProcedureError> {
-    let robot_error = |e: R::Error| match e.kind() {
-        // The move was stopped on request: the procedure ends as interrupted.
-        RobotFailureKind::Interrupted => ProcedureError::Interrupted,
-        kind => ProcedureError::Robot(DeviceFailure::new(kind, e.to_string())),
-    };
     let Some(turn) = turn_to else {
-        return robot.move_linear(target, motion).map_err(robot_error);
+        return robot.move_linear(target, motion).map_err(robot_failure);
     };
     let (moved, turned) = std::thread::scope(|scope| {
         let turning = scope.spawn(|| station.aim(turn.hz, turn.v).map_err(station_failure));
-        let moved = robot.move_linear(target, motion).map_err(robot_error);
+        let moved = robot.move_linear(target, motion).map_err(robot_failure);
         let turned = turning.join().unwrap_or(Err(ProcedureError::TurnPanicked));
         (moved, turned)
     });

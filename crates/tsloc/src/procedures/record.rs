@@ -2,6 +2,7 @@
 //! it goes ([`Sink`]); a stop request checked between steps ([`check_stop`]).
 
 use serde::Serialize;
+use tsloc_robot::controller::MoveReport;
 use tsloc_robot::stop::StopRequest;
 use tsloc_solver::nalgebra::Vector3;
 use tsloc_solver::{PointPair, PolarObservation};
@@ -136,6 +137,17 @@ pub enum Record {
         /// Its velocity, m/s.
         velocity: [f64; 3],
     },
+}
+
+impl Record {
+    /// A finished, settled move to `commanded` (base frame) as the controller reported it.
+    pub fn moved(commanded: [f64; 3], report: &MoveReport) -> Self {
+        Record::Moved {
+            commanded,
+            reached: report.reached.pose.translation,
+            spread_m: [report.spread[0], report.spread[1], report.spread[2]],
+        }
+    }
 }
 
 /// Where a procedure's records go (the journal, the progress shown) and whether it may go on.

@@ -9,7 +9,7 @@
 //! so that nothing measured is lost; a failure or a stop request stops the arm before anything
 //! else happens.
 
-use tsloc_robot::controller::{Motion, Pose as RobotPose, RobotError, RobotFailureKind};
+use tsloc_robot::controller::{Motion, Pose as RobotPose};
 use tsloc_robot::stream::{MotionProgress, MotionSample, PoseStream};
 use tsloc_solver::kinematic::{
     KinematicConfig, KinematicFit, TrackSample, TrackedObservation, register_kinematic,
@@ -17,13 +17,12 @@ use tsloc_solver::kinematic::{
 use tsloc_solver::nalgebra::Vector3;
 use tsloc_solver::{Base, PolarObservation, Pose, Station};
 use tsloc_station::tracking::{TrackingEvent, TrackingStation, TrackingStream};
-use tsloc_station::{FailureKind, SearchWindow, StationError};
 use tsloc_time::clock_map::{ClockError, ClockMap, ClockMapConfig, Exchange, Mapping};
 use tsloc_time::{Duration, Instant};
 
-use super::error::{DeviceFailure, ProcedureError, SweepError, station_failure};
+use super::error::{ProcedureError, SweepError, robot_failure, station_failure};
 use super::measure::{
-    MeasureSettings, Overlap, measure_robot_points, polar, sharpened_aim, vector,
+    MeasureSettings, Overlap, acquire, measure_robot_points, polar, sharpened_aim, vector,
 };
 use super::record::{Measured, Record, Sink};
 
@@ -227,9 +226,10 @@ impl Streams<'_> {
         let before = self.robot.len();
         let progress = robot
             .poll_motion(&mut |s| self.robot.push(s))
-            .map_err(robot_failure::<R>)?;
+            .map_err(robot_failure)?;
         let since = self.last_drain.replace(drained).unwrap_or(drained);
-        for s in self.robot.get(before..).unwrap_or(&[]) {
+        let fresh = self.robot.get(before..).unwrap_or(&[]);
+        for s in fresh {
             let [x, y, z] = s.pose.translation;
             sink.record(Record::Streamed {
                 controller_time: s.controller_time,
@@ -237,7 +237,7 @@ impl Streams<'_> {
                 velocity: [s.velocity[0], s.velocity[1], s.velocity[2]],
             })?;
         }
-        if let Some(newest) = self.robot.get(before..).and_then(<[MotionSample]>::last)
+        if let Some(newest) = fresh.last()
             && since < drained
         {
             let taken = self.clocks.robot.add(Exchange {
@@ -258,14 +258,6 @@ impl Streams<'_> {
             }
         }
         Ok(progress)
-    }
-}
-
-/// A robot failure as the procedure's error (a stop on request is an interruption).
-fn robot_failure<R: PoseStream>(e: R::Error) -> ProcedureError {
-    match e.kind() {
-        RobotFailureKind::Interrupted => ProcedureError::Interrupted,
-        kind => ProcedureError::Robot(DeviceFailure::new(kind, e.to_string())),
     }
 }
 
@@ -375,7 +367,7 @@ fn sweep_path<S: TrackingStation, R: PoseStream>(
         };
         robot
             .start_linear(&target, &sweep.motion)
-            .map_err(robot_failure::<R>)?;
+            .map_err(robot_failure)?;
         streams.last_drain = None;
         let report = loop {
             let step = sink
@@ -392,11 +384,7 @@ fn sweep_path<S: TrackingStation, R: PoseStream>(
             }
         };
         let reached = report.reached.pose.translation;
-        sink.record(Record::Moved {
-            commanded: target.translation,
-            reached,
-            spread_m: [report.spread[0], report.spread[1], report.spread[2]],
-        })?;
+        sink.record(Record::moved(target.translation, &report))?;
         // Lost on the way (out of sight, too fast, too close): with the arm at rest, the
         // prism is aimed at where the pose puts it, acquired and locked onto again.
         if streams.lost {
@@ -406,14 +394,7 @@ fn sweep_path<S: TrackingStation, R: PoseStream>(
                 .aim(predicted.hz, predicted.v)
                 .map_err(station_failure)?;
             sink.checkpoint()?;
-            let found = match station.acquire(SearchWindow {
-                hz: window,
-                v: window,
-            }) {
-                Ok(()) => true,
-                Err(e) if e.kind() == FailureKind::NoTarget => false,
-                Err(e) => return Err(station_failure(e)),
-            };
+            let found = acquire(station, window)?.is_ok();
             if found {
                 sink.checkpoint()?;
                 station.start_tracking().map_err(station_failure)?;

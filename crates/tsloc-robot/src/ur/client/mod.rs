@@ -441,50 +441,38 @@ impl UrClient {
     }
 
     /// One pass over the inbox for the move under way (see [`step_move`]), or `None` when
-    /// none is.
+    /// none is. With `wait`, a pass that did not end the move then waits on the inbox (the lock
+    /// held from the pass into the wait, so nothing that arrives between is missed) until the
+    /// next item, the phase's deadline, or the next look at the stop request.
     fn step_active(
         &mut self,
         sample: &mut dyn FnMut(MotionSample),
+        wait: bool,
     ) -> Option<Option<Result<MoveReport, UrError>>> {
         let now = self.now();
         let stop_requested = self.stop_requested();
         let active = self.active.as_mut()?;
         let mut inbox = lock(&self.shared);
-        Some(step_move(
-            &mut inbox,
-            &mut active.tracker,
-            stop_requested,
-            now,
-            sample,
-        ))
-    }
-
-    /// Follows the move under way to its end, waiting on the inbox between passes.
-    fn run_move(&mut self) -> Result<MoveReport, UrError> {
-        loop {
-            let now = self.now();
-            let stop_requested = self.stop_requested();
-            let Some(active) = self.active.as_mut() else {
-                return Err(UrError::MoveSequence { under_way: false });
-            };
-            let mut inbox = lock(&self.shared);
-            if let Some(result) = step_move(
-                &mut inbox,
-                &mut active.tracker,
-                stop_requested,
-                now,
-                &mut |_| {},
-            ) {
-                drop(inbox);
-                return self.finish_move(result);
-            }
-            // Until the next event, the phase's deadline, or the next look at the stop request.
+        let ended = step_move(&mut inbox, &mut active.tracker, stop_requested, now, sample);
+        if ended.is_none() && wait {
             let wait = (active.tracker.deadline() - now).as_millis().clamp(1, 20);
             let _unused = self
                 .shared
                 .1
                 .wait_timeout(inbox, Duration::from_millis(wait))
                 .unwrap_or_else(|p| p.into_inner());
+        }
+        Some(ended)
+    }
+
+    /// Follows the move under way to its end, waiting on the inbox between passes.
+    fn run_move(&mut self) -> Result<MoveReport, UrError> {
+        loop {
+            match self.step_active(&mut |_| {}, true) {
+                None => return Err(UrError::MoveSequence { under_way: false }),
+                Some(None) => {}
+                Some(Some(result)) => return self.finish_move(result),
+            }
         }
     }
 }
@@ -545,7 +533,7 @@ impl PoseStream for UrClient {
         &mut self,
         sample: &mut dyn FnMut(MotionSample),
     ) -> Result<MotionProgress, UrError> {
-        match self.step_active(sample) {
+        match self.step_active(sample, false) {
             None => Err(UrError::MoveSequence { under_way: false }),
             Some(None) => Ok(MotionProgress::Moving),
             Some(Some(result)) => self.finish_move(result).map(MotionProgress::Done),
