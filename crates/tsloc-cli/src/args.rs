@@ -6,6 +6,7 @@ use clap::{Parser, Subcommand};
 use crate::demo::DemoArgs;
 use crate::gsi_command::GsiArgs;
 use crate::localize_command::LocalizeArgs;
+use crate::monitor_command::MonitorArgs;
 use crate::plan_command::PlanArgs;
 use crate::robot_command::RobotAction;
 use crate::sim_command::SimAction;
@@ -53,6 +54,9 @@ pub enum Command {
     },
     /// Localise the robot with real devices from a site file; every step goes to a journal.
     Localize(LocalizeArgs),
+    /// Localise from a site file, then watch the base while the robot works: the station
+    /// follows the prism and a base that moved is reported (exit 4), or the arm stopped.
+    Monitor(MonitorArgs),
     /// Talk to a robot controller.
     Robot {
         /// What to ask the controller.
@@ -82,6 +86,7 @@ impl Cli {
                 action: TraceAction::Replay { json, .. },
             } => *json,
             Command::Localize(args) => args.json,
+            Command::Monitor(args) => args.json,
             Command::Station { action } => match action {
                 StationAction::Info(a) | StationAction::Measure(a) => a.json,
             },

@@ -14,6 +14,8 @@ pub const CONTENT: u8 = 1;
 pub const USAGE_OR_IO: u8 = 2;
 /// The localisation's quality gate failed.
 pub const GATE: u8 = 3;
+/// `tsloc monitor`: the base moved (at least one base shift was reported).
+pub const BASE_SHIFT: u8 = 4;
 
 /// Prints a failure: a sentence on stderr, and with `--json` a JSON object on stdout.
 pub fn report_failure(json: bool, code: u8, message: &str) {

@@ -12,6 +12,7 @@ pub mod gsi_command;
 pub mod input;
 pub mod interrupt;
 pub mod localize_command;
+pub mod monitor_command;
 pub mod plan_command;
 pub mod progress;
 pub mod robot_command;

@@ -13,6 +13,42 @@ use crate::input::read_text;
 use crate::interrupt::install_signals;
 use crate::progress::{Progress, ProgressMode, show_record};
 
+/// Device addresses given on the command line instead of the site file's (a re-enumerated
+/// port, a restarted controller); the site and the task stay those of the site file.
+#[derive(Debug, Clone, Default, clap::Args)]
+pub struct DeviceAddresses {
+    /// The station's port instead of the site file's (e.g. a re-enumerated adapter).
+    #[arg(long)]
+    pub station_port: Option<String>,
+    /// The robot controller's host instead of the site file's.
+    #[arg(long)]
+    pub robot_host: Option<String>,
+    /// The controller's RTDE port instead of the site file's.
+    #[arg(long)]
+    pub rtde_port: Option<u16>,
+    /// The controller's primary-interface port instead of the site file's.
+    #[arg(long)]
+    pub primary_port: Option<u16>,
+}
+
+impl DeviceAddresses {
+    /// Puts the addresses given into `site`.
+    pub fn apply(self, site: &mut tsloc::site::SessionConfig) {
+        if let Some(port) = self.station_port {
+            site.station.port = port;
+        }
+        if let Some(host) = self.robot_host {
+            site.robot.host = host;
+        }
+        if let Some(port) = self.rtde_port {
+            site.robot.rtde_port = port;
+        }
+        if let Some(port) = self.primary_port {
+            site.robot.primary_port = port;
+        }
+    }
+}
+
 /// `tsloc localize`'s arguments.
 #[derive(Debug, Clone, clap::Args)]
 pub struct LocalizeArgs {
@@ -28,18 +64,9 @@ pub struct LocalizeArgs {
     /// Replace an existing journal (without it, an existing journal is refused).
     #[arg(long, conflicts_with = "resume")]
     pub overwrite_journal: bool,
-    /// The station's port instead of the site file's (e.g. a re-enumerated adapter).
-    #[arg(long)]
-    pub station_port: Option<String>,
-    /// The robot controller's host instead of the site file's.
-    #[arg(long)]
-    pub robot_host: Option<String>,
-    /// The controller's RTDE port instead of the site file's.
-    #[arg(long)]
-    pub rtde_port: Option<u16>,
-    /// The controller's primary-interface port instead of the site file's.
-    #[arg(long)]
-    pub primary_port: Option<u16>,
+    /// Device addresses instead of the site file's.
+    #[command(flatten)]
+    pub addresses: DeviceAddresses,
     /// What the instrument does while the arm moves: track (stay locked on the prism and
     /// follow it; turn where the instrument has no LOCK), turn (to where the next point
     /// will be), sequential (nothing: the baseline).
@@ -56,6 +83,37 @@ pub struct LocalizeArgs {
     pub ros: crate::ros2_command::RosArgs,
 }
 
+/// One localisation of the site file's method (single or network) into the opened journal: the
+/// localisation, and the network run's adjustment when it is one.
+pub fn localize_session<S, R>(
+    site: &tsloc::site::SessionConfig,
+    station: &mut S,
+    robot: &mut R,
+    opened: &mut tsloc::session::OpenedJournal,
+    control: &mut tsloc::session::SessionControl<'_>,
+) -> Result<
+    (
+        tsloc::procedures::Localization,
+        Option<tsloc::network_localize::NetworkRun>,
+    ),
+    tsloc::error::SessionError,
+>
+where
+    S: tsloc_station::TotalStation + Send,
+    R: tsloc_robot::controller::RobotController,
+{
+    match site.task.method {
+        tsloc::choice::LocalizeMethod::Single => {
+            tsloc::session::run_with_journal(site, station, robot, opened, control)
+                .map(|l| (l, None))
+        }
+        tsloc::choice::LocalizeMethod::Network => {
+            tsloc::network_localize::run_network(site, station, robot, opened, control)
+                .map(|run| (run.localization.clone(), Some(run)))
+        }
+    }
+}
+
 /// Runs `tsloc localize`: exit 0 when the gate passed, 3 when not; errors carry their code.
 pub fn run(args: LocalizeArgs) -> Result<ExitCode> {
     let LocalizeArgs {
@@ -63,18 +121,13 @@ pub fn run(args: LocalizeArgs) -> Result<ExitCode> {
         resume,
         journal,
         overwrite_journal,
-        station_port,
-        robot_host,
-        rtde_port,
-        primary_port,
+        addresses,
         overlap,
         no_overlap,
         json,
         ros,
     } = args;
-    use tsloc::session::{
-        JournalMode, SessionControl, default_journal, open_journal, run_with_journal,
-    };
+    use tsloc::session::{JournalMode, SessionControl, default_journal, open_journal};
     use tsloc::site::SessionConfig;
     let (mut site, journal_path, mode) = match (&config, &resume) {
         (Some(path), _) => {
@@ -98,20 +151,7 @@ pub fn run(args: LocalizeArgs) -> Result<ExitCode> {
         }
         (None, None) => anyhow::bail!("give --config SITE.toml or --resume JOURNAL"),
     };
-    // New device addresses (a re-enumerated port, a restarted controller); the site
-    // and the task stay those of the site file or the journal.
-    if let Some(port) = station_port {
-        site.station.port = port;
-    }
-    if let Some(host) = robot_host {
-        site.robot.host = host;
-    }
-    if let Some(port) = rtde_port {
-        site.robot.rtde_port = port;
-    }
-    if let Some(port) = primary_port {
-        site.robot.primary_port = port;
-    }
+    addresses.apply(&mut site);
     site.validate()
         .map_err(|e| anyhow::anyhow!("{}: site file: {e}", journal_path.display()))?;
     let stop = install_signals()?;
@@ -143,20 +183,7 @@ pub fn run(args: LocalizeArgs) -> Result<ExitCode> {
             overlap
         },
     };
-    let result = match site.task.method {
-        tsloc::choice::LocalizeMethod::Single => {
-            run_with_journal(&site, &mut station, &mut robot, &mut opened, &mut control)
-                .map(|l| (l, None))
-        }
-        tsloc::choice::LocalizeMethod::Network => tsloc::network_localize::run_network(
-            &site,
-            &mut station,
-            &mut robot,
-            &mut opened,
-            &mut control,
-        )
-        .map(|run| (run.localization.clone(), Some(run))),
-    };
+    let result = localize_session(&site, &mut station, &mut robot, &mut opened, &mut control);
     // The last measurement has just been made: the poses are stamped with now.
     let measured_at = tsloc_ros2::convert::now();
     drop(control);

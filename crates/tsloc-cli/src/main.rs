@@ -8,8 +8,8 @@ use clap::Parser;
 use tsloc_cli::args::{Cli, Command};
 use tsloc_cli::exit::{self, report_failure};
 use tsloc_cli::{
-    demo, gsi_command, localize_command, plan_command, robot_command, sim_command, solve_command,
-    station_command, study_command,
+    demo, gsi_command, localize_command, monitor_command, plan_command, robot_command, sim_command,
+    solve_command, station_command, study_command,
 };
 
 fn main() -> ExitCode {
@@ -41,6 +41,7 @@ fn run(command: Command) -> Result<ExitCode> {
         Command::Station { action } => station_command::execute(action),
         Command::Trace { action } => station_command::execute_trace(action),
         Command::Localize(args) => localize_command::run(args),
+        Command::Monitor(args) => monitor_command::run(args),
         Command::Robot { action } => robot_command::execute(action),
         Command::Sim { action } => sim_command::execute(action),
         Command::Study(args) => study_command::execute(args),

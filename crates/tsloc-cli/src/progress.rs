@@ -198,8 +198,9 @@ pub fn show_record(progress: &mut Progress, record: &Record) {
         }
         Record::Gate(_) | Record::Tie { .. } | Record::TieMissed { .. } => progress.note(line),
         Record::Control { .. } | Record::Tracked { .. } | Record::Streamed { .. } => {}
-        Record::TrackingGap { .. } | Record::LockLost { .. } | Record::Relocked { .. } => {
-            progress.note(line)
-        }
+        Record::TrackingGap { .. }
+        | Record::LockLost { .. }
+        | Record::Relocked { .. }
+        | Record::BaseShift(_) => progress.note(line),
     }
 }

@@ -274,12 +274,14 @@ pub fn run_simulated_station(
 }
 
 /// A command to the running simulated site, one per line on its standard input.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub enum SiteCommand {
     /// `place K`: re-place the instrument at setup K.
     Place(usize),
     /// `drive K`: drive the robot base to stop K (the arm keeps its pose in the base frame).
     Drive(usize),
+    /// `shift DX_MM DY_MM`: the robot base moves by that much (site frame, millimetres) now.
+    Shift(f64, f64),
     /// `status`: the setup, the stop, the rough setup for a site file and the truth.
     Status,
     /// `help`: the commands.
@@ -289,7 +291,7 @@ pub enum SiteCommand {
 }
 
 /// The commands `tsloc sim site` reads on its standard input.
-pub const SITE_COMMANDS: &str = "commands: place K (re-place the instrument at setup K), drive K (drive the robot to stop K), status, help, quit";
+pub const SITE_COMMANDS: &str = "commands: place K (re-place the instrument at setup K), drive K (drive the robot to stop K), shift DX_MM DY_MM (the robot base slips by that much, site frame), status, help, quit";
 
 impl SiteCommand {
     /// Parses one line; the error says what is wrong.
@@ -300,9 +302,20 @@ impl SiteCommand {
                 .parse::<usize>()
                 .map_err(|_| format!("{what}: {:?} is not a number", w.copied().unwrap_or("")))
         };
+        let millimetres = |w: Option<&&str>, what: &str| -> Result<f64, String> {
+            let word = w.ok_or_else(|| format!("shift needs {what}: shift DX_MM DY_MM"))?;
+            word.parse::<f64>()
+                .ok()
+                .filter(|v| v.is_finite())
+                .ok_or_else(|| format!("shift: {what} {word:?} is not a number of millimetres"))
+        };
         let command = match words.first().copied() {
             Some("place") => SiteCommand::Place(number(words.get(1), "place")?),
             Some("drive") => SiteCommand::Drive(number(words.get(1), "drive")?),
+            Some("shift") => SiteCommand::Shift(
+                millimetres(words.get(1), "DX_MM")?,
+                millimetres(words.get(2), "DY_MM")?,
+            ),
             Some("status") => SiteCommand::Status,
             Some("help") => SiteCommand::Help,
             Some("quit") => SiteCommand::Quit,
@@ -311,6 +324,7 @@ impl SiteCommand {
         };
         let expected = match command {
             SiteCommand::Place(_) | SiteCommand::Drive(_) => 2,
+            SiteCommand::Shift(..) => 3,
             _ => 1,
         };
         if words.len() > expected {
@@ -328,6 +342,7 @@ pub fn site_status(site: &LiveSite) -> Value {
     let t = truth.translation();
     let (roll, pitch, yaw) = truth.rotation().euler_angles();
     let prism = site.prism_in_site();
+    let station = site.site.stations[site.setup()].position;
     // The ties as a crew tapes them from the robot at its planned stop (for [[network.ties]]).
     let to_base = site.site.robot_nominal[site.stop()].inverse();
     let ties: Vec<Value> = site
@@ -355,6 +370,8 @@ pub fn site_status(site: &LiveSite) -> Value {
             "rotation_rpy_rad": [roll, pitch, yaw],
         },
         "prism_site_m": [prism.x, prism.y, prism.z],
+        "station_site_m": [station.x, station.y, station.z],
+        "base_shift_mm": [site.base_shift().x * 1e3, site.base_shift().y * 1e3],
         "station_requests": site.station_requests(),
     })
 }
@@ -389,12 +406,32 @@ pub fn apply_site_command(site: &LiveSite, line: &str) -> (Value, bool) {
     let outcome = SiteCommand::parse(line).and_then(|command| match command {
         SiteCommand::Place(k) => site.place_station(k).map(|()| (command, false)),
         SiteCommand::Drive(k) => site.drive_robot(k).map(|()| (command, false)),
+        SiteCommand::Shift(dx, dy) => site
+            .shift_base(dx * 1e-3, dy * 1e-3)
+            .map(|()| (command, false)),
         SiteCommand::Status | SiteCommand::Help => Ok((command, false)),
         SiteCommand::Quit => Ok((command, true)),
     });
     match outcome {
         Ok((SiteCommand::Help, _)) => (json!({"ok": true, "help": SITE_COMMANDS}), false),
         Ok((SiteCommand::Quit, _)) => (json!({"ok": true, "quit": true}), true),
+        // When, on the instrument's clock and in device time, for scoring a monitor.
+        Ok((SiteCommand::Shift(dx, dy), _)) => {
+            let total = site.base_shift() * 1e3;
+            (
+                json!({
+                    "ok": true,
+                    "shifted": {
+                        "by_mm": [dx, dy],
+                        "base_shift_mm": [total.x, total.y],
+                        "station_clock_ms": site.station_clock_ms(),
+                        "device_s": site.device_seconds(),
+                    },
+                    "status": site_status(site),
+                }),
+                false,
+            )
+        }
         Ok(_) => (json!({"ok": true, "status": site_status(site)}), false),
         Err(e) => (json!({"ok": false, "error": e}), false),
     }
@@ -410,6 +447,19 @@ pub fn site_reply_text(reply: &Value) -> String {
     }
     if reply["quit"] == true {
         return "stopping".into();
+    }
+    if let Some(shifted) = reply.get("shifted") {
+        let f = |v: &Value| v.as_f64().unwrap_or(f64::NAN);
+        return format!(
+            "base shifted by ({:.3}, {:.3}) mm (now ({:.3}, {:.3}) mm from its place) at station clock {:.1} ms, device time {:.3} s\n{}",
+            f(&shifted["by_mm"][0]),
+            f(&shifted["by_mm"][1]),
+            f(&shifted["base_shift_mm"][0]),
+            f(&shifted["base_shift_mm"][1]),
+            f(&shifted["station_clock_ms"]),
+            f(&shifted["device_s"]),
+            site_status_text(&reply["status"])
+        );
     }
     site_status_text(&reply["status"])
 }
@@ -623,7 +673,7 @@ pub enum SimAction {
     /// The coupled simulated site `tsloc localize` runs against: the virtual station (on a
     /// pseudo-terminal, its path the first line printed) and the simulated UR controller over
     /// one site, the prism on the arm's TCP the one the station sees. Reads commands on stdin:
-    /// place K, drive K, status, help, quit.
+    /// place K, drive K, shift DX_MM DY_MM, status, help, quit.
     Site {
         /// Seed of the site (placements, the robot's errors, the noise).
         #[arg(long, default_value_t = tsloc_sim::site::SiteParams::default().seed)]

@@ -310,6 +310,131 @@ pub struct StudyArgs {
     /// Write JSON instead of tables.
     #[arg(long)]
     pub json: bool,
+    /// Study `tsloc monitor`'s base-shift test instead: false alarms over `--hours` at rest,
+    /// and the time to report a shift (`--trials` runs per direction and size).
+    #[arg(long)]
+    pub monitor: bool,
+    /// With --monitor: hours of samples at rest.
+    #[arg(long, default_value_t = 100.0, requires = "monitor")]
+    pub hours: f64,
+}
+
+/// Runs `work` with progress on stderr: each line it gives starts a step and ends the one
+/// before; the last ends when it succeeds.
+fn in_steps<T, E>(
+    json: bool,
+    steps: u64,
+    work: impl FnOnce(&mut dyn FnMut(&str)) -> Result<T, E>,
+) -> Result<T, E> {
+    let mut shown = Progress::new(ProgressMode::for_stderr(json), "steps", steps);
+    let mut previous: Option<String> = None;
+    let result = work(&mut |line| {
+        if let Some(done) = previous.replace(line.to_string()) {
+            shown.advance(done);
+        }
+        shown.step(line);
+    });
+    if let (Ok(_), Some(done)) = (&result, previous) {
+        shown.advance(done);
+    }
+    shown.finish();
+    result
+}
+
+/// The monitor study's steps: the hours at rest, then two sizes in three directions.
+const MONITOR_STEPS: u64 = 7;
+
+/// `tsloc study --monitor`: the base-shift test with the default `[monitor]` settings and the
+/// instrument's tracking noise, 10 m away.
+fn execute_monitor(args: &StudyArgs) -> Result<ExitCode> {
+    use tsloc_sim::shift_study::{ShiftStudy, shift_study};
+    anyhow::ensure!(
+        args.hours.is_finite() && args.hours > 0.0 && args.hours <= 10_000.0,
+        "--hours must be a positive number up to 10000"
+    );
+    anyhow::ensure!(args.trials > 0, "--trials must be at least 1");
+    let defaults = tsloc::site::MonitorSection::default();
+    let study = ShiftStudy {
+        test: tsloc_solver::shift::ShiftConfig {
+            shift: defaults.shift_mm * 1e-3,
+            false_alarms_per_hour: defaults.false_alarms_per_hour,
+            rate_hz: defaults.rate_hz,
+            reference: defaults.reference_samples,
+        },
+        tracking: args.instrument.tracking_model(),
+        distance: 10.0,
+        hours: args.hours,
+        trials: args.trials,
+        patience_s: 30.0,
+        seed: args.seed,
+    };
+    let result = in_steps(args.json, MONITOR_STEPS, |progress| {
+        shift_study(&study, progress)
+    });
+    let r = result.map_err(|e| anyhow::anyhow!("{e}"))?;
+    let rows: Vec<Value> = r
+        .detection
+        .iter()
+        .map(|d| {
+            json!({
+                "direction_deg": d.direction_deg,
+                "shift_mm": d.shift_mm,
+                "trials": d.trials,
+                "missed": d.missed,
+                "median_s": d.median_s,
+                "p95_s": d.p95_s,
+                "size_error_rms_mm": d.size_error_rms_mm,
+            })
+        })
+        .collect();
+    let mut out = std::io::stdout().lock();
+    if args.json {
+        let j = json!({
+            "seed": args.seed,
+            "threshold": r.threshold,
+            "hours": r.hours,
+            "false_alarms": r.false_alarms,
+            "false_alarms_per_hour": r.false_alarms as f64 / r.hours,
+            "bound_per_hour": r.bound_per_hour,
+            "distance_m": study.distance,
+            "rate_hz": study.test.rate_hz,
+            "detection": rows,
+        });
+        writeln!(out, "{j}")?;
+    } else {
+        writeln!(
+            out,
+            "base-shift test (shift {} mm, {} Hz, threshold {:.2}), prism at rest {} m away, seed {}",
+            defaults.shift_mm, study.test.rate_hz, r.threshold, study.distance, args.seed
+        )?;
+        writeln!(
+            out,
+            "false alarms: {} in {} h at rest ({:.4} an hour; the bound allows {})",
+            r.false_alarms,
+            r.hours,
+            r.false_alarms as f64 / r.hours,
+            r.bound_per_hour
+        )?;
+        writeln!(
+            out,
+            "{:>9} {:>11} {:>7} {:>7} {:>9} {:>7} {:>14}",
+            "shift mm", "to sight °", "trials", "missed", "median s", "p95 s", "size err mm"
+        )?;
+        for d in &r.detection {
+            writeln!(
+                out,
+                "{:>9.1} {:>11.0} {:>7} {:>7} {:>9.2} {:>7.2} {:>14.2}",
+                d.shift_mm,
+                d.direction_deg,
+                d.trials,
+                d.missed,
+                d.median_s,
+                d.p95_s,
+                d.size_error_rms_mm
+            )?;
+        }
+    }
+    Ok(ExitCode::SUCCESS)
 }
 
 /// Runs `tsloc study` with progress and prints its tables or JSON.
@@ -320,7 +445,12 @@ pub fn execute(args: StudyArgs) -> Result<ExitCode> {
         point_sigma_mm,
         instrument,
         json,
+        monitor,
+        ..
     } = args;
+    if monitor {
+        return execute_monitor(&args);
+    }
     let instrument = instrument.model();
     anyhow::ensure!(
         point_sigma_mm.is_finite() && point_sigma_mm >= 0.0,
@@ -333,23 +463,7 @@ pub fn execute(args: StudyArgs) -> Result<ExitCode> {
         point_sigma: point_sigma_mm * 1e-3,
         instrument,
     };
-    let mut shown = Progress::new(
-        ProgressMode::for_stderr(json),
-        "steps",
-        crate::study_command::STUDY_STEPS,
-    );
-    let mut previous: Option<String> = None;
-    let report = run(settings, |line| {
-        if let Some(done) = previous.replace(line.to_string()) {
-            shown.advance(done);
-        }
-        shown.step(line);
-    });
-    if let (Ok(_), Some(done)) = (&report, previous) {
-        shown.advance(done);
-    }
-    shown.finish();
-    let report = report?;
+    let report = in_steps(json, STUDY_STEPS, |progress| run(settings, progress))?;
     let mut out = std::io::stdout().lock();
     if json {
         writeln!(out, "{}", render_json(&report))?;

@@ -46,15 +46,7 @@ impl SimSite {
             .spawn()
             .expect("start tsloc sim site");
         let control = child.stdin.take().expect("piped stdin");
-        let out = BufReader::new(child.stdout.take().expect("piped stdout"));
-        let (tx, lines) = std::sync::mpsc::channel();
-        std::thread::spawn(move || {
-            for line in out.lines().map_while(Result::ok) {
-                if tx.send(line).is_err() {
-                    return;
-                }
-            }
-        });
+        let lines = lines_of(&mut child);
         let next = |lines: &std::sync::mpsc::Receiver<String>| {
             lines
                 .recv_timeout(Duration::from_secs(20))
@@ -105,8 +97,13 @@ impl SimSite {
 
     /// `tsloc localize` with the device addresses of this site.
     fn localize(&self, args: &[&str]) -> Command {
+        self.with_devices("localize", args)
+    }
+
+    /// `tsloc SUBCOMMAND` with the device addresses of this site.
+    fn with_devices(&self, subcommand: &str, args: &[&str]) -> Command {
         let mut c = Command::new(env!("CARGO_BIN_EXE_tsloc"));
-        c.arg("localize").arg("--station-port").arg(&self.link);
+        c.arg(subcommand).arg("--station-port").arg(&self.link);
         match self.listening["rws"].as_str() {
             Some(url) => c.args(["--robot-host", url]),
             None => c
@@ -538,5 +535,98 @@ fn a_network_session_of_three_runs_localises_the_new_stop_in_the_first_setup() {
         network["observations"].as_u64().unwrap() as usize,
         observed + sightings
     );
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// Lines of a child's stdout as they come.
+fn lines_of(child: &mut Child) -> std::sync::mpsc::Receiver<String> {
+    let out = BufReader::new(child.stdout.take().expect("piped stdout"));
+    let (tx, lines) = std::sync::mpsc::channel();
+    std::thread::spawn(move || {
+        for line in out.lines().map_while(Result::ok) {
+            if tx.send(line).is_err() {
+                return;
+            }
+        }
+    });
+    lines
+}
+
+#[test]
+fn tsloc_monitor_reports_a_slip_of_the_base_as_a_json_line_and_stops_the_arm() {
+    let dir = temp_dir("sim-site-monitor");
+    let mut site = SimSite::start(&dir, "20", &[]);
+    let site_file = dir.join("site.toml");
+    let text = std::fs::read_to_string(example()).unwrap();
+    std::fs::write(
+        &site_file,
+        format!("{text}\n[monitor]\non_shift = \"stop\"\n"),
+    )
+    .unwrap();
+    let journal_path = dir.join("monitor.jsonl");
+    let mut monitor = site
+        .with_devices("monitor", &["--json", "--duration-s", "600", "--journal"])
+        .arg(&journal_path)
+        .arg("--config")
+        .arg(&site_file)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::null())
+        .spawn()
+        .expect("start tsloc monitor");
+    let lines = lines_of(&mut monitor);
+    let next = |what: &str, seconds: u64| -> Value {
+        let line = lines
+            .recv_timeout(Duration::from_secs(seconds))
+            .unwrap_or_else(|e| panic!("{what}: {e}"));
+        serde_json::from_str(&line).unwrap_or_else(|e| panic!("{what}: {e}: {line}"))
+    };
+    let localized = next("localized", 300);
+    assert_eq!(localized["event"], "localized", "{localized}");
+    assert_eq!(localized["registration"]["gate"]["passed"], true);
+    // The reference set and more watched: then the base slips 2 mm across the line of sight.
+    let tracked = || {
+        journal::read(&journal_path)
+            .map(|j| j.entries.iter().filter(|e| e.kind() == "tracked").count())
+            .unwrap_or(0)
+    };
+    let waiting = Instant::now();
+    while tracked() < 160 {
+        assert!(
+            waiting.elapsed() < Duration::from_secs(120),
+            "{} samples",
+            tracked()
+        );
+        std::thread::sleep(Duration::from_millis(100));
+    }
+    let status = site.command("status")["status"].clone();
+    let xy = |key: &str| [0, 1].map(|i| status[key][i].as_f64().unwrap());
+    let (prism, station) = (xy("prism_site_m"), xy("station_site_m"));
+    let sight = [prism[0] - station[0], prism[1] - station[1]];
+    let norm = sight[0].hypot(sight[1]);
+    let across = [-sight[1] / norm * 2.0, sight[0] / norm * 2.0];
+    let reply = site.command(&format!("shift {} {}", across[0], across[1]));
+    assert_eq!(reply["ok"], true, "{reply}");
+    let slipped_ms = reply["shifted"]["station_clock_ms"].as_f64().unwrap();
+    let event = next("an event", 60);
+    assert_eq!(event["event"], "base-shift", "{event}");
+    assert!(event["shift_mm"].as_f64().unwrap() > 0.0, "{event}");
+    assert!(event["t"].as_f64().unwrap() > 0.0, "{event}");
+    let latency_ms = event["device_ms"].as_f64().unwrap() - slipped_ms;
+    assert!(
+        (0.0..=1500.0).contains(&latency_ms),
+        "{latency_ms} ms: {event}"
+    );
+    let ended = next("ended", 30);
+    assert_eq!(ended["event"], "ended", "{ended}");
+    assert_eq!(ended["monitor"]["ended"], "arm-stopped", "{ended}");
+    let status = monitor.wait().expect("tsloc monitor exits");
+    assert_eq!(status.code(), Some(4), "a base shift exits 4");
+    let entries = journal::read(&journal_path).unwrap().entries;
+    let kinds: Vec<&str> = entries.iter().map(|e| e.kind()).collect();
+    assert!(
+        kinds.contains(&"result") && kinds.contains(&"base_shift"),
+        "{kinds:?}"
+    );
+    assert_eq!(kinds.last(), Some(&"monitor_result"));
     let _ = std::fs::remove_dir_all(&dir);
 }

@@ -983,5 +983,6 @@ pub fn session_config(site: &ExperimentSite) -> SessionConfig {
             method: Default::default(),
         },
         network: None,
+        monitor: None,
     }
 }

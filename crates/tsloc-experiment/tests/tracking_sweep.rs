@@ -4,6 +4,8 @@
 //! numbered and a gap names its samples; settings that cannot work and a controller without a
 //! pose stream are refused with their own errors.
 
+mod common;
+
 use tsloc::procedures::{
     DeviceClocks, ProcedureError, Record, SweepError, SweepLocalization, SweepSettings,
     localize_tracking,
@@ -91,13 +93,7 @@ fn a_sweep_gives_the_base_pose_and_the_time_offset_and_numbers_every_sample() {
     assert!((station_drift - 50.0).abs() < 3000.0, "{station_drift} ppm");
     // Every sample journalled once, numbered from 0 without holes; every gap names a sample
     // that was journalled before it.
-    let numbers: Vec<u32> = records
-        .iter()
-        .filter_map(|r| match r {
-            Record::Tracked { number, .. } => Some(*number),
-            _ => None,
-        })
-        .collect();
+    let numbers = common::tracked_numbers(&records);
     assert_eq!(numbers.len(), swept.samples);
     assert!(numbers.iter().enumerate().all(|(i, n)| *n as usize == i));
     for (after, missed) in &swept.gaps {

@@ -10,6 +10,7 @@ pub mod geometry;
 pub mod live;
 pub mod measure;
 pub mod rng;
+pub mod shift_study;
 pub mod site;
 pub mod station;
 pub mod study;

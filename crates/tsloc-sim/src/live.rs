@@ -166,6 +166,7 @@ pub struct LiveSite {
     /// The site's truths and what the crew knows.
     pub site: Arc<ExperimentSite>,
     stop: Arc<Mutex<usize>>,
+    base_shift: Arc<Mutex<Vector3<f64>>>,
     setup: Mutex<usize>,
     placement: Arc<Mutex<Placement>>,
     controller: SiteController,
@@ -250,11 +251,13 @@ impl LiveSite {
             SiteController::Abb(c) => c.clone(),
         };
         let stop = Arc::new(Mutex::new(0usize));
+        let base_shift = Arc::new(Mutex::new(Vector3::zeros()));
         let placement = Arc::new(Mutex::new(site.stations[0]));
         let scene = Arc::new(LiveScene {
             site: site.clone(),
             stop: stop.clone(),
             arm: arm.clone(),
+            base_shift: base_shift.clone(),
         });
         let (name, instrument) = config.instrument.clone();
         let station_config = VirtualStationConfig {
@@ -280,6 +283,7 @@ impl LiveSite {
         Ok(Self {
             site,
             stop,
+            base_shift,
             setup: Mutex::new(0),
             placement,
             controller,
@@ -366,7 +370,31 @@ impl LiveSite {
             ));
         }
         *lock(&self.stop) = k;
+        *lock(&self.base_shift) = Vector3::zeros();
         Ok(())
+    }
+
+    /// Moves the robot base by `dx`, `dy` metres in the site frame from where it stands now
+    /// (a slip while it works; driving to a stop puts it at that stop's true place again).
+    /// Refused unless both are finite and under 10 m.
+    pub fn shift_base(&self, dx: f64, dy: f64) -> Result<(), String> {
+        if !(dx.is_finite() && dy.is_finite() && dx.abs() < 10.0 && dy.abs() < 10.0) {
+            return Err(format!(
+                "a shift of ({dx}, {dy}) m: both must be finite and under 10 m"
+            ));
+        }
+        *lock(&self.base_shift) += Vector3::new(dx, dy, 0.0);
+        Ok(())
+    }
+
+    /// How far the base has moved from its true place at the stop, site frame, metres.
+    pub fn base_shift(&self) -> Vector3<f64> {
+        *lock(&self.base_shift)
+    }
+
+    /// The instrument's clock now, ms (the clock its time stamps are on).
+    pub fn station_clock_ms(&self) -> f64 {
+        lock(&self.station).clock_ms()
     }
 
     /// The rough setup of the current instrument setup and robot stop, as a crew would write
@@ -382,9 +410,9 @@ impl LiveSite {
     /// base compliance, which bends the arm's points rather than moving the base).
     pub fn true_pose(&self) -> Pose<Base, Station> {
         let station = self.site.stations[self.setup()].station_to_site();
-        station
-            .inverse()
-            .compose(&self.site.robot_true[self.stop()])
+        let base = &self.site.robot_true[self.stop()];
+        let shifted = Pose::new(*base.rotation(), base.translation() + self.base_shift());
+        station.inverse().compose(&shifted)
     }
 
     /// Device seconds since the site started: the time its devices have worked at their own
@@ -408,6 +436,7 @@ impl LiveSite {
         let tcp = self.arm.true_tcp_position();
         self.site
             .prism_in_site(self.stop(), &Vector3::new(tcp[0], tcp[1], tcp[2]))
+            + self.base_shift()
     }
 }
 

@@ -379,6 +379,9 @@ pub struct LiveScene {
     pub stop: Arc<Mutex<usize>>,
     /// The simulated controller (for the prism's true position in the base frame).
     pub arm: Arc<dyn PrismCarrier>,
+    /// How far the base has moved from its true place at the stop (a slip, a sinking wheel),
+    /// site frame, metres.
+    pub base_shift: Arc<Mutex<Vector3<f64>>>,
 }
 
 /// A simulated controller whose TCP carries the prism: where the prism truly is, base frame.
@@ -403,9 +406,11 @@ impl Scene for LiveScene {
     fn prisms(&self) -> Vec<Vector3<f64>> {
         let k = *self.stop.lock().unwrap_or_else(|p| p.into_inner());
         let tcp = self.arm.true_tcp_position();
+        let shift = *self.base_shift.lock().unwrap_or_else(|p| p.into_inner());
         vec![
             self.site
-                .prism_in_site(k, &Vector3::new(tcp[0], tcp[1], tcp[2])),
+                .prism_in_site(k, &Vector3::new(tcp[0], tcp[1], tcp[2]))
+                + shift,
         ]
     }
 

@@ -21,6 +21,7 @@ pub mod plan;
 mod polar;
 mod pose;
 mod registration;
+pub mod shift;
 pub mod so3;
 pub mod stats;
 mod sum_of_norms;

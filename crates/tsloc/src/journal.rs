@@ -48,6 +48,11 @@ pub enum SessionRecord {
         /// The report, as `tsloc localize --json` prints it under `network`.
         report: crate::report::NetworkReport,
     },
+    /// What `tsloc monitor` saw after the localisation, when it ended.
+    MonitorResult {
+        /// As `tsloc monitor --json` prints it under `monitor`.
+        outcome: crate::procedures::MonitorOutcome,
+    },
     /// The procedure failed; the arm was stopped and the instrument aborted.
     Stopped {
         /// Why.
@@ -69,11 +74,12 @@ pub enum SessionRecord {
 }
 
 impl SessionRecord {
-    const KINDS: [&'static str; 6] = [
+    const KINDS: [&'static str; 7] = [
         "session",
         "resumed",
         "result",
         "network_result",
+        "monitor_result",
         "stopped",
         "interrupted",
     ];
@@ -128,12 +134,14 @@ impl Entry {
                 Record::LockLost { .. } => "lock_lost",
                 Record::Relocked { .. } => "relocked",
                 Record::Streamed { .. } => "streamed",
+                Record::BaseShift(_) => "base_shift",
             },
             JournalRecord::Session(s) => match s.as_ref() {
                 SessionRecord::Session { .. } => "session",
                 SessionRecord::Resumed { .. } => "resumed",
                 SessionRecord::Result { .. } => "result",
                 SessionRecord::NetworkResult { .. } => "network_result",
+                SessionRecord::MonitorResult { .. } => "monitor_result",
                 SessionRecord::Stopped { .. } => "stopped",
                 SessionRecord::Interrupted { .. } => "interrupted",
             },

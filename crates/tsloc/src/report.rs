@@ -219,6 +219,10 @@ pub fn progress_line(record: &Record) -> Option<String> {
             }
             .to_string(),
         ),
+        Record::BaseShift(s) => Some(format!(
+            "base shift: {:.2} mm horizontally (1σ {:.2} mm) over {} sample(s), at {:.2} s",
+            s.horizontal_mm, s.horizontal_sigma_mm, s.samples, s.t
+        )),
         Record::Control { .. } | Record::Tracked { .. } | Record::Streamed { .. } => None,
     }
 }

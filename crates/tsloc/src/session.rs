@@ -5,14 +5,15 @@ use std::path::{Path, PathBuf};
 
 use tsloc_robot::controller::RobotController;
 use tsloc_robot::stop::StopRequest;
-use tsloc_solver::SolverConfig;
+use tsloc_solver::{Base, PoseWithCovariance, SolverConfig, Station};
 use tsloc_station::TotalStation;
+use tsloc_station::tracking::TrackingStation;
 
 use crate::error::SessionError;
 use crate::journal::{self, Journal, SessionRecord};
 use crate::procedures::{
-    Localization, LocalizeSettings, MeasureSettings, Measured, Overlap, ProcedureError, Record,
-    Sink, check_stop, localize,
+    Localization, LocalizeSettings, MeasureSettings, Measured, MonitorOutcome, Overlap,
+    ProcedureError, Record, Sink, check_stop, localize, monitor,
 };
 use crate::report::report;
 use crate::site::SessionConfig;
@@ -234,4 +235,47 @@ pub(crate) fn stopped<S: TotalStation, R: RobotController>(
 /// The journal path next to a site file when none is given: `<site>.journal.jsonl`.
 pub fn default_journal(site: &Path) -> PathBuf {
     site.with_extension("journal.jsonl")
+}
+
+/// `tsloc monitor` after its localisation: the base watched from `localized` into the same
+/// journal (every sample and event), the outcome journalled at the end. A failure or a stop
+/// request stops the arm and aborts the instrument, as a localisation's does.
+pub fn monitor_with_journal<S: TrackingStation, R: RobotController>(
+    config: &SessionConfig,
+    station: &mut S,
+    robot: &mut R,
+    opened: &mut OpenedJournal,
+    control: &mut SessionControl<'_>,
+    localized: &PoseWithCovariance<Base, Station>,
+    duration: Option<tsloc_time::Duration>,
+) -> Result<MonitorOutcome, SessionError> {
+    let settings = config.monitor_settings(duration);
+    let host = tsloc_time::host::SinceStart::new();
+    let clock = move || host.now();
+    let result = {
+        let mut sink = JournalSink {
+            journal: &mut opened.journal,
+            control,
+        };
+        monitor(station, robot, localized, &settings, &clock, &mut sink)
+    };
+    let interrupted = control.stop.as_ref().is_some_and(StopRequest::is_raised);
+    match result {
+        Ok(outcome) => {
+            opened
+                .journal
+                .append(&SessionRecord::MonitorResult {
+                    outcome: outcome.clone(),
+                })
+                .map_err(SessionError::Journal)?;
+            Ok(outcome)
+        }
+        Err(_) if interrupted => Err(stopped(
+            &mut opened.journal,
+            station,
+            robot,
+            ProcedureError::Interrupted,
+        )),
+        Err(e) => Err(stopped(&mut opened.journal, station, robot, e)),
+    }
 }

@@ -27,6 +27,62 @@ pub struct SessionConfig {
     /// The session this run belongs to (`task.method = "network"`).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub network: Option<NetworkSection>,
+    /// How `tsloc monitor` watches the base after the localisation (defaults without it).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub monitor: Option<MonitorSection>,
+}
+
+/// `[monitor]`: how `tsloc monitor` watches the base while the robot works.
+#[derive(Debug, Clone, Copy, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct MonitorSection {
+    /// The smallest displacement of the base that is an event, mm.
+    #[serde(default = "default_shift_mm")]
+    pub shift_mm: f64,
+    /// `report` (and watch the new place) or `stop` (the arm, and the monitor ends).
+    #[serde(default)]
+    pub on_shift: crate::procedures::OnShift,
+    /// False alarms an hour the test's threshold allows at most.
+    #[serde(default = "default_false_alarms")]
+    pub false_alarms_per_hour: f64,
+    /// The instrument's measurements a second in tracking.
+    #[serde(default = "default_rate_hz")]
+    pub rate_hz: f64,
+    /// Measurements that set the reference before the base is tested.
+    #[serde(default = "default_reference")]
+    pub reference_samples: usize,
+    /// The arm counts as at rest when its TCP moved less than this between two reads, mm.
+    #[serde(default = "default_at_rest_mm")]
+    pub at_rest_mm: f64,
+}
+
+impl Default for MonitorSection {
+    fn default() -> Self {
+        Self {
+            shift_mm: default_shift_mm(),
+            on_shift: crate::procedures::OnShift::default(),
+            false_alarms_per_hour: default_false_alarms(),
+            rate_hz: default_rate_hz(),
+            reference_samples: default_reference(),
+            at_rest_mm: default_at_rest_mm(),
+        }
+    }
+}
+
+fn default_shift_mm() -> f64 {
+    2.0
+}
+fn default_false_alarms() -> f64 {
+    0.01
+}
+fn default_rate_hz() -> f64 {
+    10.0
+}
+fn default_reference() -> usize {
+    100
+}
+fn default_at_rest_mm() -> f64 {
+    1.0
 }
 
 /// `[network]`: where this run stands in a network session (the network variant of
@@ -604,6 +660,39 @@ impl SessionConfig {
             }
             (LocalizeMethod::Single, None) => {}
         }
+        if let Some(m) = &self.monitor {
+            let ranged = |name: &str, x: f64, lo: f64, hi: f64, unit: &str| {
+                if x.is_finite() && x > lo && x <= hi {
+                    Ok(())
+                } else {
+                    Err(SiteError::new(
+                        OutOfRange,
+                        name,
+                        format!("{name} {x} must be above {lo} and at most {hi} {unit}"),
+                    ))
+                }
+            };
+            ranged("monitor.shift_mm", m.shift_mm, 0.0, 1000.0, "mm")?;
+            ranged(
+                "monitor.false_alarms_per_hour",
+                m.false_alarms_per_hour,
+                0.0,
+                100.0,
+                "an hour",
+            )?;
+            ranged("monitor.rate_hz", m.rate_hz, 0.0, 100.0, "Hz")?;
+            ranged("monitor.at_rest_mm", m.at_rest_mm, 0.0, 100.0, "mm")?;
+            if !(1..=10_000).contains(&m.reference_samples) {
+                return Err(SiteError::new(
+                    OutOfRange,
+                    "monitor.reference_samples",
+                    format!(
+                        "monitor.reference_samples {} must be 1 to 10000",
+                        m.reference_samples
+                    ),
+                ));
+            }
+        }
         let w = self.robot.workspace;
         finite("robot.workspace", &[w.h, w.r, w.z_min])?;
         let r = &self.robot;
@@ -685,6 +774,29 @@ impl SessionConfig {
             distance_gate: 0.05,
             initial_distance_gate: 1.5,
             overlap: Overlap::default(),
+        }
+    }
+
+    /// How `tsloc monitor` watches the base (`[monitor]`, or its defaults), for `duration`
+    /// of host time (`None`: until stopped).
+    pub fn monitor_settings(
+        &self,
+        duration: Option<tsloc_time::Duration>,
+    ) -> crate::procedures::MonitorSettings {
+        let m = self.monitor.unwrap_or_default();
+        crate::procedures::MonitorSettings {
+            test: tsloc_solver::shift::ShiftConfig {
+                shift: m.shift_mm * 1e-3,
+                false_alarms_per_hour: m.false_alarms_per_hour,
+                rate_hz: m.rate_hz,
+                reference: m.reference_samples,
+            },
+            on_shift: m.on_shift,
+            duration,
+            at_rest: m.at_rest_mm * 1e-3,
+            tracking: self.station.instrument.tracking_model(),
+            window: 0.5f64.to_radians(),
+            relock_every: tsloc_time::Duration::from_secs(1),
         }
     }
 

@@ -214,3 +214,47 @@ fn a_site_file_error_tells_its_kind_and_its_key() {
         assert_eq!((e.kind, e.key.as_str()), (kind, key), "{e}");
     }
 }
+
+#[test]
+fn a_monitor_section_takes_its_defaults_and_is_checked_with_the_field_named() {
+    let sim = std::fs::read_to_string(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../examples/localize/paper-site-sim.toml"
+    ))
+    .unwrap();
+    // Without [monitor], and with an empty one, the defaults.
+    let none = SessionConfig::from_toml(&sim).unwrap();
+    let empty = SessionConfig::from_toml(&format!("{sim}\n[monitor]\n")).unwrap();
+    for c in [&none, &empty] {
+        let m = c.monitor_settings(None);
+        assert_eq!(m.test.shift, 0.002);
+        assert_eq!(m.test.reference, 100);
+        assert_eq!(m.on_shift, tsloc::procedures::OnShift::Report);
+    }
+    let stop = SessionConfig::from_toml(&format!(
+        "{sim}\n[monitor]\nshift_mm = 5.0\non_shift = \"stop\"\n"
+    ))
+    .unwrap();
+    let m = stop.monitor_settings(Some(tsloc_time::Duration::from_secs(60)));
+    assert_eq!(m.test.shift, 0.005);
+    assert_eq!(m.on_shift, tsloc::procedures::OnShift::Stop);
+    for (section, needle) in [
+        ("shift_mm = -2.0", "monitor.shift_mm -2"),
+        ("shift_mm = nan", "monitor.shift_mm NaN"),
+        (
+            "false_alarms_per_hour = 0.0",
+            "monitor.false_alarms_per_hour 0",
+        ),
+        ("rate_hz = 1000.0", "monitor.rate_hz 1000"),
+        ("at_rest_mm = 0.0", "monitor.at_rest_mm 0"),
+        ("reference_samples = 0", "monitor.reference_samples 0"),
+        (
+            "on_shift = \"halt\"",
+            "unknown variant `halt`, expected `report` or `stop`",
+        ),
+        ("shift = 2.0", "unknown field `shift`"),
+    ] {
+        let e = SessionConfig::from_toml(&format!("{sim}\n[monitor]\n{section}\n")).unwrap_err();
+        assert!(e.message.contains(needle), "{needle}: {e}");
+    }
+}

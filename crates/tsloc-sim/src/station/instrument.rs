@@ -41,6 +41,11 @@ pub(super) enum AimMode {
 /// 20 m); a prism that moves faster, or out of sight, is lost.
 pub const MAX_TRACK_RATE: f64 = 0.45;
 
+/// How far off the telescope's direction a locked prism may be and still be held, rad: the
+/// tracker's field (an assumption of the model, about a third of the 0.5–1.5° ATR fields data
+/// sheets give). A prism at rest is never lost for the noise of a reading.
+pub const LOCK_FIELD: f64 = 0.005;
+
 /// Settings of the virtual instrument.
 #[derive(Debug, Clone, PartialEq)]
 pub struct VirtualStationConfig {
@@ -182,7 +187,7 @@ impl VirtualStation {
 
     /// The instrument's clock, ms: its own time since it was switched on, with its offset and
     /// drift, as its time stamps are.
-    pub(super) fn clock_ms(&self) -> f64 {
+    pub fn clock_ms(&self) -> f64 {
         self.config.clock_offset_ms
             + self.seconds_on() * 1e3 * (1.0 + self.config.clock_drift_ppm * 1e-6)
     }
@@ -228,7 +233,7 @@ impl VirtualStation {
         let turn = wrap(p.hz - self.hz).abs().max((p.v - self.v).abs());
         // An instrument without durations (time scale 0) follows anything.
         let allowed = if now.is_finite() {
-            MAX_TRACK_RATE * (now - seen_at) + 1e-6
+            MAX_TRACK_RATE * (now - seen_at) + LOCK_FIELD
         } else {
             f64::INFINITY
         };
@@ -441,9 +446,11 @@ impl VirtualStation {
             return NO_TARGET;
         };
         // The noise of a measurement depends on what is measured from where (the prism's place
-        // and the setup), not on how many measurements came before.
-        // A tracking measurement is keyed by its number in the programme as well; a static one
-        // by exactly what it always was, so that its draws never change.
+        // and the setup), not on how many measurements came before. A static one is keyed by
+        // exactly what it always was, so that its draws never change. A tracking one has the
+        // 360° prism's error as a smooth function of the direction it is seen from
+        // ([`prism_error`]: the same for a prism at rest, slowly changing as it moves), and
+        // the instrument's own noise keyed by its number in the programme as well.
         let place = *self.placement.lock().unwrap_or_else(|p| p.into_inner());
         let what = [
             local.x,
@@ -453,16 +460,21 @@ impl VirtualStation {
             place.position.y,
             place.yaw,
         ];
-        let mut rng = match tick {
-            None => SimRng::keyed(self.config.seed, &what),
+        let (mut rng, seen) = match tick {
+            None => {
+                let mut rng = SimRng::keyed(self.config.seed, &what);
+                let error = Vector3::new(rng.normal(), rng.normal(), rng.normal()) * sigma;
+                (rng, local + error)
+            }
             Some(t) => {
                 let mut keyed = [0.0; 7];
                 keyed[..6].copy_from_slice(&what);
                 keyed[6] = t as f64;
-                SimRng::keyed(self.config.seed, &keyed)
+                let setup = [place.position.x, place.position.y, place.yaw];
+                let error = prism_error(self.config.seed, &setup, &local, sigma);
+                (SimRng::keyed(self.config.seed, &keyed), local + error)
             }
         };
-        let seen = local + Vector3::new(rng.normal(), rng.normal(), rng.normal()) * sigma;
         let Some(exact) = PolarObservation::from_cartesian(&seen) else {
             return NO_TARGET;
         };
@@ -472,8 +484,12 @@ impl VirtualStation {
             exact.v + rng.normal() * inst.angle_sigma,
             exact.sd + rng.normal() * inst.distance_sigma(exact.sd),
         );
-        self.hz = obs.hz;
-        self.v = obs.v;
+        // A static measurement leaves the telescope where ATR put it (its reading); in LOCK
+        // the telescope follows the prism and a reading does not turn it.
+        if tick.is_none() {
+            self.hz = obs.hz;
+            self.v = obs.v;
+        }
         self.pending = Some(obs);
         0
     }
@@ -483,4 +499,17 @@ impl VirtualStation {
         self.hz = hz;
         self.v = v;
     }
+}
+
+/// The 360° prism's error for a tracking measurement, station frame: each axis
+/// `σ √2 sin(6α + φ)`, `α` the horizontal direction the prism is seen in — the six corner
+/// cubes' 60° period, an RMS of `σ` per axis over the directions, the phases `φ` fixed for the
+/// seed and the setup. A prism at rest keeps its error; a moving one changes it slowly.
+pub fn prism_error(seed: u64, setup: &[f64; 3], local: &Vector3<f64>, sigma: f64) -> Vector3<f64> {
+    let alpha = local.y.atan2(local.x);
+    let mut phases = SimRng::keyed(seed ^ 0x0360_0360, setup);
+    let amplitude = sigma * std::f64::consts::SQRT_2;
+    Vector3::from_fn(|_, _| {
+        amplitude * (6.0 * alpha + phases.uniform() * std::f64::consts::TAU).sin()
+    })
 }

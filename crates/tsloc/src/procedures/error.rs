@@ -7,6 +7,7 @@ use tsloc_robot::controller::{RobotError, RobotFailureKind};
 use tsloc_solver::SolveError;
 use tsloc_solver::kinematic::KinematicError;
 use tsloc_solver::plan::PlanError;
+use tsloc_solver::shift::ShiftError;
 use tsloc_station::tracking::TrackingError;
 use tsloc_station::{FailureKind, StationError};
 use tsloc_time::clock_map::ClockError;
@@ -78,6 +79,8 @@ pub enum ProcedureError {
     Interrupted,
     /// A sweep's data gave no pose (its stream, its clocks, its registration).
     Sweep(SweepError),
+    /// The monitor could not watch the base.
+    Monitor(MonitorError),
 }
 
 impl fmt::Display for ProcedureError {
@@ -104,6 +107,7 @@ impl fmt::Display for ProcedureError {
                 write!(f, "interrupted: stopped before the next command")
             }
             ProcedureError::Sweep(e) => write!(f, "sweep: {e}"),
+            ProcedureError::Monitor(e) => write!(f, "monitor: {e}"),
         }
     }
 }
@@ -149,6 +153,35 @@ impl fmt::Display for SweepError {
                 )
             }
             SweepError::Kinematic(e) => write!(f, "kinematic registration: {e}"),
+        }
+    }
+}
+
+/// Why the monitor could not watch the base (the devices worked).
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[non_exhaustive]
+pub enum MonitorError {
+    /// ATR found no prism where the pose and the controller put it, base frame, metres.
+    NotFound {
+        /// Where it was looked for.
+        position: [f64; 3],
+    },
+    /// The station's stream: a measurement without its time, time running backwards.
+    Stream(TrackingError),
+    /// The test's configuration or a sample (not finite, a covariance not positive definite).
+    Test(ShiftError),
+}
+
+impl fmt::Display for MonitorError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            MonitorError::NotFound { position: p } => write!(
+                f,
+                "no prism found where the localised pose puts the TCP ({:.3}, {:.3}, {:.3}) m",
+                p[0], p[1], p[2]
+            ),
+            MonitorError::Stream(e) => write!(f, "tracking stream: {e}"),
+            MonitorError::Test(e) => write!(f, "base-shift test: {e}"),
         }
     }
 }

@@ -12,21 +12,27 @@
 //! * [`localize_tracking`]: continuous tracking — one static point locked onto, a sweep with
 //!   the station's stream and the controller's pose stream read together, both clocks mapped
 //!   onto the host's, the kinematic registration with the time offset left between them.
+//! * [`monitor`]: the base watched while the robot works — the prism followed in LOCK, each
+//!   measurement at rest tested against the localised pose, a shift reported (or the arm
+//!   stopped).
 //! * [`chain_step`] and [`robot_in_site`]: Procedure A's open chain and Procedure B's
 //!   localisation in the site frame.
 
 mod error;
 mod localize;
 mod measure;
+mod monitor;
 mod record;
 mod setup;
 mod sweep;
+mod tracked;
 
-pub use error::{DeviceFailure, ProcedureError, SweepError};
+pub use error::{DeviceFailure, MonitorError, ProcedureError, SweepError};
 pub use localize::{Localization, LocalizeSettings, localize, route, target_sigmas};
 pub use measure::{
     MeasureSettings, Overlap, measure_robot_points, measure_station_point, sharpened_aim,
 };
-pub use record::{Gate, Measured, Record, Sink, StoppableSink, check_stop};
+pub use monitor::{MonitorEnd, MonitorOutcome, MonitorSettings, OnShift, monitor};
+pub use record::{Gate, Measured, Record, ShiftReport, Sink, StoppableSink, check_stop};
 pub use setup::{chain_step, free_station, register, robot_in_site};
 pub use sweep::{DeviceClocks, SweepLocalization, SweepSettings, localize_tracking};

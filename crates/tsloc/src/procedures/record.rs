@@ -128,6 +128,8 @@ pub enum Record {
         /// Whether it was found and locked onto.
         found: bool,
     },
+    /// The base moved by at least the monitor's shift.
+    BaseShift(ShiftReport),
     /// A pose the controller streamed while the arm moved.
     Streamed {
         /// The controller's clock, seconds.
@@ -137,6 +139,27 @@ pub enum Record {
         /// Its velocity, m/s.
         velocity: [f64; 3],
     },
+}
+
+/// A base that moved, as reported.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct ShiftReport {
+    /// The shift since it began, station frame, millimetres.
+    pub shift_mm: [f64; 3],
+    /// Its horizontal size, millimetres.
+    pub horizontal_mm: f64,
+    /// Its horizontal 1σ (RMS of the horizontal error), millimetres.
+    pub horizontal_sigma_mm: f64,
+    /// Samples since it began.
+    pub samples: usize,
+    /// The likelihood-ratio statistic and the threshold it passed.
+    pub statistic: f64,
+    /// The threshold.
+    pub threshold: f64,
+    /// The sample that showed it: the instrument's time, ms on its clock.
+    pub device_ms: i64,
+    /// Host seconds since the monitor began.
+    pub t: f64,
 }
 
 impl Record {

@@ -16,15 +16,14 @@ use tsloc_solver::kinematic::{
 };
 use tsloc_solver::nalgebra::Vector3;
 use tsloc_solver::{Base, PolarObservation, Pose, Station};
-use tsloc_station::tracking::{TrackingEvent, TrackingStation, TrackingStream};
+use tsloc_station::tracking::{TrackingStation, TrackingStream};
 use tsloc_time::clock_map::{ClockError, ClockMap, ClockMapConfig, Exchange, Mapping};
 use tsloc_time::{Duration, Instant};
 
 use super::error::{ProcedureError, SweepError, robot_failure, station_failure};
-use super::measure::{
-    MeasureSettings, Overlap, acquire, measure_robot_points, polar, sharpened_aim, vector,
-};
+use super::measure::{MeasureSettings, Overlap, measure_robot_points, sharpened_aim};
 use super::record::{Measured, Record, Sink};
+use super::tracked::{Reading, journal_reading, lock_on};
 
 /// Exchanges each clock mapping keeps (the whole of a sweep at 500 Hz for 16 s).
 const MAP_CAPACITY: usize = 8192;
@@ -164,39 +163,21 @@ impl Streams<'_> {
             .stream
             .accept(reading)
             .map_err(|e| ProcedureError::Sweep(SweepError::Stream(e)))?;
-        let sample = match event {
-            TrackingEvent::Sample(s) => s,
-            TrackingEvent::AfterGap {
-                sample,
-                after,
-                missed,
-                gap_ms,
-            } => {
-                self.gaps.push((after, missed));
-                sink.record(Record::TrackingGap {
-                    after,
-                    missed,
-                    gap_ms,
-                })?;
+        let sample = match journal_reading(event, sink)? {
+            Reading::Sample { sample, gap } => {
+                self.gaps.extend(gap);
                 sample
             }
-            TrackingEvent::LockLost { after } => {
+            Reading::LockLost => {
                 self.lock_losses += 1;
                 self.lost = true;
-                return sink.record(Record::LockLost { after });
-            }
-            TrackingEvent::Repeat | TrackingEvent::StillLost | TrackingEvent::NotYet => {
                 return Ok(());
             }
+            Reading::StillLost | Reading::Nothing => return Ok(()),
         };
         self.lost = false;
         let o = sample.observation;
         let sd = o.sd.unwrap_or(f64::NAN);
-        sink.record(Record::Tracked {
-            number: sample.number,
-            observation: [o.hz, o.v, sd],
-            device_ms: sample.device_ms,
-        })?;
         let device_ms = sample.device_ms as f64;
         self.clocks
             .station
@@ -388,21 +369,7 @@ fn sweep_path<S: TrackingStation, R: PoseStream>(
         // Lost on the way (out of sight, too fast, too close): with the arm at rest, the
         // prism is aimed at where the pose puts it, acquired and locked onto again.
         if streams.lost {
-            let predicted = polar(&aim.transform_point(&vector(&reached)))?;
-            sink.checkpoint()?;
-            station
-                .aim(predicted.hz, predicted.v)
-                .map_err(station_failure)?;
-            sink.checkpoint()?;
-            let found = acquire(station, window)?.is_ok();
-            if found {
-                sink.checkpoint()?;
-                station.start_tracking().map_err(station_failure)?;
-            }
-            sink.record(Record::Relocked {
-                position: reached,
-                found,
-            })?;
+            lock_on(station, &aim, reached, window, sink)?;
         }
     }
     Ok(())
