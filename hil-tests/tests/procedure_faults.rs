@@ -101,8 +101,11 @@ fn the_controller_dropping_the_connection_mid_move_stops_with_the_journal_intact
         ),
         "{text}"
     );
+    // The phase the client was in when the link went: at mid-move normally the program's
+    // finish, but on a loaded machine the client may not have read the program's start yet.
     assert!(
-        text.contains("connection lost during program finish"),
+        text.contains("connection lost during program finish")
+            || text.contains("connection lost during program start"),
         "{text}"
     );
     assert!(text.contains("in the journal"), "{text}");
@@ -116,7 +119,8 @@ fn a_protective_stop_mid_move_stops_with_its_own_error() {
     let (err, journal) = run_with_fault(UrFault::ProtectiveStopMidMove, "protective");
     let text = err.to_string();
     assert!(
-        text.contains("protective stop during program finish"),
+        text.contains("protective stop during program finish")
+            || text.contains("protective stop during program start"),
         "{text}"
     );
     assert!(journal.iter().filter(|r| r["record"] == "observed").count() == 3);

@@ -611,10 +611,24 @@ fn tsloc_monitor_reports_a_slip_of_the_base_as_a_json_line_and_stops_the_arm() {
     assert_eq!(event["event"], "base-shift", "{event}");
     assert!(event["shift_mm"].as_f64().unwrap() > 0.0, "{event}");
     assert!(event["t"].as_f64().unwrap() > 0.0, "{event}");
-    let latency_ms = event["device_ms"].as_f64().unwrap() - slipped_ms;
+    // Within 1.5 s of the instrument's 10 Hz: 15 measurements after the slip at most.
+    let event_ms = event["device_ms"].as_i64().unwrap();
+    let stamps: Vec<i64> = journal::read(&journal_path)
+        .unwrap()
+        .entries
+        .iter()
+        .filter_map(|e| match &e.record {
+            JournalRecord::Procedure(Record::Tracked { device_ms, .. }) => Some(*device_ms),
+            _ => None,
+        })
+        .collect();
+    let after = stamps
+        .iter()
+        .filter(|t| **t as f64 > slipped_ms && **t <= event_ms)
+        .count();
     assert!(
-        (0.0..=1500.0).contains(&latency_ms),
-        "{latency_ms} ms: {event}"
+        (1..=15).contains(&after),
+        "{after} measurements after the slip: {event}"
     );
     let ended = next("ended", 30);
     assert_eq!(ended["event"], "ended", "{ended}");

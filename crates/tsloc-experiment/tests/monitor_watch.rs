@@ -23,7 +23,7 @@ fn settings(on_shift: OnShift, duration_s: u64) -> MonitorSettings {
         test: ShiftConfig::default(),
         on_shift,
         duration: Some(tsloc_time::Duration::from_secs(duration_s)),
-        at_rest: 1e-3,
+        at_rest: 1e-4,
         tracking: tsloc::choice::Instrument::Pos150.tracking_model(),
         window: 0.5f64.to_radians(),
         relock_every: tsloc_time::Duration::from_secs(1),
@@ -53,6 +53,22 @@ fn localized(dev: &Devices) -> PoseWithCovariance<Base, Station> {
         c[(i + 3, i + 3)] = 0.01f64.powi(2);
     }
     PoseWithCovariance::new(off, c)
+}
+
+/// How many measurements after the first `slipped_after` the one stamped `device_ms` is.
+fn measurements_after(records: &[Record], slipped_after: usize, device_ms: i64) -> usize {
+    let stamps: Vec<i64> = records
+        .iter()
+        .filter_map(|r| match r {
+            Record::Tracked { device_ms, .. } => Some(*device_ms),
+            _ => None,
+        })
+        .collect();
+    let index = stamps
+        .iter()
+        .position(|t| *t == device_ms)
+        .expect("the event's measurement was journalled");
+    (index + 1).saturating_sub(slipped_after)
 }
 
 /// The horizontal direction across the line of sight from the station to the arm, site frame.
@@ -112,14 +128,20 @@ fn a_slip_of_two_millimetres_is_reported_within_a_second_and_a_half_and_nothing_
     let outcome = outcome.expect("monitor");
     let shifted_at = shifted_at.unwrap_or_else(|| panic!("no slip: {outcome:?}"));
     assert_eq!(outcome.ended, MonitorEnd::Elapsed);
-    assert_eq!(outcome.moving, 0, "the arm rests");
+    // The arm rests: only the first measurement, before two reads showed it, is not tested.
+    assert_eq!(outcome.moving, 1, "{outcome:?}");
     assert!(outcome.samples >= 200, "{outcome:?}");
     assert_eq!(outcome.events.len(), 1, "{:?}", outcome.events);
     let event = &outcome.events[0];
-    let latency_ms = event.device_ms as f64 - shifted_at;
     assert!(
-        (0.0..=1500.0).contains(&latency_ms),
-        "reported {latency_ms:.0} ms after the slip"
+        event.device_ms as f64 > shifted_at,
+        "{event:?} before {shifted_at}"
+    );
+    // Within 1.5 s of the instrument's rate: 15 measurements after the slip at most.
+    let after = measurements_after(&records, 160, event.device_ms);
+    assert!(
+        (1..=15).contains(&after),
+        "reported {after} measurements after the slip"
     );
     // Across the line of sight the station sees it to a fraction of a millimetre; the
     // reported size carries the distance's noise of the few samples since.
@@ -140,11 +162,18 @@ fn a_slip_of_two_millimetres_is_reported_within_a_second_and_a_half_and_nothing_
 fn with_on_shift_stop_the_arm_is_stopped_and_the_monitor_ends() {
     let mut dev = site();
     let across = across_the_line_of_sight(&dev) * 0.004;
-    let (outcome, _, _) = watch(&mut dev, &settings(OnShift::Stop, 60), Some((120, across)));
+    let (outcome, records, _) = watch(&mut dev, &settings(OnShift::Stop, 60), Some((120, across)));
     let outcome = outcome.expect("monitor");
     assert_eq!(outcome.ended, MonitorEnd::ArmStopped);
     assert_eq!(outcome.events.len(), 1);
     assert!(outcome.watched_s < 60.0);
+    // The event came after the slip, and it was the last thing the monitor did.
+    assert!(measurements_after(&records, 120, outcome.events[0].device_ms) >= 1);
+    assert!(
+        matches!(records.last(), Some(Record::BaseShift(_))),
+        "{:?}",
+        records.last()
+    );
 }
 
 #[test]

@@ -5,7 +5,8 @@
 //! Each sample is a tracking measurement of a prism at rest `distance` metres away: Hz, V and
 //! the slope distance with the tracking programme's noise, turned into a point as the station
 //! gives it, minus the true point (the prism's own error is constant at rest and cancels in the
-//! reference). The test gets the noise model's covariance, as `tsloc monitor` gives it.
+//! reference; the prism stays where the reference was taken, so the pose's rotation does not
+//! enter). The test gets the noise model's covariance, as `tsloc monitor` gives it.
 
 use tsloc_solver::nalgebra::{Matrix3, Vector3};
 use tsloc_solver::shift::{ShiftConfig, ShiftDetector, ShiftError, ShiftSample, ShiftVerdict};
@@ -47,7 +48,7 @@ pub struct DetectionRow {
     pub median_s: f64,
     /// 95th percentile, seconds.
     pub p95_s: f64,
-    /// RMS error of the reported horizontal shift, millimetres.
+    /// RMS error of the reported horizontal shift, millimetres (NaN when none was reported).
     pub size_error_rms_mm: f64,
 }
 
@@ -82,7 +83,7 @@ fn sample(
     Some(ShiftSample {
         residual: seen.to_cartesian() - point,
         covariance: tracking.covariance(&seen),
-        prediction: Matrix3::zeros(),
+        rotation_jacobian: Matrix3::zeros(),
     })
 }
 
@@ -93,7 +94,7 @@ pub fn shift_study(
 ) -> Result<ShiftStudyResult, ShiftError> {
     let point = Vector3::new(study.distance, 0.0, 0.3);
     let mut rng = SimRng::new(study.seed);
-    let mut detector = ShiftDetector::new(study.test)?;
+    let mut detector = ShiftDetector::new(study.test, Matrix3::zeros())?;
     let threshold = detector.threshold();
     let rest = (study.hours * 3600.0 * study.test.rate_hz).round() as u64;
     progress(&format!("{:.1} h at rest ({rest} samples)", study.hours));
@@ -145,9 +146,9 @@ pub fn shift_study(
                     .copied()
                     .unwrap_or(f64::NAN)
             };
-            let rms = (size_errors.iter().map(|e| e * e).sum::<f64>()
-                / size_errors.len().max(1) as f64)
-                .sqrt();
+            // NaN when nothing was reported.
+            let rms =
+                (size_errors.iter().map(|e| e * e).sum::<f64>() / size_errors.len() as f64).sqrt();
             detection.push(DetectionRow {
                 direction_deg,
                 shift_mm: size * 1e3,
@@ -193,8 +194,14 @@ mod tests {
         let across = &r.detection[0];
         assert_eq!((across.direction_deg, across.missed), (90.0, 0));
         assert!(across.median_s <= 0.1 + 1e-9, "{across:?}");
+        // Along the line of sight 2 mm is within the distance's noise: not in 30 s; 4 mm is,
+        // later than across it.
         let along = &r.detection[2];
-        assert_eq!(along.direction_deg, 0.0);
-        assert!(along.median_s > across.median_s, "{along:?}");
+        assert_eq!((along.direction_deg, along.missed), (0.0, 20), "{along:?}");
+        assert!(along.median_s.is_nan() && along.size_error_rms_mm.is_nan());
+        let along_4 = &r.detection[5];
+        assert_eq!((along_4.direction_deg, along_4.shift_mm), (0.0, 4.0));
+        assert!(along_4.missed < 5, "{along_4:?}");
+        assert!(along_4.median_s > across.median_s, "{along_4:?}");
     }
 }

@@ -2,21 +2,22 @@
 //!
 //! Each sample is the residual of one station measurement of the prism against where the
 //! localised pose puts it (station frame, metres), with the covariance of the measurement's
-//! noise and of the prediction's change since the reference (the pose's rotation error times
-//! the lever arm from where the prism stood then). The first samples set the reference; after
-//! them, for every change time `k` among the last [`SHIFT_WINDOW`] samples the shift since `k`
-//! is estimated (weighted mean of the residuals since `k` minus the reference) and the
-//! generalised likelihood ratio of "the base moved by at least `shift`" against "it has not
-//! moved" is formed; an event is raised when the largest exceeds the threshold.
+//! noise and the Jacobian of the prediction with respect to the pose's rotation error
+//! (`−[R p]×`, `p` the prism in the base frame), so that the rotation's uncertainty counts where
+//! the prism stood at different places. The first samples set the reference; after them, for
+//! every change time `k` among the last [`SHIFT_WINDOW`] samples the shift since `k` is
+//! estimated (the weighted mean of the residuals since `k` minus the reference's) with its
+//! covariance (both means' noise and the rotation's share in their difference), and the
+//! generalised likelihood ratio of "the base moved by at least `shift`" against "it moved by at
+//! most `shift / 2`" is formed; an event is raised when the largest exceeds the threshold. A
+//! change of at most half the shift belongs to the null: a well-measured sub-millimetre settling
+//! or a slow creep of the station is not an event.
 //!
-//! The threshold comes from the false-alarm rate by a union bound: under "not moved" each
-//! change time's statistic is at most ½χ²(3), so the chance that any of the window's exceeds
-//! `h` at one sample is at most `SHIFT_WINDOW · P(χ²(3) > 2h)`, and at `rate_hz` samples a
-//! second the false alarms an hour at most `3600 · rate_hz` times that. The bound is
-//! conservative (the windows overlap); a seeded study states the rate it gives.
-//!
-//! It tests 0 against at least `shift`: a shift between `shift / 2` and `shift` is, given
-//! enough samples, taken for one of `shift` (the midpoint is where the two are equally likely).
+//! The threshold comes from the false-alarm rate by a union bound: whatever shift of at most
+//! `shift / 2` is true, each change time's statistic is at most ½χ²(3), so the chance that any of
+//! the window's exceeds `h` at one sample is at most `SHIFT_WINDOW · P(χ²(3) > 2h)`, and at
+//! `rate_hz` samples a second the false alarms an hour at most `3600 · rate_hz` times that. The
+//! bound is conservative (the windows overlap); a seeded study states the rate it gives.
 
 use nalgebra::{Matrix3, SymmetricEigen, Vector3};
 
@@ -57,9 +58,9 @@ pub struct ShiftSample {
     pub residual: Vector3<f64>,
     /// The measurement noise's covariance, m² (independent from sample to sample).
     pub covariance: Matrix3<f64>,
-    /// The covariance of the prediction's change since the reference, m² (the pose's rotation
-    /// error times the prism's lever from where it stood; zero while it stands there).
-    pub prediction: Matrix3<f64>,
+    /// How the prediction moves with the pose's rotation error (δθ, station frame):
+    /// `−[R p]×` for the prism at `p` in the base frame (zero leaves the rotation out).
+    pub rotation_jacobian: Matrix3<f64>,
 }
 
 /// What one sample told.
@@ -131,12 +132,47 @@ impl core::fmt::Display for ShiftError {
     }
 }
 
-/// One tested sample: its information and information-weighted residual.
+/// Samples summed as a weighted mean takes them: the information, the information-weighted
+/// residual, the information-weighted rotation Jacobian.
 #[derive(Debug, Clone, Copy)]
 struct Weighted {
     information: Matrix3<f64>,
     weighted: Vector3<f64>,
-    prediction: Matrix3<f64>,
+    rotation: Matrix3<f64>,
+}
+
+impl Weighted {
+    fn zero() -> Self {
+        Self {
+            information: Matrix3::zeros(),
+            weighted: Vector3::zeros(),
+            rotation: Matrix3::zeros(),
+        }
+    }
+
+    fn add(&mut self, other: &Weighted) {
+        self.information += other.information;
+        self.weighted += other.weighted;
+        self.rotation += other.rotation;
+    }
+
+    /// The weighted mean, its noise covariance, and how it moves with the rotation error.
+    fn mean(&self) -> Result<Mean, ShiftError> {
+        let covariance = inverse(&self.information)?;
+        Ok(Mean {
+            value: covariance * self.weighted,
+            covariance,
+            rotation: covariance * self.rotation,
+        })
+    }
+}
+
+/// A weighted mean of residuals: its value, its noise covariance, and its Jacobian with
+/// respect to the rotation error.
+struct Mean {
+    value: Vector3<f64>,
+    covariance: Matrix3<f64>,
+    rotation: Matrix3<f64>,
 }
 
 /// The sequential test of a base shift (see the module's documentation).
@@ -144,8 +180,8 @@ struct Weighted {
 pub struct ShiftDetector {
     config: ShiftConfig,
     threshold: f64,
-    reference_information: Matrix3<f64>,
-    reference_weighted: Vector3<f64>,
+    rotation_covariance: Matrix3<f64>,
+    reference: Weighted,
     reference_samples: usize,
     window: heapless::Deque<Weighted, SHIFT_WINDOW>,
 }
@@ -181,14 +217,24 @@ fn inverse(m: &Matrix3<f64>) -> Result<Matrix3<f64>, ShiftError> {
 }
 
 impl ShiftDetector {
-    /// A detector with no reference yet; a configuration out of range is refused.
-    pub fn new(config: ShiftConfig) -> Result<Self, ShiftError> {
+    /// A detector with no reference yet, for a pose whose rotation error (δθ, station frame)
+    /// has `rotation_covariance` (rad²); a configuration out of range, or a covariance that is
+    /// not finite or not positive semi-definite, is refused.
+    pub fn new(config: ShiftConfig, rotation_covariance: Matrix3<f64>) -> Result<Self, ShiftError> {
         let threshold = shift_threshold(&config)?;
+        if !rotation_covariance.iter().all(|v| v.is_finite()) {
+            return Err(ShiftError::NotFinite);
+        }
+        let rotation_covariance = (rotation_covariance + rotation_covariance.transpose()) * 0.5;
+        let smallest = SymmetricEigen::new(rotation_covariance).eigenvalues.min();
+        if smallest < -1e-12 * rotation_covariance.norm() {
+            return Err(ShiftError::NotPositiveDefinite);
+        }
         Ok(Self {
             config,
             threshold,
-            reference_information: Matrix3::zeros(),
-            reference_weighted: Vector3::zeros(),
+            rotation_covariance,
+            reference: Weighted::zero(),
             reference_samples: 0,
             window: heapless::Deque::new(),
         })
@@ -207,8 +253,7 @@ impl ShiftDetector {
     /// Starts again: the next samples set a new reference (after an event, the base's new
     /// place is the one watched).
     pub fn restart(&mut self) {
-        self.reference_information = Matrix3::zeros();
-        self.reference_weighted = Vector3::zeros();
+        self.reference = Weighted::zero();
         self.reference_samples = 0;
         self.window.clear();
     }
@@ -217,15 +262,18 @@ impl ShiftDetector {
     pub fn push(&mut self, sample: &ShiftSample) -> Result<ShiftVerdict, ShiftError> {
         let finite = sample.residual.iter().all(|v| v.is_finite())
             && sample.covariance.iter().all(|v| v.is_finite())
-            && sample.prediction.iter().all(|v| v.is_finite());
+            && sample.rotation_jacobian.iter().all(|v| v.is_finite());
         if !finite {
             return Err(ShiftError::NotFinite);
         }
         let information = inverse(&sample.covariance)?;
-        let weighted = information * sample.residual;
+        let this = Weighted {
+            information,
+            weighted: information * sample.residual,
+            rotation: information * sample.rotation_jacobian,
+        };
         if self.reference_samples < self.config.reference {
-            self.reference_information += information;
-            self.reference_weighted += weighted;
+            self.reference.add(&this);
             self.reference_samples += 1;
             return Ok(ShiftVerdict::Reference {
                 remaining: self.config.reference - self.reference_samples,
@@ -235,28 +283,20 @@ impl ShiftDetector {
             self.window.pop_back();
         }
         // Not full now: the push cannot fail.
-        let _ = self.window.push_front(Weighted {
-            information,
-            weighted,
-            prediction: sample.prediction,
-        });
-        let reference_covariance = inverse(&self.reference_information)?;
-        let reference = reference_covariance * self.reference_weighted;
-        let mut information = Matrix3::zeros();
-        let mut weighted = Vector3::zeros();
+        let _ = self.window.push_front(this);
+        let reference = self.reference.mean()?;
+        let mut since = Weighted::zero();
         let mut best: Option<(f64, Vector3<f64>, Matrix3<f64>, usize)> = None;
-        let newest = self
-            .window
-            .front()
-            .map(|w| w.prediction)
-            .unwrap_or_default();
         let mut largest = (0.0, Vector3::zeros());
         for (k, w) in self.window.iter().enumerate() {
-            information += w.information;
-            weighted += w.weighted;
-            let since = inverse(&information)?;
-            let estimate = since * weighted - reference;
-            let covariance = since + reference_covariance + newest;
+            since.add(w);
+            let mean = since.mean()?;
+            let estimate = mean.value - reference.value;
+            // The rotation error moves both means; what is left of it in their difference.
+            let lever = mean.rotation - reference.rotation;
+            let covariance = mean.covariance
+                + reference.covariance
+                + lever * self.rotation_covariance * lever.transpose();
             let total = inverse(&covariance)?;
             let unrestricted = 0.5 * estimate.dot(&(total * estimate));
             if unrestricted > largest.0 {
@@ -287,69 +327,110 @@ impl ShiftDetector {
     }
 }
 
-/// The log-likelihood ratio of "shifted by at least `shift`" against "not shifted", for an
-/// estimate with this covariance: `½ ŝᵀA ŝ − ½ min_{|s| ≥ shift} (s − ŝ)ᵀA (s − ŝ)`, `A` the
-/// inverse covariance (the minimum is zero when the estimate is already that far).
+/// The log-likelihood ratio of "shifted by at least `shift`" against "shifted by at most
+/// `shift / 2`" for an estimate with this covariance:
+/// `½ min_{|s| ≤ shift/2} q(s) − ½ min_{|s| ≥ shift} q(s)`, `q(s) = (s − ŝ)ᵀA (s − ŝ)`, `A` the
+/// inverse covariance (each minimum is zero when the estimate lies in its set). Never more than
+/// `½ ŝᵀA ŝ`.
 pub fn restricted_statistic(
     estimate: &Vector3<f64>,
     covariance: &Matrix3<f64>,
     shift: f64,
 ) -> Result<f64, ShiftError> {
     let information = inverse(covariance)?;
-    let unrestricted = 0.5 * estimate.dot(&(information * estimate));
-    if estimate.norm() >= shift {
-        return Ok(unrestricted);
+    let norm = estimate.norm();
+    let null = if norm <= 0.5 * shift {
+        0.0
+    } else {
+        distance_to_ball(estimate, &information, 0.5 * shift)
+    };
+    let shifted = if norm >= shift {
+        0.0
+    } else {
+        distance_to_sphere(estimate, &information, shift)
+    };
+    Ok(0.5 * (null - shifted))
+}
+
+/// `(s − c)ᵀA (s − c)` over the steps `s(λ) = (A + λI)⁻¹ A c`, in `A`'s eigenbasis: the
+/// trust-region machinery both distances share.
+struct TrustRegion {
+    values: Vector3<f64>,
+    c: Vector3<f64>,
+}
+
+impl TrustRegion {
+    fn new(c: &Vector3<f64>, a: &Matrix3<f64>) -> Self {
+        let eigen = SymmetricEigen::new((a + a.transpose()) * 0.5);
+        Self {
+            values: eigen.eigenvalues,
+            c: eigen.eigenvectors.transpose() * c,
+        }
     }
-    Ok(unrestricted - 0.5 * distance_to_sphere(estimate, &information, shift))
+
+    fn step(&self, lambda: f64) -> Vector3<f64> {
+        Vector3::from_fn(|i, _| self.values[i] * self.c[i] / (self.values[i] + lambda))
+    }
+
+    fn cost(&self, s: &Vector3<f64>) -> f64 {
+        (0..3)
+            .map(|i| self.values[i] * (s[i] - self.c[i]) * (s[i] - self.c[i]))
+            .sum()
+    }
+
+    /// The cost where `|s(λ)| = r`, `|s|` falling with `λ` from above `r` at `lo` to at most
+    /// `r` at `hi`, by bisection.
+    fn cost_at_radius(&self, r: f64, mut lo: f64, mut hi: f64) -> f64 {
+        for _ in 0..200 {
+            let mid = 0.5 * (lo + hi);
+            if self.step(mid).norm() > r {
+                lo = mid;
+            } else {
+                hi = mid;
+            }
+        }
+        self.cost(&self.step(hi))
+    }
+}
+
+/// `min_{|s| ≤ r} (s − c)ᵀA (s − c)` for `|c| > r`, `A` positive definite: the trust-region
+/// step with `λ ≥ 0` where `|s| = r`.
+fn distance_to_ball(c: &Vector3<f64>, a: &Matrix3<f64>, r: f64) -> f64 {
+    let t = TrustRegion::new(c, a);
+    // |s(λ)| falls from |c| > r towards 0 as λ grows: a λ with |s| ≤ r bounds the root.
+    let mut hi = t.values.max().max(f64::MIN_POSITIVE);
+    for _ in 0..2000 {
+        if t.step(hi).norm() <= r {
+            break;
+        }
+        hi *= 2.0;
+    }
+    t.cost_at_radius(r, 0.0, hi)
 }
 
 /// `min_{|s| = r} (s − c)ᵀA (s − c)` for `|c| < r`, `A` positive definite: the trust-region
-/// step `s = (A + λI)⁻¹ A c`, `λ` in `(−a_min, 0]` found by bisection where `|s| = r`.
+/// step with `λ` in `(−a_min, 0]` where `|s| = r`.
 fn distance_to_sphere(c: &Vector3<f64>, a: &Matrix3<f64>, r: f64) -> f64 {
-    let eigen = SymmetricEigen::new((a + a.transpose()) * 0.5);
-    let values = eigen.eigenvalues;
-    let vectors = eigen.eigenvectors;
-    let cc = vectors.transpose() * c;
+    let t = TrustRegion::new(c, a);
     let (min_index, a_min) =
-        values
+        t.values
             .iter()
             .copied()
             .enumerate()
             .fold(
                 (0, f64::INFINITY),
-                |best, (i, v)| {
-                    if v < best.1 { (i, v) } else { best }
-                },
+                |best, (i, v)| if v < best.1 { (i, v) } else { best },
             );
-    let step = |lambda: f64| -> Vector3<f64> {
-        Vector3::from_fn(|i, _| values[i] * cc[i] / (values[i] + lambda))
-    };
-    let cost = |s: &Vector3<f64>| -> f64 {
-        (0..3)
-            .map(|i| values[i] * (s[i] - cc[i]) * (s[i] - cc[i]))
-            .sum()
-    };
     // Near the pole λ = −a_min the step grows without bound unless c has no part along the
     // smallest eigenvector (the "hard case"): then that part makes up the length.
-    let mut lo = -a_min;
-    let mut hi = 0.0;
-    let near_pole = lo + a_min.abs() * 1e-12;
-    if step(near_pole).norm() < r {
-        let mut s = step(near_pole);
+    let near_pole = -a_min + a_min.abs() * 1e-12;
+    if t.step(near_pole).norm() < r {
+        let mut s = t.step(near_pole);
         s[min_index] = 0.0;
-        let rest = (r * r - s.norm_squared()).max(0.0);
-        s[min_index] = libm::sqrt(rest);
-        return cost(&s);
+        s[min_index] = libm::sqrt((r * r - s.norm_squared()).max(0.0));
+        return t.cost(&s);
     }
-    for _ in 0..200 {
-        let mid = 0.5 * (lo + hi);
-        if step(mid).norm() > r {
-            lo = mid;
-        } else {
-            hi = mid;
-        }
-    }
-    cost(&step(hi))
+    t.cost_at_radius(r, -a_min, 0.0)
 }
 
 #[cfg(test)]
@@ -360,7 +441,7 @@ mod tests {
         ShiftSample {
             residual,
             covariance: Matrix3::from_diagonal(&Vector3::from(sigma.map(|s| s * s))),
-            prediction: Matrix3::zeros(),
+            rotation_jacobian: Matrix3::zeros(),
         }
     }
 
@@ -426,11 +507,11 @@ mod tests {
             ),
         ] {
             assert_eq!(
-                ShiftDetector::new(config).unwrap_err(),
+                ShiftDetector::new(config, Matrix3::zeros()).unwrap_err(),
                 ShiftError::BadConfig(name)
             );
         }
-        let mut d = ShiftDetector::new(ShiftConfig::default()).unwrap();
+        let mut d = ShiftDetector::new(ShiftConfig::default(), Matrix3::zeros()).unwrap();
         let nan = sample(Vector3::new(f64::NAN, 0.0, 0.0), [1e-3; 3]);
         assert_eq!(d.push(&nan).unwrap_err(), ShiftError::NotFinite);
         let flat = sample(Vector3::zeros(), [1e-3, 0.0, 1e-3]);
@@ -438,23 +519,81 @@ mod tests {
     }
 
     #[test]
-    fn the_restricted_statistic_is_the_unrestricted_one_beyond_the_shift_and_less_within() {
+    fn the_statistic_weighs_at_least_the_shift_against_at_most_half_of_it() {
         let cov = Matrix3::from_diagonal(&Vector3::new(1e-6, 4e-6, 9e-6));
-        let far = Vector3::new(0.003, 0.0, 0.0);
         let a = cov.try_inverse().unwrap();
-        let full = 0.5 * far.dot(&(a * far));
-        assert!((restricted_statistic(&far, &cov, 0.002).unwrap() - full).abs() < 1e-9);
-        // At zero the nearest point of the sphere is along the least informed axis.
+        // 3 mm along x: the nearest point of the 1 mm ball is (1, 0, 0) mm, and the estimate
+        // lies among the shifts of at least 2 mm.
+        let far = Vector3::new(0.003, 0.0, 0.0);
+        let to_ball = 0.5 * 0.002f64.powi(2) / 1e-6;
+        assert!((restricted_statistic(&far, &cov, 0.002).unwrap() - to_ball).abs() < 1e-6);
+        assert!(restricted_statistic(&far, &cov, 0.002).unwrap() <= 0.5 * far.dot(&(a * far)));
+        // At zero the nearest point of the 2 mm sphere is along the least informed axis.
         let zero = restricted_statistic(&Vector3::zeros(), &cov, 0.002).unwrap();
         assert!(
             (zero + 0.5 * 0.002f64.powi(2) / 9e-6).abs() < 1e-6,
             "{zero}"
         );
-        // Half-way, with the same noise on every axis, the two hypotheses are equally likely.
+        // Half-way between the ball and the sphere, with the same noise on every axis, the two
+        // are equally likely; within the ball the null wins.
         let round = Matrix3::identity() * 1e-6;
-        let half = Vector3::new(0.001, 0.0, 0.0);
-        let s = restricted_statistic(&half, &round, 0.002).unwrap();
+        let between = Vector3::new(0.0015, 0.0, 0.0);
+        let s = restricted_statistic(&between, &round, 0.002).unwrap();
         assert!(s.abs() <= 1e-6, "{s}");
+        let small = Vector3::new(0.0, 0.0008, 0.0);
+        assert!(restricted_statistic(&small, &round, 0.002).unwrap() < 0.0);
+    }
+
+    #[test]
+    fn a_well_measured_change_of_less_than_half_the_shift_is_not_an_event() {
+        // 0.3 mm across the line of sight, seen to 0.05 mm: significant, but not a base shift.
+        let sigma = [0.003, 5e-5, 5e-5];
+        let mut draws = Draws(11);
+        let mut d = ShiftDetector::new(ShiftConfig::default(), Matrix3::zeros()).unwrap();
+        let creep = Vector3::new(0.0, 0.0003, 0.0);
+        for n in 0..2_000 {
+            let r = Vector3::new(draws.normal(), draws.normal(), draws.normal())
+                .component_mul(&Vector3::from(sigma))
+                + if n >= 200 { creep } else { Vector3::zeros() };
+            let verdict = d.push(&sample(r, sigma)).unwrap();
+            assert!(
+                !matches!(verdict, ShiftVerdict::Shifted(_)),
+                "{n}: {verdict:?}"
+            );
+        }
+    }
+
+    #[test]
+    fn the_rotation_counts_where_the_prism_stood_elsewhere() {
+        // The reference at one place, then the prism 2 m away: a rotation error of 1 mrad
+        // (1σ) moves the prediction there by 2 mm, which alone is no base shift.
+        let sigma = [1e-4; 3];
+        let rotation = Matrix3::identity() * 1e-6;
+        let mut d = ShiftDetector::new(ShiftConfig::default(), rotation).unwrap();
+        let mut draws = Draws(5);
+        for _ in 0..100 {
+            let r = Vector3::new(draws.normal(), draws.normal(), draws.normal()) * 1e-4;
+            d.push(&sample(r, sigma)).unwrap();
+        }
+        let elsewhere = ShiftSample {
+            rotation_jacobian: -crate::so3::skew(&Vector3::new(2.0, 0.0, 0.0)),
+            ..sample(Vector3::new(0.0, 0.002, 0.0), sigma)
+        };
+        let verdict = d.push(&elsewhere).unwrap();
+        assert!(!matches!(verdict, ShiftVerdict::Shifted(_)), "{verdict:?}");
+        // Without the rotation's uncertainty the same residual is an event.
+        let mut blind = ShiftDetector::new(ShiftConfig::default(), Matrix3::zeros()).unwrap();
+        for _ in 0..100 {
+            blind.push(&sample(Vector3::zeros(), sigma)).unwrap();
+        }
+        assert!(matches!(
+            blind.push(&elsewhere).unwrap(),
+            ShiftVerdict::Shifted(_)
+        ));
+        assert_eq!(
+            ShiftDetector::new(ShiftConfig::default(), Matrix3::identity() * -1.0).unwrap_err(),
+            ShiftError::NotPositiveDefinite
+        );
     }
 
     #[test]
@@ -462,7 +601,7 @@ mod tests {
         // Across the line of sight the station sees 0.05 mm, along it 3 mm.
         let sigma = [0.003, 5e-5, 5e-5];
         let mut draws = Draws(0x5eed);
-        let mut d = ShiftDetector::new(ShiftConfig::default()).unwrap();
+        let mut d = ShiftDetector::new(ShiftConfig::default(), Matrix3::zeros()).unwrap();
         let noise = |d: &mut Draws| Vector3::new(d.normal(), d.normal(), d.normal());
         // Ten minutes of samples at 10 Hz without a shift: no event (the bound allows 0.0017).
         for _ in 0..6_000 {
@@ -489,7 +628,7 @@ mod tests {
     fn a_shift_along_the_line_of_sight_takes_the_samples_its_noise_needs() {
         let sigma = [0.003, 5e-5, 5e-5];
         let mut draws = Draws(7);
-        let mut d = ShiftDetector::new(ShiftConfig::default()).unwrap();
+        let mut d = ShiftDetector::new(ShiftConfig::default(), Matrix3::zeros()).unwrap();
         for _ in 0..200 {
             let r = Vector3::new(draws.normal(), draws.normal(), draws.normal())
                 .component_mul(&Vector3::from(sigma));
@@ -515,10 +654,13 @@ mod tests {
     #[test]
     fn a_restart_takes_a_new_reference() {
         let sigma = [1e-4; 3];
-        let mut d = ShiftDetector::new(ShiftConfig {
-            reference: 3,
-            ..ShiftConfig::default()
-        })
+        let mut d = ShiftDetector::new(
+            ShiftConfig {
+                reference: 3,
+                ..ShiftConfig::default()
+            },
+            Matrix3::zeros(),
+        )
         .unwrap();
         for _ in 0..3 {
             d.push(&sample(Vector3::zeros(), sigma)).unwrap();

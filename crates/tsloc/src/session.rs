@@ -260,6 +260,10 @@ pub fn monitor_with_journal<S: TrackingStation, R: RobotController>(
         monitor(station, robot, localized, &settings, &clock, &mut sink)
     };
     let interrupted = control.stop.as_ref().is_some_and(StopRequest::is_raised);
+    if result.is_err() {
+        // LOCK and the programme end too (the abort below only stops a measurement).
+        let _ = station.stop_tracking();
+    }
     match result {
         Ok(outcome) => {
             opened

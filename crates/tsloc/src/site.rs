@@ -51,7 +51,8 @@ pub struct MonitorSection {
     /// Measurements that set the reference before the base is tested.
     #[serde(default = "default_reference")]
     pub reference_samples: usize,
-    /// The arm counts as at rest when its TCP moved less than this between two reads, mm.
+    /// The arm counts as at rest when its TCP moved less than this between two reads, mm (a
+    /// measurement is tested when it rested over the two reads before it).
     #[serde(default = "default_at_rest_mm")]
     pub at_rest_mm: f64,
 }
@@ -82,7 +83,7 @@ fn default_reference() -> usize {
     100
 }
 fn default_at_rest_mm() -> f64 {
-    1.0
+    0.1
 }
 
 /// `[network]`: where this run stands in a network session (the network variant of
@@ -692,6 +693,17 @@ impl SessionConfig {
                     ),
                 ));
             }
+            // The numbers together: a false-alarm rate the rate cannot give is refused here,
+            // before anything moves.
+            tsloc_solver::shift::shift_threshold(&self.monitor_settings(None).test).map_err(
+                |e| {
+                    SiteError::new(
+                        Inconsistent,
+                        "monitor",
+                        format!("monitor: {e} (false_alarms_per_hour against rate_hz)"),
+                    )
+                },
+            )?;
         }
         let w = self.robot.workspace;
         finite("robot.workspace", &[w.h, w.r, w.z_min])?;

@@ -258,3 +258,18 @@ fn a_monitor_section_takes_its_defaults_and_is_checked_with_the_field_named() {
         assert!(e.message.contains(needle), "{needle}: {e}");
     }
 }
+
+#[test]
+fn a_false_alarm_rate_the_tracking_rate_cannot_give_is_refused_before_anything_moves() {
+    let sim = std::fs::read_to_string(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../examples/localize/paper-site-sim.toml"
+    ))
+    .unwrap();
+    let e = SessionConfig::from_toml(&format!(
+        "{sim}\n[monitor]\nrate_hz = 0.0001\nfalse_alarms_per_hour = 100.0\n"
+    ))
+    .unwrap_err();
+    assert_eq!(e.key, "monitor", "{e:?}");
+    assert!(e.message.contains("false_alarms_per_hour"), "{e}");
+}

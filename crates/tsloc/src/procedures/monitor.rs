@@ -41,8 +41,8 @@ pub struct MonitorSettings {
     pub on_shift: OnShift,
     /// How long to watch (host time); `None` until a stop is requested.
     pub duration: Option<Duration>,
-    /// The arm is at rest when its TCP moved less than this between the reads around a
-    /// sample, metres.
+    /// The arm is at rest when its TCP moved less than this between two reads, metres; a
+    /// measurement is tested when the arm rested over the two reads before it.
     pub at_rest: f64,
     /// The tracking programme's noise.
     pub tracking: InstrumentModel,
@@ -69,7 +69,7 @@ pub struct MonitorOutcome {
     pub samples: usize,
     /// Those tested (the arm at rest, the reference set).
     pub tested: usize,
-    /// Those left out because the arm moved.
+    /// Those left out because the arm moved (or had only just stopped).
     pub moving: usize,
     /// Gaps in the stream.
     pub gaps: usize,
@@ -85,11 +85,6 @@ pub struct MonitorOutcome {
     pub ended: MonitorEnd,
 }
 
-/// The reference the residuals are taken against: where the prism stood when it was set.
-struct Reference {
-    prism: Option<Vector3<f64>>,
-}
-
 /// Locks onto the prism where `localized` and the controller put it, then watches the base
 /// until the duration runs out, a stop is requested or (with [`OnShift::Stop`]) it moved.
 /// `clock` is the host clock.
@@ -102,7 +97,8 @@ pub fn monitor<S: TrackingStation, R: RobotController>(
     sink: &mut dyn Sink,
 ) -> Result<MonitorOutcome, ProcedureError> {
     let test = |e| ProcedureError::Monitor(MonitorError::Test(e));
-    let mut detector = ShiftDetector::new(settings.test).map_err(test)?;
+    let rotation_covariance = localized.covariance.fixed_view::<3, 3>(0, 0).into_owned();
+    let mut detector = ShiftDetector::new(settings.test, rotation_covariance).map_err(test)?;
     let period_ms = 1e3 / settings.test.rate_hz;
     let mut stream = TrackingStream::new(period_ms)
         .map_err(|e| ProcedureError::Monitor(MonitorError::Stream(e)))?;
@@ -130,9 +126,10 @@ pub fn monitor<S: TrackingStation, R: RobotController>(
             position: [tcp.x, tcp.y, tcp.z],
         }));
     }
-    let rotation_covariance = localized.covariance.fixed_view::<3, 3>(0, 0).into_owned();
-    let mut reference = Reference { prism: None };
-    let mut lost_since: Option<Instant> = None;
+    // Since when no measurement has come (the programme just started, or the lock was lost).
+    let mut unseen_since = Some(clock());
+    // Reads in a row that found the arm where it was: the first after a motion is not tested.
+    let mut at_rest_reads = 0usize;
     loop {
         let now = clock();
         if settings
@@ -153,15 +150,15 @@ pub fn monitor<S: TrackingStation, R: RobotController>(
             }
             Reading::LockLost => {
                 outcome.lock_losses += 1;
-                lost_since = Some(now);
+                unseen_since = Some(now);
                 continue;
             }
-            Reading::StillLost => {
+            Reading::StillLost | Reading::NotYet => {
                 // Looked for again where the pose puts the prism, once in a while.
-                if lost_since
+                if unseen_since
                     .is_some_and(|at| now.saturating_duration_since(at) >= settings.relock_every)
                 {
-                    lost_since = Some(now);
+                    unseen_since = Some(now);
                     tcp = prism_now(robot, sink)?;
                     lock_on(
                         station,
@@ -173,26 +170,31 @@ pub fn monitor<S: TrackingStation, R: RobotController>(
                 }
                 continue;
             }
-            Reading::Nothing => continue,
+            Reading::Repeat => continue,
         };
-        lost_since = None;
+        unseen_since = None;
         outcome.samples += 1;
         let o = sample.observation;
         let sd = o.sd.unwrap_or(f64::NAN);
         let before = tcp;
         tcp = prism_now(robot, sink)?;
-        if (tcp - before).norm() >= settings.at_rest || !sd.is_finite() {
+        at_rest_reads = if (tcp - before).norm() < settings.at_rest {
+            at_rest_reads + 1
+        } else {
+            0
+        };
+        // Tested only when the arm rested over two reads: the measurement, taken at most a
+        // tracking period before the reading that brought it, lies in that span.
+        if at_rest_reads < 2 || !sd.is_finite() {
             outcome.moving += 1;
             continue;
         }
         let observation = PolarObservation::new(o.hz, o.v, sd);
         let predicted = localized.pose.transform_point(&tcp);
-        let at = *reference.prism.get_or_insert(tcp);
-        let lever = localized.pose.rotation() * (tcp - at);
         let shift_sample = ShiftSample {
             residual: observation.to_cartesian() - predicted,
             covariance: settings.tracking.covariance(&observation),
-            prediction: skew(&lever) * rotation_covariance * skew(&lever).transpose(),
+            rotation_jacobian: -skew(&(localized.pose.rotation() * tcp)),
         };
         let verdict = detector.push(&shift_sample).map_err(test)?;
         let ShiftVerdict::Shifted(event) = verdict else {
@@ -214,7 +216,6 @@ pub fn monitor<S: TrackingStation, R: RobotController>(
         }
         // The base's new place is the one watched from now on.
         detector.restart();
-        reference.prism = None;
     }
     station.stop_tracking().map_err(station_failure)?;
     outcome.watched_s = clock().saturating_duration_since(started).as_secs_f64();

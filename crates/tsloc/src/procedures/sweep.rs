@@ -173,7 +173,7 @@ impl Streams<'_> {
                 self.lost = true;
                 return Ok(());
             }
-            Reading::StillLost | Reading::Nothing => return Ok(()),
+            Reading::StillLost | Reading::NotYet | Reading::Repeat => return Ok(()),
         };
         self.lost = false;
         let o = sample.observation;

@@ -23,8 +23,10 @@ pub(super) enum Reading {
     LockLost,
     /// The lock is still lost.
     StillLost,
-    /// Nothing new yet.
-    Nothing,
+    /// No measurement yet since the programme started.
+    NotYet,
+    /// The same measurement as before.
+    Repeat,
 }
 
 /// Journals `event`: a gap before a measurement, then the measurement; a lost lock.
@@ -52,7 +54,8 @@ pub(super) fn journal_reading(
             return Ok(Reading::LockLost);
         }
         TrackingEvent::StillLost => return Ok(Reading::StillLost),
-        TrackingEvent::Repeat | TrackingEvent::NotYet => return Ok(Reading::Nothing),
+        TrackingEvent::NotYet => return Ok(Reading::NotYet),
+        TrackingEvent::Repeat => return Ok(Reading::Repeat),
     };
     let o = sample.observation;
     sink.record(Record::Tracked {
