@@ -69,7 +69,8 @@ pub enum Command {
         #[command(subcommand)]
         action: SimAction,
     },
-    /// Seeded Monte Carlo study of every estimator against the Cramér–Rao bound.
+    /// Seeded Monte Carlo study of every estimator against the Cramér–Rao bound (with
+    /// --monitor: of `tsloc monitor`'s base-shift test).
     Study(StudyArgs),
 }
 

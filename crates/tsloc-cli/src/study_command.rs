@@ -1,5 +1,6 @@
 //! `tsloc study`: the seeded Monte Carlo study behind the README's accuracy figures — each
-//! estimator against the Cramér–Rao bound on the paper's designs, and blunder identification.
+//! estimator against the Cramér–Rao bound on the paper's designs, and blunder identification;
+//! with `--monitor`, the study of `tsloc monitor`'s base-shift test.
 
 use crate::progress::{Progress, ProgressMode};
 use anyhow::Result;
