@@ -54,3 +54,10 @@ pub fn read_text(path: &PathBuf) -> Result<String> {
         )
     })
 }
+
+/// Reads and parses a site file (its checks included), the error naming the file.
+pub fn read_site_file(path: &PathBuf) -> Result<tsloc::site::SessionConfig> {
+    let text = read_text(path)?;
+    tsloc::site::SessionConfig::from_toml(&text)
+        .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))
+}

@@ -9,7 +9,7 @@ use anyhow::{Context, Result};
 use tsloc::procedures::Overlap;
 
 use crate::exit::{self, fail_or_interrupted, session_code};
-use crate::input::read_text;
+use crate::input::read_site_file;
 use crate::interrupt::install_signals;
 use crate::progress::{Progress, ProgressMode, show_record};
 
@@ -128,20 +128,14 @@ pub fn run(args: LocalizeArgs) -> Result<ExitCode> {
         ros,
     } = args;
     use tsloc::session::{JournalMode, SessionControl, default_journal, open_journal};
-    use tsloc::site::SessionConfig;
     let (mut site, journal_path, mode) = match (&config, &resume) {
-        (Some(path), _) => {
-            let text = read_text(path)?;
-            let site = SessionConfig::from_toml(&text)
-                .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
-            (
-                site,
-                journal.unwrap_or_else(|| default_journal(path)),
-                JournalMode::New {
-                    overwrite: overwrite_journal,
-                },
-            )
-        }
+        (Some(path), _) => (
+            read_site_file(path)?,
+            journal.unwrap_or_else(|| default_journal(path)),
+            JournalMode::New {
+                overwrite: overwrite_journal,
+            },
+        ),
         (None, Some(path)) => {
             let contents = tsloc::journal::read(path)?;
             let site = tsloc::journal::last_config(&contents.entries)

@@ -11,7 +11,7 @@ use anyhow::Result;
 use tsloc::procedures::{MonitorOutcome, Overlap, Record, ShiftReport};
 
 use crate::exit::{self, fail, fail_or_interrupted, session_code};
-use crate::input::read_text;
+use crate::input::read_site_file;
 use crate::interrupt::install_signals;
 use crate::localize_command::{DeviceAddresses, localize_session};
 use crate::progress::{Progress, ProgressMode, show_record};
@@ -112,9 +112,7 @@ pub fn run(args: MonitorArgs) -> Result<ExitCode> {
             }
         })
         .transpose()?;
-    let text = read_text(&config)?;
-    let mut site = tsloc::site::SessionConfig::from_toml(&text)
-        .map_err(|e| anyhow::anyhow!("{}: {e}", config.display()))?;
+    let mut site = read_site_file(&config)?;
     addresses.apply(&mut site);
     site.validate()
         .map_err(|e| anyhow::anyhow!("{}: site file: {e}", config.display()))?;

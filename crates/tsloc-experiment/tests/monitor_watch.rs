@@ -10,7 +10,7 @@ use tsloc::procedures::{
     MonitorEnd, MonitorError, MonitorOutcome, MonitorSettings, OnShift, ProcedureError, Record,
     monitor,
 };
-use tsloc_experiment::{DemoSettings, Devices, site_clock, start};
+use tsloc_experiment::{Devices, site_clock};
 use tsloc_solver::nalgebra::{Matrix6, Vector3};
 use tsloc_solver::shift::{ShiftConfig, ShiftError};
 use tsloc_solver::{Base, PoseWithCovariance, Station};
@@ -28,15 +28,6 @@ fn settings(on_shift: OnShift, duration_s: u64) -> MonitorSettings {
         window: 0.5f64.to_radians(),
         relock_every: tsloc_time::Duration::from_secs(1),
     }
-}
-
-/// The default simulated site at [`SPEED`].
-fn site() -> Devices {
-    let demo = DemoSettings {
-        speed: SPEED,
-        ..DemoSettings::default()
-    };
-    start(&demo.site, &demo).expect("site")
 }
 
 /// The truth 20 mm off with a localisation's covariance: the monitor tests changes, not the
@@ -117,7 +108,7 @@ fn watch(
 
 #[test]
 fn a_slip_of_two_millimetres_is_reported_within_a_second_and_a_half_and_nothing_before() {
-    let mut dev = site();
+    let mut dev = common::live_site(SPEED);
     let across = across_the_line_of_sight(&dev) * 0.002;
     // 100 samples set the reference; 60 more are watched before the slip.
     let (outcome, records, shifted_at) = watch(
@@ -160,7 +151,7 @@ fn a_slip_of_two_millimetres_is_reported_within_a_second_and_a_half_and_nothing_
 
 #[test]
 fn with_on_shift_stop_the_arm_is_stopped_and_the_monitor_ends() {
-    let mut dev = site();
+    let mut dev = common::live_site(SPEED);
     let across = across_the_line_of_sight(&dev) * 0.004;
     let (outcome, records, _) = watch(&mut dev, &settings(OnShift::Stop, 60), Some((120, across)));
     let outcome = outcome.expect("monitor");
@@ -178,7 +169,7 @@ fn with_on_shift_stop_the_arm_is_stopped_and_the_monitor_ends() {
 
 #[test]
 fn settings_that_cannot_work_and_a_prism_that_is_not_there_are_refused() {
-    let mut dev = site();
+    let mut dev = common::live_site(SPEED);
     let mut bad = settings(OnShift::Report, 5);
     bad.test.shift = 0.0;
     let (refused, records, _) = watch(&mut dev, &bad, None);

@@ -58,11 +58,7 @@ fn sweep(
 
 #[test]
 fn a_sweep_gives_the_base_pose_and_the_time_offset_and_numbers_every_sample() {
-    let demo = DemoSettings {
-        speed: SPEED,
-        ..DemoSettings::default()
-    };
-    let mut dev = start(&demo.site, &demo).expect("site");
+    let mut dev = common::live_site(SPEED);
     let truth = dev.site.true_pose();
     let guess = tsloc_solver::Pose::new(
         *truth.rotation(),
@@ -113,11 +109,7 @@ fn a_sweep_gives_the_base_pose_and_the_time_offset_and_numbers_every_sample() {
 
 #[test]
 fn a_sweep_that_cannot_work_is_refused_before_anything_moves() {
-    let demo = DemoSettings {
-        speed: SPEED,
-        ..DemoSettings::default()
-    };
-    let mut dev = start(&demo.site, &demo).expect("site");
+    let mut dev = common::live_site(SPEED);
     let truth = dev.site.true_pose();
     for bad in [
         settings(path()[..1].to_vec()),

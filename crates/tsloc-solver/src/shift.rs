@@ -307,7 +307,7 @@ impl ShiftDetector {
             if unrestricted <= self.threshold {
                 continue;
             }
-            let statistic = restricted_statistic(&estimate, &covariance, self.config.shift)?;
+            let statistic = restricted(&estimate, &total, self.config.shift);
             if statistic > self.threshold && best.is_none_or(|(s, ..)| statistic > s) {
                 best = Some((statistic, estimate, covariance, k + 1));
             }
@@ -337,19 +337,23 @@ pub fn restricted_statistic(
     covariance: &Matrix3<f64>,
     shift: f64,
 ) -> Result<f64, ShiftError> {
-    let information = inverse(covariance)?;
+    Ok(restricted(estimate, &inverse(covariance)?, shift))
+}
+
+/// [`restricted_statistic`] with the estimate's information (inverse covariance) at hand.
+fn restricted(estimate: &Vector3<f64>, information: &Matrix3<f64>, shift: f64) -> f64 {
     let norm = estimate.norm();
     let null = if norm <= 0.5 * shift {
         0.0
     } else {
-        distance_to_ball(estimate, &information, 0.5 * shift)
+        distance_to_ball(estimate, information, 0.5 * shift)
     };
     let shifted = if norm >= shift {
         0.0
     } else {
-        distance_to_sphere(estimate, &information, shift)
+        distance_to_sphere(estimate, information, shift)
     };
-    Ok(0.5 * (null - shifted))
+    0.5 * (null - shifted)
 }
 
 /// `(s − c)ᵀA (s − c)` over the steps `s(λ) = (A + λI)⁻¹ A c`, in `A`'s eigenbasis: the

@@ -186,12 +186,7 @@ pub(crate) fn localize_with_journal<S: TotalStation + Send, R: RobotController>(
             &mut sink,
         )
     };
-    let interrupted = control.stop.as_ref().is_some_and(StopRequest::is_raised);
-    let result = match result {
-        Err(_) if interrupted => Err(ProcedureError::Interrupted),
-        other => other,
-    };
-    match result {
+    match stop_wins(control, result) {
         Ok(l) => {
             opened
                 .journal
@@ -202,6 +197,20 @@ pub(crate) fn localize_with_journal<S: TotalStation + Send, R: RobotController>(
             Ok(l)
         }
         Err(e) => Err(stopped(&mut opened.journal, station, robot, e)),
+    }
+}
+
+/// A procedure that failed while a stop was requested was interrupted, whatever its own error
+/// (a device command cut short by the stop).
+fn stop_wins<T>(
+    control: &SessionControl<'_>,
+    result: Result<T, ProcedureError>,
+) -> Result<T, ProcedureError> {
+    match result {
+        Err(_) if control.stop.as_ref().is_some_and(StopRequest::is_raised) => {
+            Err(ProcedureError::Interrupted)
+        }
+        other => other,
     }
 }
 
@@ -259,7 +268,7 @@ pub fn monitor_with_journal<S: TrackingStation, R: RobotController>(
         };
         monitor(station, robot, localized, &settings, &clock, &mut sink)
     };
-    let interrupted = control.stop.as_ref().is_some_and(StopRequest::is_raised);
+    let result = stop_wins(control, result);
     if result.is_err() {
         // LOCK and the programme end too (the abort below only stops a measurement).
         let _ = station.stop_tracking();
@@ -274,12 +283,6 @@ pub fn monitor_with_journal<S: TrackingStation, R: RobotController>(
                 .map_err(SessionError::Journal)?;
             Ok(outcome)
         }
-        Err(_) if interrupted => Err(stopped(
-            &mut opened.journal,
-            station,
-            robot,
-            ProcedureError::Interrupted,
-        )),
         Err(e) => Err(stopped(&mut opened.journal, station, robot, e)),
     }
 }

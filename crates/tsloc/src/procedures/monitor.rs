@@ -197,13 +197,12 @@ pub fn monitor<S: TrackingStation, R: RobotController>(
             rotation_jacobian: -skew(&(localized.pose.rotation() * tcp)),
         };
         let verdict = detector.push(&shift_sample).map_err(test)?;
+        if !matches!(verdict, ShiftVerdict::Reference { .. }) {
+            outcome.tested += 1;
+        }
         let ShiftVerdict::Shifted(event) = verdict else {
-            if matches!(verdict, ShiftVerdict::Watching { .. }) {
-                outcome.tested += 1;
-            }
             continue;
         };
-        outcome.tested += 1;
         let report = shift_report(&event, detector.threshold(), sample.device_ms, {
             clock().saturating_duration_since(started).as_secs_f64()
         });
