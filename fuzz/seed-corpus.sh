@@ -13,6 +13,9 @@ done
 for f in fixtures/real/gsi/*.gsi; do head -c 4096 "$f" > "fuzz/corpus/gsi_reader/$(basename "$f")"; done
 printf '0002624 0941455 0244103 88\r\n' > fuzz/corpus/sokkia_reply/reference-known-answer
 printf '?\r\n' > fuzz/corpus/sokkia_reply/gsi-online-ack
+printf '?+00041951m0860312+1035120d+00041852t60+00+00103' > fuzz/corpus/sokkia_reply/topcon-edm-arch-record
+printf '\x06006\x03\x06006\x03?+00041951m0860312+1035120d+00041852t60+00+00103' > fuzz/corpus/sokkia_reply/topcon-exchange
+for f in crates/tsloc-station/descriptions/*.toml; do cp "$f" fuzz/corpus/sokkia_reply/; done
 mkdir -p fuzz/corpus/{rtde_reply,rtde_request,primary,solve_json,plan_json}
 for f in fixtures/real/ur/rtde-reply-*.bin fixtures/real/ur/rtde-data-*.bin; do cp "$f" fuzz/corpus/rtde_reply/; done
 for f in fixtures/real/ur/rtde-request-*.bin; do cp "$f" fuzz/corpus/rtde_request/; done

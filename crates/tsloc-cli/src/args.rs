@@ -90,6 +90,7 @@ impl Cli {
             Command::Monitor(args) => args.json,
             Command::Station { action } => match action {
                 StationAction::Info(a) | StationAction::Measure(a) => a.json,
+                StationAction::Probe(a) => a.json,
             },
             Command::Robot { action } => match action {
                 RobotAction::Pose { json, .. }

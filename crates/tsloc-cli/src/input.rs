@@ -61,3 +61,16 @@ pub fn read_site_file(path: &PathBuf) -> Result<tsloc::site::SessionConfig> {
     tsloc::site::SessionConfig::from_toml(&text)
         .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))
 }
+
+/// Reads a description file; its error names the file and the key.
+pub fn read_description(
+    path: &std::path::Path,
+) -> anyhow::Result<tsloc_station::described::Description> {
+    let text = read_text(&path.to_path_buf())?;
+    tsloc_station::host::parse_description(&text).map_err(|e| {
+        crate::exit::fail(
+            crate::exit::CONTENT,
+            anyhow::anyhow!("{}: {e}", path.display()),
+        )
+    })
+}

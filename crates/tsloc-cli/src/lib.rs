@@ -14,6 +14,7 @@ pub mod interrupt;
 pub mod localize_command;
 pub mod monitor_command;
 pub mod plan_command;
+pub mod probe_command;
 pub mod progress;
 pub mod robot_command;
 pub mod ros2_command;

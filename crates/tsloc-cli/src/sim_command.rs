@@ -16,7 +16,8 @@ use tsloc::choice::Instrument;
 use tsloc_robot::stop::StopRequest;
 use tsloc_sim::live::{LiveSite, LiveSiteConfig};
 use tsloc_sim::site::{ExperimentSite, SiteParams};
-use tsloc_sim::station::pty::serve_lines;
+use tsloc_sim::station::dialect::{LineDevice, SokkiaDevice, TopconDevice};
+use tsloc_sim::station::pty::serve_bytes;
 use tsloc_sim::station::{StaticScene, VirtualStation, VirtualStationConfig};
 use tsloc_sim::ur::{SimUrConfig, SimUrController};
 
@@ -221,6 +222,20 @@ pub enum SimProtocol {
     Geocom,
     /// GSI Online.
     Gsi,
+    /// Sokkia SET (DC1 measurement request).
+    Sokkia,
+    /// Topcon GTS (GTS-300 series).
+    Topcon,
+}
+
+/// How the virtual station's serial line is set up.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct SimLine {
+    /// The instrument's baud rate: a client whose port is set to another reads (and is read
+    /// as) garbage; `None`: any rate works.
+    pub baud: Option<u32>,
+    /// Sokkia: the instrument's checksum output off (three-field replies).
+    pub no_checksum: bool,
 }
 
 /// Runs the virtual station of the demo site's first setup (its control prisms and a prism
@@ -229,6 +244,7 @@ pub enum SimProtocol {
 /// removed on the way out.
 pub fn run_simulated_station(
     protocol: SimProtocol,
+    line: SimLine,
     instrument: Instrument,
     seed: u64,
     link: Option<&Path>,
@@ -257,13 +273,20 @@ pub fn run_simulated_station(
     if let Some(p) = tsloc_solver::PolarObservation::from_cartesian(&local) {
         station.point(p.hz, p.v);
     }
-    let device = serve_lines(move |line| {
-        match protocol {
-            SimProtocol::Geocom => station.answer(line),
-            SimProtocol::Gsi => station.answer_gsi(line),
+    let device = match protocol {
+        SimProtocol::Geocom => serve_bytes(
+            LineDevice::new(move |l| station.answer(l).map(String::into_bytes)),
+            line.baud,
+        ),
+        SimProtocol::Gsi => serve_bytes(
+            LineDevice::new(move |l| station.answer_gsi(l).map(String::into_bytes)),
+            line.baud,
+        ),
+        SimProtocol::Sokkia => {
+            serve_bytes(SokkiaDevice::new(station, !line.no_checksum), line.baud)
         }
-        .map(String::into_bytes)
-    })
+        SimProtocol::Topcon => serve_bytes(TopconDevice::new(station), line.baud),
+    }
     .map_err(|e| format!("cannot open a pseudo-terminal: {e}"))?;
     let _link = link
         .map(|link| PtyLink::create(link, &device.path))
@@ -660,6 +683,13 @@ pub enum SimAction {
         /// Protocol.
         #[arg(long, value_enum, default_value_t = SimProtocol::Geocom)]
         protocol: SimProtocol,
+        /// The instrument's baud rate: a client whose port is set to another rate reads garbage,
+        /// as from a real line (default: any rate works).
+        #[arg(long, value_parser = clap::value_parser!(u32).range(50..=4_000_000))]
+        baud: Option<u32>,
+        /// Sokkia: the instrument's checksum output off (three-field replies).
+        #[arg(long)]
+        no_checksum: bool,
         /// Also make a symlink to the pty here.
         #[arg(long)]
         link: Option<PathBuf>,
@@ -776,6 +806,8 @@ pub fn execute(action: SimAction) -> Result<ExitCode> {
         }
         SimAction::Station {
             protocol,
+            baud,
+            no_checksum,
             link,
             instrument,
             seed,
@@ -783,6 +815,7 @@ pub fn execute(action: SimAction) -> Result<ExitCode> {
             let stop = install_signals()?;
             crate::sim_command::run_simulated_station(
                 protocol,
+                crate::sim_command::SimLine { baud, no_checksum },
                 instrument,
                 seed,
                 link.as_deref(),

@@ -15,6 +15,7 @@ use std::io::BufWriter;
 use std::time::Duration;
 
 use serde_json::{Value, json};
+use tsloc_station::described::Description;
 use tsloc_station::framer::{Framed, LineFramer};
 use tsloc_station::geocom::{codes, parse_reply, parse_request};
 use tsloc_station::gsi::{OnlineReply, parse_online_reply};
@@ -40,6 +41,8 @@ pub struct Connection {
     pub serial: SerialSettings,
     /// Protocol.
     pub protocol: Protocol,
+    /// A described instrument, instead of the protocol.
+    pub description: Option<Description>,
     /// Default timeout.
     pub timeout: Duration,
     /// Record every byte into this trace file.
@@ -112,7 +115,11 @@ fn open(c: &Connection) -> Result<StationDriver<StationPort>, DeviceFailure> {
         leading_lf: true,
         clock: Some(tsloc_station::host::unix_now),
     };
-    Ok(StationDriver::new(port, &settings))
+    match &c.description {
+        None => Ok(StationDriver::new(port, &settings)),
+        Some(d) => StationDriver::described(port, d.clone(), &settings)
+            .map_err(|(invalid, _)| DeviceFailure::Unreachable(invalid.to_string())),
+    }
 }
 
 /// The driver's failure with its kind, in the operating system's words for an I/O error.
@@ -296,6 +303,10 @@ pub enum StationAction {
     Info(StationArgs),
     /// Fine-adjust with ATR when the instrument has it, then measure once: Hz, V, slope distance.
     Measure(StationArgs),
+    /// Find the instrument's protocol and serial settings by itself (GeoCOM, GSI Online, Topcon
+    /// GTS, Sokkia SET, description files), sending only queries that change nothing on it and
+    /// move nothing.
+    Probe(crate::probe_command::ProbeArgs),
 }
 
 /// `tsloc trace`'s actions.
@@ -332,6 +343,10 @@ pub struct StationArgs {
     /// Protocol.
     #[arg(long, value_enum, default_value_t = Protocol::Geocom)]
     pub protocol: Protocol,
+    /// A described instrument: its description file (TOML; see docs/stations.md), instead of
+    /// --protocol.
+    #[arg(long, conflicts_with = "protocol")]
+    pub description: Option<PathBuf>,
     /// Timeout of ordinary commands, seconds (positioning and search take longer).
     #[arg(long, default_value_t = 3.0)]
     pub timeout: f64,
@@ -378,6 +393,11 @@ impl StationArgs {
                 stop_bits: self.stop_bits,
             },
             protocol,
+            description: self
+                .description
+                .as_deref()
+                .map(crate::input::read_description)
+                .transpose()?,
             timeout: std::time::Duration::from_secs_f64(self.timeout),
             record: self.record.clone(),
         })
@@ -389,7 +409,8 @@ pub const MAX_TIMEOUT_S: f64 = 3600.0;
 
 /// Runs `tsloc station info` or `tsloc station measure`.
 pub fn execute(action: StationAction) -> Result<ExitCode> {
-    let (args, measure) = match &action {
+    let (args, measure) = match action {
+        StationAction::Probe(args) => return crate::probe_command::run(args),
         StationAction::Info(a) => (a, false),
         StationAction::Measure(a) => (a, true),
     };

@@ -8,12 +8,15 @@
 #[cfg(feature = "async")]
 pub mod asynch;
 pub mod decimal;
+pub mod described;
 pub mod framer;
 pub mod geocom;
 pub mod gsi;
 #[cfg(feature = "std")]
 pub mod host;
 pub mod link;
+pub mod probe;
+pub mod serial;
 pub mod sokkia;
 pub mod station;
 pub mod trace;

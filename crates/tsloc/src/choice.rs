@@ -90,6 +90,8 @@ pub enum Protocol {
     Gsi,
     /// Sokkia SET.
     Sokkia,
+    /// Topcon GTS (GTS-300 series).
+    Topcon,
 }
 
 impl Protocol {
@@ -99,6 +101,7 @@ impl Protocol {
             Protocol::Geocom => "geocom",
             Protocol::Gsi => "gsi",
             Protocol::Sokkia => "sokkia",
+            Protocol::Topcon => "topcon",
         }
     }
 }

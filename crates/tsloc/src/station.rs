@@ -1,9 +1,11 @@
-//! One total station, whatever its protocol: the GeoCOM, GSI Online or Sokkia SET driver on any
+//! One total station, whatever its protocol: the GeoCOM, GSI Online, Sokkia SET or a described
+//! instrument's driver (Topcon GTS, or a description file's) on any
 //! transport (a host port, a recorder around one), behind one [`TotalStation`] — the one way
 //! `tsloc localize`, `tsloc demo` and `tsloc station` open an instrument.
 
 use std::time::Duration;
 
+use tsloc_station::described::{Described, Description, Invalid};
 use tsloc_station::geocom::{DriverError, Framing, GeoCom, Timeouts};
 use tsloc_station::gsi::{GsiOnline, OnlineTimeouts};
 use tsloc_station::host::{Explain, HostPort, SerialSettings};
@@ -52,6 +54,8 @@ pub enum StationDriver<T> {
     Gsi(GsiOnline<T>),
     /// Sokkia SET.
     Sokkia(SokkiaSet<T>),
+    /// A described instrument (Topcon GTS, a description file's).
+    Described(Described<T>),
 }
 
 /// A station driver's error, by protocol family.
@@ -139,7 +143,39 @@ where
                 }
                 StationDriver::Sokkia(d)
             }
+            Protocol::Topcon => {
+                let mut d = Described::topcon_gts(io);
+                Self::configure(&mut d, settings);
+                StationDriver::Described(d)
+            }
         }
+    }
+
+    /// A described instrument's measurement waits its description's timeout, or
+    /// `settings.timeout_ms` when longer; its records are stamped with `settings.clock`.
+    fn configure(d: &mut Described<T>, settings: &StationSettings) {
+        let timeout = d
+            .description()
+            .measure
+            .timeout_ms
+            .max(settings.timeout_ms.unwrap_or(0));
+        d.set_measure_timeout_ms(timeout);
+        if let Some(clock) = settings.clock {
+            d.set_clock(clock);
+        }
+    }
+
+    /// The generic driver of `description` on `io` (its measurement waits at least its own
+    /// timeout, or `settings.timeout_ms` when longer); an invalid description is refused with
+    /// the transport given back.
+    pub fn described(
+        io: T,
+        description: Description,
+        settings: &StationSettings,
+    ) -> Result<Self, (Invalid, T)> {
+        let mut d = Described::new(io, description)?;
+        Self::configure(&mut d, settings);
+        Ok(StationDriver::Described(d))
     }
 }
 
@@ -166,6 +202,7 @@ macro_rules! dispatch {
             StationDriver::Geocom($d) => $call.map_err(StationFailure::Geocom),
             StationDriver::Gsi($d) => $call.map_err(StationFailure::Line),
             StationDriver::Sokkia($d) => $call.map_err(StationFailure::Line),
+            StationDriver::Described($d) => $call.map_err(StationFailure::Line),
         }
     };
 }
@@ -242,7 +279,7 @@ where
     ) -> Result<R, StationFailure<E>> {
         match self {
             StationDriver::Geocom(d) => call(d).map_err(StationFailure::Geocom),
-            StationDriver::Gsi(_) | StationDriver::Sokkia(_) => {
+            StationDriver::Gsi(_) | StationDriver::Sokkia(_) | StationDriver::Described(_) => {
                 Err(StationFailure::Line(ProtocolError::Unsupported {
                     operation: "track a moving prism",
                 }))

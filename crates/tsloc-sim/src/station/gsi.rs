@@ -1,15 +1,17 @@
 //! The virtual station's GSI Online dialect: the instrument's name and serial, a measurement of
 //! the prism nearest where the telescope points, `@E` for anything else.
 
-use crate::station::instrument::{Sighting, VirtualStation, wrap};
+use crate::station::instrument::VirtualStation;
 
 impl VirtualStation {
     /// The GSI Online reply (with CR LF) to one command line: `GET/I/WI13` (name), `GET/I/WI12`
     /// (serial), `GET/M/WI21/WI22/WI31` (measure the prism nearest the telescope's direction,
-    /// within 1°), `c` (clear); `@E` codes for anything else.
+    /// within 1°), `c` (clear); `@E` codes for anything else (a line of garbage, bytes that are
+    /// not text among them, is an unknown command too).
     pub fn answer_gsi(&mut self, line: &[u8]) -> Option<String> {
         use tsloc_station::gsi::{UnitCode, WordSpec, WordValue, write_block};
-        let text = std::str::from_utf8(line).ok()?.trim();
+        let lossy = String::from_utf8_lossy(line);
+        let text = lossy.trim();
         if text.is_empty() {
             return None;
         }
@@ -29,17 +31,7 @@ impl VirtualStation {
             "GET/I/WI13" => one(13, WordValue::Text("VIRTUAL"), &mut buf),
             "GET/I/WI12" => one(12, WordValue::Text("4711"), &mut buf),
             "GET/M/WI21/WI22/WI31" => {
-                let (hz, v) = (self.hz, self.v);
-                let near =
-                    self.nearest_visible(|p| wrap(p.hz - hz).hypot(p.v - v) < 1f64.to_radians());
-                match near {
-                    Some(Sighting { index: i, .. }) => {
-                        self.locked = Some(i);
-                        self.do_measure();
-                    }
-                    None => self.locked = None,
-                }
-                let Some(o) = self.pending.take() else {
+                let Some(o) = self.measure_where_pointed() else {
                     return Some("@W127\r\n".into());
                 };
                 let words = [

@@ -398,6 +398,21 @@ impl VirtualStation {
         0
     }
 
+    /// A measurement as an instrument without ATR makes it: of the prism nearest where the
+    /// telescope points (within 1°), or `None` when no prism is there.
+    pub(super) fn measure_where_pointed(&mut self) -> Option<PolarObservation> {
+        let (hz, v) = (self.hz, self.v);
+        let near = self.nearest_visible(|p| wrap(p.hz - hz).hypot(p.v - v) < 1f64.to_radians());
+        match near {
+            Some(Sighting { index, .. }) => {
+                self.locked = Some(index);
+                self.do_measure();
+            }
+            None => self.locked = None,
+        }
+        self.pending.take()
+    }
+
     /// A distance measurement of the locked prism where it is now.
     pub(super) fn do_measure(&mut self) -> u16 {
         self.work(1.5);

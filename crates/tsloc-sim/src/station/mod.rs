@@ -2,11 +2,13 @@
 //! polar noise model, ATR that finds a prism only inside its search window, range and an
 //! unblocked line of sight, and GeoCOM on a real pseudo-terminal.
 
+pub mod dialect;
 pub mod geocom;
 pub mod gsi;
 pub mod instrument;
 pub mod pair;
 pub mod pty;
+pub mod uart;
 
 use std::sync::{Arc, Mutex};
 
@@ -86,10 +88,10 @@ impl Placement {
 /// A placement the site can change while the instrument runs (re-placing it between setups).
 pub type SharedPlacement = Arc<Mutex<Placement>>;
 
-/// A TS16 at the origin with one prism 10 m along +y (Hz 0, V 90°), ATR off, its device time
-/// standing still: the instrument the dialect and pair tests talk to.
-#[cfg(test)]
-pub(crate) fn one_prism_station() -> VirtualStation {
+/// A TS16 at the origin with one prism 10 m along +y (Hz 0, V 90°), the telescope on it, ATR
+/// off, its device time standing still (every answer at once): the instrument the dialect,
+/// pair and driver tests talk to.
+pub fn one_prism_station() -> VirtualStation {
     let mut config =
         VirtualStationConfig::new("Virtual TS16", tsloc_solver::InstrumentModel::TS16, 1);
     config.time_scale = 0.0;

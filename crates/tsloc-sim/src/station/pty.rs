@@ -1,12 +1,15 @@
 //! Serving a line-oriented device on the master end of a real pseudo-terminal.
 
-use std::io::{BufRead, BufReader, Write};
+use std::io::{Read, Write};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::thread::JoinHandle;
 use std::time::Duration;
 
 use serialport::{SerialPort, TTYPort};
+
+use crate::station::dialect::{ByteDevice, LineDevice};
+use crate::station::uart::resample;
 
 /// A device running on a pty: the slave's path for clients, and a handle that stops it.
 #[derive(Debug)]
@@ -36,13 +39,21 @@ impl Drop for PtyDevice {
     }
 }
 
-/// Longest request line the virtual device keeps while waiting for its line end, bytes.
-const MAX_REQUEST_LINE: usize = 4096;
-
 /// Opens a pty pair and answers every line written to the slave with `answer(line)` (no reply
 /// for `None`), on a thread, until stopped.
 pub fn serve_lines(
-    mut answer: impl FnMut(&[u8]) -> Option<Vec<u8>> + Send + 'static,
+    answer: impl FnMut(&[u8]) -> Option<Vec<u8>> + Send + 'static,
+) -> std::io::Result<PtyDevice> {
+    serve_bytes(LineDevice::new(answer), None)
+}
+
+/// Opens a pty pair and runs `device` on what is written to the slave, on a thread, until
+/// stopped. With `baud`, the device's serial line runs at that rate: when the client's port is
+/// set to another (its termios, which the pty's master sees), each side reads the other's bytes
+/// as a UART at the wrong rate would ([`resample`]).
+pub fn serve_bytes(
+    mut device: impl ByteDevice + 'static,
+    baud: Option<u32>,
 ) -> std::io::Result<PtyDevice> {
     let (mut master, slave) = TTYPort::pair().map_err(std::io::Error::other)?;
     let path = slave
@@ -57,32 +68,42 @@ pub fn serve_lines(
         let Ok(mut writer) = master.try_clone_native() else {
             return 0;
         };
-        let mut reader = BufReader::new(master);
         let mut answered = 0;
-        let mut line = Vec::new();
+        let mut buf = [0u8; 512];
         while !stop_flag.load(Ordering::Relaxed) {
-            if line.ends_with(b"\n") {
-                line.clear();
-            }
-            match reader.read_until(b'\n', &mut line) {
-                Ok(_) => {}
+            let n = match master.read(&mut buf) {
+                Ok(0) => continue,
+                Ok(n) => n,
                 Err(e) if e.kind() == std::io::ErrorKind::TimedOut => continue,
                 Err(_) => {
                     std::thread::sleep(Duration::from_millis(20));
                     continue;
                 }
-            }
-            if !line.ends_with(b"\n") {
-                // A request longer than any instrument takes is dropped, not kept growing.
-                if line.len() > MAX_REQUEST_LINE {
-                    line.clear();
+            };
+            let input = &buf[..n];
+            let client_baud = baud.and_then(|_| master.baud_rate().ok());
+            let mismatch = match (baud, client_baud) {
+                (Some(device_baud), Some(client)) if client != device_baud => {
+                    Some((device_baud, client))
                 }
-                continue;
-            }
-            if let Some(reply) = answer(&line) {
-                let _ = writer.write_all(&reply);
-                let _ = writer.flush();
-                answered += 1;
+                _ => None,
+            };
+            let mut send = |reply: &[u8]| {
+                let reply = match mismatch {
+                    Some((device_baud, client)) => resample(reply, device_baud, client),
+                    None => reply.to_vec(),
+                };
+                if !reply.is_empty() {
+                    let _ = writer.write_all(&reply);
+                    let _ = writer.flush();
+                    answered += 1;
+                }
+            };
+            match mismatch {
+                Some((device_baud, client)) => {
+                    device.feed(&resample(input, client, device_baud), &mut send)
+                }
+                None => device.feed(input, &mut send),
             }
         }
         answered

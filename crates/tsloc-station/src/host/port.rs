@@ -16,36 +16,7 @@ use embedded_io_adapters::std::FromStd;
 
 use crate::link::SetTimeout;
 
-/// Serial line settings.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct SerialSettings {
-    /// Baud rate (default 19200).
-    pub baud: u32,
-    /// Data bits, 5..=8 (default 8).
-    pub data_bits: u8,
-    /// Parity (default none).
-    pub parity: Parity,
-    /// Stop bits, 1 or 2 (default 1).
-    pub stop_bits: u8,
-}
-
-/// Serial parity.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Parity {
-    /// None.
-    None,
-    /// Even.
-    Even,
-    /// Odd.
-    Odd,
-}
-
-/// The baud rates a serial port is set to (the standard ones; total stations use 1200 to
-/// 115200).
-pub const BAUD_RATES: [u32; 14] = [
-    300, 600, 1200, 2400, 4800, 9600, 14_400, 19_200, 38_400, 57_600, 115_200, 230_400, 460_800,
-    921_600,
-];
+pub use crate::serial::{BAUD_RATES, Parity, SerialSettings};
 
 impl SerialSettings {
     /// Checks the settings a serial port can be opened with: a standard baud rate, 5 to 8
@@ -71,17 +42,6 @@ impl SerialSettings {
             ));
         }
         Ok(())
-    }
-}
-
-impl Default for SerialSettings {
-    fn default() -> Self {
-        Self {
-            baud: 19_200,
-            data_bits: 8,
-            parity: Parity::None,
-            stop_bits: 1,
-        }
     }
 }
 

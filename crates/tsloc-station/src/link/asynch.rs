@@ -99,6 +99,11 @@ impl<T: Read + Write, D: DelayNs> LineLink<T, D> {
         (self.io, self.delay)
     }
 
+    /// What ends a reply line (CR LF, LF or CR by default).
+    pub fn set_terminator(&mut self, terminator: crate::framer::Terminator) {
+        self.exchange.set_terminator(terminator);
+    }
+
     /// Time-stamps every reply with `clock`.
     pub fn set_clock(&mut self, clock: HostClock) {
         self.clock = Some(clock);
@@ -122,13 +127,21 @@ impl<T: Read + Write, D: DelayNs> LineLink<T, D> {
                 .await
                 .map_err(io)?;
             self.io.flush().await.map_err(io)?;
+            if !operation.awaits_reply() {
+                self.exchange.abandon();
+                continue;
+            }
             let reply = await_line(&mut self.io, &mut self.exchange, &mut self.rx, self.clock);
-            match first(reply, self.delay.delay_ms(timeout.as_millis_u32())).await {
-                First::Left(result) => result?,
+            let outcome = match first(reply, self.delay.delay_ms(timeout.as_millis_u32())).await {
+                First::Left(result) => result,
                 First::Right(()) => {
                     let e = self.exchange.abandon();
-                    return Err(ProtocolError::Link(LinkError::from_core(e)));
+                    Err(ProtocolError::Link(LinkError::from_core(e)))
                 }
+            };
+            match outcome {
+                Err(ProtocolError::Link(LinkError::Timeout)) if operation.timed_out() => continue,
+                other => other?,
             }
             operation
                 .accept(self.exchange.line())

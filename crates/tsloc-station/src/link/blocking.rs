@@ -41,6 +41,11 @@ where
         self.io
     }
 
+    /// What ends a reply line (CR LF, LF or CR by default).
+    pub fn set_terminator(&mut self, terminator: crate::framer::Terminator) {
+        self.exchange.set_terminator(terminator);
+    }
+
     /// Time-stamps every reply with `clock`, and holds each to its deadline on that clock as
     /// well as the transport's.
     pub fn set_clock(&mut self, clock: HostClock) {
@@ -66,7 +71,14 @@ where
             self.io
                 .flush()
                 .map_err(|e| ProtocolError::Link(LinkError::Io(e)))?;
-            self.await_line()?;
+            if !operation.awaits_reply() {
+                self.exchange.abandon();
+                continue;
+            }
+            match self.await_line() {
+                Err(ProtocolError::Link(LinkError::Timeout)) if operation.timed_out() => continue,
+                other => other?,
+            }
             operation
                 .accept(self.exchange.line())
                 .map_err(ProtocolError::from_core)?;

@@ -9,7 +9,7 @@ use tsloc_time::{Duration, Instant};
 use super::buffer::{MAX_LINE, Progress};
 use super::error::{LinkError, ProtocolError};
 use super::stamp::ReplyTime;
-use crate::framer::{Framed, LineFramer};
+use crate::framer::{Framed, LineFramer, Terminator};
 
 /// Longest request a line operation writes.
 pub const MAX_LINE_REQUEST: usize = 128;
@@ -39,6 +39,11 @@ impl LineExchange {
             deadline: None,
             reply_time: ReplyTime::new(),
         }
+    }
+
+    /// What ends a reply line from now on (CR LF, LF or CR by default).
+    pub fn set_terminator(&mut self, terminator: Terminator) {
+        self.framer.set_terminator(terminator);
     }
 
     /// A request was sent at `now`: its reply is due within `timeout`.
@@ -126,6 +131,19 @@ pub trait LineOperation {
 
     /// Reads the reply line to the request just sent (without its line end).
     fn accept(&mut self, line: &[u8]) -> Result<(), ProtocolError<Infallible>>;
+
+    /// Whether the request just written is answered (an acknowledgement the host sends after a
+    /// record is not): without a reply the shell goes straight on to the next request.
+    fn awaits_reply(&self) -> bool {
+        true
+    }
+
+    /// The reply to the request just sent did not come in time: `true` when the operation goes
+    /// on (its next request sends it again), `false` (the default) when the timeout is the
+    /// operation's error.
+    fn timed_out(&mut self) -> bool {
+        false
+    }
 
     /// The result; `reply_time` is when the last reply arrived (with a clock).
     fn finish(self, reply_time: Option<Instant>)

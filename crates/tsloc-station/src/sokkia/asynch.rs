@@ -1,10 +1,12 @@
-//! The async Sokkia SET driver (feature `async`): [`super::measure`] over the async
-//! [`LineLink`].
+//! The async Sokkia SET driver (feature `async`): the generic async described driver with the
+//! Sokkia SET description.
 
 use embedded_hal_async::delay::DelayNs;
 use embedded_io_async::{Read, Write};
 
-use super::{self as sokkia, RequestFraming};
+use super::RequestFraming;
+use crate::described::asynch::Described;
+use crate::described::sokkia_set;
 use crate::link::ProtocolError;
 use crate::link::asynch::{LineLink, no_motion_async};
 use crate::station::{AsyncTotalStation, InstrumentInfo, Observation};
@@ -12,24 +14,22 @@ use crate::station::{AsyncTotalStation, InstrumentInfo, Observation};
 /// A Sokkia SET instrument on an async transport.
 #[derive(Debug)]
 pub struct SokkiaSet<T, D> {
-    link: LineLink<T, D>,
-    measure_timeout_ms: u32,
-    framing: RequestFraming,
+    inner: Described<T, D>,
 }
 
 impl<T: Read + Write, D: DelayNs> SokkiaSet<T, D> {
     /// A driver on `io`, timed by `delay`, the request framed as `framing`.
     pub fn new(io: T, delay: D, measure_timeout_ms: u32, framing: RequestFraming) -> Self {
+        let mut description = sokkia_set(framing);
+        description.measure.timeout_ms = measure_timeout_ms.max(1);
         Self {
-            link: LineLink::new(io, delay),
-            measure_timeout_ms,
-            framing,
+            inner: Described::from_valid(io, delay, description),
         }
     }
 
     /// The link (transport, timer, clock).
     pub fn link_mut(&mut self) -> &mut LineLink<T, D> {
-        &mut self.link
+        self.inner.link_mut()
     }
 }
 
@@ -37,18 +37,16 @@ impl<T: Read + Write, D: DelayNs> AsyncTotalStation for SokkiaSet<T, D> {
     type Error = ProtocolError<T::Error>;
 
     async fn identify(&mut self) -> Result<InstrumentInfo, Self::Error> {
-        Ok(sokkia::unidentified())
+        self.inner.identify().await
     }
 
     no_motion_async!();
 
     async fn measure(&mut self) -> Result<Observation, Self::Error> {
-        self.link
-            .run(sokkia::measure(self.framing, self.measure_timeout_ms))
-            .await
+        self.inner.measure().await
     }
 
     async fn abort(&mut self) -> Result<(), Self::Error> {
-        Err(ProtocolError::Unsupported { operation: "abort" })
+        self.inner.abort().await
     }
 }

@@ -1,17 +1,17 @@
-//! The blocking Sokkia SET driver: [`super::measure`] over the blocking [`LineLink`].
+//! The blocking Sokkia SET driver: the generic described driver with the Sokkia SET
+//! description.
 
 use embedded_io::{Read, Write};
 
-use super::{RequestFraming, measure, unidentified};
-use crate::link::{LineLink, ProtocolError, SetTimeout};
+use super::RequestFraming;
+use crate::described::{Described, sokkia_set};
+use crate::link::{ProtocolError, SetTimeout};
 use crate::station::{HostClock, InstrumentInfo, Observation, TotalStation};
 
 /// A Sokkia SET instrument on a transport.
 #[derive(Debug)]
 pub struct SokkiaSet<T> {
-    link: LineLink<T>,
-    measure_timeout_ms: u32,
-    framing: RequestFraming,
+    inner: Described<T>,
 }
 
 impl<T, E> SokkiaSet<T>
@@ -21,26 +21,25 @@ where
 {
     /// A driver on `io`.
     pub fn new(io: T, measure_timeout_ms: u32) -> Self {
-        Self {
-            link: LineLink::new(io),
-            measure_timeout_ms,
-            framing: RequestFraming::default(),
-        }
+        let mut inner = Described::from_valid(io, sokkia_set(RequestFraming::default()));
+        inner.set_measure_timeout_ms(measure_timeout_ms);
+        Self { inner }
     }
 
     /// Frames the measurement request as `framing` (a bare DC1 by default).
     pub fn set_request_framing(&mut self, framing: RequestFraming) {
-        self.framing = framing;
+        let request_end = sokkia_set(framing).framing.request_end;
+        self.inner.description_mut().framing.request_end = request_end;
     }
 
     /// Gives the transport back.
     pub fn into_inner(self) -> T {
-        self.link.into_inner()
+        self.inner.into_inner()
     }
 
     /// Time-stamps every measurement with `clock` when its reply arrives.
     pub fn set_clock(&mut self, clock: HostClock) {
-        self.link.set_clock(clock);
+        self.inner.set_clock(clock);
     }
 }
 
@@ -53,17 +52,16 @@ where
 
     /// The SET request set has no identification command: the name says so.
     fn identify(&mut self) -> Result<InstrumentInfo, Self::Error> {
-        Ok(unidentified())
+        self.inner.identify()
     }
 
     crate::link::no_motion!();
 
     fn measure(&mut self) -> Result<Observation, Self::Error> {
-        self.link
-            .run(measure(self.framing, self.measure_timeout_ms))
+        self.inner.measure()
     }
 
     fn abort(&mut self) -> Result<(), Self::Error> {
-        Err(ProtocolError::Unsupported { operation: "abort" })
+        self.inner.abort()
     }
 }

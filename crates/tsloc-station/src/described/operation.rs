@@ -1,0 +1,283 @@
+//! One measurement of a described instrument as a [`LineOperation`], written once for the
+//! blocking and the async shell: each command (with its checksum and request end) sent and,
+//! where the framing has one, its acknowledgement awaited (sent again on a refusal or a missing
+//! acknowledgement, as often as the description allows); the record read; the host's
+//! acknowledgement sent.
+
+use core::convert::Infallible;
+
+use tsloc_time::{Duration, Instant};
+
+use super::record::{RecordError, parse_record};
+use super::{Description, write_checksum};
+use crate::link::{LineOperation, MAX_LINE_REQUEST, ProtocolError, stamp_observation};
+use crate::station::Observation;
+
+/// What the operation sends next.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Step {
+    Command(usize),
+    Record,
+    HostAck,
+    Done,
+}
+
+/// What the request just written waits for.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Awaiting {
+    Nothing,
+    Ack(usize),
+    Record,
+}
+
+/// One measurement of the instrument `description` describes.
+#[derive(Debug, Clone)]
+pub struct Measurement<'d> {
+    description: &'d Description,
+    next: Step,
+    awaiting: Awaiting,
+    /// How often the current command was sent.
+    attempts: u8,
+    observation: Option<Observation>,
+}
+
+impl<'d> Measurement<'d> {
+    /// A measurement of `description`'s instrument (a valid description: see
+    /// [`Description::validate`]).
+    pub fn new(description: &'d Description) -> Self {
+        Self {
+            description,
+            next: Step::Command(0),
+            awaiting: Awaiting::Nothing,
+            attempts: 0,
+            observation: None,
+        }
+    }
+
+    fn is_last(&self, index: usize) -> bool {
+        index + 1 >= self.description.measure.commands.len()
+    }
+
+    /// Writes command `index` as it goes on the wire: its length.
+    fn write_command(
+        &self,
+        index: usize,
+        out: &mut [u8],
+    ) -> Result<usize, ProtocolError<Infallible>> {
+        let d = self.description;
+        let too_long = ProtocolError::Malformed { offset: 0 };
+        let command = d.measure.commands.get(index).ok_or(too_long)?;
+        let mut wire: heapless::Vec<u8, MAX_LINE_REQUEST> = heapless::Vec::new();
+        wire.extend_from_slice(command).map_err(|_| too_long)?;
+        if d.checksum.on_requests {
+            write_checksum(&d.checksum, command, &mut wire).map_err(|_| too_long)?;
+        }
+        wire.extend_from_slice(&d.framing.request_end)
+            .map_err(|_| too_long)?;
+        out.get_mut(..wire.len())
+            .ok_or(too_long)?
+            .copy_from_slice(&wire);
+        Ok(wire.len())
+    }
+}
+
+fn record_error(e: RecordError) -> ProtocolError<Infallible> {
+    match e {
+        RecordError::Malformed { offset } => ProtocolError::Malformed { offset },
+        RecordError::InstrumentError => ProtocolError::Refused { code: 0 },
+        RecordError::Checksum { received, computed } => {
+            ProtocolError::Checksum { received, computed }
+        }
+    }
+}
+
+fn millis(ms: u32) -> Duration {
+    Duration::from_millis(u64::from(ms))
+}
+
+impl LineOperation for Measurement<'_> {
+    type Output = Observation;
+
+    fn next_request(
+        &mut self,
+        out: &mut [u8],
+    ) -> Result<Option<(usize, Duration)>, ProtocolError<Infallible>> {
+        let d = self.description;
+        match self.next {
+            Step::Command(index) => {
+                let n = self.write_command(index, out)?;
+                self.attempts = self.attempts.saturating_add(1);
+                let (awaiting, timeout) = if d.framing.ack.is_some() {
+                    (Awaiting::Ack(index), millis(d.framing.ack_timeout_ms))
+                } else if self.is_last(index) {
+                    (Awaiting::Record, millis(d.measure.timeout_ms))
+                } else {
+                    self.next = Step::Command(index + 1);
+                    self.attempts = 0;
+                    (Awaiting::Nothing, Duration::ZERO)
+                };
+                self.awaiting = awaiting;
+                Ok(Some((n, timeout)))
+            }
+            Step::Record => {
+                self.awaiting = Awaiting::Record;
+                Ok(Some((0, millis(d.measure.timeout_ms))))
+            }
+            Step::HostAck => {
+                let ack = d.framing.host_ack.as_deref().unwrap_or(&[]);
+                out.get_mut(..ack.len())
+                    .ok_or(ProtocolError::Malformed { offset: 0 })?
+                    .copy_from_slice(ack);
+                self.awaiting = Awaiting::Nothing;
+                self.next = Step::Done;
+                Ok(Some((ack.len(), Duration::ZERO)))
+            }
+            Step::Done => Ok(None),
+        }
+    }
+
+    fn accept(&mut self, line: &[u8]) -> Result<(), ProtocolError<Infallible>> {
+        let d = self.description;
+        match self.awaiting {
+            Awaiting::Ack(index) => {
+                if d.framing.ack.as_deref() == Some(line) {
+                    self.attempts = 0;
+                    self.next = if self.is_last(index) {
+                        Step::Record
+                    } else {
+                        Step::Command(index + 1)
+                    };
+                    Ok(())
+                } else if d.framing.nak.as_deref() == Some(line) {
+                    if self.attempts <= d.framing.retries {
+                        self.next = Step::Command(index);
+                        Ok(())
+                    } else {
+                        Err(ProtocolError::Refused { code: 0 })
+                    }
+                } else {
+                    Err(ProtocolError::Malformed { offset: 0 })
+                }
+            }
+            Awaiting::Record => {
+                self.observation = Some(parse_record(d, line).map_err(record_error)?);
+                self.next = if d.framing.host_ack.is_some() {
+                    Step::HostAck
+                } else {
+                    Step::Done
+                };
+                Ok(())
+            }
+            Awaiting::Nothing => Ok(()),
+        }
+    }
+
+    fn awaits_reply(&self) -> bool {
+        self.awaiting != Awaiting::Nothing
+    }
+
+    fn timed_out(&mut self) -> bool {
+        match self.awaiting {
+            Awaiting::Ack(index) if self.attempts <= self.description.framing.retries => {
+                self.next = Step::Command(index);
+                true
+            }
+            _ => false,
+        }
+    }
+
+    fn finish(self, reply_time: Option<Instant>) -> Result<Observation, ProtocolError<Infallible>> {
+        let observation = self
+            .observation
+            .ok_or(ProtocolError::Malformed { offset: 0 })?;
+        Ok(stamp_observation(observation, reply_time))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    extern crate std;
+    use std::vec::Vec;
+
+    use super::*;
+    use crate::described::topcon_gts;
+
+    /// Runs the operation against scripted replies (`None`: a timeout): what it wrote.
+    fn run(
+        d: &Description,
+        replies: &[Option<&[u8]>],
+    ) -> (Vec<Vec<u8>>, Result<Observation, ProtocolError<Infallible>>) {
+        let mut op = Measurement::new(d);
+        let mut sent = Vec::new();
+        let mut replies = replies.iter();
+        let mut out = [0u8; MAX_LINE_REQUEST];
+        loop {
+            match op.next_request(&mut out) {
+                Ok(Some((n, _))) => sent.push(out[..n].to_vec()),
+                Ok(None) => break,
+                Err(e) => return (sent, Err(e)),
+            }
+            if !op.awaits_reply() {
+                continue;
+            }
+            match replies.next().copied().flatten() {
+                Some(line) => {
+                    if let Err(e) = op.accept(line) {
+                        return (sent, Err(e));
+                    }
+                }
+                None if op.timed_out() => continue,
+                None => return (sent, Err(ProtocolError::Link(crate::LinkError::Timeout))),
+            }
+        }
+        (sent, op.finish(None))
+    }
+
+    #[test]
+    fn a_topcon_measurement_on_the_wire() {
+        let d = topcon_gts();
+        let record: &[u8] = b"?+00041951m0860312+1035120d+00041852t60+00+00103";
+        let (sent, result) = run(&d, &[Some(b"\x06006"), Some(b"\x06006"), Some(record)]);
+        assert_eq!(
+            sent,
+            [
+                b"Z34093\x03".to_vec(),
+                b"C067\x03".to_vec(),
+                Vec::new(),
+                b"\x06006\x03".to_vec()
+            ]
+        );
+        assert_eq!(result.unwrap().sd, Some(41.951));
+    }
+
+    #[test]
+    fn a_missing_or_refused_ack_is_retried_as_described() {
+        let mut d = topcon_gts();
+        let record: &[u8] = b"?+00041951m0860312+1035120d+00041852t60+00+00103";
+        // No retries: a missing ack is the timeout.
+        let (sent, result) = run(&d, &[None]);
+        assert_eq!(sent.len(), 1);
+        assert_eq!(result, Err(ProtocolError::Link(crate::LinkError::Timeout)));
+        // One retry: the command goes again, once.
+        d.framing.retries = 1;
+        d.framing.nak = Some(heapless::Vec::from_slice(b"\x15").unwrap());
+        let (sent, result) = run(
+            &d,
+            &[
+                None,
+                Some(b"\x06006"),
+                Some(b"\x15"),
+                Some(b"\x06006"),
+                Some(record),
+            ],
+        );
+        assert_eq!(sent[0], sent[1]);
+        assert_eq!(sent[2], sent[3]);
+        assert!(result.is_ok());
+        let (_, result) = run(&d, &[Some(b"\x15"), Some(b"\x15")]);
+        assert_eq!(result, Err(ProtocolError::Refused { code: 0 }));
+        // Something else where the ack was due.
+        let (_, result) = run(&d, &[Some(b"junk")]);
+        assert_eq!(result, Err(ProtocolError::Malformed { offset: 0 }));
+    }
+}

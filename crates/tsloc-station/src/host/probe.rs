@@ -1,0 +1,224 @@
+//! The probe's host loop: each protocol at each of its settings, the port opened with them,
+//! the query sent and the answer waited for within the protocol's time; the first answer a
+//! protocol recognises ends the search. Every attempt is reported (what was heard, how long it
+//! took), so a port where something answers in no known protocol says so.
+
+extern crate std;
+
+use std::string::String;
+use std::time::{Duration, Instant};
+use std::vec::Vec;
+
+use embedded_io::{Read, Write};
+
+use super::port::HostPort;
+use crate::framer::{Framed, LineFramer};
+use crate::link::SetTimeout;
+use crate::probe::{ProbeProtocol, Recognised};
+use crate::serial::SerialSettings;
+
+/// How long quiet input must stay quiet before a query is sent (late bytes of the last
+/// attempt are dropped).
+const SETTLE: Duration = Duration::from_millis(60);
+
+/// What one attempt heard.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum Heard {
+    /// Nothing within the protocol's time.
+    Nothing,
+    /// Bytes that are not this protocol's answer (this many).
+    Foreign(usize),
+    /// The protocol's answer.
+    Answer,
+}
+
+/// One protocol tried at one setting.
+#[derive(Debug, Clone)]
+pub struct Attempt {
+    /// The protocol's name.
+    pub protocol: String,
+    /// The settings.
+    pub settings: SerialSettings,
+    /// What came back.
+    pub heard: Heard,
+    /// How long it took.
+    pub took: Duration,
+}
+
+/// What the probe found.
+#[derive(Debug, Clone)]
+pub struct Found {
+    /// Its index in the protocols given.
+    pub index: usize,
+    /// The protocol's name.
+    pub protocol: String,
+    /// The settings it answered at.
+    pub settings: SerialSettings,
+    /// The instrument's name, where the protocol tells it.
+    pub instrument: Option<String>,
+}
+
+/// The probe's outcome.
+#[derive(Debug, Clone)]
+pub struct ProbeReport {
+    /// What answered, if anything did.
+    pub found: Option<Found>,
+    /// Every attempt, in order.
+    pub attempts: Vec<Attempt>,
+    /// The whole search.
+    pub took: Duration,
+}
+
+/// Tries `protocols` in order on `port` (a serial device, or `tcp:HOST:PORT`, where only each
+/// protocol's first setting is tried: a network bridge has no serial settings), `progress`
+/// told of every attempt as it ends. An error: the port could not be opened at all.
+pub fn probe(
+    port: &str,
+    protocols: &[ProbeProtocol],
+    mut progress: impl FnMut(&Attempt),
+) -> std::io::Result<ProbeReport> {
+    let started = Instant::now();
+    let mut attempts = Vec::new();
+    let network = port.starts_with("tcp:");
+    for (index, protocol) in protocols.iter().enumerate() {
+        let settings = protocol.settings();
+        let tried = if network {
+            &settings[..settings.len().min(1)]
+        } else {
+            &settings[..]
+        };
+        for s in tried {
+            let begun = Instant::now();
+            let mut io = HostPort::open(port, s, Duration::from_secs(2))?;
+            let (heard, instrument) = attempt(&mut io, protocol);
+            let found = heard == Heard::Answer;
+            let a = Attempt {
+                protocol: protocol.name().into(),
+                settings: *s,
+                heard,
+                took: begun.elapsed(),
+            };
+            progress(&a);
+            attempts.push(a);
+            if found {
+                return Ok(ProbeReport {
+                    found: Some(Found {
+                        index,
+                        protocol: protocol.name().into(),
+                        settings: *s,
+                        instrument,
+                    }),
+                    attempts,
+                    took: started.elapsed(),
+                });
+            }
+        }
+    }
+    Ok(ProbeReport {
+        found: None,
+        attempts,
+        took: started.elapsed(),
+    })
+}
+
+/// Reads until a frame ends or `deadline` passes; `heard` counts every byte read.
+fn read_frame(
+    io: &mut HostPort,
+    framer: &mut LineFramer<512>,
+    deadline: Instant,
+    heard: &mut usize,
+) -> Option<Vec<u8>> {
+    let mut buf = [0u8; 64];
+    loop {
+        let left = deadline.saturating_duration_since(Instant::now());
+        if left.is_zero() {
+            return None;
+        }
+        io.set_read_timeout(tsloc_time::Duration::from_micros(left.as_micros() as u64));
+        match io.read(&mut buf) {
+            Ok(0) | Err(_) => return None,
+            Ok(n) => {
+                *heard += n;
+                for &b in &buf[..n] {
+                    if let Framed::Line(line) = framer.push(b) {
+                        return Some(line.to_vec());
+                    }
+                }
+            }
+        }
+    }
+}
+
+/// One query and its answer.
+fn attempt(io: &mut HostPort, protocol: &ProbeProtocol) -> (Heard, Option<String>) {
+    let mut framer = LineFramer::<512>::with_terminator(protocol.terminator());
+    // Late bytes of an earlier attempt (or a chatty device) first.
+    let mut stale = 0;
+    let _ = read_frame(io, &mut framer, Instant::now() + SETTLE, &mut stale);
+    framer.reset();
+    if io
+        .write_all(&protocol.query())
+        .and_then(|()| io.flush())
+        .is_err()
+    {
+        return (Heard::Nothing, None);
+    }
+    let deadline = Instant::now() + Duration::from_micros(protocol.answer_time().as_micros());
+    let mut heard = 0;
+    while let Some(frame) = read_frame(io, &mut framer, deadline, &mut heard) {
+        if frame.is_empty() {
+            continue;
+        }
+        match protocol.recognise(&frame) {
+            Recognised::Found(None) if protocol.tells_name() => {
+                // An error code answered (the instrument held garbage from an earlier attempt
+                // before the query): the query once more, for the name.
+                return (Heard::Answer, ask_name(io, protocol, &mut framer));
+            }
+            Recognised::Found(name) => {
+                take_record(io, protocol, &mut framer);
+                return (Heard::Answer, name.map(|n| n.as_str().into()));
+            }
+            Recognised::Foreign => return (Heard::Foreign(heard), None),
+        }
+    }
+    let heard = if heard == 0 {
+        Heard::Nothing
+    } else {
+        Heard::Foreign(heard)
+    };
+    (heard, None)
+}
+
+/// The query sent again, the name taken from its answer if it has one.
+fn ask_name(
+    io: &mut HostPort,
+    protocol: &ProbeProtocol,
+    framer: &mut LineFramer<512>,
+) -> Option<String> {
+    io.write_all(&protocol.query())
+        .and_then(|()| io.flush())
+        .ok()?;
+    let deadline = Instant::now() + Duration::from_micros(protocol.answer_time().as_micros());
+    let mut heard = 0;
+    let frame = read_frame(io, framer, deadline, &mut heard)?;
+    match protocol.recognise(&frame) {
+        Recognised::Found(name) => name.map(|n| n.as_str().into()),
+        Recognised::Foreign => None,
+    }
+}
+
+/// A described instrument that acknowledged the measurement sends its record next: the probe
+/// takes it and acknowledges it, as the driver would, so the instrument is left as it was.
+fn take_record(io: &mut HostPort, protocol: &ProbeProtocol, framer: &mut LineFramer<512>) {
+    let Some((framing, wait)) = protocol.record_follows() else {
+        return;
+    };
+    let deadline = Instant::now() + Duration::from_micros(wait.as_micros());
+    let mut heard = 0;
+    if read_frame(io, framer, deadline, &mut heard).is_some()
+        && let Some(ack) = &framing.host_ack
+    {
+        let _ = io.write_all(ack).and_then(|()| io.flush());
+    }
+}
