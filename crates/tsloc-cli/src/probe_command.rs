@@ -55,14 +55,16 @@ fn heard_text(heard: &Heard) -> String {
         Heard::Nothing => "nothing".into(),
         Heard::Foreign(n) => format!("{n} byte(s) of something else"),
         Heard::Answer => "an answer".into(),
+        Heard::NotOpened(e) => format!("the port did not open: {e}"),
     }
 }
 
 fn attempt_json(a: &Attempt) -> serde_json::Value {
-    let heard = match a.heard {
+    let heard = match &a.heard {
         Heard::Nothing => json!("nothing"),
         Heard::Foreign(n) => json!({"foreign_bytes": n}),
         Heard::Answer => json!("answer"),
+        Heard::NotOpened(e) => json!({"not_opened": e}),
     };
     json!({"protocol": a.protocol, "baud": a.settings.baud, "data_bits": a.settings.data_bits,
            "parity": a.settings.parity.name(), "stop_bits": a.settings.stop_bits,

@@ -103,7 +103,10 @@ fn open(c: &Connection) -> Result<StationDriver<StationPort>, DeviceFailure> {
         Some(path) => {
             let file = File::create(path)
                 .map_err(|e| DeviceFailure::Unreachable(format!("{}: {e}", path.display())))?;
-            let comment = format!("tsloc station, port {}, protocol {:?}", c.port, c.protocol);
+            let comment = match &c.description {
+                Some(d) => format!("tsloc station, port {}, described: {}", c.port, d.name),
+                None => format!("tsloc station, port {}, protocol {}", c.port, c.protocol),
+            };
             let recorder = Recorder::new(port, BufWriter::new(file), &comment)
                 .map_err(|e| DeviceFailure::Unreachable(format!("{}: {e}", path.display())))?;
             StationPort::Recorded(recorder)
@@ -328,18 +331,18 @@ pub struct StationArgs {
     /// Serial device (e.g. /dev/ttyUSB0) or tcp:HOST:PORT.
     #[arg(long)]
     pub port: String,
-    /// Baud rate.
-    #[arg(long, default_value_t = 19200)]
-    pub baud: u32,
-    /// Data bits (5-8).
-    #[arg(long, default_value_t = 8)]
-    pub data_bits: u8,
-    /// Parity.
-    #[arg(long, value_enum, default_value_t = ParityArg::None)]
-    pub parity: ParityArg,
-    /// Stop bits (1 or 2).
-    #[arg(long, default_value_t = 1)]
-    pub stop_bits: u8,
+    /// Baud rate (default: 19200; a described instrument's own, 1200 for Topcon GTS).
+    #[arg(long)]
+    pub baud: Option<u32>,
+    /// Data bits, 5-8 (default: 8; a described instrument's own, 7 for Topcon GTS).
+    #[arg(long)]
+    pub data_bits: Option<u8>,
+    /// Parity (default: none; a described instrument's own, even for Topcon GTS).
+    #[arg(long, value_enum)]
+    pub parity: Option<ParityArg>,
+    /// Stop bits, 1 or 2 (default: 1; a described instrument's own).
+    #[arg(long)]
+    pub stop_bits: Option<u8>,
     /// Protocol.
     #[arg(long, value_enum, default_value_t = Protocol::Geocom)]
     pub protocol: Protocol,
@@ -374,11 +377,25 @@ impl StationArgs {
     /// The connection the arguments name; a timeout out of range is refused.
     pub fn connection(&self) -> Result<Connection> {
         let protocol = self.protocol;
-        let parity = match self.parity {
+        let description = self
+            .description
+            .as_deref()
+            .map(crate::input::read_description)
+            .transpose()?;
+        // A described instrument's own settings, the GeoCOM default otherwise; each flag wins.
+        let defaults = match (&description, protocol) {
+            (Some(d), _) => d.serial,
+            (None, Protocol::Topcon) => tsloc_station::described::topcon_gts().serial,
+            (None, Protocol::Sokkia) => {
+                tsloc_station::described::sokkia_set(Default::default()).serial
+            }
+            (None, _) => SerialSettings::default(),
+        };
+        let parity = self.parity.map_or(defaults.parity, |p| match p {
             ParityArg::None => Parity::None,
             ParityArg::Even => Parity::Even,
             ParityArg::Odd => Parity::Odd,
-        };
+        });
         anyhow::ensure!(
             self.timeout.is_finite() && self.timeout > 0.0 && self.timeout <= MAX_TIMEOUT_S,
             "--timeout {} must be a number of seconds in (0, {MAX_TIMEOUT_S}]",
@@ -387,17 +404,13 @@ impl StationArgs {
         Ok(Connection {
             port: self.port.clone(),
             serial: SerialSettings {
-                baud: self.baud,
-                data_bits: self.data_bits,
+                baud: self.baud.unwrap_or(defaults.baud),
+                data_bits: self.data_bits.unwrap_or(defaults.data_bits),
                 parity,
-                stop_bits: self.stop_bits,
+                stop_bits: self.stop_bits.unwrap_or(defaults.stop_bits),
             },
             protocol,
-            description: self
-                .description
-                .as_deref()
-                .map(crate::input::read_description)
-                .transpose()?,
+            description,
             timeout: std::time::Duration::from_secs_f64(self.timeout),
             record: self.record.clone(),
         })

@@ -7,6 +7,8 @@
 
 #[cfg(feature = "async")]
 pub mod asynch;
+#[cfg(feature = "conformance")]
+pub mod conformance;
 pub mod decimal;
 pub mod described;
 pub mod framer;

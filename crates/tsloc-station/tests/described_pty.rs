@@ -76,6 +76,25 @@ fn a_topcon_at_another_baud_rate_is_a_timeout_not_a_pose() {
     let e = gts.measure().unwrap_err();
     assert_eq!(e.kind(), FailureKind::Timeout, "{e}");
     drop(gts);
+    // At the right rate: the instrument still holds the garbage it read (no ETX ended it), so
+    // the first command is not acknowledged; that ETX ends it, and the next measurement works.
+    let io = open(&device, &topcon_line());
+    let mut gts = Described::new(io, description.clone())
+        .map_err(|(e, _)| e)
+        .unwrap();
+    assert_eq!(gts.measure().unwrap_err().kind(), FailureKind::Timeout);
+    assert!(gts.measure().is_ok());
+    drop(gts);
+    // A driver that does not acknowledge the record gets no answer to its next command.
+    let device = serve_bytes(TopconDevice::new(station()), Some(1200)).unwrap();
+    let mut forgetful = topcon_gts();
+    forgetful.framing.host_ack = None;
+    forgetful.framing.ack_timeout_ms = 300;
+    let io = open(&device, &topcon_line());
+    let mut gts = Described::new(io, forgetful).map_err(|(e, _)| e).unwrap();
+    assert!(gts.measure().is_ok());
+    assert_eq!(gts.measure().unwrap_err().kind(), FailureKind::Timeout);
+    drop(gts);
     // A description with a bad key never reaches the wire.
     let mut bad = description;
     bad.record.fields.clear();

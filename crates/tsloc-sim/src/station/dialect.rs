@@ -14,11 +14,27 @@ pub trait ByteDevice: Send {
     /// acknowledgement before the measurement it starts, the record after it).
     fn feed(&mut self, input: &[u8], send: &mut dyn FnMut(&[u8]));
 
+    /// Whether the device has closed its end of the line (the server stops and the client's
+    /// reads fail).
+    fn closes(&self) -> bool {
+        false
+    }
+
     /// Everything the device sends after `input`, collected (for tests).
     fn answer_to(&mut self, input: &[u8]) -> Vec<u8> {
         let mut out = Vec::new();
         self.feed(input, &mut |bytes| out.extend_from_slice(bytes));
         out
+    }
+}
+
+impl ByteDevice for Box<dyn ByteDevice> {
+    fn feed(&mut self, input: &[u8], send: &mut dyn FnMut(&[u8])) {
+        (**self).feed(input, send);
+    }
+
+    fn closes(&self) -> bool {
+        (**self).closes()
     }
 }
 
@@ -133,7 +149,8 @@ pub enum TopconMode {
 /// A Topcon GTS (GTS-300 series): messages end in ETX (CR LF after it is ignored); a command
 /// carries its BCC (the XOR of its characters as three decimal digits) and is acknowledged with
 /// `ACK 006 ETX` — one with a wrong BCC, or one this model does not know, gets no answer (no
-/// refusal code is documented). `Z34`, `Z64`, `Z12` and `Z10` set the output mode, `C`
+/// refusal code is documented), and so does every command while a record waits for the host's
+/// acknowledgement. `Z34`, `Z64`, `Z12` and `Z10` set the output mode, `C`
 /// measures: the acknowledgement, then the record of the mode with its BCC, which the host
 /// acknowledges. The slope record is `?+SSSSSSSSm VVVVVVV +HHHHHHH d +DDDDDDDD t60+00+00 BCC`
 /// (two independent recorded examples agree on that layout, `t60+00+00` included); the
@@ -213,6 +230,11 @@ impl TopconDevice {
         if bcc != format!("{computed:03}").as_bytes() {
             return;
         }
+        if self.unacknowledged > 0 {
+            // The host must acknowledge every record (reference §6.1): until it has, this
+            // model takes no new command (what a real GTS does then is not documented).
+            return;
+        }
         self.station.answered += 1;
         let mode = match command {
             b"Z34" => TopconMode::Slope,
@@ -289,6 +311,8 @@ mod tests {
         let bcc = record[..record.len() - 3].iter().fold(0u8, |a, b| a ^ b);
         assert_eq!(&text[text.len() - 3..], format!("{bcc:03}"));
         assert_eq!(gts.unacknowledged, 1);
+        // Until the host acknowledges the record, no command is taken.
+        assert!(gts.answer_to(b"Z34093\x03").is_empty());
         assert!(gts.answer_to(b"\x06006\x03").is_empty());
         assert_eq!(gts.unacknowledged, 0);
         // A wrong BCC and an unknown command get no answer.

@@ -3,6 +3,7 @@
 //! unblocked line of sight, and GeoCOM on a real pseudo-terminal.
 
 pub mod dialect;
+pub mod faults;
 pub mod geocom;
 pub mod gsi;
 pub mod instrument;

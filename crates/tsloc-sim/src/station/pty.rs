@@ -48,7 +48,8 @@ pub fn serve_lines(
 }
 
 /// Opens a pty pair and runs `device` on what is written to the slave, on a thread, until
-/// stopped. With `baud`, the device's serial line runs at that rate: when the client's port is
+/// stopped or the device closes its end (the master is closed then: the client's reads and
+/// writes fail as on a line that went away). With `baud`, the device's serial line runs at that rate: when the client's port is
 /// set to another (its termios, which the pty's master sees), each side reads the other's bytes
 /// as a UART at the wrong rate would ([`resample`]).
 pub fn serve_bytes(
@@ -104,6 +105,9 @@ pub fn serve_bytes(
                     device.feed(&resample(input, client, device_baud), &mut send)
                 }
                 None => device.feed(input, &mut send),
+            }
+            if device.closes() {
+                break;
             }
         }
         answered

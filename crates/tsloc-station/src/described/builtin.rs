@@ -115,7 +115,8 @@ pub fn sokkia_set(framing: RequestFraming) -> Description {
 /// BCC, the XOR of their characters as three decimal digits (`Z34` → `Z34093`, `C` → `C067`);
 /// the instrument acknowledges each command with `ACK 006 ETX`, and the host acknowledges each
 /// record the same way. A measurement is slope mode (`Z34`) then measure (`C`); the record
-/// `?+00041951m0860312+1035120d+00041852t60+00+00103` has the slope distance in mm at 1..10
+/// `?+00041951m0860312+1035120d+00041852t60+00+00103` (or one starting with `R`, which
+/// edm-arch reads alike) has the slope distance in mm at 1..10
 /// (unit letter `m` at 10), V at 11..18 and Hz at 19..26 as `dddmmss` (unit letter `d` at 26),
 /// and its BCC in the last three digits. No refusal code is documented: a command that is not
 /// acknowledged within 2 s (shootpoints' wait) fails.
@@ -166,7 +167,8 @@ pub fn topcon_gts() -> Description {
         },
         record: RecordLayout {
             layout: FieldLayout::Fixed,
-            prefixes: bytes(b"?"),
+            // edm-arch reads `R` records with the same layout.
+            prefixes: bytes(b"?R"),
             error_marker: None,
             fields,
             checks,

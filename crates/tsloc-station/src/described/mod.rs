@@ -329,6 +329,28 @@ impl Description {
         if self.framing.ack.is_some() && self.framing.ack == self.framing.nak {
             return invalid("framing.nak", "must differ from the ack");
         }
+        if self.framing.ack.is_none() && (self.framing.nak.is_some() || self.framing.retries > 0) {
+            return invalid(
+                "framing.nak",
+                "a refusal or retries need an ack to wait for",
+            );
+        }
+        let line_end = |b: &u8| *b == b'\r' || *b == b'\n';
+        for (key, bytes) in [
+            ("framing.ack", &self.framing.ack),
+            ("framing.nak", &self.framing.nak),
+        ] {
+            let Some(bytes) = bytes else { continue };
+            let never_framed = match self.framing.terminator {
+                // A line end inside would end the line there.
+                Terminator::LineEnd => bytes.iter().any(line_end),
+                // The framer skips CR and LF before a message's first byte.
+                Terminator::Byte(_) => bytes.first().is_none_or(line_end),
+            };
+            if never_framed {
+                return invalid(key, "can never be read as one message with this terminator");
+            }
+        }
         self.validate_checksum()?;
         if self.measure.commands.is_empty() {
             return invalid("measure.commands", "at least one command is needed");

@@ -81,6 +81,22 @@ fn split_checksum<'a>(d: &Description, line: &'a [u8]) -> Result<Split<'a>, Reco
     }
 }
 
+/// Whether a line has the record's shape (its field count, with or without the checksum, or
+/// its prefix): only then is its error marker the instrument's error, not a byte of noise.
+fn shaped_as_a_record(d: &Description, line: &[u8]) -> bool {
+    match d.record.layout {
+        FieldLayout::Separated(sep) => {
+            let count = separated(line, sep).count();
+            let n = d.record.fields.len();
+            count == n || count == n + 1
+        }
+        FieldLayout::Fixed => {
+            d.record.prefixes.is_empty()
+                || line.first().is_some_and(|b| d.record.prefixes.contains(b))
+        }
+    }
+}
+
 /// The checksum's value as written, when it is exactly the described digits.
 fn read_checksum(d: &Description, ck: &[u8]) -> Option<u16> {
     let radix = match d.checksum.text {
@@ -149,7 +165,7 @@ pub fn parse_record(d: &Description, record: &[u8]) -> Result<Observation, Recor
         }
     }
     let (text, checksum) = split_checksum(d, line)?;
-    if r.error_marker.is_some_and(|m| text.contains(&m)) {
+    if r.error_marker.is_some_and(|m| text.contains(&m)) && shaped_as_a_record(d, line) {
         return Err(RecordError::InstrumentError);
     }
     if let Some((start, ck)) = checksum {
@@ -175,6 +191,10 @@ pub fn parse_record(d: &Description, record: &[u8]) -> Result<Observation, Recor
             Format::Number { unit, scale } => number(field).map(|n| n * scale * unit.to_si()),
         }
         .ok_or(RecordError::Malformed { offset: at })?;
+        // A distance is never negative: a sign there is a garbled record, not "no distance".
+        if quantity == Quantity::SlopeDistance && value < 0.0 {
+            return Err(RecordError::Malformed { offset: at });
+        }
         if let Some(slot) = values.get_mut(quantity as usize) {
             *slot = Some(value);
         }
@@ -184,8 +204,9 @@ pub fn parse_record(d: &Description, record: &[u8]) -> Result<Observation, Recor
         FieldLayout::Fixed => {
             for f in &r.fields {
                 let at = usize::from(f.at);
-                let field = text
-                    .get(at..at + usize::from(f.width))
+                let field = at
+                    .checked_add(usize::from(f.width))
+                    .and_then(|end| text.get(at..end))
                     .ok_or(RecordError::Malformed { offset: at })?;
                 read(f.quantity, at, field, f.format)?;
             }

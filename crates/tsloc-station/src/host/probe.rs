@@ -5,7 +5,7 @@
 
 extern crate std;
 
-use std::string::String;
+use std::string::{String, ToString};
 use std::time::{Duration, Instant};
 use std::vec::Vec;
 
@@ -30,6 +30,8 @@ pub enum Heard {
     Foreign(usize),
     /// The protocol's answer.
     Answer,
+    /// The port could not be opened with these settings (an adapter that refuses them).
+    NotOpened(String),
 }
 
 /// One protocol tried at one setting.
@@ -89,8 +91,12 @@ pub fn probe(
         };
         for s in tried {
             let begun = Instant::now();
-            let mut io = HostPort::open(port, s, Duration::from_secs(2))?;
-            let (heard, instrument) = attempt(&mut io, protocol);
+            let (heard, instrument) = match HostPort::open(port, s, Duration::from_secs(2)) {
+                Ok(mut io) => attempt(&mut io, protocol),
+                // A port that never opened is no port; one that refuses some settings is.
+                Err(e) if attempts.is_empty() => return Err(e),
+                Err(e) => (Heard::NotOpened(e.to_string()), None),
+            };
             let found = heard == Heard::Answer;
             let a = Attempt {
                 protocol: protocol.name().into(),
@@ -152,9 +158,22 @@ fn read_frame(
 /// One query and its answer.
 fn attempt(io: &mut HostPort, protocol: &ProbeProtocol) -> (Heard, Option<String>) {
     let mut framer = LineFramer::<512>::with_terminator(protocol.terminator());
-    // Late bytes of an earlier attempt (or a chatty device) first.
+    // Late bytes of an earlier attempt (or a chatty device) first, until the line is quiet
+    // (at most a second of them).
+    let quiet_by = Instant::now() + Duration::from_secs(1);
     let mut stale = 0;
-    let _ = read_frame(io, &mut framer, Instant::now() + SETTLE, &mut stale);
+    while Instant::now() < quiet_by {
+        let before = stale;
+        let _ = read_frame(
+            io,
+            &mut framer,
+            (Instant::now() + SETTLE).min(quiet_by),
+            &mut stale,
+        );
+        if stale == before {
+            break;
+        }
+    }
     framer.reset();
     if io
         .write_all(&protocol.query())
@@ -212,6 +231,12 @@ fn ask_name(
 /// takes it and acknowledges it, as the driver would, so the instrument is left as it was.
 fn take_record(io: &mut HostPort, protocol: &ProbeProtocol, framer: &mut LineFramer<512>) {
     let Some((framing, wait)) = protocol.record_follows() else {
+        // The record was the answer: acknowledge it where the protocol wants that.
+        if let ProbeProtocol::Described(d) = protocol
+            && let Some(ack) = &d.framing.host_ack
+        {
+            let _ = io.write_all(ack).and_then(|()| io.flush());
+        }
         return;
     };
     let deadline = Instant::now() + Duration::from_micros(wait.as_micros());
