@@ -107,8 +107,9 @@ impl SignalStop {
 }
 
 /// Whether the process started with `signal` ignored (as `nohup` leaves SIGHUP), from the
-/// `SigIgn` mask of Linux's `/proc/self/status`; elsewhere, not known to be.
-fn ignored_at_start(signal: i32) -> bool {
+/// `SigIgn` mask of Linux's `/proc/self/status`; elsewhere, not known to be. A child inherits
+/// the mask: a test run under `nohup` starts every `tsloc` with SIGHUP ignored.
+pub fn ignored_at_start(signal: i32) -> bool {
     let Ok(status) = std::fs::read_to_string("/proc/self/status") else {
         return false;
     };

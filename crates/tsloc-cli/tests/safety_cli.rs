@@ -279,6 +279,12 @@ fn interrupt_a_move(signals: &[&str]) -> (Option<i32>, String, f64, f64, f64) {
 #[test]
 fn sigint_and_sigterm_stop_a_moving_arm_and_release_the_controller() {
     for (signal, code) in [("-INT", 130), ("-TERM", 143), ("-HUP", 129)] {
+        // Under `nohup` every child starts with SIGHUP ignored, and tsloc leaves a signal it
+        // was started ignoring ignored (what `nohup tsloc …` is for): nothing to stop it then.
+        if signal == "-HUP" && tsloc_cli::interrupt::ignored_at_start(signal_hook::consts::SIGHUP) {
+            eprintln!("-HUP: not sent, this test runs with SIGHUP ignored (nohup)");
+            continue;
+        }
         let (status, err, distance, time, left) = interrupt_a_move(&[signal]);
         eprintln!(
             "{signal}: stopped {:.1} mm after the signal, within 0.1 mm of rest {:.0} ms after it, {:.0} mm short of the target",

@@ -75,3 +75,34 @@ fn a_driver_that_writes_something_else_fails_loudly() {
         "{err:?}"
     );
 }
+
+#[test]
+fn the_sokkia_traces_replay_through_the_described_driver_at_every_chunk_size() {
+    // Recorded with `tsloc station measure --protocol sokkia --record` against `tsloc sim
+    // station --protocol sokkia` (with and without its checksum output). The coded driver this
+    // description replaced read the same values from them, bit for bit (fixtures/README.md).
+    for name in [
+        "sokkia-pty-measure-checksum-on.trace",
+        "sokkia-pty-measure-checksum-off.trace",
+    ] {
+        let records = fixture(name);
+        for chunk in 1..=64 {
+            let mut ts =
+                tsloc_station::sokkia::SokkiaSet::new(Replay::new(records.clone(), chunk), 10_000);
+            let o = ts
+                .measure()
+                .unwrap_or_else(|e| panic!("{name}, chunk {chunk}: {e}"));
+            assert_eq!(
+                (o.hz.to_bits(), o.v.to_bits(), o.sd, o.quality),
+                (
+                    1.0426693914150347f64.to_bits(),
+                    1.6377975775242344f64.to_bits(),
+                    Some(7.476),
+                    Quality::Full
+                ),
+                "{name}, chunk {chunk}"
+            );
+            assert!(ts.into_inner().is_finished(), "{name}, chunk {chunk}");
+        }
+    }
+}

@@ -231,9 +231,11 @@ impl Quantity {
 #[derive(Debug, Clone, Copy, PartialEq)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub enum Format {
-    /// Degrees, minutes and seconds as one integer `dddmmss` (an angle).
+    /// Degrees, minutes and seconds as one integer `dddmmss` (an angle; at most seven digits,
+    /// under 360°).
     Dms,
-    /// A decimal number with an optional sign, times `scale`, in `unit`.
+    /// A whole number with an optional sign (a count: no decimal point), times `scale`, in
+    /// `unit`.
     Number {
         /// The unit after scaling.
         unit: Unit,

@@ -110,44 +110,34 @@ fn read_checksum(d: &Description, ck: &[u8]) -> Option<u16> {
     u16::from_str_radix(text, radix).ok()
 }
 
-/// A signed decimal number (`+00041951`, `-12.5`).
+/// A whole number with an optional sign (`+00041951`, `0002624`): the instruments described
+/// write counts of a unit (mm, 0.1 mm), never a decimal point, so one is malformed rather than
+/// a value a thousand times off.
 fn number(field: &[u8]) -> Option<f64> {
     let (negative, digits) = match field.split_first() {
         Some((b'-', rest)) => (true, rest),
         Some((b'+', rest)) => (false, rest),
         _ => (false, field),
     };
-    let mut whole = digits.split(|b| *b == b'.');
-    let int = whole.next()?;
-    let frac = whole.next().unwrap_or(&[]);
-    if whole.next().is_some()
-        || int.len() + frac.len() == 0
-        || int.len() + frac.len() > 18
-        || !int.iter().chain(frac).all(u8::is_ascii_digit)
-    {
+    if digits.is_empty() || digits.len() > 18 || !digits.iter().all(u8::is_ascii_digit) {
         return None;
     }
-    let mut value = 0u64;
-    for d in int.iter().chain(frac) {
-        value = value * 10 + u64::from(d - b'0');
-    }
-    let mut value = value as f64;
-    for _ in 0..frac.len() {
-        value /= 10.0;
-    }
+    let value = digits
+        .iter()
+        .fold(0u64, |acc, d| acc * 10 + u64::from(d - b'0')) as f64;
     Some(if negative { -value } else { value })
 }
 
-/// `dddmmss` as radians.
+/// `dddmmss` (at most seven digits, under 360°) as radians.
 fn dms(field: &[u8]) -> Option<f64> {
-    if field.is_empty() || field.len() > 9 || !field.iter().all(u8::is_ascii_digit) {
+    if field.is_empty() || field.len() > 7 || !field.iter().all(u8::is_ascii_digit) {
         return None;
     }
     let n = field
         .iter()
         .fold(0u64, |acc, d| acc * 10 + u64::from(d - b'0'));
     let (d, m, s) = (n / 10_000, (n / 100) % 100, n % 100);
-    if m >= 60 || s >= 60 {
+    if d >= 360 || m >= 60 || s >= 60 {
         return None;
     }
     Some((d as f64 + m as f64 / 60.0 + s as f64 / 3600.0) * core::f64::consts::PI / 180.0)

@@ -127,14 +127,16 @@ pub fn probe(
     })
 }
 
-/// Reads until a frame ends or `deadline` passes; `heard` counts every byte read.
+/// Reads until a frame ends or `deadline` passes; `heard` counts every byte read. One byte a
+/// read, so that what follows a frame (a record after its acknowledgement) stays in the port
+/// for the next call.
 fn read_frame(
     io: &mut HostPort,
     framer: &mut LineFramer<512>,
     deadline: Instant,
     heard: &mut usize,
 ) -> Option<Vec<u8>> {
-    let mut buf = [0u8; 64];
+    let mut buf = [0u8; 1];
     loop {
         let left = deadline.saturating_duration_since(Instant::now());
         if left.is_zero() {
