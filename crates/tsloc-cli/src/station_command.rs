@@ -15,7 +15,9 @@ use std::io::BufWriter;
 use std::time::Duration;
 
 use serde_json::{Value, json};
-use tsloc_station::described::Description;
+use tsloc_station::described::{
+    ChecksumAlgorithm, Description, checksum_of, parse_record, topcon_gts,
+};
 use tsloc_station::framer::{Framed, LineFramer};
 use tsloc_station::geocom::{codes, parse_reply, parse_request};
 use tsloc_station::gsi::{OnlineReply, parse_online_reply};
@@ -185,7 +187,11 @@ fn decode_line(direction: Direction, line: &[u8]) -> String {
                 None => format!("GeoCOM request RPC {} without an id", r.rpc),
             },
             Err(_) if line == b"\x11" => "Sokkia SET measure request".into(),
-            Err(_) => format!("command \"{}\"", escape(line)),
+            Err(_) if line == b"\x06006" => "Topcon GTS acknowledgement (of a record)".into(),
+            Err(_) => match topcon_command(line) {
+                Some(command) => format!("Topcon GTS command {command}"),
+                None => format!("command \"{}\"", escape(line)),
+            },
         },
         Direction::FromDevice => {
             if let Ok(r) = parse_reply(line) {
@@ -200,6 +206,12 @@ fn decode_line(direction: Direction, line: &[u8]) -> String {
             if let Ok(o) = parse_set_reply(line) {
                 return format!("Sokkia SET reply: {}", observation_text(&o).trim_end());
             }
+            if line == b"\x06006" {
+                return "Topcon GTS acknowledgement".into();
+            }
+            if let Ok(o) = parse_record(&topcon_gts(), line) {
+                return format!("Topcon GTS record: {}", observation_text(&o).trim_end());
+            }
             match parse_online_reply(line) {
                 Ok(OnlineReply::Ack) => "GSI Online: acknowledged".into(),
                 Ok(OnlineReply::Warning(c)) => format!("GSI Online warning {c}"),
@@ -210,6 +222,14 @@ fn decode_line(direction: Direction, line: &[u8]) -> String {
         }
         Direction::Timeout => "read timed out".into(),
     }
+}
+
+/// A Topcon GTS command whose last three digits are the XOR of the rest (`Z34093` → `Z34`).
+fn topcon_command(line: &[u8]) -> Option<String> {
+    let (command, bcc) = line.split_at_checked(line.len().checked_sub(3)?)?;
+    let xor = checksum_of(ChecksumAlgorithm::Xor, command);
+    (!command.is_empty() && bcc == format!("{xor:03}").as_bytes())
+        .then(|| String::from_utf8_lossy(command).into_owned())
 }
 
 /// Decodes a trace's exchanges line by line, per direction; one JSON value or text line each.
@@ -237,6 +257,13 @@ pub fn replay(records: &[TraceRecord], json: bool) -> String {
             // A Sokkia SET request is a bare DC1: a whole request on its own.
             if r.direction == Direction::ToDevice && b == 0x11 && framer.pending().is_empty() {
                 out.line(r.time, r.direction, b"\x11", false);
+                continue;
+            }
+            // A Topcon GTS message ends in ETX (CR LF after it, where sent, ends nothing more).
+            if b == 0x03 {
+                let message = framer.pending().to_vec();
+                framer.reset();
+                out.line(r.time, r.direction, &message, false);
                 continue;
             }
             match framer.push(b) {

@@ -122,3 +122,24 @@ fn a_missing_port_and_bad_arguments_are_clear_errors() {
     let out = tsloc(&["trace", "replay", "/nonexistent.trace"]);
     assert_eq!(out.status.code(), Some(2));
 }
+
+#[test]
+fn a_recorded_topcon_trace_is_decoded_message_by_message() {
+    let trace = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../fixtures/topcon-pty-measure.trace"
+    );
+    let out = tsloc(&["trace", "replay", trace]);
+    assert!(out.status.success(), "{out:?}");
+    let text = String::from_utf8(out.stdout).unwrap();
+    for expected in [
+        "Topcon GTS command Z34",
+        "Topcon GTS command C",
+        "Topcon GTS acknowledgement",
+        "Topcon GTS record: Hz 1.042669 rad",
+        "slope distance 7.4760 m",
+        "Topcon GTS acknowledgement (of a record)",
+    ] {
+        assert!(text.contains(expected), "{expected}:\n{text}");
+    }
+}

@@ -1,7 +1,8 @@
 //! The conformance kit (feature `conformance`): the checks every [`TotalStation`]
 //! implementation must pass before the procedures can rely on it — identify, measure, aim and
-//! ATR where claimed (refused as unsupported where not), and typed failures for no target, a
-//! refusal, silence, a trickling device, a lost link, and working again after a timeout.
+//! ATR where claimed (refused as unsupported where not), an abort that is typed and leaves the
+//! station usable, and typed failures for no target, a refusal, silence, a trickling device, a
+//! lost link, and working again after a timeout.
 //!
 //! A [`Rig`] builds the station under test against a device that behaves as each
 //! [`Scenario`] asks (a scripted device, a virtual station with faults, a bench instrument for
@@ -142,11 +143,12 @@ impl core::fmt::Display for Report {
 }
 
 /// The checks, in the order they run.
-pub const CHECKS: [&str; 10] = [
+pub const CHECKS: [&str; 11] = [
     "identifies",
     "measures the prism",
     "aims where claimed",
     "fine-adjusts where claimed",
+    "an abort is typed, then it measures",
     "no target is typed",
     "a refusal is typed",
     "silence is a timeout",
@@ -287,7 +289,27 @@ pub fn check<R: Rig>(rig: &mut R) -> Report {
             )
         }
     }));
-    results.push(staged(rig, CHECKS[4], Scenario::NoTarget, |rig| {
+    results.push(staged(rig, CHECKS[4], Scenario::Normal, |rig| {
+        let expected = rig.expected();
+        let mut s = rig.station(Scenario::Normal);
+        match s.abort() {
+            Ok(()) => {}
+            Err(e) if e.kind() == FailureKind::Unsupported => {}
+            Err(e) => {
+                return Err(format!(
+                    "abort: {:?} (\"{e}\"), not done or Unsupported",
+                    e.kind()
+                ));
+            }
+        }
+        if caps.atr {
+            s.acquire(window())
+                .map_err(|e| format!("fine-adjust after the abort: {e}"))?;
+        }
+        let o = s.measure().map_err(|e| format!("after the abort: {e}"))?;
+        sound(&o, &expected)
+    }));
+    results.push(staged(rig, CHECKS[5], Scenario::NoTarget, |rig| {
         let mut s = rig.station(Scenario::NoTarget);
         if caps.atr {
             return kind_is(s.acquire(window()), &[FailureKind::NoTarget], "fine-adjust");
@@ -306,7 +328,7 @@ pub fn check<R: Rig>(rig: &mut R) -> Report {
             Err(e) => Err(format!("{:?} (\"{e}\"), not NoTarget or Refused", e.kind())),
         }
     }));
-    results.push(staged(rig, CHECKS[5], Scenario::Refusing, |rig| {
+    results.push(staged(rig, CHECKS[6], Scenario::Refusing, |rig| {
         let result = rig.station(Scenario::Refusing).measure();
         match result {
             Err(e) if matches!(e.kind(), FailureKind::Refused { .. }) => Ok(()),
@@ -314,28 +336,28 @@ pub fn check<R: Rig>(rig: &mut R) -> Report {
             Ok(o) => Err(format!("succeeded: {o:?}")),
         }
     }));
-    results.push(staged(rig, CHECKS[6], Scenario::Silent, |rig| {
+    results.push(staged(rig, CHECKS[7], Scenario::Silent, |rig| {
         kind_is(
             rig.station(Scenario::Silent).measure(),
             &[FailureKind::Timeout],
             "measure",
         )
     }));
-    results.push(staged(rig, CHECKS[7], Scenario::Trickle, |rig| {
+    results.push(staged(rig, CHECKS[8], Scenario::Trickle, |rig| {
         kind_is(
             rig.station(Scenario::Trickle).measure(),
             &[FailureKind::Timeout],
             "measure",
         )
     }));
-    results.push(staged(rig, CHECKS[8], Scenario::Disconnect, |rig| {
+    results.push(staged(rig, CHECKS[9], Scenario::Disconnect, |rig| {
         kind_is(
             rig.station(Scenario::Disconnect).measure(),
             &[FailureKind::Link],
             "measure",
         )
     }));
-    results.push(staged(rig, CHECKS[9], Scenario::SilentOnce, |rig| {
+    results.push(staged(rig, CHECKS[10], Scenario::SilentOnce, |rig| {
         let expected = rig.expected();
         let mut s = rig.station(Scenario::SilentOnce);
         kind_is(
@@ -439,9 +461,11 @@ mod tests {
     fn a_driver_that_never_fails_fails_the_kit() {
         let report = check(&mut LiarRig);
         let failed: Vec<&str> = report.failures().map(|r| r.name).collect();
-        // It identifies and finds the prism; everything else it gets wrong.
-        assert_eq!(failed, CHECKS[2..].to_vec(), "{report}");
+        // It identifies, finds the prism and aborts; everything else it gets wrong.
+        let mut wrong = CHECKS[2..4].to_vec();
+        wrong.extend_from_slice(&CHECKS[5..]);
+        assert_eq!(failed, wrong, "{report}");
         assert!(!report.conforms());
-        assert!(std::format!("{report}").ends_with("2 passed, 8 failed, 0 skipped"));
+        assert!(std::format!("{report}").ends_with("3 passed, 8 failed, 0 skipped"));
     }
 }

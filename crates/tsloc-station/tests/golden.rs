@@ -106,3 +106,29 @@ fn the_sokkia_traces_replay_through_the_described_driver_at_every_chunk_size() {
         }
     }
 }
+
+#[test]
+fn the_topcon_trace_replays_through_the_described_driver_at_every_chunk_size() {
+    // Recorded with `tsloc station measure --protocol topcon --record` against `tsloc sim
+    // station --protocol topcon` (fixtures/README.md): Z34, C, the record, the host's ACK.
+    let records = fixture("topcon-pty-measure.trace");
+    for chunk in 1..=64 {
+        let mut ts =
+            tsloc_station::described::Described::topcon_gts(Replay::new(records.clone(), chunk));
+        let o = ts
+            .measure()
+            .unwrap_or_else(|e| panic!("chunk {chunk}: {e}"));
+        assert_eq!(
+            (o.sd, o.quality),
+            (Some(7.476), Quality::Full),
+            "chunk {chunk}"
+        );
+        let deg = |d: f64, m: f64, s: f64| (d + m / 60.0 + s / 3600.0).to_radians();
+        assert!((o.v - deg(93.0, 50.0, 20.0)).abs() < 1e-12, "chunk {chunk}");
+        assert!(
+            (o.hz - deg(59.0, 44.0, 26.0)).abs() < 1e-12,
+            "chunk {chunk}"
+        );
+        assert!(ts.into_inner().is_finished(), "chunk {chunk}");
+    }
+}
