@@ -135,7 +135,8 @@ fn a_recorded_topcon_trace_is_decoded_message_by_message() {
     for expected in [
         "Topcon GTS command Z34",
         "Topcon GTS command C",
-        "Topcon GTS acknowledgement",
+        "< \\x06006",
+        "Topcon GTS acknowledgement\n",
         "Topcon GTS record: Hz 1.042669 rad",
         "slope distance 7.4760 m",
         "Topcon GTS acknowledgement (of a record)",

@@ -6,6 +6,7 @@
 use std::time::Duration;
 
 use tsloc_sim::station::dialect::{LineDevice, SokkiaDevice, TopconDevice};
+use tsloc_sim::station::faults::{Fault, Faulty};
 use tsloc_sim::station::pty::{PtyDevice, serve_bytes};
 use tsloc_sim::station::{VirtualStation, one_prism_station};
 use tsloc_station::described::{Described, sokkia_set, topcon_gts};
@@ -101,6 +102,28 @@ fn a_topcon_at_another_baud_rate_is_a_timeout_not_a_pose() {
     let io = open(&device, &topcon_line());
     let (invalid, _io) = Described::new(io, bad).map(|_| ()).unwrap_err();
     assert_eq!(invalid.key, "record.fields");
+}
+
+#[test]
+fn a_late_topcon_record_does_not_leave_the_instrument_waiting() {
+    // The measurement command's acknowledgement and record come after the driver gave up;
+    // the instrument then waits for the host's acknowledgement of that record. The driver
+    // acknowledges first in its next measurement: within two more, one measures.
+    let late = Fault::Late {
+        nth: 2,
+        delay: Duration::from_millis(600),
+    };
+    let device = serve_bytes(Faulty::new(TopconDevice::new(station()), late), Some(1200)).unwrap();
+    let mut description = topcon_gts();
+    description.framing.ack_timeout_ms = 300;
+    description.measure.timeout_ms = 400;
+    let io = open(&device, &topcon_line());
+    let mut gts = Described::new(io, description).map_err(|(e, _)| e).unwrap();
+    assert_eq!(gts.measure().unwrap_err().kind(), FailureKind::Timeout);
+    std::thread::sleep(Duration::from_millis(700));
+    let tries: Vec<bool> = (0..3).map(|_| gts.measure().is_ok()).collect();
+    assert!(tries.contains(&true), "{tries:?}");
+    assert!(tries.last() == Some(&true), "{tries:?}");
 }
 
 #[test]

@@ -15,6 +15,14 @@ pub enum Fault {
     Silent,
     /// The replies to the first request are lost, every later one comes back.
     SilentOnce,
+    /// The replies to the `nth` request (from 1; a request is what one read brings) come
+    /// `delay` late, the device taking nothing in meanwhile; every other one at once.
+    Late {
+        /// Which request.
+        nth: u64,
+        /// How late.
+        delay: Duration,
+    },
     /// At the first request, `byte` every `period` for `lasting`, never a reply's end; then the
     /// device closes the line.
     Trickle {
@@ -55,16 +63,24 @@ impl<D: ByteDevice> ByteDevice for Faulty<D> {
             Fault::Silent => self.inner.feed(input, &mut |_| {}),
             Fault::SilentOnce if self.requests == 1 => self.inner.feed(input, &mut |_| {}),
             Fault::SilentOnce => self.inner.feed(input, send),
+            Fault::Late { nth, delay } if self.requests == nth => {
+                let mut held = Vec::new();
+                self.inner
+                    .feed(input, &mut |bytes| held.extend_from_slice(bytes));
+                std::thread::sleep(delay);
+                send(&held);
+            }
+            Fault::Late { .. } => self.inner.feed(input, send),
             Fault::Trickle {
                 byte,
                 period,
                 lasting,
             } => {
-                let mut sent = Duration::ZERO;
-                while sent < lasting {
+                let until = std::time::Instant::now().checked_add(lasting);
+                let period = period.max(Duration::from_millis(1));
+                while until.is_some_and(|t| std::time::Instant::now() < t) {
                     send(&[byte]);
                     std::thread::sleep(period);
-                    sent += period;
                 }
                 self.closed = true;
             }

@@ -15,6 +15,9 @@ use crate::station::{AsyncTotalStation, InstrumentInfo, Observation};
 pub struct Described<T, D> {
     link: LineLink<T, D>,
     description: Description,
+    /// The last measurement failed: a record it was sent may wait for the host's
+    /// acknowledgement.
+    failed: bool,
 }
 
 impl<T: Read + Write, D: DelayNs> Described<T, D> {
@@ -31,7 +34,11 @@ impl<T: Read + Write, D: DelayNs> Described<T, D> {
     pub(crate) fn from_valid(io: T, delay: D, description: Description) -> Self {
         let mut link = LineLink::new(io, delay);
         link.set_terminator(description.framing.terminator);
-        Self { link, description }
+        Self {
+            link,
+            description,
+            failed: false,
+        }
     }
 
     /// The link (transport, timer, clock).
@@ -50,7 +57,14 @@ impl<T: Read + Write, D: DelayNs> AsyncTotalStation for Described<T, D> {
     no_motion_async!();
 
     async fn measure(&mut self) -> Result<Observation, Self::Error> {
-        self.link.run(Measurement::new(&self.description)).await
+        let measurement = if self.failed {
+            Measurement::after_timeout(&self.description)
+        } else {
+            Measurement::new(&self.description)
+        };
+        let result = self.link.run(measurement).await;
+        self.failed = result.is_err();
+        result
     }
 
     async fn abort(&mut self) -> Result<(), Self::Error> {

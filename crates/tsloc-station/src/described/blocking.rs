@@ -12,6 +12,9 @@ use crate::station::{HostClock, InstrumentInfo, Observation, TotalStation};
 pub struct Described<T> {
     link: LineLink<T>,
     description: Description,
+    /// The last measurement failed: a record it was sent may wait for the host's
+    /// acknowledgement.
+    failed: bool,
 }
 
 impl<T, E> Described<T>
@@ -37,7 +40,11 @@ where
     pub(crate) fn from_valid(io: T, description: Description) -> Self {
         let mut link = LineLink::new(io);
         link.set_terminator(description.framing.terminator);
-        Self { link, description }
+        Self {
+            link,
+            description,
+            failed: false,
+        }
     }
 
     /// The description, to change (its framing's request end, for one).
@@ -90,7 +97,14 @@ where
     crate::link::no_motion!();
 
     fn measure(&mut self) -> Result<Observation, Self::Error> {
-        self.link.run(Measurement::new(&self.description))
+        let measurement = if self.failed {
+            Measurement::after_timeout(&self.description)
+        } else {
+            Measurement::new(&self.description)
+        };
+        let result = self.link.run(measurement);
+        self.failed = result.is_err();
+        result
     }
 
     fn abort(&mut self) -> Result<(), Self::Error> {

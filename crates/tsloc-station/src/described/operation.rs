@@ -16,6 +16,9 @@ use crate::station::Observation;
 /// What the operation sends next.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 enum Step {
+    /// The host's acknowledgement of a record an earlier measurement may have left
+    /// unacknowledged (it timed out), before anything else.
+    Release,
     Command(usize),
     Record,
     HostAck,
@@ -39,6 +42,9 @@ pub struct Measurement<'d> {
     /// How often the current command was sent.
     attempts: u8,
     observation: Option<Observation>,
+    /// A record that came and could not be read: acknowledged all the same (the instrument
+    /// waits for that), then the measurement's error.
+    unreadable: Option<RecordError>,
 }
 
 impl<'d> Measurement<'d> {
@@ -51,7 +57,21 @@ impl<'d> Measurement<'d> {
             awaiting: Awaiting::Nothing,
             attempts: 0,
             observation: None,
+            unreadable: None,
         }
+    }
+
+    /// A measurement that first acknowledges a record the last one may have left
+    /// unacknowledged (it failed: timed out while one was due, or met a late one where an
+    /// acknowledgement was due): an instrument that waits for the
+    /// host's acknowledgement takes no command until then. Without a host acknowledgement in
+    /// the description, the same as [`Measurement::new`].
+    pub fn after_timeout(description: &'d Description) -> Self {
+        let mut m = Self::new(description);
+        if description.framing.host_ack.is_some() {
+            m.next = Step::Release;
+        }
+        m
     }
 
     fn is_last(&self, index: usize) -> bool {
@@ -104,6 +124,15 @@ impl LineOperation for Measurement<'_> {
     ) -> Result<Option<(usize, Duration)>, ProtocolError<Infallible>> {
         let d = self.description;
         match self.next {
+            Step::Release => {
+                let ack = d.framing.host_ack.as_deref().unwrap_or(&[]);
+                out.get_mut(..ack.len())
+                    .ok_or(ProtocolError::Malformed { offset: 0 })?
+                    .copy_from_slice(ack);
+                self.awaiting = Awaiting::Nothing;
+                self.next = Step::Command(0);
+                Ok(Some((ack.len(), Duration::ZERO)))
+            }
             Step::Command(index) => {
                 let n = self.write_command(index, out)?;
                 self.attempts = self.attempts.saturating_add(1);
@@ -160,12 +189,19 @@ impl LineOperation for Measurement<'_> {
                 }
             }
             Awaiting::Record => {
-                self.observation = Some(parse_record(d, line).map_err(record_error)?);
-                self.next = if d.framing.host_ack.is_some() {
-                    Step::HostAck
-                } else {
-                    Step::Done
-                };
+                let record = parse_record(d, line);
+                if d.framing.host_ack.is_none() {
+                    self.observation = Some(record.map_err(record_error)?);
+                    self.next = Step::Done;
+                    return Ok(());
+                }
+                // A record that came is acknowledged even when it cannot be read: the
+                // instrument waits for that before it takes another command.
+                match record {
+                    Ok(o) => self.observation = Some(o),
+                    Err(e) => self.unreadable = Some(e),
+                }
+                self.next = Step::HostAck;
                 Ok(())
             }
             Awaiting::Nothing => Ok(()),
@@ -187,6 +223,9 @@ impl LineOperation for Measurement<'_> {
     }
 
     fn finish(self, reply_time: Option<Instant>) -> Result<Observation, ProtocolError<Infallible>> {
+        if let Some(e) = self.unreadable {
+            return Err(record_error(e));
+        }
         let observation = self
             .observation
             .ok_or(ProtocolError::Malformed { offset: 0 })?;
@@ -248,6 +287,29 @@ mod tests {
             ]
         );
         assert_eq!(result.unwrap().sd, Some(41.951));
+    }
+
+    #[test]
+    fn an_unreadable_record_is_acknowledged_then_refused_and_a_timeout_is_released_first() {
+        let d = topcon_gts();
+        let bad: &[u8] = b"?+00041951m0860312+1035120d+00041852t60+00+00104";
+        let (sent, result) = run(&d, &[Some(b"\x06006"), Some(b"\x06006"), Some(bad)]);
+        assert_eq!(sent.last().unwrap().as_slice(), b"\x06006\x03");
+        assert_eq!(
+            result,
+            Err(ProtocolError::Checksum {
+                received: 104,
+                computed: 103
+            })
+        );
+        // After a timeout: the host's acknowledgement first, then the commands.
+        let mut op = Measurement::after_timeout(&d);
+        let mut out = [0u8; MAX_LINE_REQUEST];
+        let (n, _) = op.next_request(&mut out).unwrap().unwrap();
+        assert_eq!(&out[..n], b"\x06006\x03");
+        assert!(!op.awaits_reply());
+        let (n, _) = op.next_request(&mut out).unwrap().unwrap();
+        assert_eq!(&out[..n], b"Z34093\x03");
     }
 
     #[test]

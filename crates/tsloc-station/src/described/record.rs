@@ -182,7 +182,7 @@ pub fn parse_record(d: &Description, record: &[u8]) -> Result<Observation, Recor
         }
         .ok_or(RecordError::Malformed { offset: at })?;
         // A distance is never negative: a sign there is a garbled record, not "no distance".
-        if quantity == Quantity::SlopeDistance && value < 0.0 {
+        if quantity == Quantity::SlopeDistance && value.is_sign_negative() {
             return Err(RecordError::Malformed { offset: at });
         }
         if let Some(slot) = values.get_mut(quantity as usize) {
