@@ -8,7 +8,7 @@ use std::process::ExitCode;
 use anyhow::Result;
 use serde_json::json;
 use tsloc_station::described::{sokkia_set, topcon_gts};
-use tsloc_station::host::probe::{Attempt, Heard, ProbeReport, probe};
+use tsloc_station::host::probe::{Attempt, Found, Heard, ProbeReport, probe};
 use tsloc_station::probe::ProbeProtocol;
 use tsloc_station::sokkia::RequestFraming;
 
@@ -31,21 +31,45 @@ pub struct ProbeArgs {
     pub json: bool,
 }
 
+/// How `tsloc station` is told which protocol a found instrument speaks.
+enum Selector<'a> {
+    /// `--protocol NAME`.
+    Protocol(&'static str),
+    /// `--description FILE`.
+    Description(&'a PathBuf),
+}
+
+impl Selector<'_> {
+    /// The option as `tsloc station` takes it.
+    fn option(&self) -> String {
+        match self {
+            Selector::Protocol(p) => format!("--protocol {p}"),
+            Selector::Description(path) => format!("--description {}", path.display()),
+        }
+    }
+}
+
 /// The protocols looked for, in order: the quick answers first (GeoCOM, GSI Online, Topcon's
 /// acknowledgement, the description files'), Sokkia SET last (its answer is a measurement).
-/// With each, the name `--protocol` takes (`None` for a description file).
-fn protocols(args: &ProbeArgs) -> Result<Vec<(ProbeProtocol, Option<&'static str>)>> {
+/// With each, how `tsloc station` selects it.
+fn protocols(args: &ProbeArgs) -> Result<Vec<(ProbeProtocol, Selector<'_>)>> {
     let mut list = vec![
-        (ProbeProtocol::Geocom, Some("geocom")),
-        (ProbeProtocol::Gsi, Some("gsi")),
-        (ProbeProtocol::Described(topcon_gts()), Some("topcon")),
+        (ProbeProtocol::Geocom, Selector::Protocol("geocom")),
+        (ProbeProtocol::Gsi, Selector::Protocol("gsi")),
+        (
+            ProbeProtocol::Described(topcon_gts()),
+            Selector::Protocol("topcon"),
+        ),
     ];
     for path in &args.description {
-        list.push((ProbeProtocol::Described(read_description(path)?), None));
+        list.push((
+            ProbeProtocol::Described(read_description(path)?),
+            Selector::Description(path),
+        ));
     }
     list.push((
         ProbeProtocol::Described(sokkia_set(RequestFraming::BareDc1)),
-        Some("sokkia"),
+        Selector::Protocol("sokkia"),
     ));
     Ok(list)
 }
@@ -119,12 +143,8 @@ pub fn run(args: ProbeArgs) -> Result<ExitCode> {
             ),
         ));
     };
-    let protocol_arg = list.get(found.index).and_then(|(_, name)| *name);
-    let description_arg = protocol_arg
-        .is_none()
-        .then(|| args.description.get(found.index.saturating_sub(3)))
-        .flatten();
-    write_found(&mut out, &args, &report, protocol_arg, description_arg)?;
+    let selector = list.get(found.index).map(|(_, selector)| selector);
+    write_found(&mut out, &args, &report, found, selector)?;
     Ok(ExitCode::SUCCESS)
 }
 
@@ -132,20 +152,18 @@ fn write_found(
     out: &mut impl std::io::Write,
     args: &ProbeArgs,
     report: &ProbeReport,
-    protocol_arg: Option<&str>,
-    description_arg: Option<&PathBuf>,
+    found: &Found,
+    selector: Option<&Selector<'_>>,
 ) -> Result<()> {
-    let Some(found) = &report.found else {
-        return Ok(());
-    };
     let s = found.settings;
-    let selector = match (protocol_arg, description_arg) {
-        (Some(p), _) => format!("--protocol {p}"),
-        (None, Some(path)) => format!("--description {}", path.display()),
-        (None, None) => String::new(),
+    let (protocol_arg, description_arg) = match selector {
+        Some(Selector::Protocol(p)) => (Some(*p), None),
+        Some(Selector::Description(path)) => (None, Some(*path)),
+        None => (None, None),
     };
+    let option = selector.map_or_else(String::new, Selector::option);
     let command = format!(
-        "tsloc station info --port {} {selector} --baud {} --data-bits {} --parity {} --stop-bits {}",
+        "tsloc station info --port {} {option} --baud {} --data-bits {} --parity {} --stop-bits {}",
         args.port,
         s.baud,
         s.data_bits,

@@ -12,7 +12,7 @@
 
 use tsloc_time::Duration;
 
-use crate::described::{Description, Framing, write_checksum};
+use crate::described::Description;
 use crate::framer::Terminator;
 use crate::geocom::parse_reply;
 use crate::gsi::{OnlineReply, Value, parse_online_reply};
@@ -130,12 +130,9 @@ impl ProbeProtocol {
                     let _ = out.push(end);
                 }
                 if let Some(command) = d.measure.commands.last() {
-                    let _ = out.extend_from_slice(command);
-                    if d.checksum.on_requests {
-                        let _ = write_checksum(&d.checksum, command, &mut out);
-                    }
+                    // At most 16 bytes, a 3-digit checksum and an 8-byte end: it fits.
+                    let _ = d.encode_command(command, &mut out);
                 }
-                let _ = out.extend_from_slice(&d.framing.request_end);
             }
         }
         out
@@ -183,18 +180,6 @@ impl ProbeProtocol {
                     Recognised::Foreign
                 }
             }
-        }
-    }
-
-    /// After a described instrument acknowledged the query: it measures and sends its record,
-    /// which the host takes and acknowledges (the framing, and how long the record may take).
-    pub fn record_follows(&self) -> Option<(&Framing, Duration)> {
-        match self {
-            ProbeProtocol::Described(d) if d.framing.ack.is_some() => Some((
-                &d.framing,
-                Duration::from_millis(u64::from(d.measure.timeout_ms)),
-            )),
-            _ => None,
         }
     }
 }

@@ -57,11 +57,7 @@ impl<T: Read + Write, D: DelayNs> AsyncTotalStation for Described<T, D> {
     no_motion_async!();
 
     async fn measure(&mut self) -> Result<Observation, Self::Error> {
-        let measurement = if self.failed {
-            Measurement::after_timeout(&self.description)
-        } else {
-            Measurement::new(&self.description)
-        };
+        let measurement = Measurement::following(&self.description, self.failed);
         let result = self.link.run(measurement).await;
         self.failed = result.is_err();
         result

@@ -97,11 +97,7 @@ where
     crate::link::no_motion!();
 
     fn measure(&mut self) -> Result<Observation, Self::Error> {
-        let measurement = if self.failed {
-            Measurement::after_timeout(&self.description)
-        } else {
-            Measurement::new(&self.description)
-        };
+        let measurement = Measurement::following(&self.description, self.failed);
         let result = self.link.run(measurement);
         self.failed = result.is_err();
         result

@@ -458,6 +458,23 @@ impl Description {
     }
 }
 
+impl Description {
+    /// Appends `command` as it goes on the wire to `out`: the command, its checksum where
+    /// requests carry one, the request end.
+    pub(crate) fn encode_command<const N: usize>(
+        &self,
+        command: &[u8],
+        out: &mut heapless::Vec<u8, N>,
+    ) -> Result<(), ()> {
+        out.extend_from_slice(command).map_err(|_| ())?;
+        if self.checksum.on_requests {
+            write_checksum(&self.checksum, command, out)?;
+        }
+        out.extend_from_slice(&self.framing.request_end)
+            .map_err(|_| ())
+    }
+}
+
 /// Appends a checksum of `text` as `checksum` writes it to `out`.
 pub(crate) fn write_checksum<const N: usize>(
     checksum: &Checksum,

@@ -8,8 +8,8 @@ use core::convert::Infallible;
 
 use tsloc_time::{Duration, Instant};
 
+use super::Description;
 use super::record::{RecordError, parse_record};
-use super::{Description, write_checksum};
 use crate::link::{LineOperation, MAX_LINE_REQUEST, ProtocolError, stamp_observation};
 use crate::station::Observation;
 
@@ -61,14 +61,15 @@ impl<'d> Measurement<'d> {
         }
     }
 
-    /// A measurement that first acknowledges a record the last one may have left
-    /// unacknowledged (it failed: timed out while one was due, or met a late one where an
-    /// acknowledgement was due): an instrument that waits for the
-    /// host's acknowledgement takes no command until then. Without a host acknowledgement in
-    /// the description, the same as [`Measurement::new`].
-    pub fn after_timeout(description: &'d Description) -> Self {
+    /// The measurement after one that failed (`last_failed`) or not: after a failure (timed
+    /// out while a record was due, or met a late one where an acknowledgement was due) it first
+    /// acknowledges a record the last one may have left unacknowledged — an instrument that
+    /// waits for the host's acknowledgement takes no command until then. Without a host
+    /// acknowledgement in the description, or after a success, the same as
+    /// [`Measurement::new`].
+    pub fn following(description: &'d Description, last_failed: bool) -> Self {
         let mut m = Self::new(description);
-        if description.framing.host_ack.is_some() {
+        if last_failed && description.framing.host_ack.is_some() {
             m.next = Step::Release;
         }
         m
@@ -88,17 +89,25 @@ impl<'d> Measurement<'d> {
         let too_long = ProtocolError::Malformed { offset: 0 };
         let command = d.measure.commands.get(index).ok_or(too_long)?;
         let mut wire: heapless::Vec<u8, MAX_LINE_REQUEST> = heapless::Vec::new();
-        wire.extend_from_slice(command).map_err(|_| too_long)?;
-        if d.checksum.on_requests {
-            write_checksum(&d.checksum, command, &mut wire).map_err(|_| too_long)?;
-        }
-        wire.extend_from_slice(&d.framing.request_end)
-            .map_err(|_| too_long)?;
-        out.get_mut(..wire.len())
-            .ok_or(too_long)?
-            .copy_from_slice(&wire);
-        Ok(wire.len())
+        d.encode_command(command, &mut wire).map_err(|_| too_long)?;
+        copy_out(&wire, out)
     }
+
+    /// Writes the host's acknowledgement of a record (nothing without one): its length.
+    fn write_host_ack(&self, out: &mut [u8]) -> Result<usize, ProtocolError<Infallible>> {
+        copy_out(
+            self.description.framing.host_ack.as_deref().unwrap_or(&[]),
+            out,
+        )
+    }
+}
+
+/// Copies `bytes` to the start of `out`: their length.
+fn copy_out(bytes: &[u8], out: &mut [u8]) -> Result<usize, ProtocolError<Infallible>> {
+    out.get_mut(..bytes.len())
+        .ok_or(ProtocolError::Malformed { offset: 0 })?
+        .copy_from_slice(bytes);
+    Ok(bytes.len())
 }
 
 fn record_error(e: RecordError) -> ProtocolError<Infallible> {
@@ -125,13 +134,10 @@ impl LineOperation for Measurement<'_> {
         let d = self.description;
         match self.next {
             Step::Release => {
-                let ack = d.framing.host_ack.as_deref().unwrap_or(&[]);
-                out.get_mut(..ack.len())
-                    .ok_or(ProtocolError::Malformed { offset: 0 })?
-                    .copy_from_slice(ack);
+                let n = self.write_host_ack(out)?;
                 self.awaiting = Awaiting::Nothing;
                 self.next = Step::Command(0);
-                Ok(Some((ack.len(), Duration::ZERO)))
+                Ok(Some((n, Duration::ZERO)))
             }
             Step::Command(index) => {
                 let n = self.write_command(index, out)?;
@@ -153,13 +159,10 @@ impl LineOperation for Measurement<'_> {
                 Ok(Some((0, millis(d.measure.timeout_ms))))
             }
             Step::HostAck => {
-                let ack = d.framing.host_ack.as_deref().unwrap_or(&[]);
-                out.get_mut(..ack.len())
-                    .ok_or(ProtocolError::Malformed { offset: 0 })?
-                    .copy_from_slice(ack);
+                let n = self.write_host_ack(out)?;
                 self.awaiting = Awaiting::Nothing;
                 self.next = Step::Done;
-                Ok(Some((ack.len(), Duration::ZERO)))
+                Ok(Some((n, Duration::ZERO)))
             }
             Step::Done => Ok(None),
         }
@@ -303,7 +306,7 @@ mod tests {
             })
         );
         // After a timeout: the host's acknowledgement first, then the commands.
-        let mut op = Measurement::after_timeout(&d);
+        let mut op = Measurement::following(&d, true);
         let mut out = [0u8; MAX_LINE_REQUEST];
         let (n, _) = op.next_request(&mut out).unwrap().unwrap();
         assert_eq!(&out[..n], b"\x06006\x03");

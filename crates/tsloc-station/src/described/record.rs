@@ -237,7 +237,7 @@ fn observation(values: &[Option<f64>; Quantity::ALL.len()]) -> Option<Observatio
                 get(Quantity::Height)?,
             );
             let hd = libm::hypot(n, e);
-            let hz = libm::atan2(e, n).rem_euclid_tau();
+            let hz = within_a_turn(libm::atan2(e, n));
             (hz, libm::atan2(hd, h), Some(libm::hypot(hd, h)))
         }
     };
@@ -256,16 +256,11 @@ fn observation(values: &[Option<f64>; Quantity::ALL.len()]) -> Option<Observatio
     })
 }
 
-trait RemEuclidTau {
-    fn rem_euclid_tau(self) -> f64;
-}
-
-impl RemEuclidTau for f64 {
-    fn rem_euclid_tau(self) -> f64 {
-        let tau = core::f64::consts::TAU;
-        let r = self - tau * libm::floor(self / tau);
-        if r >= tau { 0.0 } else { r }
-    }
+/// `angle` in [0, 2π).
+fn within_a_turn(angle: f64) -> f64 {
+    let tau = core::f64::consts::TAU;
+    let r = angle - tau * libm::floor(angle / tau);
+    if r >= tau { 0.0 } else { r }
 }
 
 #[cfg(test)]

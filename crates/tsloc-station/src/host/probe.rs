@@ -177,14 +177,10 @@ fn attempt(io: &mut HostPort, protocol: &ProbeProtocol) -> (Heard, Option<String
         }
     }
     framer.reset();
-    if io
-        .write_all(&protocol.query())
-        .and_then(|()| io.flush())
-        .is_err()
-    {
+    if !send(io, &protocol.query()) {
         return (Heard::Nothing, None);
     }
-    let deadline = Instant::now() + Duration::from_micros(protocol.answer_time().as_micros());
+    let deadline = after(protocol.answer_time());
     let mut heard = 0;
     while let Some(frame) = read_frame(io, &mut framer, deadline, &mut heard) {
         if frame.is_empty() {
@@ -217,10 +213,10 @@ fn ask_name(
     protocol: &ProbeProtocol,
     framer: &mut LineFramer<512>,
 ) -> Option<String> {
-    io.write_all(&protocol.query())
-        .and_then(|()| io.flush())
-        .ok()?;
-    let deadline = Instant::now() + Duration::from_micros(protocol.answer_time().as_micros());
+    if !send(io, &protocol.query()) {
+        return None;
+    }
+    let deadline = after(protocol.answer_time());
     let mut heard = 0;
     let frame = read_frame(io, framer, deadline, &mut heard)?;
     match protocol.recognise(&frame) {
@@ -229,23 +225,33 @@ fn ask_name(
     }
 }
 
-/// A described instrument that acknowledged the measurement sends its record next: the probe
-/// takes it and acknowledges it, as the driver would, so the instrument is left as it was.
+/// Writes `bytes` to the port: whether they went.
+fn send(io: &mut HostPort, bytes: &[u8]) -> bool {
+    io.write_all(bytes).and_then(|()| io.flush()).is_ok()
+}
+
+/// The instant `wait` from now.
+fn after(wait: tsloc_time::Duration) -> Instant {
+    Instant::now() + Duration::from_micros(wait.as_micros())
+}
+
+/// A described instrument answered: where it wants the host's acknowledgement of a record, the
+/// probe gives it, as the driver would, so the instrument is left as it was — at once when the
+/// record was the answer, after taking the record (within its measurement timeout) when the
+/// answer was the acknowledgement of the measurement command.
 fn take_record(io: &mut HostPort, protocol: &ProbeProtocol, framer: &mut LineFramer<512>) {
-    let Some((framing, wait)) = protocol.record_follows() else {
-        // The record was the answer: acknowledge it where the protocol wants that.
-        if let ProbeProtocol::Described(d) = protocol
-            && let Some(ack) = &d.framing.host_ack
-        {
-            let _ = io.write_all(ack).and_then(|()| io.flush());
-        }
+    let ProbeProtocol::Described(d) = protocol else {
         return;
     };
-    let deadline = Instant::now() + Duration::from_micros(wait.as_micros());
-    let mut heard = 0;
-    if read_frame(io, framer, deadline, &mut heard).is_some()
-        && let Some(ack) = &framing.host_ack
-    {
-        let _ = io.write_all(ack).and_then(|()| io.flush());
+    let Some(host_ack) = &d.framing.host_ack else {
+        return;
+    };
+    if d.framing.ack.is_some() {
+        let wait = tsloc_time::Duration::from_millis(u64::from(d.measure.timeout_ms));
+        let mut heard = 0;
+        if read_frame(io, framer, after(wait), &mut heard).is_none() {
+            return;
+        }
     }
+    send(io, host_ack);
 }
