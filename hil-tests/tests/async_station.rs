@@ -170,3 +170,159 @@ fn the_async_gsi_online_driver_reads_the_virtual_station() {
         Err(tsloc_station::ProtocolError::Unsupported { operation: "aim" })
     ));
 }
+
+/// A line whose writes never go out (a UART whose transmitter never drains: flow control held,
+/// or QEMU's UART once the host side of its line closed) and that never brings a byte.
+struct StuckLine;
+
+impl embedded_io::ErrorType for StuckLine {
+    type Error = std::io::Error;
+}
+
+impl embedded_io_async::Write for StuckLine {
+    async fn write(&mut self, _buf: &[u8]) -> Result<usize, std::io::Error> {
+        std::future::pending().await
+    }
+
+    async fn flush(&mut self) -> Result<(), std::io::Error> {
+        std::future::pending().await
+    }
+}
+
+impl embedded_io_async::Read for StuckLine {
+    async fn read(&mut self, _buf: &mut [u8]) -> Result<usize, std::io::Error> {
+        std::future::pending().await
+    }
+}
+
+/// Runs `call` on a thread; its result, or `None` when it has not returned after 60 s (a call
+/// that hangs fails the test instead of hanging it).
+fn within_a_minute<R: Send + 'static>(call: impl FnOnce() -> R + Send + 'static) -> Option<R> {
+    let (sender, receiver) = std::sync::mpsc::channel();
+    std::thread::spawn(move || {
+        let _ = sender.send(call());
+    });
+    receiver.recv_timeout(Duration::from_secs(60)).ok()
+}
+
+#[test]
+fn a_request_that_cannot_be_written_ends_at_the_deadline_not_never() {
+    // GeoCOM: the call's deadline bounds its write as well as its reply.
+    let geocom = within_a_minute(|| {
+        let mut ts = GeoCom::new(
+            StuckLine,
+            AsyncIoDelay,
+            Framing::default(),
+            Timeouts::default(),
+        );
+        let started = Instant::now();
+        let result = async_io::block_on(ts.call(108, &[], 300, |r| r.param(0)?.long()));
+        (result.map(drop), started.elapsed())
+    })
+    .expect("the GeoCOM call returned");
+    assert!(
+        matches!(geocom.0, Err(DriverError::Timeout { rpc: 108 })),
+        "{:?}",
+        geocom.0
+    );
+    assert!(geocom.1 >= Duration::from_millis(300), "{:?}", geocom.1);
+    // The line protocols (GSI Online here): the same for their shell.
+    let gsi = within_a_minute(|| {
+        let timeouts = tsloc_station::gsi::OnlineTimeouts {
+            default_ms: 300,
+            measure_ms: 300,
+        };
+        let mut ts = tsloc_station::asynch::GsiOnline::new(StuckLine, AsyncIoDelay, timeouts);
+        let started = Instant::now();
+        (
+            async_io::block_on(ts.measure()).map(drop),
+            started.elapsed(),
+        )
+    })
+    .expect("the GSI Online call returned");
+    assert!(
+        matches!(
+            gsi.0,
+            Err(tsloc_station::ProtocolError::Link(
+                tsloc_station::LinkError::Timeout
+            ))
+        ),
+        "{:?}",
+        gsi.0
+    );
+    assert!(gsi.1 >= Duration::from_millis(300), "{:?}", gsi.1);
+}
+
+/// A UART that takes several polls per byte, as a one-byte transmit buffer does: each write
+/// yields once before it takes one byte.
+struct SlowWriter {
+    inner: FromFutures<Async<std::fs::File>>,
+    ready: bool,
+}
+
+impl embedded_io::ErrorType for SlowWriter {
+    type Error = std::io::Error;
+}
+
+impl embedded_io_async::Read for SlowWriter {
+    async fn read(&mut self, buf: &mut [u8]) -> Result<usize, std::io::Error> {
+        self.inner.read(buf).await
+    }
+}
+
+impl embedded_io_async::Write for SlowWriter {
+    async fn write(&mut self, buf: &[u8]) -> Result<usize, std::io::Error> {
+        let ready = &mut self.ready;
+        std::future::poll_fn(|cx| {
+            let was = *ready;
+            *ready = !was;
+            if was {
+                std::task::Poll::Ready(())
+            } else {
+                cx.waker().wake_by_ref();
+                std::task::Poll::Pending
+            }
+        })
+        .await;
+        let n = self.inner.write(buf.get(..1).unwrap_or(&[])).await?;
+        self.inner.flush().await?;
+        Ok(n)
+    }
+
+    async fn flush(&mut self) -> Result<(), std::io::Error> {
+        self.inner.flush().await
+    }
+}
+
+/// async-io's timer, but done at once for no time at all (as embassy's is once polled).
+struct PromptDelay;
+
+impl embedded_hal_async::delay::DelayNs for PromptDelay {
+    async fn delay_ns(&mut self, ns: u32) {
+        if ns > 0 {
+            Timer::after(Duration::from_nanos(u64::from(ns))).await;
+        }
+    }
+}
+
+#[test]
+fn a_request_that_awaits_no_reply_gets_out_over_a_slow_uart() {
+    // The Topcon GTS takes no command until the host has acknowledged its record: the
+    // acknowledgement awaits no reply, and its write must not race a zero deadline.
+    let pty = tsloc_sim::station::pty::serve_bytes(
+        tsloc_sim::station::dialect::TopconDevice::new(tsloc_sim::station::one_prism_station()),
+        None,
+    )
+    .expect("serve the virtual GTS");
+    let io = SlowWriter {
+        inner: open(&pty.path),
+        ready: false,
+    };
+    let description = tsloc_station::described::topcon_gts();
+    let Ok(mut ts) = tsloc_station::asynch::Described::new(io, PromptDelay, description) else {
+        panic!("the built-in description is valid");
+    };
+    let (first, second) = async_io::block_on(async { (ts.measure().await, ts.measure().await) });
+    assert!(first.is_ok(), "{first:?}");
+    assert!(second.is_ok(), "after the acknowledgement: {second:?}");
+}

@@ -61,6 +61,19 @@ async fn await_reply<T: Read>(
     }
 }
 
+/// Writes `request`, then reads until the exchange has its reply.
+async fn exchange<T: Read + Write>(
+    io: &mut T,
+    request: &[u8],
+    exchange: &mut Exchange,
+    rx: &mut Received,
+    clock: Option<HostClock>,
+) -> Result<(), DriverError<T::Error>> {
+    io.write_all(request).await.map_err(DriverError::Io)?;
+    io.flush().await.map_err(DriverError::Io)?;
+    await_reply(io, exchange, rx, clock).await
+}
+
 impl<T, D> GeoCom<T, D>
 where
     T: Read + Write,
@@ -114,13 +127,17 @@ where
             let Some((n, timeout)) = started else {
                 break;
             };
-            self.io
-                .write_all(out.get(..n).unwrap_or(&[]))
-                .await
-                .map_err(DriverError::Io)?;
-            self.io.flush().await.map_err(DriverError::Io)?;
-            let reply = await_reply(&mut self.io, &mut self.exchange, &mut self.rx, self.clock);
-            match first(reply, self.delay.delay_ms(timeout.as_millis_u32())).await {
+            // The deadline bounds the whole exchange: a request that cannot go out (a UART
+            // whose line never drains) times out as a reply that never comes does.
+            let whole = exchange(
+                &mut self.io,
+                out.get(..n).unwrap_or(&[]),
+                &mut self.exchange,
+                &mut self.rx,
+                self.clock,
+            );
+            let raced = first(whole, self.delay.delay_ms(timeout.as_millis_u32())).await;
+            match raced {
                 First::Left(result) => result?,
                 First::Right(()) => {
                     return Err(DriverError::from_exchange(self.exchange.abandon()));

@@ -1,7 +1,9 @@
 //! The async shell of the line protocols (feature `async`): [`LineLink`] runs the same
 //! [`LineExchange`] and operations as the blocking one over `embedded_io_async::{Read, Write}`,
-//! each request's wait for its reply racing one timer of the firmware's
-//! (`embedded_hal_async::delay::DelayNs`); [`first`] is that race, the GeoCOM shell's too.
+//! each request's whole exchange — its write and the wait for its reply — racing one timer of
+//! the firmware's (`embedded_hal_async::delay::DelayNs`); [`first`] is that race, the GeoCOM
+//! shell's too. A request that awaits no reply (an acknowledgement) races
+//! [`WRITE_ONLY_DEADLINE_MS`] for its write alone.
 
 use core::convert::Infallible;
 use core::future::{Future, poll_fn};
@@ -16,6 +18,11 @@ use super::buffer::{Progress, Received};
 use super::error::{LinkError, ProtocolError};
 use super::exchange::{LineExchange, LineOperation, MAX_LINE_REQUEST};
 use crate::station::{HostClock, read_clock};
+
+/// How long the write of a request that awaits no reply may take, milliseconds: its
+/// operation gives it no timeout of its own, and [`MAX_LINE_REQUEST`] bytes take 1.07 s at
+/// 1 200 baud with 10 bits a character.
+pub(crate) const WRITE_ONLY_DEADLINE_MS: u32 = 2_000;
 
 /// Which of two futures finished first.
 pub(crate) enum First<A, B> {
@@ -82,6 +89,21 @@ async fn await_line<T: Read>(
     }
 }
 
+/// Writes `request` and, with `reply`, reads until the exchange has its reply line.
+async fn exchange<T: Read + Write>(
+    io: &mut T,
+    request: &[u8],
+    reply: Option<(&mut LineExchange, &mut Received, Option<HostClock>)>,
+) -> Result<(), ProtocolError<T::Error>> {
+    let failed = |e| ProtocolError::Link(LinkError::Io(e));
+    io.write_all(request).await.map_err(failed)?;
+    io.flush().await.map_err(failed)?;
+    match reply {
+        Some((exchange, rx, clock)) => await_line(io, exchange, rx, clock).await,
+        None => Ok(()),
+    }
+}
+
 impl<T: Read + Write, D: DelayNs> LineLink<T, D> {
     /// A link on `io`, timed by `delay`.
     pub fn new(io: T, delay: D) -> Self {
@@ -121,24 +143,35 @@ impl<T: Read + Write, D: DelayNs> LineLink<T, D> {
             .map_err(ProtocolError::from_core)?
         {
             self.exchange.start(timeout, read_clock(self.clock));
-            let io = |e| ProtocolError::Link(LinkError::Io(e));
-            self.io
-                .write_all(out.get(..n).unwrap_or(&[]))
-                .await
-                .map_err(io)?;
-            self.io.flush().await.map_err(io)?;
-            if !operation.awaits_reply() {
-                self.exchange.abandon();
+            let awaits_reply = operation.awaits_reply();
+            // The deadline bounds the whole exchange: a write that cannot go out (a UART whose
+            // line never drains) times out as a reply that never comes does.
+            let request = out.get(..n).unwrap_or(&[]);
+            let whole = exchange(
+                &mut self.io,
+                request,
+                awaits_reply.then_some((&mut self.exchange, &mut self.rx, self.clock)),
+            );
+            let deadline_ms = if awaits_reply {
+                timeout.as_millis_u32()
+            } else {
+                timeout.as_millis_u32().max(WRITE_ONLY_DEADLINE_MS)
+            };
+            let raced = first(whole, self.delay.delay_ms(deadline_ms)).await;
+            let outcome = match raced {
+                First::Left(result) => result,
+                First::Right(()) => Err(ProtocolError::Link(LinkError::from_core(
+                    self.exchange.abandon(),
+                ))),
+            };
+            if !awaits_reply {
+                // Nothing to wait for: the exchange ends with the write.
+                if outcome.is_ok() {
+                    self.exchange.abandon();
+                }
+                outcome?;
                 continue;
             }
-            let reply = await_line(&mut self.io, &mut self.exchange, &mut self.rx, self.clock);
-            let outcome = match first(reply, self.delay.delay_ms(timeout.as_millis_u32())).await {
-                First::Left(result) => result,
-                First::Right(()) => {
-                    let e = self.exchange.abandon();
-                    Err(ProtocolError::Link(LinkError::from_core(e)))
-                }
-            };
             match outcome {
                 Err(ProtocolError::Link(LinkError::Timeout)) if operation.timed_out() => continue,
                 other => other?,
