@@ -17,6 +17,7 @@ use tsloc_robot::stop::StopRequest;
 use tsloc_sim::live::{LiveSite, LiveSiteConfig};
 use tsloc_sim::site::{ExperimentSite, SiteParams};
 use tsloc_sim::station::dialect::{LineDevice, SokkiaDevice, TopconDevice};
+use tsloc_sim::station::faults::{Fault, Faulty, WholeRequests};
 use tsloc_sim::station::pty::serve_bytes;
 use tsloc_sim::station::{StaticScene, VirtualStation, VirtualStationConfig};
 use tsloc_sim::ur::{SimUrConfig, SimUrController};
@@ -236,6 +237,8 @@ pub struct SimLine {
     pub baud: Option<u32>,
     /// Sokkia: the instrument's checksum output off (three-field replies).
     pub no_checksum: bool,
+    /// How the instrument misbehaves, counted in whole requests.
+    pub fault: Fault,
 }
 
 /// Runs the virtual station of the demo site's first setup (its control prisms and a prism
@@ -273,19 +276,45 @@ pub fn run_simulated_station(
     if let Some(p) = tsloc_solver::PolarObservation::from_cartesian(&local) {
         station.point(p.hz, p.v);
     }
+    // A fault counts whole requests, however their bytes arrive (what ends one below); without
+    // a fault the bytes go to the instrument as they come, as before.
+    let framed =
+        |end: &'static [u8]| -> &'static [u8] { if line.fault == Fault::None { b"" } else { end } };
     let device = match protocol {
         SimProtocol::Geocom => serve_bytes(
-            LineDevice::new(move |l| station.answer(l).map(String::into_bytes)),
+            WholeRequests::new(
+                Faulty::new(
+                    LineDevice::new(move |l| station.answer(l).map(String::into_bytes)),
+                    line.fault,
+                ),
+                framed(b"\r\n"),
+            ),
             line.baud,
         ),
         SimProtocol::Gsi => serve_bytes(
-            LineDevice::new(move |l| station.answer_gsi(l).map(String::into_bytes)),
+            WholeRequests::new(
+                Faulty::new(
+                    LineDevice::new(move |l| station.answer_gsi(l).map(String::into_bytes)),
+                    line.fault,
+                ),
+                framed(b"\r\n"),
+            ),
             line.baud,
         ),
-        SimProtocol::Sokkia => {
-            serve_bytes(SokkiaDevice::new(station, !line.no_checksum), line.baud)
-        }
-        SimProtocol::Topcon => serve_bytes(TopconDevice::new(station), line.baud),
+        SimProtocol::Sokkia => serve_bytes(
+            WholeRequests::new(
+                Faulty::new(SokkiaDevice::new(station, !line.no_checksum), line.fault),
+                framed(&[0x11]),
+            ),
+            line.baud,
+        ),
+        SimProtocol::Topcon => serve_bytes(
+            WholeRequests::new(
+                Faulty::new(TopconDevice::new(station), line.fault),
+                framed(&[0x03]),
+            ),
+            line.baud,
+        ),
     }
     .map_err(|e| format!("cannot open a pseudo-terminal: {e}"))?;
     let _link = link
@@ -699,6 +728,12 @@ pub enum SimAction {
         /// Seed of the noise and of the site.
         #[arg(long, default_value_t = 1)]
         seed: u64,
+        /// Misbehave, counting whole requests: none, silent (every reply lost), silent-once
+        /// (the first request's), late:N:MS (the N-th request's replies MS ms late, nothing
+        /// read meanwhile), trickle:MS (a `0` every 100 ms for MS ms at the first request,
+        /// never a reply's end, then the line closed).
+        #[arg(long, default_value = "none", value_parser = clap::value_parser!(Fault))]
+        fault: Fault,
     },
     /// The coupled simulated site `tsloc localize` runs against: the virtual station (on a
     /// pseudo-terminal, its path the first line printed) and the simulated UR controller over
@@ -811,11 +846,16 @@ pub fn execute(action: SimAction) -> Result<ExitCode> {
             link,
             instrument,
             seed,
+            fault,
         } => {
             let stop = install_signals()?;
             crate::sim_command::run_simulated_station(
                 protocol,
-                crate::sim_command::SimLine { baud, no_checksum },
+                crate::sim_command::SimLine {
+                    baud,
+                    no_checksum,
+                    fault,
+                },
                 instrument,
                 seed,
                 link.as_deref(),
