@@ -18,15 +18,8 @@ max_stack_clock=1024
 max_stack_kinematic=8192
 max_flash=131072
 
-target=thumbv7em-none-eabihf
-if ! rustup target list --installed | grep -qx "$target"; then
-  rustup target add "$target" >&2
-fi
-if ! command -v qemu-system-arm >/dev/null 2>&1; then
-  if [ "$(id -u)" -eq 0 ]; then apt_get=(apt-get); else apt_get=(sudo apt-get); fi
-  "${apt_get[@]}" install -y --no-install-recommends qemu-system-arm >&2 \
-    || { "${apt_get[@]}" update >&2 && "${apt_get[@]}" install -y --no-install-recommends qemu-system-arm >&2; }
-fi
+# The target and QEMU, installed when missing.
+. ../../scripts/firmware-tools.sh
 
 # Panic locations embed source paths: map the checkout and the cargo home to fixed names so that
 # the flash figure does not depend on where the repository was cloned (as .cargo/config.toml,
