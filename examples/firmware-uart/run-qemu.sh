@@ -156,7 +156,7 @@ echo "host_points=$host_points"
 echo "pose_vs_host_mm=$firmware_vs_host"
 echo "setup_s=$(awk -v ms="$(value setup setup_ms)" 'BEGIN { printf "%.1f", ms / 1000 }')"
 echo "host_setup_s=$host_s"
-observed=$(grep -c '"observed"' "$work/helper.out" || true)
+observed=$(grep -c '"record":"observed"' "$work/firmware.journal" || true)
 echo "journal_observed=$observed"
 
 # 2. Faults on the wire.
@@ -247,4 +247,5 @@ budget measure_instructions "$(value setup measure_instructions)" "$max_measure_
 budget solve_instructions "$(value setup solve_instructions)" "$max_solve_instructions"
 budget flash_bytes "$flash" "$max_flash"
 budget ram_bytes "$ram" "$max_ram"
+[ "$flash" -gt 0 ] && [ "$ram" -gt 0 ] || fail "no flash or RAM sections read from the ELF"
 exit "$status"

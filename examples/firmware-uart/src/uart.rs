@@ -61,7 +61,7 @@ const RING: usize = 256;
 /// What a UART read can fail with.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, defmt::Format)]
 pub enum UartError {
-    /// Bytes were lost: the UART overran, or the ring was full.
+    /// Bytes were lost: the UART overran (a byte came while the last was still unread).
     Overrun,
 }
 
@@ -144,7 +144,7 @@ impl Uart {
     /// both.
     pub fn new(base: usize, state: &'static UartState, pclk_hz: u32, baud: u32) -> Self {
         write(base, CTRL, 0);
-        write(base, BAUDDIV, (pclk_hz / baud).max(16));
+        write(base, BAUDDIV, (pclk_hz / baud.max(1)).max(16));
         write(base, INTSTATUS, INT_TX | INT_RX | INT_RX_OVERRUN | 1 << 2);
         write(
             base,

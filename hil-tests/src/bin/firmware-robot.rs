@@ -25,8 +25,9 @@
 //! Any refusal is `ERR text`, and then the arm is stopped and the helper ends with exit 1 (after
 //! `DONE`: exit 0): a line longer than 160 bytes, a malformed command, a `MOVE` (or `POSE`,
 //! `DONE`) while the last point moved to has no `OBS` or `MISS`, a failed move, no line for
-//! `--idle-s`, no connection within 60 s. The firmware's `STOP`, its link closing and a signal
-//! (SIGINT, SIGTERM) stop a move under way at once (the lines are read on a thread of their own).
+//! `--idle-s`, no connection within 60 s, more than 8 lines sent ahead of their replies. The
+//! firmware's `STOP`, its link closing and a signal (SIGINT, SIGTERM) stop a move under way at
+//! once (the lines are read on a thread of their own); a second signal ends the helper at once.
 //!
 //! ```text
 //! cargo run -p hil-tests --bin firmware-robot -- --config SITE --listen 127.0.0.1:0 --journal J \
@@ -38,7 +39,7 @@ use std::io::{BufRead, BufReader, Read, Write};
 use std::net::{SocketAddr, TcpListener, TcpStream};
 use std::path::PathBuf;
 use std::sync::Arc;
-use std::sync::atomic::AtomicBool;
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::time::{Duration, Instant};
 
 use serde_json::json;
@@ -143,11 +144,19 @@ fn run() -> Result<(), String> {
     if let Some(port) = args.primary_port {
         config.robot.primary_port = port;
     }
-    let flag: Arc<AtomicBool> = Arc::new(AtomicBool::new(false));
+    // A signal raises the arm's stop request and `signalled`; a second one ends the process.
+    let stop_flag: Arc<AtomicBool> = Arc::new(AtomicBool::new(false));
+    let signalled: Arc<AtomicBool> = Arc::new(AtomicBool::new(false));
     for signal in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
-        signal_hook::flag::register(signal, flag.clone()).map_err(|e| format!("signal: {e}"))?;
+        let register = |flag: &Arc<AtomicBool>| {
+            signal_hook::flag::register(signal, flag.clone()).map_err(|e| format!("signal: {e}"))
+        };
+        signal_hook::flag::register_conditional_shutdown(signal, 1, signalled.clone())
+            .map_err(|e| format!("signal: {e}"))?;
+        register(&signalled)?;
+        register(&stop_flag)?;
     }
-    let watched = StopRequest::from_flag(flag);
+    let watched = StopRequest::from_flag(stop_flag);
     let mut journal = Journal::create(&args.journal, true).map_err(|e| format!("journal: {e}"))?;
     let mut robot = tsloc::devices::robot_config(&config)
         .map_err(|e| format!("robot: {e}"))?
@@ -195,7 +204,7 @@ fn run() -> Result<(), String> {
     };
     let outcome = accept_loopback(&listener, &watched).and_then(|stream| {
         let mut writer = stream.try_clone().map_err(|e| format!("{e}"))?;
-        let mut lines = Lines::start(stream, watched.clone(), args.idle)?;
+        let mut lines = Lines::start(stream, watched.clone(), signalled.clone(), args.idle)?;
         let mut session = Session {
             commanded: None,
             reached: None,
@@ -256,33 +265,57 @@ fn accept_loopback(listener: &TcpListener, watched: &StopRequest) -> Result<TcpS
     }
 }
 
+/// Lines read ahead of the one being answered before the firmware is taken to be flooding the
+/// link (it sends one request and waits for its reply).
+const MAX_AHEAD: usize = 8;
+
 /// The firmware's lines, read on a thread of their own so that a `STOP`, the link closing or
 /// failing reach the arm at once — the stop request is raised while a move is under way — and
 /// the main loop waits with its eye on signals and the idle limit.
 struct Lines {
     received: std::sync::mpsc::Receiver<Result<String, String>>,
-    watched: StopRequest,
+    ahead: Arc<AtomicUsize>,
+    signalled: Arc<AtomicBool>,
     idle: Duration,
 }
 
+/// Why [`Lines::next`] has no line.
+enum NoLine {
+    /// The link ended or failed: nobody to answer.
+    Ended(String),
+    /// A line the helper refuses, a signal, the idle limit: the firmware is told.
+    Refused(String),
+}
+
 impl Lines {
-    fn start(stream: TcpStream, watched: StopRequest, idle: Duration) -> Result<Self, String> {
+    fn start(
+        stream: TcpStream,
+        watched: StopRequest,
+        signalled: Arc<AtomicBool>,
+        idle: Duration,
+    ) -> Result<Self, String> {
         let (sender, received) = std::sync::mpsc::channel();
-        let raise = watched.clone();
+        let ahead = Arc::new(AtomicUsize::new(0));
+        let counted = ahead.clone();
         std::thread::Builder::new()
             .name("firmware-lines".into())
             .spawn(move || {
                 let mut reader = BufReader::new(stream);
                 loop {
-                    let line = read_line(&mut reader);
+                    let mut line = read_line(&mut reader);
+                    if counted.fetch_add(1, Ordering::AcqRel) >= MAX_AHEAD {
+                        line = Err(format!("more than {MAX_AHEAD} lines ahead of the replies"));
+                    }
                     let ends = match &line {
                         Ok(text) => text.split_ascii_whitespace().next() == Some("STOP"),
                         Err(_) => true,
                     };
+                    // Queued first, so the main loop sees why the stop came.
+                    let sent = sender.send(line);
                     if ends {
-                        raise.raise();
+                        watched.raise();
                     }
-                    if sender.send(line).is_err() || ends {
+                    if sent.is_err() || ends {
                         return;
                     }
                 }
@@ -290,30 +323,40 @@ impl Lines {
             .map_err(|e| format!("reader thread: {e}"))?;
         Ok(Self {
             received,
-            watched,
+            ahead,
+            signalled,
             idle,
         })
     }
 
-    /// The next line; an error for a signal, the idle limit, or the link's end.
-    fn next(&mut self) -> Result<String, String> {
+    /// The next line.
+    fn next(&mut self) -> Result<String, NoLine> {
         let until = Instant::now() + self.idle;
         loop {
+            if self.signalled.load(Ordering::Acquire) {
+                return Err(NoLine::Refused("stopped by a signal".into()));
+            }
             match self.received.recv_timeout(POLL) {
-                Ok(line) => return line,
+                Ok(line) => {
+                    self.ahead.fetch_sub(1, Ordering::AcqRel);
+                    return line.map_err(|e| {
+                        if e.starts_with("the firmware's link") {
+                            NoLine::Ended(e)
+                        } else {
+                            NoLine::Refused(e)
+                        }
+                    });
+                }
                 Err(std::sync::mpsc::RecvTimeoutError::Timeout) => {}
                 Err(std::sync::mpsc::RecvTimeoutError::Disconnected) => {
-                    return Err("the firmware's link ended".into());
+                    return Err(NoLine::Ended("the firmware's link ended".into()));
                 }
             }
-            if self.watched.is_raised() {
-                return Err("stopped by a signal".into());
-            }
             if Instant::now() > until {
-                return Err(format!(
+                return Err(NoLine::Refused(format!(
                     "no line from the firmware in {} s",
                     self.idle.as_secs_f64()
-                ));
+                )));
             }
         }
     }
@@ -341,7 +384,7 @@ fn read_line(reader: &mut impl BufRead) -> Result<String, String> {
         .read_until(b'\n', &mut line)
         .map_err(|e| format!("the firmware's link: {e}"))?;
     if n == 0 {
-        return Err("the firmware closed the link".into());
+        return Err("the firmware's link closed".into());
     }
     if line.last() != Some(&b'\n') {
         return Err(format!("a line longer than {MAX_LINE} bytes"));
@@ -381,8 +424,23 @@ fn serve(
             .and_then(|()| writer.flush())
             .map_err(|e| format!("the firmware's link: {e}"))
     };
+    // An `ERR` line within the protocol's length.
+    let refusal = |why: &str| {
+        let mut text: String = format!("ERR {}", why.replace('\n', " "));
+        while text.len() > MAX_LINE - 1 {
+            text.pop();
+        }
+        text + "\n"
+    };
     loop {
-        let line = lines.next()?;
+        let line = match lines.next() {
+            Ok(line) => line,
+            Err(NoLine::Ended(why)) => return Err(why),
+            Err(NoLine::Refused(why)) => {
+                let _ = send(&refusal(&why));
+                return Err(why);
+            }
+        };
         let words: Vec<&str> = line.split_ascii_whitespace().collect();
         let Some((command, rest)) = words.split_first() else {
             continue;
@@ -396,7 +454,7 @@ fn serve(
             }
             Err(why) => {
                 // The firmware hears why before the helper stops the arm and ends.
-                let _ = send(&format!("ERR {}\n", why.replace('\n', " ")));
+                let _ = send(&refusal(&why));
                 return Err(format!("{command}: {why}"));
             }
         }
