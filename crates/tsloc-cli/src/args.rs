@@ -3,12 +3,15 @@
 
 use clap::{Parser, Subcommand};
 
+use crate::check_command::CheckArgs;
 use crate::demo::DemoArgs;
 use crate::gsi_command::GsiArgs;
+use crate::init_command::InitArgs;
 use crate::localize_command::LocalizeArgs;
 use crate::monitor_command::MonitorArgs;
 use crate::plan_command::PlanArgs;
 use crate::robot_command::RobotAction;
+use crate::shell_command::{CompletionsArgs, ManArgs};
 use crate::sim_command::SimAction;
 use crate::solve_command::SolveArgs;
 use crate::station_command::{StationAction, TraceAction};
@@ -72,6 +75,16 @@ pub enum Command {
     /// Seeded Monte Carlo study of every estimator against the Cramér–Rao bound (with
     /// --monitor: of `tsloc monitor`'s base-shift test).
     Study(StudyArgs),
+    /// Check a site file without touching a device: every problem at once, each with its
+    /// line (exit 1 when there is one).
+    Check(CheckArgs),
+    /// Write a commented starter site file for your devices; `tsloc localize` takes it once
+    /// station.port and robot.host are filled in.
+    Init(InitArgs),
+    /// Print the shell completion script (bash, zsh, fish, elvish, powershell).
+    Completions(CompletionsArgs),
+    /// Print the man page (roff), or write one per command into --dir.
+    Man(ManArgs),
 }
 
 impl Cli {
@@ -87,6 +100,7 @@ impl Cli {
                 action: TraceAction::Replay { json, .. },
             } => *json,
             Command::Localize(args) => args.json,
+            Command::Check(args) => args.json,
             Command::Monitor(args) => args.json,
             Command::Station { action } => match action {
                 StationAction::Info(a) | StationAction::Measure(a) => a.json,
@@ -97,7 +111,9 @@ impl Cli {
                 | RobotAction::Move { json, .. }
                 | RobotAction::Install { json, .. } => *json,
             },
-            Command::Sim { .. } => false,
+            Command::Sim { .. } | Command::Init(_) | Command::Completions(_) | Command::Man(_) => {
+                false
+            }
         }
     }
 }

@@ -5,10 +5,12 @@
 )]
 
 pub mod args;
+pub mod check_command;
 pub mod demo;
 pub mod exit;
 pub mod failure;
 pub mod gsi_command;
+pub mod init_command;
 pub mod input;
 pub mod interrupt;
 pub mod localize_command;
@@ -18,6 +20,7 @@ pub mod probe_command;
 pub mod progress;
 pub mod robot_command;
 pub mod ros2_command;
+pub mod shell_command;
 pub mod sim_command;
 pub mod solve_command;
 pub mod station_command;

@@ -4,12 +4,13 @@
 use std::process::ExitCode;
 
 use anyhow::Result;
-use clap::Parser;
+use clap::{CommandFactory, Parser};
 use tsloc_cli::args::{Cli, Command};
 use tsloc_cli::exit::{self, report_failure};
 use tsloc_cli::{
-    demo, gsi_command, localize_command, monitor_command, plan_command, robot_command, sim_command,
-    solve_command, station_command, study_command,
+    check_command, demo, gsi_command, init_command, localize_command, monitor_command,
+    plan_command, robot_command, shell_command, sim_command, solve_command, station_command,
+    study_command,
 };
 
 fn main() -> ExitCode {
@@ -45,5 +46,9 @@ fn run(command: Command) -> Result<ExitCode> {
         Command::Robot { action } => robot_command::execute(action),
         Command::Sim { action } => sim_command::execute(action),
         Command::Study(args) => study_command::execute(args),
+        Command::Check(args) => check_command::execute(args),
+        Command::Init(args) => init_command::execute(args),
+        Command::Completions(args) => shell_command::completions(args, Cli::command()),
+        Command::Man(args) => shell_command::man(args, Cli::command()),
     }
 }

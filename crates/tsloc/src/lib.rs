@@ -19,4 +19,5 @@ pub mod report;
 pub mod robot;
 pub mod session;
 pub mod site;
+pub mod site_check;
 pub mod station;

@@ -402,8 +402,33 @@ impl SessionConfig {
         Ok(c)
     }
 
-    /// Checks every field a site file must get right; the error names the field.
+    /// Checks every field a site file must get right; the first problem [`Self::problems`]
+    /// finds, which names the field.
     pub fn validate(&self) -> Result<(), SiteError> {
+        match self.problems().into_iter().next() {
+            Some(problem) => Err(problem),
+            None => Ok(()),
+        }
+    }
+
+    /// Every problem of the fields a site file must get right, in the order the file's
+    /// sections are checked; each names its field.
+    pub fn problems(&self) -> Vec<SiteError> {
+        let mut found = Vec::new();
+        macro_rules! check {
+            ($result:expr) => {
+                if let Err(problem) = $result {
+                    found.push(problem);
+                }
+            };
+        }
+        // A check that builds on a field already refused is not made: its problem would only
+        // repeat that one's.
+        let refused = |found: &[SiteError], key: &str| {
+            found
+                .iter()
+                .any(|p| p.key == key || p.key.starts_with(&format!("{key}.")))
+        };
         use SiteErrorKind::{BadAddress, Inconsistent, OutOfRange, Unsupported};
         let finite = |name: &str, xs: &[f64]| {
             if xs.iter().all(|x| x.is_finite()) {
@@ -450,31 +475,36 @@ impl SessionConfig {
                 Ok(())
             }
         };
-        address("station.port", &self.station.port)?;
-        address("robot.host", &self.robot.host)?;
+        check!(address("station.port", &self.station.port));
+        check!(address("robot.host", &self.robot.host));
         let serial = tsloc_station::host::SerialSettings {
             baud: self.station.baud,
             ..tsloc_station::host::SerialSettings::default()
         };
-        serial.check().map_err(|e| {
+        check!(serial.check().map_err(|e| {
             SiteError::new(OutOfRange, "station.baud", format!("station.baud: {e}"))
-        })?;
-        within(
+        }));
+        check!(within(
             "station.position_in_base",
             &self.station.position_in_base,
             MAX_COORDINATE_M,
             "m",
-        )?;
-        within(
+        ));
+        check!(within(
             "station.base_x_hz_deg",
             &[self.station.base_x_hz_deg],
             360.0,
             "degrees",
-        )?;
-        finite("robot.tool_orientation", &self.robot.tool_orientation)?;
-        check_robot_section(&self.robot)?;
+        ));
+        check!(finite(
+            "robot.tool_orientation",
+            &self.robot.tool_orientation
+        ));
+        if !refused(&found, "robot.host") {
+            check!(check_robot_section(&self.robot));
+        }
         if self.station.protocol != Protocol::Geocom {
-            return Err(SiteError::new(
+            found.push(SiteError::new(
                 Unsupported,
                 "station.protocol",
                 format!(
@@ -484,18 +514,23 @@ impl SessionConfig {
             ));
         }
         if self.task.targets.is_empty() {
-            return Err(SiteError::new(
+            found.push(SiteError::new(
                 OutOfRange,
                 "task.targets",
                 "task.targets: at least one target",
             ));
         }
         for (i, t) in self.task.targets.iter().enumerate() {
-            within(&format!("task.targets[{i}]"), t, MAX_COORDINATE_M, "m")?;
+            check!(within(
+                &format!("task.targets[{i}]"),
+                t,
+                MAX_COORDINATE_M,
+                "m"
+            ));
         }
         use tsloc_solver::plan::{MAX_OBSTACLES, MAX_PLAN_POINTS, MAX_TARGETS};
         if self.task.targets.len() > MAX_TARGETS {
-            return Err(SiteError::new(
+            found.push(SiteError::new(
                 OutOfRange,
                 "task.targets",
                 format!(
@@ -505,7 +540,7 @@ impl SessionConfig {
             ));
         }
         if self.task.obstacles.len() > MAX_OBSTACLES {
-            return Err(SiteError::new(
+            found.push(SiteError::new(
                 OutOfRange,
                 "task.obstacles",
                 format!(
@@ -515,21 +550,21 @@ impl SessionConfig {
             ));
         }
         for (i, b) in self.task.obstacles.iter().enumerate() {
-            within(
+            check!(within(
                 &format!("task.obstacles[{i}].min"),
                 &b.min,
                 MAX_COORDINATE_M,
                 "m",
-            )?;
-            within(
+            ));
+            check!(within(
                 &format!("task.obstacles[{i}].max"),
                 &b.max,
                 MAX_COORDINATE_M,
                 "m",
-            )?;
+            ));
         }
         if !(self.task.tolerance_mm > 0.0 && self.task.tolerance_mm <= 1000.0) {
-            return Err(SiteError::new(
+            found.push(SiteError::new(
                 OutOfRange,
                 "task.tolerance_mm",
                 format!(
@@ -539,7 +574,7 @@ impl SessionConfig {
             ));
         }
         if !(self.task.point_sigma_mm >= 0.0 && self.task.point_sigma_mm <= 1000.0) {
-            return Err(SiteError::new(
+            found.push(SiteError::new(
                 OutOfRange,
                 "task.point_sigma_mm",
                 format!(
@@ -549,7 +584,7 @@ impl SessionConfig {
             ));
         }
         if !(3..=MAX_PLAN_POINTS).contains(&self.task.points) {
-            return Err(SiteError::new(
+            found.push(SiteError::new(
                 OutOfRange,
                 "task.points",
                 format!(
@@ -558,8 +593,10 @@ impl SessionConfig {
                 ),
             ));
         }
-        if !(self.task.points..=MAX_PLAN_POINTS).contains(&self.task.max_points) {
-            return Err(SiteError::new(
+        if !refused(&found, "task.points")
+            && !(self.task.points..=MAX_PLAN_POINTS).contains(&self.task.max_points)
+        {
+            found.push(SiteError::new(
                 OutOfRange,
                 "task.max_points",
                 format!(
@@ -570,7 +607,7 @@ impl SessionConfig {
         }
         let window = self.station.search_window_deg;
         if !(window.is_finite() && window > 0.0 && window <= 180.0) {
-            return Err(SiteError::new(
+            found.push(SiteError::new(
                 OutOfRange,
                 "station.search_window_deg",
                 format!("station.search_window_deg {window} must be in (0, 180] degrees"),
@@ -578,8 +615,8 @@ impl SessionConfig {
         }
         let q = self.robot.tool_orientation;
         let norm = q.iter().map(|c| c * c).sum::<f64>().sqrt();
-        if (norm - 1.0).abs() > 1e-3 {
-            return Err(SiteError::new(
+        if !refused(&found, "robot.tool_orientation") && (norm - 1.0).abs() > 1e-3 {
+            found.push(SiteError::new(
                 OutOfRange,
                 "robot.tool_orientation",
                 format!(
@@ -589,25 +626,25 @@ impl SessionConfig {
         }
         match (self.task.method, &self.network) {
             (LocalizeMethod::Network, None) => {
-                return Err(SiteError::new(
+                found.push(SiteError::new(
                     Inconsistent,
                     "network",
                     "task.method = \"network\" needs a [network] section",
                 ));
             }
             (LocalizeMethod::Single, Some(_)) => {
-                return Err(SiteError::new(
+                found.push(SiteError::new(
                     Inconsistent,
                     "network",
                     "[network] is for task.method = \"network\"",
                 ));
             }
             (LocalizeMethod::Network, Some(n)) => {
-                if !(n.prism_sigma_mm.is_finite()
+                let prism_fits = n.prism_sigma_mm.is_finite()
                     && n.prism_sigma_mm > 0.0
-                    && n.prism_sigma_mm < self.task.point_sigma_mm)
-                {
-                    return Err(SiteError::new(
+                    && n.prism_sigma_mm < self.task.point_sigma_mm;
+                if !prism_fits && !refused(&found, "task.point_sigma_mm") {
+                    found.push(SiteError::new(
                         OutOfRange,
                         "network.prism_sigma_mm",
                         format!(
@@ -617,12 +654,12 @@ impl SessionConfig {
                     ));
                 }
                 for (i, t) in n.ties.iter().enumerate() {
-                    within(
+                    check!(within(
                         &format!("network.ties[{i}].position_in_base"),
                         &t.position_in_base,
                         MAX_COORDINATE_M,
                         "m",
-                    )?;
+                    ));
                 }
                 if let Some(bad) = n
                     .measure_ties
@@ -630,7 +667,7 @@ impl SessionConfig {
                     .flatten()
                     .find(|&&t| t >= n.ties.len())
                 {
-                    return Err(SiteError::new(
+                    found.push(SiteError::new(
                         Inconsistent,
                         "network.measure_ties",
                         format!(
@@ -640,14 +677,14 @@ impl SessionConfig {
                     ));
                 }
                 if n.ties.len() > MAX_TIES {
-                    return Err(SiteError::new(
+                    found.push(SiteError::new(
                         OutOfRange,
                         "network.ties",
                         format!("network.ties: {} ties, at most {MAX_TIES}", n.ties.len()),
                     ));
                 }
                 if n.setup > n.previous.len() || n.stop > n.previous.len() {
-                    return Err(SiteError::new(
+                    found.push(SiteError::new(
                         Inconsistent,
                         "network",
                         format!(
@@ -673,18 +710,18 @@ impl SessionConfig {
                     ))
                 }
             };
-            ranged("monitor.shift_mm", m.shift_mm, 0.0, 1000.0, "mm")?;
-            ranged(
+            check!(ranged("monitor.shift_mm", m.shift_mm, 0.0, 1000.0, "mm"));
+            check!(ranged(
                 "monitor.false_alarms_per_hour",
                 m.false_alarms_per_hour,
                 0.0,
                 100.0,
                 "an hour",
-            )?;
-            ranged("monitor.rate_hz", m.rate_hz, 0.0, 100.0, "Hz")?;
-            ranged("monitor.at_rest_mm", m.at_rest_mm, 0.0, 100.0, "mm")?;
+            ));
+            check!(ranged("monitor.rate_hz", m.rate_hz, 0.0, 100.0, "Hz"));
+            check!(ranged("monitor.at_rest_mm", m.at_rest_mm, 0.0, 100.0, "mm"));
             if !(1..=10_000).contains(&m.reference_samples) {
-                return Err(SiteError::new(
+                found.push(SiteError::new(
                     OutOfRange,
                     "monitor.reference_samples",
                     format!(
@@ -695,37 +732,44 @@ impl SessionConfig {
             }
             // The numbers together: a false-alarm rate the rate cannot give is refused here,
             // before anything moves.
-            tsloc_solver::shift::shift_threshold(&self.monitor_settings(None).test).map_err(
-                |e| {
-                    SiteError::new(
-                        Inconsistent,
-                        "monitor",
-                        format!("monitor: {e} (false_alarms_per_hour against rate_hz)"),
-                    )
-                },
-            )?;
+            if !refused(&found, "monitor") {
+                check!(
+                    tsloc_solver::shift::shift_threshold(&self.monitor_settings(None).test)
+                        .map_err(|e| {
+                            SiteError::new(
+                                Inconsistent,
+                                "monitor",
+                                format!("monitor: {e} (false_alarms_per_hour against rate_hz)"),
+                            )
+                        },)
+                );
+            }
         }
         let w = self.robot.workspace;
-        finite("robot.workspace", &[w.h, w.r, w.z_min])?;
+        check!(finite("robot.workspace", &[w.h, w.r, w.z_min]));
         let r = &self.robot;
-        self.envelope()
-            .check_motion(r.speed, r.acceleration)
-            .map_err(|e| {
-                let field = match e {
-                    EnvelopeError::InvalidLimit { limit, .. } => match limit {
-                        Limit::ReachCentre => "robot.workspace.h",
-                        Limit::ReachRadius => "robot.workspace.r",
-                        Limit::MinZ => "robot.workspace.z_min",
-                        Limit::MaxSpeed => "robot.max_speed",
-                        Limit::MaxAcceleration => "robot.max_acceleration",
-                    },
-                    EnvelopeError::Speed { .. } => "robot.speed",
-                    EnvelopeError::Acceleration { .. } => "robot.acceleration",
-                    _ => "robot.workspace.z_min",
-                };
-                SiteError::new(OutOfRange, field, format!("{field}: {e}"))
-            })?;
-        Ok(())
+        if !refused(&found, "robot.workspace") {
+            check!(
+                self.envelope()
+                    .check_motion(r.speed, r.acceleration)
+                    .map_err(|e| {
+                        let field = match e {
+                            EnvelopeError::InvalidLimit { limit, .. } => match limit {
+                                Limit::ReachCentre => "robot.workspace.h",
+                                Limit::ReachRadius => "robot.workspace.r",
+                                Limit::MinZ => "robot.workspace.z_min",
+                                Limit::MaxSpeed => "robot.max_speed",
+                                Limit::MaxAcceleration => "robot.max_acceleration",
+                            },
+                            EnvelopeError::Speed { .. } => "robot.speed",
+                            EnvelopeError::Acceleration { .. } => "robot.acceleration",
+                            _ => "robot.workspace.z_min",
+                        };
+                        SiteError::new(OutOfRange, field, format!("{field}: {e}"))
+                    })
+            );
+        }
+        found
     }
 
     /// The instrument's noise with the task's point error.
