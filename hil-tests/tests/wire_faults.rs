@@ -5,17 +5,14 @@
 //! time, as a UART sends them: the fault counts whole requests.
 
 use std::fs::OpenOptions;
-use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 use async_io::{Async, Timer};
 use embedded_io_adapters::futures_03::FromFutures;
 use tsloc_sim::station::dialect::LineDevice;
-use tsloc_sim::station::faults::{Fault, Faulty, WholeRequests};
+use tsloc_sim::station::faults::{Fault, with_fault};
+use tsloc_sim::station::one_prism_station;
 use tsloc_sim::station::pty::serve_bytes;
-use tsloc_sim::station::{Placement, StaticScene, VirtualStation, VirtualStationConfig};
-use tsloc_solver::InstrumentModel;
-use tsloc_solver::nalgebra::Vector3;
 use tsloc_station::geocom::asynch::GeoCom;
 use tsloc_station::geocom::{Framing, Timeouts};
 use tsloc_station::{AsyncTotalStation, FailureKind, StationError};
@@ -65,23 +62,10 @@ const TIMEOUTS: Timeouts = Timeouts {
 
 /// Each call's outcome (`None`: it worked) and how long it took, and the replies drained.
 fn scenario(fault: Fault) -> (Vec<(Option<FailureKind>, Duration)>, u32) {
-    let mut config = VirtualStationConfig::new("Virtual TS16", InstrumentModel::TS16, 7);
-    config.time_scale = 0.0;
-    let scene = Arc::new(StaticScene {
-        prisms: vec![Vector3::new(0.0, 10.0, 0.0)],
-        obstacles: Vec::new(),
-    });
-    let placement = Arc::new(Mutex::new(Placement {
-        position: Vector3::zeros(),
-        yaw: 0.0,
-    }));
-    let mut station = VirtualStation::new(config, placement, scene);
+    let mut station = one_prism_station();
     let device = LineDevice::new(move |line| station.answer(line).map(String::into_bytes));
-    let pty = serve_bytes(
-        WholeRequests::new(Faulty::new(device, fault), b"\r\n"),
-        None,
-    )
-    .expect("serve the virtual station");
+    let pty =
+        serve_bytes(with_fault(device, fault, b"\r\n"), None).expect("serve the virtual station");
     let file = OpenOptions::new()
         .read(true)
         .write(true)

@@ -17,7 +17,7 @@ use tsloc_robot::stop::StopRequest;
 use tsloc_sim::live::{LiveSite, LiveSiteConfig};
 use tsloc_sim::site::{ExperimentSite, SiteParams};
 use tsloc_sim::station::dialect::{LineDevice, SokkiaDevice, TopconDevice};
-use tsloc_sim::station::faults::{Fault, Faulty, WholeRequests};
+use tsloc_sim::station::faults::{Fault, with_fault};
 use tsloc_sim::station::pty::serve_bytes;
 use tsloc_sim::station::{StaticScene, VirtualStation, VirtualStationConfig};
 use tsloc_sim::ur::{SimUrConfig, SimUrController};
@@ -276,43 +276,35 @@ pub fn run_simulated_station(
     if let Some(p) = tsloc_solver::PolarObservation::from_cartesian(&local) {
         station.point(p.hz, p.v);
     }
-    // A fault counts whole requests, however their bytes arrive (what ends one below); without
-    // a fault the bytes go to the instrument as they come, as before.
-    let framed =
-        |end: &'static [u8]| -> &'static [u8] { if line.fault == Fault::None { b"" } else { end } };
+    // A fault counts whole requests, ending as each protocol ends them.
+    let fault = line.fault;
     let device = match protocol {
         SimProtocol::Geocom => serve_bytes(
-            WholeRequests::new(
-                Faulty::new(
-                    LineDevice::new(move |l| station.answer(l).map(String::into_bytes)),
-                    line.fault,
-                ),
-                framed(b"\r\n"),
+            with_fault(
+                LineDevice::new(move |l| station.answer(l).map(String::into_bytes)),
+                fault,
+                b"\r\n",
             ),
             line.baud,
         ),
         SimProtocol::Gsi => serve_bytes(
-            WholeRequests::new(
-                Faulty::new(
-                    LineDevice::new(move |l| station.answer_gsi(l).map(String::into_bytes)),
-                    line.fault,
-                ),
-                framed(b"\r\n"),
+            with_fault(
+                LineDevice::new(move |l| station.answer_gsi(l).map(String::into_bytes)),
+                fault,
+                b"\r\n",
             ),
             line.baud,
         ),
         SimProtocol::Sokkia => serve_bytes(
-            WholeRequests::new(
-                Faulty::new(SokkiaDevice::new(station, !line.no_checksum), line.fault),
-                framed(&[0x11]),
+            with_fault(
+                SokkiaDevice::new(station, !line.no_checksum),
+                fault,
+                &[0x11],
             ),
             line.baud,
         ),
         SimProtocol::Topcon => serve_bytes(
-            WholeRequests::new(
-                Faulty::new(TopconDevice::new(station), line.fault),
-                framed(&[0x03]),
-            ),
+            with_fault(TopconDevice::new(station), fault, &[0x03]),
             line.baud,
         ),
     }

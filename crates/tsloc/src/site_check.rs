@@ -140,7 +140,8 @@ fn problems_of(text: &str) -> (Vec<Located>, bool) {
         }
     }
     if all_read {
-        match toml::from_str::<SessionConfig>(text) {
+        // The table already read, not the text again.
+        match toml::Value::Table(table).try_into::<SessionConfig>() {
             Ok(config) => found.extend(config.problems().into_iter().map(|p| spans.locate(p))),
             Err(e) => found.push(at_file(SiteError::new(
                 SiteErrorKind::Syntax,

@@ -133,7 +133,13 @@ fn say(value: &serde_json::Value) {
 
 fn run() -> Result<(), String> {
     let args = parse_args()?;
-    let text = std::fs::read_to_string(&args.config)
+    // Capped while it is read: from_toml refuses anything past the cap.
+    let mut text = String::new();
+    std::fs::File::open(&args.config)
+        .and_then(|f| {
+            f.take(tsloc::site::MAX_SITE_FILE_BYTES as u64 + 1)
+                .read_to_string(&mut text)
+        })
         .map_err(|e| format!("{}: {e}", args.config.display()))?;
     let mut config =
         SessionConfig::from_toml(&text).map_err(|e| format!("{}: {e}", args.config.display()))?;
@@ -168,15 +174,7 @@ fn run() -> Result<(), String> {
     // round, in its measuring order.
     let guess = config.guess();
     let settings = config.localize_settings();
-    let noise = config.noise();
-    let site = plan::Site {
-        workspace: settings.workspace,
-        station: guess.inverse().transform_point(&Vector3::zeros()),
-        noise,
-        targets: &settings.targets,
-        obstacles: &settings.obstacles,
-        end_effector: settings.end_effector,
-    };
+    let site = settings.plan_site(&guess, config.noise());
     let planned = plan::plan(&site, settings.plan_method, settings.points)
         .map_err(|e| format!("plan: {e}"))?;
     let points = route(&planned.points, None, 3);
@@ -205,10 +203,7 @@ fn run() -> Result<(), String> {
     let outcome = accept_loopback(&listener, &watched).and_then(|stream| {
         let mut writer = stream.try_clone().map_err(|e| format!("{e}"))?;
         let mut lines = Lines::start(stream, watched.clone(), signalled.clone(), args.idle)?;
-        let mut session = Session {
-            commanded: None,
-            reached: None,
-        };
+        let mut session = Session { last_move: None };
         serve(
             &mut lines,
             &mut writer,
@@ -370,10 +365,10 @@ struct Served<'a> {
     measure: &'a tsloc::procedures::MeasureSettings,
 }
 
-/// The last move: what the next `OBS` or `MISS` refers to.
+/// What the next `OBS` or `MISS` refers to: the last move, commanded and reached, until its
+/// outcome is journalled.
 struct Session {
-    commanded: Option<[f64; 3]>,
-    reached: Option<[f64; 3]>,
+    last_move: Option<([f64; 3], [f64; 3])>,
 }
 
 /// Reads one line of at most [`MAX_LINE`] bytes (capped while it is read).
@@ -478,8 +473,8 @@ fn answer(
     session: &mut Session,
     served: &Served<'_>,
 ) -> Result<Answer, String> {
-    let open_move = |session: &Session| match session.commanded {
-        Some(p) => Err(format!(
+    let open_move = |session: &Session| match session.last_move {
+        Some((p, _)) => Err(format!(
             "the point moved to at {p:?} has no OBS or MISS yet"
         )),
         None => Ok(()),
@@ -531,14 +526,13 @@ fn answer(
                 .append(&Record::moved(target, &report))
                 .map_err(|e| format!("journal: {e}"))?;
             let r = report.reached.pose.translation;
-            session.commanded = Some(target);
-            session.reached = Some(r);
+            session.last_move = Some((target, r));
             say(&json!({"event": "moved", "commanded": target, "reached": r}));
             reply(&format!("AT {:.6} {:.6} {:.6}\n", r[0], r[1], r[2]))
         }
         "OBS" => {
             let observation = numbers::<3>(rest)?;
-            let (Some(commanded), Some(reached)) = (session.commanded, session.reached) else {
+            let Some((commanded, reached)) = session.last_move else {
                 return Err("OBS without a move before it".into());
             };
             journal
@@ -548,13 +542,12 @@ fn answer(
                     observation,
                 }))
                 .map_err(|e| format!("journal: {e}"))?;
-            session.commanded = None;
-            session.reached = None;
+            session.last_move = None;
             say(&json!({"event": "observed", "reached": reached, "observation": observation}));
             reply("OK\n")
         }
         "MISS" => {
-            let Some(commanded) = session.commanded else {
+            let Some((commanded, _)) = session.last_move else {
                 return Err("MISS without a move before it".into());
             };
             let reason = rest.join(" ");
@@ -564,8 +557,7 @@ fn answer(
                     reason: reason.clone(),
                 })
                 .map_err(|e| format!("journal: {e}"))?;
-            session.commanded = None;
-            session.reached = None;
+            session.last_move = None;
             say(&json!({"event": "missed", "commanded": commanded, "reason": reason}));
             reply("OK\n")
         }

@@ -131,6 +131,17 @@ impl<D: ByteDevice> ByteDevice for WholeRequests<D> {
     }
 }
 
+/// `device` misbehaving as `fault` says, its requests counted whole (each ending in `end`); with
+/// no fault its bytes go to it as they come.
+pub fn with_fault<D: ByteDevice>(
+    device: D,
+    fault: Fault,
+    end: &'static [u8],
+) -> WholeRequests<Faulty<D>> {
+    let end = if fault == Fault::None { &[][..] } else { end };
+    WholeRequests::new(Faulty::new(device, fault), end)
+}
+
 /// `inner` with `fault`.
 pub struct Faulty<D> {
     inner: D,

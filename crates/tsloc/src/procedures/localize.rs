@@ -5,7 +5,9 @@
 use tsloc_robot::controller::RobotController;
 use tsloc_solver::nalgebra::Vector3;
 use tsloc_solver::plan::{self, Aabb, PlanMethod, Workspace};
-use tsloc_solver::{Base, Method, Pose, PoseWithCovariance, Registration, SolverConfig, Station};
+use tsloc_solver::{
+    Base, Method, NoiseModel, Pose, PoseWithCovariance, Registration, SolverConfig, Station,
+};
 use tsloc_station::TotalStation;
 
 use super::error::ProcedureError;
@@ -40,6 +42,20 @@ pub struct LocalizeSettings {
     /// of an earlier registration at the same stop, so that the arm's errors at those
     /// configurations are the same in both and cancel along a chain.
     pub reuse_points: Vec<Vector3<f64>>,
+}
+
+impl LocalizeSettings {
+    /// What the planner plans for, the instrument where `aim` (station ← base) puts it.
+    pub fn plan_site(&self, aim: &Pose<Base, Station>, noise: NoiseModel) -> plan::Site<'_> {
+        plan::Site {
+            workspace: self.workspace,
+            station: aim.inverse().transform_point(&Vector3::zeros()),
+            noise,
+            targets: &self.targets,
+            obstacles: &self.obstacles,
+            end_effector: self.end_effector,
+        }
+    }
 }
 
 /// The order to measure `points` in: the first `spread` of them spread out (the plan's first,
@@ -140,15 +156,7 @@ pub fn localize<S: TotalStation + Send, R: RobotController>(
     loop {
         rounds += 1;
         let plan_from = if rounds == 1 { guess } else { &aim };
-        let station_in_base = plan_from.inverse().transform_point(&Vector3::zeros());
-        let site = plan::Site {
-            workspace: settings.workspace,
-            station: station_in_base,
-            noise: config.noise,
-            targets: &settings.targets,
-            obstacles: &settings.obstacles,
-            end_effector: settings.end_effector,
-        };
+        let site = settings.plan_site(plan_from, config.noise);
         let planned: Vec<Vector3<f64>> = if rounds == 1 && !settings.reuse_points.is_empty() {
             settings.reuse_points.clone()
         } else {
