@@ -61,6 +61,12 @@ pub enum Parameter {
     DuplicateTolerance,
     /// The 1σ of a time stamp.
     TimingSigma,
+    /// The 1σ of an error a group of samples shares.
+    SharedSigma,
+    /// The RMS of a 360° prism's cyclic error.
+    PrismCyclicSigma,
+    /// The 1σ of a base's compliance.
+    ComplianceSigma,
 }
 
 impl Parameter {
@@ -75,6 +81,9 @@ impl Parameter {
             Parameter::GeometryThreshold => "geometry threshold",
             Parameter::DuplicateTolerance => "duplicate tolerance",
             Parameter::TimingSigma => "time stamp sigma",
+            Parameter::SharedSigma => "shared error sigma",
+            Parameter::PrismCyclicSigma => "prism cyclic error sigma",
+            Parameter::ComplianceSigma => "base compliance sigma",
         }
     }
 }

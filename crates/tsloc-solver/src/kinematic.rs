@@ -7,13 +7,25 @@
 //! the stream's ends). Unknowns: the rotation and translation of the base in the station frame
 //! and δ. Each residual's covariance is the instrument's polar noise (the tracking programme's
 //! model, which the caller gives) plus the prism/arm error plus a timing term `σ_t² (R v)(R v)ᵀ`
-//! along the velocity. Gauss–Newton on SE(3) × ℝ in centred coordinates; the covariance is the
-//! inverse of the Fisher information at the solution (a-priori, as the static estimator's); a
-//! sample whose residual fails a χ² test at the configured level is left out, the worst first,
-//! and the fit repeated. A motion that cannot show δ (too slow, or all along the line of sight)
+//! along the velocity. Consecutive samples of one group (one straight line of a sweep) share
+//! an error of `shared_sigma` per axis besides: the arm's error of one move and the prism's seen
+//! from about one direction are the same for every sample of a line, and taking them as
+//! independent would make a hundred samples look like a hundred points. The shared error is
+//! marginalised in closed form (Woodbury, per group, no storage), so a line is worth what it
+//! shows. A 360° prism's cyclic error (period 60° in the direction it is seen from, its six
+//! corner cubes: `a sin 6Hz + b cos 6Hz` per axis) is the same function for every sample of a
+//! sweep from one setup: its six coefficients are estimated with the pose under a prior of
+//! `prism_cyclic_sigma` and left out of the reported covariance by marginalising them. So is
+//! the base's compliance: a base on soft ground tilts under the arm's moment, about the axis
+//! across the arm, by `c` per metre of horizontal reach (one `c` a setup, under a prior of
+//! `compliance_sigma`) — stopping at a few points hides it in their errors, a sweep shows it
+//! as a deformation of its path. Gauss–Newton on SE(3) × ℝ in centred coordinates; the covariance is the inverse of the
+//! Fisher information at the solution (a-priori, as the static estimator's); a sample whose
+//! residual fails a χ² test at the configured level — against what the rest of its group
+//! predicts — is left out, the worst first, and the fit repeated. A motion that cannot show δ (too slow, or all along the line of sight)
 //! is refused with a typed error instead of a guess.
 
-use nalgebra::{Rotation3, SMatrix, SVector, Vector3};
+use nalgebra::{Matrix3, Rotation3, SMatrix, SVector, Vector3};
 
 use crate::error::SolveError;
 use crate::frames::{Base, Station};
@@ -42,20 +54,33 @@ pub struct TrackSample {
 }
 
 /// One station sample while tracking: its host time (the device's stamp mapped onto the host
-/// clock) and the polar observation.
+/// clock), the polar observation, and the group whose error it shares.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct TrackedObservation {
     /// Host time, seconds.
     pub t: f64,
     /// Hz, V, slope distance.
     pub polar: PolarObservation,
+    /// Its group: consecutive samples with the same number share an error of
+    /// [`KinematicConfig::shared_sigma`] (a sweep numbers its straight lines).
+    pub group: u32,
 }
 
 /// How the kinematic registration is made.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct KinematicConfig {
-    /// The tracking programme's polar noise and the prism/arm error.
+    /// The tracking programme's polar noise and the prism/arm error of each sample on its own.
     pub noise: NoiseModel,
+    /// 1σ per axis of the error every sample of a group shares (the arm's error of one move,
+    /// the prism's seen from about one direction), metres; 0 when the samples' errors are
+    /// independent.
+    pub shared_sigma: f64,
+    /// RMS per axis of the 360° prism's cyclic error over the directions it is seen from
+    /// (period 60° in Hz), metres; 0 when the prism has none to model.
+    pub prism_cyclic_sigma: f64,
+    /// 1σ of the base's compliance: its tilt per metre of the prism's horizontal reach, about
+    /// the horizontal axis across the arm, rad/m; 0 for a rigid base.
+    pub compliance_sigma: f64,
     /// 1σ of each sample's own timing jitter after the clock mapping, seconds (independent
     /// from sample to sample; an error the mapping shares between all samples is part of δ).
     pub timing_sigma: f64,
@@ -75,6 +100,9 @@ impl Default for KinematicConfig {
         Self {
             noise: NoiseModel::new(crate::noise::InstrumentModel::TS16, 0.0002),
             timing_sigma: 0.0002,
+            shared_sigma: 0.0,
+            prism_cyclic_sigma: 0.0,
+            compliance_sigma: 0.0,
             estimate_time_offset: true,
             max_iterations: 50,
             alpha: 0.001,
@@ -168,7 +196,8 @@ pub struct KinematicFit {
     pub time_offset_sigma: f64,
     /// The joint 7×7 covariance (δθ, δt, δ); δ's row and column zero when not estimated.
     pub covariance: SMatrix<f64, 7, 7>,
-    /// Σ rᵀ Σ⁻¹ r over the samples used.
+    /// The fit's χ²: Σ rᵀ Σ⁻¹ r over the samples used, with the errors their groups share
+    /// marginalised, plus the priors' terms (the prism's cyclic coefficients, the compliance).
     pub chi2: f64,
     /// Its degrees of freedom.
     pub dof: usize,
@@ -212,27 +241,106 @@ pub fn interpolate(track: &[TrackSample], t: f64) -> Option<(Vector3<f64>, Vecto
 }
 
 type Matrix7 = SMatrix<f64, 7, 7>;
-type Vector7 = SVector<f64, 7>;
+/// The unknowns: δθ, δt, δ, the prism's cyclic coefficients `a`, `b`, the base's compliance.
+const UNKNOWNS: usize = 14;
+type MatrixP = SMatrix<f64, UNKNOWNS, UNKNOWNS>;
+type VectorP = SVector<f64, UNKNOWNS>;
+/// Where the prism's cyclic coefficients sit among the unknowns.
+const CYCLIC: usize = 7;
+/// Where the base's compliance sits among the unknowns.
+const COMPLIANCE: usize = 13;
 
 /// Where the fit stands.
 struct State {
     rotation: Rotation3<f64>,
     t_centred: Vector3<f64>,
     delta: f64,
+    /// The prism's cyclic error: `a` (sin 6Hz) then `b` (cos 6Hz), station frame, metres.
+    cyclic: SVector<f64, 6>,
+    /// The base's compliance, rad/m.
+    compliance: f64,
 }
 
-/// One sample's residual, its weight and its Jacobian at `state`.
+/// One sample's residual, its covariance and weight, and its Jacobian at `state`.
 struct Linearised {
     residual: Vector3<f64>,
-    weight: nalgebra::Matrix3<f64>,
-    h: SMatrix<f64, 3, 7>,
+    covariance: Matrix3<f64>,
+    weight: Matrix3<f64>,
+    h: SMatrix<f64, 3, UNKNOWNS>,
 }
 
 impl Linearised {
-    /// `rᵀ Σ⁻¹ r`: the sample's χ² (3 dof).
+    /// `rᵀ Σ⁻¹ r`: the sample's χ² (3 dof) on its own.
     fn statistic(&self) -> f64 {
         (self.residual.transpose() * self.weight * self.residual)[0]
     }
+}
+
+/// What a group's samples add up to, for marginalising the error they share (Woodbury):
+/// `A = I/σ² + Σ W`, `B = Σ Hᵀ W`, `c = Σ W r`.
+struct GroupSums {
+    a: Matrix3<f64>,
+    b: SMatrix<f64, UNKNOWNS, 3>,
+    c: Vector3<f64>,
+}
+
+impl GroupSums {
+    /// Nothing added yet; `None` when the samples share no error.
+    fn new(shared_sigma: f64) -> Option<Self> {
+        (shared_sigma > 0.0).then(|| Self {
+            a: Matrix3::identity() / (shared_sigma * shared_sigma),
+            b: SMatrix::zeros(),
+            c: Vector3::zeros(),
+        })
+    }
+
+    fn add(&mut self, l: &Linearised, ht_w: &SMatrix<f64, UNKNOWNS, 3>) {
+        self.a += l.weight;
+        self.b += ht_w;
+        self.c += l.weight * l.residual;
+    }
+
+    /// `A⁻¹`: the shared error's covariance given the group's samples.
+    fn a_inverse(&self) -> Result<Matrix3<f64>, KinematicError> {
+        Ok(self
+            .a
+            .cholesky()
+            .ok_or(SolveError::SingularSystem)?
+            .inverse())
+    }
+
+    /// The χ² (3 dof) of sample `l` of this group against what the group's other samples
+    /// predict: `r − b̂₋` with `b̂₋ = (A − W)⁻¹ (c − W r)` and covariance `Σ + (A − W)⁻¹`.
+    fn predictive_statistic(&self, l: &Linearised) -> Result<f64, KinematicError> {
+        let others = (self.a - l.weight)
+            .cholesky()
+            .ok_or(SolveError::SingularSystem)?
+            .inverse();
+        let d = l.residual - others * (self.c - l.weight * l.residual);
+        let weight = (l.covariance + others)
+            .cholesky()
+            .ok_or(SolveError::SingularSystem)?
+            .inverse();
+        Ok((d.transpose() * weight * d)[0])
+    }
+}
+
+/// The index ranges of consecutive samples of one group, in order.
+fn group_ranges(
+    samples: &[TrackedObservation],
+) -> impl Iterator<Item = core::ops::Range<usize>> + '_ {
+    let mut start = 0;
+    core::iter::from_fn(move || {
+        let group = samples.get(start)?.group;
+        let length = samples
+            .get(start..)?
+            .iter()
+            .take_while(|s| s.group == group)
+            .count();
+        let range = start..start + length;
+        start += length;
+        Some(range)
+    })
 }
 
 struct Problem<'a, const N: usize> {
@@ -250,9 +358,19 @@ impl<const N: usize> Problem<'_, N> {
         let (p, v) = interpolate(self.track, sample.t + s.delta)
             .ok_or(KinematicError::OutsideTrack { sample: i })?;
         let m = self.stations.get(i).ok_or(SolveError::SingularSystem)?;
-        let q = s.rotation * (p - self.p_bar);
+        // Tilted by c·r about the axis across the arm: p + c (ẑ × p_h) × p, then rotated (so the
+        // rotation's Jacobian sees the tilted point; the tilt's own change with δ, c·r against
+        // the velocity, is left out of δ's column: a few parts in a thousand).
+        let sag = Vector3::new(-p.y, p.x, 0.0).cross(&p);
+        let q = s.rotation * (p - self.p_bar + sag * s.compliance);
+        let sag = s.rotation * sag;
         let rv = s.rotation * v;
-        let residual = (m - self.m_bar) - q - s.t_centred;
+        let (sin, cos) = (
+            libm::sin(6.0 * sample.polar.hz),
+            libm::cos(6.0 * sample.polar.hz),
+        );
+        let cyclic = s.cyclic.fixed_rows::<3>(0) * sin + s.cyclic.fixed_rows::<3>(3) * cos;
+        let residual = (m - self.m_bar) - q - s.t_centred - cyclic;
         let sigma_t = self.config.timing_sigma;
         let cov =
             self.config.noise.covariance(&sample.polar) + rv * rv.transpose() * (sigma_t * sigma_t);
@@ -260,38 +378,122 @@ impl<const N: usize> Problem<'_, N> {
             .cholesky()
             .map(|c| c.inverse())
             .ok_or(SolveError::InvalidCovariance { point: i })?;
-        let mut h = SMatrix::<f64, 3, 7>::zeros();
+        let mut h = SMatrix::<f64, 3, UNKNOWNS>::zeros();
         h.fixed_view_mut::<3, 6>(0, 0)
             .copy_from(&point_jacobian(&q));
         if self.config.estimate_time_offset {
             h.fixed_view_mut::<3, 1>(0, 6).copy_from(&rv);
         }
+        if self.config.prism_cyclic_sigma > 0.0 {
+            h.fixed_view_mut::<3, 3>(0, CYCLIC)
+                .copy_from(&(Matrix3::identity() * sin));
+            h.fixed_view_mut::<3, 3>(0, CYCLIC + 3)
+                .copy_from(&(Matrix3::identity() * cos));
+        }
+        if self.config.compliance_sigma > 0.0 {
+            h.fixed_view_mut::<3, 1>(0, COMPLIANCE).copy_from(&sag);
+        }
         Ok(Linearised {
             residual,
+            covariance: cov,
             weight,
             h,
         })
+    }
+
+    /// The active samples of `range`, linearised at `s`.
+    fn active_in<'s>(
+        &'s self,
+        range: core::ops::Range<usize>,
+        active: &'s [bool],
+        s: &'s State,
+    ) -> impl Iterator<Item = Result<(usize, Linearised), KinematicError>> + 's {
+        range
+            .filter(|i| active.get(*i) == Some(&true))
+            .map(move |i| self.linearise(i, s).map(|l| (i, l)))
     }
 
     fn normal_equations(
         &self,
         active: &[bool],
         s: &State,
-    ) -> Result<(Matrix7, Vector7, f64), KinematicError> {
-        let (mut f, mut g, mut chi2) = (Matrix7::zeros(), Vector7::zeros(), 0.0);
-        for (i, _) in active.iter().enumerate().filter(|(_, a)| **a) {
-            let l = self.linearise(i, s)?;
-            let ht_w = l.h.transpose() * l.weight;
-            f += ht_w * l.h;
-            g += ht_w * l.residual;
-            chi2 += l.statistic();
+    ) -> Result<(MatrixP, VectorP, f64), KinematicError> {
+        let (mut f, mut g, mut chi2) = (MatrixP::zeros(), VectorP::zeros(), 0.0);
+        for range in group_ranges(self.samples) {
+            let mut sums = GroupSums::new(self.config.shared_sigma);
+            for sample in self.active_in(range, active, s) {
+                let (_, l) = sample?;
+                let ht_w = l.h.transpose() * l.weight;
+                f += ht_w * l.h;
+                g += ht_w * l.residual;
+                chi2 += l.statistic();
+                if let Some(sums) = sums.as_mut() {
+                    sums.add(&l, &ht_w);
+                }
+            }
+            // The shared error marginalised: (D + U S Uᵀ)⁻¹ = W − W U A⁻¹ Uᵀ W.
+            if let Some(sums) = sums {
+                let a_inverse = sums.a_inverse()?;
+                f -= sums.b * a_inverse * sums.b.transpose();
+                g -= sums.b * a_inverse * sums.c;
+                chi2 -= (sums.c.transpose() * a_inverse * sums.c)[0];
+            }
         }
         if !self.config.estimate_time_offset {
             // δ held at zero: a unit diagonal keeps the system regular and its step zero.
             f[(6, 6)] = 1.0;
             g[6] = 0.0;
         }
+        let priors = s
+            .cyclic
+            .iter()
+            .enumerate()
+            .map(|(k, value)| (CYCLIC + k, *value, self.config.prism_cyclic_sigma))
+            .chain([(COMPLIANCE, s.compliance, self.config.compliance_sigma)]);
+        for (at, value, sigma) in priors {
+            if sigma > 0.0 {
+                // The prior: value² / σ² in the sum minimised.
+                let w = 1.0 / (sigma * sigma);
+                f[(at, at)] += w;
+                g[at] -= w * value;
+                chi2 += w * value * value;
+            } else {
+                // Not modelled: held at zero as δ is when it is not estimated.
+                f[(at, at)] = 1.0;
+                g[at] = 0.0;
+            }
+        }
         Ok((f, g, chi2))
+    }
+
+    /// The active sample with the largest χ² (against the rest of its group where the group
+    /// shares an error; ties go to the first), and that χ².
+    fn worst_sample(
+        &self,
+        active: &[bool],
+        s: &State,
+    ) -> Result<Option<(usize, f64)>, KinematicError> {
+        let mut worst: Option<(usize, f64)> = None;
+        for range in group_ranges(self.samples) {
+            let mut sums = GroupSums::new(self.config.shared_sigma);
+            if let Some(sums) = sums.as_mut() {
+                for sample in self.active_in(range.clone(), active, s) {
+                    let (_, l) = sample?;
+                    sums.add(&l, &(l.h.transpose() * l.weight));
+                }
+            }
+            for sample in self.active_in(range, active, s) {
+                let (i, l) = sample?;
+                let statistic = match &sums {
+                    Some(sums) => sums.predictive_statistic(&l)?,
+                    None => l.statistic(),
+                };
+                if worst.is_none_or(|(_, w)| statistic > w) {
+                    worst = Some((i, statistic));
+                }
+            }
+        }
+        Ok(worst)
     }
 
     /// Gauss–Newton from `s`; a sample that the offset moves past either end of the stream is
@@ -326,7 +528,15 @@ impl<const N: usize> Problem<'_, N> {
             s.rotation = exp(&d_theta) * s.rotation;
             s.t_centred += d_t;
             s.delta += step[6];
-            if d_theta.norm() < 1e-12 && d_t.norm() < 1e-10 && libm::fabs(step[6]) < 1e-10 {
+            let d_cyclic = step.fixed_rows::<6>(CYCLIC);
+            s.cyclic += d_cyclic;
+            s.compliance += step[COMPLIANCE];
+            if d_theta.norm() < 1e-12
+                && d_t.norm() < 1e-10
+                && libm::fabs(step[6]) < 1e-10
+                && d_cyclic.norm() < 1e-10
+                && libm::fabs(step[COMPLIANCE]) < 1e-12
+            {
                 s.rotation.renormalize();
                 return Ok((s, iteration));
             }
@@ -358,6 +568,15 @@ pub fn register_kinematic_with_capacity<const N: usize>(
     let invalid = |parameter| Err(SolveError::InvalidParameter { parameter }.into());
     if !(config.timing_sigma.is_finite() && config.timing_sigma >= 0.0) {
         return invalid(crate::error::Parameter::TimingSigma);
+    }
+    if !(config.shared_sigma.is_finite() && config.shared_sigma >= 0.0) {
+        return invalid(crate::error::Parameter::SharedSigma);
+    }
+    if !(config.prism_cyclic_sigma.is_finite() && config.prism_cyclic_sigma >= 0.0) {
+        return invalid(crate::error::Parameter::PrismCyclicSigma);
+    }
+    if !(config.compliance_sigma.is_finite() && config.compliance_sigma >= 0.0) {
+        return invalid(crate::error::Parameter::ComplianceSigma);
     }
     if !(config.alpha > 0.0 && config.alpha < 1.0) {
         return invalid(crate::error::Parameter::Alpha);
@@ -447,6 +666,8 @@ pub fn register_kinematic_with_capacity<const N: usize>(
         t_centred: rotation * p_bar + translation - m_bar,
         rotation,
         delta: 0.0,
+        cyclic: SVector::zeros(),
+        compliance: 0.0,
     };
     let mut rejected = heapless::Vec::new();
     let mut outside = heapless::Vec::new();
@@ -454,13 +675,7 @@ pub fn register_kinematic_with_capacity<const N: usize>(
     loop {
         let (fitted, iterations) = problem.refine(active, &mut outside, unknowns, state)?;
         state = fitted;
-        let mut worst: Option<(usize, f64)> = None;
-        for (i, _) in active.iter().enumerate().filter(|(_, a)| **a) {
-            let statistic = problem.linearise(i, &state)?.statistic();
-            if worst.is_none_or(|(_, w)| statistic > w) {
-                worst = Some((i, statistic));
-            }
-        }
+        let worst = problem.worst_sample(active, &state)?;
         let used = active.iter().filter(|a| **a).count();
         match worst {
             Some((i, statistic))
@@ -473,7 +688,13 @@ pub fn register_kinematic_with_capacity<const N: usize>(
             _ => {}
         }
         let (f, _, chi2) = problem.normal_equations(active, &state)?;
-        let c_centred = f.cholesky().ok_or(SolveError::SingularSystem)?.inverse();
+        // The pose and δ with the prism's coefficients marginalised: their block of the inverse.
+        let c_centred: Matrix7 = f
+            .cholesky()
+            .ok_or(SolveError::SingularSystem)?
+            .inverse()
+            .fixed_view::<7, 7>(0, 0)
+            .into_owned();
         // Back to uncentred: t = m̄ + t_c − R p̄, δt = δt_c + [R p̄]× δθ.
         let rp = state.rotation * p_bar;
         let mut j = Matrix7::identity();

@@ -54,28 +54,55 @@ fn gaussian3(rng: &mut SimRng) -> Vector3<f64> {
 }
 
 /// Station samples at 10 Hz from 2 s to 28 s: each the prism at its true instant, the stamp
-/// `offset` early plus timing jitter, polar noise of `TRACKING` and the arm's error.
-fn samples(
+/// `offset` early plus timing jitter, polar noise of `TRACKING` and the arm's error; every
+/// `group_length` consecutive samples one group sharing an error of `config.shared_sigma`; a
+/// prism's cyclic error `a sin 6Hz + b cos 6Hz` with `a`, `b` drawn of `config.prism_cyclic_sigma`.
+fn grouped_samples(
     s: &Scene,
     config: &KinematicConfig,
     offset: f64,
+    group_length: u32,
     rng: &mut SimRng,
 ) -> Vec<TrackedObservation> {
-    (20..280)
+    let mut shared = Vector3::zeros();
+    let (a, b) = if config.prism_cyclic_sigma > 0.0 {
+        let sigma = config.prism_cyclic_sigma;
+        (gaussian3(rng) * sigma, gaussian3(rng) * sigma)
+    } else {
+        (Vector3::zeros(), Vector3::zeros())
+    };
+    (20..280u32)
         .map(|k| {
+            let group = (k - 20) / group_length;
+            if config.shared_sigma > 0.0 && (k - 20) % group_length == 0 {
+                shared = gaussian3(rng) * config.shared_sigma;
+            }
             let truth = f64::from(k) / 10.0;
             let (p, _) = path(truth);
-            let arm = gaussian3(rng) * config.noise.point_sigma;
-            let m = s.rotation * (p + arm) + s.translation;
+            let arm = gaussian3(rng) * config.noise.point_sigma + shared;
+            let mut m = s.rotation * (p + arm) + s.translation;
+            let hz = PolarObservation::from_cartesian(&m).unwrap().hz;
+            m += a * (6.0 * hz).sin() + b * (6.0 * hz).cos();
             let exact = PolarObservation::from_cartesian(&m).unwrap();
             let c = TRACKING.covariance(&exact);
             let noisy = m + c.cholesky().unwrap().l() * gaussian3(rng);
             TrackedObservation {
                 t: truth - offset + rng.normal() * config.timing_sigma,
                 polar: PolarObservation::from_cartesian(&noisy).unwrap(),
+                group,
             }
         })
         .collect()
+}
+
+/// [`grouped_samples`] with every sample's error its own.
+fn samples(
+    s: &Scene,
+    config: &KinematicConfig,
+    offset: f64,
+    rng: &mut SimRng,
+) -> Vec<TrackedObservation> {
+    grouped_samples(s, config, offset, 1, rng)
 }
 
 fn config() -> KinematicConfig {
@@ -125,6 +152,104 @@ fn the_pose_and_a_20_ms_offset_come_out_of_a_sweep_with_an_honest_covariance() {
     // Within ±10 % of its dimension over 500 draws.
     assert!((6.3..=7.7).contains(&nees), "NEES {nees}");
     assert!(offset_rms_ms < 1.0, "offset RMS {offset_rms_ms} ms");
+}
+
+/// The NEES of `draws` fits of samples in groups of `group_length` sharing 5 mm per axis, fitted
+/// with the shared error modelled (`modelled`) or taken as each sample's own.
+fn grouped_nees(group_length: u32, modelled: bool, draws: u32) -> f64 {
+    let s = scene();
+    let truth = KinematicConfig {
+        noise: NoiseModel::new(TRACKING, 0.0005),
+        shared_sigma: 0.005,
+        ..config()
+    };
+    let fitted = if modelled {
+        truth
+    } else {
+        KinematicConfig {
+            noise: NoiseModel::new(TRACKING, (0.0005f64.powi(2) + 0.005f64.powi(2)).sqrt()),
+            shared_sigma: 0.0,
+            ..truth
+        }
+    };
+    let mut rng = SimRng::new(4711);
+    let mut nees = 0.0;
+    for _ in 0..draws {
+        let obs = grouped_samples(&s, &truth, 0.020, group_length, &mut rng);
+        let fit = register_kinematic(&s.track, &obs, &fitted).unwrap();
+        let e = error(&fit, &s, 0.020);
+        nees += (e.transpose() * fit.covariance.try_inverse().unwrap() * e)[0] / f64::from(draws);
+    }
+    nees
+}
+
+#[test]
+fn samples_that_share_their_lines_error_are_worth_what_the_lines_show() {
+    // 13 lines of 20 samples, each line's 5 mm its own: modelled, the covariance is honest.
+    let honest = grouped_nees(20, true, 500);
+    // Taken as every sample's own error, the same data claim a hundred points' worth.
+    let naive = grouped_nees(20, false, 100);
+    eprintln!("NEES with the shared error modelled {honest:.2}, taken as independent {naive:.1}");
+    assert!((6.3..=7.7).contains(&honest), "NEES {honest}");
+    assert!(naive > 30.0, "NEES {naive}");
+}
+
+#[test]
+fn a_prisms_cyclic_error_shared_by_the_whole_sweep_is_marginalised_honestly() {
+    let s = scene();
+    let truth = KinematicConfig {
+        prism_cyclic_sigma: 0.005,
+        ..config()
+    };
+    let mut rng = SimRng::new(1234);
+    let (mut honest, mut naive) = (0.0, 0.0);
+    let draws = 500;
+    for _ in 0..draws {
+        let obs = grouped_samples(&s, &truth, 0.020, 1, &mut rng);
+        let e = |fit: &tsloc_solver::kinematic::KinematicFit| {
+            let e = error(fit, &s, 0.020);
+            (e.transpose() * fit.covariance.try_inverse().unwrap() * e)[0] / f64::from(draws)
+        };
+        honest += e(&register_kinematic(&s.track, &obs, &truth).unwrap());
+        let unmodelled = KinematicConfig {
+            prism_cyclic_sigma: 0.0,
+            noise: NoiseModel::new(TRACKING, 0.005),
+            ..truth
+        };
+        naive += e(&register_kinematic(&s.track, &obs, &unmodelled).unwrap());
+    }
+    eprintln!("NEES with the prism's cyclic error modelled {honest:.2}, as independent {naive:.1}");
+    assert!((6.3..=7.7).contains(&honest), "NEES {honest}");
+    assert!(naive > 30.0, "NEES {naive}");
+}
+
+#[test]
+fn a_blunder_stands_out_against_its_line_though_the_line_shares_a_large_error() {
+    let s = scene();
+    let c = KinematicConfig {
+        noise: NoiseModel::new(TRACKING, 0.0005),
+        shared_sigma: 0.005,
+        ..config()
+    };
+    let mut rng = SimRng::new(99);
+    let mut obs = grouped_samples(&s, &c, 0.040, 20, &mut rng);
+    // 1 cm off across the line of sight: within the lines' shared 5 mm on its own, far from
+    // what its line's other samples say.
+    let bad = 137;
+    let m = obs[bad].polar.to_cartesian() + Vector3::new(0.0, 0.0, 0.01);
+    obs[bad].polar = PolarObservation::from_cartesian(&m).unwrap();
+    let fit = register_kinematic(&s.track, &obs, &c).unwrap();
+    assert_eq!(fit.rejected.as_slice(), &[bad]);
+    let bad_sigma = KinematicConfig {
+        shared_sigma: f64::NAN,
+        ..c
+    };
+    assert!(matches!(
+        register_kinematic(&s.track, &obs, &bad_sigma),
+        Err(KinematicError::Solve(
+            tsloc_solver::SolveError::InvalidParameter { .. }
+        ))
+    ));
 }
 
 #[test]

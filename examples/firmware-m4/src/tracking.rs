@@ -18,6 +18,8 @@ use crate::scene::Normal;
 pub const TRACK: usize = 251;
 /// Station samples (6 Hz from 1 s to 9 s).
 pub const SAMPLES: usize = 48;
+/// Station samples per line of the sweep (their group).
+const LINE: usize = 8;
 /// The time offset the station's stamps carry, seconds.
 pub const OFFSET_S: f64 = 0.020;
 /// Exchanges the clock mapping takes.
@@ -55,10 +57,15 @@ pub fn track() -> heapless::Vec<TrackSample, TRACK> {
         .collect()
 }
 
-/// The tracking programme: 1″ and 3 mm + 1.5 ppm, the arm's error 0.2 mm, 0.2 ms of timing.
+/// The tracking programme: 1″ and 3 mm + 1.5 ppm, the arm's error 0.2 mm of each sample's own
+/// and 0.5 mm shared by the samples of each line, a prism's cyclic error of 1 mm and a base's
+/// compliance of 0.5 mrad/m modelled (the full model the host runs), 0.2 ms of timing.
 pub fn config() -> KinematicConfig {
     KinematicConfig {
         noise: NoiseModel::new(InstrumentModel::from_datasheet(1.0, 3.0, 1.5), 0.0002),
+        shared_sigma: 0.0005,
+        prism_cyclic_sigma: 0.001,
+        compliance_sigma: 0.0005,
         timing_sigma: 0.0002,
         ..KinematicConfig::default()
     }
@@ -82,6 +89,7 @@ pub fn samples() -> heapless::Vec<TrackedObservation, SAMPLES> {
                     exact.v + noise.sample(angle),
                     exact.sd + noise.sample(sd_sigma),
                 ),
+                group: (k / LINE) as u32,
             })
         })
         .collect()

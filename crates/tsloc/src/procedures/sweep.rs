@@ -38,7 +38,8 @@ pub struct SweepSettings {
     pub motion: Motion,
     /// The instrument's tracking rate, Hz (a step of more than 1.5 periods is a gap).
     pub rate_hz: f64,
-    /// The kinematic registration: the tracking programme's noise, the timing term, the tests.
+    /// The kinematic registration: the tracking programme's noise, the timing term, the error
+    /// the samples of one straight line share, the tests.
     pub kinematic: KinematicConfig,
     /// Readings taken with the arm at rest at the first point before it moves (they start the
     /// station's clock mapping).
@@ -132,10 +133,14 @@ struct Streams<'c> {
     clocks: &'c mut DeviceClocks,
     kept: Vec<Kept>,
     robot: Vec<MotionSample>,
+    /// The straight line under way when each pose sample was drained (0 before the first).
+    robot_lines: Vec<u32>,
     gaps: Vec<(u32, u32)>,
     lock_losses: usize,
     /// The lock is lost now (no sample since it was).
     lost: bool,
+    /// The straight line under way (0 before the first).
+    line: u32,
     /// When the last station reading and the last drain of the pose stream were sent.
     last_reading: Option<Instant>,
     last_drain: Option<Instant>,
@@ -209,6 +214,7 @@ impl Streams<'_> {
             .poll_motion(&mut |s| self.robot.push(s))
             .map_err(robot_failure)?;
         let since = self.last_drain.replace(drained).unwrap_or(drained);
+        self.robot_lines.resize(self.robot.len(), self.line);
         let fresh = self.robot.get(before..).unwrap_or(&[]);
         for s in fresh {
             let [x, y, z] = s.pose.translation;
@@ -290,9 +296,11 @@ pub fn localize_tracking<S: TrackingStation + Send, R: PoseStream>(
         clocks,
         kept: Vec::new(),
         robot: Vec::new(),
+        robot_lines: Vec::new(),
         gaps: Vec::new(),
         lock_losses: 0,
         lost: false,
+        line: 0,
         last_reading: None,
         last_drain: None,
     };
@@ -340,8 +348,9 @@ fn sweep_path<S: TrackingStation, R: PoseStream>(
         sink.checkpoint()?;
         streams.read_station(station, clock, sink)?;
     }
-    for point in path {
+    for (line, point) in (1..).zip(path) {
         sink.checkpoint()?;
+        streams.line = line;
         let target = RobotPose {
             translation: [point.x, point.y, point.z],
             rotation: orientation,
@@ -384,6 +393,29 @@ struct Relock<'a> {
     window: f64,
 }
 
+/// A pose sample faster than this (m/s) is the arm moving.
+const MOVING_SPEED: f64 = 1e-3;
+
+/// When each straight line's move began on the host clock, in order: the last pose sample at
+/// rest before the first moving one streamed while the line was under way (its first sample
+/// when it never moved). `timed`: each pose sample's host time, line and whether it moved.
+fn line_starts(timed: &[(f64, u32, bool)]) -> Vec<f64> {
+    let lines = timed.iter().map(|(_, line, _)| *line).max().unwrap_or(0);
+    (1..=lines)
+        .filter_map(|line| {
+            let first = timed.iter().position(|(_, l, _)| *l == line)?;
+            let moving = timed
+                .iter()
+                .enumerate()
+                .skip(first)
+                .find(|(_, (_, l, moving))| *l == line && *moving)
+                .map_or(first, |(at, _)| at);
+            let at_rest = moving.saturating_sub(1);
+            timed.get(at_rest).map(|(t, _, _)| *t)
+        })
+        .collect()
+}
+
 /// Station samples a fit takes at most; a longer sweep is thinned evenly.
 const MAX_FIT_SAMPLES: usize = tsloc_solver::kinematic::MAX_KINEMATIC_SAMPLES;
 
@@ -407,7 +439,8 @@ fn finish(
         .mapping()
         .ok_or_else(|| unmapped("robot"))?;
     let mut track: Vec<TrackSample> = Vec::with_capacity(streams.robot.len());
-    for s in &streams.robot {
+    let mut timed: Vec<(f64, u32, bool)> = Vec::with_capacity(streams.robot.len());
+    for (s, line) in streams.robot.iter().zip(&streams.robot_lines) {
         let t = streams
             .clocks
             .robot
@@ -415,6 +448,9 @@ fn finish(
             .map_err(clock_error("robot"))?
             .host_ms
             * 1e-3;
+        let [vx, vy, vz] = [s.velocity[0], s.velocity[1], s.velocity[2]];
+        let moving = (vx * vx + vy * vy + vz * vz).sqrt() > MOVING_SPEED;
+        timed.push((t, *line, moving));
         // The controller's own order; a repeated stamp adds nothing.
         if track.last().is_some_and(|last| t <= last.t) {
             continue;
@@ -430,6 +466,7 @@ fn finish(
         (Some(a), Some(b)) => a.t..=b.t,
         _ => return Err(unmapped("robot")),
     };
+    let starts = line_starts(&timed);
     let mut samples: Vec<(f64, TrackedObservation)> = Vec::new();
     for k in &streams.kept {
         let t = streams
@@ -442,7 +479,17 @@ fn finish(
         // Samples before the pose stream began (at rest, before the first line) or after it
         // ended have no prism position to pair with.
         if span.contains(&t) && k.polar.sd.is_finite() {
-            samples.push((k.device_ms, TrackedObservation { t, polar: k.polar }));
+            samples.push((
+                k.device_ms,
+                TrackedObservation {
+                    t,
+                    polar: k.polar,
+                    // The line whose move had begun when it was measured: its samples share
+                    // the arm's error of that move (one at rest at a waypoint, read after
+                    // the next line was commanded, still has the line's before).
+                    group: starts.iter().filter(|&&start| start <= t).count() as u32,
+                },
+            ));
         }
     }
     let step = samples.len().div_ceil(MAX_FIT_SAMPLES).max(1);
