@@ -104,7 +104,7 @@ fn procedure_a_drifts_procedure_b_stays_flat_and_tsloc_drifts_less() {
     for (m, (mean, peak)) in
         [paper, tsloc, network]
             .into_iter()
-            .zip([(27.7, 64.5), (20.2, 31.2), (1.9, 3.3)])
+            .zip([(66.6, 127.9), (57.2, 108.7), (1.7, 2.8)])
     {
         let (got_mean, got_peak) = mean_peak(m);
         assert!(
@@ -123,9 +123,10 @@ fn procedure_a_drifts_procedure_b_stays_flat_and_tsloc_drifts_less() {
         "{:?}",
         tracking.points
     );
-    // Seed 13 gave 50 mm at cycle 5 on an idle machine and 90 mm with the test suite beside
-    // it (over 30 seeds the RMS is 101 mm, docs/tracking.md): the bound catches a sweep that
-    // fails outright (metres off), not the accuracy, which the seeded study states.
+    // Seed 13 gave 64 mm at cycle 5 against tsloc's 108 (the seeded study over 30 seeds is in
+    // docs/demo.md; the host's timing enters a sweep, run to run, and a debug build on a busy
+    // host reads the link slower): the bound catches a sweep that fails outright, not the
+    // accuracy, which the study states.
     assert!(
         tracking
             .truth_mm
@@ -146,12 +147,13 @@ fn procedure_a_drifts_procedure_b_stays_flat_and_tsloc_drifts_less() {
         .as_ref()
         .expect("offset errors");
     assert_eq!(offsets.len(), cycles);
-    // All finite; a debug build on a busy host has once paired one sweep 310 ms off (the
-    // host's timing enters the clock mappings at 200×: an open defect of issue 28), so the
-    // median within 25 ms.
+    // All finite, the median within 10 ms (0.27 ms RMS in the release study; a debug build on
+    // a busy host reads the link slower, and at 200× every real millisecond is 200 of the
+    // devices'; one such run once paired a sweep 310 ms off, before the stamps were taken when
+    // the prism is seen).
     assert!(offsets.iter().all(|e| e.is_finite()), "{offsets:?}");
     let mut magnitudes: Vec<f64> = offsets.iter().map(|e| e.abs()).collect();
     magnitudes.sort_by(f64::total_cmp);
-    assert!(magnitudes[cycles / 2] < 25.0, "{offsets:?}");
+    assert!(magnitudes[cycles / 2] < 10.0, "{offsets:?}");
     assert!(paper.time_offset_error_ms.is_none());
 }

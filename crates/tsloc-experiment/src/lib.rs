@@ -227,6 +227,15 @@ pub fn measure_settings() -> MeasureSettings {
     }
 }
 
+/// A line of a sweep ends once the arm has stopped: nothing is measured at rest there, so
+/// there is nothing to wait or average for.
+const SWEEP_SETTLE: Settle = Settle {
+    max_speed: 1e-3,
+    max_angular_speed: 1e-2,
+    dwell_ms: 0,
+    samples: 1,
+};
+
 /// How the demo sweeps through `waypoints` on the site of `settings`: 1 m/s and 2 m/s², slower
 /// than between static points (the lock follows it at short range, the timing term stays
 /// small), at the virtual station's tracking rate, with the instrument's tracking noise and the
@@ -237,14 +246,14 @@ pub fn sweep_settings(waypoints: Vec<Vector3<f64>>, settings: &DemoSettings) -> 
         motion: Motion {
             speed: 1.0,
             acceleration: 2.0,
-            settle: Settle::default(),
+            settle: SWEEP_SETTLE,
         },
         rate_hz: settings.station_timing.rate_hz,
         kinematic: KinematicConfig {
-            noise: NoiseModel::new(
-                settings.instrument.tracking_model(),
-                stated_point_sigma(&settings.site),
-            ),
+            noise: NoiseModel::new(settings.instrument.tracking_model(), SAMPLE_SIGMA),
+            shared_sigma: shared_line_sigma(&settings.site),
+            prism_cyclic_sigma: settings.site.prism_sigma,
+            compliance_sigma: settings.site.compliance_sigma,
             timing_sigma: 1e-3,
             ..KinematicConfig::default()
         },
@@ -410,6 +419,18 @@ pub fn start(params: &SiteParams, s: &DemoSettings) -> Result<Devices, DemoError
     })
 }
 
+/// A tracking sample's own error besides the instrument's: what is left of the arm's error
+/// from one sample to the next along a line (its stream's noise, the interpolation), metres.
+const SAMPLE_SIGMA: f64 = 0.0005;
+
+/// The error the samples of one line of a sweep share: the arm's error of the move and its
+/// distortion at the demo's reach (the prism's error, a function of the direction, and the
+/// base's compliance, of the reach, are modelled on their own).
+fn shared_line_sigma(p: &SiteParams) -> f64 {
+    let reach = 2.0;
+    (p.arm_sigma.powi(2) + (p.kinematic_sigma * reach).powi(2)).sqrt()
+}
+
 /// The stated accuracy of a prism point an integrator would configure: prism, arm, and the
 /// kinematic and compliance terms at a typical 2 m reach, root-sum-square.
 fn stated_point_sigma(p: &SiteParams) -> f64 {
@@ -559,15 +580,26 @@ pub fn run_demo(
             return Ok(out);
         }
         // Continuous tracking: a sweep through the first points of tsloc's design (or the
-        // ones it swept at this stop from the setup before), locked onto the first.
+        // ones it swept at this stop from the setup before, in the same order), as a
+        // nearest-neighbour tour from where the arm is, locked onto the first.
         let waypoints: Vec<Vector3<f64>> = match reuse.get(2) {
             Some(w) if !w.is_empty() => w.clone(),
-            _ => out[1]
-                .commanded
-                .iter()
-                .take(SWEEP_WAYPOINTS)
-                .copied()
-                .collect(),
+            _ => {
+                let design: Vec<Vector3<f64>> = out[1]
+                    .commanded
+                    .iter()
+                    .take(SWEEP_WAYPOINTS)
+                    .copied()
+                    .collect();
+                // Unreadable, the tour starts at the design's first (the sweep's first move
+                // then tells what is wrong with the arm).
+                let at = dev
+                    .robot
+                    .tcp_pose()
+                    .ok()
+                    .map(|p| Vector3::from(p.pose.translation));
+                tsloc::procedures::route(&design, at, usize::from(at.is_none()))
+            }
         };
         let sweep = sweep_settings(waypoints.clone(), settings);
         let started = dev.site.device_seconds();

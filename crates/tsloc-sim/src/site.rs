@@ -24,7 +24,8 @@ pub struct SiteParams {
     pub step: f64,
     /// Distance of each station placement from the robot, metres.
     pub station_distance: f64,
-    /// 1σ of the 360° prism centre per measurement, metres.
+    /// RMS per axis of the 360° prism's cyclic error over the directions it is seen from,
+    /// metres (the virtual station's `prism_error`, static and tracking measurements alike).
     pub prism_sigma: f64,
     /// Repeatable kinematic distortion of the arm, 1σ per metre of reach.
     pub kinematic_sigma: f64,

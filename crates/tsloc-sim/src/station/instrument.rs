@@ -53,8 +53,8 @@ pub struct VirtualStationConfig {
     pub name: String,
     /// Angle and distance noise.
     pub instrument: InstrumentModel,
-    /// 1σ per axis of the prism centre as the instrument sees it (360° prism error), metres,
-    /// drawn per measurement.
+    /// RMS per axis of the 360° prism's cyclic error over the directions it is seen from
+    /// ([`prism_error`]), metres.
     pub prism_sigma: f64,
     /// ATR range, metres.
     pub atr_range: (f64, f64),
@@ -107,6 +107,9 @@ pub(super) struct Sighting {
     pub(super) polar: PolarObservation,
     /// Its own error, 1σ per axis per measurement, metres.
     pub(super) sigma: f64,
+    /// One of the scene's 360° prisms (its error the cyclic [`prism_error`] of the direction it
+    /// is seen from), not a reflector (its error drawn for its place).
+    pub(super) cyclic: bool,
 }
 
 /// The instrument's state.
@@ -260,15 +263,19 @@ impl VirtualStation {
     }
 
     /// Every target the scene has: its prisms with the configured prism error and the ATR's
-    /// full range, then its other reflectors.
-    pub(super) fn targets(&self) -> Vec<Reflector> {
-        let prisms = self.scene.prisms().into_iter().map(|position| Reflector {
-            position,
-            sigma: self.config.prism_sigma,
-            max_range: self.config.atr_range.1,
-            facing: None,
+    /// full range (marked `true`: 360° prisms), then its other reflectors.
+    pub(super) fn targets(&self) -> Vec<(Reflector, bool)> {
+        let prisms = self.scene.prisms().into_iter().map(|position| {
+            let prism = Reflector {
+                position,
+                sigma: self.config.prism_sigma,
+                max_range: self.config.atr_range.1,
+                facing: None,
+            };
+            (prism, true)
         });
-        prisms.chain(self.scene.reflectors()).collect()
+        let reflectors = self.scene.reflectors().into_iter().map(|r| (r, false));
+        prisms.chain(reflectors).collect()
     }
 
     /// Targets in the station frame with their exact polar direction, visible ones only: in
@@ -282,7 +289,7 @@ impl VirtualStation {
         self.targets()
             .iter()
             .enumerate()
-            .filter(|(_, t)| {
+            .filter(|(_, (t, _))| {
                 let facing_ok = t.facing.is_none_or(|(normal, limit)| {
                     let line = place.position - t.position;
                     normal.angle(&line) <= limit
@@ -292,7 +299,7 @@ impl VirtualStation {
                         .iter()
                         .any(|b| b.intersects_segment(&place.position, &t.position))
             })
-            .filter_map(|(i, t)| {
+            .filter_map(|(i, (t, cyclic))| {
                 let local = to_station.transform_point(&t.position);
                 let polar = PolarObservation::from_cartesian(&local)?;
                 (polar.sd >= near && polar.sd <= far.min(t.max_range)).then_some(Sighting {
@@ -300,6 +307,7 @@ impl VirtualStation {
                     local,
                     polar,
                     sigma: t.sigma,
+                    cyclic: *cyclic,
                 })
             })
             .collect()
@@ -437,8 +445,12 @@ impl VirtualStation {
         self.rapid = Some(Some(now));
         // The noise is keyed by the measurement's number in the programme as well.
         let number = (now / period).floor() as u64;
+        // Stamped when the prism is seen: the scene is read right after the clock (reading it
+        // after the measurement's work put the stamp late by that work, 200 times over at the
+        // demo's speed).
+        let seen_ms = self.clock_ms();
         self.measure_locked(self.config.tracking_instrument, Some(number));
-        self.pending_ms = self.clock_ms();
+        self.pending_ms = seen_ms;
     }
 
     /// The measurement a reading gets: in rapid tracking the latest tick's, else the pending
@@ -455,17 +467,24 @@ impl VirtualStation {
         let Some(i) = self.locked else {
             return NO_TARGET;
         };
-        let Some(Sighting { local, sigma, .. }) = self.visible().into_iter().find(|s| s.index == i)
+        let Some(Sighting {
+            local,
+            sigma,
+            cyclic,
+            ..
+        }) = self.visible().into_iter().find(|s| s.index == i)
         else {
             self.locked = None;
             return NO_TARGET;
         };
         // The noise of a measurement depends on what is measured from where (the prism's place
-        // and the setup), not on how many measurements came before. A static one is keyed by
-        // exactly what it always was, so that its draws never change. A tracking one has the
-        // 360° prism's error as a smooth function of the direction it is seen from
-        // ([`prism_error`]: the same for a prism at rest, slowly changing as it moves), and
-        // the instrument's own noise keyed by its number in the programme as well.
+        // and the setup), not on how many measurements came before. The 360° prism on the arm
+        // has its error as a smooth function of the direction it is seen from ([`prism_error`]:
+        // the same for a prism at rest, slowly changing as it moves), static or tracking alike:
+        // a real prism's cyclic error does not know how it is measured. A reflector (a control
+        // prism, a tie, never tracked) has its own error drawn for its place. The instrument's own noise is
+        // keyed by what is measured from where, and a tracking one by its number in the
+        // programme as well.
         let place = *self.placement.lock().unwrap_or_else(|p| p.into_inner());
         let what = [
             local.x,
@@ -475,21 +494,22 @@ impl VirtualStation {
             place.position.y,
             place.yaw,
         ];
-        let (mut rng, seen) = match tick {
-            None => {
-                let mut rng = SimRng::keyed(self.config.seed, &what);
-                let error = Vector3::new(rng.normal(), rng.normal(), rng.normal()) * sigma;
-                (rng, local + error)
-            }
+        let setup = [place.position.x, place.position.y, place.yaw];
+        let mut rng = match tick {
+            None => SimRng::keyed(self.config.seed, &what),
             Some(t) => {
                 let mut keyed = [0.0; 7];
                 keyed[..6].copy_from_slice(&what);
                 keyed[6] = t as f64;
-                let setup = [place.position.x, place.position.y, place.yaw];
-                let error = prism_error(self.config.seed, &setup, &local, sigma);
-                (SimRng::keyed(self.config.seed, &keyed), local + error)
+                SimRng::keyed(self.config.seed, &keyed)
             }
         };
+        let error = if cyclic {
+            prism_error(self.config.seed, &setup, &local, sigma)
+        } else {
+            Vector3::new(rng.normal(), rng.normal(), rng.normal()) * sigma
+        };
+        let seen = local + error;
         let Some(exact) = PolarObservation::from_cartesian(&seen) else {
             return NO_TARGET;
         };
@@ -516,7 +536,8 @@ impl VirtualStation {
     }
 }
 
-/// The 360° prism's error for a tracking measurement, station frame: each axis
+/// The 360° prism's error, station frame, for every measurement of a scene's prism (static or
+/// tracking; a scene's prisms share the function — the live site has the one on the arm): each axis
 /// `σ √2 sin(6α + φ)`, `α` the horizontal direction the prism is seen in — the six corner
 /// cubes' 60° period, an RMS of `σ` per axis over the directions, the phases `φ` fixed for the
 /// seed and the setup. A prism at rest keeps its error; a moving one changes it slowly.
