@@ -134,7 +134,7 @@ pub fn execute(args: DemoArgs) -> Result<ExitCode> {
     let report = report.map_err(|e| fail_or_interrupted(&stop, exit::CONTENT, e))?;
     let j = serde_json::to_string_pretty(&report)?;
     std::fs::write(&json, j + "\n").with_context(|| format!("cannot write {}", json.display()))?;
-    std::fs::write(&svg, crate::svg::deviation_plot(&report))
+    std::fs::write(&svg, crate::svg::demo_plot(&report))
         .with_context(|| format!("cannot write {}", svg.display()))?;
     write!(
         std::io::stdout().lock(),
