@@ -108,10 +108,11 @@ impl Layout {
         let cycles = r
             .methods
             .iter()
-            .map(|m| m.cycles_mm.len())
+            .map(|m| m.cycles_mm.len().max(m.device_s.len()))
             .max()
             .unwrap_or(0)
             .max(1);
+        // A value that is not a number is not drawn, and does not set the scale.
         let deviation_peak = r
             .methods
             .iter()
@@ -119,14 +120,16 @@ impl Layout {
                 m.cycles_mm
                     .iter()
                     .zip(m.sigma_mm.iter().chain(std::iter::repeat(&0.0)))
-                    .map(|(v, s)| v + s)
+                    .map(|(v, s)| v + if s.is_finite() { *s } else { 0.0 })
             })
+            .filter(|v| v.is_finite())
             .fold(1.0, f64::max);
         let device_peak = r
             .methods
             .iter()
             .flat_map(|m| m.device_s.iter())
             .copied()
+            .filter(|v| v.is_finite())
             .fold(1.0, f64::max);
         Self {
             cycles,
@@ -200,7 +203,7 @@ pub fn demo_plot(r: &DemoReport) -> String {
     for (i, m) in r.methods.iter().enumerate() {
         let colour = COLOURS[i % COLOURS.len()];
         deviation_series(&mut s, &layout, m, (i, methods), colour);
-        for (k, seconds) in m.device_s.iter().enumerate() {
+        for (k, seconds) in m.device_s.iter().enumerate().filter(|(_, s)| s.is_finite()) {
             let (x0, x1) = layout.bar(k + 1, i, methods);
             let top = layout.device.y(*seconds);
             let _ = writeln!(
@@ -249,10 +252,15 @@ fn deviation_series(
     colour: &str,
 ) {
     let panel = &layout.deviation;
-    let points: Vec<(f64, f64)> = m
+    let drawn: Vec<(usize, f64)> = m
         .cycles_mm
         .iter()
+        .copied()
         .enumerate()
+        .filter(|(_, v)| v.is_finite())
+        .collect();
+    let points: Vec<(f64, f64)> = drawn
+        .iter()
         .map(|(k, v)| (layout.point_x(k + 1, i, methods), panel.y(*v)))
         .collect();
     let line: Vec<String> = points
@@ -264,8 +272,8 @@ fn deviation_series(
         r#"<polyline fill="none" stroke="{colour}" stroke-width="2" points="{}"/>"#,
         line.join(" ")
     );
-    for (k, ((x, y), v)) in points.iter().zip(&m.cycles_mm).enumerate() {
-        if let Some(sigma) = m.sigma_mm.get(k).filter(|s| s.is_finite() && **s > 0.0) {
+    for ((x, y), (k, v)) in points.iter().zip(&drawn) {
+        if let Some(sigma) = m.sigma_mm.get(*k).filter(|s| s.is_finite() && **s > 0.0) {
             let (high, low) = (panel.y(v + sigma), panel.y(v - sigma));
             let _ = writeln!(
                 s,
@@ -383,8 +391,12 @@ mod tests {
         let r = report();
         let layout = Layout::of(&r);
         let pixmap = render(&demo_plot(&r));
-        // The deviation's scale covers the largest value plus its 1σ: 40 + 10 mm.
-        assert_eq!(layout.deviation.y(50.0), layout.deviation.top);
+        // The deviation's scale covers the largest value plus its 1σ, 40 + 10 mm, from the
+        // panel's bottom at 380 px to its top at 60: 40 mm at 124 px.
+        let px = |y: f64| y.round();
+        assert_eq!(px(layout.deviation.y(50.0)), 60.0);
+        assert_eq!(px(layout.deviation.y(40.0)), 124.0);
+        assert_eq!(px(layout.device.y(30.0)), 460.0);
         // The paper's point at cycle 3 (40 mm), its error bar from 30 to 50 mm, nothing of
         // its colour above the bar's cap.
         let x = layout.point_x(3, 0, 2);
@@ -392,7 +404,8 @@ mod tests {
         for v in [32.0, 36.0, 44.0, 48.5] {
             assert!(shows(&pixmap, (x, layout.deviation.y(v)), RED), "{v} mm");
         }
-        assert!(!shows(&pixmap, (x, layout.deviation.y(50.0) - 6.0), RED));
+        // Below the bar's lower cap at 30 mm nothing of the paper's at that column.
+        assert!(!shows(&pixmap, (x, layout.deviation.y(27.0)), RED));
         // Tracking's point at cycle 1 (5 mm) is its own colour, beside the paper's column.
         let xt = layout.point_x(1, 1, 2);
         assert!(shows(&pixmap, (xt, layout.deviation.y(5.0)), BLUE));
@@ -411,9 +424,28 @@ mod tests {
             RED
         ));
         assert!(
-            p1 < x0 || layout.bar(1, 1, 2).0 > p1,
+            layout.bar(1, 1, 2).0 > p1,
             "the bars of one cycle do not overlap"
         );
+    }
+
+    #[test]
+    fn a_value_that_is_not_a_number_is_left_out_and_does_not_set_the_scale() {
+        let mut r = report();
+        r.methods[0].cycles_mm[1] = f64::NAN;
+        r.methods[0].sigma_mm[2] = f64::INFINITY;
+        r.methods[1].device_s[0] = f64::NAN;
+        let svg = demo_plot(&r);
+        assert!(!svg.contains("NaN") && !svg.contains("inf"), "{svg}");
+        // The scale from what is finite: 40 mm (its σ left out) and the tracking's 12 mm + 2.
+        let layout = Layout::of(&r);
+        assert_eq!(layout.deviation.y(40.0).round(), 60.0);
+        let pixmap = render(&svg);
+        assert!(shows(
+            &pixmap,
+            (layout.point_x(1, 0, 2), layout.deviation.y(10.0)),
+            RED
+        ));
     }
 
     #[test]

@@ -114,6 +114,7 @@ impl Default for KinematicConfig {
 /// Why a kinematic registration was refused.
 #[derive(Debug, Clone, Copy, PartialEq)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
+#[non_exhaustive]
 pub enum KinematicError {
     /// A sample, the stream or the configuration was bad, or the system singular.
     Solve(SolveError),
