@@ -109,7 +109,7 @@ def main():
     offline = subprocess.run(packed + ["--offline"], cwd=ROOT, capture_output=True)
     if offline.returncode != 0:
         run(packed)
-    target = json.loads(run(["cargo", "metadata", "--format-version", "1", "--no-deps"]))["target_directory"]
+    target = meta["target_directory"]
     for p in crates:
         archive = os.path.join(target, "package", f"{p['name']}-{p['version']}.crate")
         if not os.path.isfile(archive):

@@ -183,13 +183,13 @@ pub fn demo_plot(r: &DemoReport) -> String {
         "Device seconds per localisation (the devices' own speed)",
         "device time (s)",
     );
-    for (panel, offset) in [(&layout.deviation, 18.0), (&layout.device, 18.0)] {
+    for panel in [&layout.deviation, &layout.device] {
         for c in 1..=layout.cycles {
             let _ = writeln!(
                 s,
                 r#"<text x="{:.1}" y="{:.1}" text-anchor="middle">{c}</text>"#,
                 layout.x(c),
-                panel.bottom + offset
+                panel.bottom + 18.0
             );
         }
         let _ = writeln!(

@@ -19,11 +19,12 @@
 //! the base's compliance: a base on soft ground tilts under the arm's moment, about the axis
 //! across the arm, by `c` per metre of horizontal reach (one `c` a setup, under a prior of
 //! `compliance_sigma`) — stopping at a few points hides it in their errors, a sweep shows it
-//! as a deformation of its path. Gauss–Newton on SE(3) × ℝ in centred coordinates; the covariance is the inverse of the
-//! Fisher information at the solution (a-priori, as the static estimator's); a sample whose
-//! residual fails a χ² test at the configured level — against what the rest of its group
-//! predicts — is left out, the worst first, and the fit repeated. A motion that cannot show δ (too slow, or all along the line of sight)
-//! is refused with a typed error instead of a guess.
+//! as a deformation of its path. Gauss–Newton on SE(3) × ℝ in centred coordinates; the
+//! covariance is the inverse of the Fisher information at the solution (a-priori, as the static
+//! estimator's); a sample whose residual fails a χ² test at the configured level — against what
+//! the rest of its group predicts — is left out, the worst first, and the fit repeated. A motion
+//! that cannot show δ (too slow, or all along the line of sight) is refused with a typed error
+//! instead of a guess.
 
 use nalgebra::{Matrix3, Rotation3, SMatrix, SVector, Vector3};
 
@@ -440,10 +441,14 @@ impl<const N: usize> Problem<'_, N> {
                 chi2 -= (sums.c.transpose() * a_inverse * sums.c)[0];
             }
         }
+        // An unknown not estimated is held at zero: a unit diagonal keeps the system regular
+        // and its step zero.
+        let hold = |f: &mut MatrixP, g: &mut VectorP, at: usize| {
+            f[(at, at)] = 1.0;
+            g[at] = 0.0;
+        };
         if !self.config.estimate_time_offset {
-            // δ held at zero: a unit diagonal keeps the system regular and its step zero.
-            f[(6, 6)] = 1.0;
-            g[6] = 0.0;
+            hold(&mut f, &mut g, 6);
         }
         let priors = s
             .cyclic
@@ -459,9 +464,7 @@ impl<const N: usize> Problem<'_, N> {
                 g[at] -= w * value;
                 chi2 += w * value * value;
             } else {
-                // Not modelled: held at zero as δ is when it is not estimated.
-                f[(at, at)] = 1.0;
-                g[at] = 0.0;
+                hold(&mut f, &mut g, at);
             }
         }
         Ok((f, g, chi2))
@@ -567,17 +570,16 @@ pub fn register_kinematic_with_capacity<const N: usize>(
 ) -> Result<KinematicFit, KinematicError> {
     config.noise.validate()?;
     let invalid = |parameter| Err(SolveError::InvalidParameter { parameter }.into());
-    if !(config.timing_sigma.is_finite() && config.timing_sigma >= 0.0) {
-        return invalid(crate::error::Parameter::TimingSigma);
-    }
-    if !(config.shared_sigma.is_finite() && config.shared_sigma >= 0.0) {
-        return invalid(crate::error::Parameter::SharedSigma);
-    }
-    if !(config.prism_cyclic_sigma.is_finite() && config.prism_cyclic_sigma >= 0.0) {
-        return invalid(crate::error::Parameter::PrismCyclicSigma);
-    }
-    if !(config.compliance_sigma.is_finite() && config.compliance_sigma >= 0.0) {
-        return invalid(crate::error::Parameter::ComplianceSigma);
+    use crate::error::Parameter;
+    for (sigma, parameter) in [
+        (config.timing_sigma, Parameter::TimingSigma),
+        (config.shared_sigma, Parameter::SharedSigma),
+        (config.prism_cyclic_sigma, Parameter::PrismCyclicSigma),
+        (config.compliance_sigma, Parameter::ComplianceSigma),
+    ] {
+        if !(sigma.is_finite() && sigma >= 0.0) {
+            return invalid(parameter);
+        }
     }
     if !(config.alpha > 0.0 && config.alpha < 1.0) {
         return invalid(crate::error::Parameter::Alpha);

@@ -154,41 +154,51 @@ fn the_pose_and_a_20_ms_offset_come_out_of_a_sweep_with_an_honest_covariance() {
     assert!(offset_rms_ms < 1.0, "offset RMS {offset_rms_ms} ms");
 }
 
-/// The NEES of `draws` fits of samples in groups of `group_length` sharing 5 mm per axis, fitted
-/// with the shared error modelled (`modelled`) or taken as each sample's own.
-fn grouped_nees(group_length: u32, modelled: bool, draws: u32) -> f64 {
-    let s = scene();
-    let truth = KinematicConfig {
+/// Samples whose lines share 5 mm per axis, 0.5 mm each sample's own.
+fn line_sharing() -> KinematicConfig {
+    KinematicConfig {
         noise: NoiseModel::new(TRACKING, 0.0005),
         shared_sigma: 0.005,
         ..config()
-    };
-    let fitted = if modelled {
-        truth
-    } else {
-        KinematicConfig {
-            noise: NoiseModel::new(TRACKING, (0.0005f64.powi(2) + 0.005f64.powi(2)).sqrt()),
-            shared_sigma: 0.0,
-            ..truth
-        }
-    };
-    let mut rng = SimRng::new(4711);
-    let mut nees = 0.0;
+    }
+}
+
+/// The NEES of `draws` draws of samples made as `truth` says (in groups of `group_length`,
+/// from `seed`), each draw fitted with every configuration of `fitted`: one NEES for each.
+fn nees(
+    truth: &KinematicConfig,
+    fitted: &[KinematicConfig],
+    group_length: u32,
+    draws: u32,
+    seed: u64,
+) -> Vec<f64> {
+    let s = scene();
+    let mut rng = SimRng::new(seed);
+    let mut nees = vec![0.0; fitted.len()];
     for _ in 0..draws {
-        let obs = grouped_samples(&s, &truth, 0.020, group_length, &mut rng);
-        let fit = register_kinematic(&s.track, &obs, &fitted).unwrap();
-        let e = error(&fit, &s, 0.020);
-        nees += (e.transpose() * fit.covariance.try_inverse().unwrap() * e)[0] / f64::from(draws);
+        let obs = grouped_samples(&s, truth, 0.020, group_length, &mut rng);
+        for (sum, config) in nees.iter_mut().zip(fitted) {
+            let fit = register_kinematic(&s.track, &obs, config).unwrap();
+            let e = error(&fit, &s, 0.020);
+            *sum +=
+                (e.transpose() * fit.covariance.try_inverse().unwrap() * e)[0] / f64::from(draws);
+        }
     }
     nees
 }
 
 #[test]
 fn samples_that_share_their_lines_error_are_worth_what_the_lines_show() {
+    let truth = line_sharing();
     // 13 lines of 20 samples, each line's 5 mm its own: modelled, the covariance is honest.
-    let honest = grouped_nees(20, true, 500);
+    let honest = nees(&truth, &[truth], 20, 500, 4711)[0];
     // Taken as every sample's own error, the same data claim a hundred points' worth.
-    let naive = grouped_nees(20, false, 100);
+    let unmodelled = KinematicConfig {
+        noise: NoiseModel::new(TRACKING, (0.0005f64.powi(2) + 0.005f64.powi(2)).sqrt()),
+        shared_sigma: 0.0,
+        ..truth
+    };
+    let naive = nees(&truth, &[unmodelled], 20, 100, 4711)[0];
     eprintln!("NEES with the shared error modelled {honest:.2}, taken as independent {naive:.1}");
     assert!((6.3..=7.7).contains(&honest), "NEES {honest}");
     assert!(naive > 30.0, "NEES {naive}");
@@ -196,28 +206,18 @@ fn samples_that_share_their_lines_error_are_worth_what_the_lines_show() {
 
 #[test]
 fn a_prisms_cyclic_error_shared_by_the_whole_sweep_is_marginalised_honestly() {
-    let s = scene();
     let truth = KinematicConfig {
         prism_cyclic_sigma: 0.005,
         ..config()
     };
-    let mut rng = SimRng::new(1234);
-    let (mut honest, mut naive) = (0.0, 0.0);
-    let draws = 500;
-    for _ in 0..draws {
-        let obs = grouped_samples(&s, &truth, 0.020, 1, &mut rng);
-        let e = |fit: &tsloc_solver::kinematic::KinematicFit| {
-            let e = error(fit, &s, 0.020);
-            (e.transpose() * fit.covariance.try_inverse().unwrap() * e)[0] / f64::from(draws)
-        };
-        honest += e(&register_kinematic(&s.track, &obs, &truth).unwrap());
-        let unmodelled = KinematicConfig {
-            prism_cyclic_sigma: 0.0,
-            noise: NoiseModel::new(TRACKING, 0.005),
-            ..truth
-        };
-        naive += e(&register_kinematic(&s.track, &obs, &unmodelled).unwrap());
-    }
+    let unmodelled = KinematicConfig {
+        prism_cyclic_sigma: 0.0,
+        noise: NoiseModel::new(TRACKING, 0.005),
+        ..truth
+    };
+    let [honest, naive] = nees(&truth, &[truth, unmodelled], 1, 500, 1234)[..] else {
+        unreachable!()
+    };
     eprintln!("NEES with the prism's cyclic error modelled {honest:.2}, as independent {naive:.1}");
     assert!((6.3..=7.7).contains(&honest), "NEES {honest}");
     assert!(naive > 30.0, "NEES {naive}");
@@ -226,11 +226,7 @@ fn a_prisms_cyclic_error_shared_by_the_whole_sweep_is_marginalised_honestly() {
 #[test]
 fn a_blunder_stands_out_against_its_line_though_the_line_shares_a_large_error() {
     let s = scene();
-    let c = KinematicConfig {
-        noise: NoiseModel::new(TRACKING, 0.0005),
-        shared_sigma: 0.005,
-        ..config()
-    };
+    let c = line_sharing();
     let mut rng = SimRng::new(99);
     let mut obs = grouped_samples(&s, &c, 0.040, 20, &mut rng);
     // 1 cm off across the line of sight: within the lines' shared 5 mm on its own, far from

@@ -482,9 +482,9 @@ impl VirtualStation {
         // has its error as a smooth function of the direction it is seen from ([`prism_error`]:
         // the same for a prism at rest, slowly changing as it moves), static or tracking alike:
         // a real prism's cyclic error does not know how it is measured. A reflector (a control
-        // prism, a tie, never tracked) has its own error drawn for its place. The instrument's own noise is
-        // keyed by what is measured from where, and a tracking one by its number in the
-        // programme as well.
+        // prism, a tie, never tracked) has its own error drawn for its place. The instrument's
+        // own noise is keyed by what is measured from where, and a tracking one by its number
+        // in the programme as well.
         let place = *self.placement.lock().unwrap_or_else(|p| p.into_inner());
         let what = [
             local.x,
@@ -537,8 +537,8 @@ impl VirtualStation {
 }
 
 /// The 360° prism's error, station frame, for every measurement of a scene's prism (static or
-/// tracking; a scene's prisms share the function — the live site has the one on the arm): each axis
-/// `σ √2 sin(6α + φ)`, `α` the horizontal direction the prism is seen in — the six corner
+/// tracking; a scene's prisms share the function — the live site has the one on the arm): each
+/// axis `σ √2 sin(6α + φ)`, `α` the horizontal direction the prism is seen in — the six corner
 /// cubes' 60° period, an RMS of `σ` per axis over the directions, the phases `φ` fixed for the
 /// seed and the setup. A prism at rest keeps its error; a moving one changes it slowly.
 pub fn prism_error(seed: u64, setup: &[f64; 3], local: &Vector3<f64>, sigma: f64) -> Vector3<f64> {

@@ -448,9 +448,8 @@ fn finish(
             .map_err(clock_error("robot"))?
             .host_ms
             * 1e-3;
-        let [vx, vy, vz] = [s.velocity[0], s.velocity[1], s.velocity[2]];
-        let moving = (vx * vx + vy * vy + vz * vz).sqrt() > MOVING_SPEED;
-        timed.push((t, *line, moving));
+        let velocity = Vector3::new(s.velocity[0], s.velocity[1], s.velocity[2]);
+        timed.push((t, *line, velocity.norm() > MOVING_SPEED));
         // The controller's own order; a repeated stamp adds nothing.
         if track.last().is_some_and(|last| t <= last.t) {
             continue;
@@ -459,7 +458,7 @@ fn finish(
         track.push(TrackSample {
             t,
             position: Vector3::new(x, y, z),
-            velocity: Vector3::new(s.velocity[0], s.velocity[1], s.velocity[2]),
+            velocity,
         });
     }
     let span = match (track.first(), track.last()) {
@@ -487,7 +486,7 @@ fn finish(
                     // The line whose move had begun when it was measured: its samples share
                     // the arm's error of that move (one at rest at a waypoint, read after
                     // the next line was commanded, still has the line's before).
-                    group: starts.iter().filter(|&&start| start <= t).count() as u32,
+                    group: starts.partition_point(|&start| start <= t) as u32,
                 },
             ));
         }
