@@ -220,6 +220,7 @@ fn failing_journal(
             1,
         ),
         done: Vec::new(),
+        tracked_before: 0,
         repair: Repair::None,
         resumed: false,
     }

@@ -62,6 +62,17 @@ max_points = 12
 # obstacles = [{ min = [0.6, -1.0, 0.0], max = [0.8, -0.6, 2.0] }]   # boxes that block lines of sight
 "#;
 
+/// Continuous tracking, commented out: it needs the controller's pose stream (UR's RTDE).
+const TRACKING: &str = r#"
+# [localize]                   # continuous tracking (or tsloc localize --tracking): one point
+# mode = "tracking"            # measured and locked onto, the others swept through
+# sweep_points = 4             # prism positions planned for the targets
+# sweep_speed = 0.25           # m/s (robot.speed when not given)
+# line_sigma_mm = 5.0          # the arm's error one straight move shares (task.point_sigma_mm)
+# prism_cyclic_sigma_mm = 0.0  # a 360° prism's cyclic error, RMS, mm (0: not modelled)
+# compliance_mrad_per_m = 0.0  # the base's tilt per metre of reach under the arm (0: rigid)
+"#;
+
 /// The starter site file for `station` and `robot`.
 pub fn starter(station: InitStation, robot: InitRobot) -> Result<String> {
     match station {
@@ -120,6 +131,9 @@ pub fn starter(station: InitStation, robot: InitRobot) -> Result<String> {
              max_acceleration = 1.2\n\
              tool_orientation = [0.0, 0.0, 1.0, 0.0]   # the tool at every point: unit quaternion w, x, y, z (pointing down)\n";
     text += TASK;
+    if robot == InitRobot::Ur {
+        text += TRACKING;
+    }
     Ok(text)
 }
 
@@ -182,7 +196,34 @@ mod tests {
                 .unwrap_or_else(|e| panic!("{robot:?}: {e}"));
             assert_eq!(config.station.port, "/dev/ttyUSB0");
             assert_eq!(config.robot.host, host);
+            assert!(!config.tracking());
         }
+    }
+
+    #[test]
+    fn the_ur_starters_tracking_section_is_accepted_once_uncommented() {
+        let text = starter(InitStation::Geocom, InitRobot::Ur).expect("a starter");
+        let uncommented: String = text
+            .lines()
+            .map(|l| match l.strip_prefix("# ") {
+                Some(rest) if is_tracking_line(rest) => rest.to_string(),
+                _ => l.to_string(),
+            })
+            .collect::<Vec<_>>()
+            .join("\n");
+        let config = SessionConfig::from_toml(&filled(&uncommented, "192.168.0.10"))
+            .unwrap_or_else(|e| panic!("{e}\n{uncommented}"));
+        assert!(config.tracking());
+        let l = config.localize.expect("[localize]");
+        assert_eq!((l.sweep_points, l.sweep_speed), (4, Some(0.25)));
+        // The ABB starter has none: its client has no pose stream.
+        let abb = starter(InitStation::Geocom, InitRobot::Abb).expect("a starter");
+        assert!(!abb.contains("[localize]"));
+    }
+
+    /// A line of the commented `[localize]` block.
+    fn is_tracking_line(line: &str) -> bool {
+        TRACKING.lines().any(|t| t.strip_prefix("# ") == Some(line))
     }
 
     #[test]

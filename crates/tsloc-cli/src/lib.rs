@@ -15,6 +15,8 @@ pub mod input;
 pub mod interrupt;
 pub mod localize_command;
 pub mod monitor_command;
+#[cfg(test)]
+mod pixels;
 pub mod plan_command;
 pub mod probe_command;
 pub mod progress;
@@ -22,6 +24,7 @@ pub mod robot_command;
 pub mod ros2_command;
 pub mod shell_command;
 pub mod sim_command;
+pub mod site_plan;
 pub mod solve_command;
 pub mod station_command;
 pub mod study_command;

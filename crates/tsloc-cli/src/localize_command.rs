@@ -7,6 +7,7 @@ use std::process::ExitCode;
 
 use anyhow::{Context, Result};
 use tsloc::procedures::Overlap;
+use tsloc_solver::{Base, PoseWithCovariance, Station};
 
 use crate::exit::{self, fail_or_interrupted, session_code};
 use crate::input::read_site_file;
@@ -75,41 +76,163 @@ pub struct LocalizeArgs {
     /// The same as --overlap sequential.
     #[arg(long, conflicts_with = "overlap")]
     pub no_overlap: bool,
+    /// Continuous tracking (`[localize] mode = "tracking"`): one point measured and locked
+    /// onto, the others swept through while the instrument follows the prism.
+    #[arg(long, conflicts_with_all = ["resume", "overlap", "no_overlap"])]
+    pub tracking: bool,
     /// Write JSON instead of text (the result on stdout, progress as JSON lines on stderr).
     #[arg(long)]
     pub json: bool,
+    /// The site plan (SVG) to write: the station, the base with its 2σ ellipse, the points,
+    /// the lines of sight, the targets' predicted 2σ ellipses (default: beside the journal,
+    /// `JOURNAL.svg`).
+    #[arg(long)]
+    pub svg: Option<PathBuf>,
     /// The ROS 2 options.
     #[command(flatten)]
     pub ros: crate::ros2_command::RosArgs,
 }
 
-/// One localisation of the site file's method (single or network) into the opened journal: the
-/// localisation, and the network run's adjustment when it is one.
+/// What one localisation gave, by the site file's method and mode.
+#[derive(Debug, Clone)]
+pub enum Localized {
+    /// A single registration, stop and go.
+    Single(Box<tsloc::procedures::Localization>),
+    /// A network run: its registration and the session's adjustment.
+    Network(Box<tsloc::network_localize::NetworkRun>),
+    /// A single registration from a tracking sweep.
+    Tracking(Box<tsloc::tracking_session::TrackingLocalization>),
+}
+
+impl Localized {
+    /// The registration station ← base.
+    pub fn pose(&self) -> &PoseWithCovariance<Base, Station> {
+        match self {
+            Localized::Single(l) => &l.registration.pose,
+            Localized::Network(run) => &run.localization.registration.pose,
+            Localized::Tracking(t) => &t.sweep.fit.pose,
+        }
+    }
+
+    /// Whether the registration passed its gate (and a network's adjustment its test).
+    pub fn passed(&self) -> bool {
+        match self {
+            Localized::Single(l) => l.gate.passed,
+            Localized::Network(run) => run.localization.gate.passed && run.report.chi2.passed,
+            Localized::Tracking(t) => t.gate.passed,
+        }
+    }
+
+    /// The site plan of this localisation: `missed` are the points not measured (base frame).
+    pub fn site_plan(
+        &self,
+        site: &tsloc::site::SessionConfig,
+        missed: Vec<[f64; 3]>,
+    ) -> crate::site_plan::SitePlan {
+        let static_points = |l: &tsloc::procedures::Localization| -> Vec<([f64; 3], bool)> {
+            l.measured
+                .iter()
+                .zip(l.registration.points.iter().map(|p| p.rejected))
+                .map(|(m, rejected)| (m.observation, rejected))
+                .collect()
+        };
+        let gate = |g: &tsloc::procedures::Gate| {
+            format!(
+                "quality gate {}: χ² test {}, worst predicted 1σ at the targets {:.2} mm against {:.2} mm",
+                if g.passed { "passed" } else { "FAILED" },
+                if g.chi2_passed { "passed" } else { "failed" },
+                g.worst_sigma_m * 1e3,
+                g.tolerance_m * 1e3
+            )
+        };
+        let (measured, sweep, title, notes) = match self {
+            Localized::Single(l) => (
+                static_points(l),
+                Vec::new(),
+                format!("tsloc localize: {} points measured", l.measured.len()),
+                vec![gate(&l.gate)],
+            ),
+            Localized::Network(run) => (
+                static_points(&run.localization),
+                Vec::new(),
+                format!(
+                    "tsloc localize (network run, setup {}, stop {}): {} points measured",
+                    run.report.setup,
+                    run.report.stop,
+                    run.localization.measured.len()
+                ),
+                vec![gate(&run.localization.gate)],
+            ),
+            Localized::Tracking(t) => (
+                vec![(t.sweep.start.observation, false)],
+                t.waypoints.iter().map(|p| [p.x, p.y, p.z]).collect(),
+                format!(
+                    "tsloc localize --tracking: a sweep through {} points, {} samples used",
+                    t.waypoints.len(),
+                    t.sweep.fit.used
+                ),
+                vec![
+                    gate(&t.gate),
+                    format!(
+                        "time offset {:.2} ms (1σ {:.2}); {} gap(s), {} lost lock(s)",
+                        t.sweep.fit.time_offset * 1e3,
+                        t.sweep.fit.time_offset_sigma * 1e3,
+                        t.sweep.gaps.len(),
+                        t.sweep.lock_losses
+                    ),
+                ],
+            ),
+        };
+        crate::site_plan::localized_site_plan(
+            site,
+            &crate::site_plan::LocalizedPlan {
+                pose: self.pose(),
+                measured,
+                missed,
+                sweep,
+                title,
+                notes,
+            },
+        )
+    }
+
+    /// The registration's report for `site`'s targets.
+    pub fn report(&self, site: &tsloc::site::SessionConfig) -> tsloc::report::Report {
+        match self {
+            Localized::Single(l) => tsloc::report::report(l, site),
+            Localized::Network(run) => tsloc::report::report(&run.localization, site),
+            Localized::Tracking(t) => tsloc::tracking_session::tracking_report(t, site),
+        }
+    }
+}
+
+/// One localisation of the site file's method (single or network) and mode (stop and go or
+/// tracking) into the opened journal.
 pub fn localize_session<S, R>(
     site: &tsloc::site::SessionConfig,
     station: &mut S,
     robot: &mut R,
     opened: &mut tsloc::session::OpenedJournal,
     control: &mut tsloc::session::SessionControl<'_>,
-) -> Result<
-    (
-        tsloc::procedures::Localization,
-        Option<tsloc::network_localize::NetworkRun>,
-    ),
-    tsloc::error::SessionError,
->
+) -> Result<Localized, tsloc::error::SessionError>
 where
-    S: tsloc_station::TotalStation + Send,
-    R: tsloc_robot::controller::RobotController,
+    S: tsloc_station::tracking::TrackingStation + Send,
+    R: tsloc_robot::stream::PoseStream,
 {
     match site.task.method {
+        tsloc::choice::LocalizeMethod::Single if site.tracking() => {
+            tsloc::tracking_session::localize_tracking_with_journal(
+                site, station, robot, opened, control,
+            )
+            .map(|t| Localized::Tracking(Box::new(t)))
+        }
         tsloc::choice::LocalizeMethod::Single => {
             tsloc::session::run_with_journal(site, station, robot, opened, control)
-                .map(|l| (l, None))
+                .map(|l| Localized::Single(Box::new(l)))
         }
         tsloc::choice::LocalizeMethod::Network => {
             tsloc::network_localize::run_network(site, station, robot, opened, control)
-                .map(|run| (run.localization.clone(), Some(run)))
+                .map(|run| Localized::Network(Box::new(run)))
         }
     }
 }
@@ -124,7 +247,9 @@ pub fn run(args: LocalizeArgs) -> Result<ExitCode> {
         addresses,
         overlap,
         no_overlap,
+        tracking,
         json,
+        svg,
         ros,
     } = args;
     use tsloc::session::{JournalMode, SessionControl, default_journal, open_journal};
@@ -146,6 +271,12 @@ pub fn run(args: LocalizeArgs) -> Result<ExitCode> {
         (None, None) => anyhow::bail!("give --config SITE.toml or --resume JOURNAL"),
     };
     addresses.apply(&mut site);
+    if tracking {
+        site.localize = Some(tsloc::site::LocalizeSection {
+            mode: tsloc::choice::LocalizeMode::Tracking,
+            ..site.localize.unwrap_or_default()
+        });
+    }
     site.validate()
         .map_err(|e| anyhow::anyhow!("{}: site file: {e}", journal_path.display()))?;
     let stop = install_signals()?;
@@ -167,7 +298,19 @@ pub fn run(args: LocalizeArgs) -> Result<ExitCode> {
         journal_path.display(),
         opened.done.len()
     ));
-    let mut progress = |r: &tsloc::procedures::Record| show_record(&mut shown, r);
+    if site.tracking() && opened.tracked_before > 0 {
+        shown.note(format!(
+            "journal: {} tracking sample(s) of an earlier sweep stay in it; the sweep is made again",
+            opened.tracked_before
+        ));
+    }
+    let mut missed: Vec<[f64; 3]> = Vec::new();
+    let mut progress = |r: &tsloc::procedures::Record| {
+        if let tsloc::procedures::Record::Missed { commanded, .. } = r {
+            missed.push(*commanded);
+        }
+        show_record(&mut shown, r)
+    };
     let mut control = SessionControl {
         stop: Some(stop.request()),
         progress: &mut progress,
@@ -182,45 +325,62 @@ pub fn run(args: LocalizeArgs) -> Result<ExitCode> {
     let measured_at = tsloc_ros2::convert::now();
     drop(control);
     shown.finish();
-    let (l, network) = result.map_err(|e| fail_or_interrupted(&stop, session_code(&e), e))?;
-    let registration = tsloc::report::report(&l, &site);
-    let network_passed = network.as_ref().is_none_or(|n| n.report.chi2.passed);
+    let localized = result.map_err(|e| fail_or_interrupted(&stop, session_code(&e), e))?;
+    let registration = localized.report(&site);
+    let passed = localized.passed();
     let mut out = std::io::stdout().lock();
-    match (network.as_ref().map(|run| &run.report), json) {
-        (None, true) => writeln!(out, "{}", serde_json::to_string(&registration)?)?,
-        (None, false) => write!(out, "{}", tsloc::report::report_text(&registration))?,
-        (Some(n), true) => writeln!(
+    match (&localized, json) {
+        (Localized::Network(run), true) => writeln!(
             out,
             "{}",
-            serde_json::json!({"method": "network", "registration": registration, "network": n})
+            serde_json::json!({"method": "network", "registration": registration, "network": run.report})
         )?,
-        (Some(n), false) => write!(
+        (Localized::Network(run), false) => write!(
             out,
             "{}{}",
             tsloc::report::report_text(&registration),
-            tsloc::report::network_report_text(n)
+            tsloc::report::network_report_text(&run.report)
         )?,
+        (_, true) => writeln!(out, "{}", serde_json::to_string(&registration)?)?,
+        (_, false) => write!(out, "{}", tsloc::report::report_text(&registration))?,
     }
     drop(out);
-    // After the result is out: a failure to publish does not hide it.
+    // After the result is out: a failure to publish or draw does not hide it.
     if let Some(b) = bridge.as_mut() {
-        let passed = l.gate.passed && network_passed;
-        let published = match &network {
-            None => b.publish(
-                &crate::ros2_command::localize_localisation(&l, &site, measured_at),
+        let published = match &localized {
+            Localized::Single(l) => b.publish(
+                &crate::ros2_command::localize_localisation(l, &site, measured_at),
                 ros.ros_publish_failed,
             ),
-            Some(run) => b.publish(
+            Localized::Network(run) => b.publish(
                 &crate::ros2_command::network_localisation(run, passed, measured_at),
+                ros.ros_publish_failed,
+            ),
+            Localized::Tracking(t) => b.publish(
+                &crate::ros2_command::tracking_localisation(t, &site, measured_at),
                 ros.ros_publish_failed,
             ),
         };
         published.context("ROS 2")?;
     }
+    // The picture last: it is drawn from what is printed and journalled, and a failure to
+    // write it is said, not the session's.
+    let svg_path = svg.unwrap_or_else(|| journal_path.with_extension("svg"));
+    if svg_path == journal_path {
+        shown.note(format!(
+            "site plan not written: {} is the journal",
+            svg_path.display()
+        ));
+    } else if let Err(e) = std::fs::write(
+        &svg_path,
+        crate::site_plan::site_plan_svg(&localized.site_plan(&site, missed)),
+    ) {
+        shown.note(format!("site plan {} not written: {e}", svg_path.display()));
+    }
     if let Some(b) = bridge.as_mut() {
         b.linger(ros.linger()).context("ROS 2")?;
     }
-    Ok(if l.gate.passed && network_passed {
+    Ok(if passed {
         ExitCode::SUCCESS
     } else {
         ExitCode::from(exit::GATE)

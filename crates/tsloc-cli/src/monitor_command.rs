@@ -137,8 +137,8 @@ pub fn run(args: MonitorArgs) -> Result<ExitCode> {
         };
         localize_session(&site, &mut station, &mut robot, &mut opened, &mut control)
     };
-    let (l, _) = localized.map_err(|e| fail_or_interrupted(&stop, session_code(&e), e))?;
-    let registration = tsloc::report::report(&l, &site);
+    let localized = localized.map_err(|e| fail_or_interrupted(&stop, session_code(&e), e))?;
+    let registration = localized.report(&site);
     {
         let mut out = std::io::stdout().lock();
         if json {
@@ -149,7 +149,7 @@ pub fn run(args: MonitorArgs) -> Result<ExitCode> {
         }
         out.flush()?;
     }
-    if !l.gate.passed {
+    if !localized.passed() {
         shown.finish();
         return Err(fail(
             exit::GATE,
@@ -193,7 +193,7 @@ pub fn run(args: MonitorArgs) -> Result<ExitCode> {
             &mut robot,
             &mut opened,
             &mut control,
-            &l.registration.pose,
+            localized.pose(),
             duration,
         )
     };

@@ -73,23 +73,35 @@ pub struct PlanArgs {
     /// Write JSON instead of a readable report.
     #[arg(long)]
     pub json: bool,
+    /// Also draw the plan (SVG) here: the station, the base, the planned points with their
+    /// lines of sight, the obstacles, the targets' predicted 2σ ellipses.
+    #[arg(long)]
+    pub svg: Option<PathBuf>,
 }
 
 /// Runs `tsloc plan`: the site file read, the setup planned, the plan printed.
 pub fn execute(args: PlanArgs) -> Result<ExitCode> {
-    let PlanArgs { site, json } = args;
+    let PlanArgs { site, json, svg } = args;
     let bytes = read_input(Some(&site))?;
-    let outcome = SiteFile::from_json(&bytes).and_then(|file| run_plan(&file));
+    let planned =
+        SiteFile::from_json(&bytes).and_then(|file| run_plan(&file).map(|outcome| (file, outcome)));
+    let (file, outcome) = planned.map_err(|e| {
+        fail(
+            exit::CONTENT,
+            anyhow::anyhow!("{}: {} ({})", site.display(), e.message, e.kind),
+        )
+    })?;
     let mut out = std::io::stdout().lock();
-    match outcome {
-        Ok(outcome) if json => writeln!(out, "{}", plan_json(&outcome))?,
-        Ok(outcome) => write!(out, "{}", plan_text(&outcome))?,
-        Err(e) => {
-            return Err(fail(
-                exit::CONTENT,
-                anyhow::anyhow!("{}: {} ({})", site.display(), e.message, e.kind),
-            ));
-        }
+    if json {
+        writeln!(out, "{}", plan_json(&outcome))?;
+    } else {
+        write!(out, "{}", plan_text(&outcome))?;
+    }
+    if let Some(path) = svg {
+        let picture =
+            crate::site_plan::site_plan_svg(&crate::site_plan::plan_site_plan(&outcome, &file));
+        std::fs::write(&path, picture)
+            .map_err(|e| anyhow::anyhow!("site plan {}: {e}", path.display()))?;
     }
     Ok(ExitCode::SUCCESS)
 }

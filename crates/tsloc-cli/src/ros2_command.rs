@@ -4,8 +4,9 @@
 use std::time::Duration;
 
 use tsloc::network_localize::NetworkRun;
-use tsloc::procedures::Localization;
+use tsloc::procedures::{Gate, Localization};
 use tsloc::site::SessionConfig;
+use tsloc::tracking_session::TrackingLocalization;
 use tsloc_ros2::msg::GidLayout;
 use tsloc_ros2::publish::{Bridge, BridgeConfig, Localisation, domain_from_env};
 use tsloc_solver::nalgebra::Vector3;
@@ -168,13 +169,67 @@ fn figures(
         ("dof".into(), fit.dof.to_string()),
         ("p".into(), format!("{:.6}", fit.p_value)),
     ];
-    for (i, (t, s)) in targets.iter().zip(sigmas).enumerate() {
-        values.push((
-            format!("target_{i}_horizontal_sigma_mm"),
-            format!("{:.3} at ({:.3}, {:.3}, {:.3}) m", s * 1e3, t.x, t.y, t.z),
-        ));
-    }
+    values.extend(target_figures(targets, sigmas));
     values
+}
+
+/// The predicted horizontal 1σ at each target, one value each.
+fn target_figures(targets: &[Vector3<f64>], sigmas: &[f64]) -> Vec<(String, String)> {
+    targets
+        .iter()
+        .zip(sigmas)
+        .enumerate()
+        .map(|(i, (t, s))| {
+            (
+                format!("target_{i}_horizontal_sigma_mm"),
+                format!("{:.3} at ({:.3}, {:.3}, {:.3}) m", s * 1e3, t.x, t.y, t.z),
+            )
+        })
+        .collect()
+}
+
+/// The task's targets, base frame.
+fn task_targets(config: &SessionConfig) -> Vec<Vector3<f64>> {
+    config
+        .task
+        .targets
+        .iter()
+        .map(|t| Vector3::from(*t))
+        .collect()
+}
+
+/// A registration in the station's frame gated by `gate`, with `values` and the gate's own.
+fn gated_localisation(
+    pose: tsloc_solver::PoseWithCovariance<tsloc_solver::Base, Station>,
+    gate: &Gate,
+    mut values: Vec<(String, String)>,
+    stamp: Duration,
+) -> Localisation<Station> {
+    values.push((
+        "worst_sigma_mm".into(),
+        format!("{:.3}", gate.worst_sigma_m * 1e3),
+    ));
+    values.push((
+        "tolerance_mm".into(),
+        format!("{:.3}", gate.tolerance_m * 1e3),
+    ));
+    Localisation {
+        stamp,
+        pose,
+        station: Pose::identity(),
+        passed: gate.passed,
+        message: if gate.passed {
+            "quality gate passed".into()
+        } else {
+            format!(
+                "quality gate failed (χ² {}, worst predicted 1σ {:.1} mm against {:.1} mm)",
+                if gate.chi2_passed { "passed" } else { "failed" },
+                gate.worst_sigma_m * 1e3,
+                gate.tolerance_m * 1e3
+            )
+        },
+        values,
+    }
 }
 
 /// A `tsloc localize` run (single registration) as a localisation in the station's frame,
@@ -184,42 +239,35 @@ pub fn localize_localisation(
     config: &SessionConfig,
     stamp: Duration,
 ) -> Localisation<Station> {
-    let targets: Vec<Vector3<f64>> = config
-        .task
-        .targets
-        .iter()
-        .map(|t| Vector3::from(*t))
-        .collect();
-    let mut values = figures(&l.registration, &targets, &l.target_sigmas);
-    values.push((
-        "worst_sigma_mm".into(),
-        format!("{:.3}", l.gate.worst_sigma_m * 1e3),
-    ));
-    values.push((
-        "tolerance_mm".into(),
-        format!("{:.3}", l.gate.tolerance_m * 1e3),
-    ));
-    Localisation {
-        stamp,
-        pose: l.registration.pose,
-        station: Pose::identity(),
-        passed: l.gate.passed,
-        message: if l.gate.passed {
-            "quality gate passed".into()
-        } else {
+    let values = figures(&l.registration, &task_targets(config), &l.target_sigmas);
+    gated_localisation(l.registration.pose, &l.gate, values, stamp)
+}
+
+/// A `tsloc localize --tracking` run as a localisation in the station's frame, gated by its
+/// quality gate, with the sweep's time offset.
+pub fn tracking_localisation(
+    t: &TrackingLocalization,
+    config: &SessionConfig,
+    stamp: Duration,
+) -> Localisation<Station> {
+    let fit = &t.sweep.fit;
+    let mut values = vec![
+        ("method".to_string(), "kinematic".to_string()),
+        ("points".into(), fit.used.to_string()),
+        ("rejected".into(), fit.rejected.len().to_string()),
+        ("chi2".into(), format!("{:.4}", fit.chi2)),
+        ("dof".into(), fit.dof.to_string()),
+        (
+            "time_offset_ms".into(),
             format!(
-                "quality gate failed (χ² {}, worst predicted 1σ {:.1} mm against {:.1} mm)",
-                if l.gate.chi2_passed {
-                    "passed"
-                } else {
-                    "failed"
-                },
-                l.gate.worst_sigma_m * 1e3,
-                l.gate.tolerance_m * 1e3
-            )
-        },
-        values,
-    }
+                "{:.3} ± {:.3}",
+                fit.time_offset * 1e3,
+                fit.time_offset_sigma * 1e3
+            ),
+        ),
+    ];
+    values.extend(target_figures(&task_targets(config), &t.target_sigmas));
+    gated_localisation(fit.pose, &t.gate, values, stamp)
 }
 
 /// A network run as a localisation in setup 0's frame (the map), the run's setup on

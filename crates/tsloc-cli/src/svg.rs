@@ -348,38 +348,7 @@ mod tests {
         }
     }
 
-    /// The picture rendered by resvg (text left out: no fonts are loaded).
-    fn render(svg: &str) -> resvg::tiny_skia::Pixmap {
-        let tree = resvg::usvg::Tree::from_str(svg, &resvg::usvg::Options::default()).unwrap();
-        let size = tree.size().to_int_size();
-        let mut pixmap = resvg::tiny_skia::Pixmap::new(size.width(), size.height()).unwrap();
-        resvg::render(
-            &tree,
-            resvg::tiny_skia::Transform::default(),
-            &mut pixmap.as_mut(),
-        );
-        pixmap
-    }
-
-    /// Whether a pixel within one of (`x`, `y`) has `colour` (RGB, within anti-aliasing).
-    fn shows(pixmap: &resvg::tiny_skia::Pixmap, (x, y): (f64, f64), colour: [u8; 3]) -> bool {
-        let near = |a: u8, b: u8| a.abs_diff(b) < 40;
-        (-1..=1).any(|dx| {
-            (-1..=1).any(|dy| {
-                pixmap
-                    .pixel(
-                        (x.round() as i64 + dx) as u32,
-                        (y.round() as i64 + dy) as u32,
-                    )
-                    .map(|p| p.demultiply())
-                    .is_some_and(|p| {
-                        near(p.red(), colour[0])
-                            && near(p.green(), colour[1])
-                            && near(p.blue(), colour[2])
-                    })
-            })
-        })
-    }
+    use crate::pixels::{render, shows};
 
     const RED: [u8; 3] = [0xd6, 0x27, 0x28];
     // The second method's colour.

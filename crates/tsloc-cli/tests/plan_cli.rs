@@ -123,3 +123,30 @@ fn bad_sites_name_the_field() {
         assert!(String::from_utf8_lossy(&out.stderr).contains(expected));
     }
 }
+
+#[test]
+fn plan_draws_its_site_plan_with_the_svg_option() {
+    let dir = std::env::temp_dir().join(format!("tsloc-plan-svg-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let svg = dir.join("plan.svg");
+    let out = Command::new(env!("CARGO_BIN_EXE_tsloc"))
+        .arg("plan")
+        .arg(examples().join("wall-and-columns.json"))
+        .arg("--svg")
+        .arg(&svg)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    // The report still goes to stdout; the picture is a document resvg reads, with the
+    // planned points and the targets' ellipses (where, the unit tests check on pixels).
+    assert!(String::from_utf8_lossy(&out.stdout).contains("points in the robot base frame"));
+    let text = std::fs::read_to_string(&svg).unwrap();
+    resvg::usvg::Tree::from_str(&text, &resvg::usvg::Options::default()).expect("an SVG");
+    assert_eq!(text.matches("<ellipse").count(), 4, "one per target");
+    assert!(text.contains("planned point"));
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -174,6 +174,31 @@ fn check_reports_every_problem_with_its_line() {
     let out = tsloc(&["check", "--config", path]);
     assert_success(&out);
     assert!(String::from_utf8_lossy(&out.stdout).contains("no problem"));
+    // The shipped simulated site's file, with its [localize] section, passes; a bad value of
+    // that section is found with its line.
+    let sim = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../examples/localize/paper-site-sim.toml"
+    );
+    assert_success(&tsloc(&["check", "--config", sim]));
+    let sim_text = std::fs::read_to_string(sim).expect("the example");
+    std::fs::write(
+        &site,
+        sim_text.replacen("sweep_speed = 0.5", "sweep_speed = 5.0", 1),
+    )
+    .expect("write");
+    let out = tsloc(&["check", "--config", path]);
+    assert_eq!(out.status.code(), Some(1));
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    let line = sim_text
+        .lines()
+        .position(|l| l.starts_with("sweep_speed"))
+        .expect("the example's sweep speed")
+        + 1;
+    assert!(
+        stdout.contains(&format!(":{line}:1: localize.sweep_speed")),
+        "{stdout}"
+    );
     // Fields that do not read: each named with its line, the values left for later.
     std::fs::write(&site, "[station]\nport = 5\ncolour = 1\n").expect("write");
     let out = tsloc(&["check", "--config", path]);

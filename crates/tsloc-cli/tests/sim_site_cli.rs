@@ -210,6 +210,13 @@ fn the_shipped_example_localises_against_the_simulated_site() {
         .count();
     assert_eq!(done as u64, report["points"].as_u64().unwrap(), "{stderr}");
     assert_near_truth(&report, site.truth, "stop 0");
+    // The site plan beside the journal, by default: a document resvg reads, the base's 2σ
+    // ellipse and each target's in it, every point measured numbered.
+    let plan = std::fs::read_to_string(journal_path.with_extension("svg")).expect("JOURNAL.svg");
+    resvg::usvg::Tree::from_str(&plan, &resvg::usvg::Options::default()).expect("an SVG");
+    let targets = report["targets"].as_array().unwrap().len();
+    assert_eq!(plan.matches("<ellipse").count(), 1 + targets);
+    assert!(plan.contains("quality gate passed"));
     // The journal reads back typed, from the session record to the result.
     let entries = journal::read(&journal_path).unwrap().entries;
     assert_eq!(entries.first().unwrap().kind(), "session");
@@ -642,5 +649,100 @@ fn tsloc_monitor_reports_a_slip_of_the_base_as_a_json_line_and_stops_the_arm() {
         "{kinds:?}"
     );
     assert_eq!(kinds.last(), Some(&"monitor_result"));
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// The journal's entries of one kind after the last entry of kind `after` (all of them without
+/// one).
+fn count_after(entries: &[journal::Entry], after: Option<&str>, kind: &str) -> usize {
+    let from = entries
+        .iter()
+        .rposition(|e| Some(e.kind()) == after)
+        .map_or(0, |i| i + 1);
+    entries[from..].iter().filter(|e| e.kind() == kind).count()
+}
+
+#[test]
+fn a_tracking_localisation_killed_mid_sweep_resumes_with_a_new_sweep_to_the_truth() {
+    let dir = temp_dir("sim-site-tracking");
+    // Real time: the host's clock and the devices' run at one pace, as on a site.
+    let site = SimSite::start(&dir, "1", &[]);
+    let journal_path = dir.join("tracking.jsonl");
+    let mut first = site
+        .localize(&["--config", &example(), "--tracking", "--journal"])
+        .arg(&journal_path)
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .expect("start tsloc localize --tracking");
+    // Killed without warning once the sweep is under way.
+    let started = Instant::now();
+    loop {
+        let text = std::fs::read_to_string(&journal_path).unwrap_or_default();
+        if text.matches("\"record\":\"tracked\"").count() >= 20 {
+            break;
+        }
+        assert!(
+            started.elapsed() < Duration::from_secs(120),
+            "no sweep after 2 min"
+        );
+        assert!(first.try_wait().unwrap().is_none(), "ended before the kill");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    first.kill().expect("SIGKILL");
+    first.wait().unwrap();
+    let before = journal::read(&journal_path).unwrap().entries;
+    let tracked_before = count_after(&before, None, "tracked");
+    assert!(tracked_before >= 20, "{tracked_before}");
+
+    let out = site
+        .localize(&["--json", "--resume"])
+        .arg(&journal_path)
+        .output()
+        .expect("resume");
+    let (report, stderr) = passed(&out);
+    assert!(
+        stderr.contains(&format!(
+            "{tracked_before} tracking sample(s) of an earlier sweep"
+        )),
+        "{stderr}"
+    );
+    assert_near_truth(&report, site.truth, "tracking");
+    let tracking = &report["tracking"];
+    let entries = journal::read(&journal_path).unwrap().entries;
+    assert_eq!(entries.last().unwrap().kind(), "result");
+    for (i, e) in entries.iter().enumerate() {
+        assert_eq!(e.seq, i as u64 + 1, "numbered without a gap");
+    }
+    // Nothing measured before the kill is lost, and the new sweep's every sample, gap and
+    // pose is in the journal as the report counts them.
+    assert_eq!(
+        count_after(&entries[..before.len()], None, "tracked"),
+        tracked_before
+    );
+    let count = |kind| count_after(&entries, Some("resumed"), kind) as u64;
+    assert_eq!(
+        count("tracked"),
+        tracking["samples"].as_u64().unwrap(),
+        "{report}"
+    );
+    assert_eq!(
+        count("streamed"),
+        tracking["robot_samples"].as_u64().unwrap()
+    );
+    assert_eq!(
+        count("tracking_gap"),
+        tracking["gaps"].as_array().unwrap().len() as u64
+    );
+    // One point measured at rest (the sweep's first), the others swept through.
+    assert_eq!(count("observed"), 1);
+    let waypoints = tracking["waypoints_base_m"].as_array().unwrap();
+    assert_eq!(waypoints.len(), 4, "{tracking}");
+    assert!(report["points"].as_u64().unwrap() >= 40, "{report}");
+    // The fit found the time offset the clock mappings left, to a fraction of a period.
+    assert!(
+        tracking["time_offset_sigma_ms"].as_f64().unwrap() < 5.0,
+        "{tracking}"
+    );
     let _ = std::fs::remove_dir_all(&dir);
 }

@@ -227,15 +227,6 @@ pub fn measure_settings() -> MeasureSettings {
     }
 }
 
-/// A line of a sweep ends once the arm has stopped: nothing is measured at rest there, so
-/// there is nothing to wait or average for.
-const SWEEP_SETTLE: Settle = Settle {
-    max_speed: 1e-3,
-    max_angular_speed: 1e-2,
-    dwell_ms: 0,
-    samples: 1,
-};
-
 /// How the demo sweeps through `waypoints` on the site of `settings`: 1 m/s and 2 m/s², slower
 /// than between static points (the lock follows it at short range, the timing term stays
 /// small), at the virtual station's tracking rate, with the instrument's tracking noise and the
@@ -246,7 +237,7 @@ pub fn sweep_settings(waypoints: Vec<Vector3<f64>>, settings: &DemoSettings) -> 
         motion: Motion {
             speed: 1.0,
             acceleration: 2.0,
-            settle: SWEEP_SETTLE,
+            settle: tsloc::procedures::SWEEP_SETTLE,
         },
         rate_hz: settings.station_timing.rate_hz,
         kinematic: KinematicConfig {
@@ -1016,5 +1007,6 @@ pub fn session_config(site: &ExperimentSite) -> SessionConfig {
         },
         network: None,
         monitor: None,
+        localize: None,
     }
 }

@@ -16,6 +16,19 @@ pub enum LocalizeMethod {
     Network,
 }
 
+/// How `tsloc localize` measures the robot's points.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum LocalizeMode {
+    /// Stop and go: the arm stops at every point and the instrument measures it.
+    #[default]
+    Static,
+    /// Continuous tracking: one point measured and locked onto, the others swept through while
+    /// the instrument follows the prism and the controller streams its pose (GeoCOM with
+    /// LOCK, a UR controller).
+    Tracking,
+}
+
 /// An instrument preset: its data-sheet noise and the name a virtual one reports.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
 #[cfg_attr(feature = "clap", derive(clap::ValueEnum))]

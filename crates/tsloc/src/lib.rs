@@ -21,3 +21,4 @@ pub mod session;
 pub mod site;
 pub mod site_check;
 pub mod station;
+pub mod tracking_session;

@@ -27,6 +27,39 @@ pub struct Report {
     pub gate: Gate,
     /// Planning rounds.
     pub rounds: usize,
+    /// The sweep, for a tracking localisation (`points` and `rejected` then count samples).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub tracking: Option<TrackingReport>,
+}
+
+/// What a tracking localisation adds to its report: the time offset it found, its streams'
+/// bookkeeping (nothing invented: every gap with its sample numbers) and both clock mappings.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TrackingReport {
+    /// The prism positions swept through, base frame, m (the first measured statically).
+    pub waypoints_base_m: Vec<[f64; 3]>,
+    /// The time offset left between the two clocks after their mappings (the station's stamps
+    /// plus this are the controller's instants), ms.
+    pub time_offset_ms: f64,
+    /// Its 1σ, ms.
+    pub time_offset_sigma_ms: f64,
+    /// Station samples read (new measurements).
+    pub samples: usize,
+    /// Samples left out because the offset put them past an end of the pose stream.
+    pub outside: usize,
+    /// Readings that repeated a measurement.
+    pub repeats: u32,
+    /// Gaps in the station's stream: the sample before, measurements missed.
+    pub gaps: Vec<(u32, u32)>,
+    /// Times the lock was lost.
+    pub lock_losses: usize,
+    /// Pose samples the controller streamed.
+    pub robot_samples: usize,
+    /// The station's clock against the host's: drift, ppm, and its 1σ.
+    pub station_drift_ppm: [f64; 2],
+    /// The controller's clock against the host's: drift, ppm, and its 1σ.
+    pub robot_drift_ppm: [f64; 2],
 }
 
 /// The pose station ← base with the 1σ of its covariance's diagonal.
@@ -83,22 +116,28 @@ pub fn report(l: &Localization, config: &SessionConfig) -> Report {
     let fit = &l.registration.fit;
     Report {
         pose_station_from_base: pose_report(&l.registration.pose),
-        targets: config
-            .task
-            .targets
-            .iter()
-            .zip(&l.target_sigmas)
-            .map(|(t, s)| TargetReport {
-                base_m: *t,
-                horizontal_sigma_mm: s * 1e3,
-            })
-            .collect(),
+        targets: target_reports(config, &l.target_sigmas),
         points: l.measured.len(),
         rejected: l.registration.rejected().collect(),
         chi2: Chi2Report::from(fit),
         gate: l.gate.clone(),
         rounds: l.rounds,
+        tracking: None,
     }
+}
+
+/// The predicted 1σ at each of `config`'s targets.
+pub(crate) fn target_reports(config: &SessionConfig, sigmas: &[f64]) -> Vec<TargetReport> {
+    config
+        .task
+        .targets
+        .iter()
+        .zip(sigmas)
+        .map(|(t, s)| TargetReport {
+            base_m: *t,
+            horizontal_sigma_mm: s * 1e3,
+        })
+        .collect()
 }
 
 /// Three numbers, comma-separated, with `digits` decimals.
@@ -154,6 +193,18 @@ pub fn report_text(r: &Report) -> String {
         if r.chi2.passed { "passed" } else { "failed" },
         if r.gate.passed { "PASSED" } else { "FAILED" }
     );
+    if let Some(t) = &r.tracking {
+        s += &format!(
+            "tracking: {} sample(s) read, {} used, {} gap(s), {} lost lock(s), {} pose sample(s); time offset {:.2} ms (1σ {:.2} ms)\n",
+            t.samples,
+            r.points,
+            t.gaps.len(),
+            t.lock_losses,
+            t.robot_samples,
+            t.time_offset_ms,
+            t.time_offset_sigma_ms
+        );
+    }
     s
 }
 

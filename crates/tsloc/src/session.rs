@@ -38,6 +38,9 @@ pub struct OpenedJournal {
     pub journal: Journal,
     /// The points it holds (resuming).
     pub done: Vec<Measured>,
+    /// The tracking samples it holds (resuming): a sweep cut short is swept again, since its
+    /// clock mappings ended with the process that made them.
+    pub tracked_before: usize,
     /// What was mended at its tail (resuming).
     pub repair: journal::Repair,
     /// Whether this continues an earlier session.
@@ -50,6 +53,7 @@ pub fn open_journal(path: &Path, mode: JournalMode) -> Result<OpenedJournal, Ses
         JournalMode::New { overwrite } => Ok(OpenedJournal {
             journal: Journal::create(path, overwrite).map_err(SessionError::Journal)?,
             done: Vec::new(),
+            tracked_before: 0,
             repair: journal::Repair::None,
             resumed: false,
         }),
@@ -58,9 +62,19 @@ pub fn open_journal(path: &Path, mode: JournalMode) -> Result<OpenedJournal, Ses
             let lock = journal::JournalLock::acquire(path, false).map_err(SessionError::Journal)?;
             let (records, repair) = journal::repair(path).map_err(SessionError::Journal)?;
             let done = journal::measured_points(&records);
+            let tracked_before = records
+                .iter()
+                .filter(|e| {
+                    matches!(
+                        e.record,
+                        journal::JournalRecord::Procedure(Record::Tracked { .. })
+                    )
+                })
+                .count();
             Ok(OpenedJournal {
                 journal: Journal::append_to(lock, journal::next_seq(&records)),
                 done,
+                tracked_before,
                 repair,
                 resumed: true,
             })
@@ -156,19 +170,8 @@ pub(crate) fn localize_with_journal<S: TotalStation + Send, R: RobotController>(
     opened: &mut OpenedJournal,
     control: &mut SessionControl<'_>,
 ) -> Result<Localization, SessionError> {
+    append_head(config, opened)?;
     let journal = &mut opened.journal;
-    let head = if opened.resumed {
-        SessionRecord::Resumed {
-            config: config.clone(),
-            measured_before: opened.done.len(),
-            repair: opened.repair.to_string(),
-        }
-    } else {
-        SessionRecord::Session {
-            config: config.clone(),
-        }
-    };
-    journal.append(&head).map_err(SessionError::Journal)?;
     let result = {
         let measure = MeasureSettings {
             overlap: control.overlap,
@@ -186,18 +189,82 @@ pub(crate) fn localize_with_journal<S: TotalStation + Send, R: RobotController>(
             &mut sink,
         )
     };
-    match stop_wins(control, result) {
-        Ok(l) => {
+    let result = stop_wins(control, result);
+    conclude(opened, station, robot, result, |l| SessionRecord::Result {
+        report: report(l, config),
+    })
+}
+
+/// Runs `procedure` with the host's clock (since now) into the opened journal as its sink.
+pub(crate) fn with_host_clock<T>(
+    opened: &mut OpenedJournal,
+    control: &mut SessionControl<'_>,
+    procedure: impl FnOnce(&dyn Fn() -> tsloc_time::Instant, &mut dyn Sink) -> Result<T, ProcedureError>,
+) -> Result<T, ProcedureError> {
+    let host = tsloc_time::host::SinceStart::new();
+    let clock = move || host.now();
+    let mut sink = JournalSink {
+        journal: &mut opened.journal,
+        control,
+    };
+    procedure(&clock, &mut sink)
+}
+
+/// How a session ends: the record of its outcome journalled, or whatever stopped it handled as
+/// [`stopped`] does.
+fn conclude<T, S: TotalStation, R: RobotController>(
+    opened: &mut OpenedJournal,
+    station: &mut S,
+    robot: &mut R,
+    result: Result<T, ProcedureError>,
+    record: impl FnOnce(&T) -> SessionRecord,
+) -> Result<T, SessionError> {
+    match result {
+        Ok(outcome) => {
             opened
                 .journal
-                .append(&SessionRecord::Result {
-                    report: report(&l, config),
-                })
+                .append(&record(&outcome))
                 .map_err(SessionError::Journal)?;
-            Ok(l)
+            Ok(outcome)
         }
         Err(e) => Err(stopped(&mut opened.journal, station, robot, e)),
     }
+}
+
+/// [`conclude`] for a procedure that tracks: a stop request wins, and on any failure LOCK and
+/// the tracking programme end too (the abort only stops a measurement).
+pub(crate) fn conclude_tracking<T, S: TrackingStation, R: RobotController>(
+    (opened, control): (&mut OpenedJournal, &SessionControl<'_>),
+    station: &mut S,
+    robot: &mut R,
+    result: Result<T, ProcedureError>,
+    record: impl FnOnce(&T) -> SessionRecord,
+) -> Result<T, SessionError> {
+    let result = stop_wins(control, result);
+    if result.is_err() {
+        let _ = station.stop_tracking();
+    }
+    conclude(opened, station, robot, result, record)
+}
+
+/// The session's first record: a new session with its site file, or a resumed one with what
+/// its journal held and what was mended.
+pub(crate) fn append_head(
+    config: &SessionConfig,
+    opened: &mut OpenedJournal,
+) -> Result<(), SessionError> {
+    let head = if opened.resumed {
+        SessionRecord::Resumed {
+            config: config.clone(),
+            measured_before: opened.done.len(),
+            repair: opened.repair.to_string(),
+        }
+    } else {
+        SessionRecord::Session {
+            config: config.clone(),
+        }
+    };
+    opened.journal.append(&head).map_err(SessionError::Journal)
 }
 
 /// A procedure that failed while a stop was requested was interrupted, whatever its own error
@@ -259,30 +326,12 @@ pub fn monitor_with_journal<S: TrackingStation, R: RobotController>(
     duration: Option<tsloc_time::Duration>,
 ) -> Result<MonitorOutcome, SessionError> {
     let settings = config.monitor_settings(duration);
-    let host = tsloc_time::host::SinceStart::new();
-    let clock = move || host.now();
-    let result = {
-        let mut sink = JournalSink {
-            journal: &mut opened.journal,
-            control,
-        };
-        monitor(station, robot, localized, &settings, &clock, &mut sink)
-    };
-    let result = stop_wins(control, result);
-    if result.is_err() {
-        // LOCK and the programme end too (the abort below only stops a measurement).
-        let _ = station.stop_tracking();
-    }
-    match result {
-        Ok(outcome) => {
-            opened
-                .journal
-                .append(&SessionRecord::MonitorResult {
-                    outcome: outcome.clone(),
-                })
-                .map_err(SessionError::Journal)?;
-            Ok(outcome)
+    let result = with_host_clock(opened, control, |clock, sink| {
+        monitor(station, robot, localized, &settings, clock, sink)
+    });
+    conclude_tracking((opened, control), station, robot, result, |outcome| {
+        SessionRecord::MonitorResult {
+            outcome: outcome.clone(),
         }
-        Err(e) => Err(stopped(&mut opened.journal, station, robot, e)),
-    }
+    })
 }

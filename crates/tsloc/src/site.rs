@@ -6,12 +6,13 @@ use std::path::PathBuf;
 use serde::{Deserialize, Serialize};
 use tsloc_robot::controller::{Motion, Settle};
 use tsloc_robot::envelope::{EnvelopeError, Limit, SafetyEnvelope};
+use tsloc_solver::kinematic::KinematicConfig;
 use tsloc_solver::nalgebra::{Rotation3, Vector3};
 use tsloc_solver::plan::{Aabb, PlanMethod, Workspace};
 use tsloc_solver::{Base, Method, NoiseModel, Pose, Station};
 
-use crate::choice::{Instrument, LocalizeMethod, Protocol, Vendor};
-use crate::procedures::{LocalizeSettings, MeasureSettings, Overlap};
+use crate::choice::{Instrument, LocalizeMethod, LocalizeMode, Protocol, Vendor};
+use crate::procedures::{LocalizeSettings, MeasureSettings, Overlap, SweepSettings};
 use crate::robot::abb_config;
 
 /// The site file.
@@ -30,6 +31,94 @@ pub struct SessionConfig {
     /// How `tsloc monitor` watches the base after the localisation (defaults without it).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub monitor: Option<MonitorSection>,
+    /// How `tsloc localize` measures (stop and go without it).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub localize: Option<LocalizeSection>,
+}
+
+/// `[localize]`: stop and go (`mode = "static"`, the default) or continuous tracking (`mode =
+/// "tracking"`), and how a tracking sweep is made and fitted.
+#[derive(Debug, Clone, Copy, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct LocalizeSection {
+    /// `static` or `tracking`.
+    #[serde(default)]
+    pub mode: LocalizeMode,
+    /// Prism positions a sweep passes through: the plan's first, toured from where the arm
+    /// is; the first is measured statically and locked onto.
+    #[serde(default = "default_sweep_points")]
+    pub sweep_points: usize,
+    /// The sweep's speed, m/s, at most `robot.max_speed` (`robot.speed` when not given).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub sweep_speed: Option<f64>,
+    /// The sweep's acceleration, m/s², at most `robot.max_acceleration` (`robot.acceleration`
+    /// when not given).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub sweep_acceleration: Option<f64>,
+    /// The instrument's tracking rate, Hz: a step of more than 1.5 periods is a gap.
+    #[serde(default = "default_rate_hz")]
+    pub rate_hz: f64,
+    /// Each sample's own error besides the instrument's (the pose stream's noise, the
+    /// interpolation), 1σ per axis, mm.
+    #[serde(default = "default_sample_sigma_mm")]
+    pub sample_sigma_mm: f64,
+    /// The error every sample of one straight line shares (the arm's error of that move), 1σ
+    /// per axis, mm; `task.point_sigma_mm` when not given.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub line_sigma_mm: Option<f64>,
+    /// The 360° prism's cyclic error (period 60° in Hz), RMS per axis, mm; 0 leaves it out.
+    #[serde(default)]
+    pub prism_cyclic_sigma_mm: f64,
+    /// The base's compliance, 1σ of its tilt per metre of reach, mrad/m; 0 leaves it out.
+    #[serde(default)]
+    pub compliance_mrad_per_m: f64,
+    /// Each sample's timing jitter after the clock mapping, 1σ, ms.
+    #[serde(default = "default_timing_sigma_ms")]
+    pub timing_sigma_ms: f64,
+    /// Readings taken at the first point before the arm moves (they start the instrument's
+    /// clock mapping).
+    #[serde(default = "default_readings_at_rest")]
+    pub readings_at_rest: usize,
+    /// The horizontal distance from the base's vertical axis every sweep line keeps at least
+    /// (the column and the arm's links near it), m: a line that comes closer is refused before
+    /// the arm moves.
+    #[serde(default = "default_column_radius_m")]
+    pub column_radius_m: f64,
+}
+
+impl Default for LocalizeSection {
+    fn default() -> Self {
+        Self {
+            mode: LocalizeMode::default(),
+            sweep_points: default_sweep_points(),
+            sweep_speed: None,
+            sweep_acceleration: None,
+            rate_hz: default_rate_hz(),
+            sample_sigma_mm: default_sample_sigma_mm(),
+            line_sigma_mm: None,
+            prism_cyclic_sigma_mm: 0.0,
+            compliance_mrad_per_m: 0.0,
+            timing_sigma_ms: default_timing_sigma_ms(),
+            readings_at_rest: default_readings_at_rest(),
+            column_radius_m: default_column_radius_m(),
+        }
+    }
+}
+
+fn default_sweep_points() -> usize {
+    4
+}
+fn default_sample_sigma_mm() -> f64 {
+    0.5
+}
+fn default_timing_sigma_ms() -> f64 {
+    1.0
+}
+fn default_readings_at_rest() -> usize {
+    5
+}
+fn default_column_radius_m() -> f64 {
+    0.3
 }
 
 /// `[monitor]`: how `tsloc monitor` watches the base while the robot works.
@@ -698,18 +787,18 @@ impl SessionConfig {
             }
             (LocalizeMethod::Single, None) => {}
         }
+        let ranged = |name: &str, x: f64, lo: f64, hi: f64, unit: &str| {
+            if x.is_finite() && x > lo && x <= hi {
+                Ok(())
+            } else {
+                Err(SiteError::new(
+                    OutOfRange,
+                    name,
+                    format!("{name} {x} must be above {lo} and at most {hi} {unit}"),
+                ))
+            }
+        };
         if let Some(m) = &self.monitor {
-            let ranged = |name: &str, x: f64, lo: f64, hi: f64, unit: &str| {
-                if x.is_finite() && x > lo && x <= hi {
-                    Ok(())
-                } else {
-                    Err(SiteError::new(
-                        OutOfRange,
-                        name,
-                        format!("{name} {x} must be above {lo} and at most {hi} {unit}"),
-                    ))
-                }
-            };
             check!(ranged("monitor.shift_mm", m.shift_mm, 0.0, 1000.0, "mm"));
             check!(ranged(
                 "monitor.false_alarms_per_hour",
@@ -745,6 +834,94 @@ impl SessionConfig {
                 );
             }
         }
+        if let Some(l) = &self.localize {
+            let sigma = |name: &str, x: f64, hi: f64, unit: &str| {
+                if x.is_finite() && (0.0..=hi).contains(&x) {
+                    Ok(())
+                } else {
+                    Err(SiteError::new(
+                        OutOfRange,
+                        name,
+                        format!("{name} {x} must be 0 to {hi} {unit}"),
+                    ))
+                }
+            };
+            if !(3..=MAX_PLAN_POINTS).contains(&l.sweep_points) {
+                found.push(SiteError::new(
+                    OutOfRange,
+                    "localize.sweep_points",
+                    format!(
+                        "localize.sweep_points {} must be 3..={MAX_PLAN_POINTS} (the planner's range)",
+                        l.sweep_points
+                    ),
+                ));
+            }
+            check!(ranged("localize.rate_hz", l.rate_hz, 0.0, 100.0, "Hz"));
+            check!(ranged(
+                "localize.sample_sigma_mm",
+                l.sample_sigma_mm,
+                0.0,
+                100.0,
+                "mm"
+            ));
+            check!(ranged(
+                "localize.timing_sigma_ms",
+                l.timing_sigma_ms,
+                0.0,
+                1000.0,
+                "ms"
+            ));
+            if let Some(line) = l.line_sigma_mm {
+                check!(sigma("localize.line_sigma_mm", line, 1000.0, "mm"));
+            }
+            check!(sigma(
+                "localize.prism_cyclic_sigma_mm",
+                l.prism_cyclic_sigma_mm,
+                100.0,
+                "mm"
+            ));
+            check!(sigma(
+                "localize.compliance_mrad_per_m",
+                l.compliance_mrad_per_m,
+                100.0,
+                "mrad/m"
+            ));
+            check!(sigma(
+                "localize.column_radius_m",
+                l.column_radius_m,
+                100.0,
+                "m"
+            ));
+            if l.readings_at_rest > 1000 {
+                found.push(SiteError::new(
+                    OutOfRange,
+                    "localize.readings_at_rest",
+                    format!(
+                        "localize.readings_at_rest {} must be 0 to 1000",
+                        l.readings_at_rest
+                    ),
+                ));
+            }
+            if l.mode == LocalizeMode::Tracking {
+                if self.task.method != LocalizeMethod::Single {
+                    found.push(SiteError::new(
+                        Inconsistent,
+                        "localize.mode",
+                        "localize.mode = \"tracking\" is for task.method = \"single\": a network run measures its points stopping",
+                    ));
+                }
+                if self.robot.vendor != Vendor::Ur {
+                    found.push(SiteError::new(
+                        Unsupported,
+                        "localize.mode",
+                        format!(
+                            "localize.mode = \"tracking\" needs the controller's pose stream, which tsloc reads from UR's RTDE only (robot.vendor is {:?})",
+                            self.robot.vendor.name()
+                        ),
+                    ));
+                }
+            }
+        }
         let w = self.robot.workspace;
         check!(finite("robot.workspace", &[w.h, w.r, w.z_min]));
         let r = &self.robot;
@@ -769,7 +946,73 @@ impl SessionConfig {
                     })
             );
         }
+        if let Some(l) = self.localize
+            && !refused(&found, "robot")
+        {
+            // Each against its limit, with the robot's own (checked above) for the other.
+            let (speed, acceleration) = self.sweep_motion(&l);
+            let envelope = self.envelope();
+            for (key, checked) in [
+                (
+                    "localize.sweep_speed",
+                    envelope.check_motion(speed, self.robot.acceleration),
+                ),
+                (
+                    "localize.sweep_acceleration",
+                    envelope.check_motion(self.robot.speed, acceleration),
+                ),
+            ] {
+                if let Err(e @ (EnvelopeError::Speed { .. } | EnvelopeError::Acceleration { .. })) =
+                    checked
+                {
+                    found.push(SiteError::new(OutOfRange, key, format!("{key}: {e}")));
+                }
+            }
+        }
         found
+    }
+
+    /// The sweep's speed and acceleration: `[localize]`'s, or the robot's between points.
+    fn sweep_motion(&self, l: &LocalizeSection) -> (f64, f64) {
+        (
+            l.sweep_speed.unwrap_or(self.robot.speed),
+            l.sweep_acceleration.unwrap_or(self.robot.acceleration),
+        )
+    }
+
+    /// Whether `tsloc localize` tracks the prism while the arm sweeps (`[localize] mode`).
+    pub fn tracking(&self) -> bool {
+        self.localize
+            .is_some_and(|l| l.mode == LocalizeMode::Tracking)
+    }
+
+    /// How a sweep through `waypoints` (base frame, m) is made and fitted (`[localize]`, or
+    /// its defaults): the instrument's tracking noise with the stated errors.
+    pub fn sweep_settings(&self, waypoints: Vec<Vector3<f64>>) -> SweepSettings {
+        let l = self.localize.unwrap_or_default();
+        let mm = 1e-3;
+        let (speed, acceleration) = self.sweep_motion(&l);
+        SweepSettings {
+            waypoints,
+            motion: Motion {
+                speed,
+                acceleration,
+                settle: crate::procedures::SWEEP_SETTLE,
+            },
+            rate_hz: l.rate_hz,
+            kinematic: KinematicConfig {
+                noise: NoiseModel::new(
+                    self.station.instrument.tracking_model(),
+                    l.sample_sigma_mm * mm,
+                ),
+                shared_sigma: l.line_sigma_mm.unwrap_or(self.task.point_sigma_mm) * mm,
+                prism_cyclic_sigma: l.prism_cyclic_sigma_mm * mm,
+                compliance_sigma: l.compliance_mrad_per_m * mm,
+                timing_sigma: l.timing_sigma_ms * mm,
+                ..KinematicConfig::default()
+            },
+            readings_at_rest: l.readings_at_rest,
+        }
     }
 
     /// The instrument's noise with the task's point error.

@@ -12,8 +12,8 @@ use serde::Serialize;
 use toml::de::{DeTable, DeValue};
 
 use crate::site::{
-    MAX_SITE_FILE_BYTES, MonitorSection, NetworkSection, RobotSection, SessionConfig, SiteError,
-    SiteErrorKind, StationSection, TaskSection,
+    LocalizeSection, MAX_SITE_FILE_BYTES, MonitorSection, NetworkSection, RobotSection,
+    SessionConfig, SiteError, SiteErrorKind, StationSection, TaskSection,
 };
 
 /// One problem of a site file, where it is.
@@ -164,12 +164,13 @@ const REQUIRED: [&str; 3] = ["station", "robot", "task"];
 type ReadSection = fn(&str, toml::Value) -> Vec<SiteError>;
 
 /// Every section, with what reads it.
-const SECTIONS: [(&str, ReadSection); 5] = [
+const SECTIONS: [(&str, ReadSection); 6] = [
     ("station", read_fields::<StationSection>),
     ("robot", read_fields::<RobotSection>),
     ("task", read_fields::<TaskSection>),
     ("network", read_fields::<NetworkSection>),
     ("monitor", read_fields::<MonitorSection>),
+    ("localize", read_fields::<LocalizeSection>),
 ];
 
 /// A value for every field a section requires, only to read on past one that is missing or

@@ -273,3 +273,98 @@ fn a_false_alarm_rate_the_tracking_rate_cannot_give_is_refused_before_anything_m
     assert_eq!(e.key, "monitor", "{e:?}");
     assert!(e.message.contains("false_alarms_per_hour"), "{e}");
 }
+
+#[test]
+fn a_localize_section_chooses_tracking_and_is_checked_with_the_field_named() {
+    let good = std::fs::read_to_string(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../examples/localize/ur5e-geocom.toml"
+    ))
+    .unwrap();
+    // Without [localize], stop and go; with `mode = "tracking"`, the sweep's defaults: four
+    // points, the robot's own speed, the task's point error shared along each line.
+    let plain = SessionConfig::from_toml(&good).unwrap();
+    assert!(!plain.tracking());
+    let tracking =
+        SessionConfig::from_toml(&format!("{good}\n[localize]\nmode = \"tracking\"\n")).unwrap();
+    assert!(tracking.tracking());
+    let sweep = tracking.sweep_settings(Vec::new());
+    assert_eq!(sweep.motion.speed, tracking.robot.speed);
+    assert_eq!(sweep.motion.acceleration, tracking.robot.acceleration);
+    assert_eq!(
+        sweep.kinematic.shared_sigma,
+        tracking.task.point_sigma_mm * 1e-3
+    );
+    assert_eq!(
+        (
+            sweep.kinematic.prism_cyclic_sigma,
+            sweep.kinematic.compliance_sigma
+        ),
+        (0.0, 0.0)
+    );
+    assert_eq!(tracking.localize.unwrap().sweep_points, 4);
+    let max_speed = tracking.robot.max_speed;
+    for (section, key, needle) in [
+        ("sweep_points = 2", "localize.sweep_points", "3..="),
+        (
+            &format!("mode = \"tracking\"\nsweep_speed = {}", max_speed * 2.0) as &str,
+            "localize.sweep_speed",
+            "localize.sweep_speed",
+        ),
+        ("rate_hz = 0.0", "localize.rate_hz", "localize.rate_hz 0"),
+        (
+            "column_radius_m = -0.1",
+            "localize.column_radius_m",
+            "must be 0 to",
+        ),
+        (
+            "line_sigma_mm = -1.0",
+            "localize.line_sigma_mm",
+            "must be 0 to",
+        ),
+        (
+            "compliance_mrad_per_m = nan",
+            "localize.compliance_mrad_per_m",
+            "NaN",
+        ),
+        (
+            "timing_sigma_ms = 0.0",
+            "localize.timing_sigma_ms",
+            "above 0",
+        ),
+        (
+            "readings_at_rest = 5000",
+            "localize.readings_at_rest",
+            "0 to 1000",
+        ),
+    ] {
+        let e = SessionConfig::from_toml(&format!("{good}\n[localize]\n{section}\n")).unwrap_err();
+        assert_eq!(e.key, key, "{section}: {e}");
+        assert!(e.message.contains(needle), "{needle}: {e}");
+    }
+    // Both a speed and an acceleration above the envelope's: both reported, each by its key.
+    let both =
+        SessionConfig::from_toml(&format!("{good}\n[localize]\nmode = \"tracking\"\n")).unwrap();
+    let mut both = both;
+    both.localize = Some(tsloc::site::LocalizeSection {
+        sweep_speed: Some(max_speed * 2.0),
+        sweep_acceleration: Some(both.robot.max_acceleration * 2.0),
+        ..both.localize.unwrap()
+    });
+    let keys: Vec<String> = both.problems().into_iter().map(|p| p.key).collect();
+    assert_eq!(
+        keys,
+        ["localize.sweep_speed", "localize.sweep_acceleration"],
+        "{keys:?}"
+    );
+    // Tracking needs UR's pose stream and a single registration.
+    let abb = std::fs::read_to_string(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../examples/localize/paper-site-sim-abb.toml"
+    ))
+    .unwrap();
+    let e =
+        SessionConfig::from_toml(&format!("{abb}\n[localize]\nmode = \"tracking\"\n")).unwrap_err();
+    assert_eq!(e.key, "localize.mode", "{e}");
+    assert!(e.message.contains("RTDE"), "{e}");
+}

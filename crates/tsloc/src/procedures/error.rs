@@ -136,6 +136,29 @@ pub enum SweepError {
     },
     /// The kinematic registration refused.
     Kinematic(KinematicError),
+    /// A straight line of the sweep (1 from where the arm is to the first point, when that is
+    /// known) would pass through the base's column or an obstacle: refused before the arm moves.
+    Path {
+        /// The line.
+        line: usize,
+        /// What it would pass through.
+        blocked: PathBlock,
+    },
+}
+
+/// What a sweep's line would pass through.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum PathBlock {
+    /// The base's column: the line comes this close to the base's vertical axis, m, closer
+    /// than allowed.
+    Column {
+        /// Its closest horizontal distance from the axis, m.
+        closest_m: f64,
+        /// The distance it must keep, m.
+        min_m: f64,
+    },
+    /// The site file's obstacle of this index.
+    Obstacle(usize),
 }
 
 impl fmt::Display for SweepError {
@@ -153,6 +176,20 @@ impl fmt::Display for SweepError {
                 )
             }
             SweepError::Kinematic(e) => write!(f, "kinematic registration: {e}"),
+            SweepError::Path {
+                line,
+                blocked: PathBlock::Column { closest_m, min_m },
+            } => write!(
+                f,
+                "sweep line {line} would pass {closest_m:.3} m from the base's axis, inside the {min_m:.3} m it must keep (localize.column_radius_m)"
+            ),
+            SweepError::Path {
+                line,
+                blocked: PathBlock::Obstacle(i),
+            } => write!(
+                f,
+                "sweep line {line} would pass through task.obstacles[{i}]"
+            ),
         }
     }
 }

@@ -246,13 +246,7 @@ pub fn localize<S: TotalStation + Send, R: RobotController>(
             reg = register(&measured, settings.method, config, sink)?;
         }
         let sigmas = target_sigmas(&reg.pose, &settings.targets);
-        let worst = sigmas.iter().copied().fold(0.0, f64::max);
-        let gate = Gate {
-            chi2_passed: reg.fit.passed,
-            worst_sigma_m: worst,
-            tolerance_m: settings.tolerance,
-            passed: reg.fit.passed && worst <= settings.tolerance,
-        };
+        let gate = Gate::of(reg.fit.passed, &sigmas, settings.tolerance);
         sink.record(Record::Gate(gate.clone()))?;
         if !settings.gate || gate.passed || n >= settings.max_points {
             return Ok(Localization {

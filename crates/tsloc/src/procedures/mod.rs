@@ -27,7 +27,7 @@ mod setup;
 mod sweep;
 mod tracked;
 
-pub use error::{DeviceFailure, MonitorError, ProcedureError, SweepError};
+pub use error::{DeviceFailure, MonitorError, PathBlock, ProcedureError, SweepError};
 pub use localize::{Localization, LocalizeSettings, localize, route, target_sigmas};
 pub use measure::{
     MeasureSettings, Overlap, measure_robot_points, measure_station_point, sharpened_aim,
@@ -35,4 +35,4 @@ pub use measure::{
 pub use monitor::{MonitorEnd, MonitorOutcome, MonitorSettings, OnShift, monitor};
 pub use record::{Gate, Measured, Record, ShiftReport, Sink, StoppableSink, check_stop};
 pub use setup::{chain_step, free_station, register, robot_in_site};
-pub use sweep::{DeviceClocks, SweepLocalization, SweepSettings, localize_tracking};
+pub use sweep::{DeviceClocks, SWEEP_SETTLE, SweepLocalization, SweepSettings, localize_tracking};

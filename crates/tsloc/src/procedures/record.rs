@@ -235,3 +235,22 @@ pub struct Gate {
     /// Both hold.
     pub passed: bool,
 }
+
+impl Gate {
+    /// The verdict on a fit whose χ² test passed or not, with `target_sigmas` (the predicted
+    /// horizontal 1σ at each target, metres) against `tolerance_m`.
+    /// A sigma that is not a number is the worst, and fails the gate.
+    pub fn of(chi2_passed: bool, target_sigmas: &[f64], tolerance_m: f64) -> Self {
+        let worst_sigma_m = if target_sigmas.iter().all(|s| s.is_finite()) {
+            target_sigmas.iter().copied().fold(0.0, f64::max)
+        } else {
+            f64::NAN
+        };
+        Self {
+            chi2_passed,
+            worst_sigma_m,
+            tolerance_m,
+            passed: chi2_passed && worst_sigma_m <= tolerance_m,
+        }
+    }
+}

@@ -9,7 +9,7 @@
 //! so that nothing measured is lost; a failure or a stop request stops the arm before anything
 //! else happens.
 
-use tsloc_robot::controller::{Motion, Pose as RobotPose};
+use tsloc_robot::controller::{Motion, Pose as RobotPose, Settle};
 use tsloc_robot::stream::{MotionProgress, MotionSample, PoseStream};
 use tsloc_solver::kinematic::{
     KinematicConfig, KinematicFit, TrackSample, TrackedObservation, register_kinematic,
@@ -27,6 +27,15 @@ use super::tracked::{Reading, journal_reading, lock_on};
 
 /// Exchanges each clock mapping keeps (the whole of a sweep at 500 Hz for 16 s).
 const MAP_CAPACITY: usize = 8192;
+
+/// How a line of a sweep ends: once the arm has stopped (nothing is measured at rest there, so
+/// there is nothing to wait or average for).
+pub const SWEEP_SETTLE: Settle = Settle {
+    max_speed: 1e-3,
+    max_angular_speed: 1e-2,
+    dwell_ms: 0,
+    samples: 1,
+};
 
 /// How a sweep is made.
 #[derive(Debug, Clone, PartialEq)]
@@ -51,6 +60,8 @@ pub struct SweepSettings {
 pub struct SweepLocalization {
     /// The kinematic registration.
     pub fit: KinematicFit,
+    /// Whether its global χ² test passed at the configuration's level.
+    pub chi2_passed: bool,
     /// The point measured statically at the sweep's start.
     pub start: Measured,
     /// Station samples (new measurements) read.
@@ -497,11 +508,12 @@ fn finish(
     let fit = register_kinematic(&track, &observations, &sweep.kinematic)
         .map_err(|e| ProcedureError::Sweep(SweepError::Kinematic(e)))?;
     let critical = tsloc_solver::stats::chi2_critical(sweep.kinematic.alpha, fit.dof as u32);
+    let chi2_passed = fit.chi2 <= critical;
     sink.record(Record::Solved {
         method: "kinematic".into(),
         points: fit.used,
         rejected: fit.rejected.iter().copied().collect(),
-        chi2_passed: fit.chi2 <= critical,
+        chi2_passed,
     })?;
     let pairing = samples
         .get(samples.len() / 2)
@@ -512,6 +524,7 @@ fn finish(
         .unwrap_or((f64::NAN, f64::NAN));
     Ok(SweepLocalization {
         fit,
+        chi2_passed,
         start,
         samples: streams.kept.len(),
         repeats: streams.stream.repeats(),

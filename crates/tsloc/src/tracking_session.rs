@@ -1,0 +1,311 @@
+//! `tsloc localize` in continuous tracking (`[localize] mode = "tracking"`, `--tracking`): the
+//! sweep's points planned for the task's targets, toured from where the arm is, swept with the
+//! instrument locked on the prism and the controller's pose streamed, the kinematic fit gated
+//! as a static localisation is, every sample into the journal as it comes.
+
+use tsloc_robot::controller::RobotController;
+use tsloc_robot::stream::PoseStream;
+use tsloc_solver::nalgebra::Vector3;
+use tsloc_solver::plan;
+use tsloc_station::tracking::TrackingStation;
+
+use crate::error::SessionError;
+use crate::journal::SessionRecord;
+use crate::procedures::{
+    DeviceClocks, Gate, PathBlock, ProcedureError, Record, Sink, SweepError, SweepLocalization,
+    localize_tracking, sharpened_aim, target_sigmas,
+};
+use crate::report::{Chi2Report, Report, TrackingReport, pose_report, target_reports};
+use crate::session::{
+    OpenedJournal, SessionControl, append_head, conclude_tracking, with_host_clock,
+};
+use crate::site::SessionConfig;
+
+/// What a tracking localisation gave: the sweep and its fit, the points it swept through, the
+/// predicted error at the task's targets and the gate.
+#[derive(Debug, Clone)]
+pub struct TrackingLocalization {
+    /// The sweep: its fit, its streams' bookkeeping, both clock mappings.
+    pub sweep: SweepLocalization,
+    /// The prism positions swept through, base frame, m, in the order swept (the first
+    /// measured statically).
+    pub waypoints: Vec<Vector3<f64>>,
+    /// The predicted horizontal 1σ at each target, metres.
+    pub target_sigmas: Vec<f64>,
+    /// The gate: the fit's χ² test and the worst predicted 1σ against the tolerance.
+    pub gate: Gate,
+}
+
+/// Plans the sweep's points for the task's targets (`[localize] sweep_points` of them, seen
+/// from where the rough setup puts the instrument), in a nearest-neighbour tour from where the
+/// arm is (from the plan's first when its pose cannot be read: the first move then says why).
+fn sweep_waypoints<R: RobotController>(
+    config: &SessionConfig,
+    robot: &mut R,
+    sink: &mut dyn Sink,
+) -> Result<Vec<Vector3<f64>>, ProcedureError> {
+    let settings = config.localize_settings();
+    let points = config.localize.unwrap_or_default().sweep_points;
+    let site = settings.plan_site(&config.guess(), config.noise());
+    let planned = plan::plan(&site, settings.plan_method, points).map_err(ProcedureError::Plan)?;
+    let at = robot
+        .tcp_pose()
+        .ok()
+        .map(|p| Vector3::from(p.pose.translation));
+    let waypoints = around_the_base(&planned.points, at);
+    sink.record(Record::Planned {
+        round: 1,
+        remeasure: false,
+        points: waypoints.iter().map(|p| [p.x, p.y, p.z]).collect(),
+    })?;
+    let column = config.localize.unwrap_or_default().column_radius_m;
+    check_sweep_path(at, &waypoints, &settings.obstacles, column)?;
+    Ok(waypoints)
+}
+
+/// `points` toured around the base's vertical axis: in azimuth order, from one side of the
+/// widest gap between neighbouring azimuths to the other (no line spans that gap, where a
+/// chord passes nearest the column), in the direction that starts nearer the arm.
+fn around_the_base(points: &[Vector3<f64>], arm: Option<Vector3<f64>>) -> Vec<Vector3<f64>> {
+    let mut sorted: Vec<Vector3<f64>> = points.to_vec();
+    sorted.sort_by(|a, b| a.y.atan2(a.x).total_cmp(&b.y.atan2(b.x)));
+    let n = sorted.len();
+    if n < 2 {
+        return sorted;
+    }
+    let azimuth = |p: &Vector3<f64>| p.y.atan2(p.x);
+    let gap = |i: usize| {
+        let (a, b) = (azimuth(&sorted[i]), azimuth(&sorted[(i + 1) % n]));
+        (b - a).rem_euclid(std::f64::consts::TAU)
+    };
+    // The widest gap is between `widest` and the one after it.
+    let widest = (0..n)
+        .max_by(|&i, &j| gap(i).total_cmp(&gap(j)))
+        .unwrap_or(0);
+    let forward: Vec<Vector3<f64>> = (1..=n).map(|k| sorted[(widest + k) % n]).collect();
+    let backward: Vec<Vector3<f64>> = forward.iter().rev().copied().collect();
+    match arm {
+        Some(at) if (backward[0] - at).norm() < (forward[0] - at).norm() => backward,
+        _ => forward,
+    }
+}
+
+/// The horizontal distance from the base's vertical axis to the segment `a`–`b`, m.
+fn distance_from_axis(a: &Vector3<f64>, b: &Vector3<f64>) -> f64 {
+    let (a, d) = (a.xy(), (b - a).xy());
+    let t = if d.norm_squared() > 0.0 {
+        (-a.dot(&d) / d.norm_squared()).clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
+    (a + t * d).norm()
+}
+
+/// Refuses, before anything moves, a sweep whose lines would pass through an obstacle (the
+/// move from where the arm is, `arm`, to the first point included, as line 0) or come closer
+/// than `column_m` to the base's vertical axis (the lines between the points).
+fn check_sweep_path(
+    arm: Option<Vector3<f64>>,
+    waypoints: &[Vector3<f64>],
+    obstacles: &[tsloc_solver::plan::Aabb],
+    column_m: f64,
+) -> Result<(), ProcedureError> {
+    let blocked = |line, blocked| ProcedureError::Sweep(SweepError::Path { line, blocked });
+    let first = arm.into_iter().zip(waypoints.first().copied());
+    let lines = first
+        .map(|line| (0, line))
+        .chain((1..).zip(waypoints.windows(2).map(|w| (w[0], w[1]))));
+    for (line, (a, b)) in lines {
+        if let Some(i) = obstacles.iter().position(|o| o.intersects_segment(&a, &b)) {
+            return Err(blocked(line, PathBlock::Obstacle(i)));
+        }
+        let closest_m = distance_from_axis(&a, &b);
+        if line > 0 && closest_m < column_m {
+            return Err(blocked(
+                line,
+                PathBlock::Column {
+                    closest_m,
+                    min_m: column_m,
+                },
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// One tracking localisation into an opened journal: the sweep planned and made, its fit gated
+/// (the χ² test, the worst predicted 1σ at the targets against the tolerance), the report
+/// journalled. A resumed journal's earlier samples stay in it and the sweep is made again
+/// (their clock mappings ended with the process that made them). A failure or a stop request
+/// stops the arm and ends LOCK and the instrument's measurement.
+pub fn localize_tracking_with_journal<S, R>(
+    config: &SessionConfig,
+    station: &mut S,
+    robot: &mut R,
+    opened: &mut OpenedJournal,
+    control: &mut SessionControl<'_>,
+) -> Result<TrackingLocalization, SessionError>
+where
+    S: TrackingStation + Send,
+    R: PoseStream,
+{
+    append_head(config, opened)?;
+    if opened.resumed {
+        // A process that was killed mid-sweep left the instrument locked and tracking.
+        let _ = station.stop_tracking();
+    }
+    let done = opened.done.clone();
+    let result = with_host_clock(opened, control, |clock, sink| {
+        sweep_and_gate(config, station, robot, &done, (clock, sink))
+    });
+    conclude_tracking((opened, control), station, robot, result, |t| {
+        SessionRecord::Result {
+            report: tracking_report(t, config),
+        }
+    })
+}
+
+/// The sweep through the planned points and its gate; `done`, the points a resumed journal
+/// holds, sharpen the aim.
+fn sweep_and_gate<S: TrackingStation + Send, R: PoseStream>(
+    config: &SessionConfig,
+    station: &mut S,
+    robot: &mut R,
+    done: &[crate::procedures::Measured],
+    (clock, sink): (&dyn Fn() -> tsloc_time::Instant, &mut dyn Sink),
+) -> Result<TrackingLocalization, ProcedureError> {
+    sink.checkpoint()?;
+    let waypoints = sweep_waypoints(config, robot, sink)?;
+    let aim = sharpened_aim(&config.guess(), done, config.noise());
+    let sweep = localize_tracking(
+        station,
+        robot,
+        &aim,
+        &config.sweep_settings(waypoints.clone()),
+        &config.measure_settings(),
+        (clock, &mut DeviceClocks::new()),
+        sink,
+    )?;
+    let settings = config.localize_settings();
+    let sigmas = target_sigmas(&sweep.fit.pose, &settings.targets);
+    let gate = Gate::of(sweep.chi2_passed, &sigmas, settings.tolerance);
+    sink.record(Record::Gate(gate.clone()))?;
+    Ok(TrackingLocalization {
+        sweep,
+        waypoints,
+        target_sigmas: sigmas,
+        gate,
+    })
+}
+
+/// The result of a tracking localisation for `config`'s targets.
+pub fn tracking_report(t: &TrackingLocalization, config: &SessionConfig) -> Report {
+    let s = &t.sweep;
+    let fit = &s.fit;
+    let dof = fit.dof as u32;
+    Report {
+        pose_station_from_base: pose_report(&fit.pose),
+        targets: target_reports(config, &t.target_sigmas),
+        points: fit.used,
+        rejected: fit.rejected.iter().copied().collect(),
+        chi2: Chi2Report {
+            value: fit.chi2,
+            dof,
+            p: tsloc_solver::stats::chi2_sf(fit.chi2, dof),
+            passed: s.chi2_passed,
+        },
+        gate: t.gate.clone(),
+        rounds: 1,
+        tracking: Some(TrackingReport {
+            waypoints_base_m: t.waypoints.iter().map(|p| [p.x, p.y, p.z]).collect(),
+            time_offset_ms: fit.time_offset * 1e3,
+            time_offset_sigma_ms: fit.time_offset_sigma * 1e3,
+            samples: s.samples,
+            outside: fit.outside.len(),
+            repeats: s.repeats,
+            gaps: s.gaps.clone(),
+            lock_losses: s.lock_losses,
+            robot_samples: s.robot_samples,
+            station_drift_ppm: [s.station_clock.drift_ppm, s.station_clock.drift_sigma_ppm],
+            robot_drift_ppm: [s.robot_clock.drift_ppm, s.robot_clock.drift_sigma_ppm],
+        }),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use tsloc_solver::plan::Aabb;
+
+    fn at(azimuth_deg: f64, r: f64) -> Vector3<f64> {
+        let a = azimuth_deg.to_radians();
+        Vector3::new(r * a.cos(), r * a.sin(), 1.0)
+    }
+
+    #[test]
+    fn the_tour_goes_around_the_base_never_across_its_widest_gap() {
+        // Points on both sides of the base, given in the planner's order (across, and back).
+        let points = [at(0.0, 2.0), at(170.0, 2.0), at(20.0, 2.0), at(150.0, 2.0)];
+        let toured = around_the_base(&points, None);
+        assert_eq!(
+            toured,
+            vec![at(0.0, 2.0), at(20.0, 2.0), at(150.0, 2.0), at(170.0, 2.0)]
+        );
+        // Every line keeps well clear of the axis: the nearest, 20° to 150°, at 2 cos 65°.
+        let nearest = toured
+            .windows(2)
+            .map(|w| distance_from_axis(&w[0], &w[1]))
+            .fold(f64::INFINITY, f64::min);
+        assert!(
+            (nearest - 2.0 * 65f64.to_radians().cos()).abs() < 1e-9,
+            "{nearest}"
+        );
+        assert!(check_sweep_path(None, &toured, &[], 0.3).is_ok());
+        // The planner's order crosses the column (0° to 170° passes 0.17 m from the axis).
+        let across = check_sweep_path(None, &points, &[], 0.3);
+        assert!(
+            matches!(
+                across,
+                Err(ProcedureError::Sweep(SweepError::Path {
+                    line: 1,
+                    blocked: PathBlock::Column { .. }
+                }))
+            ),
+            "{across:?}"
+        );
+        // From an arm nearer the other end, the same tour the other way round.
+        let back = around_the_base(&points, Some(at(175.0, 1.5)));
+        assert_eq!(back[0], at(170.0, 2.0));
+        assert_eq!(back[3], at(0.0, 2.0));
+    }
+
+    #[test]
+    fn a_sweep_through_an_obstacle_is_refused_before_anything_moves() {
+        let wall = Aabb::new(Vector3::new(1.8, -0.1, 0.0), Vector3::new(2.1, 0.1, 2.0));
+        let points = [at(-20.0, 2.0), at(20.0, 2.0)];
+        let refused = check_sweep_path(None, &points, &[wall], 0.3);
+        assert!(
+            matches!(
+                refused,
+                Err(ProcedureError::Sweep(SweepError::Path {
+                    line: 1,
+                    blocked: PathBlock::Obstacle(0)
+                }))
+            ),
+            "{refused:?}"
+        );
+        // The move from where the arm is to the first point is line 0.
+        let from = Some(Vector3::new(2.0, -1.0, 1.0));
+        let refused = check_sweep_path(from, &[Vector3::new(2.0, 1.0, 1.0)], &[wall], 0.3);
+        assert!(
+            matches!(
+                refused,
+                Err(ProcedureError::Sweep(SweepError::Path { line: 0, .. }))
+            ),
+            "{refused:?}"
+        );
+        // An arm at rest above the base (inside the column's radius) may leave it.
+        let home = Some(Vector3::new(0.0, 0.1, 1.5));
+        assert!(check_sweep_path(home, &points, &[], 0.3).is_ok());
+    }
+}
