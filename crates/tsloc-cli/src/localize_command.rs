@@ -161,7 +161,22 @@ impl Localized {
                     run.report.stop,
                     run.localization.measured.len()
                 ),
-                vec![gate(&run.localization.gate)],
+                vec![
+                    gate(&run.localization.gate),
+                    format!(
+                        "network: {} stop(s), {} tie(s), {} observations, χ² {:.2} on {} dof ({})",
+                        run.report.stops.len(),
+                        run.report.ties.len(),
+                        run.report.observations,
+                        run.report.chi2.value,
+                        run.report.chi2.dof,
+                        if run.report.chi2.passed {
+                            "passed"
+                        } else {
+                            "failed"
+                        }
+                    ),
+                ],
             ),
             Localized::Tracking(t) => (
                 vec![(t.sweep.start.observation, false)],
@@ -183,17 +198,18 @@ impl Localized {
                 ],
             ),
         };
-        crate::site_plan::localized_site_plan(
-            site,
-            &crate::site_plan::LocalizedPlan {
-                pose: self.pose(),
-                measured,
-                missed,
-                sweep,
-                title,
-                notes,
-            },
-        )
+        let drawn = crate::site_plan::LocalizedPlan {
+            pose: self.pose(),
+            measured,
+            missed,
+            sweep,
+            title,
+            notes,
+        };
+        match self {
+            Localized::Network(run) => crate::site_plan::network_site_plan(site, run, &drawn),
+            _ => crate::site_plan::localized_site_plan(site, &drawn),
+        }
     }
 
     /// The registration's report for `site`'s targets.

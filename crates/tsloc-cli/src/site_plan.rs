@@ -77,6 +77,10 @@ pub struct SitePlan {
     pub targets: Vec<TargetMark>,
     /// A tracking sweep's path through its waypoints.
     pub sweep: Vec<Vector2<f64>>,
+    /// A network session's earlier stops of the robot, adjusted.
+    pub earlier_stops: Vec<BaseMark>,
+    /// A network session's tie points, adjusted, with their horizontal covariance.
+    pub ties: Vec<TargetMark>,
     /// Lines printed under the legend (e.g. the gate's verdict).
     pub notes: Vec<String>,
 }
@@ -90,6 +94,8 @@ const PLANNED_COLOUR: [u8; 3] = [0x9e, 0xc8, 0xe6];
 const MISSED_COLOUR: [u8; 3] = [0x7f, 0x7f, 0x7f];
 const REJECTED_COLOUR: [u8; 3] = [0x94, 0x67, 0xbd];
 const SWEEP_COLOUR: [u8; 3] = [0x17, 0xbe, 0xcf];
+pub(crate) const EARLIER_COLOUR: [u8; 3] = [0x8c, 0x56, 0x4b];
+pub(crate) const TIE_COLOUR: [u8; 3] = [0xe3, 0x77, 0xc2];
 
 fn hex(c: [u8; 3]) -> String {
     format!("#{:02x}{:02x}{:02x}", c[0], c[1], c[2])
@@ -152,6 +158,8 @@ impl View {
     pub(crate) fn of(plan: &SitePlan) -> Self {
         let mut all: Vec<Vector2<f64>> = vec![plan.station];
         all.extend(plan.base.map(|b| b.at));
+        all.extend(plan.earlier_stops.iter().map(|b| b.at));
+        all.extend(plan.ties.iter().map(|t| t.at));
         all.extend(plan.points.iter().map(|p| p.at));
         all.extend(plan.targets.iter().map(|t| t.at));
         all.extend(plan.obstacles.iter().flatten().copied());
@@ -192,8 +200,14 @@ impl View {
         let largest = plan
             .targets
             .iter()
+            .chain(&plan.ties)
             .map(|t| t.covariance)
-            .chain(plan.base.and_then(|b| b.covariance))
+            .chain(
+                plan.base
+                    .iter()
+                    .chain(&plan.earlier_stops)
+                    .filter_map(|b| b.covariance),
+            )
             .filter_map(|c| two_sigma_axes(&c))
             .map(|(a, _, _)| a)
             .fold(0.0, f64::max);
@@ -348,31 +362,21 @@ pub fn site_plan_svg(plan: &SitePlan) -> String {
             hex(TARGET_COLOUR)
         );
     }
-    if let Some(b) = &plan.base {
-        let (x, y) = view.px(&b.at);
-        let colour = hex(BASE_COLOUR);
-        // Its x axis, 0.5 m long, and the ±2σ wedge of the heading, enlarged.
-        let arm = 0.5 * view.scale;
-        if let Some(sigma) = b.heading_sigma.filter(|s| s.is_finite()) {
-            let half = (2.0 * sigma * view.enlargement).min(std::f64::consts::FRAC_PI_4);
-            let end = |a: f64| (x + arm * a.cos(), y - arm * a.sin());
-            let ((x1, y1), (x2, y2)) = (end(b.heading - half), end(b.heading + half));
-            let _ = writeln!(
-                s,
-                r#"<path d="M{x:.2},{y:.2}L{x1:.2},{y1:.2}A{arm:.2},{arm:.2} 0 0 0 {x2:.2},{y2:.2}Z" fill="{colour}" fill-opacity="0.25" stroke="none"/>"#
-            );
-        }
+    for t in &plan.ties {
+        let (x, y) = view.px(&t.at);
+        ellipse(&mut s, &view, &t.at, &t.covariance, &hex(TIE_COLOUR));
         let _ = writeln!(
             s,
-            r#"<line x1="{x:.2}" y1="{y:.2}" x2="{:.2}" y2="{:.2}" stroke="{colour}" stroke-width="2"/><rect x="{:.2}" y="{:.2}" width="10" height="10" fill="{colour}"/>"#,
-            x + arm * b.heading.cos(),
-            y - arm * b.heading.sin(),
-            x - 5.0,
-            y - 5.0
+            r#"<path d="M{x:.2},{:.2}l5,5l-5,5l-5,-5z" fill="{}"/>"#,
+            y - 5.0,
+            hex(TIE_COLOUR)
         );
-        if let Some(c) = &b.covariance {
-            ellipse(&mut s, &view, &b.at, c, &colour);
-        }
+    }
+    for b in &plan.earlier_stops {
+        base_mark(&mut s, &view, b, &hex(EARLIER_COLOUR));
+    }
+    if let Some(b) = &plan.base {
+        base_mark(&mut s, &view, b, &hex(BASE_COLOUR));
     }
     let _ = writeln!(
         s,
@@ -383,6 +387,33 @@ pub fn site_plan_svg(plan: &SitePlan) -> String {
     legend(&mut s, plan, &view);
     s.push_str("</svg>\n");
     s
+}
+
+/// A robot base: its mark, its x axis (0.5 m), the ±2σ wedge of its heading and its 2σ
+/// ellipse, enlarged, in `colour`.
+fn base_mark(s: &mut String, view: &View, b: &BaseMark, colour: &str) {
+    let (x, y) = view.px(&b.at);
+    let arm = 0.5 * view.scale;
+    if let Some(sigma) = b.heading_sigma.filter(|s| s.is_finite()) {
+        let half = (2.0 * sigma * view.enlargement).min(std::f64::consts::FRAC_PI_4);
+        let end = |a: f64| (x + arm * a.cos(), y - arm * a.sin());
+        let ((x1, y1), (x2, y2)) = (end(b.heading - half), end(b.heading + half));
+        let _ = writeln!(
+            s,
+            r#"<path d="M{x:.2},{y:.2}L{x1:.2},{y1:.2}A{arm:.2},{arm:.2} 0 0 0 {x2:.2},{y2:.2}Z" fill="{colour}" fill-opacity="0.25" stroke="none"/>"#
+        );
+    }
+    let _ = writeln!(
+        s,
+        r#"<line x1="{x:.2}" y1="{y:.2}" x2="{:.2}" y2="{:.2}" stroke="{colour}" stroke-width="2"/><rect x="{:.2}" y="{:.2}" width="10" height="10" fill="{colour}"/>"#,
+        x + arm * b.heading.cos(),
+        y - arm * b.heading.sin(),
+        x - 5.0,
+        y - 5.0
+    );
+    if let Some(c) = &b.covariance {
+        ellipse(s, view, &b.at, c, colour);
+    }
 }
 
 /// The legend, the scale bar and the notes, in the band under the drawing.
@@ -412,6 +443,12 @@ fn legend(s: &mut String, plan: &SitePlan, view: &View) {
         (has(PointKind::Missed), "missed point (×)", MISSED_COLOUR),
         (!plan.targets.is_empty(), "target", TARGET_COLOUR),
         (plan.sweep.len() >= 2, "tracking sweep", SWEEP_COLOUR),
+        (
+            !plan.earlier_stops.is_empty(),
+            "earlier stop",
+            EARLIER_COLOUR,
+        ),
+        (!plan.ties.is_empty(), "tie point", TIE_COLOUR),
     ]
     .into_iter()
     .filter(|(shown, _, _)| *shown)
@@ -534,6 +571,8 @@ pub fn plan_site_plan(outcome: &PlanOutcome, site: &tsloc::plan_file::SiteFile) 
             })
             .collect(),
         sweep: Vec::new(),
+        earlier_stops: Vec::new(),
+        ties: Vec::new(),
         notes: Vec::new(),
     }
 }
@@ -613,6 +652,113 @@ pub fn localized_site_plan(site: &tsloc::site::SessionConfig, l: &LocalizedPlan<
             })
             .collect(),
         sweep: l.sweep.iter().map(at_base).collect(),
+        earlier_stops: Vec::new(),
+        ties: Vec::new(),
+        notes: l.notes.clone(),
+    }
+}
+
+/// A stop as a network report gives it (its 1σ per axis, no correlations), as a base mark.
+fn reported_stop(p: &tsloc::report::PoseReport) -> BaseMark {
+    let [sx, sy, _] = p.sigma_translation_mm.map(|s| s * 1e-3);
+    BaseMark {
+        at: Vector2::new(p.translation_m[0], p.translation_m[1]),
+        heading: p.rotation_rpy_rad[2],
+        covariance: Some(Matrix2::new(sx * sx, 0.0, 0.0, sy * sy)),
+        heading_sigma: Some(p.sigma_rotation_mrad[2] * 1e-3),
+    }
+}
+
+/// A network run's picture, in the first setup's frame (the session's site frame): this run's
+/// station where the adjustment puts it, this stop's base with its full covariance, the earlier
+/// stops and the ties as adjusted (their 1σ per axis), this run's points from their polar
+/// observations, the targets with their predicted 2σ ellipses at this stop.
+pub fn network_site_plan(
+    site: &tsloc::site::SessionConfig,
+    run: &tsloc::network_localize::NetworkRun,
+    l: &LocalizedPlan<'_>,
+) -> SitePlan {
+    // This stop's pose in the site frame, with its covariance there.
+    let stop = &run.stop;
+    let r = stop.pose.rotation();
+    let base_cov = stop.covariance.fixed_view::<3, 3>(3, 3).into_owned();
+    let w = site.robot.workspace;
+    let at_base = |p: &[f64; 3]| stop.pose.transform_point(&Vector3::from(*p)).xy();
+    let points = l
+        .measured
+        .iter()
+        .map(|(o, rejected)| {
+            let q = tsloc_solver::PolarObservation::new(o[0], o[1], o[2]).to_cartesian();
+            PointMark {
+                at: run.setup.transform_point(&q).xy(),
+                kind: if *rejected {
+                    PointKind::Rejected
+                } else {
+                    PointKind::Measured
+                },
+            }
+        })
+        .chain(l.missed.iter().map(|p| PointMark {
+            at: at_base(p),
+            kind: PointKind::Missed,
+        }))
+        .collect();
+    SitePlan {
+        title: l.title.clone(),
+        frame: "the first setup's frame".into(),
+        station: run.setup.translation().xy(),
+        base: Some(BaseMark {
+            at: stop.pose.translation().xy(),
+            heading: r[(1, 0)].atan2(r[(0, 0)]),
+            covariance: Some(horizontal(&base_cov)),
+            heading_sigma: Some(stop.covariance[(2, 2)].max(0.0).sqrt()),
+        }),
+        reach: Some((at_base(&[0.0, 0.0, w.h]), w.r)),
+        obstacles: site
+            .task
+            .obstacles
+            .iter()
+            .map(|b| {
+                footprint(
+                    &Aabb::new(Vector3::from(b.min), Vector3::from(b.max)),
+                    &stop.pose,
+                )
+            })
+            .collect(),
+        points,
+        targets: site
+            .task
+            .targets
+            .iter()
+            .map(|q| {
+                let (at, c) = stop.transform_point(&Vector3::from(*q));
+                TargetMark {
+                    at: at.xy(),
+                    covariance: horizontal(&c),
+                }
+            })
+            .collect(),
+        sweep: Vec::new(),
+        earlier_stops: run
+            .report
+            .stops
+            .iter()
+            .enumerate()
+            .filter(|(i, _)| *i != run.report.stop)
+            .map(|(_, p)| reported_stop(p))
+            .collect(),
+        ties: run
+            .report
+            .ties
+            .iter()
+            .map(|t| {
+                let [sx, sy, _] = t.sigma_mm.map(|s| s * 1e-3);
+                TargetMark {
+                    at: Vector2::new(t.site_m[0], t.site_m[1]),
+                    covariance: Matrix2::new(sx * sx, 0.0, 0.0, sy * sy),
+                }
+            })
+            .collect(),
         notes: l.notes.clone(),
     }
 }
@@ -740,6 +886,42 @@ mod tests {
         assert!(shows(&pixmap, along(34.0, 48.0), tint), "inside the wedge");
         assert!(blank(&pixmap, along(34.0, 55.0)), "beyond its edge");
         assert!(blank(&pixmap, along(34.0, 225.0)), "behind the base");
+    }
+
+    #[test]
+    fn a_networks_earlier_stops_and_ties_are_drawn_with_their_ellipses() {
+        let mut plan = plan();
+        plan.earlier_stops = vec![reported_stop(&tsloc::report::PoseReport {
+            translation_m: [2.0, 6.0, 0.0],
+            rotation_rpy_rad: [0.0, 0.0, 0.0],
+            sigma_rotation_mrad: [0.1, 0.1, 0.5],
+            sigma_translation_mm: [4.0, 2.0, 1.0],
+        })];
+        plan.ties = vec![TargetMark {
+            at: Vector2::new(1.0, 5.0),
+            covariance: covariance(0.003, 0.003, 0.0),
+        }];
+        let stop = plan.earlier_stops[0];
+        assert_eq!(stop.covariance, Some(Matrix2::new(16e-6, 0.0, 0.0, 4e-6)));
+        assert_eq!(stop.heading_sigma, Some(0.5e-3));
+        let view = View::of(&plan);
+        // The same 8 × 6 m and the base's 20 mm the largest: 75 px/m, 20×.
+        assert_eq!((view.scale, view.enlargement), (75.0, 20.0));
+        let pixmap = render(&site_plan_svg(&plan));
+        let (ex, ey) = view.px(&Vector2::new(2.0, 6.0));
+        assert!(shows(&pixmap, (ex, ey), EARLIER_COLOUR));
+        // Its 2σ: 8 mm × 20 × 75 px/m = 12 px along x, 6 px along y (up in the picture).
+        assert!(shows(&pixmap, (ex - 12.0, ey), EARLIER_COLOUR));
+        assert!(
+            shows(&pixmap, (ex, ey - 6.0), EARLIER_COLOUR)
+                || shows(&pixmap, (ex, ey + 6.0), EARLIER_COLOUR)
+        );
+        assert!(blank(&pixmap, (ex - 16.0, ey)));
+        // The tie's diamond and its 2σ circle, 6 mm × 1500 = 9 px.
+        let (tx, ty) = view.px(&Vector2::new(1.0, 5.0));
+        assert!(shows(&pixmap, (tx, ty), TIE_COLOUR));
+        assert!(shows(&pixmap, (tx - 9.0, ty), TIE_COLOUR));
+        assert!(blank(&pixmap, (tx - 13.0, ty)));
     }
 
     #[test]

@@ -513,6 +513,19 @@ fn a_network_session_of_three_runs_localises_the_new_stop_in_the_first_setup() {
     assert_eq!(network["stops"].as_array().unwrap().len(), 2);
     assert!(network["ties"].as_array().unwrap().len() >= 2, "{network}");
     assert_eq!(network["chi2"]["passed"], true, "{network}");
+    // The last run's site plan, in setup 0's frame: this stop's 2σ ellipse, each target's, the
+    // earlier stop's and each tie's.
+    let plan = std::fs::read_to_string(journals.last().unwrap().with_extension("svg"))
+        .expect("the last run's JOURNAL.svg");
+    resvg::usvg::Tree::from_str(&plan, &resvg::usvg::Options::default()).expect("an SVG");
+    let targets = last["registration"]["targets"].as_array().unwrap().len();
+    let ties = network["ties"].as_array().unwrap().len();
+    assert_eq!(
+        plan.matches("<ellipse").count(),
+        1 + targets + 1 + ties,
+        "{plan}"
+    );
+    assert!(plan.contains("earlier stop") && plan.contains("tie point"));
     // Stop 1 in setup 0's frame against the truth: setup 0 ← base 0 ← setup 1 ← base 1.
     let truth = truths[0].compose(&truths[1].inverse()).compose(&truths[2]);
     let t = &network["pose_site_from_base"]["translation_m"];
