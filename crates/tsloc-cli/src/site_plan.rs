@@ -599,34 +599,51 @@ pub struct LocalizedPlan<'a> {
 /// commanded, the targets with their predicted 2σ ellipses, the site file's obstacles and the
 /// arm's reach where the pose puts them.
 pub fn localized_site_plan(site: &tsloc::site::SessionConfig, l: &LocalizedPlan<'_>) -> SitePlan {
-    let pose = &l.pose.pose;
-    let r = pose.rotation();
-    let base_cov = l.pose.covariance.fixed_view::<3, 3>(3, 3).into_owned();
-    let at_base = |p: &[f64; 3]| pose.transform_point(&Vector3::from(*p)).xy();
+    drawn_in(site, l, (l.pose, &Pose::identity()), "station frame")
+}
+
+/// A localisation drawn in frame `T`: `pose` puts the base there (with its covariance there),
+/// `station` the instrument whose polar observations `l` holds.
+fn drawn_in<T>(
+    site: &tsloc::site::SessionConfig,
+    l: &LocalizedPlan<'_>,
+    (pose, station): (&PoseWithCovariance<Base, T>, &Pose<Station, T>),
+    frame: &str,
+) -> SitePlan {
+    let r = pose.pose.rotation();
+    let base_cov = pose.covariance.fixed_view::<3, 3>(3, 3).into_owned();
+    let at_base = |p: &[f64; 3]| pose.pose.transform_point(&Vector3::from(*p)).xy();
     let w = site.robot.workspace;
     SitePlan {
         title: l.title.clone(),
-        frame: "station frame".into(),
-        station: Vector2::zeros(),
+        frame: frame.into(),
+        station: station.translation().xy(),
         base: Some(BaseMark {
-            at: pose.translation().xy(),
+            at: pose.pose.translation().xy(),
             heading: r[(1, 0)].atan2(r[(0, 0)]),
             covariance: Some(horizontal(&base_cov)),
-            heading_sigma: Some(l.pose.covariance[(2, 2)].max(0.0).sqrt()),
+            heading_sigma: Some(pose.covariance[(2, 2)].max(0.0).sqrt()),
         }),
         reach: Some((at_base(&[0.0, 0.0, w.h]), w.r)),
         obstacles: site
             .task
             .obstacles
             .iter()
-            .map(|b| footprint(&Aabb::new(Vector3::from(b.min), Vector3::from(b.max)), pose))
+            .map(|b| {
+                footprint(
+                    &Aabb::new(Vector3::from(b.min), Vector3::from(b.max)),
+                    &pose.pose,
+                )
+            })
             .collect(),
         points: l
             .measured
             .iter()
             .map(|(o, rejected)| PointMark {
-                at: tsloc_solver::PolarObservation::new(o[0], o[1], o[2])
-                    .to_cartesian()
+                at: station
+                    .transform_point(
+                        &tsloc_solver::PolarObservation::new(o[0], o[1], o[2]).to_cartesian(),
+                    )
                     .xy(),
                 kind: if *rejected {
                     PointKind::Rejected
@@ -644,7 +661,7 @@ pub fn localized_site_plan(site: &tsloc::site::SessionConfig, l: &LocalizedPlan<
             .targets
             .iter()
             .map(|q| {
-                let (at, c) = l.pose.transform_point(&Vector3::from(*q));
+                let (at, c) = pose.transform_point(&Vector3::from(*q));
                 TargetMark {
                     at: at.xy(),
                     covariance: horizontal(&c),
@@ -678,67 +695,7 @@ pub fn network_site_plan(
     run: &tsloc::network_localize::NetworkRun,
     l: &LocalizedPlan<'_>,
 ) -> SitePlan {
-    // This stop's pose in the site frame, with its covariance there.
-    let stop = &run.stop;
-    let r = stop.pose.rotation();
-    let base_cov = stop.covariance.fixed_view::<3, 3>(3, 3).into_owned();
-    let w = site.robot.workspace;
-    let at_base = |p: &[f64; 3]| stop.pose.transform_point(&Vector3::from(*p)).xy();
-    let points = l
-        .measured
-        .iter()
-        .map(|(o, rejected)| {
-            let q = tsloc_solver::PolarObservation::new(o[0], o[1], o[2]).to_cartesian();
-            PointMark {
-                at: run.setup.transform_point(&q).xy(),
-                kind: if *rejected {
-                    PointKind::Rejected
-                } else {
-                    PointKind::Measured
-                },
-            }
-        })
-        .chain(l.missed.iter().map(|p| PointMark {
-            at: at_base(p),
-            kind: PointKind::Missed,
-        }))
-        .collect();
     SitePlan {
-        title: l.title.clone(),
-        frame: "the first setup's frame".into(),
-        station: run.setup.translation().xy(),
-        base: Some(BaseMark {
-            at: stop.pose.translation().xy(),
-            heading: r[(1, 0)].atan2(r[(0, 0)]),
-            covariance: Some(horizontal(&base_cov)),
-            heading_sigma: Some(stop.covariance[(2, 2)].max(0.0).sqrt()),
-        }),
-        reach: Some((at_base(&[0.0, 0.0, w.h]), w.r)),
-        obstacles: site
-            .task
-            .obstacles
-            .iter()
-            .map(|b| {
-                footprint(
-                    &Aabb::new(Vector3::from(b.min), Vector3::from(b.max)),
-                    &stop.pose,
-                )
-            })
-            .collect(),
-        points,
-        targets: site
-            .task
-            .targets
-            .iter()
-            .map(|q| {
-                let (at, c) = stop.transform_point(&Vector3::from(*q));
-                TargetMark {
-                    at: at.xy(),
-                    covariance: horizontal(&c),
-                }
-            })
-            .collect(),
-        sweep: Vec::new(),
         earlier_stops: run
             .report
             .stops
@@ -759,7 +716,7 @@ pub fn network_site_plan(
                 }
             })
             .collect(),
-        notes: l.notes.clone(),
+        ..drawn_in(site, l, (&run.stop, &run.setup), "the first setup's frame")
     }
 }
 
