@@ -2,12 +2,22 @@
 # `tsloc localize` stop and go against `tsloc localize --tracking`, on `tsloc sim site` at real
 # device speeds (the host's clock and the devices' at one pace), one simulated site per seed:
 # the wall-clock of each, its gate, and its error at the task's first target against the
-# site's truth (horizontal, mm) with its reported 1σ there.
-#   bash scripts/tracking-cli.sh [FIRST_SEED [LAST_SEED]]
+# site's truth (horizontal, mm) with its reported 1σ there. ROBOT=abb runs the ABB arm of the
+# same site (RWS 1.0, its pose streamed over EGM) instead of the UR one.
+#   [ROBOT=ur|abb] bash scripts/tracking-cli.sh [FIRST_SEED [LAST_SEED]]
 set -euo pipefail
 cd "$(dirname "$0")/.."
 first=${1:-1}
 last=${2:-$first}
+robot=${ROBOT:-ur}
+case "$robot" in
+  ur) example=examples/localize/paper-site-sim.toml ;;
+  abb)
+    example=examples/localize/paper-site-sim-abb.toml
+    egm_port=$(python3 -c 'import socket; s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM); s.bind(("127.0.0.1", 0)); print(s.getsockname()[1])')
+    ;;
+  *) echo "ROBOT must be ur or abb" >&2; exit 2 ;;
+esac
 cargo build --quiet --release -p tsloc-cli
 bin=target/release/tsloc
 dir=$(mktemp -d)
@@ -16,20 +26,30 @@ trap 'kill "$sim" 2>/dev/null || true; rm -rf "$dir"' EXIT
 for seed in $(seq "$first" "$last"); do
   rm -f "$dir/control" "$dir/sim.out"
   mkfifo "$dir/control"
-  "$bin" sim site --seed "$seed" --rtde-port 0 --primary-port 0 --json --link "$dir/station" \
+  robot_args=(--rtde-port 0 --primary-port 0)
+  [ "$robot" = abb ] && robot_args=(--robot abb --rws-port 0 --egm-to "127.0.0.1:$egm_port")
+  "$bin" sim site --seed "$seed" "${robot_args[@]}" --json --link "$dir/station" \
     <"$dir/control" >"$dir/sim.out" 2>&1 &
   sim=$!
   exec 3>"$dir/control"
   for _ in $(seq 100); do [ "$(wc -l <"$dir/sim.out")" -ge 2 ] && break; sleep 0.1; done
   ready=$(sed -n 2p "$dir/sim.out")
-  rtde=$(python3 -c 'import json,sys; print(json.loads(sys.argv[1])["listening"]["rtde"].rsplit(":",1)[1])' "$ready")
-  primary=$(python3 -c 'import json,sys; print(json.loads(sys.argv[1])["listening"]["primary"].rsplit(":",1)[1])' "$ready")
+  if [ "$robot" = abb ]; then
+    url=$(python3 -c 'import json,sys; print(json.loads(sys.argv[1])["listening"]["rws"])' "$ready")
+    devices=(--robot-host "$url")
+  else
+    rtde=$(python3 -c 'import json,sys; print(json.loads(sys.argv[1])["listening"]["rtde"].rsplit(":",1)[1])' "$ready")
+    primary=$(python3 -c 'import json,sys; print(json.loads(sys.argv[1])["listening"]["primary"].rsplit(":",1)[1])' "$ready")
+    devices=(--rtde-port "$rtde" --primary-port "$primary")
+  fi
   # The site file with this site's rough setup, as `status` prints it.
-  python3 - "$ready" examples/localize/paper-site-sim.toml >"$dir/site.toml" <<'PY'
+  python3 - "$ready" "$example" "${egm_port:-}" >"$dir/site.toml" <<'PY'
 import json, sys
 rough = json.loads(sys.argv[1])["status"]["site_file"]
 for line in open(sys.argv[2]):
-    if line.startswith("position_in_base"):
+    if line.startswith("# egm_port") and sys.argv[3]:
+        line = f"egm_port = {sys.argv[3]}\n"
+    elif line.startswith("position_in_base"):
         line = f"position_in_base = {rough['position_in_base']}\n"
     elif line.startswith("base_x_hz_deg"):
         line = f"base_x_hz_deg = {rough['base_x_hz_deg']}\n"
@@ -41,7 +61,7 @@ PY
     start=$(date +%s.%N)
     status=0
     "$bin" localize --config "$dir/site.toml" --journal "$dir/$mode-$seed.jsonl" \
-      --station-port "$dir/station" --rtde-port "$rtde" --primary-port "$primary" --json \
+      --station-port "$dir/station" "${devices[@]}" --json \
       "${flag[@]}" >"$dir/$mode.json" 2>/dev/null || status=$?
     end=$(date +%s.%N)
     python3 - "$seed" "$mode" "$start" "$end" "$status" "$dir/$mode.json" "$ready" <<'PY'

@@ -62,7 +62,8 @@ max_points = 12
 # obstacles = [{ min = [0.6, -1.0, 0.0], max = [0.8, -0.6, 2.0] }]   # boxes that block lines of sight
 "#;
 
-/// Continuous tracking, commented out: it needs the controller's pose stream (UR's RTDE).
+/// Continuous tracking, commented out: it needs the controller's pose stream (UR's RTDE, ABB's
+/// EGM with `robot.egm_port`).
 const TRACKING: &str = r#"
 # [localize]                   # continuous tracking (or tsloc localize --tracking): one point
 # mode = "tracking"            # measured and locked onto, the others swept through
@@ -122,7 +123,7 @@ pub fn starter(station: InitStation, robot: InitRobot) -> Result<String> {
              # user = \"Default User\"        # the RWS user and its password (RobotWare's defaults)\n\
              # password = \"robotics\"\n\
              # fingerprint = \"AB:CD:…\"      # RobotWare 7 (https): required, the SHA-256 fingerprint of the controller's certificate\n\
-             # egm_port = 6510              # settle from EGM feedback on this UDP port\n"
+             # egm_port = 6510              # EGM feedback on this UDP port: settles moves, and tracking needs it\n"
         }
     };
     text += "speed = 0.25                   # TCP speed between points, m/s\n\
@@ -131,9 +132,7 @@ pub fn starter(station: InitStation, robot: InitRobot) -> Result<String> {
              max_acceleration = 1.2\n\
              tool_orientation = [0.0, 0.0, 1.0, 0.0]   # the tool at every point: unit quaternion w, x, y, z (pointing down)\n";
     text += TASK;
-    if robot == InitRobot::Ur {
-        text += TRACKING;
-    }
+    text += TRACKING;
     Ok(text)
 }
 
@@ -201,24 +200,37 @@ mod tests {
     }
 
     #[test]
-    fn the_ur_starters_tracking_section_is_accepted_once_uncommented() {
+    fn the_starters_tracking_sections_are_accepted_once_uncommented() {
         let text = starter(InitStation::Geocom, InitRobot::Ur).expect("a starter");
-        let uncommented: String = text
-            .lines()
-            .map(|l| match l.strip_prefix("# ") {
-                Some(rest) if is_tracking_line(rest) => rest.to_string(),
-                _ => l.to_string(),
-            })
-            .collect::<Vec<_>>()
-            .join("\n");
+        let uncommented = with_tracking_uncommented(&text);
         let config = SessionConfig::from_toml(&filled(&uncommented, "192.168.0.10"))
             .unwrap_or_else(|e| panic!("{e}\n{uncommented}"));
         assert!(config.tracking());
         let l = config.localize.expect("[localize]");
         assert_eq!((l.sweep_points, l.sweep_speed), (4, Some(0.25)));
-        // The ABB starter has none: its client has no pose stream.
+        // The ABB starter's is accepted with EGM (its pose stream), refused with why without.
         let abb = starter(InitStation::Geocom, InitRobot::Abb).expect("a starter");
-        assert!(!abb.contains("[localize]"));
+        let uncommented = with_tracking_uncommented(&abb);
+        let no_egm = SessionConfig::from_toml(&filled(&uncommented, "http://192.168.125.1"))
+            .expect_err("tracking without EGM");
+        assert_eq!(no_egm.key, "localize.mode", "{no_egm}");
+        assert!(no_egm.message.contains("robot.egm_port"), "{no_egm}");
+        let with_egm = uncommented.replacen("# egm_port = 6510", "egm_port = 6510", 1);
+        let config = SessionConfig::from_toml(&filled(&with_egm, "http://192.168.125.1"))
+            .unwrap_or_else(|e| panic!("{e}\n{with_egm}"));
+        assert!(config.tracking());
+        assert_eq!(config.robot.egm_port, Some(6510));
+    }
+
+    /// `text` with the commented `[localize]` block's lines uncommented.
+    fn with_tracking_uncommented(text: &str) -> String {
+        text.lines()
+            .map(|l| match l.strip_prefix("# ") {
+                Some(rest) if is_tracking_line(rest) => rest.to_string(),
+                _ => l.to_string(),
+            })
+            .collect::<Vec<_>>()
+            .join("\n")
     }
 
     /// A line of the commented `[localize]` block.

@@ -557,6 +557,7 @@ pub fn run_simulated_site(options: &SimSiteOptions, stop: &StopRequest) -> Resul
         "primary": (site.primary_port() != 0).then(|| format!("{host}:{}", site.primary_port())),
         "rws": abb_url(&site, host),
         "fingerprint": abb_fingerprint(&site),
+        "egm_to": options.config.egm_to.map(|a| a.to_string()),
         "speed": options.config.speed,
         "seed": options.config.site.seed,
     });
@@ -587,6 +588,9 @@ pub fn run_simulated_site(options: &SimSiteOptions, stop: &StopRequest) -> Resul
             .map(|p| format!(" and tcp:{host}:{p}"))
             .unwrap_or_default(),
     );
+    if let Some(to) = options.config.egm_to {
+        text += &format!(", EGM to {to}");
+    }
     text += &format!(
         "\n{SITE_COMMANDS}\n{}",
         site_status_text(&site_status(&site))
@@ -758,6 +762,11 @@ pub enum SimAction {
         /// ABB: the RWS port (0 picks a free one).
         #[arg(long, default_value_t = 8080)]
         rws_port: u16,
+        /// ABB: stream EGM feedback (every 4 ms of real time whatever --time-scale, the
+        /// prism's pose) to this UDP HOST:PORT, the site file's robot.egm_port (moves settle on
+        /// it; tracking needs it).
+        #[arg(long)]
+        egm_to: Option<std::net::SocketAddr>,
         /// The virtual station's latency, clock drift and tracking rate.
         #[command(flatten)]
         station: StationTimingArgs,
@@ -875,11 +884,16 @@ pub fn execute(action: SimAction) -> Result<ExitCode> {
                 },
             robot,
             rws_port,
+            egm_to,
             station,
             json,
         } => {
             let station_timing = station.timing()?;
             let sim_robot = robot.sim_robot();
+            anyhow::ensure!(
+                egm_to.is_none() || robot.robot == RobotVendor::Abb,
+                "--egm-to is for --robot abb: a UR controller streams over RTDE"
+            );
             let rtde_port = match sim_robot {
                 tsloc_sim::live::SimRobot::Ur => rtde_port,
                 tsloc_sim::live::SimRobot::Abb(_) => rws_port,
@@ -900,6 +914,7 @@ pub fn execute(action: SimAction) -> Result<ExitCode> {
                     primary_port,
                     station_tcp,
                     robot: sim_robot,
+                    egm_to,
                     station_timing,
                     ..tsloc_sim::live::LiveSiteConfig::new((
                         instrument.virtual_name().into(),

@@ -100,6 +100,19 @@ impl SimSite {
         self.with_devices("localize", args)
     }
 
+    /// `tsloc localize --config SITE_FILE --json --journal JOURNAL` with `extra`, passed: its
+    /// JSON report.
+    fn localized_json(&self, site_file: &Path, journal: &Path, extra: &[&str]) -> Value {
+        let out = self
+            .localize(&["--config", site_file.to_str().unwrap(), "--json"])
+            .args(extra)
+            .arg("--journal")
+            .arg(journal)
+            .output()
+            .expect("run tsloc localize");
+        passed(&out).0
+    }
+
     /// `tsloc SUBCOMMAND` with the device addresses of this site.
     fn with_devices(&self, subcommand: &str, args: &[&str]) -> Command {
         let mut c = Command::new(env!("CARGO_BIN_EXE_tsloc"));
@@ -279,20 +292,52 @@ fn the_abb_example_localises_against_the_simulated_site_with_an_abb_arm() {
         let site_file = dir.join("abb.toml");
         std::fs::write(&site_file, text).unwrap();
         let journal_path = dir.join("journal.jsonl");
-        let out = site
-            .localize(&[
-                "--config",
-                site_file.to_str().unwrap(),
-                "--json",
-                "--journal",
-            ])
-            .arg(&journal_path)
-            .output()
-            .expect("run tsloc localize");
-        let (report, _) = passed(&out);
+        let report = site.localized_json(&site_file, &journal_path, &[]);
         assert_near_truth(&report, site.truth, &format!("RWS {version}"));
         let _ = std::fs::remove_dir_all(&dir);
     }
+}
+
+#[test]
+fn an_abb_arm_localises_by_tracking_with_its_pose_streamed_over_egm() {
+    let dir = temp_dir("sim-site-abb-tracking");
+    let egm_port = std::net::UdpSocket::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port();
+    let egm_to = format!("127.0.0.1:{egm_port}");
+    // Real time: the host's clock and the devices' run at one pace, as on a site.
+    let site = SimSite::start(
+        &dir,
+        "1",
+        &["--robot", "abb", "--rws-port", "0", "--egm-to", &egm_to],
+    );
+    assert_eq!(site.listening["egm_to"], egm_to.as_str());
+    let text = std::fs::read_to_string(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../examples/localize/paper-site-sim-abb.toml"
+    ))
+    .unwrap()
+    .replace("# egm_port = 6510", &format!("egm_port = {egm_port}"));
+    let site_file = dir.join("abb-tracking.toml");
+    std::fs::write(&site_file, text).unwrap();
+    let journal_path = dir.join("journal.jsonl");
+    let report = site.localized_json(&site_file, &journal_path, &["--tracking"]);
+    assert_near_truth(&report, site.truth, "ABB tracking");
+    let tracking = &report["tracking"];
+    let entries = journal::read(&journal_path).unwrap().entries;
+    let count = |kind| count_after(&entries, None, kind) as u64;
+    let (samples, poses) = (
+        tracking["samples"].as_u64().unwrap(),
+        tracking["robot_samples"].as_u64().unwrap(),
+    );
+    assert_eq!(count("tracked"), samples);
+    assert_eq!(count("streamed"), poses);
+    // EGM's 250 Hz against the station's 10.
+    assert!(poses > 10 * samples, "{poses} poses for {samples} samples");
+    assert_eq!(count("observed"), 1, "one point measured at rest");
+    let _ = std::fs::remove_dir_all(&dir);
 }
 
 #[test]

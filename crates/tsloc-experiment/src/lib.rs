@@ -465,8 +465,9 @@ pub fn run_demo(
     let measure = measure_settings();
     let q = site.working_point;
     let device_clock = site_clock(settings.speed);
-    // The devices' clocks, mapped over the whole session; only the UR client streams its pose
-    // while the arm moves (ABB's EGM feedback is not followed during a move yet).
+    // The devices' clocks, mapped over the whole session; the sweep runs with the UR arm only:
+    // the simulated ABB controller sends its EGM every 4 ms of real time whatever the site's
+    // speed, one sample per 0.8 s of the devices' time at the demo's 200×.
     let mut clocks = DeviceClocks::new();
     let tracking = settings.robot == SimRobot::Ur;
     let mut swept_again = 0usize;

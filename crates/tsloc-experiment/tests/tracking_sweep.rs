@@ -1,8 +1,9 @@
 //! Continuous tracking against the live simulated site (the virtual station on its pty, the
 //! simulated UR controller on RTDE and its primary interface): a sweep gives the base pose
 //! against the simulator's truth and the time offset between the two clocks; every sample is
-//! numbered and a gap names its samples; settings that cannot work and a controller without a
-//! pose stream are refused with their own errors.
+//! numbered and a gap names its samples; an ABB arm's pose streams over EGM; settings that
+//! cannot work and a controller without a pose stream are refused with their own errors before
+//! anything moves.
 
 mod common;
 
@@ -44,7 +45,18 @@ fn sweep(
     settings: &SweepSettings,
     records: &mut Vec<Record>,
 ) -> Result<SweepLocalization, ProcedureError> {
-    let clock = site_clock(SPEED);
+    sweep_at(SPEED, dev, guess, settings, records)
+}
+
+/// One sweep on the clock of a site running at `speed`, with fresh clock mappings.
+fn sweep_at(
+    speed: f64,
+    dev: &mut Devices,
+    guess: &Pose<Base, Station>,
+    settings: &SweepSettings,
+    records: &mut Vec<Record>,
+) -> Result<SweepLocalization, ProcedureError> {
+    let clock = site_clock(speed);
     localize_tracking(
         &mut dev.station,
         &mut dev.robot,
@@ -74,12 +86,7 @@ fn a_sweep_gives_the_base_pose_and_the_time_offset_and_numbers_every_sample() {
     assert!(error < 0.03, "translation error {:.1} mm", error * 1e3);
     assert!(fit.used >= 15, "{} samples used", fit.used);
     assert!(fit.time_offset_sigma > 0.0 && fit.time_offset_sigma < 0.01);
-    // The pairing against the simulator's clocks.
-    let truth_s = dev
-        .site
-        .controller_time_of_station_clock(swept.pairing.0)
-        .expect("UR clock");
-    let offset_error_ms = (swept.pairing.1 - truth_s) * 1e3;
+    let offset_error_ms = offset_error_ms(&dev, &swept);
     assert!(
         offset_error_ms.abs() < 15.0,
         "time offset error {offset_error_ms:.2} ms"
@@ -95,11 +102,7 @@ fn a_sweep_gives_the_base_pose_and_the_time_offset_and_numbers_every_sample() {
     for (after, missed) in &swept.gaps {
         assert!((*after as usize) < swept.samples && *missed >= 1);
     }
-    let streamed = records
-        .iter()
-        .filter(|r| matches!(r, Record::Streamed { .. }))
-        .count();
-    assert_eq!(streamed, swept.robot_samples);
+    assert_eq!(streamed(&records), swept.robot_samples);
     assert!(
         records
             .iter()
@@ -146,26 +149,100 @@ fn a_sweep_that_cannot_work_is_refused_before_anything_moves() {
     assert_eq!(idle.kind(), RobotFailureKind::Refused);
 }
 
-#[test]
-fn a_controller_without_a_pose_stream_is_refused_as_unsupported_after_the_static_point() {
+/// The time offset the sweep paired the two clocks with, against the simulator's truth, ms.
+fn offset_error_ms(dev: &Devices, swept: &SweepLocalization) -> f64 {
+    let truth_s = dev
+        .site
+        .controller_time_of_station_clock(swept.pairing.0)
+        .expect("the controller's clock");
+    (swept.pairing.1 - truth_s) * 1e3
+}
+
+/// The pose samples journalled.
+fn streamed(records: &[Record]) -> usize {
+    records
+        .iter()
+        .filter(|r| matches!(r, Record::Streamed { .. }))
+        .count()
+}
+
+/// The simulated site with an ABB arm (RWS 1.0, its client listening for EGM) at `speed`.
+fn abb_site(speed: f64) -> Devices {
     let demo = DemoSettings {
-        speed: SPEED,
+        speed,
         robot: SimRobot::Abb(tsloc_robot::abb::rws::RwsVersion::V1),
         ..DemoSettings::default()
     };
-    let mut dev = start(&demo.site, &demo).expect("site");
+    start(&demo.site, &demo).expect("site")
+}
+
+/// An ABB arm's sweep: its EGM runs at 250 Hz of real time, so the site runs slower than the
+/// UR one's for the stream to sample the path as densely (every 20 ms of the devices' time).
+const ABB_SPEED: f64 = 5.0;
+
+#[test]
+fn an_abb_arm_streams_its_pose_over_egm_for_a_sweep() {
+    let mut dev = abb_site(ABB_SPEED);
+    let truth = dev.site.true_pose();
+    let guess = tsloc_solver::Pose::new(
+        *truth.rotation(),
+        truth.translation() + Vector3::new(0.05, -0.04, 0.02),
+    );
+    let mut records = Vec::new();
+    let swept =
+        sweep_at(ABB_SPEED, &mut dev, &guess, &settings(path()), &mut records).expect("sweep");
+    let error = (swept.fit.pose.pose.translation() - truth.translation()).norm();
+    assert!(error < 0.03, "translation error {:.1} mm", error * 1e3);
+    assert!(swept.fit.used >= 15, "{} samples used", swept.fit.used);
+    // The pairing against the simulated controller's clock (EGM's tm, in whole ms).
+    let offset_error_ms = offset_error_ms(&dev, &swept);
+    eprintln!(
+        "ABB sweep: {:.1} mm from the truth, time offset error {offset_error_ms:.2} ms, {} station and {} pose samples",
+        error * 1e3,
+        swept.samples,
+        swept.robot_samples
+    );
+    assert!(
+        offset_error_ms.abs() < 15.0,
+        "time offset error {offset_error_ms:.2} ms"
+    );
+    // Every EGM sample of the sweep journalled, many to each station sample.
+    assert_eq!(streamed(&records), swept.robot_samples);
+    assert!(
+        swept.robot_samples > 2 * swept.samples,
+        "{} pose samples for {} station samples",
+        swept.robot_samples,
+        swept.samples
+    );
+}
+
+#[test]
+fn a_controller_without_a_pose_stream_is_refused_before_anything_moves() {
+    let mut dev = abb_site(SPEED);
+    // The same controller, its client without EGM.
+    let tsloc_sim::live::SiteController::Abb(c) = dev.site.controller().clone() else {
+        unreachable!("an ABB site")
+    };
+    let mut config = tsloc_robot::abb::client::AbbConfig::new(
+        tsloc_robot::abb::client::RwsEndpoint::parse(&c.url("127.0.0.1")).expect("url"),
+    );
+    config.envelope.reach_radius = 3.0;
+    dev.robot = tsloc::robot::Robot::Abb(Box::new(
+        tsloc_robot::abb::client::AbbClient::connect(config).expect("client"),
+    ));
     let truth = dev.site.true_pose();
     let mut records = Vec::new();
     let refused = sweep(&mut dev, &truth, &settings(path()), &mut records);
     match refused {
-        Err(ProcedureError::Robot(f)) => assert_eq!(f.kind, RobotFailureKind::Unsupported),
+        Err(ProcedureError::Robot(f)) => {
+            assert_eq!(f.kind, RobotFailureKind::Unsupported);
+            assert!(f.message.contains("egm_port"), "{}", f.message);
+        }
         other => panic!("{other:?}"),
     }
-    // The static point was measured; the arm made no move of the sweep.
-    assert!(records.iter().any(|r| matches!(r, Record::Observed(_))));
-    let moves = records
-        .iter()
-        .filter(|r| matches!(r, Record::Moved { .. }))
-        .count();
-    assert_eq!(moves, 1, "{records:?}");
+    assert!(records.is_empty(), "{records:?}");
+    assert_eq!(
+        c.with_state(|s| s.data.get("tsloc_request").cloned()),
+        Some("0".into())
+    );
 }

@@ -9,7 +9,8 @@ use crate::controller::{Motion, MoveReport, Pose, RobotController};
 #[derive(Debug, Clone, Copy, PartialEq)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub struct MotionSample {
-    /// The controller's clock when the sample was taken, seconds (UR RTDE `timestamp`).
+    /// The controller's clock when the sample was taken, seconds (UR's RTDE `timestamp`, ABB's
+    /// EGM `tm` unwrapped across its 2³² ms).
     pub controller_time: f64,
     /// The TCP pose, controller base frame.
     pub pose: Pose,
@@ -31,10 +32,16 @@ pub enum MotionProgress {
 ///
 /// [`PoseStream::start_linear`] checks and sends the move as
 /// [`RobotController::move_linear`] does (the envelope, the robot's state, nothing clamped)
-/// and returns once it is sent; [`PoseStream::poll_motion`] never blocks. A failure or a stop
+/// and returns once it is sent; [`PoseStream::poll_motion`] never waits for the motion (a
+/// controller watched over request/response, ABB's RWS, is polled within it at most once per
+/// its poll interval, each request within its own bound). A failure or a stop
 /// request stops the arm, as in a blocking move. One move at a time: starting another while
 /// one runs is refused.
 pub trait PoseStream: RobotController {
+    /// Whether a streamed move could be followed, as far as can be known before anything
+    /// moves (the stream configured, and fresh where it should be running): asked before a
+    /// sweep's first motion, so that a controller without one is refused before the arm moves.
+    fn stream_ready(&mut self) -> Result<(), Self::Error>;
     /// Starts a linear move to `target`; returns once it is sent.
     fn start_linear(&mut self, target: &Pose, motion: &Motion) -> Result<(), Self::Error>;
     /// Hands every sample received since the last call to `sample`, oldest first, and tells

@@ -1,7 +1,8 @@
 //! The ABB client against the simulated ABB controller over loopback: RWS 1.0 (Digest, HTTP)
 //! and RWS 2.0 (Basic, HTTPS with the certificate pinned), moves settled from RWS polling and
-//! from EGM, the RAPID server installed through the file service, and every scripted fault
-//! ending in its own error before or during the move.
+//! from EGM, the pose streamed over EGM while the arm moves, the RAPID server installed
+//! through the file service, and every scripted fault ending in its own error before or during
+//! the move.
 
 use std::time::Duration;
 
@@ -12,10 +13,12 @@ use tsloc_robot::abb::rapid;
 use tsloc_robot::abb::rws::{ControllerState, OperationMode, RwsVersion};
 use tsloc_robot::abb::tracker::AbbMoveError;
 use tsloc_robot::controller::{
-    ArmState, Motion, Pose, RobotController, RobotError, RobotFailureKind, Settle, distance,
+    ArmState, Motion, MoveReport, Pose, RobotController, RobotError, RobotFailureKind, Settle,
+    distance,
 };
 use tsloc_robot::envelope::SafetyEnvelope;
 use tsloc_robot::stop::StopRequest;
+use tsloc_robot::stream::{MotionProgress, MotionSample, PoseStream};
 use tsloc_sim::abb::program::EgmFrame;
 use tsloc_sim::abb::{AbbFault, SimAbbConfig, SimAbbController};
 
@@ -423,4 +426,204 @@ fn faults_during_the_move_end_it_with_their_own_error() {
     assert!(c.wait_idle(Duration::from_secs(5)));
     assert!(!c.with_state(|s| s.running));
     assert_eq!(data(&c, rapid::DONE), "0");
+}
+
+/// A client of `c` listening for its EGM on `port`.
+fn egm_client(c: &SimAbbController, port: u16) -> AbbClient {
+    let mut config = config(c);
+    config.egm_port = Some(port);
+    config.egm_bind = Some(std::net::Ipv4Addr::LOCALHOST.into());
+    let client = AbbClient::connect(config).unwrap();
+    // The stream's first feedback.
+    let deadline = std::time::Instant::now() + Duration::from_secs(5);
+    while client
+        .egm()
+        .unwrap()
+        .fresh(Duration::from_millis(200))
+        .is_none()
+    {
+        assert!(std::time::Instant::now() < deadline, "no EGM feedback");
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    client
+}
+
+/// Follows the streamed move under way to its end: every sample handed over, and the report.
+fn follow(client: &mut AbbClient) -> (Vec<MotionSample>, Result<MoveReport, AbbError>) {
+    let mut samples = Vec::new();
+    loop {
+        match client.poll_motion(&mut |s| samples.push(s)) {
+            Ok(MotionProgress::Moving) => std::thread::sleep(Duration::from_millis(2)),
+            Ok(MotionProgress::Done(r)) => return (samples, Ok(r)),
+            Err(e) => return (samples, Err(e)),
+        }
+    }
+}
+
+#[test]
+fn egm_streams_the_pose_and_its_velocity_while_the_arm_moves() {
+    let (c, port) = egm_sim();
+    let mut client = egm_client(&c, port);
+    client.stream_ready().expect("EGM is streaming");
+    let start = client.tcp_pose().unwrap().pose.translation;
+    client.start_linear(&target(), &motion()).unwrap();
+    // One move at a time.
+    let twice = client.start_linear(&target(), &motion()).unwrap_err();
+    assert!(
+        matches!(twice, AbbError::MoveSequence { under_way: true }),
+        "{twice}"
+    );
+    let (samples, report) = follow(&mut client);
+    let report = report.expect("the move settles");
+    assert!(distance(report.reached.pose.translation, target().translation) < 2e-4);
+    assert_eq!(data(&c, rapid::DONE), "1");
+    // At 250 Hz of real time (the controller's clock runs 5×), stamps 20 ms apart on its clock,
+    // each after the one before.
+    let length = distance(start, target().translation);
+    let expected_s = length / motion().speed;
+    assert!(
+        samples.len() as f64 > 0.5 * expected_s / 0.020,
+        "{} samples for a {expected_s:.2} s move",
+        samples.len()
+    );
+    assert!(
+        samples
+            .windows(2)
+            .all(|w| w[1].controller_time > w[0].controller_time)
+    );
+    // The velocity is the path's: along the line to the target, at most the programmed speed,
+    // reaching it on the way.
+    let direction: Vec<f64> = (0..3)
+        .map(|i| (target().translation[i] - start[i]) / length)
+        .collect();
+    let mut fastest: f64 = 0.0;
+    for s in &samples {
+        let v = &s.velocity[..3];
+        let speed = v.iter().map(|x| x * x).sum::<f64>().sqrt();
+        fastest = fastest.max(speed);
+        let along: f64 = v.iter().zip(&direction).map(|(a, b)| a * b).sum();
+        assert!((speed - along.abs()).abs() < 0.01 + 0.05 * speed, "{v:?}");
+        assert!(speed < motion().speed * 1.1, "{speed} m/s");
+    }
+    assert!(fastest > 0.9 * motion().speed, "fastest {fastest} m/s");
+    // Nothing to follow once it is over.
+    let idle = client.poll_motion(&mut |_| {}).unwrap_err();
+    assert!(
+        matches!(idle, AbbError::MoveSequence { under_way: false }),
+        "{idle}"
+    );
+}
+
+#[test]
+fn without_egm_a_streamed_move_is_refused_before_anything_is_sent() {
+    let c = sim(RwsVersion::V1, None);
+    let mut client = AbbClient::connect(config(&c)).unwrap();
+    let e = client.stream_ready().unwrap_err();
+    assert!(
+        matches!(e, AbbError::NoPoseStream { configured: false }),
+        "{e}"
+    );
+    assert_eq!(e.kind(), RobotFailureKind::Unsupported);
+    let e = client.start_linear(&target(), &motion()).unwrap_err();
+    assert!(
+        matches!(e, AbbError::NoPoseStream { configured: false }),
+        "{e}"
+    );
+    assert!(e.to_string().contains("egm_port"), "{e}");
+    assert_eq!(data(&c, rapid::REQUEST), "0");
+    // EGM configured, RAPID serving, but the module streams nothing (tsloc_egm FALSE).
+    let (c, port) = egm_sim();
+    c.with_state(|s| {
+        s.data.insert("tsloc_egm".into(), "FALSE".into());
+        s.egm_stream = None;
+    });
+    let mut config = config(&c);
+    config.egm_port = Some(port);
+    config.egm_bind = Some(std::net::Ipv4Addr::LOCALHOST.into());
+    let mut client = AbbClient::connect(config).unwrap();
+    std::thread::sleep(Duration::from_millis(300));
+    let e = client.stream_ready().unwrap_err();
+    assert!(
+        matches!(e, AbbError::NoPoseStream { configured: true }),
+        "{e}"
+    );
+    let e = client.start_linear(&target(), &motion()).unwrap_err();
+    assert!(
+        matches!(e, AbbError::NoPoseStream { configured: true }),
+        "{e}"
+    );
+    assert_eq!(data(&c, rapid::REQUEST), "0");
+}
+
+#[test]
+fn egm_that_stops_mid_move_stops_the_arm() {
+    let (c, port) = egm_sim();
+    let mut client = egm_client(&c, port);
+    let far = Pose {
+        translation: [0.2, -0.9, 0.5],
+        ..target()
+    };
+    client.start_linear(&far, &motion()).unwrap();
+    let mut samples = 0;
+    while samples < 10 {
+        match client.poll_motion(&mut |_| samples += 1).unwrap() {
+            MotionProgress::Moving => std::thread::sleep(Duration::from_millis(2)),
+            MotionProgress::Done(_) => panic!("the move ended before EGM stopped"),
+        }
+    }
+    // The stream goes silent (the UdpUc link lost) while the arm is on its way.
+    c.with_state(|s| s.egm_stream = None);
+    c.with_state(|s| s.data.insert("tsloc_egm".into(), "FALSE".into()));
+    let (_, report) = follow(&mut client);
+    let e = report.unwrap_err();
+    match &e {
+        AbbError::StreamStopped {
+            silent_ms, stop, ..
+        } => {
+            assert!(*silent_ms >= 200, "{silent_ms} ms");
+            assert_eq!(stop.rapid_stopped, Ok(()), "{e}");
+        }
+        other => panic!("{other}"),
+    }
+    assert_eq!(e.kind(), RobotFailureKind::Link);
+    assert!(!c.with_state(|s| s.running), "RAPID still runs");
+    assert_ne!(data(&c, rapid::DONE), "1", "the move was not done");
+}
+
+#[test]
+fn a_stop_ends_a_streamed_move_that_nobody_follows_any_more() {
+    let (c, port) = egm_sim();
+    let stop = StopRequest::default();
+    let mut config = config(&c);
+    config.egm_port = Some(port);
+    config.egm_bind = Some(std::net::Ipv4Addr::LOCALHOST.into());
+    config.stop = Some(stop.clone());
+    let mut client = AbbClient::connect(config).unwrap();
+    let far = Pose {
+        translation: [0.2, -0.9, 0.5],
+        ..target()
+    };
+    client.start_linear(&far, &motion()).unwrap();
+    assert!(stop.motion_in_progress());
+    for _ in 0..5 {
+        assert_eq!(
+            client.poll_motion(&mut |_| {}).unwrap(),
+            MotionProgress::Moving
+        );
+    }
+    // The follower failed elsewhere (the station, the journal) and stops the arm.
+    client.stop().unwrap();
+    assert!(!stop.motion_in_progress(), "the stop is still owed");
+    assert!(!c.with_state(|s| s.running), "RAPID still runs");
+    let idle = client.poll_motion(&mut |_| {}).unwrap_err();
+    assert!(
+        matches!(idle, AbbError::MoveSequence { under_way: false }),
+        "{idle}"
+    );
+    // The next move is not refused as if one were under way.
+    let next = client.start_linear(&target(), &motion());
+    assert!(
+        !matches!(next, Err(AbbError::MoveSequence { .. })),
+        "{next:?}"
+    );
 }

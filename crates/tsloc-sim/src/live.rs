@@ -421,13 +421,14 @@ impl LiveSite {
         self.started.elapsed().as_secs_f64() * self.speed
     }
 
-    /// The truth of a time mapping: the UR controller's clock (RTDE `timestamp`, s) at the
-    /// instant the instrument's clock read `station_ms`; `None` for an ABB controller.
+    /// The truth of a time mapping: the controller's clock (UR's RTDE `timestamp`, ABB's EGM
+    /// `tm` before its rounding to ms; seconds) at the instant the instrument's clock read
+    /// `station_ms`; `None` when the instrument's clock never read it.
     pub fn controller_time_of_station_clock(&self, station_ms: f64) -> Option<f64> {
         let at = lock(&self.station).instant_of_clock(station_ms)?;
         match &self.controller {
             SiteController::Ur(c) => Some(c.controller_time_at(at)),
-            SiteController::Abb(_) => None,
+            SiteController::Abb(c) => Some(c.controller_time_at(at)),
         }
     }
 

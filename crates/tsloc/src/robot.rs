@@ -106,9 +106,6 @@ pub enum RobotFailure {
     Ur(UrError),
     /// From the ABB client.
     Abb(AbbError),
-    /// The controller's client streams no pose while the arm moves (ABB's EGM feedback is not
-    /// followed during a move yet): its vendor.
-    NoPoseStream(&'static str),
 }
 
 impl RobotFailure {
@@ -124,10 +121,6 @@ impl std::fmt::Display for RobotFailure {
         match self {
             RobotFailure::Ur(e) => e.fmt(f),
             RobotFailure::Abb(e) => e.fmt(f),
-            RobotFailure::NoPoseStream(vendor) => write!(
-                f,
-                "the {vendor} client streams no pose while the arm moves: continuous tracking needs one"
-            ),
         }
     }
 }
@@ -139,7 +132,6 @@ impl RobotError for RobotFailure {
         match self {
             RobotFailure::Ur(e) => e.kind(),
             RobotFailure::Abb(e) => e.kind(),
-            RobotFailure::NoPoseStream(_) => RobotFailureKind::Unsupported,
         }
     }
 }
@@ -179,20 +171,18 @@ impl RobotController for Robot {
 }
 
 impl PoseStream for Robot {
+    fn stream_ready(&mut self) -> Result<(), RobotFailure> {
+        dispatch!(self, stream_ready())
+    }
+
     fn start_linear(&mut self, target: &Pose, motion: &Motion) -> Result<(), RobotFailure> {
-        match self {
-            Robot::Ur(c) => c.start_linear(target, motion).map_err(RobotFailure::Ur),
-            Robot::Abb(_) => Err(RobotFailure::NoPoseStream("ABB")),
-        }
+        dispatch!(self, start_linear(target, motion))
     }
 
     fn poll_motion(
         &mut self,
         sample: &mut dyn FnMut(MotionSample),
     ) -> Result<MotionProgress, RobotFailure> {
-        match self {
-            Robot::Ur(c) => c.poll_motion(sample).map_err(RobotFailure::Ur),
-            Robot::Abb(_) => Err(RobotFailure::NoPoseStream("ABB")),
-        }
+        dispatch!(self, poll_motion(sample))
     }
 }

@@ -910,14 +910,11 @@ impl SessionConfig {
                         "localize.mode = \"tracking\" is for task.method = \"single\": a network run measures its points stopping",
                     ));
                 }
-                if self.robot.vendor != Vendor::Ur {
+                if self.robot.vendor == Vendor::Abb && self.robot.egm_port.is_none() {
                     found.push(SiteError::new(
                         Unsupported,
                         "localize.mode",
-                        format!(
-                            "localize.mode = \"tracking\" needs the controller's pose stream, which tsloc reads from UR's RTDE only (robot.vendor is {:?})",
-                            self.robot.vendor.name()
-                        ),
+                        "localize.mode = \"tracking\" needs the controller's pose stream, which an ABB controller sends over EGM: set robot.egm_port (and tsloc_egm := TRUE in the RAPID server)",
                     ));
                 }
             }

@@ -357,14 +357,19 @@ fn a_localize_section_chooses_tracking_and_is_checked_with_the_field_named() {
         ["localize.sweep_speed", "localize.sweep_acceleration"],
         "{keys:?}"
     );
-    // Tracking needs UR's pose stream and a single registration.
+    // Tracking needs a pose stream (ABB's over EGM) and a single registration.
     let abb = std::fs::read_to_string(concat!(
         env!("CARGO_MANIFEST_DIR"),
         "/../../examples/localize/paper-site-sim-abb.toml"
     ))
     .unwrap();
-    let e =
-        SessionConfig::from_toml(&format!("{abb}\n[localize]\nmode = \"tracking\"\n")).unwrap_err();
+    let tracking = abb.replace("mode = \"static\"", "mode = \"tracking\"");
+    assert_ne!(tracking, abb);
+    let e = SessionConfig::from_toml(&tracking).unwrap_err();
     assert_eq!(e.key, "localize.mode", "{e}");
-    assert!(e.message.contains("RTDE"), "{e}");
+    assert!(e.message.contains("robot.egm_port"), "{e}");
+    let with_egm = tracking.replace("# egm_port = 6510", "egm_port = 6510");
+    assert_ne!(with_egm, tracking);
+    let c = SessionConfig::from_toml(&with_egm).expect("ABB with EGM tracks");
+    assert!(c.tracking());
 }

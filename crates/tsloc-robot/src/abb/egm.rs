@@ -10,6 +10,9 @@ extern crate alloc;
 
 use alloc::vec::Vec;
 
+use crate::controller::Pose;
+use crate::stream::MotionSample;
+
 /// `EgmHeader`.
 #[derive(Clone, Copy, PartialEq, prost::Message)]
 pub struct EgmHeader {
@@ -408,4 +411,172 @@ pub fn decode_feedback(datagram: &[u8]) -> Result<EgmFeedback, EgmError> {
             .map(|r| r.state == RapidCtrlExecStateType::RapidRunning as i32),
         converged: robot.mci_convergence_met,
     })
+}
+
+/// A feedback and its stamp in seconds on a clock that does not wrap ([`StampUnwrapper`]).
+#[derive(Debug, Clone, PartialEq)]
+pub struct StampedFeedback {
+    /// The controller's time, seconds.
+    pub time: f64,
+    /// The feedback.
+    pub feedback: EgmFeedback,
+}
+
+/// The controller's `tm` (ms, wrapping at 2³², every 49.7 days) as seconds that keep
+/// increasing: a stamp far below the one before is the counter's wrap. Stamps come in the
+/// order they were sent (the listener refuses one that runs backwards).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct StampUnwrapper {
+    last: Option<u32>,
+    wraps: u64,
+}
+
+impl StampUnwrapper {
+    /// `feedback` with its stamp unwrapped; `None` when it carries none.
+    pub fn stamp(&mut self, feedback: EgmFeedback) -> Option<StampedFeedback> {
+        let tm = feedback.tm?;
+        if let Some(last) = self.last
+            && tm < last
+            && last - tm > u32::MAX / 2
+        {
+            self.wraps += 1;
+        }
+        self.last = Some(tm);
+        let ms = self.wraps * (1u64 << 32) + u64::from(tm);
+        Some(StampedFeedback {
+            time: ms as f64 / 1e3,
+            feedback,
+        })
+    }
+}
+
+/// A feedback as one sample of the pose stream, its velocity from the feedback before it:
+/// EGM's feedback carries no velocity, so the linear and angular velocity are the pose's change
+/// over the cycle between the two stamps (the mean over that cycle: half a cycle, 2 ms at
+/// 250 Hz, behind the sample's own instant; at rest, the pose's jitter over one cycle). `None`
+/// when `current` is not after `previous` (the same stamp again, or an earlier one).
+pub fn motion_sample(
+    previous: &StampedFeedback,
+    current: &StampedFeedback,
+) -> Option<MotionSample> {
+    let dt = current.time - previous.time;
+    if !(dt > 0.0) {
+        return None;
+    }
+    let (now, before) = (&current.feedback, &previous.feedback);
+    let p = now.position;
+    let q = before.position;
+    let linear = [(p[0] - q[0]) / dt, (p[1] - q[1]) / dt, (p[2] - q[2]) / dt];
+    let angular = rotation_vector(&now.orientation, &before.orientation).map(|w| w / dt);
+    Some(MotionSample {
+        controller_time: current.time,
+        pose: Pose {
+            translation: now.position,
+            rotation: now.orientation,
+        },
+        velocity: [
+            linear[0], linear[1], linear[2], angular[0], angular[1], angular[2],
+        ],
+    })
+}
+
+/// The rotation from `from` to `to` (unit quaternions w, x, y, z), base frame, as axis × angle
+/// (the shorter way round), radians.
+fn rotation_vector(to: &[f64; 4], from: &[f64; 4]) -> [f64; 3] {
+    // d = to ⊗ from⁻¹ (the conjugate, both of unit length).
+    let [aw, ax, ay, az] = *to;
+    let [bw, bx, by, bz] = [from[0], -from[1], -from[2], -from[3]];
+    let mut d = [
+        aw * bw - ax * bx - ay * by - az * bz,
+        aw * bx + ax * bw + ay * bz - az * by,
+        aw * by - ax * bz + ay * bw + az * bx,
+        aw * bz + ax * by - ay * bx + az * bw,
+    ];
+    if d[0] < 0.0 {
+        d = d.map(|c| -c);
+    }
+    let sin_half = libm::sqrt(d[1] * d[1] + d[2] * d[2] + d[3] * d[3]);
+    if sin_half < 1e-15 {
+        // Small angles: the angle is twice the vector part.
+        return [2.0 * d[1], 2.0 * d[2], 2.0 * d[3]];
+    }
+    let angle = 2.0 * libm::atan2(sin_half, d[0]);
+    [
+        d[1] / sin_half * angle,
+        d[2] / sin_half * angle,
+        d[3] / sin_half * angle,
+    ]
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn feedback(tm: u32, position: [f64; 3], orientation: [f64; 4]) -> EgmFeedback {
+        EgmFeedback {
+            seqno: None,
+            tm: Some(tm),
+            position,
+            orientation,
+            joints: Vec::new(),
+            motors_on: None,
+            rapid_running: None,
+            converged: None,
+        }
+    }
+
+    #[test]
+    fn a_feedback_after_another_is_a_sample_with_their_velocity() {
+        let down = [0.0, 1.0, 0.0, 0.0];
+        // 4 mm along x in 4 ms, and a turn of 0.004 rad about z.
+        let half = 0.002f64;
+        let turned = [0.0, half.cos(), half.sin(), 0.0];
+        let mut clock = StampUnwrapper::default();
+        let a = clock.stamp(feedback(1000, [0.5, 0.0, 1.0], down)).unwrap();
+        let b = clock
+            .stamp(feedback(1004, [0.504, 0.0, 1.0], turned))
+            .unwrap();
+        let s = motion_sample(&a, &b).unwrap();
+        assert_eq!(s.controller_time, 1.004);
+        assert_eq!(s.pose.translation, [0.504, 0.0, 1.0]);
+        let expected = [1.0, 0.0, 0.0, 0.0, 0.0, 1.0];
+        for (v, e) in s.velocity.iter().zip(expected) {
+            assert!((v - e).abs() < 1e-9, "{:?}", s.velocity);
+        }
+    }
+
+    #[test]
+    fn stamps_keep_increasing_across_the_counter_s_wrap() {
+        let down = [0.0, 1.0, 0.0, 0.0];
+        let mut clock = StampUnwrapper::default();
+        let c = clock
+            .stamp(feedback(u32::MAX - 1, [0.5, 0.0, 1.0], down))
+            .unwrap();
+        let d = clock.stamp(feedback(2, [0.5, 0.0, 1.004], down)).unwrap();
+        let wrap_s = (1u64 << 32) as f64 / 1e3;
+        assert_eq!(d.time, wrap_s + 0.002);
+        assert!(d.time > c.time);
+        let s = motion_sample(&c, &d).unwrap();
+        assert!((s.velocity[2] - 1.0).abs() < 1e-6, "{:?}", s.velocity);
+        assert_eq!(s.controller_time, d.time);
+        // Later stamps stay on the unwrapped clock.
+        let e = clock.stamp(feedback(6, [0.5, 0.0, 1.008], down)).unwrap();
+        assert_eq!(e.time, wrap_s + 0.006);
+    }
+
+    #[test]
+    fn a_feedback_not_after_the_one_before_is_no_sample() {
+        let down = [0.0, 1.0, 0.0, 0.0];
+        let mut clock = StampUnwrapper::default();
+        let a = clock.stamp(feedback(1000, [0.5, 0.0, 1.0], down)).unwrap();
+        let again = clock.stamp(feedback(1000, [0.5, 0.0, 1.0], down)).unwrap();
+        assert_eq!(motion_sample(&a, &again), None);
+        let earlier = clock.stamp(feedback(996, [0.5, 0.0, 1.0], down)).unwrap();
+        assert_eq!(motion_sample(&a, &earlier), None);
+        let unstamped = EgmFeedback {
+            tm: None,
+            ..a.feedback.clone()
+        };
+        assert_eq!(clock.stamp(unstamped), None);
+    }
 }

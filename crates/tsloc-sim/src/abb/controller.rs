@@ -265,7 +265,12 @@ pub fn spawn_ticker(state: Shared) -> JoinHandle<()> {
 /// The TCP pose the controller reports now: metres and a quaternion (w, x, y, z).
 pub fn reported_pose(state: &mut super::AbbState) -> ([f64; 3], [f64; 4]) {
     let now = state.now();
-    let s = state.arm.sample(now);
+    reported_pose_at(state, now)
+}
+
+/// The TCP pose the controller reports at its time `at`, seconds.
+fn reported_pose_at(state: &mut super::AbbState, at: f64) -> ([f64; 3], [f64; 4]) {
+    let s = state.arm.sample(at);
     let p = s.actual_tcp_pose;
     (
         [p[0], p[1], p[2]],
@@ -330,11 +335,13 @@ pub fn spawn_egm(state: Shared, to: SocketAddr) -> io::Result<JoinHandle<()>> {
                     break;
                 }
                 c.egm_stream.map(|frame| {
+                    // The pose at the instant its stamp says (`tm` in whole milliseconds).
+                    let now_ms = (c.now() * 1e3).floor();
                     let (p, q) = match frame {
-                        super::program::EgmFrame::Flange => flange_pose(&mut c),
-                        _ => reported_pose(&mut c),
+                        super::program::EgmFrame::Flange => flange_pose_at(&mut c, now_ms / 1e3),
+                        _ => reported_pose_at(&mut c, now_ms / 1e3),
                     };
-                    let tm = (c.now() * 1e3) as u64 as u32;
+                    let tm = now_ms as u64 as u32;
                     let motors_on =
                         c.controller_state == tsloc_robot::abb::rws::ControllerState::MotorOn;
                     seqno = seqno.wrapping_add(1);
@@ -357,7 +364,13 @@ pub fn spawn_egm(state: Shared, to: SocketAddr) -> io::Result<JoinHandle<()>> {
 
 /// The flange's pose: the prism TCP with the tool frame of `tsloc_prism` taken off.
 pub fn flange_pose(state: &mut super::AbbState) -> ([f64; 3], [f64; 4]) {
-    let (p, q) = reported_pose(state);
+    let now = state.now();
+    flange_pose_at(state, now)
+}
+
+/// The flange's pose at the controller's time `at`, seconds.
+fn flange_pose_at(state: &mut super::AbbState, at: f64) -> ([f64; 3], [f64; 4]) {
+    let (p, q) = reported_pose_at(state, at);
     let tool = state
         .data
         .get(rapid::PRISM_TOOL)

@@ -141,7 +141,17 @@ impl AbbState {
 
     /// Controller time, seconds since start.
     pub fn now(&self) -> f64 {
-        self.epoch.elapsed().as_secs_f64() * self.time_scale
+        self.time_at(Instant::now())
+    }
+
+    /// The controller's time at the real instant `at`, seconds since start (EGM's `tm` is it
+    /// in whole milliseconds).
+    pub fn time_at(&self, at: Instant) -> f64 {
+        let since = match at.checked_duration_since(self.epoch) {
+            Some(d) => d.as_secs_f64(),
+            None => -self.epoch.saturating_duration_since(at).as_secs_f64(),
+        };
+        since * self.time_scale
     }
 }
 
@@ -267,6 +277,12 @@ impl SimAbbController {
     /// Runs `f` on the controller's state (to read the truth, set faults, switch modes).
     pub fn with_state<R>(&self, f: impl FnOnce(&mut AbbState) -> R) -> R {
         f(&mut lock(&self.state))
+    }
+
+    /// The controller's clock at the real instant `at`, seconds (the truth its EGM stamps
+    /// are taken from).
+    pub fn controller_time_at(&self, at: Instant) -> f64 {
+        self.with_state(|c| c.time_at(at))
     }
 
     /// The prism's true position now (reported TCP plus the hidden calibration error).

@@ -278,6 +278,8 @@ pub fn localize_tracking<S: TrackingStation + Send, R: PoseStream>(
     if path.is_empty() || !(sweep.rate_hz.is_finite() && sweep.rate_hz > 0.0) {
         return Err(bad());
     }
+    // A controller that cannot stream its pose is refused before anything moves.
+    robot.stream_ready().map_err(robot_failure)?;
     // The first point as any static point: moved to, aimed at, acquired and measured (the
     // instrument turning while the arm moves).
     let static_settings = MeasureSettings {

@@ -79,6 +79,7 @@ pub struct EgmListener {
     port: u16,
     stop: Arc<AtomicBool>,
     thread: Option<JoinHandle<()>>,
+    started: Instant,
 }
 
 fn lock(m: &Mutex<EgmInbox>) -> std::sync::MutexGuard<'_, EgmInbox> {
@@ -146,6 +147,7 @@ impl EgmListener {
             })
         };
         Ok(Self {
+            started: Instant::now(),
             inbox,
             port,
             stop,
@@ -161,6 +163,18 @@ impl EgmListener {
     /// Runs `f` on what was received.
     pub fn with_inbox<R>(&self, f: impl FnOnce(&mut EgmInbox) -> R) -> R {
         f(&mut lock(&self.inbox))
+    }
+
+    /// The newest feedback younger than `fresh`, waiting for one while the listener itself is
+    /// younger than `fresh` (a controller streaming already has not been heard yet).
+    pub fn fresh_or_wait(&self, fresh: Duration) -> Option<EgmFeedback> {
+        loop {
+            let newest = self.fresh(fresh);
+            if newest.is_some() || self.started.elapsed() > fresh {
+                return newest;
+            }
+            std::thread::sleep(Duration::from_millis(2));
+        }
     }
 
     /// The newest feedback when it is younger than `fresh`.

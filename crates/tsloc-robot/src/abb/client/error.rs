@@ -71,6 +71,29 @@ pub enum AbbError {
         /// RWS's robtarget position, m.
         rws: [f64; 3],
     },
+    /// No pose stream to follow a move with: EGM is not configured (`egm_port`), or no
+    /// feedback arrived in the last [`EGM_FRESH`](super::EGM_FRESH). Refused before anything
+    /// was sent.
+    NoPoseStream {
+        /// Whether EGM is configured (then the controller sends none).
+        configured: bool,
+    },
+    /// The EGM feedback stopped while a streamed move was under way: none for `silent_ms`.
+    /// The arm is stopped (RAPID stopped) as after any failure of a move.
+    StreamStopped {
+        /// The phase.
+        phase: Phase,
+        /// How long none came, ms.
+        silent_ms: u64,
+        /// What stopping RAPID achieved.
+        stop: StopOutcome,
+    },
+    /// A move was asked for while one is under way, or a move followed with none under way:
+    /// whether one was.
+    MoveSequence {
+        /// Whether a move was under way.
+        under_way: bool,
+    },
     /// The move settled farther from its target than [`REACH_TOLERANCE_M`].
     OffTarget {
         /// The distance, m.
@@ -172,6 +195,28 @@ impl std::fmt::Display for AbbError {
                 REACH_TOLERANCE_M * 1e3
             ),
             AbbError::StopUnconfirmed(outcome) => write!(f, "stop: {outcome}"),
+            AbbError::NoPoseStream { configured: false } => f.write_str(
+                "no pose stream: EGM is not configured (robot.egm_port, and tsloc_egm := TRUE in the RAPID server); nothing was sent",
+            ),
+            AbbError::NoPoseStream { configured: true } => write!(
+                f,
+                "no pose stream: no EGM feedback in the last {} ms (is tsloc_egm TRUE and the UdpUc device TSLOC_EGM sending to this host?); nothing was sent",
+                super::EGM_FRESH.as_millis()
+            ),
+            AbbError::StreamStopped {
+                phase,
+                silent_ms,
+                stop,
+            } => write!(
+                f,
+                "EGM feedback stopped during {phase} (none for {silent_ms} ms): {stop}"
+            ),
+            AbbError::MoveSequence { under_way: true } => {
+                f.write_str("refused, nothing sent: a move is under way")
+            }
+            AbbError::MoveSequence { under_way: false } => {
+                f.write_str("refused: no move under way to follow")
+            }
         }
     }
 }
@@ -185,6 +230,7 @@ impl RobotError for AbbError {
             AbbError::Connect(_)
             | AbbError::ConnectionLost { .. }
             | AbbError::Egm(_)
+            | AbbError::StreamStopped { .. }
             | AbbError::StopUnconfirmed(_) => K::Link,
             AbbError::FeedbackDisagrees { .. } | AbbError::OffTarget { .. } => K::Fault,
             AbbError::Tls(_) | AbbError::Unauthorized(_) => K::Refused,
@@ -193,8 +239,9 @@ impl RobotError for AbbError {
             | AbbError::NotAuto(_)
             | AbbError::MastershipHeld(_)
             | AbbError::Refused(_)
+            | AbbError::MoveSequence { .. }
             | AbbError::Move(AbbMoveError::BadSettleRule) => K::Refused,
-            AbbError::ServerMissing(_) => K::Unsupported,
+            AbbError::ServerMissing(_) | AbbError::NoPoseStream { .. } => K::Unsupported,
             AbbError::Move(AbbMoveError::Timeout { .. }) => K::Timeout,
             AbbError::Move(AbbMoveError::MotorsOff { .. }) => K::SafetyStop,
             AbbError::Move(_) => K::Fault,

@@ -1,6 +1,8 @@
 //! The ABB client (feature `abb-client`): Robot Web Services 1.0 (RobotWare 6) or 2.0
 //! (RobotWare 7) for state, poses and the RAPID move server, EGM over UDP for high-rate pose
-//! feedback when configured; implements [`RobotController`].
+//! feedback when configured; implements [`RobotController`], and with EGM [`PoseStream`]: a
+//! move triggered without waiting for it, every EGM feedback handed over with its velocity
+//! while it runs, RAPID stopped when the feedback stops.
 //!
 //! A move: the safety envelope first (nothing is sent past a refusal), then the controller
 //! must be in `motoron` and `AUTO`; mastership is requested (RobotWare lets one client write
@@ -25,6 +27,7 @@ use std::time::Instant;
 
 use tsloc_time::host::{SinceStart, unix_now};
 
+use crate::abb::egm::{self, StampUnwrapper, StampedFeedback};
 use crate::abb::http::{Response, form_encode};
 use crate::abb::rapid::{self, RapidMove, prepare_rapid_move};
 use crate::abb::rws::{
@@ -37,6 +40,7 @@ use crate::controller::{
     RobotStatus, SafetyState, StampedPose, distance,
 };
 use crate::stop::StopRequest;
+use crate::stream::{MotionProgress, MotionSample, PoseStream};
 
 pub use config::{
     AbbConfig, DEFAULT_PASSWORD, DEFAULT_USER, EGM_AGREEMENT_M, EGM_FRESH, STOP_PATH_TIMEOUT,
@@ -55,6 +59,29 @@ pub struct AbbClient {
     epoch: SinceStart,
     system: (String, Option<String>),
     mastership_held: bool,
+    /// The move under way, started by [`RobotController::move_linear`] or
+    /// [`PoseStream::start_linear`].
+    active: Option<ActiveMove>,
+    /// EGM's stamps on a clock that does not wrap.
+    egm_clock: StampUnwrapper,
+}
+
+/// A move under way: its tracker and what following it needs.
+#[derive(Debug)]
+struct ActiveMove {
+    tracker: AbbMoveTracker,
+    /// The event log's newest sequence number before the move (errors after it are its own).
+    mark: u32,
+    /// Raised while the arm may move.
+    motion_flag: StopRequest,
+    /// Whether the settle's samples came from EGM (none yet: `None`).
+    source: Option<bool>,
+    /// A [`PoseStream`] move: every EGM feedback handed over, and EGM must keep coming.
+    streamed: bool,
+    /// The feedback the next one's velocity is taken against.
+    previous: Option<StampedFeedback>,
+    /// When the server and the controller were last polled.
+    polled: Option<Instant>,
 }
 
 fn decode<T>(r: Result<T, RwsDecodeError>, what: &str) -> Result<T, AbbError> {
@@ -93,6 +120,8 @@ impl AbbClient {
             epoch: SinceStart::new(),
             system: (String::new(), None),
             mastership_held: false,
+            active: None,
+            egm_clock: StampUnwrapper::default(),
         };
         let version = client.version();
         let body = client.get(&version.system(), Phase::Connect)?;
@@ -424,88 +453,264 @@ impl AbbClient {
         })
     }
 
-    /// Pose samples for the settle: the EGM queue when it is fresh, else one RWS robtarget
-    /// stamped with the host time; and whether they came from EGM.
-    fn samples(&mut self, phase: Phase) -> Result<(Vec<(f64, Pose)>, bool), AbbError> {
-        if let Some(egm) = &self.egm
-            && egm.fresh(EGM_FRESH).is_some()
-        {
-            let queued: Vec<_> = egm.with_inbox(|i| i.queue.drain(..).collect());
-            let samples = queued
-                .into_iter()
-                .filter_map(|f| {
-                    Some((
-                        f64::from(f.tm?) / 1e3,
-                        Pose {
-                            translation: f.position,
-                            rotation: f.orientation,
-                        },
-                    ))
-                })
-                .collect();
-            return Ok((samples, true));
+    /// Checks and triggers a linear move and keeps it as the move under way. `streamed`: a
+    /// [`PoseStream`] move, which needs fresh EGM feedback before anything is sent.
+    fn begin_move(
+        &mut self,
+        target: &Pose,
+        motion: &Motion,
+        streamed: bool,
+    ) -> Result<(), AbbError> {
+        if self.active.is_some() {
+            return Err(AbbError::MoveSequence { under_way: true });
         }
-        let pose = self.robtarget(phase)?;
-        Ok((vec![(self.epoch.elapsed_seconds(), pose)], false))
+        let m =
+            prepare_rapid_move(&self.config.envelope, target, motion).map_err(AbbError::Refused)?;
+        if streamed {
+            self.egm_ready()?;
+        }
+        if self.stop_requested() {
+            return Err(AbbError::Interrupted {
+                phase: Phase::Started,
+                stop: None,
+            });
+        }
+        self.check_ready()?;
+        let current = self.robtarget(Phase::Started)?;
+        let mark = self.event_log_mark()?;
+        let length = distance(current.translation, m.checked.translation);
+        let expected = expected_duration(length, motion.speed, motion.acceleration);
+        // Only feedback that arrives from now on belongs to the move; the newest before it is
+        // the first velocity's other end.
+        let previous = self
+            .egm
+            .as_ref()
+            .and_then(|egm| {
+                egm.with_inbox(|i| {
+                    i.queue.clear();
+                    i.latest.as_ref().map(|(_, f)| f.clone())
+                })
+            })
+            .and_then(|f| self.egm_clock.stamp(f));
+        // From the trigger's first write the arm may move: a stop is owed until RAPID is
+        // stopped or the move is over.
+        let motion_flag = self.config.stop.clone().unwrap_or_default();
+        motion_flag.motion_sent();
+        let tracker = self.trigger(&m).and_then(|request| {
+            AbbMoveTracker::new(
+                request,
+                *target,
+                motion.settle,
+                self.config.phases,
+                expected,
+                self.now(),
+            )
+            .map_err(AbbError::Move)
+        });
+        match tracker {
+            Ok(tracker) => {
+                self.active = Some(ActiveMove {
+                    tracker,
+                    mark,
+                    motion_flag,
+                    source: None,
+                    streamed,
+                    previous,
+                    polled: None,
+                });
+                Ok(())
+            }
+            Err(e) => self.end_move(&motion_flag, Err(e)).map(drop),
+        }
     }
 
-    /// Follows the move to its settle; the report, and whether EGM samples settled it.
-    fn run_move(
+    /// One pass over the move under way ([`AbbClient::step_move`]), or `None` when none is; a
+    /// move that ended is checked and ended ([`AbbClient::end_move`]).
+    fn step_active(
         &mut self,
-        tracker: &mut AbbMoveTracker,
-        mark: u32,
-    ) -> Result<(MoveReport, bool), AbbError> {
-        let mut source: Option<bool> = None;
-        loop {
-            let phase = tracker.phase();
-            if self.stop_requested() {
-                return Err(AbbError::Interrupted { phase, stop: None });
+        sample: &mut dyn FnMut(MotionSample),
+    ) -> Option<Result<Option<MoveReport>, AbbError>> {
+        let mut active = self.active.take()?;
+        let result = match self.step_move(&mut active, sample) {
+            Ok(None) => {
+                self.active = Some(active);
+                return Some(Ok(None));
             }
+            Ok(Some((report, from_egm))) => self.checked_report(report, from_egm),
+            Err(e) => Err(e),
+        };
+        Some(self.end_move(&active.motion_flag, result).map(Some))
+    }
+
+    /// One pass: the stop request; the EGM feedback received since the last pass (a streamed
+    /// move hands each one over as a [`MotionSample`] and fails when none is fresh); the server
+    /// and the controller polled (at most once per `poll_interval`); the settle's samples
+    /// (EGM's, or one RWS robtarget when EGM is not fresh). The report and whether EGM settled
+    /// it, once the move is over.
+    fn step_move(
+        &mut self,
+        a: &mut ActiveMove,
+        sample: &mut dyn FnMut(MotionSample),
+    ) -> Result<Option<(MoveReport, bool)>, AbbError> {
+        let phase = a.tracker.phase();
+        if self.stop_requested() {
+            return Err(AbbError::Interrupted { phase, stop: None });
+        }
+        let received = self.drain_egm();
+        let fresh = self
+            .egm
+            .as_ref()
+            .is_some_and(|egm| egm.fresh(EGM_FRESH).is_some());
+        if a.streamed {
+            if !fresh {
+                let silent_ms = self.egm.as_ref().map_or(0, |egm| {
+                    egm.with_inbox(|i| {
+                        i.latest
+                            .as_ref()
+                            .map_or(0, |(t, _)| t.elapsed().as_millis() as u64)
+                    })
+                });
+                let stop = self.stop_rapid();
+                return Err(AbbError::StreamStopped {
+                    phase,
+                    silent_ms,
+                    stop,
+                });
+            }
+            hand_over(a, &received, sample);
+        }
+        let due = a
+            .polled
+            .is_none_or(|t| t.elapsed() >= self.config.poll_interval);
+        if due {
             let state = self.server_state(phase)?;
+            // The interval counts from the answer: a slow controller is not polled back to back.
+            a.polled = Some(Instant::now());
             let now = self.now();
-            if !state.running && state.done < tracker.request() {
+            if !state.running && state.done < a.tracker.request() {
                 let errors: Vec<_> = self
                     .event_log()?
                     .into_iter()
-                    .filter(|e| e.seqnum > mark && e.msgtype >= 3)
+                    .filter(|e| e.seqnum > a.mark && e.msgtype >= 3)
                     .collect();
-                tracker
+                a.tracker
                     .on_event(AbbMoveEvent::Errors(&errors), now)
                     .map_err(AbbError::Move)?;
             }
-            if let AbbProgress::Done(r) = tracker
+            if let AbbProgress::Done(r) = a
+                .tracker
                 .on_event(AbbMoveEvent::Server(state), now)
                 .map_err(AbbError::Move)?
             {
-                return Ok((r, false));
+                return Ok(Some((r, false)));
             }
-            if phase != Phase::Settled
-                && tracker.phase() == Phase::Settled
-                && let Some(egm) = &self.egm
-            {
-                // Feedback queued before the finish was seen is not the arm at rest.
-                egm.with_inbox(|i| i.queue.clear());
+        }
+        if phase != Phase::Settled && a.tracker.phase() == Phase::Settled {
+            // Feedback received before the finish was seen, during the polls that saw it
+            // included, is not the arm at rest: handed over, not settled on.
+            let late = self.drain_egm();
+            if a.streamed {
+                hand_over(a, &late, sample);
             }
-            if tracker.phase() == Phase::Settled {
-                let (samples, from_egm) = self.samples(phase)?;
-                if source.is_some_and(|s| s != from_egm) {
-                    // EGM went stale or came back: its controller clock and the host clock
-                    // of RWS reads never meet in one settle.
-                    tracker.restart_settle();
+        }
+        if a.tracker.phase() == Phase::Settled {
+            // EGM feedback settles the move when it is fresh, else an RWS robtarget stamped
+            // with the host time.
+            let samples: Vec<(f64, Pose)> = if fresh {
+                if phase == Phase::Settled {
+                    received
+                        .iter()
+                        .map(|f| {
+                            (
+                                f.time,
+                                Pose {
+                                    translation: f.feedback.position,
+                                    rotation: f.feedback.orientation,
+                                },
+                            )
+                        })
+                        .collect()
+                } else {
+                    Vec::new()
                 }
-                source = Some(from_egm);
-                for (time, pose) in samples {
-                    let now = self.now();
-                    if let AbbProgress::Done(r) = tracker
-                        .on_event(AbbMoveEvent::Sample { time, pose }, now)
-                        .map_err(AbbError::Move)?
-                    {
-                        return Ok((r, from_egm));
-                    }
+            } else {
+                vec![(self.epoch.elapsed_seconds(), self.robtarget(phase)?)]
+            };
+            if a.source.is_some_and(|s| s != fresh) {
+                // EGM went stale or came back: its controller clock and the host clock of RWS
+                // reads never meet in one settle.
+                a.tracker.restart_settle();
+            }
+            a.source = Some(fresh);
+            for (time, pose) in samples {
+                let now = self.now();
+                if let AbbProgress::Done(r) = a
+                    .tracker
+                    .on_event(AbbMoveEvent::Sample { time, pose }, now)
+                    .map_err(AbbError::Move)?
+                {
+                    return Ok(Some((r, fresh)));
                 }
             }
-            tracker.poll(self.now()).map_err(AbbError::Move)?;
-            std::thread::sleep(self.config.poll_interval);
+        }
+        a.tracker.poll(self.now()).map_err(AbbError::Move)?;
+        Ok(None)
+    }
+
+    /// Ends the move with `result`: a reached pose stamped with the host time; an
+    /// interrupted or failed move stops RAPID so that no move runs untracked (on a fresh
+    /// connection when the session's is stuck or lost), except when the arm settled (off its
+    /// target, or where EGM and RWS disagree) or RAPID was stopped already; the stop request
+    /// hears the motion is over.
+    fn end_move(
+        &mut self,
+        motion_flag: &StopRequest,
+        result: Result<MoveReport, AbbError>,
+    ) -> Result<MoveReport, AbbError> {
+        let result = match result {
+            Ok(mut r) => {
+                r.reached.host_time_ms = Some(unix_now().as_millis());
+                Ok(r)
+            }
+            Err(AbbError::Interrupted { phase, .. }) => Err(AbbError::Interrupted {
+                phase,
+                stop: Some(self.stop_rapid()),
+            }),
+            Err(
+                e @ (AbbError::FeedbackDisagrees { .. }
+                | AbbError::OffTarget { .. }
+                | AbbError::StreamStopped { .. }),
+            ) => Err(e),
+            Err(e) => {
+                let _ = self.stop_rapid();
+                Err(e)
+            }
+        };
+        motion_flag.motion_over();
+        result
+    }
+
+    /// The EGM feedback received since the last drain, stamped on the unwrapped clock (one
+    /// without a stamp is left out).
+    fn drain_egm(&mut self) -> Vec<StampedFeedback> {
+        let Some(egm) = &self.egm else {
+            return Vec::new();
+        };
+        let queued: Vec<_> = egm.with_inbox(|i| i.queue.drain(..).collect());
+        queued
+            .into_iter()
+            .filter_map(|f| self.egm_clock.stamp(f))
+            .collect()
+    }
+
+    /// Whether a streamed move could be followed now: EGM configured, its feedback fresh.
+    fn egm_ready(&self) -> Result<(), AbbError> {
+        match &self.egm {
+            None => Err(AbbError::NoPoseStream { configured: false }),
+            Some(egm) if egm.fresh_or_wait(EGM_FRESH).is_none() => {
+                Err(AbbError::NoPoseStream { configured: true })
+            }
+            Some(_) => Ok(()),
         }
     }
 
@@ -558,6 +763,24 @@ impl AbbClient {
         report
             .within_reach_tolerance()
             .map_err(|distance_m| AbbError::OffTarget { distance_m })
+    }
+}
+
+/// Hands each feedback over as a [`MotionSample`], its velocity against the one before.
+fn hand_over(
+    a: &mut ActiveMove,
+    received: &[StampedFeedback],
+    sample: &mut dyn FnMut(MotionSample),
+) {
+    for f in received {
+        let next = a.previous.as_ref().and_then(|p| egm::motion_sample(p, f));
+        if let Some(s) = next {
+            sample(s);
+        }
+        // A feedback is the next one's other end unless it was not after this one.
+        if next.is_some() || a.previous.is_none() {
+            a.previous = Some(f.clone());
+        }
     }
 }
 
@@ -661,69 +884,70 @@ impl RobotController for AbbClient {
     }
 
     fn move_linear(&mut self, target: &Pose, motion: &Motion) -> Result<MoveReport, AbbError> {
-        let m =
-            prepare_rapid_move(&self.config.envelope, target, motion).map_err(AbbError::Refused)?;
-        if self.stop_requested() {
-            return Err(AbbError::Interrupted {
-                phase: Phase::Started,
-                stop: None,
-            });
+        self.begin_move(target, motion, false)?;
+        loop {
+            match self.step_active(&mut |_| {}) {
+                None => return Err(AbbError::MoveSequence { under_way: false }),
+                Some(Ok(None)) => std::thread::sleep(self.config.poll_interval),
+                Some(Ok(Some(report))) => return Ok(report),
+                Some(Err(e)) => return Err(e),
+            }
         }
-        self.check_ready()?;
-        let current = self.robtarget(Phase::Started)?;
-        let mark = self.event_log_mark()?;
-        let length = distance(current.translation, m.checked.translation);
-        let expected = expected_duration(length, motion.speed, motion.acceleration);
-        // From the trigger's first write the arm may move: a stop is owed until RAPID is
-        // stopped or the move is over.
-        let motion_flag = self.config.stop.clone().unwrap_or_default();
-        motion_flag.motion_sent();
-        let result = self.trigger(&m).and_then(|request| {
-            let mut tracker = AbbMoveTracker::new(
-                request,
-                *target,
-                motion.settle,
-                self.config.phases,
-                expected,
-                self.now(),
-            )
-            .map_err(AbbError::Move)?;
-            let (report, from_egm) = self.run_move(&mut tracker, mark)?;
-            self.checked_report(report, from_egm)
-        });
-        let result = match result {
-            Ok(mut r) => {
-                r.reached.host_time_ms = Some(unix_now().as_millis());
-                Ok(r)
-            }
-            // The request may have been written before the failure, or the move is running:
-            // stop RAPID so that no move runs untracked (on a fresh connection when the
-            // session's is stuck or lost).
-            Err(AbbError::Interrupted { phase, .. }) => Err(AbbError::Interrupted {
-                phase,
-                stop: Some(self.stop_rapid()),
-            }),
-            Err(e @ (AbbError::FeedbackDisagrees { .. } | AbbError::OffTarget { .. })) => Err(e),
-            Err(e) => {
-                let _ = self.stop_rapid();
-                Err(e)
-            }
-        };
-        motion_flag.motion_over();
-        result
     }
 
+    /// Stops RAPID; once its stop is confirmed, a move under way (a streamed one whose
+    /// follower failed) is over.
     fn stop(&mut self) -> Result<(), AbbError> {
         let outcome = self.stop_rapid();
         match outcome.rapid_stopped {
-            Ok(()) => Ok(()),
+            Ok(()) => {
+                if let Some(a) = self.active.take() {
+                    a.motion_flag.motion_over();
+                }
+                Ok(())
+            }
             Err(_) => Err(AbbError::StopUnconfirmed(outcome)),
+        }
+    }
+}
+
+impl PoseStream for AbbClient {
+    /// EGM configured; and, while RAPID runs the server (which starts the stream), its
+    /// feedback fresh. Before RAPID runs no stream can be, and the first streamed move finds
+    /// out.
+    fn stream_ready(&mut self) -> Result<(), AbbError> {
+        if self.egm.is_none() {
+            return Err(AbbError::NoPoseStream { configured: false });
+        }
+        if self.rapid_running()? {
+            self.egm_ready()?;
+        }
+        Ok(())
+    }
+
+    fn start_linear(&mut self, target: &Pose, motion: &Motion) -> Result<(), AbbError> {
+        self.begin_move(target, motion, true)
+    }
+
+    fn poll_motion(
+        &mut self,
+        sample: &mut dyn FnMut(MotionSample),
+    ) -> Result<MotionProgress, AbbError> {
+        match self.step_active(sample) {
+            None => Err(AbbError::MoveSequence { under_way: false }),
+            Some(Ok(None)) => Ok(MotionProgress::Moving),
+            Some(Ok(Some(report))) => Ok(MotionProgress::Done(report)),
+            Some(Err(e)) => Err(e),
         }
     }
 }
 
 impl Drop for AbbClient {
     fn drop(&mut self) {
+        // A move nobody follows any more does not go on.
+        if self.active.is_some() {
+            let _ = RobotController::stop(self);
+        }
         self.session.logout();
     }
 }

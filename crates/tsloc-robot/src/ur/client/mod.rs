@@ -519,12 +519,22 @@ impl RobotController for UrClient {
         self.run_move()
     }
 
+    /// Sends `stopl`; once it is sent, a move under way (a streamed one whose follower
+    /// failed) is over.
     fn stop(&mut self) -> Result<(), UrError> {
-        self.send_script("def tsloc_stop():\n  stopl(1.2)\nend\n", Phase::Finished)
+        self.send_script("def tsloc_stop():\n  stopl(1.2)\nend\n", Phase::Finished)?;
+        if let Some(a) = self.active.take() {
+            a.stop.motion_over();
+        }
+        Ok(())
     }
 }
 
 impl PoseStream for UrClient {
+    fn stream_ready(&mut self) -> Result<(), UrError> {
+        self.fresh_sample().map(drop)
+    }
+
     fn start_linear(&mut self, target: &Pose, motion: &Motion) -> Result<(), UrError> {
         self.begin_move(target, motion)
     }
@@ -551,6 +561,10 @@ fn status_of(s: &UrSample) -> RobotStatus {
 
 impl Drop for UrClient {
     fn drop(&mut self) {
+        // A move nobody follows any more does not go on.
+        if self.active.is_some() {
+            let _ = self.stop();
+        }
         let _ = self.rtde.shutdown(Shutdown::Both);
         let _ = self.primary.shutdown(Shutdown::Both);
         for r in self.readers.drain(..) {
