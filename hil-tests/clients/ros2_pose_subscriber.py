@@ -9,6 +9,8 @@ and the node `tsloc` on ROS 2's graph (`ros_discovery_info`) with the writers DD
     python ros2_pose_subscriber.py localize TSLOC_BINARY SITE.toml   (starts `tsloc sim site`)
     python ros2_pose_subscriber.py odom TSLOC_BINARY PROBLEM.json     (map -> odom on /tf)
     python ros2_pose_subscriber.py odom-owned TSLOC_BINARY PROBLEM.json (another localiser owns it)
+    python ros2_pose_subscriber.py monitor TSLOC_BINARY SITE.toml      (`tsloc monitor --ros2`
+        against `tsloc sim site`: the watch on /diagnostics, a 3 mm slip, the arm stopped)
     python ros2_pose_subscriber.py solve TSLOC_BINARY PROBLEM.json --fastdds FASTDDS_SUBSCRIBER
         (the same checks on what a plain Fast DDS subscriber, limited to 127.0.0.1, received)
 """
@@ -220,12 +222,13 @@ def rotation_from_rpy(roll, pitch, yaw):
     ]
 
 
-def start_sim_site(tsloc, directory):
-    """`tsloc sim site` on free ports; returns (process, station link, rtde, primary)."""
+def start_sim_site(tsloc, directory, time_scale="50"):
+    """`tsloc sim site` on free ports (its stdin a pipe for commands); returns (process,
+    station link, rtde, primary)."""
     link = os.path.join(directory, "station")
     sim = subprocess.Popen(
         [tsloc, "sim", "site", "--rtde-port", "0", "--primary-port", "0", "--json",
-         "--time-scale", "50", "--link", link],
+         "--time-scale", time_scale, "--link", link],
         stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
     sim.stdout.readline()  # the pty
     ready = json.loads(sim.stdout.readline())
@@ -317,6 +320,109 @@ def odom_check(tsloc, problem, owned):
         proc.wait()
 
 
+def monitor_check(tsloc, site_file):
+    """`tsloc monitor --ros2` against `tsloc sim site`: the watch's status `tsloc/robot1:
+    monitor` on /diagnostics beside the localisation's (OK while the base stays), then a 3 mm
+    slip across the line of sight: the status turns ERROR with the figures of tsloc's own
+    `base-shift` line, and at the end says the arm was stopped."""
+    domain = 59
+    directory = tempfile.mkdtemp(prefix="tsloc-ros2-monitor-")
+    log = tempfile.TemporaryFile(mode="w+")
+    sim, link, rtde, primary = start_sim_site(tsloc, directory, "20")
+    with open(site_file) as f:
+        text = f.read()
+    stopping = os.path.join(directory, "site.toml")
+    with open(stopping, "w") as f:
+        f.write(text + '\n[monitor]\non_shift = "stop"\n')
+    dp = DomainParticipant(domain)
+    # Joined before tsloc starts, keeping what comes (tsloc's writer keeps its last message
+    # only: one written right after another may replace it before it is sent).
+    qos = Qos(Policy.Reliability.Reliable(max_blocking_time=1),
+              Policy.Durability.TransientLocal, Policy.History.KeepLast(64))
+    diagnostics = DataReader(dp, Topic(dp, "rt/diagnostics", DiagnosticArray), qos)
+    proc = subprocess.Popen(
+        [tsloc, "monitor", "--config", stopping, "--json", "--duration-s", "600",
+         "--journal", os.path.join(directory, "monitor.jsonl"),
+         "--station-port", link, "--rtde-port", rtde, "--primary-port", primary,
+         "--ros2", "--ros-domain", str(domain), "--ros-namespace", "/robot1",
+         "--ros-linger", "3", "--ros-interface", "127.0.0.1"],
+        stdout=subprocess.PIPE, stderr=log, text=True)
+
+    pending = []
+
+    def monitor_statuses(timeout, want):
+        """The next diagnostics whose monitor status satisfies `want`, in the order they came
+        (those after it kept for the next call); (message, the statuses by name)."""
+        deadline = time.time() + timeout
+        while time.time() < deadline:
+            pending.extend(m for m in diagnostics.take(N=100) if isinstance(m, DiagnosticArray))
+            while pending:
+                msg = pending.pop(0)
+                by_name = {st.name: st for st in msg.status}
+                st = by_name.get("tsloc/robot1: monitor")
+                if st is not None and want(st):
+                    return msg, by_name
+            time.sleep(0.02)
+        log.seek(0)
+        fail(f"no monitor status as wanted within {timeout} s; tsloc said: {log.read()[-1500:]}")
+
+    def values(st):
+        return {kv.key: kv.value for kv in st.values}
+
+    try:
+        localized = json.loads(proc.stdout.readline())
+        check(localized.get("event") == "localized", f"first line {localized}")
+        check(localized["registration"]["gate"]["passed"], "the localisation passed its gate")
+        # Watching: OK, every second, beside the localisation's status.
+        msg, by_name = monitor_statuses(
+            60, lambda st: st.level == 0 and int(values(st)["measurements"]) >= 100)
+        check("tsloc/robot1: localisation" in by_name,
+              f"the localisation's status beside the monitor's: {list(by_name)}")
+        check(by_name["tsloc/robot1: localisation"].level == 0, "the localisation passed")
+        check(msg.header.frame_id == "map", f"frame {msg.header.frame_id!r}")
+        watching = values(by_name["tsloc/robot1: monitor"])
+        check(watching["base_shifts"] == "0" and watching["on_shift"] == "stop", f"{watching}")
+        # The base slips 3 mm across the line of sight.
+        sim.stdin.write("status\n")
+        sim.stdin.flush()
+        status = json.loads(sim.stdout.readline())["status"]
+        (px, py), (sx, sy) = status["prism_site_m"][:2], status["station_site_m"][:2]
+        norm = math.hypot(px - sx, py - sy)
+        sim.stdin.write(f"shift {-(py - sy) / norm * 3.0} {(px - sx) / norm * 3.0}\n")
+        sim.stdin.flush()
+        shift = json.loads(proc.stdout.readline())
+        check(shift.get("event") == "base-shift", f"{shift}")
+        _, by_name = monitor_statuses(30, lambda st: st.level == 2)
+        got = values(by_name["tsloc/robot1: monitor"])
+        check(abs(float(got["shift_mm"]) - shift["shift_mm"]) < 1e-3,
+              f"shift {got['shift_mm']} mm against tsloc's {shift['shift_mm']}")
+        check(int(got["device_ms"]) == shift["device_ms"], f"device_ms {got['device_ms']}")
+        check(got["base_shifts"] == "1", f"{got}")
+        ended = json.loads(proc.stdout.readline())
+        check(ended.get("event") == "ended", f"{ended}")
+        if "ended" in got:
+            # The end came right after the shift and replaced it in tsloc's writer.
+            final = got
+        else:
+            _, by_name = monitor_statuses(10, lambda st: "ended" in values(st))
+            final = values(by_name["tsloc/robot1: monitor"])
+        check(by_name["tsloc/robot1: monitor"].level == 2 and final["ended"] == "arm-stopped",
+              f"{final}")
+        check(abs(float(final["shift_mm"]) - shift["shift_mm"]) < 1e-3, f"{final}")
+        check(int(final["measurements"]) == ended["monitor"]["samples"], f"{final}")
+        code = proc.wait(timeout=30)
+        check(code == 4, f"tsloc monitor exited {code}, not 4 (a base shift)")
+        print(f"ros2 peer (monitor): the watch on /diagnostics (OK at {watching['measurements']} "
+              f"measurements), a 3 mm slip as ERROR with tsloc's figures ({shift['shift_mm']:.2f} mm, "
+              f"1σ {shift['sigma_mm']:.2f}, over {shift['samples']} samples), the arm stopped at "
+              f"the end, exit 4")
+    finally:
+        proc.kill()
+        proc.wait()
+        sim.kill()
+        sim.wait()
+
+
 def fastdds_receive(binary, domain, topics, timeout=20.0):
     """One sample of each (topic, IDL type) through the Fast DDS late subscriber `binary`,
     decoded with the type's IDL (the CDR bytes as Fast DDS received them)."""
@@ -341,6 +447,9 @@ def main():
     fastdds = sys.argv[sys.argv.index("--fastdds") + 1] if "--fastdds" in sys.argv else None
     if mode in ("odom", "odom-owned"):
         odom_check(tsloc, input_file, mode == "odom-owned")
+        return
+    if mode == "monitor":
+        monitor_check(tsloc, input_file)
         return
     domain = 57
     ros = ["--ros2", "--ros-domain", str(domain), "--ros-namespace", "/robot1",

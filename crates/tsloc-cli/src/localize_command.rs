@@ -123,6 +123,32 @@ impl Localized {
         }
     }
 
+    /// Publishes it for ROS 2 (the pose, the station, the gate on `/diagnostics`), measured at
+    /// `measured_at`; failed ones' poses too with `publish_failed`.
+    pub fn publish(
+        &self,
+        bridge: &mut tsloc_ros2::publish::Bridge,
+        site: &tsloc::site::SessionConfig,
+        measured_at: std::time::Duration,
+        publish_failed: bool,
+    ) -> Result<tsloc_ros2::publish::Published, tsloc_ros2::publish::BridgeError> {
+        use crate::ros2_command::{
+            localize_localisation, network_localisation, tracking_localisation,
+        };
+        match self {
+            Localized::Single(l) => {
+                bridge.publish(&localize_localisation(l, site, measured_at), publish_failed)
+            }
+            Localized::Network(run) => bridge.publish(
+                &network_localisation(run, self.passed(), measured_at),
+                publish_failed,
+            ),
+            Localized::Tracking(t) => {
+                bridge.publish(&tracking_localisation(t, site, measured_at), publish_failed)
+            }
+        }
+    }
+
     /// The site plan of this localisation: `missed` are the points not measured (base frame).
     pub fn site_plan(
         &self,
@@ -363,21 +389,9 @@ pub fn run(args: LocalizeArgs) -> Result<ExitCode> {
     drop(out);
     // After the result is out: a failure to publish or draw does not hide it.
     if let Some(b) = bridge.as_mut() {
-        let published = match &localized {
-            Localized::Single(l) => b.publish(
-                &crate::ros2_command::localize_localisation(l, &site, measured_at),
-                ros.ros_publish_failed,
-            ),
-            Localized::Network(run) => b.publish(
-                &crate::ros2_command::network_localisation(run, passed, measured_at),
-                ros.ros_publish_failed,
-            ),
-            Localized::Tracking(t) => b.publish(
-                &crate::ros2_command::tracking_localisation(t, &site, measured_at),
-                ros.ros_publish_failed,
-            ),
-        };
-        published.context("ROS 2")?;
+        localized
+            .publish(b, &site, measured_at, ros.ros_publish_failed)
+            .context("ROS 2")?;
     }
     // The picture last: it is drawn from what is printed and journalled, and a failure to
     // write it is said, not the session's.

@@ -1,6 +1,7 @@
 //! `tsloc solve --ros2` as a process: the same results on stdout as without it, and the ROS
-//! options refused with the reason named. (What a DDS subscriber receives is checked by
-//! `.ci/run` with Cyclone DDS: `hil-tests/clients/ros2_pose_subscriber.py`.)
+//! options refused with the reason named (by `tsloc monitor` too, before any device is opened). (What a DDS subscriber receives is checked by
+//! `.ci/run` with Cyclone DDS: `hil-tests/clients/ros2_pose_subscriber.py`, `tsloc monitor`'s
+//! watch on /diagnostics included.)
 
 use std::process::Command;
 
@@ -65,6 +66,24 @@ fn bad_ros_options_are_refused_with_the_reason() {
         let e = String::from_utf8_lossy(&out.stderr);
         assert!(e.contains(needle), "{needle}: {e}");
     }
+    // tsloc monitor refuses them before it opens a device (the site file's are not there).
+    let site = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../examples/localize/paper-site-sim.toml"
+    );
+    let out = tsloc(&[
+        "monitor",
+        "--config",
+        site,
+        "--ros2",
+        "--ros-namespace",
+        "robot1",
+    ])
+    .output()
+    .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    let e = String::from_utf8_lossy(&out.stderr);
+    assert!(e.contains("namespace \"robot1\""), "{e}");
     // The ROS options need --ros2.
     let out = tsloc(&["solve", &problem(), "--ros-domain", "3"])
         .output()

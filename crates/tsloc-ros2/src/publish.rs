@@ -212,6 +212,22 @@ pub struct Localisation<M> {
     pub values: Vec<(String, String)>,
 }
 
+/// A task's state on `/diagnostics` beside the localisation's, as diagnostic_updater
+/// publishes each task of a node: the monitor's watch of the base.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TaskStatus {
+    /// The task: the status's name is `tsloc<ns>: <task>`.
+    pub task: String,
+    /// [`DiagnosticStatus::OK`], `WARN` or `ERROR`.
+    pub level: u8,
+    /// A sentence.
+    pub message: String,
+    /// The figures.
+    pub values: Vec<(String, String)>,
+    /// When, since the Unix epoch.
+    pub stamp: Duration,
+}
+
 /// What one publication did.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Published {
@@ -332,8 +348,11 @@ pub struct Bridge {
     diagnostics: DataWriter<DiagnosticArray>,
     /// The node on ROS 2's graph, kept for late joiners.
     _graph: DataWriter<ParticipantEntitiesInfo>,
-    /// The status's name on `/diagnostics`: `tsloc<ns>: localisation`.
-    status_name: String,
+    /// `tsloc<ns>`: the statuses' names on `/diagnostics` are `tsloc<ns>: <task>`.
+    status_prefix: String,
+    /// Every task's latest status (the localisation's, the monitor's), all in each message:
+    /// the topic keeps one message for late subscribers.
+    statuses: Vec<DiagnosticStatus>,
     odom: Option<OdomLink>,
     last: Instant,
 }
@@ -470,7 +489,8 @@ impl Bridge {
             .map_err(dds)?;
         Ok(Self {
             config,
-            status_name: format!("tsloc{namespace}: localisation"),
+            status_prefix: format!("tsloc{namespace}"),
+            statuses: Vec::new(),
             _participant: participant,
             pose,
             tf_static,
@@ -498,7 +518,8 @@ impl Bridge {
         l: &Localisation<M>,
         publish_failed: bool,
     ) -> Result<Published, BridgeError> {
-        let c = &self.config;
+        let config = self.config.clone();
+        let c = &config;
         let stamp: Time = crate::convert::ros_time(l.stamp);
         let header = |frame: &str| Header {
             stamp,
@@ -558,21 +579,14 @@ impl Bridge {
                 value: verdict,
             });
         }
-        self.diagnostics
-            .write(
-                DiagnosticArray {
-                    header: header(&c.frame_id),
-                    status: vec![DiagnosticStatus {
-                        level,
-                        name: self.status_name.clone(),
-                        message: l.message.clone(),
-                        hardware_id: "tsloc".into(),
-                        values,
-                    }],
-                },
-                None,
-            )
-            .map_err(dds)?;
+        let status = DiagnosticStatus {
+            level,
+            name: format!("{}: localisation", self.status_prefix),
+            message: l.message.clone(),
+            hardware_id: "tsloc".into(),
+            values,
+        };
+        self.write_diagnostics(stamp, status)?;
         if send_pose {
             self.tf_static
                 .write(
@@ -601,6 +615,57 @@ impl Bridge {
         }
         self.last = Instant::now();
         Ok(Published { pose: send_pose })
+    }
+
+    /// Publishes a task's status on `/diagnostics`, beside the latest of every other task's.
+    pub fn publish_status(&mut self, t: &TaskStatus) -> Result<(), BridgeError> {
+        if t.task.is_empty() || t.task.chars().any(char::is_control) {
+            return Err(BridgeError::Name(format!(
+                "task {:?}: a status name is non-empty, without control characters",
+                t.task
+            )));
+        }
+        let status = DiagnosticStatus {
+            level: t.level,
+            name: format!("{}: {}", self.status_prefix, t.task),
+            message: t.message.clone(),
+            hardware_id: "tsloc".into(),
+            values: t
+                .values
+                .iter()
+                .map(|(key, value)| KeyValue {
+                    key: key.clone(),
+                    value: value.clone(),
+                })
+                .collect(),
+        };
+        self.write_diagnostics(crate::convert::ros_time(t.stamp), status)?;
+        self.last = Instant::now();
+        Ok(())
+    }
+
+    /// Replaces the status of `status`'s name and writes every task's, stamped `stamp`.
+    fn write_diagnostics(
+        &mut self,
+        stamp: Time,
+        status: DiagnosticStatus,
+    ) -> Result<(), BridgeError> {
+        match self.statuses.iter_mut().find(|s| s.name == status.name) {
+            Some(kept) => *kept = status,
+            None => self.statuses.push(status),
+        }
+        self.diagnostics
+            .write(
+                DiagnosticArray {
+                    header: Header {
+                        stamp,
+                        frame_id: self.config.frame_id.clone(),
+                    },
+                    status: self.statuses.clone(),
+                },
+                None,
+            )
+            .map_err(dds)
     }
 
     /// Keeps the participant up until `linger` after the last publication, so that late
