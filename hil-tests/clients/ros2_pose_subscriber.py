@@ -11,6 +11,8 @@ and the node `tsloc` on ROS 2's graph (`ros_discovery_info`) with the writers DD
     python ros2_pose_subscriber.py odom-owned TSLOC_BINARY PROBLEM.json (another localiser owns it)
     python ros2_pose_subscriber.py monitor TSLOC_BINARY SITE.toml      (`tsloc monitor --ros2`
         against `tsloc sim site`: the watch on /diagnostics, a 3 mm slip, the arm stopped)
+    python ros2_pose_subscriber.py tracking TSLOC_BINARY SITE.toml     (`tsloc localize
+        --tracking --ros2` in real time: the pose refined during the sweep, then its result)
     python ros2_pose_subscriber.py solve TSLOC_BINARY PROBLEM.json --fastdds FASTDDS_SUBSCRIBER
         (the same checks on what a plain Fast DDS subscriber, limited to 127.0.0.1, received)
 """
@@ -423,6 +425,82 @@ def monitor_check(tsloc, site_file):
         sim.wait()
 
 
+def tracking_check(tsloc, site_file):
+    """`tsloc localize --tracking --ros2` against `tsloc sim site` in real time, this peer
+    subscribed before it starts: the pose refined after the sweep's second line goes out with
+    its own gate on /diagnostics (`refining`), then the sweep's result, equal to tsloc's JSON."""
+    domain = 60
+    directory = tempfile.mkdtemp(prefix="tsloc-ros2-tracking-")
+    sim, link, rtde, primary = start_sim_site(tsloc, directory, "1")
+    dp = DomainParticipant(domain)
+    qos = Qos(Policy.Reliability.Reliable(max_blocking_time=1),
+              Policy.Durability.TransientLocal, Policy.History.KeepLast(16))
+    poses = DataReader(dp, Topic(dp, "rt/robot1/tsloc/pose", PoseWithCovarianceStamped), qos)
+    diagnostics = DataReader(dp, Topic(dp, "rt/diagnostics", DiagnosticArray), qos)
+    log = tempfile.TemporaryFile(mode="w+")
+    proc = subprocess.Popen(
+        [tsloc, "localize", "--config", site_file, "--tracking", "--json",
+         "--journal", os.path.join(directory, "journal.jsonl"),
+         "--station-port", link, "--rtde-port", rtde, "--primary-port", primary,
+         "--ros2", "--ros-domain", str(domain), "--ros-namespace", "/robot1",
+         "--ros-linger", "5", "--ros-interface", "127.0.0.1"],
+        stdout=subprocess.PIPE, stderr=log, text=True)
+    try:
+        got_poses, got_statuses = [], []
+        line = proc.stdout.readline()
+        if not line:
+            log.seek(0)
+            fail(f"tsloc printed no result: {log.read()[-2000:]}")
+        result = json.loads(line)
+        check(result["gate"]["passed"], f"the sweep did not pass its gate: {result}")
+        t = result["pose_station_from_base"]["translation_m"]
+
+        def is_result(p):
+            q = p.pose.pose.position
+            return max(abs(q.x - t[0]), abs(q.y - t[1]), abs(q.z - t[2])) < 1e-12
+
+        # The result's diagnostics go out before its pose: wait for both.
+        deadline = time.time() + 5
+        while time.time() < deadline:
+            got_poses.extend(m for m in poses.take(N=16) if isinstance(m, PoseWithCovarianceStamped))
+            for m in diagnostics.take(N=16):
+                if isinstance(m, DiagnosticArray):
+                    got_statuses.extend(st for st in m.status if st.name == "tsloc/robot1: localisation")
+            final_status = got_statuses and "refining" not in {kv.key for kv in got_statuses[-1].values}
+            if final_status and got_poses and is_result(got_poses[-1]):
+                break
+            time.sleep(0.05)
+        values = [{kv.key: kv.value for kv in st.values} for st in got_statuses]
+        refining = [v for v in values if "refining" in v]
+        check(len(refining) == 1 and refining[0]["refining"] == "line 2 of 3",
+              f"the refined pose's status: {refining}")
+        check(values[-1].get("gate_passed") == "true" and "refining" not in values[-1],
+              f"the result's status last: {values[-1:]}")
+        check(values.index(refining[0]) < len(values) - 1, "refined before the result")
+        want = 2 if refining[0]["gate_passed"] == "true" else 1
+        check(len(got_poses) == want,
+              f"{len(got_poses)} pose(s) ({[(p.pose.pose.position.x, p.header.stamp.sec) for p in got_poses]}): "
+              f"the refined one (its gate {refining[0]['gate_passed']}) and the result {result['pose_station_from_base']['translation_m']}")
+        last = got_poses[-1].pose.pose.position
+        check(is_result(got_poses[-1]), f"the last pose {last} is not tsloc's result {t}")
+        apart = None
+        if want == 2:
+            first = got_poses[0].pose.pose.position
+            apart = math.dist((first.x, first.y, first.z), (last.x, last.y, last.z)) * 1e3
+            sigma = math.sqrt(sum(got_poses[0].pose.covariance[7 * i] for i in range(3))) * 1e3
+            check(0 < apart < 5 * sigma + 2,
+                  f"the refined pose {apart:.2f} mm from the result, its 1σ {sigma:.2f} mm")
+        print(f"ros2 peer (tracking): the pose refined after line 2 of 3 (gate "
+              f"{refining[0]['gate_passed']}"
+              f"{'' if apart is None else f', {apart:.2f} mm from the result'}), then the "
+              f"sweep's result equal to tsloc's JSON")
+    finally:
+        proc.kill()
+        proc.wait()
+        sim.kill()
+        sim.wait()
+
+
 def fastdds_receive(binary, domain, topics, timeout=20.0):
     """One sample of each (topic, IDL type) through the Fast DDS late subscriber `binary`,
     decoded with the type's IDL (the CDR bytes as Fast DDS received them)."""
@@ -450,6 +528,9 @@ def main():
         return
     if mode == "monitor":
         monitor_check(tsloc, input_file)
+        return
+    if mode == "tracking":
+        tracking_check(tsloc, input_file)
         return
     domain = 57
     ros = ["--ros2", "--ros-domain", str(domain), "--ros-namespace", "/robot1",

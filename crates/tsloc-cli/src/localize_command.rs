@@ -351,7 +351,16 @@ pub fn run(args: LocalizeArgs) -> Result<ExitCode> {
         if let tsloc::procedures::Record::Missed { commanded, .. } = r {
             missed.push(*commanded);
         }
-        show_record(&mut shown, r)
+        show_record(&mut shown, r);
+        // A sweep's pose as it is refined, gated as its result will be; a failure to publish
+        // it is said and the sweep goes on (the result is published, or fails, at the end).
+        if let Some(b) = bridge.as_mut()
+            && let Some(l) =
+                crate::ros2_command::refined_localisation(r, &site, tsloc_ros2::convert::now())
+            && let Err(e) = b.publish(&l, ros.ros_publish_failed)
+        {
+            shown.note(format!("ROS 2: the refined pose was not published: {e}"));
+        }
     };
     let mut control = SessionControl {
         stop: Some(stop.request()),

@@ -201,6 +201,7 @@ pub fn show_record(progress: &mut Progress, record: &Record) {
         Record::TrackingGap { .. }
         | Record::LockLost { .. }
         | Record::Relocked { .. }
+        | Record::Refined { .. }
         | Record::BaseShift(_) => progress.note(line),
     }
 }

@@ -270,6 +270,45 @@ pub fn tracking_localisation(
     gated_localisation(fit.pose, &t.gate, values, stamp)
 }
 
+/// A sweep's pose refined after one of its lines ([`Record::Refined`](tsloc::procedures::Record::Refined))
+/// as a localisation in the station's frame, gated as the sweep's result will be (its χ² test
+/// and the worst predicted 1σ at the targets against the tolerance); `None` for any other
+/// record.
+pub fn refined_localisation(
+    record: &tsloc::procedures::Record,
+    config: &SessionConfig,
+    stamp: Duration,
+) -> Option<Localisation<Station>> {
+    let tsloc::procedures::Record::Refined {
+        line,
+        lines,
+        pose,
+        points,
+        chi2_passed,
+        time_offset_ms,
+        time_offset_sigma_ms,
+    } = record
+    else {
+        return None;
+    };
+    let targets = task_targets(config);
+    let sigmas = tsloc::procedures::target_sigmas(pose, &targets);
+    let gate = Gate::of(*chi2_passed, &sigmas, config.task.tolerance_mm * 1e-3);
+    let mut values = vec![
+        ("method".to_string(), "kinematic".to_string()),
+        ("refining".into(), format!("line {line} of {lines}")),
+        ("points".into(), points.to_string()),
+        (
+            "time_offset_ms".into(),
+            format!("{time_offset_ms:.3} ± {time_offset_sigma_ms:.3}"),
+        ),
+    ];
+    values.extend(target_figures(&targets, &sigmas));
+    let mut l = gated_localisation(**pose, &gate, values, stamp);
+    l.message = format!("sweep line {line} of {lines}, refining: {}", l.message);
+    Some(l)
+}
+
 /// A network run as a localisation in setup 0's frame (the map), the run's setup on
 /// `/tf_static`, gated by the run's gate and the session's global test.
 pub fn network_localisation(run: &NetworkRun, passed: bool, stamp: Duration) -> Localisation<Site> {

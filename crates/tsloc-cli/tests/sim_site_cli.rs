@@ -337,6 +337,29 @@ fn an_abb_arm_localises_by_tracking_with_its_pose_streamed_over_egm() {
     // EGM's 250 Hz against the station's 10.
     assert!(poses > 10 * samples, "{poses} poses for {samples} samples");
     assert_eq!(count("observed"), 1, "one point measured at rest");
+    // The pose refined after the second of the sweep's three lines, before the last: near the
+    // sweep's result, within what its own covariance says.
+    let refined: Vec<_> = entries
+        .iter()
+        .filter_map(|e| match &e.record {
+            JournalRecord::Procedure(Record::Refined {
+                line, lines, pose, ..
+            }) => Some((*line, *lines, **pose)),
+            _ => None,
+        })
+        .collect();
+    assert_eq!(refined.len(), 1, "{refined:?}");
+    let (line, lines, pose) = refined[0];
+    assert_eq!((line, lines), (2, 3));
+    let result = &report["pose_station_from_base"]["translation_m"];
+    for i in 0..3 {
+        let apart_mm = (pose.pose.translation()[i] - result[i].as_f64().unwrap()).abs() * 1e3;
+        let sigma_mm = pose.covariance[(3 + i, 3 + i)].sqrt() * 1e3;
+        assert!(
+            apart_mm < 5.0 * sigma_mm + 2.0,
+            "axis {i}: refined {apart_mm:.1} mm from the result, its 1σ {sigma_mm:.1} mm"
+        );
+    }
     let _ = std::fs::remove_dir_all(&dir);
 }
 

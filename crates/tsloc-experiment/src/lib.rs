@@ -233,6 +233,8 @@ pub fn measure_settings() -> MeasureSettings {
 /// stated point error.
 pub fn sweep_settings(waypoints: Vec<Vector3<f64>>, settings: &DemoSettings) -> SweepSettings {
     SweepSettings {
+        // At the demo's 200× a fit between lines would cost the devices seconds of waiting.
+        refine: false,
         waypoints,
         motion: Motion {
             speed: 1.0,

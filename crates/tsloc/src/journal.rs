@@ -134,6 +134,7 @@ impl Entry {
                 Record::LockLost { .. } => "lock_lost",
                 Record::Relocked { .. } => "relocked",
                 Record::Streamed { .. } => "streamed",
+                Record::Refined { .. } => "refined",
                 Record::BaseShift(_) => "base_shift",
             },
             JournalRecord::Session(s) => match s.as_ref() {

@@ -274,6 +274,22 @@ pub fn progress_line(record: &Record) -> Option<String> {
             "base shift: {:.2} mm horizontally (1σ {:.2} mm) over {} sample(s), at {:.2} s",
             s.horizontal_mm, s.horizontal_sigma_mm, s.samples, s.t
         )),
+        Record::Refined {
+            line,
+            lines,
+            pose,
+            points,
+            ..
+        } => {
+            let c = &pose.covariance;
+            let sigma = |i: usize| c[(i, i)].max(0.0).sqrt() * 1e3;
+            Some(format!(
+                "  refined after line {line} of {lines}: {points} sample(s), 1σ [{:.2}, {:.2}, {:.2}] mm",
+                sigma(3),
+                sigma(4),
+                sigma(5)
+            ))
+        }
         Record::Control { .. } | Record::Tracked { .. } | Record::Streamed { .. } => None,
     }
 }

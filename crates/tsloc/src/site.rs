@@ -990,6 +990,7 @@ impl SessionConfig {
         let mm = 1e-3;
         let (speed, acceleration) = self.sweep_motion(&l);
         SweepSettings {
+            refine: true,
             waypoints,
             motion: Motion {
                 speed,

@@ -5,7 +5,7 @@ use serde::Serialize;
 use tsloc_robot::controller::MoveReport;
 use tsloc_robot::stop::StopRequest;
 use tsloc_solver::nalgebra::Vector3;
-use tsloc_solver::{PointPair, PolarObservation};
+use tsloc_solver::{Base, PointPair, PolarObservation, PoseWithCovariance, Station};
 
 use super::error::ProcedureError;
 
@@ -130,6 +130,24 @@ pub enum Record {
     },
     /// The base moved by at least the monitor's shift.
     BaseShift(ShiftReport),
+    /// The pose from a sweep's samples so far, after one of its straight lines (not the last):
+    /// what a listener sees refined while the sweep goes on, before any gate.
+    Refined {
+        /// The lines swept so far.
+        line: u32,
+        /// The sweep's lines.
+        lines: u32,
+        /// The base in the station frame with its covariance (boxed: the largest record).
+        pose: Box<PoseWithCovariance<Base, Station>>,
+        /// Samples used.
+        points: usize,
+        /// Its global χ² test passed.
+        chi2_passed: bool,
+        /// The time offset between the clocks the fit found, ms, and its 1σ.
+        time_offset_ms: f64,
+        /// Its 1σ, ms.
+        time_offset_sigma_ms: f64,
+    },
     /// A pose the controller streamed while the arm moved.
     Streamed {
         /// The controller's clock, seconds.

@@ -53,6 +53,10 @@ pub struct SweepSettings {
     /// Readings taken with the arm at rest at the first point before it moves (they start the
     /// station's clock mapping).
     pub readings_at_rest: usize,
+    /// After each straight line from the second on, the last excepted, the samples so far are
+    /// fitted and the pose recorded ([`Record::Refined`]) for whoever follows the sweep (ROS 2
+    /// publishes it); the arm waits at the waypoint for the fit.
+    pub refine: bool,
 }
 
 /// What a sweep gave.
@@ -393,6 +397,25 @@ fn sweep_path<S: TrackingStation, R: PoseStream>(
         if streams.lost {
             lock_on(station, &aim, reached, window, sink)?;
         }
+        // The pose so far, once two lines can show it; the last line's is the sweep's own.
+        // A fit that fails here (too little motion yet) is no failure of the sweep.
+        let lines = path.len() as u32;
+        if sweep.refine
+            && line >= 2
+            && line < lines
+            && let Ok(so_far) = fit_so_far(streams, sweep)
+        {
+            let fit = &so_far.fit;
+            sink.record(Record::Refined {
+                line,
+                lines,
+                pose: Box::new(fit.pose),
+                points: fit.used,
+                chi2_passed: so_far.chi2_passed,
+                time_offset_ms: fit.time_offset * 1e3,
+                time_offset_sigma_ms: fit.time_offset_sigma * 1e3,
+            })?;
+        }
     }
     Ok(())
 }
@@ -432,14 +455,19 @@ fn line_starts(timed: &[(f64, u32, bool)]) -> Vec<f64> {
 /// Station samples a fit takes at most; a longer sweep is thinned evenly.
 const MAX_FIT_SAMPLES: usize = tsloc_solver::kinematic::MAX_KINEMATIC_SAMPLES;
 
+/// The kinematic registration of the samples read so far, on the clocks mapped so far.
+struct FitSoFar {
+    fit: KinematicFit,
+    chi2_passed: bool,
+    /// The samples fitted: each one's instrument time (ms) and observation.
+    samples: Vec<(f64, TrackedObservation)>,
+    station_clock: Mapping,
+    robot_clock: Mapping,
+}
+
 /// Both clocks mapped, the pose stream and the samples put on the host clock, the kinematic
-/// registration and its record.
-fn finish(
-    streams: Streams<'_>,
-    start: Measured,
-    sweep: &SweepSettings,
-    sink: &mut dyn Sink,
-) -> Result<SweepLocalization, ProcedureError> {
+/// registration.
+fn fit_so_far(streams: &Streams<'_>, sweep: &SweepSettings) -> Result<FitSoFar, ProcedureError> {
     let unmapped = |device| ProcedureError::Sweep(SweepError::Unmapped { device });
     let station_clock = streams
         .clocks
@@ -511,6 +539,29 @@ fn finish(
         .map_err(|e| ProcedureError::Sweep(SweepError::Kinematic(e)))?;
     let critical = tsloc_solver::stats::chi2_critical(sweep.kinematic.alpha, fit.dof as u32);
     let chi2_passed = fit.chi2 <= critical;
+    Ok(FitSoFar {
+        fit,
+        chi2_passed,
+        samples,
+        station_clock,
+        robot_clock,
+    })
+}
+
+/// The kinematic registration of the whole sweep and its record.
+fn finish(
+    streams: Streams<'_>,
+    start: Measured,
+    sweep: &SweepSettings,
+    sink: &mut dyn Sink,
+) -> Result<SweepLocalization, ProcedureError> {
+    let FitSoFar {
+        fit,
+        chi2_passed,
+        samples,
+        station_clock,
+        robot_clock,
+    } = fit_so_far(&streams, sweep)?;
     sink.record(Record::Solved {
         method: "kinematic".into(),
         points: fit.used,
