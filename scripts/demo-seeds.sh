@@ -3,8 +3,10 @@
 # seed (three at a time: the simulated devices mostly wait), then per method the cycle-by-cycle
 # RMS over the seeds of the A − B deviation and of the error against the truth, the mean and
 # peak per seed, how often each method beats the paper's at cycle 5, and for the network its
-# reported 1σ against its error (RMS) and the plan's prediction.
-#   bash scripts/demo-seeds.sh [TIES] [FIRST] [LAST]
+# reported 1σ against its error (RMS) and the plan's prediction, and for tracking its time
+# offset against the simulator's truth. DEMO_ARGS are given to every `tsloc demo` (e.g.
+# DEMO_ARGS="--station-jitter-ms 20").
+#   [DEMO_ARGS=…] bash scripts/demo-seeds.sh [TIES] [FIRST] [LAST]
 set -euo pipefail
 cd "$(dirname "$0")/.."
 ties=${1:-3}
@@ -21,7 +23,7 @@ else
   trap 'rm -rf "$dir"' EXIT
 fi
 seq "$first" "$last" | xargs -P 3 -I{} sh -c \
-  "cd '$dir' && '$bin' demo --seed {} --ties $ties --json seed-{}.json --svg seed-{}.svg >/dev/null 2>seed-{}.err || { cat seed-{}.err >&2; exit 255; }"
+  "cd '$dir' && '$bin' demo --seed {} --ties $ties ${DEMO_ARGS:-} --json seed-{}.json --svg seed-{}.svg >/dev/null 2>seed-{}.err || { cat seed-{}.err >&2; exit 255; }"
 python3 - "$dir" "$ties" "$first" "$last" <<'PY'
 import json, math, sys
 d, ties, first, last = sys.argv[1], int(sys.argv[2]), int(sys.argv[3]), int(sys.argv[4])
@@ -64,4 +66,9 @@ s = [r["ties"]["sightings"] for r in runs]
 print(f"  ties set per seed {sum(len(r['ties']['ties']) for r in runs)/len(runs):.1f}; sightings made {sum(x[0] for x in s)}, missed {sum(x[1] for x in s)}; "
       f"warnings {sum(len(r['warnings']) for r in runs)}")
 print(f"  moves {sum(r['moves'] for r in runs)/len(runs):.0f}, station measurements {sum(r['measurements'] for r in runs)/len(runs):.0f} per run")
+tracked = [m for r in runs for m in r["methods"] if m["name"] == "tsloc-tracking"]
+offsets = [e for m in tracked for e in (m.get("time_offset_error_ms") or []) if e is not None]
+if offsets:
+    print(f"tsloc-tracking: time offset against the simulator's truth {rms(offsets):.2f} ms RMS, "
+          f"largest {max(abs(e) for e in offsets):.2f} ms over {len(offsets)} localisations")
 PY

@@ -630,6 +630,9 @@ pub struct StationTimingArgs {
     /// The virtual station's reply latency, device milliseconds.
     #[arg(long, default_value_t = 20.0)]
     pub station_latency_ms: f64,
+    /// Each of its replies a further 0 to this many device milliseconds late, uniformly.
+    #[arg(long, default_value_t = 0.0)]
+    pub station_jitter_ms: f64,
     /// How much faster the virtual station's clock runs than the host's, ppm.
     #[arg(long, default_value_t = 50.0, allow_hyphen_values = true)]
     pub station_clock_drift_ppm: f64,
@@ -643,11 +646,14 @@ impl StationTimingArgs {
     pub fn timing(&self) -> anyhow::Result<tsloc_sim::live::StationTiming> {
         let timing = tsloc_sim::live::StationTiming {
             latency_ms: self.station_latency_ms,
+            jitter_ms: self.station_jitter_ms,
             clock_drift_ppm: self.station_clock_drift_ppm,
             rate_hz: self.station_rate_hz,
         };
         timing.check().map_err(|e| {
-            anyhow::anyhow!("--station-latency-ms/--station-clock-drift-ppm/--station-rate-hz: {e}")
+            anyhow::anyhow!(
+                "--station-latency-ms/--station-jitter-ms/--station-clock-drift-ppm/--station-rate-hz: {e}"
+            )
         })?;
         Ok(timing)
     }

@@ -41,13 +41,18 @@ pub enum SiteController {
     Abb(Arc<SimAbbController>),
 }
 
-/// The virtual station's timing as a tracking instrument shows it: the reply latency, its
-/// clock's drift against the host's, its rate in rapid tracking. The default is the command
-/// line's (20 ms, 50 ppm, 10 Hz); a site configured in code starts with [`StationTiming::IDEAL`].
+/// The virtual station's timing as a tracking instrument shows it: the reply latency and its
+/// jitter, its clock's drift against the host's, its rate in rapid tracking. The default is the
+/// command line's (20 ms, no jitter, 50 ppm, 10 Hz); a site configured in code starts with
+/// [`StationTiming::IDEAL`].
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct StationTiming {
     /// Device milliseconds between a request line and its reply.
     pub latency_ms: f64,
+    /// Each reply a further 0 to this many device milliseconds late, uniformly (the link's and
+    /// the instrument's varying delays: one-sided, never early), drawn for the seed and the
+    /// request's number.
+    pub jitter_ms: f64,
     /// How much faster the instrument's clock runs, ppm.
     pub clock_drift_ppm: f64,
     /// Measurements a second in rapid tracking.
@@ -58,6 +63,7 @@ impl Default for StationTiming {
     fn default() -> Self {
         Self {
             latency_ms: 20.0,
+            jitter_ms: 0.0,
             clock_drift_ppm: 50.0,
             rate_hz: 10.0,
         }
@@ -70,15 +76,19 @@ impl StationTiming {
     /// [`StationTiming::default`]).
     pub const IDEAL: StationTiming = StationTiming {
         latency_ms: 0.0,
+        jitter_ms: 0.0,
         clock_drift_ppm: 0.0,
         rate_hz: 10.0,
     };
 
-    /// Checks every number: a latency of 0–10 000 ms, a drift within ±10 000 ppm, a rate in
-    /// (0, 100] Hz.
+    /// Checks every number: a latency and a jitter of 0–10 000 ms, a drift within ±10 000 ppm,
+    /// a rate in (0, 100] Hz.
     pub fn check(&self) -> Result<(), StationTimingError> {
         if !(self.latency_ms.is_finite() && (0.0..=10_000.0).contains(&self.latency_ms)) {
             return Err(StationTimingError::Latency(self.latency_ms));
+        }
+        if !(self.jitter_ms.is_finite() && (0.0..=10_000.0).contains(&self.jitter_ms)) {
+            return Err(StationTimingError::Jitter(self.jitter_ms));
         }
         if !(self.clock_drift_ppm.is_finite() && self.clock_drift_ppm.abs() <= 10_000.0) {
             return Err(StationTimingError::Drift(self.clock_drift_ppm));
@@ -95,6 +105,8 @@ impl StationTiming {
 pub enum StationTimingError {
     /// The latency, ms (0–10 000).
     Latency(f64),
+    /// The jitter, ms (0–10 000).
+    Jitter(f64),
     /// The clock drift, ppm (within ±10 000).
     Drift(f64),
     /// The tracking rate, Hz ((0, 100]).
@@ -106,6 +118,9 @@ impl std::fmt::Display for StationTimingError {
         match self {
             StationTimingError::Latency(v) => {
                 write!(f, "station latency {v} ms must be in 0..=10000")
+            }
+            StationTimingError::Jitter(v) => {
+                write!(f, "station jitter {v} ms must be in 0..=10000")
             }
             StationTimingError::Drift(v) => {
                 write!(f, "station clock drift {v} ppm must be within ±10000")
@@ -208,9 +223,16 @@ impl LiveSite {
         timing
             .check()
             .map_err(|e| io::Error::new(io::ErrorKind::InvalidInput, e))?;
-        // The reply latency in real time: device milliseconds over the site's speed.
-        let latency = Duration::try_from_secs_f64(timing.latency_ms * 1e-3 / config.speed)
-            .map_err(|e| io::Error::new(io::ErrorKind::InvalidInput, e))?;
+        // The reply latency and jitter in real time: device milliseconds over the site's speed.
+        let real = |ms: f64| {
+            Duration::try_from_secs_f64(ms * 1e-3 / config.speed)
+                .map_err(|e| io::Error::new(io::ErrorKind::InvalidInput, e))
+        };
+        let latency = ReplyDelay {
+            latency: real(timing.latency_ms)?,
+            jitter: real(timing.jitter_ms)?,
+            seed: config.site.seed ^ 0x0717_7e55,
+        };
         let site = Arc::new(ExperimentSite::generate(config.site.clone()));
         let p = &site.params;
         let motion = ArmMotion {
@@ -497,7 +519,7 @@ impl TcpBridge {
         host: &str,
         port: u16,
         station: Arc<Mutex<VirtualStation>>,
-        latency: Duration,
+        latency: ReplyDelay,
     ) -> io::Result<Self> {
         let listener = TcpListener::bind((host, port))?;
         let port = listener.local_addr()?.port();
@@ -521,7 +543,7 @@ fn serve_client(
     stream: TcpStream,
     station: &Mutex<VirtualStation>,
     stop: &AtomicBool,
-    latency: Duration,
+    latency: ReplyDelay,
 ) {
     let _ = stream.set_nonblocking(false);
     let _ = stream.set_read_timeout(Some(Duration::from_millis(50)));
@@ -560,12 +582,71 @@ fn serve_client(
     }
 }
 
-/// The station's answer to `line`, given `latency` after it (the instrument is free meanwhile:
+/// How late the station's replies reach the client, real time.
+#[derive(Debug, Clone, Copy)]
+struct ReplyDelay {
+    /// Every reply's.
+    latency: Duration,
+    /// Up to this much more, uniformly, drawn for the seed and the request's number.
+    jitter: Duration,
+    seed: u64,
+}
+
+/// The station's answer to `line`, given its delay after it (the instrument is free meanwhile:
 /// the lock is not held while the reply is on its way).
-fn answer_after(station: &Mutex<VirtualStation>, line: &[u8], latency: Duration) -> Option<String> {
-    let reply = lock(station).answer(line);
-    if reply.is_some() && !latency.is_zero() {
-        std::thread::sleep(latency);
+fn answer_after(station: &Mutex<VirtualStation>, line: &[u8], delay: ReplyDelay) -> Option<String> {
+    let (reply, number) = {
+        let mut s = lock(station);
+        let reply = s.answer(line);
+        (reply, s.answered)
+    };
+    let wait = delay.of(number);
+    if reply.is_some() && !wait.is_zero() {
+        std::thread::sleep(wait);
     }
     reply
+}
+
+impl ReplyDelay {
+    /// The delay of the reply to request `number`.
+    fn of(&self, number: u64) -> Duration {
+        if self.jitter.is_zero() {
+            return self.latency;
+        }
+        let u = crate::rng::SimRng::keyed(self.seed, &[number as f64]).uniform();
+        self.latency + self.jitter.mul_f64(u)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_reply_is_late_by_the_latency_and_up_to_the_jitter_more() {
+        let delay = ReplyDelay {
+            latency: Duration::from_millis(20),
+            jitter: Duration::from_millis(10),
+            seed: 7,
+        };
+        let waits: Vec<Duration> = (0..1000).map(|n| delay.of(n)).collect();
+        let ms: Vec<f64> = waits.iter().map(|w| w.as_secs_f64() * 1e3).collect();
+        assert!(ms.iter().all(|m| (20.0..30.0).contains(m)), "{ms:?}");
+        // Spread over the whole range, about evenly (the mean of a uniform 0–10 ms is 5).
+        let mean = ms.iter().sum::<f64>() / ms.len() as f64;
+        assert!((mean - 25.0).abs() < 0.5, "mean {mean} ms");
+        assert!(ms.iter().any(|m| *m < 21.0) && ms.iter().any(|m| *m > 29.0));
+        // The same request, the same delay; without jitter, the latency alone.
+        assert_eq!(delay.of(5), delay.of(5));
+        let steady = ReplyDelay {
+            jitter: Duration::ZERO,
+            ..delay
+        };
+        assert!((0..10).all(|n| steady.of(n) == Duration::from_millis(20)));
+        let bad = StationTiming {
+            jitter_ms: -1.0,
+            ..StationTiming::default()
+        };
+        assert_eq!(bad.check(), Err(StationTimingError::Jitter(-1.0)));
+    }
 }
