@@ -18,6 +18,7 @@ and the node `tsloc` on ROS 2's graph (`ros_discovery_info`) with the writers DD
 """
 
 import json
+import queue
 import tempfile
 import threading
 import math
@@ -343,13 +344,13 @@ def monitor_check(tsloc, site_file):
               Policy.Durability.TransientLocal, Policy.History.KeepLast(64))
     diagnostics = DataReader(dp, Topic(dp, "rt/diagnostics", DiagnosticArray), qos)
     proc = subprocess.Popen(
-        [tsloc, "monitor", "--config", stopping, "--json", "--duration-s", "600",
+        [tsloc, "monitor", "--config", stopping, "--json", "--duration-s", "120",
          "--journal", os.path.join(directory, "monitor.jsonl"),
          "--station-port", link, "--rtde-port", rtde, "--primary-port", primary,
          "--ros2", "--ros-domain", str(domain), "--ros-namespace", "/robot1",
          "--ros-linger", "3", "--ros-interface", "127.0.0.1"],
         stdout=subprocess.PIPE, stderr=log, text=True)
-
+    lines = stdout_lines(proc)
     pending = []
 
     def monitor_statuses(timeout, want):
@@ -372,7 +373,7 @@ def monitor_check(tsloc, site_file):
         return {kv.key: kv.value for kv in st.values}
 
     try:
-        localized = json.loads(proc.stdout.readline())
+        localized = json.loads(next_line(lines, 120, "localisation", log))
         check(localized.get("event") == "localized", f"first line {localized}")
         check(localized["registration"]["gate"]["passed"], "the localisation passed its gate")
         # Watching: OK, every second, beside the localisation's status.
@@ -387,12 +388,12 @@ def monitor_check(tsloc, site_file):
         # The base slips 3 mm across the line of sight.
         sim.stdin.write("status\n")
         sim.stdin.flush()
-        status = json.loads(sim.stdout.readline())["status"]
+        status = json.loads(sim.stdout.readline())["status"]  # the sim answers at once
         (px, py), (sx, sy) = status["prism_site_m"][:2], status["station_site_m"][:2]
         norm = math.hypot(px - sx, py - sy)
         sim.stdin.write(f"shift {-(py - sy) / norm * 3.0} {(px - sx) / norm * 3.0}\n")
         sim.stdin.flush()
-        shift = json.loads(proc.stdout.readline())
+        shift = json.loads(next_line(lines, 60, "base-shift line", log))
         check(shift.get("event") == "base-shift", f"{shift}")
         _, by_name = monitor_statuses(30, lambda st: st.level == 2)
         got = values(by_name["tsloc/robot1: monitor"])
@@ -400,7 +401,7 @@ def monitor_check(tsloc, site_file):
               f"shift {got['shift_mm']} mm against tsloc's {shift['shift_mm']}")
         check(int(got["device_ms"]) == shift["device_ms"], f"device_ms {got['device_ms']}")
         check(got["base_shifts"] == "1", f"{got}")
-        ended = json.loads(proc.stdout.readline())
+        ended = json.loads(next_line(lines, 60, "ended line", log))
         check(ended.get("event") == "ended", f"{ended}")
         if "ended" in got:
             # The end came right after the shift and replaced it in tsloc's writer.
@@ -427,15 +428,20 @@ def monitor_check(tsloc, site_file):
 
 def tracking_check(tsloc, site_file):
     """`tsloc localize --tracking --ros2` against `tsloc sim site` in real time, this peer
-    subscribed before it starts: the pose refined after the sweep's second line goes out with
-    its own gate on /diagnostics (`refining`), then the sweep's result, equal to tsloc's JSON."""
+    subscribed before it starts: the pose refined after the sweep's second line goes out on
+    tsloc/pose_refining with its own gate (the status `refining` on /diagnostics), never on the
+    result's topic, which carries the sweep's result alone, equal to tsloc's JSON."""
     domain = 60
     directory = tempfile.mkdtemp(prefix="tsloc-ros2-tracking-")
     sim, link, rtde, primary = start_sim_site(tsloc, directory, "1")
     dp = DomainParticipant(domain)
     qos = Qos(Policy.Reliability.Reliable(max_blocking_time=1),
               Policy.Durability.TransientLocal, Policy.History.KeepLast(16))
+    volatile = Qos(Policy.Reliability.Reliable(max_blocking_time=1),
+                   Policy.Durability.Volatile, Policy.History.KeepLast(16))
     poses = DataReader(dp, Topic(dp, "rt/robot1/tsloc/pose", PoseWithCovarianceStamped), qos)
+    refining = DataReader(
+        dp, Topic(dp, "rt/robot1/tsloc/pose_refining", PoseWithCovarianceStamped), volatile)
     diagnostics = DataReader(dp, Topic(dp, "rt/diagnostics", DiagnosticArray), qos)
     log = tempfile.TemporaryFile(mode="w+")
     proc = subprocess.Popen(
@@ -445,13 +451,10 @@ def tracking_check(tsloc, site_file):
          "--ros2", "--ros-domain", str(domain), "--ros-namespace", "/robot1",
          "--ros-linger", "5", "--ros-interface", "127.0.0.1"],
         stdout=subprocess.PIPE, stderr=log, text=True)
+    lines = stdout_lines(proc)
     try:
-        got_poses, got_statuses = [], []
-        line = proc.stdout.readline()
-        if not line:
-            log.seek(0)
-            fail(f"tsloc printed no result: {log.read()[-2000:]}")
-        result = json.loads(line)
+        got_poses, got_refined, statuses = [], [], {}
+        result = json.loads(next_line(lines, 180, "tsloc's result", log))
         check(result["gate"]["passed"], f"the sweep did not pass its gate: {result}")
         t = result["pose_station_from_base"]["translation_m"]
 
@@ -463,42 +466,68 @@ def tracking_check(tsloc, site_file):
         deadline = time.time() + 5
         while time.time() < deadline:
             got_poses.extend(m for m in poses.take(N=16) if isinstance(m, PoseWithCovarianceStamped))
+            got_refined.extend(
+                m for m in refining.take(N=16) if isinstance(m, PoseWithCovarianceStamped))
             for m in diagnostics.take(N=16):
                 if isinstance(m, DiagnosticArray):
-                    got_statuses.extend(st for st in m.status if st.name == "tsloc/robot1: localisation")
-            final_status = got_statuses and "refining" not in {kv.key for kv in got_statuses[-1].values}
-            if final_status and got_poses and is_result(got_poses[-1]):
+                    for st in m.status:
+                        statuses.setdefault(st.name, []).append(
+                            (st.level, {kv.key: kv.value for kv in st.values}))
+            if statuses.get("tsloc/robot1: localisation") and got_poses and is_result(got_poses[-1]):
                 break
             time.sleep(0.05)
-        values = [{kv.key: kv.value for kv in st.values} for st in got_statuses]
-        refining = [v for v in values if "refining" in v]
-        check(len(refining) == 1 and refining[0]["refining"] == "line 2 of 3",
-              f"the refined pose's status: {refining}")
-        check(values[-1].get("gate_passed") == "true" and "refining" not in values[-1],
-              f"the result's status last: {values[-1:]}")
-        check(values.index(refining[0]) < len(values) - 1, "refined before the result")
-        want = 2 if refining[0]["gate_passed"] == "true" else 1
-        check(len(got_poses) == want,
-              f"{len(got_poses)} pose(s) ({[(p.pose.pose.position.x, p.header.stamp.sec) for p in got_poses]}): "
-              f"the refined one (its gate {refining[0]['gate_passed']}) and the result {result['pose_station_from_base']['translation_m']}")
-        last = got_poses[-1].pose.pose.position
-        check(is_result(got_poses[-1]), f"the last pose {last} is not tsloc's result {t}")
+        refined = [v for _, v in statuses.get("tsloc/robot1: refining", [])]
+        check(len(refined) >= 1 and refined[-1].get("refining") == "line 2 of 3",
+              f"the refined pose's status: {refined}")
+        final = [v for _, v in statuses.get("tsloc/robot1: localisation", [])]
+        check(final and final[-1].get("gate_passed") == "true" and "refining" not in final[-1],
+              f"the result's status: {final}")
+        check(len(got_poses) == 1 and is_result(got_poses[0]),
+              f"the result's topic carries the result alone: {len(got_poses)} pose(s)")
+        passed = refined[-1]["gate_passed"] == "true"
+        check(len(got_refined) == (1 if passed else 0),
+              f"{len(got_refined)} refined pose(s) (its gate {refined[-1]['gate_passed']})")
         apart = None
-        if want == 2:
-            first = got_poses[0].pose.pose.position
+        if passed:
+            first, last = got_refined[0].pose.pose.position, got_poses[0].pose.pose.position
             apart = math.dist((first.x, first.y, first.z), (last.x, last.y, last.z)) * 1e3
-            sigma = math.sqrt(sum(got_poses[0].pose.covariance[7 * i] for i in range(3))) * 1e3
+            sigma = math.sqrt(sum(got_refined[0].pose.covariance[7 * i] for i in range(3))) * 1e3
             check(0 < apart < 5 * sigma + 2,
                   f"the refined pose {apart:.2f} mm from the result, its 1σ {sigma:.2f} mm")
-        print(f"ros2 peer (tracking): the pose refined after line 2 of 3 (gate "
-              f"{refining[0]['gate_passed']}"
-              f"{'' if apart is None else f', {apart:.2f} mm from the result'}), then the "
-              f"sweep's result equal to tsloc's JSON")
+        print(f"ros2 peer (tracking): the pose refined after line 2 of 3 on tsloc/pose_refining "
+              f"(gate {refined[-1]['gate_passed']}"
+              f"{'' if apart is None else f', {apart:.2f} mm from the result'}), the result alone "
+              f"on tsloc/pose, equal to tsloc's JSON")
     finally:
         proc.kill()
         proc.wait()
         sim.kill()
         sim.wait()
+
+
+def stdout_lines(proc):
+    """A queue of the process's stdout lines, read by a thread (so that a wait has a deadline)."""
+    lines = queue.Queue()
+
+    def pump():
+        for line in proc.stdout:
+            lines.put(line)
+        lines.put(None)
+
+    threading.Thread(target=pump, daemon=True).start()
+    return lines
+
+
+def next_line(lines, timeout, what, log):
+    """The next stdout line within `timeout` s, or a failure saying what was awaited."""
+    try:
+        line = lines.get(timeout=timeout)
+    except queue.Empty:
+        line = None
+    if line is None:
+        log.seek(0)
+        fail(f"no {what} on tsloc's stdout within {timeout} s: {log.read()[-1500:]}")
+    return line
 
 
 def fastdds_receive(binary, domain, topics, timeout=20.0):

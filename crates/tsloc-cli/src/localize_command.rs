@@ -352,12 +352,12 @@ pub fn run(args: LocalizeArgs) -> Result<ExitCode> {
             missed.push(*commanded);
         }
         show_record(&mut shown, r);
-        // A sweep's pose as it is refined, gated as its result will be; a failure to publish
-        // it is said and the sweep goes on (the result is published, or fails, at the end).
+        // A sweep's pose as it is refined, gated as its result will be, on a topic of its own
+        // (never the result's); a failure to publish it is said and the sweep goes on.
         if let Some(b) = bridge.as_mut()
             && let Some(l) =
                 crate::ros2_command::refined_localisation(r, &site, tsloc_ros2::convert::now())
-            && let Err(e) = b.publish(&l, ros.ros_publish_failed)
+            && let Err(e) = b.publish_refining(&l, ros.ros_publish_failed)
         {
             shown.note(format!("ROS 2: the refined pose was not published: {e}"));
         }

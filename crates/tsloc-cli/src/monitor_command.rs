@@ -153,6 +153,28 @@ fn shift_values(r: &ShiftReport) -> Vec<(String, String)> {
     ]
 }
 
+/// A watch that ended without its outcome (a signal, a device's failure) as the task `monitor`.
+fn failed_status(e: &dyn std::fmt::Display, interrupted: bool) -> TaskStatus {
+    TaskStatus {
+        task: "monitor".into(),
+        level: if interrupted {
+            DiagnosticStatus::WARN
+        } else {
+            DiagnosticStatus::ERROR
+        },
+        message: if interrupted {
+            "the watch ended: stopped by a signal".into()
+        } else {
+            format!("the watch ended: {e}")
+        },
+        values: vec![(
+            "ended".into(),
+            if interrupted { "signal" } else { "failed" }.into(),
+        )],
+        stamp: tsloc_ros2::convert::now(),
+    }
+}
+
 /// The watch's end as the task `monitor` on `/diagnostics`.
 pub fn ended_status(o: &MonitorOutcome, stamp: std::time::Duration) -> TaskStatus {
     let mut values = vec![
@@ -314,6 +336,10 @@ pub fn run(args: MonitorArgs) -> Result<ExitCode> {
     }
     if !localized.passed() {
         shown.finish();
+        // The verdict reaches a subscriber before the participant goes.
+        if let Some(b) = bridge.as_mut() {
+            let _ = b.linger(ros.linger());
+        }
         return Err(fail(
             exit::GATE,
             anyhow::anyhow!(
@@ -329,6 +355,8 @@ pub fn run(args: MonitorArgs) -> Result<ExitCode> {
     let watched = {
         let mut state = WatchState::default();
         let mut last_status: Option<std::time::Instant> = None;
+        let mut last_tick: Option<std::time::Instant> = None;
+        let mut said_failure = false;
         let mut progress = |r: &Record| {
             state.count(r);
             if matches!(r, Record::Tracked { .. }) && state.measurements.is_multiple_of(50) {
@@ -337,20 +365,7 @@ pub fn run(args: MonitorArgs) -> Result<ExitCode> {
                     state.measurements
                 ));
             }
-            if let Some(b) = bridge.as_mut() {
-                let due = last_status.is_none_or(|t| t.elapsed() >= STATUS_PERIOD);
-                if due || matches!(r, Record::BaseShift(_)) {
-                    last_status = Some(std::time::Instant::now());
-                    let status = watch_status(&state, on_shift, tsloc_ros2::convert::now());
-                    if let Err(e) = b.publish_status(&status) {
-                        if ros_failures.is_empty() {
-                            shown
-                                .note(format!("ROS 2: the monitor's state was not published: {e}"));
-                        }
-                        ros_failures.push(e.to_string());
-                    }
-                }
-            }
+            // A shift's line first: what the site acts on does not wait for ROS.
             if let Record::BaseShift(report) = r {
                 let mut out = std::io::stdout().lock();
                 let _ = if json {
@@ -359,6 +374,32 @@ pub fn run(args: MonitorArgs) -> Result<ExitCode> {
                     writeln!(out, "{}", shift_text(report))
                 };
                 let _ = out.flush();
+            }
+            if let Some(b) = bridge.as_mut() {
+                let shifted = matches!(r, Record::BaseShift(_));
+                let due = last_status.is_none_or(|t| t.elapsed() >= STATUS_PERIOD);
+                // With on_shift = "stop" the arm is stopped right after this record: the
+                // shift goes out with the end's status, not before the stop.
+                let publish = (due || shifted) && !(shifted && on_shift == OnShift::Stop);
+                let mut published = Ok(());
+                if publish {
+                    last_status = Some(std::time::Instant::now());
+                    let now = tsloc_ros2::convert::now();
+                    published = b.publish_status(&watch_status(&state, on_shift, now));
+                }
+                let tick_due =
+                    last_tick.is_none_or(|t| t.elapsed() >= std::time::Duration::from_millis(100));
+                if tick_due {
+                    last_tick = Some(std::time::Instant::now());
+                    published = published.and_then(|()| b.tick());
+                }
+                if let Err(e) = published {
+                    if !said_failure {
+                        shown.note(format!("ROS 2: the monitor's state was not published: {e}"));
+                        said_failure = true;
+                    }
+                    ros_failures.push(e.to_string());
+                }
             }
             show_record(&mut shown, r);
         };
@@ -378,7 +419,19 @@ pub fn run(args: MonitorArgs) -> Result<ExitCode> {
         )
     };
     shown.finish();
-    let outcome = watched.map_err(|e| fail_or_interrupted(&stop, session_code(&e), e))?;
+    let outcome = match watched {
+        Ok(outcome) => outcome,
+        Err(e) => {
+            // The watch's end, as far as it is known, reaches ROS too (a signal is the usual
+            // end without --duration-s).
+            if let Some(b) = bridge.as_mut() {
+                let _ = b
+                    .publish_status(&failed_status(&e, stop.request().is_raised()))
+                    .and_then(|()| b.linger(ros.linger()));
+            }
+            return Err(fail_or_interrupted(&stop, session_code(&e), e));
+        }
+    };
     let mut out = std::io::stdout().lock();
     if json {
         let line = serde_json::json!({"event": "ended", "monitor": outcome});

@@ -344,6 +344,9 @@ pub struct Bridge {
     config: BridgeConfig,
     _participant: DomainParticipant,
     pose: DataWriter<PoseWithCovarianceStamped>,
+    /// `<ns>/tsloc/pose_refining`: a sweep's pose as it is refined (volatile: never a late
+    /// subscriber's pose).
+    refining: DataWriter<PoseWithCovarianceStamped>,
     tf_static: DataWriter<TfMessage>,
     diagnostics: DataWriter<DiagnosticArray>,
     /// The node on ROS 2's graph, kept for late joiners.
@@ -413,6 +416,12 @@ impl Bridge {
             &latched,
         )?;
         let tf_static = writer(&participant, &publisher, "rt/tf_static".into(), &latched)?;
+        let refining = writer(
+            &participant,
+            &publisher,
+            format!("rt{namespace}/tsloc/pose_refining"),
+            &reliable(Durability::Volatile, 1),
+        )?;
         // The last verdict stays for late subscribers too (a volatile reader, as the
         // diagnostic aggregator's, matches it all the same).
         let diagnostics = writer(&participant, &publisher, DIAGNOSTICS_TOPIC.into(), &latched)?;
@@ -461,6 +470,7 @@ impl Bridge {
         // rmw lists a node's own topics, not the graph writer (no `rt/`: outside ROS's names).
         let mut writers = vec![
             gid(pose.guid()),
+            gid(refining.guid()),
             gid(tf_static.guid()),
             gid(diagnostics.guid()),
         ];
@@ -493,6 +503,7 @@ impl Bridge {
             statuses: Vec::new(),
             _participant: participant,
             pose,
+            refining,
             tf_static,
             diagnostics,
             _graph: graph,
@@ -617,6 +628,47 @@ impl Bridge {
         Ok(Published { pose: send_pose })
     }
 
+    /// Publishes a pose that is still being refined (a sweep's after one of its lines): its
+    /// verdict as the task `refining` on `/diagnostics` always, the pose on
+    /// `<ns>/tsloc/pose_refining` (volatile: no late subscriber gets it) when it passed its own
+    /// gate or `publish_failed` is set; never on the pose topic, `/tf_static` or `map → odom`,
+    /// which carry results only.
+    pub fn publish_refining<M>(
+        &mut self,
+        l: &Localisation<M>,
+        publish_failed: bool,
+    ) -> Result<(), BridgeError> {
+        let mut values = l.values.clone();
+        values.push(("gate_passed".into(), l.passed.to_string()));
+        self.publish_status(&TaskStatus {
+            task: "refining".into(),
+            level: if l.passed {
+                DiagnosticStatus::OK
+            } else {
+                DiagnosticStatus::WARN
+            },
+            message: l.message.clone(),
+            values,
+            stamp: l.stamp,
+        })?;
+        if l.passed || publish_failed {
+            let c = &self.config;
+            self.refining
+                .write(
+                    PoseWithCovarianceStamped {
+                        header: Header {
+                            stamp: crate::convert::ros_time(l.stamp),
+                            frame_id: c.frame_id.clone(),
+                        },
+                        pose: ros_pose_with_covariance(&l.pose, &c.origin),
+                    },
+                    None,
+                )
+                .map_err(dds)?;
+        }
+        Ok(())
+    }
+
     /// Publishes a task's status on `/diagnostics`, beside the latest of every other task's.
     pub fn publish_status(&mut self, t: &TaskStatus) -> Result<(), BridgeError> {
         if t.task.is_empty() || t.task.chars().any(char::is_control) {
@@ -668,6 +720,19 @@ impl Bridge {
             .map_err(dds)
     }
 
+    /// Sends `map → odom` again, stamped with the time, from the latest odometry on `/tf`
+    /// (when published at all: tf keeps no transform for later times); for a caller that goes
+    /// on working after a localisation (`tsloc monitor`), about every 100 ms.
+    pub fn tick(&mut self) -> Result<(), BridgeError> {
+        let (map, base) = (self.config.frame_id.clone(), self.config.base_frame.clone());
+        if let Some(link) = self.odom.as_mut() {
+            link.poll(&map, &base);
+            link.update_correction(&self.config.origin);
+            link.send(&map, crate::convert::ros_time(crate::convert::now()))?;
+        }
+        Ok(())
+    }
+
     /// Keeps the participant up until `linger` after the last publication, so that late
     /// subscribers get the transient-local pose and `/tf_static`; `map → odom`, when published,
     /// is sent again every 100 ms stamped with the time (tf keeps no transform for later
@@ -679,12 +744,7 @@ impl Bridge {
             if now >= until {
                 return Ok(());
             }
-            let (map, base) = (self.config.frame_id.clone(), self.config.base_frame.clone());
-            if let Some(link) = self.odom.as_mut() {
-                link.poll(&map, &base);
-                link.update_correction(&self.config.origin);
-                link.send(&map, crate::convert::ros_time(crate::convert::now()))?;
-            }
+            self.tick()?;
             std::thread::sleep((until - now).min(Duration::from_millis(100)));
         }
     }
