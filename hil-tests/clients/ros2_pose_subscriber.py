@@ -239,6 +239,17 @@ def start_sim_site(tsloc, directory, time_scale="50"):
     return sim, link, port("rtde"), port("primary")
 
 
+def device_args(link, rtde, primary):
+    """tsloc's options for the devices of a `tsloc sim site`."""
+    return ["--station-port", link, "--rtde-port", rtde, "--primary-port", primary]
+
+
+def ros_args(domain, linger):
+    """tsloc's --ros2 options: `domain`, the namespace /robot1, loopback only, `linger` s."""
+    return ["--ros2", "--ros-domain", str(domain), "--ros-namespace", "/robot1",
+            "--ros-linger", str(linger), "--ros-interface", "127.0.0.1"]
+
+
 def compose(a, b):
     """(R, t) of a ∘ b."""
     (ra, ta), (rb, tb) = a, b
@@ -346,9 +357,7 @@ def monitor_check(tsloc, site_file):
     proc = subprocess.Popen(
         [tsloc, "monitor", "--config", stopping, "--json", "--duration-s", "120",
          "--journal", os.path.join(directory, "monitor.jsonl"),
-         "--station-port", link, "--rtde-port", rtde, "--primary-port", primary,
-         "--ros2", "--ros-domain", str(domain), "--ros-namespace", "/robot1",
-         "--ros-linger", "3", "--ros-interface", "127.0.0.1"],
+         *device_args(link, rtde, primary), *ros_args(domain, 3)],
         stdout=subprocess.PIPE, stderr=log, text=True)
     lines = stdout_lines(proc)
     pending = []
@@ -447,9 +456,7 @@ def tracking_check(tsloc, site_file):
     proc = subprocess.Popen(
         [tsloc, "localize", "--config", site_file, "--tracking", "--json",
          "--journal", os.path.join(directory, "journal.jsonl"),
-         "--station-port", link, "--rtde-port", rtde, "--primary-port", primary,
-         "--ros2", "--ros-domain", str(domain), "--ros-namespace", "/robot1",
-         "--ros-linger", "5", "--ros-interface", "127.0.0.1"],
+         *device_args(link, rtde, primary), *ros_args(domain, 5)],
         stdout=subprocess.PIPE, stderr=log, text=True)
     lines = stdout_lines(proc)
     try:
@@ -562,8 +569,7 @@ def main():
         tracking_check(tsloc, input_file)
         return
     domain = 57
-    ros = ["--ros2", "--ros-domain", str(domain), "--ros-namespace", "/robot1",
-           "--ros-linger", "30", "--ros-interface", "127.0.0.1"]
+    ros = ros_args(domain, 30)
     started = time.time()
     helpers = []
     if mode == "solve":
@@ -574,7 +580,7 @@ def main():
         helpers.append(sim)
         command = [tsloc, "localize", "--config", input_file, "--json",
                    "--journal", os.path.join(directory, "journal.jsonl"),
-                   "--station-port", link, "--rtde-port", rtde, "--primary-port", primary] + ros
+                   *device_args(link, rtde, primary)] + ros
     else:
         fail(f"mode {mode!r}: solve or localize")
     log = tempfile.TemporaryFile(mode="w+")

@@ -292,8 +292,7 @@ pub fn refined_localisation(
         return None;
     };
     let targets = task_targets(config);
-    let sigmas = tsloc::procedures::target_sigmas(pose, &targets);
-    let gate = Gate::of(*chi2_passed, &sigmas, config.task.tolerance_mm * 1e-3);
+    let (sigmas, gate) = config.localize_settings().gate(pose, *chi2_passed);
     let mut values = vec![
         ("method".to_string(), "kinematic".to_string()),
         ("refining".into(), format!("line {line} of {lines}")),

@@ -228,6 +228,24 @@ pub struct TaskStatus {
     pub stamp: Duration,
 }
 
+/// A localisation's verdict as the status of `task`: OK when it passed its gate, else WARN, its
+/// figures and `gate_passed`.
+fn verdict_status<M>(task: &str, l: &Localisation<M>) -> TaskStatus {
+    let mut values = l.values.clone();
+    values.push(("gate_passed".into(), l.passed.to_string()));
+    TaskStatus {
+        task: task.into(),
+        level: if l.passed {
+            DiagnosticStatus::OK
+        } else {
+            DiagnosticStatus::WARN
+        },
+        message: l.message.clone(),
+        values,
+        stamp: l.stamp,
+    }
+}
+
 /// What one publication did.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Published {
@@ -536,23 +554,7 @@ impl Bridge {
             stamp,
             frame_id: frame.to_string(),
         };
-        let level = if l.passed {
-            DiagnosticStatus::OK
-        } else {
-            DiagnosticStatus::WARN
-        };
-        let mut values: Vec<KeyValue> = l
-            .values
-            .iter()
-            .map(|(key, value)| KeyValue {
-                key: key.clone(),
-                value: value.clone(),
-            })
-            .collect();
-        values.push(KeyValue {
-            key: "gate_passed".into(),
-            value: l.passed.to_string(),
-        });
+        let mut status = verdict_status("localisation", l);
         let send_pose = l.passed || publish_failed;
         if let Some(link) = self.odom.as_mut() {
             // The first localisation may come before /tf has been discovered: up to
@@ -585,19 +587,9 @@ impl Bridge {
                     link.odom_frame, c.base_frame
                 )
             };
-            values.push(KeyValue {
-                key: "map_to_odom".into(),
-                value: verdict,
-            });
+            status.values.push(("map_to_odom".into(), verdict));
         }
-        let status = DiagnosticStatus {
-            level,
-            name: format!("{}: localisation", self.status_prefix),
-            message: l.message.clone(),
-            hardware_id: "tsloc".into(),
-            values,
-        };
-        self.write_diagnostics(stamp, status)?;
+        self.publish_status(&status)?;
         if send_pose {
             self.tf_static
                 .write(
@@ -611,15 +603,7 @@ impl Bridge {
                     None,
                 )
                 .map_err(dds)?;
-            self.pose
-                .write(
-                    PoseWithCovarianceStamped {
-                        header: header(&c.frame_id),
-                        pose: ros_pose_with_covariance(&l.pose, &c.origin),
-                    },
-                    None,
-                )
-                .map_err(dds)?;
+            self.pose.write(self.pose_message(l), None).map_err(dds)?;
         }
         if let Some(link) = &self.odom {
             link.send(&c.frame_id, stamp)?;
@@ -638,35 +622,24 @@ impl Bridge {
         l: &Localisation<M>,
         publish_failed: bool,
     ) -> Result<(), BridgeError> {
-        let mut values = l.values.clone();
-        values.push(("gate_passed".into(), l.passed.to_string()));
-        self.publish_status(&TaskStatus {
-            task: "refining".into(),
-            level: if l.passed {
-                DiagnosticStatus::OK
-            } else {
-                DiagnosticStatus::WARN
-            },
-            message: l.message.clone(),
-            values,
-            stamp: l.stamp,
-        })?;
+        self.publish_status(&verdict_status("refining", l))?;
         if l.passed || publish_failed {
-            let c = &self.config;
             self.refining
-                .write(
-                    PoseWithCovarianceStamped {
-                        header: Header {
-                            stamp: crate::convert::ros_time(l.stamp),
-                            frame_id: c.frame_id.clone(),
-                        },
-                        pose: ros_pose_with_covariance(&l.pose, &c.origin),
-                    },
-                    None,
-                )
+                .write(self.pose_message(l), None)
                 .map_err(dds)?;
         }
         Ok(())
+    }
+
+    /// A localisation's pose as ROS has it, in the map frame, stamped when it was measured.
+    fn pose_message<M>(&self, l: &Localisation<M>) -> PoseWithCovarianceStamped {
+        PoseWithCovarianceStamped {
+            header: Header {
+                stamp: crate::convert::ros_time(l.stamp),
+                frame_id: self.config.frame_id.clone(),
+            },
+            pose: ros_pose_with_covariance(&l.pose, &self.config.origin),
+        }
     }
 
     /// Publishes a task's status on `/diagnostics`, beside the latest of every other task's.

@@ -13,7 +13,7 @@ use crate::error::SessionError;
 use crate::journal::SessionRecord;
 use crate::procedures::{
     DeviceClocks, Gate, PathBlock, ProcedureError, Record, Sink, SweepError, SweepLocalization,
-    localize_tracking, sharpened_aim, target_sigmas,
+    localize_tracking, sharpened_aim,
 };
 use crate::report::{Chi2Report, Report, TrackingReport, pose_report, target_reports};
 use crate::session::{
@@ -186,9 +186,9 @@ fn sweep_and_gate<S: TrackingStation + Send, R: PoseStream>(
         (clock, &mut DeviceClocks::new()),
         sink,
     )?;
-    let settings = config.localize_settings();
-    let sigmas = target_sigmas(&sweep.fit.pose, &settings.targets);
-    let gate = Gate::of(sweep.chi2_passed, &sigmas, settings.tolerance);
+    let (sigmas, gate) = config
+        .localize_settings()
+        .gate(&sweep.fit.pose, sweep.chi2_passed);
     sink.record(Record::Gate(gate.clone()))?;
     Ok(TrackingLocalization {
         sweep,

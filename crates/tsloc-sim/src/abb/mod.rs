@@ -147,11 +147,7 @@ impl AbbState {
     /// The controller's time at the real instant `at`, seconds since start (EGM's `tm` is it
     /// in whole milliseconds).
     pub fn time_at(&self, at: Instant) -> f64 {
-        let since = match at.checked_duration_since(self.epoch) {
-            Some(d) => d.as_secs_f64(),
-            None => -self.epoch.saturating_duration_since(at).as_secs_f64(),
-        };
-        since * self.time_scale
+        crate::seconds_between(self.epoch, at) * self.time_scale
     }
 }
 

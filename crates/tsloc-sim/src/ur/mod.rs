@@ -209,13 +209,7 @@ impl SimUrController {
 
     /// The controller's clock (RTDE `timestamp`) at the real instant `at`, seconds.
     pub fn controller_time_at(&self, at: Instant) -> f64 {
-        self.with_state(|c| {
-            let host = match at.checked_duration_since(c.epoch) {
-                Some(d) => d.as_secs_f64(),
-                None => -c.epoch.saturating_duration_since(at).as_secs_f64(),
-            };
-            c.controller_time(host)
-        })
+        self.with_state(|c| c.controller_time(crate::seconds_between(c.epoch, at)))
     }
 
     /// Every program received, in order.

@@ -56,6 +56,18 @@ impl LocalizeSettings {
             end_effector: self.end_effector,
         }
     }
+
+    /// The predicted horizontal 1σ at each target of `pose` and the quality gate on them, its
+    /// χ² test `chi2_passed`.
+    pub fn gate(
+        &self,
+        pose: &PoseWithCovariance<Base, Station>,
+        chi2_passed: bool,
+    ) -> (Vec<f64>, Gate) {
+        let sigmas = target_sigmas(pose, &self.targets);
+        let gate = Gate::of(chi2_passed, &sigmas, self.tolerance);
+        (sigmas, gate)
+    }
 }
 
 /// The order to measure `points` in: the first `spread` of them spread out (the plan's first,
@@ -245,8 +257,7 @@ pub fn localize<S: TotalStation + Send, R: RobotController>(
             )?);
             reg = register(&measured, settings.method, config, sink)?;
         }
-        let sigmas = target_sigmas(&reg.pose, &settings.targets);
-        let gate = Gate::of(reg.fit.passed, &sigmas, settings.tolerance);
+        let (sigmas, gate) = settings.gate(&reg.pose, reg.fit.passed);
         sink.record(Record::Gate(gate.clone()))?;
         if !settings.gate || gate.passed || n >= settings.max_points {
             return Ok(Localization {

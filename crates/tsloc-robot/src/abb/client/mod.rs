@@ -916,13 +916,10 @@ impl PoseStream for AbbClient {
     /// feedback fresh. Before RAPID runs no stream can be, and the first streamed move finds
     /// out.
     fn stream_ready(&mut self) -> Result<(), AbbError> {
-        if self.egm.is_none() {
-            return Err(AbbError::NoPoseStream { configured: false });
+        if self.egm.is_some() && !self.rapid_running()? {
+            return Ok(());
         }
-        if self.rapid_running()? {
-            self.egm_ready()?;
-        }
-        Ok(())
+        self.egm_ready()
     }
 
     fn start_linear(&mut self, target: &Pose, motion: &Motion) -> Result<(), AbbError> {
