@@ -11,12 +11,13 @@ set -euo pipefail
 cd "$(dirname "$0")"
 
 # Budgets (bytes): ML solve of 12 points, GeoCOM identify + measure, the clock mapping (32
-# exchanges kept), the kinematic registration (48 samples; 14 unknowns: the pose, the time
-# offset, the prism's cyclic error, the base's compliance), text + rodata + data.
+# exchanges kept), the kinematic registration (48 samples; 15 unknowns: the pose, the time
+# offset, the prism's cyclic error, the base's compliance, the angle–distance lag), text +
+# rodata + data.
 max_stack_solve=12288
 max_stack_measure=4096
 max_stack_clock=1024
-max_stack_kinematic=20480
+max_stack_kinematic=22528
 max_flash=139264
 
 # The target and QEMU, installed when missing.

@@ -67,6 +67,8 @@ pub enum Parameter {
     PrismCyclicSigma,
     /// The 1σ of a base's compliance.
     ComplianceSigma,
+    /// The 1σ of the prior on the angle–distance lag.
+    AngleLagSigma,
 }
 
 impl Parameter {
@@ -84,6 +86,7 @@ impl Parameter {
             Parameter::SharedSigma => "shared error sigma",
             Parameter::PrismCyclicSigma => "prism cyclic error sigma",
             Parameter::ComplianceSigma => "base compliance sigma",
+            Parameter::AngleLagSigma => "angle lag sigma",
         }
     }
 }

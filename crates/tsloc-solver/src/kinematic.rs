@@ -19,8 +19,14 @@
 //! the base's compliance: a base on soft ground tilts under the arm's moment, about the axis
 //! across the arm, by `c` per metre of horizontal reach (one `c` a setup, under a prior of
 //! `compliance_sigma`) — stopping at a few points hides it in their errors, a sweep shows it
-//! as a deformation of its path. Gauss–Newton on SE(3) × ℝ in centred coordinates; the
-//! covariance is the inverse of the Fisher information at the solution (a-priori, as the static
+//! as a deformation of its path. The angle–distance lag `λ` (a tracking measurement's angles
+//! taken `λ` after its distance, whose instant is the sample's stamp): the sample is the
+//! direction of where the prism was at `t + δ + λ` at the distance of where it was at `t + δ`
+//! (exactly; to first order a move `λ (I − u uᵀ) R v` across the line of sight `u`); under a
+//! prior of `angle_lag_sigma` it is estimated where the motion shows it (a velocity along the
+//! line of sight tells it from δ; a motion across it only leaves it at its prior) and left out
+//! of the reported covariance by marginalising it. Gauss–Newton on SE(3) × ℝ in centred
+//! coordinates; the covariance is the inverse of the Fisher information at the solution (a-priori, as the static
 //! estimator's); a sample whose residual fails a χ² test at the configured level — against what
 //! the rest of its group predicts — is left out, the worst first, and the fit repeated. A motion
 //! that cannot show δ (too slow, or all along the line of sight) is refused with a typed error
@@ -82,6 +88,9 @@ pub struct KinematicConfig {
     /// 1σ of the base's compliance: its tilt per metre of the prism's horizontal reach, about
     /// the horizontal axis across the arm, rad/m; 0 for a rigid base.
     pub compliance_sigma: f64,
+    /// 1σ of the prior on the angle–distance lag (a sample's angles taken that long after its
+    /// stamped distance), seconds; 0 when it is not modelled (held at 0).
+    pub angle_lag_sigma: f64,
     /// 1σ of each sample's own timing jitter after the clock mapping, seconds (independent
     /// from sample to sample; an error the mapping shares between all samples is part of δ).
     pub timing_sigma: f64,
@@ -104,6 +113,7 @@ impl Default for KinematicConfig {
             shared_sigma: 0.0,
             prism_cyclic_sigma: 0.0,
             compliance_sigma: 0.0,
+            angle_lag_sigma: 0.0,
             estimate_time_offset: true,
             max_iterations: 50,
             alpha: 0.001,
@@ -196,10 +206,16 @@ pub struct KinematicFit {
     pub time_offset: f64,
     /// δ's 1σ, seconds (0 when it was not estimated).
     pub time_offset_sigma: f64,
+    /// The angle–distance lag, seconds (0 when it is not modelled).
+    pub angle_lag: f64,
+    /// Its 1σ after the fit, seconds: near its prior's where the motion did not show it (0 when
+    /// it is not modelled).
+    pub angle_lag_sigma: f64,
     /// The joint 7×7 covariance (δθ, δt, δ); δ's row and column zero when not estimated.
     pub covariance: SMatrix<f64, 7, 7>,
     /// The fit's χ²: Σ rᵀ Σ⁻¹ r over the samples used, with the errors their groups share
-    /// marginalised, plus the priors' terms (the prism's cyclic coefficients, the compliance).
+    /// marginalised, plus the priors' terms (the prism's cyclic coefficients, the compliance,
+    /// the lag).
     pub chi2: f64,
     /// Its degrees of freedom.
     pub dof: usize,
@@ -207,7 +223,7 @@ pub struct KinematicFit {
     pub used: usize,
     /// The samples left out by the χ² test, in the order they were.
     pub rejected: heapless::Vec<usize, MAX_REJECTED>,
-    /// The samples left out because the offset put their instant past an end of the pose
+    /// The samples left out because the offset (or the lag) put their instant past an end of the pose
     /// stream (never extrapolated).
     pub outside: heapless::Vec<usize, MAX_REJECTED>,
     /// Gauss–Newton iterations of the last fit.
@@ -243,14 +259,17 @@ pub fn interpolate(track: &[TrackSample], t: f64) -> Option<(Vector3<f64>, Vecto
 }
 
 type Matrix7 = SMatrix<f64, 7, 7>;
-/// The unknowns: δθ, δt, δ, the prism's cyclic coefficients `a`, `b`, the base's compliance.
-const UNKNOWNS: usize = 14;
+/// The unknowns: δθ, δt, δ, the prism's cyclic coefficients `a`, `b`, the base's compliance,
+/// the angle–distance lag.
+const UNKNOWNS: usize = 15;
 type MatrixP = SMatrix<f64, UNKNOWNS, UNKNOWNS>;
 type VectorP = SVector<f64, UNKNOWNS>;
 /// Where the prism's cyclic coefficients sit among the unknowns.
 const CYCLIC: usize = 7;
 /// Where the base's compliance sits among the unknowns.
 const COMPLIANCE: usize = 13;
+/// Where the angle–distance lag sits among the unknowns.
+const LAG: usize = 14;
 
 /// Where the fit stands.
 struct State {
@@ -261,6 +280,8 @@ struct State {
     cyclic: SVector<f64, 6>,
     /// The base's compliance, rad/m.
     compliance: f64,
+    /// The angle–distance lag, seconds.
+    lag: f64,
 }
 
 /// One sample's residual, its covariance and weight, and its Jacobian at `state`.
@@ -345,6 +366,11 @@ fn group_ranges(
     })
 }
 
+/// The compliance's tilt of a prism at `p` (base frame) per unit of compliance: `(ẑ × p_h) × p`.
+fn sag_base(p: &Vector3<f64>) -> Vector3<f64> {
+    Vector3::new(-p.y, p.x, 0.0).cross(p)
+}
+
 struct Problem<'a, const N: usize> {
     track: &'a [TrackSample],
     samples: &'a [TrackedObservation],
@@ -363,7 +389,7 @@ impl<const N: usize> Problem<'_, N> {
         // Tilted by c·r about the axis across the arm: p + c (ẑ × p_h) × p, then rotated (so the
         // rotation's Jacobian sees the tilted point; the tilt's own change with δ, c·r against
         // the velocity, is left out of δ's column: a few parts in a thousand).
-        let sag = Vector3::new(-p.y, p.x, 0.0).cross(&p);
+        let sag = sag_base(&p);
         let q = s.rotation * (p - self.p_bar + sag * s.compliance);
         let sag = s.rotation * sag;
         let rv = s.rotation * v;
@@ -372,7 +398,26 @@ impl<const N: usize> Problem<'_, N> {
             libm::cos(6.0 * sample.polar.hz),
         );
         let cyclic = s.cyclic.fixed_rows::<3>(0) * sin + s.cyclic.fixed_rows::<3>(3) * cos;
-        let residual = (m - self.m_bar) - q - s.t_centred - cyclic;
+        let mut residual = (m - self.m_bar) - q - s.t_centred - cyclic;
+        // The angles taken λ after the distance: the direction of where the prism was then, at
+        // the distance of where it was at the stamp (exactly: the first-order move across the
+        // line of sight, `λ (I − u uᵀ) R v`, leaves its curvature in the pose, a bias of about
+        // 1σ of the translation at 15 ms); that move is λ's column.
+        let line = m.try_normalize(1e-9).unwrap_or_else(Vector3::zeros);
+        let across = rv - line * line.dot(&rv);
+        if self.config.angle_lag_sigma > 0.0 {
+            let (later, _) = interpolate(self.track, sample.t + s.delta + s.lag)
+                .ok_or(KinematicError::OutsideTrack { sample: i })?;
+            let at_distance = m - residual;
+            let at_angles = self.m_bar
+                + s.rotation * (later - self.p_bar + sag_base(&later) * s.compliance)
+                + s.t_centred
+                + cyclic;
+            let direction = at_angles
+                .try_normalize(1e-9)
+                .ok_or(SolveError::SingularSystem)?;
+            residual = m - direction * at_distance.norm();
+        }
         let sigma_t = self.config.timing_sigma;
         let cov =
             self.config.noise.covariance(&sample.polar) + rv * rv.transpose() * (sigma_t * sigma_t);
@@ -394,6 +439,9 @@ impl<const N: usize> Problem<'_, N> {
         }
         if self.config.compliance_sigma > 0.0 {
             h.fixed_view_mut::<3, 1>(0, COMPLIANCE).copy_from(&sag);
+        }
+        if self.config.angle_lag_sigma > 0.0 {
+            h.fixed_view_mut::<3, 1>(0, LAG).copy_from(&across);
         }
         Ok(Linearised {
             residual,
@@ -455,7 +503,10 @@ impl<const N: usize> Problem<'_, N> {
             .iter()
             .enumerate()
             .map(|(k, value)| (CYCLIC + k, *value, self.config.prism_cyclic_sigma))
-            .chain([(COMPLIANCE, s.compliance, self.config.compliance_sigma)]);
+            .chain([
+                (COMPLIANCE, s.compliance, self.config.compliance_sigma),
+                (LAG, s.lag, self.config.angle_lag_sigma),
+            ]);
         for (at, value, sigma) in priors {
             if sigma > 0.0 {
                 // The prior: value² / σ² in the sum minimised.
@@ -535,11 +586,13 @@ impl<const N: usize> Problem<'_, N> {
             let d_cyclic = step.fixed_rows::<6>(CYCLIC);
             s.cyclic += d_cyclic;
             s.compliance += step[COMPLIANCE];
+            s.lag += step[LAG];
             if d_theta.norm() < 1e-12
                 && d_t.norm() < 1e-10
                 && libm::fabs(step[6]) < 1e-10
                 && d_cyclic.norm() < 1e-10
                 && libm::fabs(step[COMPLIANCE]) < 1e-12
+                && libm::fabs(step[LAG]) < 1e-10
             {
                 s.rotation.renormalize();
                 return Ok((s, iteration));
@@ -576,6 +629,7 @@ pub fn register_kinematic_with_capacity<const N: usize>(
         (config.shared_sigma, Parameter::SharedSigma),
         (config.prism_cyclic_sigma, Parameter::PrismCyclicSigma),
         (config.compliance_sigma, Parameter::ComplianceSigma),
+        (config.angle_lag_sigma, Parameter::AngleLagSigma),
     ] {
         if !(sigma.is_finite() && sigma >= 0.0) {
             return invalid(parameter);
@@ -671,6 +725,7 @@ pub fn register_kinematic_with_capacity<const N: usize>(
         delta: 0.0,
         cyclic: SVector::zeros(),
         compliance: 0.0,
+        lag: 0.0,
     };
     let mut rejected = heapless::Vec::new();
     let mut outside = heapless::Vec::new();
@@ -691,13 +746,15 @@ pub fn register_kinematic_with_capacity<const N: usize>(
             _ => {}
         }
         let (f, _, chi2) = problem.normal_equations(active, &state)?;
-        // The pose and δ with the prism's coefficients marginalised: their block of the inverse.
-        let c_centred: Matrix7 = f
-            .cholesky()
-            .ok_or(SolveError::SingularSystem)?
-            .inverse()
-            .fixed_view::<7, 7>(0, 0)
-            .into_owned();
+        // The pose and δ with the prism's coefficients, the compliance and the lag marginalised:
+        // their block of the inverse.
+        let inverse = f.cholesky().ok_or(SolveError::SingularSystem)?.inverse();
+        let c_centred: Matrix7 = inverse.fixed_view::<7, 7>(0, 0).into_owned();
+        let angle_lag_sigma = if config.angle_lag_sigma > 0.0 {
+            libm::sqrt(inverse[(LAG, LAG)])
+        } else {
+            0.0
+        };
         // Back to uncentred: t = m̄ + t_c − R p̄, δt = δt_c + [R p̄]× δθ.
         let rp = state.rotation * p_bar;
         let mut j = Matrix7::identity();
@@ -716,6 +773,8 @@ pub fn register_kinematic_with_capacity<const N: usize>(
             pose: PoseWithCovariance::new(pose, covariance.fixed_view::<6, 6>(0, 0).into_owned()),
             time_offset: state.delta,
             time_offset_sigma,
+            angle_lag: state.lag,
+            angle_lag_sigma,
             covariance,
             chi2,
             dof: used * 3 - unknowns,

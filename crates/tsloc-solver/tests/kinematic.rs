@@ -64,6 +64,18 @@ fn grouped_samples(
     group_length: u32,
     rng: &mut SimRng,
 ) -> Vec<TrackedObservation> {
+    lagged_samples(s, config, offset, 0.0, group_length, rng)
+}
+
+/// [`grouped_samples`] whose angles are taken `lag` after their distance (the stamp's instant).
+fn lagged_samples(
+    s: &Scene,
+    config: &KinematicConfig,
+    offset: f64,
+    lag: f64,
+    group_length: u32,
+    rng: &mut SimRng,
+) -> Vec<TrackedObservation> {
     let mut shared = Vector3::zeros();
     let (a, b) = if config.prism_cyclic_sigma > 0.0 {
         let sigma = config.prism_cyclic_sigma;
@@ -78,14 +90,17 @@ fn grouped_samples(
                 shared = gaussian3(rng) * config.shared_sigma;
             }
             let truth = f64::from(k) / 10.0;
-            let (p, _) = path(truth);
             let arm = gaussian3(rng) * config.noise.point_sigma + shared;
-            let mut m = s.rotation * (p + arm) + s.translation;
-            let hz = PolarObservation::from_cartesian(&m).unwrap().hz;
-            m += a * (6.0 * hz).sin() + b * (6.0 * hz).cos();
-            let exact = PolarObservation::from_cartesian(&m).unwrap();
+            let seen = |at: f64| {
+                let mut m = s.rotation * (path(at).0 + arm) + s.translation;
+                let hz = PolarObservation::from_cartesian(&m).unwrap().hz;
+                m += a * (6.0 * hz).sin() + b * (6.0 * hz).cos();
+                PolarObservation::from_cartesian(&m).unwrap()
+            };
+            let (angles, distance) = (seen(truth + lag), seen(truth));
+            let exact = PolarObservation::new(angles.hz, angles.v, distance.sd);
             let c = TRACKING.covariance(&exact);
-            let noisy = m + c.cholesky().unwrap().l() * gaussian3(rng);
+            let noisy = exact.to_cartesian() + c.cholesky().unwrap().l() * gaussian3(rng);
             TrackedObservation {
                 t: truth - offset + rng.normal() * config.timing_sigma,
                 polar: PolarObservation::from_cartesian(&noisy).unwrap(),
@@ -246,6 +261,16 @@ fn a_blunder_stands_out_against_its_line_though_the_line_shares_a_large_error() 
             tsloc_solver::SolveError::InvalidParameter { .. }
         ))
     ));
+    let bad_lag = KinematicConfig {
+        angle_lag_sigma: -0.01,
+        ..c
+    };
+    assert_eq!(
+        register_kinematic(&s.track, &obs, &bad_lag).unwrap_err(),
+        KinematicError::Solve(tsloc_solver::SolveError::InvalidParameter {
+            parameter: tsloc_solver::Parameter::AngleLagSigma
+        })
+    );
 }
 
 #[test]
@@ -334,4 +359,93 @@ fn interpolation_follows_the_path_between_samples_and_stops_at_its_ends() {
     assert!(interpolate(&s.track, -0.001).is_none());
     assert!(interpolate(&s.track, 30.001).is_none());
     assert_eq!(interpolate(&s.track, 30.0).unwrap().0, path(30.0).0);
+}
+
+#[test]
+fn an_angle_distance_lag_is_estimated_where_the_path_shows_it_and_left_out_of_the_pose() {
+    let s = scene();
+    let (draws, offset, lag) = (300, 0.020, 0.015);
+    let modelled = KinematicConfig {
+        angle_lag_sigma: 0.050,
+        ..config()
+    };
+    let (mut nees, mut unmodelled_nees, mut lag_z_sq, mut lag_sq) = (0.0, 0.0, 0.0, 0.0);
+    let mut rng = SimRng::new(2031);
+    for _ in 0..draws {
+        let obs = lagged_samples(&s, &modelled, offset, lag, 1, &mut rng);
+        let fit = register_kinematic(&s.track, &obs, &modelled).unwrap();
+        let e = error(&fit, &s, offset);
+        nees += (e.transpose() * fit.covariance.try_inverse().unwrap() * e)[0] / f64::from(draws);
+        let z = (fit.angle_lag - lag) / fit.angle_lag_sigma;
+        lag_z_sq += z * z / f64::from(draws);
+        lag_sq += (fit.angle_lag - lag).powi(2) / f64::from(draws);
+        // Taken as no lag at all, the same samples give a pose its covariance does not cover.
+        let blind = register_kinematic(&s.track, &obs, &config()).unwrap();
+        let e = error(&blind, &s, offset);
+        unmodelled_nees +=
+            (e.transpose() * blind.covariance.try_inverse().unwrap() * e)[0] / f64::from(draws);
+    }
+    let lag_rms_ms = lag_sq.sqrt() * 1e3;
+    eprintln!(
+        "a 15 ms lag: NEES {nees:.2} (7 dof), lag RMS {lag_rms_ms:.3} ms, its NEES {lag_z_sq:.2}; \
+         not modelled: NEES {unmodelled_nees:.1}"
+    );
+    assert!((6.3..=7.7).contains(&nees), "NEES {nees}");
+    assert!((0.8..=1.2).contains(&lag_z_sq), "lag NEES {lag_z_sq}");
+    assert!(lag_rms_ms < 2.0, "lag RMS {lag_rms_ms} ms");
+    assert!(unmodelled_nees > 20.0, "unmodelled NEES {unmodelled_nees}");
+}
+
+#[test]
+fn a_lag_the_motion_cannot_show_stays_at_its_prior() {
+    // The prism moving only across the line of sight (a circle about the station's vertical
+    // through it): the lag moves every sample as δ does, so the fit keeps the prior's 1σ.
+    let rotation = Rotation3::identity();
+    let translation = Vector3::zeros();
+    let radius = 10.0;
+    let track: Vec<TrackSample> = (0..=12 * 125)
+        .map(|k| {
+            let t = f64::from(k) / 125.0;
+            let (w, a) = (0.05, 0.3 * (0.7 * t).sin());
+            let angle = w * t + a;
+            let rate = w + 0.3 * 0.7 * (0.7 * t).cos();
+            TrackSample {
+                t,
+                position: Vector3::new(radius * angle.cos(), radius * angle.sin(), 0.2),
+                velocity: Vector3::new(
+                    -radius * rate * angle.sin(),
+                    radius * rate * angle.cos(),
+                    0.0,
+                ),
+            }
+        })
+        .collect();
+    let obs: Vec<TrackedObservation> = (10..110u32)
+        .map(|k| {
+            let t = f64::from(k) / 10.0;
+            let (p, _) = interpolate(&track, t).unwrap();
+            TrackedObservation {
+                t,
+                polar: PolarObservation::from_cartesian(&(rotation * p + translation)).unwrap(),
+                group: k,
+            }
+        })
+        .collect();
+    let c = KinematicConfig {
+        angle_lag_sigma: 0.010,
+        ..config()
+    };
+    let fit = register_kinematic(&track, &obs, &c).unwrap();
+    assert!(
+        fit.angle_lag_sigma > 0.9 * 0.010,
+        "lag 1σ {} s against a 10 ms prior",
+        fit.angle_lag_sigma
+    );
+    assert!(fit.angle_lag.abs() < 1e-6, "lag {}", fit.angle_lag);
+    // And δ with it: only δ + λ is seen, so δ's 1σ is the lag's prior too.
+    assert!(
+        fit.time_offset_sigma > 0.9 * 0.010,
+        "offset 1σ {}",
+        fit.time_offset_sigma
+    );
 }
