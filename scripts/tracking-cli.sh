@@ -3,13 +3,19 @@
 # device speeds (the host's clock and the devices' at one pace), one simulated site per seed:
 # the wall-clock of each, its gate, and its error at the task's first target against the
 # site's truth (horizontal, mm) with its reported 1σ there. ROBOT=abb runs the ABB arm of the
-# same site (RWS 1.0, its pose streamed over EGM) instead of the UR one.
-#   [ROBOT=ur|abb] bash scripts/tracking-cli.sh [FIRST_SEED [LAST_SEED]]
+# same site (RWS 1.0, its pose streamed over EGM) instead of the UR one. SIM_ARGS are added to
+# `tsloc sim site`'s (e.g. "--station-angle-lag-ms 15"), LOCALIZE_EXTRA lines to the site
+# file's [localize] section (e.g. "angle_lag_sigma_ms = 20"); MODES picks the runs; JOURNALS, a
+# folder, keeps each run's journal there.
+#   [ROBOT=ur|abb] [SIM_ARGS=...] [LOCALIZE_EXTRA=...] [MODES="static tracking"] \
+#     bash scripts/tracking-cli.sh [FIRST_SEED [LAST_SEED]]
 set -euo pipefail
 cd "$(dirname "$0")/.."
 first=${1:-1}
 last=${2:-$first}
 robot=${ROBOT:-ur}
+read -r -a sim_args <<<"${SIM_ARGS:-}"
+modes=${MODES:-static tracking}
 case "$robot" in
   ur) example=examples/localize/paper-site-sim.toml ;;
   abb)
@@ -28,7 +34,7 @@ for seed in $(seq "$first" "$last"); do
   mkfifo "$dir/control"
   robot_args=(--rtde-port 0 --primary-port 0)
   [ "$robot" = abb ] && robot_args=(--robot abb --rws-port 0 --egm-to "127.0.0.1:$egm_port")
-  "$bin" sim site --seed "$seed" "${robot_args[@]}" --json --link "$dir/station" \
+  "$bin" sim site --seed "$seed" "${robot_args[@]}" ${sim_args[@]+"${sim_args[@]}"} --json --link "$dir/station" \
     <"$dir/control" >"$dir/sim.out" 2>&1 &
   sim=$!
   exec 3>"$dir/control"
@@ -43,10 +49,12 @@ for seed in $(seq "$first" "$last"); do
     devices=(--rtde-port "$rtde" --primary-port "$primary")
   fi
   # The site file with this site's rough setup, as `status` prints it.
-  python3 - "$ready" "$example" "${egm_port:-}" >"$dir/site.toml" <<'PY'
+  python3 - "$ready" "$example" "${egm_port:-}" "${LOCALIZE_EXTRA:-}" >"$dir/site.toml" <<'PY'
 import json, sys
 rough = json.loads(sys.argv[1])["status"]["site_file"]
 for line in open(sys.argv[2]):
+    if line.startswith("[localize]") and sys.argv[4]:
+        line += sys.argv[4] + "\n"
     if line.startswith("# egm_port") and sys.argv[3]:
         line = f"egm_port = {sys.argv[3]}\n"
     elif line.startswith("position_in_base"):
@@ -55,7 +63,7 @@ for line in open(sys.argv[2]):
         line = f"base_x_hz_deg = {rough['base_x_hz_deg']}\n"
     sys.stdout.write(line)
 PY
-  for mode in static tracking; do
+  for mode in $modes; do
     flag=()
     [ "$mode" = tracking ] && flag=(--tracking)
     start=$(date +%s.%N)
@@ -82,6 +90,9 @@ def at(pose, q):
     t = pose["translation_m"]
     return [sum(R[i][j] * q[j] for j in range(3)) + t[i] for i in range(3)]
 
+if "targets" not in r:
+    print(f"seed {seed:>2} {mode:>8}: {float(end) - float(start):5.1f} s wall-clock, exit {status}: {json.dumps(r)[:300]}")
+    sys.exit(0)
 target = r["targets"][0]
 q = target["base_m"]
 est, tru = at(r["pose_station_from_base"], q), at(truth, q)
@@ -89,12 +100,15 @@ error = math.hypot(est[0] - tru[0], est[1] - tru[1]) * 1e3
 extra = ""
 if r.get("tracking"):
     t = r["tracking"]
-    extra = f", {t['samples']} samples, {len(t['gaps'])} gap(s), time offset {t['time_offset_ms']:.2f} ± {t['time_offset_sigma_ms']:.2f} ms"
+    extra = f", {t['samples']} samples, {len(t['gaps'])} gap(s), {t['lock_losses']} lock loss(es), time offset {t['time_offset_ms']:.2f} ± {t['time_offset_sigma_ms']:.2f} ms"
+    if t.get("angle_lag_ms"):
+        extra += f", angle lag {t['angle_lag_ms'][0]:.2f} ± {t['angle_lag_ms'][1]:.2f} ms"
 print(f"seed {seed:>2} {mode:>8}: {float(end) - float(start):5.1f} s wall-clock, exit {status}, "
       f"{r['points']} points, gate {'passed' if r['gate']['passed'] else 'FAILED'}; error at "
       f"target 0 {error:5.1f} mm (reported 1σ {target['horizontal_sigma_mm']:.1f} mm){extra}")
 PY
   done
+  [ -n "${JOURNALS:-}" ] && cp "$dir"/*-"$seed".jsonl "$JOURNALS"/
   exec 3>&-
   kill "$sim" 2>/dev/null || true
   wait "$sim" 2>/dev/null || true

@@ -84,7 +84,7 @@ pub struct DemoArgs {
     /// The simulated controller.
     #[command(flatten)]
     pub robot: crate::sim_command::SimRobotArgs,
-    /// The virtual station's latency, clock drift and tracking rate.
+    /// The virtual station's timing: latency, jitter, clock drift, tracking rate, angle–distance lag.
     #[command(flatten)]
     pub station: crate::sim_command::StationTimingArgs,
     /// Show every move and measurement.

@@ -639,6 +639,10 @@ pub struct StationTimingArgs {
     /// The virtual station's measurements a second in rapid tracking.
     #[arg(long, default_value_t = 10.0)]
     pub station_rate_hz: f64,
+    /// A tracking measurement's angles this many device milliseconds after its distance
+    /// (negative: before; its stamp is the distance's).
+    #[arg(long, default_value_t = 0.0, allow_hyphen_values = true)]
+    pub station_angle_lag_ms: f64,
 }
 
 impl StationTimingArgs {
@@ -649,10 +653,11 @@ impl StationTimingArgs {
             jitter_ms: self.station_jitter_ms,
             clock_drift_ppm: self.station_clock_drift_ppm,
             rate_hz: self.station_rate_hz,
+            angle_lag_ms: self.station_angle_lag_ms,
         };
         timing.check().map_err(|e| {
             anyhow::anyhow!(
-                "--station-latency-ms/--station-jitter-ms/--station-clock-drift-ppm/--station-rate-hz: {e}"
+                "--station-latency-ms/--station-jitter-ms/--station-clock-drift-ppm/--station-rate-hz/--station-angle-lag-ms: {e}"
             )
         })?;
         Ok(timing)
@@ -773,7 +778,7 @@ pub enum SimAction {
         /// it; tracking needs it).
         #[arg(long)]
         egm_to: Option<std::net::SocketAddr>,
-        /// The virtual station's latency, clock drift and tracking rate.
+        /// The virtual station's timing: latency, jitter, clock drift, tracking rate, angle–distance lag.
         #[command(flatten)]
         station: StationTimingArgs,
         /// Print JSON lines instead of text (after the first line, the pty path).

@@ -16,11 +16,27 @@ fn tsloc(args: &[&str]) -> (i32, String) {
 
 #[test]
 fn a_timing_out_of_range_is_refused_before_the_site_starts() {
-    for (command, flag, value) in [
-        ("demo", "--station-rate-hz", "0"),
-        ("demo", "--station-latency-ms", "-5"),
-        ("demo", "--station-clock-drift-ppm", "NaN"),
-        ("sim", "--station-rate-hz", "1000"),
+    for (command, flag, value, said) in [
+        ("demo", "--station-rate-hz", "0", "station rate 0 Hz"),
+        (
+            "demo",
+            "--station-latency-ms",
+            "-5",
+            "station latency -5 ms",
+        ),
+        (
+            "demo",
+            "--station-clock-drift-ppm",
+            "NaN",
+            "station clock drift NaN ppm",
+        ),
+        ("sim", "--station-rate-hz", "1000", "station rate 1000 Hz"),
+        (
+            "sim",
+            "--station-angle-lag-ms",
+            "-5000",
+            "station angle lag -5000 ms must be within ±1000",
+        ),
     ] {
         let mut args = vec![command];
         if command == "sim" {
@@ -31,5 +47,6 @@ fn a_timing_out_of_range_is_refused_before_the_site_starts() {
         let (code, stderr) = tsloc(&args);
         assert_eq!(code, 2, "{args:?}: {stderr}");
         assert!(stderr.contains("--station-"), "{args:?}: {stderr}");
+        assert!(stderr.contains(said), "{args:?} {flag}: {stderr}");
     }
 }

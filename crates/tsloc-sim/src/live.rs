@@ -9,7 +9,7 @@ use std::net::{TcpListener, TcpStream};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex, MutexGuard};
 use std::thread::JoinHandle;
-use std::time::Duration;
+use std::time::{Duration, Instant};
 
 use tsloc_solver::nalgebra::Vector3;
 use tsloc_solver::{Base, InstrumentModel, Pose, Station};
@@ -42,8 +42,9 @@ pub enum SiteController {
 }
 
 /// The virtual station's timing as a tracking instrument shows it: the reply latency and its
-/// jitter, its clock's drift against the host's, its rate in rapid tracking. The default is the
-/// command line's (20 ms, no jitter, 50 ppm, 10 Hz); a site configured in code starts with
+/// jitter, its clock's drift against the host's, its rate in rapid tracking, the lag of a
+/// tracking measurement's angles behind its distance. The default is the command line's (20 ms,
+/// no jitter, 50 ppm, 10 Hz, no lag); a site configured in code starts with
 /// [`StationTiming::IDEAL`].
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct StationTiming {
@@ -57,6 +58,9 @@ pub struct StationTiming {
     pub clock_drift_ppm: f64,
     /// Measurements a second in rapid tracking.
     pub rate_hz: f64,
+    /// A tracking measurement's angles are taken this many device milliseconds after its
+    /// distance (negative: before); its stamp is the distance's.
+    pub angle_lag_ms: f64,
 }
 
 impl Default for StationTiming {
@@ -66,6 +70,7 @@ impl Default for StationTiming {
             jitter_ms: 0.0,
             clock_drift_ppm: 50.0,
             rate_hz: 10.0,
+            angle_lag_ms: 0.0,
         }
     }
 }
@@ -79,10 +84,11 @@ impl StationTiming {
         jitter_ms: 0.0,
         clock_drift_ppm: 0.0,
         rate_hz: 10.0,
+        angle_lag_ms: 0.0,
     };
 
     /// Checks every number: a latency and a jitter of 0–10 000 ms, a drift within ±10 000 ppm,
-    /// a rate in (0, 100] Hz.
+    /// a rate in (0, 100] Hz, a lag within ±1 000 ms.
     pub fn check(&self) -> Result<(), StationTimingError> {
         if !(self.latency_ms.is_finite() && (0.0..=10_000.0).contains(&self.latency_ms)) {
             return Err(StationTimingError::Latency(self.latency_ms));
@@ -95,6 +101,9 @@ impl StationTiming {
         }
         if !(self.rate_hz.is_finite() && self.rate_hz > 0.0 && self.rate_hz <= 100.0) {
             return Err(StationTimingError::Rate(self.rate_hz));
+        }
+        if !(self.angle_lag_ms.is_finite() && self.angle_lag_ms.abs() <= 1_000.0) {
+            return Err(StationTimingError::AngleLag(self.angle_lag_ms));
         }
         Ok(())
     }
@@ -111,6 +120,8 @@ pub enum StationTimingError {
     Drift(f64),
     /// The tracking rate, Hz ((0, 100]).
     Rate(f64),
+    /// The angle–distance lag, ms (within ±1 000).
+    AngleLag(f64),
 }
 
 impl std::fmt::Display for StationTimingError {
@@ -126,6 +137,9 @@ impl std::fmt::Display for StationTimingError {
                 write!(f, "station clock drift {v} ppm must be within ±10000")
             }
             StationTimingError::Rate(v) => write!(f, "station rate {v} Hz must be in (0, 100]"),
+            StationTimingError::AngleLag(v) => {
+                write!(f, "station angle lag {v} ms must be within ±1000")
+            }
         }
     }
 }
@@ -154,8 +168,12 @@ pub struct LiveSiteConfig {
     pub robot: SimRobot,
     /// ABB: stream EGM feedback here.
     pub egm_to: Option<std::net::SocketAddr>,
-    /// The station's latency, clock drift and tracking rate.
+    /// The station's timing as a tracking instrument: latency, jitter, clock drift, tracking
+    /// rate, angle–distance lag.
     pub station_timing: StationTiming,
+    /// The shortest distance the station's LOCK holds the prism at, m (LOCK's minimum range
+    /// to a 360° prism, [`crate::station::instrument::LOCK_MIN_RANGE`], by default).
+    pub lock_min_range: f64,
 }
 
 impl LiveSiteConfig {
@@ -172,6 +190,7 @@ impl LiveSiteConfig {
             robot: SimRobot::Ur,
             egm_to: None,
             station_timing: StationTiming::IDEAL,
+            lock_min_range: crate::station::instrument::LOCK_MIN_RANGE,
         }
     }
 }
@@ -287,6 +306,8 @@ impl LiveSite {
             time_scale: 1.0 / config.speed,
             tracking_rate_hz: timing.rate_hz,
             clock_drift_ppm: timing.clock_drift_ppm,
+            angle_lag_ms: timing.angle_lag_ms,
+            lock_min_range: config.lock_min_range,
             ..VirtualStationConfig::new(name, instrument, p.seed ^ 0x5eed)
         };
         let station = Arc::new(Mutex::new(VirtualStation::new(
@@ -456,7 +477,7 @@ impl LiveSite {
 
     /// The prism's true position now, site frame.
     pub fn prism_in_site(&self) -> Vector3<f64> {
-        let tcp = self.arm.true_tcp_position();
+        let tcp = self.arm.true_tcp_position_at(Instant::now());
         self.site
             .prism_in_site(self.stop(), &Vector3::new(tcp[0], tcp[1], tcp[2]))
             + self.base_shift()

@@ -3,6 +3,7 @@
 //! as ground truth, and the errors a real mobile robot adds to its arm's points.
 
 use std::sync::{Arc, Mutex};
+use std::time::Instant;
 
 use tsloc_solver::nalgebra::{Rotation3, Unit, Vector3};
 use tsloc_solver::network::ties::{TieCandidate, TieKind, TiePlan, TiePlanning, plan_ties};
@@ -387,26 +388,31 @@ pub struct LiveScene {
 
 /// A simulated controller whose TCP carries the prism: where the prism truly is, base frame.
 pub trait PrismCarrier: Send + Sync {
-    /// The prism's true position now, metres (reported TCP plus the hidden errors).
-    fn true_tcp_position(&self) -> [f64; 3];
+    /// The prism's true position at the real instant `at`, metres (reported TCP plus the
+    /// hidden errors).
+    fn true_tcp_position_at(&self, at: Instant) -> [f64; 3];
 }
 
 impl PrismCarrier for crate::ur::SimUrController {
-    fn true_tcp_position(&self) -> [f64; 3] {
-        crate::ur::SimUrController::true_tcp_position(self)
+    fn true_tcp_position_at(&self, at: Instant) -> [f64; 3] {
+        crate::ur::SimUrController::true_tcp_position_at(self, at)
     }
 }
 
 impl PrismCarrier for crate::abb::SimAbbController {
-    fn true_tcp_position(&self) -> [f64; 3] {
-        crate::abb::SimAbbController::true_tcp_position(self)
+    fn true_tcp_position_at(&self, at: Instant) -> [f64; 3] {
+        crate::abb::SimAbbController::true_tcp_position_at(self, at)
     }
 }
 
 impl Scene for LiveScene {
     fn prisms(&self) -> Vec<Vector3<f64>> {
+        self.prisms_at(Instant::now())
+    }
+
+    fn prisms_at(&self, at: Instant) -> Vec<Vector3<f64>> {
         let k = *self.stop.lock().unwrap_or_else(|p| p.into_inner());
-        let tcp = self.arm.true_tcp_position();
+        let tcp = self.arm.true_tcp_position_at(at);
         let shift = *self.base_shift.lock().unwrap_or_else(|p| p.into_inner());
         vec![
             self.site

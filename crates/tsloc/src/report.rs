@@ -44,9 +44,14 @@ pub struct TrackingReport {
     pub time_offset_ms: f64,
     /// Its 1σ, ms.
     pub time_offset_sigma_ms: f64,
+    /// The angle–distance lag found and its 1σ, ms, when it was modelled
+    /// (`localize.angle_lag_sigma_ms`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub angle_lag_ms: Option<[f64; 2]>,
     /// Station samples read (new measurements).
     pub samples: usize,
-    /// Samples left out because the offset put them past an end of the pose stream.
+    /// Samples left out because the offset (or the lag) put them past an end of the pose
+    /// stream.
     pub outside: usize,
     /// Readings that repeated a measurement.
     pub repeats: u32,
@@ -204,6 +209,9 @@ pub fn report_text(r: &Report) -> String {
             t.time_offset_ms,
             t.time_offset_sigma_ms
         );
+        if let Some([lag, sigma]) = t.angle_lag_ms {
+            s += &format!("angle-distance lag {lag:.2} ms (1σ {sigma:.2} ms)\n");
+        }
     }
     s
 }

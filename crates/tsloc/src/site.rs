@@ -75,6 +75,10 @@ pub struct LocalizeSection {
     /// Each sample's timing jitter after the clock mapping, 1σ, ms.
     #[serde(default = "default_timing_sigma_ms")]
     pub timing_sigma_ms: f64,
+    /// The angle–distance lag (a tracking measurement's angles taken after its distance), 1σ
+    /// of its prior, ms: estimated with the pose where the sweep shows it; 0 leaves it out.
+    #[serde(default)]
+    pub angle_lag_sigma_ms: f64,
     /// Readings taken at the first point before the arm moves (they start the instrument's
     /// clock mapping).
     #[serde(default = "default_readings_at_rest")]
@@ -99,6 +103,7 @@ impl Default for LocalizeSection {
             prism_cyclic_sigma_mm: 0.0,
             compliance_mrad_per_m: 0.0,
             timing_sigma_ms: default_timing_sigma_ms(),
+            angle_lag_sigma_ms: 0.0,
             readings_at_rest: default_readings_at_rest(),
             column_radius_m: default_column_radius_m(),
         }
@@ -871,6 +876,12 @@ impl SessionConfig {
                 1000.0,
                 "ms"
             ));
+            check!(sigma(
+                "localize.angle_lag_sigma_ms",
+                l.angle_lag_sigma_ms,
+                1000.0,
+                "ms"
+            ));
             if let Some(line) = l.line_sigma_mm {
                 check!(sigma("localize.line_sigma_mm", line, 1000.0, "mm"));
             }
@@ -1007,6 +1018,7 @@ impl SessionConfig {
                 prism_cyclic_sigma: l.prism_cyclic_sigma_mm * mm,
                 compliance_sigma: l.compliance_mrad_per_m * mm,
                 timing_sigma: l.timing_sigma_ms * mm,
+                angle_lag_sigma: l.angle_lag_sigma_ms * mm,
                 ..KinematicConfig::default()
             },
             readings_at_rest: l.readings_at_rest,

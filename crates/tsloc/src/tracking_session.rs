@@ -220,6 +220,8 @@ pub fn tracking_report(t: &TrackingLocalization, config: &SessionConfig) -> Repo
             waypoints_base_m: t.waypoints.iter().map(|p| [p.x, p.y, p.z]).collect(),
             time_offset_ms: fit.time_offset * 1e3,
             time_offset_sigma_ms: fit.time_offset_sigma * 1e3,
+            angle_lag_ms: (fit.angle_lag_sigma > 0.0)
+                .then_some([fit.angle_lag * 1e3, fit.angle_lag_sigma * 1e3]),
             samples: s.samples,
             outside: fit.outside.len(),
             repeats: s.repeats,

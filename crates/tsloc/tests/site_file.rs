@@ -333,6 +333,11 @@ fn a_localize_section_chooses_tracking_and_is_checked_with_the_field_named() {
             "above 0",
         ),
         (
+            "angle_lag_sigma_ms = -5.0",
+            "localize.angle_lag_sigma_ms",
+            "must be 0 to",
+        ),
+        (
             "readings_at_rest = 5000",
             "localize.readings_at_rest",
             "0 to 1000",

@@ -303,7 +303,7 @@ mod tests {
 
     use super::*;
     use crate::station::Scene;
-    use crate::station::instrument::VirtualStationConfig;
+    use crate::station::instrument::{VirtualStationConfig, wrap};
     use crate::station::{Placement, Reflector};
 
     use crate::station::one_prism_station as station;
@@ -541,6 +541,22 @@ mod tests {
         }
     }
 
+    /// An instrument levelled at the origin, Hz 0 along +y, looking at `scene`.
+    fn at_origin(config: VirtualStationConfig, scene: Arc<dyn Scene>) -> VirtualStation {
+        let place = Arc::new(std::sync::Mutex::new(Placement {
+            position: Vector3::zeros(),
+            yaw: 0.0,
+        }));
+        VirtualStation::new(config, place, scene)
+    }
+
+    /// LOCK on, the prism in view fine-adjusted onto and locked in.
+    fn lock_on(s: &mut VirtualStation) {
+        assert_eq!(ask(s, "%R1Q,18007,1:1\r\n"), ["0"]);
+        assert_eq!(ask(s, "%R1Q,9037,2:0.01,0.01,0\r\n"), ["0"]);
+        assert_eq!(ask(s, "%R1Q,9013,3:\r\n"), ["0"]);
+    }
+
     #[test]
     fn a_locked_instrument_follows_its_prism_and_loses_one_that_moves_too_fast() {
         let prism = Arc::new(MovingPrism(std::sync::Mutex::new(Vector3::new(
@@ -549,11 +565,7 @@ mod tests {
         let mut config = VirtualStationConfig::new("Virtual TS16", InstrumentModel::TS16, 1);
         // A thousand instrument seconds per real second.
         config.time_scale = 1e-3;
-        let place = Arc::new(std::sync::Mutex::new(Placement {
-            position: Vector3::zeros(),
-            yaw: 0.0,
-        }));
-        let mut s = VirtualStation::new(config, place, prism.clone());
+        let mut s = at_origin(config, prism.clone());
         // LOCK off: AUT_LockIn is refused.
         assert_eq!(ask(&mut s, "%R1Q,18005,1:1\r\n"), ["0"]);
         assert_eq!(ask(&mut s, "%R1Q,9037,1:0.01,0.01,0\r\n"), ["0"]);
@@ -578,5 +590,130 @@ mod tests {
         s.track();
         assert!(!s.is_tracking());
         assert_eq!(ask(&mut s, "%R1Q,6021,8:\r\n"), ["0", "0"]);
+    }
+
+    #[test]
+    fn a_locked_prism_nearer_than_the_lock_minimum_range_is_lost() {
+        let prism = Arc::new(MovingPrism(std::sync::Mutex::new(Vector3::new(
+            0.0, 10.0, 0.0,
+        ))));
+        let mut config = VirtualStationConfig::new("Virtual TS16", InstrumentModel::TS16, 1);
+        config.time_scale = 1e-3;
+        assert_eq!(config.lock_min_range, 5.0);
+        let mut s = at_origin(config, prism.clone());
+        lock_on(&mut s);
+        // The prism walks towards the instrument along the line of sight, 0.1 m a step: held
+        // down to 5 m, lost below it.
+        let mut lost_at = None;
+        for step in 1..=60 {
+            std::thread::sleep(Duration::from_millis(1));
+            let y = 10.0 - 0.1 * f64::from(step);
+            *prism.0.lock().unwrap() = Vector3::new(0.0, y, 0.0);
+            s.track();
+            if !s.is_tracking() {
+                lost_at = Some(y);
+                break;
+            }
+        }
+        let y = lost_at.expect("the lock was held to 4 m");
+        assert!((4.85..5.0).contains(&y), "lost at {y} m");
+        assert_eq!(ask(&mut s, "%R1Q,6021,4:\r\n"), ["0", "0"]);
+        // ATR still finds it there (1.5 m) and it is measured, but LOCK lets go at once.
+        assert_eq!(ask(&mut s, "%R1Q,9037,5:0.01,0.01,0\r\n"), ["0"]);
+        assert_eq!(ask(&mut s, "%R1Q,6021,6:\r\n"), ["0", "0"]);
+        assert_eq!(ask(&mut s, "%R1Q,2008,7:1,1\r\n"), ["0"]);
+        let full = ask(&mut s, "%R1Q,2167,8:0,1\r\n");
+        assert_eq!(full[0], "0", "{full:?}");
+        let sd: f64 = full[7].parse().unwrap();
+        assert!((sd - y).abs() < 0.02, "{sd} m at {y} m");
+    }
+
+    /// One prism at rest until it is started, then moving at a constant velocity (real time).
+    struct SteadyPrism {
+        start: std::sync::Mutex<Option<std::time::Instant>>,
+        from: Vector3<f64>,
+        velocity: Vector3<f64>,
+    }
+
+    impl SteadyPrism {
+        fn at(&self, at: std::time::Instant) -> Vector3<f64> {
+            let moving = match *self.start.lock().unwrap() {
+                Some(start) => crate::seconds_between(start, at).max(0.0),
+                None => 0.0,
+            };
+            self.from + self.velocity * moving
+        }
+    }
+
+    impl Scene for SteadyPrism {
+        fn prisms(&self) -> Vec<Vector3<f64>> {
+            vec![self.at(std::time::Instant::now())]
+        }
+        fn prisms_at(&self, at: std::time::Instant) -> Vec<Vector3<f64>> {
+            vec![self.at(at)]
+        }
+        fn obstacles(&self) -> Vec<tsloc_solver::plan::Aabb> {
+            Vec::new()
+        }
+    }
+
+    #[test]
+    fn a_tracking_measurement_takes_its_angles_the_lag_after_its_stamped_distance() {
+        for lag_ms in [80.0, -80.0, 0.0] {
+            // A hundred instrument seconds per real second; the prism still while the
+            // instrument locks on, then 1 m/s of the instrument's time away from it and across
+            // its line of sight at 10 m. No noise.
+            let scale = 0.01;
+            let prism = Arc::new(SteadyPrism {
+                start: std::sync::Mutex::new(None),
+                from: Vector3::new(0.0, 10.0, 0.0),
+                velocity: Vector3::new(0.7, 0.7, 0.0) / scale,
+            });
+            let mut config = VirtualStationConfig::new("Virtual TS16", InstrumentModel::TS16, 1);
+            config.time_scale = scale;
+            config.angle_lag_ms = lag_ms;
+            config.tracking_rate_hz = 50.0;
+            config.tracking_instrument = InstrumentModel {
+                angle_sigma: 0.0,
+                distance_sigma_constant: 0.0,
+                distance_sigma_ppm: 0.0,
+            };
+            let mut s = at_origin(config, prism.clone());
+            lock_on(&mut s);
+            assert_eq!(ask(&mut s, "%R1Q,2008,4:8,1\r\n"), ["0"]);
+            *prism.start.lock().unwrap() = Some(std::time::Instant::now());
+            std::thread::sleep(Duration::from_millis(5));
+            let full = ask(&mut s, "%R1Q,2167,5:0,1\r\n");
+            assert_eq!(full[0], "0", "{full:?}");
+            let number = |k: usize| full[k].parse::<f64>().unwrap();
+            let (hz, v, sd, stamp) = (number(1), number(2), number(7), number(8));
+            // The stamp is the distance's instant: the prism was that far then.
+            let distance_at = s.instant_of_clock(stamp).unwrap();
+            let there = prism.at(distance_at);
+            // The stamp is written to 0.1 ms (0.1 mm at 1 m/s), the scene read a few real
+            // microseconds after the clock (a few tenths of a millimetre at this speed).
+            assert!((there.norm() - sd).abs() < 2e-3, "lag {lag_ms}: distance");
+            // The angles are of where it was the lag after.
+            let lag_real = Duration::from_secs_f64(lag_ms.abs() * 1e-3 * scale);
+            let angles_at = if lag_ms >= 0.0 {
+                distance_at + lag_real
+            } else {
+                distance_at - lag_real
+            };
+            let seen = PolarObservation::from_cartesian(&prism.at(angles_at)).unwrap();
+            let off = (wrap(seen.hz - hz) * sd).hypot((seen.v - v) * sd);
+            assert!(off < 2e-3, "lag {lag_ms}: angles {off} m off");
+            // And not those of the distance's instant: the prism's move over the lag across the
+            // line of sight (about 50 mm at 80 ms).
+            let unlagged = PolarObservation::from_cartesian(&there).unwrap();
+            let across = wrap(unlagged.hz - hz) * sd;
+            let moved = prism.at(angles_at) - there;
+            let line = there.normalize();
+            let expected = (moved - line * line.dot(&moved)).norm();
+            assert!(
+                (across.abs() - expected).abs() < 3e-3 && (lag_ms == 0.0 || expected > 0.04),
+                "lag {lag_ms}: {across} m across, {expected} expected"
+            );
+        }
     }
 }

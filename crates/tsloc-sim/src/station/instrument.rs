@@ -46,6 +46,10 @@ pub const MAX_TRACK_RATE: f64 = 0.45;
 /// sheets give). A prism at rest is never lost for the noise of a reading.
 pub const LOCK_FIELD: f64 = 0.005;
 
+/// The shortest distance LOCK holds a 360° prism at, metres (TS12P technical data: 5 m for
+/// LOCK, 1.5 m for ATR).
+pub const LOCK_MIN_RANGE: f64 = 5.0;
+
 /// Settings of the virtual instrument.
 #[derive(Debug, Clone, PartialEq)]
 pub struct VirtualStationConfig {
@@ -71,6 +75,13 @@ pub struct VirtualStationConfig {
     pub clock_offset_ms: f64,
     /// How much faster the instrument's clock runs than the host's, ppm.
     pub clock_drift_ppm: f64,
+    /// The angle–distance lag of a tracking measurement: its angles are taken this many device
+    /// milliseconds after its distance (negative: before), and its stamp is the distance's (as
+    /// TMC_GetFullMeas's dDistTime is).
+    pub angle_lag_ms: f64,
+    /// The shortest distance LOCK holds a 360° prism at, metres; nearer, the lock is lost (5 m
+    /// in the TS12P's technical data, against 1.5 m for ATR).
+    pub lock_min_range: f64,
 }
 
 impl VirtualStationConfig {
@@ -92,8 +103,20 @@ impl VirtualStationConfig {
             },
             clock_offset_ms: 0.0,
             clock_drift_ppm: 0.0,
+            angle_lag_ms: 0.0,
+            lock_min_range: LOCK_MIN_RANGE,
         }
     }
+}
+
+/// The real instants a tracking measurement takes its angles and its distance at (`None`:
+/// now, when the prism is sighted).
+#[derive(Debug, Clone, Copy, Default)]
+pub(super) struct Instants {
+    /// The angles' instant.
+    pub(super) angles: Option<std::time::Instant>,
+    /// The distance's instant.
+    pub(super) distance: Option<std::time::Instant>,
 }
 
 /// A target the instrument can see now.
@@ -219,9 +242,10 @@ impl VirtualStation {
         }
     }
 
-    /// LOCK: the telescope follows the locked prism to where it is now, when it is in sight
-    /// and has not moved faster than [`MAX_TRACK_RATE`] since it was last seen; otherwise the
-    /// lock is lost. Called on every request and, by a running site, many times a second.
+    /// LOCK: the telescope follows the locked prism to where it is now, when it is in sight,
+    /// no nearer than the configured minimum range and has not moved faster than
+    /// [`MAX_TRACK_RATE`] since it was last seen; otherwise the lock is lost. Called on every
+    /// request and, by a running site, many times a second.
     pub fn track(&mut self) {
         let Some((i, seen_at)) = self.tracking else {
             return;
@@ -233,6 +257,12 @@ impl VirtualStation {
             self.locked = None;
             return;
         };
+        // Nearer than LOCK's minimum range the tracker lets go; the ATR still sees the prism
+        // where the telescope points, so a measurement there is still made.
+        if p.sd < self.config.lock_min_range {
+            self.tracking = None;
+            return;
+        }
         let turn = wrap(p.hz - self.hz).abs().max((p.v - self.v).abs());
         // An instrument without durations (time scale 0) follows anything.
         let allowed = if now.is_finite() {
@@ -431,8 +461,9 @@ impl VirtualStation {
 
     /// In rapid tracking, the latest measurement: a new one of the locked prism once
     /// `1 / tracking_rate_hz` of the instrument's time has passed since the last (never more often than
-    /// the rate), with the tracking programme's noise, stamped with the instrument's clock when
-    /// it is taken, where the prism is then; until then the same one again.
+    /// the rate), with the tracking programme's noise, where the prism is then — its angles
+    /// [`VirtualStationConfig::angle_lag_ms`] after its distance — stamped with the
+    /// instrument's clock when the distance is taken; until then the same one again.
     pub(super) fn tracking_measurement(&mut self) {
         let Some(last) = self.rapid else {
             return;
@@ -447,10 +478,35 @@ impl VirtualStation {
         let number = (now / period).floor() as u64;
         // Stamped when the prism is seen: the scene is read right after the clock (reading it
         // after the measurement's work put the stamp late by that work, 200 times over at the
-        // demo's speed).
-        let seen_ms = self.clock_ms();
-        self.measure_locked(self.config.tracking_instrument, Some(number));
-        self.pending_ms = seen_ms;
+        // demo's speed). The later of the angles and the distance is now, the other the lag
+        // before it.
+        let (seen_ms, at) = (self.clock_ms(), std::time::Instant::now());
+        // Both instants from `at` when there is a lag (an instrument without durations has
+        // none: its clock is real time, its work takes none).
+        let lag_ms = self.config.angle_lag_ms;
+        let earlier = (lag_ms != 0.0 && self.config.time_scale > 0.0)
+            .then(|| Duration::try_from_secs_f64(lag_ms.abs() * 1e-3 * self.config.time_scale))
+            .and_then(Result::ok)
+            .and_then(|d| at.checked_sub(d));
+        let (lag, stamp_ms) = match earlier {
+            None => (Instants::default(), seen_ms),
+            Some(earlier) if lag_ms > 0.0 => (
+                Instants {
+                    angles: Some(at),
+                    distance: Some(earlier),
+                },
+                seen_ms - lag_ms * (1.0 + self.config.clock_drift_ppm * 1e-6),
+            ),
+            Some(earlier) => (
+                Instants {
+                    angles: Some(earlier),
+                    distance: Some(at),
+                },
+                seen_ms,
+            ),
+        };
+        self.measure_locked(self.config.tracking_instrument, Some((number, lag)));
+        self.pending_ms = stamp_ms;
     }
 
     /// The measurement a reading gets: in rapid tracking the latest tick's, else the pending
@@ -460,9 +516,18 @@ impl VirtualStation {
         self.pending
     }
 
+    /// Where the scene's prism `index` was at the real instant `at`, station frame (`None` for a
+    /// reflector, which does not move).
+    fn prism_at(&self, index: usize, at: std::time::Instant) -> Option<Vector3<f64>> {
+        let place = *self.placement.lock().unwrap_or_else(|p| p.into_inner());
+        let site = *self.scene.prisms_at(at).get(index)?;
+        Some(place.station_to_site().inverse().transform_point(&site))
+    }
+
     /// Measures the locked prism with `model`'s noise (keyed by what is measured from where,
-    /// and by the tracking tick when there is one).
-    fn measure_locked(&mut self, model: InstrumentModel, tick: Option<u64>) -> u16 {
+    /// and by the tracking tick when there is one); a tracking measurement takes its angles and
+    /// its distance of where the prism was at their own instants.
+    fn measure_locked(&mut self, model: InstrumentModel, tick: Option<(u64, Instants)>) -> u16 {
         self.pending = None;
         let Some(i) = self.locked else {
             return NO_TARGET;
@@ -497,22 +562,30 @@ impl VirtualStation {
         let setup = [place.position.x, place.position.y, place.yaw];
         let mut rng = match tick {
             None => SimRng::keyed(self.config.seed, &what),
-            Some(t) => {
+            Some((t, _)) => {
                 let mut keyed = [0.0; 7];
                 keyed[..6].copy_from_slice(&what);
                 keyed[6] = t as f64;
                 SimRng::keyed(self.config.seed, &keyed)
             }
         };
-        let error = if cyclic {
-            prism_error(self.config.seed, &setup, &local, sigma)
-        } else {
-            Vector3::new(rng.normal(), rng.normal(), rng.normal()) * sigma
+        // A reflector's error is drawn for its place; the prism's is the cyclic function of
+        // the direction it is seen from, wherever it was at the instant asked for (`None`: where
+        // the sighting put it now).
+        let drawn =
+            (!cyclic).then(|| Vector3::new(rng.normal(), rng.normal(), rng.normal()) * sigma);
+        let seen = |at: Option<std::time::Instant>| {
+            let there = at.and_then(|at| self.prism_at(i, at)).unwrap_or(local);
+            let error =
+                drawn.unwrap_or_else(|| prism_error(self.config.seed, &setup, &there, sigma));
+            PolarObservation::from_cartesian(&(there + error))
         };
-        let seen = local + error;
-        let Some(exact) = PolarObservation::from_cartesian(&seen) else {
+        let instants = tick.map(|(_, instants)| instants).unwrap_or_default();
+        let (Some(angles), Some(distance)) = (seen(instants.angles), seen(instants.distance))
+        else {
             return NO_TARGET;
         };
+        let exact = PolarObservation::new(angles.hz, angles.v, distance.sd);
         let inst = model;
         let obs = PolarObservation::new(
             (exact.hz + rng.normal() * inst.angle_sigma).rem_euclid(std::f64::consts::TAU),

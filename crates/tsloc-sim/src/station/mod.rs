@@ -25,6 +25,13 @@ pub trait Scene: Send + Sync {
     /// Every prism's centre in the site frame now (robot prisms included), each with the
     /// station's configured prism error.
     fn prisms(&self) -> Vec<Vector3<f64>>;
+    /// Every prism's centre where it was at the real instant `at` (a tracking measurement's
+    /// angles and distance are not taken at the same instant); a scene whose prisms do not move
+    /// answers [`Scene::prisms`].
+    fn prisms_at(&self, at: std::time::Instant) -> Vec<Vector3<f64>> {
+        let _ = at;
+        self.prisms()
+    }
     /// The structure as boxes in the site frame; a line of sight through one is blocked.
     fn obstacles(&self) -> Vec<Aabb>;
     /// Reflectors with their own error and limits (tie points); none by default. They come

@@ -201,9 +201,15 @@ impl SimUrController {
 
     /// The prism's true position now (reported TCP plus the hidden calibration error).
     pub fn true_tcp_position(&self) -> [f64; 3] {
+        self.true_tcp_position_at(Instant::now())
+    }
+
+    /// The prism's true position at the real instant `at` (within the move under way, or
+    /// where the arm rests).
+    pub fn true_tcp_position_at(&self, at: Instant) -> [f64; 3] {
         self.with_state(|c| {
-            let now = c.now();
-            c.arm.true_tcp_position(now)
+            let then = c.controller_time(crate::seconds_between(c.epoch, at));
+            c.arm.true_tcp_position(then)
         })
     }
 
