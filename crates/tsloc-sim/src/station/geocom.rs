@@ -626,6 +626,13 @@ mod tests {
         assert_eq!(full[0], "0", "{full:?}");
         let sd: f64 = full[7].parse().unwrap();
         assert!((sd - y).abs() < 0.02, "{sd} m at {y} m");
+        // In rapid tracking without the lock the telescope stays: the prism still there is
+        // measured, one that walked out of the ATR's view gives angles only.
+        assert_eq!(ask(&mut s, "%R1Q,2008,9:8,1\r\n"), ["0"]);
+        assert_eq!(ask(&mut s, "%R1Q,2167,10:0,1\r\n")[0], "0");
+        *prism.0.lock().unwrap() = Vector3::new(0.5, y, 0.0);
+        std::thread::sleep(Duration::from_millis(1));
+        assert_eq!(ask(&mut s, "%R1Q,2167,11:0,1\r\n")[0], "1285");
     }
 
     /// One prism at rest until it is started, then moving at a constant velocity (real time).

@@ -474,6 +474,12 @@ impl VirtualStation {
             return;
         }
         self.rapid = Some(Some(now));
+        // Without LOCK following it the telescope stays where it was: a prism that has left the
+        // ATR's view there gives angles only.
+        if self.tracking.is_none() && !self.locked_in_view() {
+            self.pending = None;
+            return;
+        }
         // The noise is keyed by the measurement's number in the programme as well.
         let number = (now / period).floor() as u64;
         // Stamped when the prism is seen: the scene is read right after the clock (reading it
@@ -507,6 +513,19 @@ impl VirtualStation {
         };
         self.measure_locked(self.config.tracking_instrument, Some((number, lag)));
         self.pending_ms = stamp_ms;
+    }
+
+    /// Whether the prism ATR last found is in sight within the ATR's view of where the
+    /// telescope points.
+    fn locked_in_view(&self) -> bool {
+        let (hz, v) = (self.hz, self.v);
+        self.locked.is_some_and(|i| {
+            self.visible().into_iter().any(|s| {
+                s.index == i
+                    && wrap(s.polar.hz - hz).abs() <= ATR_VIEW
+                    && (s.polar.v - v).abs() <= ATR_VIEW
+            })
+        })
     }
 
     /// The measurement a reading gets: in rapid tracking the latest tick's, else the pending
