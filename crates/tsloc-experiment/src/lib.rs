@@ -345,8 +345,9 @@ pub fn live_config(params: &SiteParams, s: &DemoSettings) -> LiveSiteConfig {
         station_timing: s.station_timing,
         // The demo's sweep goes through the static design's first points, some of them 4 m from
         // the instrument at some setups: nearer than LOCK holds a 360° prism. Until the sweep is
-        // planned beyond LOCK's minimum range, the demo's instrument holds it at any range
-        // (`tsloc sim site`'s keeps the 5 m).
+        // planned beyond LOCK's minimum range, every site started here (the demo, its tests,
+        // the hardware-in-the-loop site) holds LOCK at any range (`tsloc sim site`'s keeps
+        // the 5 m).
         lock_min_range: 0.0,
         ..LiveSiteConfig::new((s.instrument.virtual_name().into(), s.instrument.model()))
     }
