@@ -389,8 +389,12 @@ impl<const N: usize> Problem<'_, N> {
         // Tilted by c·r about the axis across the arm: p + c (ẑ × p_h) × p, then rotated (so the
         // rotation's Jacobian sees the tilted point; the tilt's own change with δ, c·r against
         // the velocity, is left out of δ's column: a few parts in a thousand).
+        // Where the prism at `p` (base frame) is, tilted and rotated, centred.
+        let centred = |p: &Vector3<f64>, sag: &Vector3<f64>| {
+            s.rotation * (p - self.p_bar + sag * s.compliance)
+        };
         let sag = sag_base(&p);
-        let q = s.rotation * (p - self.p_bar + sag * s.compliance);
+        let q = centred(&p, &sag);
         let sag = s.rotation * sag;
         let rv = s.rotation * v;
         let (sin, cos) = (
@@ -403,20 +407,18 @@ impl<const N: usize> Problem<'_, N> {
         // the distance of where it was at the stamp (exactly: the first-order move across the
         // line of sight, `λ (I − u uᵀ) R v`, leaves its curvature in the pose, a bias of about
         // 1σ of the translation at 15 ms); that move is λ's column.
-        let line = m.try_normalize(1e-9).unwrap_or_else(Vector3::zeros);
-        let across = rv - line * line.dot(&rv);
+        let mut lag_column = None;
         if self.config.angle_lag_sigma > 0.0 {
             let (later, _) = interpolate(self.track, sample.t + s.delta + s.lag)
                 .ok_or(KinematicError::OutsideTrack { sample: i })?;
             let at_distance = m - residual;
-            let at_angles = self.m_bar
-                + s.rotation * (later - self.p_bar + sag_base(&later) * s.compliance)
-                + s.t_centred
-                + cyclic;
+            let at_angles = self.m_bar + centred(&later, &sag_base(&later)) + s.t_centred + cyclic;
             let direction = at_angles
                 .try_normalize(1e-9)
                 .ok_or(SolveError::SingularSystem)?;
             residual = m - direction * at_distance.norm();
+            let line = m.try_normalize(1e-9).unwrap_or_else(Vector3::zeros);
+            lag_column = Some(rv - line * line.dot(&rv));
         }
         let sigma_t = self.config.timing_sigma;
         let cov =
@@ -440,7 +442,7 @@ impl<const N: usize> Problem<'_, N> {
         if self.config.compliance_sigma > 0.0 {
             h.fixed_view_mut::<3, 1>(0, COMPLIANCE).copy_from(&sag);
         }
-        if self.config.angle_lag_sigma > 0.0 {
+        if let Some(across) = lag_column {
             h.fixed_view_mut::<3, 1>(0, LAG).copy_from(&across);
         }
         Ok(Linearised {

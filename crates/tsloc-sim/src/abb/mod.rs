@@ -289,10 +289,8 @@ impl SimAbbController {
     /// The prism's true position at the real instant `at` (within the move under way, or
     /// where the arm rests).
     pub fn true_tcp_position_at(&self, at: Instant) -> [f64; 3] {
-        self.with_state(|c| {
-            let then = c.time_at(at);
-            c.arm.true_tcp_position(then)
-        })
+        let then = self.controller_time_at(at);
+        self.with_state(|c| c.arm.true_tcp_position(then))
     }
 
     /// Waits until the arm is at rest and no move is pending, up to `timeout`.

@@ -203,7 +203,12 @@ impl VirtualStation {
     /// Seconds of the instrument's own time since it was switched on: real time over the time
     /// scale (real time itself for an instrument without durations, time scale 0).
     fn seconds_on(&self) -> f64 {
-        let real = self.switched_on.elapsed().as_secs_f64();
+        self.seconds_on_at(std::time::Instant::now())
+    }
+
+    /// [`Self::seconds_on`] at the real instant `at` (0 before it was switched on).
+    fn seconds_on_at(&self, at: std::time::Instant) -> f64 {
+        let real = at.saturating_duration_since(self.switched_on).as_secs_f64();
         if self.config.time_scale > 0.0 {
             real / self.config.time_scale
         } else {
@@ -214,8 +219,18 @@ impl VirtualStation {
     /// The instrument's clock, ms: its own time since it was switched on, with its offset and
     /// drift, as its time stamps are.
     pub fn clock_ms(&self) -> f64 {
+        self.clock_ms_at(std::time::Instant::now())
+    }
+
+    /// The instrument's clock at the real instant `at`, ms.
+    fn clock_ms_at(&self, at: std::time::Instant) -> f64 {
         self.config.clock_offset_ms
-            + self.seconds_on() * 1e3 * (1.0 + self.config.clock_drift_ppm * 1e-6)
+            + self.seconds_on_at(at) * 1e3 * (1.0 + self.config.clock_drift_ppm * 1e-6)
+    }
+
+    /// Where the instrument stands now.
+    fn placement(&self) -> super::Placement {
+        *self.placement.lock().unwrap_or_else(|p| p.into_inner())
     }
 
     /// The real instant the instrument's clock read `clock_ms` (the inverse of its clock, for
@@ -312,7 +327,7 @@ impl VirtualStation {
     /// the ATR's range and the target's own, within its acceptance angle, and no obstacle in
     /// the line of sight.
     pub(super) fn visible(&self) -> Vec<Sighting> {
-        let place = *self.placement.lock().unwrap_or_else(|p| p.into_inner());
+        let place = self.placement();
         let to_station = place.station_to_site().inverse();
         let obstacles = self.scene.obstacles();
         let (near, far) = self.config.atr_range;
@@ -486,7 +501,8 @@ impl VirtualStation {
         // after the measurement's work put the stamp late by that work, 200 times over at the
         // demo's speed). The later of the angles and the distance is now, the other the lag
         // before it.
-        let (seen_ms, at) = (self.clock_ms(), std::time::Instant::now());
+        let at = std::time::Instant::now();
+        let seen_ms = self.clock_ms_at(at);
         // Both instants from `at` when there is a lag (an instrument without durations has
         // none: its clock is real time, its work takes none).
         let lag_ms = self.config.angle_lag_ms;
@@ -501,7 +517,7 @@ impl VirtualStation {
                     angles: Some(at),
                     distance: Some(earlier),
                 },
-                seen_ms - lag_ms * (1.0 + self.config.clock_drift_ppm * 1e-6),
+                self.clock_ms_at(earlier),
             ),
             Some(earlier) => (
                 Instants {
@@ -538,7 +554,7 @@ impl VirtualStation {
     /// Where the scene's prism `index` was at the real instant `at`, station frame (`None` for a
     /// reflector, which does not move).
     fn prism_at(&self, index: usize, at: std::time::Instant) -> Option<Vector3<f64>> {
-        let place = *self.placement.lock().unwrap_or_else(|p| p.into_inner());
+        let place = self.placement();
         let site = *self.scene.prisms_at(at).get(index)?;
         Some(place.station_to_site().inverse().transform_point(&site))
     }
@@ -569,7 +585,7 @@ impl VirtualStation {
         // prism, a tie, never tracked) has its own error drawn for its place. The instrument's
         // own noise is keyed by what is measured from where, and a tracking one by its number
         // in the programme as well.
-        let place = *self.placement.lock().unwrap_or_else(|p| p.into_inner());
+        let place = self.placement();
         let what = [
             local.x,
             local.y,

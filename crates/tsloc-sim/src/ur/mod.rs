@@ -207,10 +207,8 @@ impl SimUrController {
     /// The prism's true position at the real instant `at` (within the move under way, or
     /// where the arm rests).
     pub fn true_tcp_position_at(&self, at: Instant) -> [f64; 3] {
-        self.with_state(|c| {
-            let then = c.controller_time(crate::seconds_between(c.epoch, at));
-            c.arm.true_tcp_position(then)
-        })
+        let then = self.controller_time_at(at);
+        self.with_state(|c| c.arm.true_tcp_position(then))
     }
 
     /// The controller's clock (RTDE `timestamp`) at the real instant `at`, seconds.
