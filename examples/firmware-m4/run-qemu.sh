@@ -17,7 +17,7 @@ cd "$(dirname "$0")"
 max_stack_solve=12288
 max_stack_measure=4096
 max_stack_clock=1024
-max_stack_kinematic=22528
+max_stack_kinematic=18432
 max_flash=139264
 
 # The target and QEMU, installed when missing.

@@ -371,6 +371,71 @@ fn sag_base(p: &Vector3<f64>) -> Vector3<f64> {
     Vector3::new(-p.y, p.x, 0.0).cross(p)
 }
 
+/// The priors' part of the normal equations at `s`: each prior's `value² / σ²`, and a unit
+/// diagonal for an unknown not estimated (held at zero: the system stays regular, its step 0).
+fn add_priors(
+    config: &KinematicConfig,
+    s: &State,
+    f: &mut MatrixP,
+    g: &mut VectorP,
+    chi2: &mut f64,
+) {
+    let hold = |f: &mut MatrixP, g: &mut VectorP, at: usize| {
+        f[(at, at)] = 1.0;
+        g[at] = 0.0;
+    };
+    if !config.estimate_time_offset {
+        hold(f, g, 6);
+    }
+    let priors = s
+        .cyclic
+        .iter()
+        .enumerate()
+        .map(|(k, value)| (CYCLIC + k, *value, config.prism_cyclic_sigma))
+        .chain([
+            (COMPLIANCE, s.compliance, config.compliance_sigma),
+            (LAG, s.lag, config.angle_lag_sigma),
+        ]);
+    for (at, value, sigma) in priors {
+        if sigma > 0.0 {
+            let w = 1.0 / (sigma * sigma);
+            f[(at, at)] += w;
+            g[at] -= w * value;
+            *chi2 += w * value * value;
+        } else {
+            hold(f, g, at);
+        }
+    }
+}
+
+/// The pose's and δ's joint covariance (uncentred: `t = m̄ + t_c − R p̄`, so
+/// `δt = δt_c + [R p̄]× δθ`) and the lag's 1σ, from the information `f` of the centred unknowns
+/// at `rotation`: the prism's coefficients, the compliance and the lag marginalised (their
+/// block of the inverse).
+fn marginal_covariance(
+    f: &MatrixP,
+    rotation: &Rotation3<f64>,
+    p_bar: &Vector3<f64>,
+    config: &KinematicConfig,
+) -> Result<(Matrix7, f64), KinematicError> {
+    let inverse = f.cholesky().ok_or(SolveError::SingularSystem)?.inverse();
+    let c_centred: Matrix7 = inverse.fixed_view::<7, 7>(0, 0).into_owned();
+    let angle_lag_sigma = if config.angle_lag_sigma > 0.0 {
+        libm::sqrt(inverse[(LAG, LAG)])
+    } else {
+        0.0
+    };
+    let mut j = Matrix7::identity();
+    j.fixed_view_mut::<3, 3>(3, 0)
+        .copy_from(&skew(&(rotation * p_bar)));
+    let mut covariance = j * c_centred * j.transpose();
+    if !config.estimate_time_offset {
+        covariance.fixed_view_mut::<7, 1>(0, 6).fill(0.0);
+        covariance.fixed_view_mut::<1, 7>(6, 0).fill(0.0);
+    }
+    Ok((covariance, angle_lag_sigma))
+}
+
 struct Problem<'a, const N: usize> {
     track: &'a [TrackSample],
     samples: &'a [TrackedObservation],
@@ -470,6 +535,18 @@ impl<const N: usize> Problem<'_, N> {
         active: &[bool],
         s: &State,
     ) -> Result<(MatrixP, VectorP, f64), KinematicError> {
+        let (mut f, mut g, mut chi2) = self.samples_normal_equations(active, s)?;
+        add_priors(self.config, s, &mut f, &mut g, &mut chi2);
+        Ok((f, g, chi2))
+    }
+
+    /// The samples' part of the normal equations (the errors their groups share marginalised),
+    /// without the priors.
+    fn samples_normal_equations(
+        &self,
+        active: &[bool],
+        s: &State,
+    ) -> Result<(MatrixP, VectorP, f64), KinematicError> {
         let (mut f, mut g, mut chi2) = (MatrixP::zeros(), VectorP::zeros(), 0.0);
         for range in group_ranges(self.samples) {
             let mut sums = GroupSums::new(self.config.shared_sigma);
@@ -489,35 +566,6 @@ impl<const N: usize> Problem<'_, N> {
                 f -= sums.b * a_inverse * sums.b.transpose();
                 g -= sums.b * a_inverse * sums.c;
                 chi2 -= (sums.c.transpose() * a_inverse * sums.c)[0];
-            }
-        }
-        // An unknown not estimated is held at zero: a unit diagonal keeps the system regular
-        // and its step zero.
-        let hold = |f: &mut MatrixP, g: &mut VectorP, at: usize| {
-            f[(at, at)] = 1.0;
-            g[at] = 0.0;
-        };
-        if !self.config.estimate_time_offset {
-            hold(&mut f, &mut g, 6);
-        }
-        let priors = s
-            .cyclic
-            .iter()
-            .enumerate()
-            .map(|(k, value)| (CYCLIC + k, *value, self.config.prism_cyclic_sigma))
-            .chain([
-                (COMPLIANCE, s.compliance, self.config.compliance_sigma),
-                (LAG, s.lag, self.config.angle_lag_sigma),
-            ]);
-        for (at, value, sigma) in priors {
-            if sigma > 0.0 {
-                // The prior: value² / σ² in the sum minimised.
-                let w = 1.0 / (sigma * sigma);
-                f[(at, at)] += w;
-                g[at] -= w * value;
-                chi2 += w * value * value;
-            } else {
-                hold(&mut f, &mut g, at);
             }
         }
         Ok((f, g, chi2))
@@ -607,22 +655,8 @@ impl<const N: usize> Problem<'_, N> {
     }
 }
 
-/// The base pose (and δ) from the station's samples against the robot's pose stream; see the
-/// module's documentation. At most [`MAX_KINEMATIC_SAMPLES`] samples.
-pub fn register_kinematic(
-    track: &[TrackSample],
-    samples: &[TrackedObservation],
-    config: &KinematicConfig,
-) -> Result<KinematicFit, KinematicError> {
-    register_kinematic_with_capacity::<MAX_KINEMATIC_SAMPLES>(track, samples, config)
-}
-
-/// [`register_kinematic`] with room for `N` samples (on the stack: about 50 bytes a sample).
-pub fn register_kinematic_with_capacity<const N: usize>(
-    track: &[TrackSample],
-    samples: &[TrackedObservation],
-    config: &KinematicConfig,
-) -> Result<KinematicFit, KinematicError> {
+/// Checks a configuration's noise model, sigmas and test level.
+fn validate(config: &KinematicConfig) -> Result<(), KinematicError> {
     config.noise.validate()?;
     let invalid = |parameter| Err(SolveError::InvalidParameter { parameter }.into());
     use crate::error::Parameter;
@@ -638,21 +672,13 @@ pub fn register_kinematic_with_capacity<const N: usize>(
         }
     }
     if !(config.alpha > 0.0 && config.alpha < 1.0) {
-        return invalid(crate::error::Parameter::Alpha);
+        return invalid(Parameter::Alpha);
     }
-    if samples.len() > N {
-        return Err(KinematicError::TooManySamples {
-            count: samples.len(),
-        });
-    }
-    let unknowns = if config.estimate_time_offset { 7 } else { 6 };
-    if samples.len() * 3 <= unknowns {
-        return Err(SolveError::TooFewPoints {
-            count: samples.len(),
-            required: 3,
-        }
-        .into());
-    }
+    Ok(())
+}
+
+/// Checks that a pose stream's samples are finite and their times increase.
+fn validate_track(track: &[TrackSample]) -> Result<(), KinematicError> {
     for (index, pair) in track.windows(2).enumerate() {
         let finite = |s: &TrackSample| {
             s.t.is_finite()
@@ -672,6 +698,192 @@ pub fn register_kinematic_with_capacity<const N: usize>(
             return Err(KinematicError::TrackOutOfOrder { index: index + 1 });
         }
     }
+    Ok(())
+}
+
+/// What a sweep is predicted to give before it is made: the Fisher information its samples
+/// would carry at an assumed pose (with δ, the prism's cyclic error, the compliance and the lag
+/// all 0), added group by group, so that a path of any length is predicted in bounded memory.
+/// The same linearisation as [`register_kinematic`]'s, so the prediction is the covariance the
+/// fit reports for noise-free samples of that path.
+#[derive(Debug, Clone)]
+pub struct KinematicPrediction {
+    config: KinematicConfig,
+    pose: Pose<Base, Station>,
+    centre: Vector3<f64>,
+    information: MatrixP,
+    samples: usize,
+}
+
+/// A prediction's outcome.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PredictedFit {
+    /// The assumed pose with the predicted 6×6 covariance (δθ, δt).
+    pub pose: PoseWithCovariance<Base, Station>,
+    /// δ's predicted 1σ, seconds (0 when it is not estimated).
+    pub time_offset_sigma: f64,
+    /// The lag's predicted 1σ, seconds (0 when it is not modelled).
+    pub angle_lag_sigma: f64,
+    /// The joint 7×7 covariance (δθ, δt, δ), as [`KinematicFit::covariance`].
+    pub covariance: SMatrix<f64, 7, 7>,
+    /// The samples added.
+    pub samples: usize,
+}
+
+impl KinematicPrediction {
+    /// Nothing added yet: the base at `pose` in the station frame, the unknowns centred on
+    /// `centre` (base frame, m; the middle of the path keeps the sums well conditioned).
+    pub fn new(
+        pose: Pose<Base, Station>,
+        centre: Vector3<f64>,
+        config: &KinematicConfig,
+    ) -> Result<Self, KinematicError> {
+        validate(config)?;
+        if !centre.iter().all(|x| x.is_finite()) {
+            return Err(SolveError::NotFinite {
+                point: 0,
+                quantity: crate::error::Quantity::RobotPoint,
+            }
+            .into());
+        }
+        Ok(Self {
+            config: *config,
+            pose,
+            centre,
+            information: MatrixP::zeros(),
+            samples: 0,
+        })
+    }
+
+    /// Adds one group (one straight line: its samples share [`KinematicConfig::shared_sigma`]):
+    /// the prism moving along `track`, the station sampling it at host `times` (inside the
+    /// track), at most `N` of them.
+    pub fn add_group<const N: usize>(
+        &mut self,
+        track: &[TrackSample],
+        times: &[f64],
+    ) -> Result<(), KinematicError> {
+        if times.len() > N {
+            return Err(KinematicError::TooManySamples { count: times.len() });
+        }
+        validate_track(track)?;
+        let mut samples: heapless::Vec<TrackedObservation, N> = heapless::Vec::new();
+        let mut stations: heapless::Vec<Vector3<f64>, N> = heapless::Vec::new();
+        for (i, t) in times.iter().enumerate() {
+            let (p, _) =
+                interpolate(track, *t).ok_or(KinematicError::OutsideTrack { sample: i })?;
+            let m = self.pose.transform_point(&p);
+            let polar = PolarObservation::from_cartesian(&m)
+                .ok_or(SolveError::NonPositiveDistance { point: i })?;
+            let full = KinematicError::TooManySamples { count: times.len() };
+            samples
+                .push(TrackedObservation {
+                    t: *t,
+                    polar,
+                    group: 0,
+                })
+                .map_err(|_| full)?;
+            stations.push(m).map_err(|_| full)?;
+        }
+        let problem = Problem::<N> {
+            track,
+            samples: &samples,
+            stations,
+            config: &self.config,
+            p_bar: self.centre,
+            m_bar: self.pose.transform_point(&self.centre),
+        };
+        let active = [true; N];
+        let (f, _, _) =
+            problem.samples_normal_equations(&active[..times.len()], &self.at_pose())?;
+        self.information += f;
+        self.samples += times.len();
+        Ok(())
+    }
+
+    /// The state at the assumed pose: centred, so its translation is zero.
+    fn at_pose(&self) -> State {
+        State {
+            rotation: *self.pose.rotation(),
+            t_centred: Vector3::zeros(),
+            delta: 0.0,
+            cyclic: SVector::zeros(),
+            compliance: 0.0,
+            lag: 0.0,
+        }
+    }
+
+    /// The covariance the groups added so far predict (with the priors); a path too slow or
+    /// too straight to show δ gives [`KinematicError::TimeOffsetUnobservable`] as the fit
+    /// would, one that does not move at all a singular system.
+    pub fn finish(&self) -> Result<PredictedFit, KinematicError> {
+        let unknowns = if self.config.estimate_time_offset {
+            7
+        } else {
+            6
+        };
+        if self.samples * 3 <= unknowns {
+            return Err(SolveError::TooFewPoints {
+                count: self.samples,
+                required: 3,
+            }
+            .into());
+        }
+        let mut f = self.information;
+        let (mut g, mut chi2) = (VectorP::zeros(), 0.0);
+        add_priors(&self.config, &self.at_pose(), &mut f, &mut g, &mut chi2);
+        let (covariance, angle_lag_sigma) =
+            marginal_covariance(&f, self.pose.rotation(), &self.centre, &self.config)?;
+        let time_offset_sigma = libm::sqrt(covariance[(6, 6)]);
+        if self.config.estimate_time_offset
+            && !(time_offset_sigma <= self.config.max_time_offset_sigma)
+        {
+            return Err(KinematicError::TimeOffsetUnobservable);
+        }
+        Ok(PredictedFit {
+            pose: PoseWithCovariance::new(
+                self.pose,
+                covariance.fixed_view::<6, 6>(0, 0).into_owned(),
+            ),
+            time_offset_sigma,
+            angle_lag_sigma,
+            covariance,
+            samples: self.samples,
+        })
+    }
+}
+
+/// The base pose (and δ) from the station's samples against the robot's pose stream; see the
+/// module's documentation. At most [`MAX_KINEMATIC_SAMPLES`] samples.
+pub fn register_kinematic(
+    track: &[TrackSample],
+    samples: &[TrackedObservation],
+    config: &KinematicConfig,
+) -> Result<KinematicFit, KinematicError> {
+    register_kinematic_with_capacity::<MAX_KINEMATIC_SAMPLES>(track, samples, config)
+}
+
+/// [`register_kinematic`] with room for `N` samples (on the stack: about 50 bytes a sample).
+pub fn register_kinematic_with_capacity<const N: usize>(
+    track: &[TrackSample],
+    samples: &[TrackedObservation],
+    config: &KinematicConfig,
+) -> Result<KinematicFit, KinematicError> {
+    validate(config)?;
+    if samples.len() > N {
+        return Err(KinematicError::TooManySamples {
+            count: samples.len(),
+        });
+    }
+    let unknowns = if config.estimate_time_offset { 7 } else { 6 };
+    if samples.len() * 3 <= unknowns {
+        return Err(SolveError::TooFewPoints {
+            count: samples.len(),
+            required: 3,
+        }
+        .into());
+    }
+    validate_track(track)?;
     let mut stations = heapless::Vec::new();
     let mut robots: heapless::Vec<Vector3<f64>, N> = heapless::Vec::new();
     for (i, s) in samples.iter().enumerate() {
@@ -748,24 +960,9 @@ pub fn register_kinematic_with_capacity<const N: usize>(
             _ => {}
         }
         let (f, _, chi2) = problem.normal_equations(active, &state)?;
-        // The pose and δ with the prism's coefficients, the compliance and the lag marginalised:
-        // their block of the inverse.
-        let inverse = f.cholesky().ok_or(SolveError::SingularSystem)?.inverse();
-        let c_centred: Matrix7 = inverse.fixed_view::<7, 7>(0, 0).into_owned();
-        let angle_lag_sigma = if config.angle_lag_sigma > 0.0 {
-            libm::sqrt(inverse[(LAG, LAG)])
-        } else {
-            0.0
-        };
-        // Back to uncentred: t = m̄ + t_c − R p̄, δt = δt_c + [R p̄]× δθ.
+        let (covariance, angle_lag_sigma) =
+            marginal_covariance(&f, &state.rotation, &p_bar, config)?;
         let rp = state.rotation * p_bar;
-        let mut j = Matrix7::identity();
-        j.fixed_view_mut::<3, 3>(3, 0).copy_from(&skew(&rp));
-        let mut covariance = j * c_centred * j.transpose();
-        if !config.estimate_time_offset {
-            covariance.fixed_view_mut::<7, 1>(0, 6).fill(0.0);
-            covariance.fixed_view_mut::<1, 7>(6, 0).fill(0.0);
-        }
         let time_offset_sigma = libm::sqrt(covariance[(6, 6)]);
         if config.estimate_time_offset && !(time_offset_sigma <= config.max_time_offset_sigma) {
             return Err(KinematicError::TimeOffsetUnobservable);

@@ -5,8 +5,8 @@
 
 use tsloc_sim::rng::SimRng;
 use tsloc_solver::kinematic::{
-    KinematicConfig, KinematicError, TrackSample, TrackedObservation, interpolate,
-    register_kinematic,
+    KinematicConfig, KinematicError, KinematicPrediction, TrackSample, TrackedObservation,
+    interpolate, register_kinematic,
 };
 use tsloc_solver::nalgebra::{Rotation3, SVector, Vector3};
 use tsloc_solver::{InstrumentModel, NoiseModel, PolarObservation};
@@ -448,4 +448,57 @@ fn a_lag_the_motion_cannot_show_stays_at_its_prior() {
         "offset 1σ {}",
         fit.time_offset_sigma
     );
+}
+
+#[test]
+fn a_prediction_is_the_covariance_the_fit_reports_for_noise_free_samples() {
+    // Every part of the model on: the lines' shared error, the prism's cyclic error, the
+    // compliance, the lag. The samples are where the prism is, without noise, in groups of 26.
+    let s = scene();
+    let config = KinematicConfig {
+        shared_sigma: 0.0005,
+        prism_cyclic_sigma: 0.0003,
+        compliance_sigma: 0.0002,
+        angle_lag_sigma: 0.05,
+        ..config()
+    };
+    let times: Vec<f64> = (20..280u32).map(|k| f64::from(k) / 10.0).collect();
+    let observed: Vec<TrackedObservation> = times
+        .iter()
+        .enumerate()
+        .map(|(i, t)| TrackedObservation {
+            t: *t,
+            polar: PolarObservation::from_cartesian(&(s.rotation * path(*t).0 + s.translation))
+                .unwrap(),
+            group: i as u32 / 26,
+        })
+        .collect();
+    let fit = register_kinematic(&s.track, &observed, &config).unwrap();
+    let pose = tsloc_solver::Pose::new(s.rotation, s.translation);
+    let mut prediction =
+        KinematicPrediction::new(pose, Vector3::new(0.6, 0.1, 0.9), &config).unwrap();
+    for group in times.chunks(26) {
+        prediction.add_group::<64>(&s.track, group).unwrap();
+    }
+    let predicted = prediction.finish().unwrap();
+    assert_eq!(predicted.samples, times.len());
+    let scale = fit.covariance.norm();
+    assert!(
+        (predicted.covariance - fit.covariance).norm() < 1e-6 * scale,
+        "predicted {:.3e}, fitted {:.3e}",
+        predicted.covariance,
+        fit.covariance
+    );
+    let relative = |a: f64, b: f64| (a - b).abs() / b;
+    assert!(relative(predicted.time_offset_sigma, fit.time_offset_sigma) < 1e-6);
+    assert!(relative(predicted.angle_lag_sigma, fit.angle_lag_sigma) < 1e-6);
+    // A group beyond its capacity, or outside the stream, is refused.
+    assert!(matches!(
+        prediction.add_group::<8>(&s.track, &times[..9]),
+        Err(KinematicError::TooManySamples { count: 9 })
+    ));
+    assert!(matches!(
+        prediction.add_group::<8>(&s.track, &[40.0]),
+        Err(KinematicError::OutsideTrack { sample: 0 })
+    ));
 }

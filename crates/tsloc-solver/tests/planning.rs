@@ -2,10 +2,12 @@
 //! headings, feasibility of every planned point under random obstacles, determinism, refusals.
 
 use proptest::prelude::*;
+use tsloc_solver::kinematic::KinematicConfig;
 use tsloc_solver::nalgebra::Vector3;
 use tsloc_solver::plan::{
-    Aabb, Criterion, PlanError, PlanField, PlanMethod, Site, Workspace, evaluate_points,
-    paper_design, paper_objective, plan,
+    Aabb, Criterion, PATH_STEP, PlanError, PlanField, PlanMethod, Site, SweepDesign, Workspace,
+    around_the_base, distance_from_axis, evaluate_points, evaluate_sweep, paper_design,
+    paper_objective, plan, plan_sweep,
 };
 use tsloc_solver::{InstrumentModel, NoiseModel};
 
@@ -298,4 +300,265 @@ proptest! {
             Err(e) => prop_assert!(false, "{}", e),
         }
     }
+}
+
+/// A tracking sweep's design: 4 waypoints at 0.25 m/s, 10 Hz, LOCK's 5 m and 0.5 m for the
+/// rough setup, a 0.25 m column, the tracking noise of a TS16-class programme.
+fn sweep_design() -> SweepDesign {
+    SweepDesign {
+        waypoints: 4,
+        speed: 0.25,
+        acceleration: 0.5,
+        rate_hz: 10.0,
+        min_range: 5.5,
+        column_radius: 0.25,
+        kinematic: KinematicConfig {
+            noise: NoiseModel::new(InstrumentModel::from_datasheet(1.0, 3.0, 1.5), 0.0002),
+            shared_sigma: 0.0003,
+            ..KinematicConfig::default()
+        },
+    }
+}
+
+/// Every point of the sweep's path, `PATH_STEP` apart, keeps the static criteria and the
+/// range; every line the column's clearance.
+fn assert_path_clear(site: &Site<'_>, design: &SweepDesign, waypoints: &[Vector3<f64>]) {
+    for (line, w) in waypoints.windows(2).enumerate() {
+        assert!(
+            distance_from_axis(&w[0], &w[1]) >= design.column_radius,
+            "line {line} passes the column"
+        );
+        let steps = ((w[1] - w[0]).norm() / PATH_STEP).ceil() as usize;
+        for k in 0..=steps {
+            let p = w[0] + (w[1] - w[0]) * (k as f64 / steps as f64);
+            assert_eq!(site.check(&p), Ok(()), "line {line} at {p}");
+            assert!(
+                (p - site.station).norm() >= design.min_range,
+                "line {line} at {p}"
+            );
+        }
+    }
+}
+
+#[test]
+fn a_planned_sweep_keeps_its_lines_clear_and_beats_the_static_points_swept() {
+    let targets = ring(20.0, 8);
+    // A wall to the station's left, and the station 6 m away: part of the reach lies inside
+    // LOCK's range.
+    let obstacles = [Aabb::around(
+        &Vector3::new(1.5, 1.2, 1.0),
+        &Vector3::new(0.2, 0.4, 1.0),
+    )];
+    let station = Vector3::new(6.0, 1.0, 1.5);
+    let site = site(station, 0.0003, &targets, &obstacles);
+    let design = sweep_design();
+    let started = std::time::Instant::now();
+    let planned = plan_sweep(&site, &design, Some(Vector3::new(0.3, -0.4, 1.2))).unwrap();
+    println!(
+        "sweep planned in {:.2} s: RMS 1σ {:.2} mm, δ 1σ {:.2} ms, {} samples, {:.1} s, nearest {:.2} m",
+        started.elapsed().as_secs_f64(),
+        planned.rms_horizontal_sigma * 1e3,
+        planned.time_offset_sigma * 1e3,
+        planned.samples,
+        planned.duration_s,
+        planned.nearest_range
+    );
+    assert_eq!(planned.waypoints.len(), 4);
+    assert_path_clear(&site, &design, &planned.waypoints);
+    assert!(planned.nearest_range >= 5.5);
+    assert!(planned.samples > 20 && planned.duration_s > 2.0);
+    assert!(planned.time_offset_sigma > 0.0 && planned.time_offset_sigma < 0.05);
+    // Its own prediction again through evaluate_sweep.
+    let arm = Some(Vector3::new(0.3, -0.4, 1.2));
+    let again = evaluate_sweep(&site, &design, &planned.waypoints, arm).unwrap();
+    assert_eq!(again.rms_horizontal_sigma, planned.rms_horizontal_sigma);
+    // Where the static plan's points swept in the same tour are clear (the station 10 m
+    // ahead, no wall, no range), the planned sweep is predicted to do better.
+    let open_site = self::site(Vector3::new(10.0, 0.0, 1.5), 0.0003, &targets, &[]);
+    let open_design = SweepDesign {
+        min_range: 0.0,
+        ..design
+    };
+    let static_points = plan(&open_site, PlanMethod::TargetOptimal, 4)
+        .unwrap()
+        .points;
+    let toured = around_the_base(&static_points, arm);
+    let swept = evaluate_sweep(&open_site, &open_design, &toured, arm).unwrap();
+    let planned_open = plan_sweep(&open_site, &open_design, arm).unwrap();
+    println!(
+        "10 m ahead: planned RMS 1σ {:.2} mm, δ 1σ {:.2} ms; the static plan's points swept \
+         {:.2} mm, {:.2} ms",
+        planned_open.rms_horizontal_sigma * 1e3,
+        planned_open.time_offset_sigma * 1e3,
+        swept.rms_horizontal_sigma * 1e3,
+        swept.time_offset_sigma * 1e3
+    );
+    assert!(planned_open.rms_horizontal_sigma < swept.rms_horizontal_sigma);
+    // Deterministic.
+    let twice = plan_sweep(&site, &design, Some(Vector3::new(0.3, -0.4, 1.2))).unwrap();
+    assert_eq!(twice, planned);
+}
+
+#[test]
+fn a_sweep_that_cannot_be_planned_says_why() {
+    let targets = ring(20.0, 8);
+    let site = site(Vector3::new(6.0, 1.0, 1.5), 0.0003, &targets, &[]);
+    let design = sweep_design();
+    let refused = |design: SweepDesign| plan_sweep(&site, &design, None).unwrap_err();
+    for (design, field) in [
+        (
+            SweepDesign {
+                speed: 0.0,
+                ..design
+            },
+            PlanField::SweepSpeed,
+        ),
+        (
+            SweepDesign {
+                acceleration: f64::NAN,
+                ..design
+            },
+            PlanField::SweepAcceleration,
+        ),
+        (
+            SweepDesign {
+                rate_hz: -1.0,
+                ..design
+            },
+            PlanField::SweepRate,
+        ),
+        (
+            SweepDesign {
+                min_range: f64::INFINITY,
+                ..design
+            },
+            PlanField::LockMinRange,
+        ),
+        (
+            SweepDesign {
+                column_radius: -0.1,
+                ..design
+            },
+            PlanField::ColumnRadius,
+        ),
+        (
+            SweepDesign {
+                kinematic: KinematicConfig {
+                    timing_sigma: f64::NAN,
+                    ..design.kinematic
+                },
+                ..design
+            },
+            PlanField::Kinematic,
+        ),
+    ] {
+        assert_eq!(refused(design), PlanError::Invalid { field, index: None });
+    }
+    // Two waypoints are one line: the rotation about it would not be seen.
+    assert_eq!(
+        refused(SweepDesign {
+            waypoints: 2,
+            ..design
+        }),
+        PlanError::ImpossibleCount { n: 2 }
+    );
+    // Every candidate inside LOCK's range.
+    assert!(matches!(
+        refused(SweepDesign {
+            min_range: 8.0,
+            ..design
+        }),
+        PlanError::NoFeasiblePoint { .. }
+    ));
+    // So slow a line would give more samples than the prediction holds.
+    assert!(matches!(
+        refused(SweepDesign {
+            speed: 0.001,
+            ..design
+        }),
+        PlanError::SweepTooLong { line: 1, .. }
+    ));
+    // A path given by hand that comes inside the range.
+    let near = [Vector3::new(0.8, 0.3, 1.2), Vector3::new(0.2, 0.9, 1.0)];
+    assert_eq!(
+        evaluate_sweep(
+            &site,
+            &SweepDesign {
+                min_range: 5.9,
+                ..design
+            },
+            &near,
+            None
+        )
+        .unwrap_err(),
+        PlanError::NoFeasibleSweep
+    );
+}
+
+#[test]
+fn the_tour_goes_around_the_base_from_the_end_nearer_the_arm() {
+    let points = [
+        Vector3::new(0.5, 0.5, 1.0),
+        Vector3::new(0.5, -0.5, 1.0),
+        Vector3::new(0.7, 0.0, 1.0),
+    ];
+    let from_left = around_the_base(&points, Some(Vector3::new(0.4, 0.6, 1.0)));
+    assert_eq!(from_left.as_slice(), [points[0], points[2], points[1]]);
+    let from_right = around_the_base(&points, Some(Vector3::new(0.4, -0.6, 1.0)));
+    assert_eq!(from_right.as_slice(), [points[1], points[2], points[0]]);
+    assert!((distance_from_axis(&points[0], &points[1]) - 0.5).abs() < 1e-12);
+}
+
+#[test]
+fn a_thin_wall_across_a_line_or_the_arms_move_to_its_start_blocks_the_sweep() {
+    let targets = ring(20.0, 8);
+    let design = SweepDesign {
+        min_range: 0.0,
+        ..sweep_design()
+    };
+    let path = [
+        Vector3::new(0.8, -0.5, 1.2),
+        Vector3::new(0.8, 0.5, 1.2),
+        Vector3::new(1.2, 0.5, 0.8),
+    ];
+    let station = Vector3::new(6.0, 1.0, 1.5);
+    let open = site(station, 0.0003, &targets, &[]);
+    let open = Site {
+        end_effector: None,
+        ..open
+    };
+    assert!(evaluate_sweep(&open, &design, &path, None).is_ok());
+    // 1 cm thick, between two of the points checked every 5 cm (y = 0 and 0.05), clear of
+    // their lines of sight and of the arm: the prism's way through it is found all the same.
+    let wall = [Aabb::new(
+        Vector3::new(0.75, 0.01, 1.15),
+        Vector3::new(0.85, 0.02, 1.25),
+    )];
+    let walled = Site {
+        obstacles: &wall,
+        ..open
+    };
+    for k in 0..=20 {
+        let p = path[0] + (path[1] - path[0]) * (f64::from(k) / 20.0);
+        assert_eq!(walled.check(&p), Ok(()), "{p}");
+    }
+    assert_eq!(
+        evaluate_sweep(&walled, &design, &path, None).unwrap_err(),
+        PlanError::NoFeasibleSweep
+    );
+    // A box between where the arm is and the first waypoint.
+    let arm = Vector3::new(0.8, -1.2, 1.2);
+    let in_the_way = [Aabb::new(
+        Vector3::new(0.7, -0.9, 1.1),
+        Vector3::new(0.9, -0.8, 1.3),
+    )];
+    let blocked = Site {
+        obstacles: &in_the_way,
+        ..open
+    };
+    assert!(evaluate_sweep(&blocked, &design, &path, None).is_ok());
+    assert_eq!(
+        evaluate_sweep(&blocked, &design, &path, Some(arm)).unwrap_err(),
+        PlanError::NoFeasibleSweep
+    );
 }

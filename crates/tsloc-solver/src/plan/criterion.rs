@@ -59,9 +59,14 @@ impl TargetCriterion {
             *information
         };
         match Self::covariance(&f) {
-            Some(c) => (c * self.weighting).trace(),
+            Some(c) => self.of_covariance(&c),
             None => f64::INFINITY,
         }
+    }
+
+    /// `J` for a pose covariance `C` (m²): `tr(C M)`.
+    pub(crate) fn of_covariance(&self, covariance: &Matrix6<f64>) -> f64 {
+        (covariance * self.weighting).trace()
     }
 
     /// Horizontal 1σ at robot-frame target `q` for pose covariance `c`, metres.

@@ -10,6 +10,7 @@ mod geometry;
 mod paper_design;
 mod search;
 mod site;
+mod sweep;
 mod target_optimal;
 
 use nalgebra::{Matrix6, Vector3};
@@ -18,9 +19,14 @@ use criterion::TargetCriterion;
 pub use geometry::{Aabb, Workspace};
 pub use paper_design::{PlanPoints, paper_design, paper_objective};
 pub use search::{MAX_RADIUS, RADIUS_STEP, SPHERE_POINTS, first_feasible};
+pub use site::MAX_LINE_SAMPLES;
 pub use site::{
     Criterion, MAX_OBSTACLES, MAX_PLAN_POINTS, MAX_TARGETS, PlanError, PlanField, RejectionCounts,
     Site,
+};
+pub use sweep::{
+    EXCHANGE_PASSES, PATH_STEP, SAMPLE_BUDGET, SweepDesign, SweepPlan, around_the_base,
+    distance_from_axis, evaluate_sweep, plan_sweep,
 };
 pub use target_optimal::MIN_SEPARATION;
 
@@ -142,6 +148,25 @@ pub fn evaluate_points(site: &Site<'_>, points: &[Vector3<f64>]) -> Result<Plan,
     )
 }
 
+/// The predicted horizontal 1σ at each of `targets` of a pose covariance (in the station frame
+/// aligned with the robot's axes), and their RMS.
+pub(crate) fn predicted_at(
+    covariance: &Matrix6<f64>,
+    targets: &[Vector3<f64>],
+) -> (heapless::Vec<PredictedTarget, MAX_TARGETS>, f64) {
+    let mut predicted = heapless::Vec::new();
+    let mut sum_sq = 0.0;
+    for q in targets {
+        let horizontal_sigma = TargetCriterion::horizontal_sigma(covariance, q);
+        sum_sq += horizontal_sigma * horizontal_sigma;
+        let _ = predicted.push(PredictedTarget {
+            target: *q,
+            horizontal_sigma,
+        });
+    }
+    (predicted, libm::sqrt(sum_sq / targets.len().max(1) as f64))
+}
+
 fn evaluate(
     site: &Site<'_>,
     crit: &TargetCriterion,
@@ -155,17 +180,7 @@ fn evaluate(
     let covariance = info
         .and_then(|f| TargetCriterion::covariance(&f))
         .ok_or(PlanError::Degenerate)?;
-    let mut predicted = heapless::Vec::new();
-    let mut sum_sq = 0.0;
-    for q in site.targets {
-        let horizontal_sigma = TargetCriterion::horizontal_sigma(&covariance, q);
-        sum_sq += horizontal_sigma * horizontal_sigma;
-        let _ = predicted.push(PredictedTarget {
-            target: *q,
-            horizontal_sigma,
-        });
-    }
-    let rms_horizontal_sigma = libm::sqrt(sum_sq / site.targets.len().max(1) as f64);
+    let (predicted, rms_horizontal_sigma) = predicted_at(&covariance, site.targets);
     Ok(Plan {
         method,
         points,

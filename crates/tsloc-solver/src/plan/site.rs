@@ -14,6 +14,9 @@ pub const MAX_TARGETS: usize = 64;
 pub const MAX_OBSTACLES: usize = 1024;
 /// Most points a plan chooses.
 pub const MAX_PLAN_POINTS: usize = 16;
+/// Station samples one line of a sweep may have in its prediction (its memory is on the
+/// stack: about 130 bytes a sample).
+pub const MAX_LINE_SAMPLES: usize = 1024;
 
 /// One feasibility criterion of a measurement point (the paper's five plus line of sight).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -113,6 +116,18 @@ pub enum PlanField {
     Count,
     /// The noise model.
     Noise,
+    /// A sweep's speed.
+    SweepSpeed,
+    /// A sweep's acceleration.
+    SweepAcceleration,
+    /// The station's tracking rate.
+    SweepRate,
+    /// The nearest a sweep may come to the station (LOCK's minimum range).
+    LockMinRange,
+    /// The clearance a sweep keeps from the base's vertical axis.
+    ColumnRadius,
+    /// The kinematic fit's model (its noise, sigmas and test level).
+    Kinematic,
 }
 
 impl PlanField {
@@ -128,6 +143,12 @@ impl PlanField {
             PlanField::EndEffector => "end_effector.half_extents",
             PlanField::Count => "n",
             PlanField::Noise => "instrument / point_sigma_mm",
+            PlanField::SweepSpeed => "localize.sweep_speed",
+            PlanField::SweepAcceleration => "localize.sweep_acceleration",
+            PlanField::SweepRate => "localize.rate_hz",
+            PlanField::LockMinRange => "localize.lock_min_range_m",
+            PlanField::ColumnRadius => "localize.column_radius_m",
+            PlanField::Kinematic => "localize (the tracking fit's model)",
         }
     }
 }
@@ -169,6 +190,16 @@ pub enum PlanError {
     },
     /// The chosen points leave the pose unobservable (singular information).
     Degenerate,
+    /// No set of the feasible candidates gives a sweep whose every line keeps the criteria,
+    /// the LOCK range and the column's clearance, and shows the pose and the time offset.
+    NoFeasibleSweep,
+    /// A sweep's line would give more station samples than the prediction holds.
+    SweepTooLong {
+        /// The line (1 from the first waypoint to the second).
+        line: usize,
+        /// Its samples.
+        samples: usize,
+    },
 }
 
 impl fmt::Display for PlanError {
@@ -206,6 +237,17 @@ impl fmt::Display for PlanError {
                 )
             }
             PlanError::Degenerate => write!(f, "the feasible points leave the pose unobservable"),
+            PlanError::NoFeasibleSweep => write!(
+                f,
+                "no sweep through the feasible points keeps every line clear (reach, obstacles, \
+                 line of sight, LOCK's minimum range, the column) and shows the time offset"
+            ),
+            PlanError::SweepTooLong { line, samples } => write!(
+                f,
+                "the sweep's line {line} would give {samples} station samples, more than the \
+                 prediction's {MAX_LINE_SAMPLES}: a faster sweep, a lower rate or nearer \
+                 waypoints"
+            ),
         }
     }
 }

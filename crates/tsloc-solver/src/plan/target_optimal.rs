@@ -32,7 +32,7 @@ pub(crate) fn fibonacci_direction(k: usize, count: usize) -> Vector3<f64> {
     Vector3::new(radius * libm::cos(phi), radius * libm::sin(phi), z)
 }
 
-fn separated(p: &Vector3<f64>, chosen: &[Vector3<f64>], skip: Option<usize>) -> bool {
+pub(crate) fn separated(p: &Vector3<f64>, chosen: &[Vector3<f64>], skip: Option<usize>) -> bool {
     chosen
         .iter()
         .enumerate()
@@ -45,26 +45,39 @@ fn total_information(crit: &TargetCriterion, points: &[Vector3<f64>]) -> Option<
         .try_fold(Matrix6::zeros(), |f, p| Some(f + crit.information(p)?))
 }
 
-/// Plans `n` points; `counts` receives the candidate rejections.
-pub(crate) fn target_optimal(
+/// The candidate grid: the shells' lattice points that pass every criterion and `keep`;
+/// `counts` receives the criteria's rejections.
+pub(crate) fn candidate_grid(
     site: &Site<'_>,
-    crit: &TargetCriterion,
-    n: usize,
     counts: &mut RejectionCounts,
-) -> Result<PlanPoints, PlanError> {
+    keep: impl Fn(&Vector3<f64>) -> bool,
+) -> Candidates {
     let w = &site.workspace;
-    let mut candidates: heapless::Vec<Vector3<f64>, CANDIDATES> = heapless::Vec::new();
+    let mut candidates = Candidates::new();
     for (fraction, count) in SHELLS {
         let radius = w.r * fraction - 1e-3;
         for k in 0..count {
             let p = w.centre() + fibonacci_direction(k, count) * radius;
             let outcome = site.check(&p);
             counts.record(outcome);
-            if outcome.is_ok() {
+            if outcome.is_ok() && keep(&p) {
                 let _ = candidates.push(p);
             }
         }
     }
+    candidates
+}
+
+/// The grid's feasible candidates.
+pub(crate) type Candidates = heapless::Vec<Vector3<f64>, CANDIDATES>;
+
+/// `n` of `candidates` chosen one at a time, each the one that lowers the criterion most (with
+/// a ridge: fewer than three points leave F singular), and their total information.
+pub(crate) fn greedy(
+    crit: &TargetCriterion,
+    candidates: &[Vector3<f64>],
+    n: usize,
+) -> Result<(PlanPoints, Matrix6<f64>), PlanError> {
     let not_enough = |have: usize| PlanError::NoFeasiblePoint {
         point: have,
         radius: 0.0,
@@ -72,7 +85,6 @@ pub(crate) fn target_optimal(
     if candidates.len() < n {
         return Err(not_enough(candidates.len()));
     }
-    // Greedy start with a ridge (fewer than three points leave F singular).
     let mut chosen = PlanPoints::new();
     let mut info = Matrix6::zeros();
     for _ in 0..n {
@@ -90,6 +102,18 @@ pub(crate) fn target_optimal(
         info += add;
         chosen.push(p).map_err(|_| not_enough(chosen.len()))?;
     }
+    Ok((chosen, info))
+}
+
+/// Plans `n` points; `counts` receives the candidate rejections.
+pub(crate) fn target_optimal(
+    site: &Site<'_>,
+    crit: &TargetCriterion,
+    n: usize,
+    counts: &mut RejectionCounts,
+) -> Result<PlanPoints, PlanError> {
+    let candidates = candidate_grid(site, counts, |_| true);
+    let (mut chosen, mut info) = greedy(crit, &candidates, n)?;
     // Exchange.
     let mut current = crit.value(&info, false);
     for _ in 0..EXCHANGE_PASSES {
