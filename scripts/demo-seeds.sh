@@ -66,6 +66,14 @@ s = [r["ties"]["sightings"] for r in runs]
 print(f"  ties set per seed {sum(len(r['ties']['ties']) for r in runs)/len(runs):.1f}; sightings made {sum(x[0] for x in s)}, missed {sum(x[1] for x in s)}; "
       f"warnings {sum(len(r['warnings']) for r in runs)}")
 print(f"  moves {sum(r['moves'] for r in runs)/len(runs):.0f}, station measurements {sum(r['measurements'] for r in runs)/len(runs):.0f} per run")
+for n in names:
+    ms = [m for r in runs for m in r["methods"] if m["name"] == n]
+    device = [d for m in ms for d in (m.get("device_s") or [])]
+    if device:
+        print(f"{n}: device time per localisation {sum(device)/len(device):.1f} s mean "
+              f"({min(device):.1f}-{max(device):.1f}); reported horizontal 1-sigma "
+              f"{rms([x for m in ms for x in m['sigma_mm']]):.1f} mm RMS against an error of "
+              f"{rms([x for m in ms for x in m['truth_mm']]):.1f}")
 tracked = [m for r in runs for m in r["methods"] if m["name"] == "tsloc-tracking"]
 offsets = [e for m in tracked for e in (m.get("time_offset_error_ms") or []) if e is not None]
 if offsets:

@@ -101,6 +101,8 @@ extra = ""
 if r.get("tracking"):
     t = r["tracking"]
     extra = f", {t['samples']} samples, {len(t['gaps'])} gap(s), {t['lock_losses']} lock loss(es), time offset {t['time_offset_ms']:.2f} ± {t['time_offset_sigma_ms']:.2f} ms"
+    if t.get("planned"):
+        extra += f", planned {t['planned']['rms_horizontal_sigma_mm']:.2f} mm RMS at the targets, {t['planned']['duration_s']:.1f} s of motion"
     if t.get("angle_lag_ms"):
         extra += f", angle lag {t['angle_lag_ms'][0]:.2f} ± {t['angle_lag_ms'][1]:.2f} ms"
 print(f"seed {seed:>2} {mode:>8}: {float(end) - float(start):5.1f} s wall-clock, exit {status}, "

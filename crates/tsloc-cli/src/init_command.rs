@@ -73,6 +73,7 @@ const TRACKING: &str = r#"
 # prism_cyclic_sigma_mm = 0.0  # a 360° prism's cyclic error, RMS, mm (0: not modelled)
 # compliance_mrad_per_m = 0.0  # the base's tilt per metre of reach under the arm (0: rigid)
 # angle_lag_sigma_ms = 0.0     # a tracking measurement's angles after its distance, prior 1σ
+# lock_min_range_m = 5.5       # every line beyond LOCK's minimum range (5 m) and the setup's error
 "#;
 
 /// The starter site file for `station` and `robot`.

@@ -11,26 +11,27 @@ use tsloc::plan_file::{SiteFile, plan_json, run_plan};
 
 use std::fmt::Write as _;
 
-use tsloc::plan_file::PlanOutcome;
-use tsloc_solver::plan::Criterion;
+use tsloc::plan_file::{PlanOutcome, SweepOutcome};
+use tsloc_solver::nalgebra::Vector3;
+use tsloc_solver::plan::{Criterion, PredictedTarget};
 
-/// The readable report.
-pub fn plan_text(outcome: &PlanOutcome) -> String {
-    let p = &outcome.plan;
-    let mut s = format!(
-        "plan ({}), {} points in the robot base frame:\n",
-        p.method.name(),
-        p.points.len()
-    );
-    for (i, q) in p.points.iter().enumerate() {
+/// Numbered points, one a line.
+fn points_text(points: &[Vector3<f64>]) -> String {
+    let mut s = String::new();
+    for (i, q) in points.iter().enumerate() {
         let _ = writeln!(
             s,
             "  {i:>2}  x {:>6.3} m  y {:>6.3} m  z {:>6.3} m",
             q.x, q.y, q.z
         );
     }
-    let _ = writeln!(s, "predicted horizontal 1σ at the targets:");
-    for t in &p.predicted {
+    s
+}
+
+/// Each target with its predicted horizontal 1σ, one a line.
+fn targets_text(predicted: &[PredictedTarget]) -> String {
+    let mut s = String::new();
+    for t in predicted {
         let _ = writeln!(
             s,
             "  ({:>7.2}, {:>7.2}, {:>5.2}) m   {:>6.2} mm",
@@ -40,6 +41,20 @@ pub fn plan_text(outcome: &PlanOutcome) -> String {
             t.horizontal_sigma * 1e3
         );
     }
+    s
+}
+
+/// The readable report.
+pub fn plan_text(outcome: &PlanOutcome) -> String {
+    let p = &outcome.plan;
+    let mut s = format!(
+        "plan ({}), {} points in the robot base frame:\n",
+        p.method.name(),
+        p.points.len()
+    );
+    s += &points_text(&p.points);
+    let _ = writeln!(s, "predicted horizontal 1σ at the targets:");
+    s += &targets_text(&p.predicted);
     let _ = writeln!(
         s,
         "  RMS over the targets: {:.2} mm",
@@ -62,6 +77,49 @@ pub fn plan_text(outcome: &PlanOutcome) -> String {
         let _ = write!(s, " {} {}", c.name(), p.rejections.by(c));
     }
     s.push('\n');
+    if let Some(sweep) = &outcome.sweep {
+        s += &sweep_text(sweep);
+    }
+    s
+}
+
+/// The planned sweep, for people.
+fn sweep_text(outcome: &SweepOutcome) -> String {
+    let p = &outcome.plan;
+    let mut s = format!(
+        "sweep (tracking), {} waypoints in the order swept (the first locked onto):\n",
+        p.waypoints.len()
+    );
+    s += &points_text(&p.waypoints);
+    let _ = writeln!(
+        s,
+        "  {} samples in {:.1} s of motion, no nearer the station than {:.2} m",
+        p.samples, p.duration_s, p.nearest_range
+    );
+    let _ = writeln!(s, "predicted horizontal 1σ at the targets after the sweep:");
+    s += &targets_text(&p.predicted);
+    let _ = writeln!(
+        s,
+        "  RMS over the targets: {:.2} mm; the time offset's 1σ {:.2} ms",
+        p.rms_horizontal_sigma * 1e3,
+        p.time_offset_sigma * 1e3
+    );
+    match &outcome.static_points_swept {
+        Ok(q) => {
+            let _ = writeln!(
+                s,
+                "  the static plan's points swept in the same tour: {:.2} mm, the time offset's 1σ {:.2} ms",
+                q.rms_horizontal_sigma * 1e3,
+                q.time_offset_sigma * 1e3
+            );
+        }
+        Err(e) => {
+            let _ = writeln!(
+                s,
+                "  the static plan's points swept in the same tour: refused ({e})"
+            );
+        }
+    }
     s
 }
 

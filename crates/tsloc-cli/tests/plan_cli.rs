@@ -18,6 +18,19 @@ fn plan(path: &std::path::Path, json: bool) -> Output {
     cmd.output().expect("tsloc runs")
 }
 
+/// A JSON array of [x, y, z] points.
+fn points(value: &Value) -> Vec<[f64; 3]> {
+    value
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|w| {
+            let w = w.as_array().unwrap();
+            [0, 1, 2].map(|i| w[i].as_f64().unwrap())
+        })
+        .collect()
+}
+
 fn plan_str(site: &str) -> (Output, Value) {
     let dir = std::env::temp_dir().join(format!("tsloc-plan-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
@@ -122,6 +135,118 @@ fn bad_sites_name_the_field() {
         );
         assert!(String::from_utf8_lossy(&out.stderr).contains(expected));
     }
+}
+
+#[test]
+fn a_tracking_sweep_is_planned_for_its_path_beyond_the_lock_range() {
+    let out = plan(&examples().join("tracking-sweep.json"), true);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let r: Value = serde_json::from_slice(&out.stdout).unwrap();
+    let sweep = &r["sweep"];
+    let waypoints = points(&sweep["waypoints"]);
+    assert_eq!(waypoints.len(), 4);
+    for w in waypoints {
+        assert!(w[0] > 0.0 && w[2] > 0.05, "{w:?}");
+    }
+    assert!(sweep["nearest_range_m"].as_f64().unwrap() >= 5.5);
+    assert!(sweep["samples"].as_u64().unwrap() > 50);
+    let planned = sweep["rms_horizontal_sigma_mm"].as_f64().unwrap();
+    let swept = sweep["static_points_swept_rms_horizontal_sigma_mm"]
+        .as_f64()
+        .unwrap();
+    assert!(
+        planned < swept,
+        "planned {planned} mm, static points swept {swept} mm"
+    );
+    let offset = sweep["time_offset_sigma_ms"].as_f64().unwrap();
+    assert!(offset > 0.0 && offset < 50.0);
+    assert_eq!(sweep["angle_lag_sigma_ms"], Value::Null);
+    // Without a sweep asked for, none.
+    let open = plan(&examples().join("open-site-facing.json"), true);
+    let open: Value = serde_json::from_slice(&open.stdout).unwrap();
+    assert_eq!(open["sweep"], Value::Null);
+    let text = plan(&examples().join("tracking-sweep.json"), false);
+    let text = String::from_utf8(text.stdout).unwrap();
+    assert!(text.contains("sweep (tracking), 4 waypoints"), "{text}");
+    assert!(
+        text.contains("the static plan's points swept in the same tour"),
+        "{text}"
+    );
+    // A longer range keeps the sweep on the reach's far side, every waypoint beyond it.
+    let station = [-5.6, -0.1, 1.5];
+    let (out, r) = plan_str(
+        r#"{"station": [-5.6, -0.1, 1.5], "instrument": "pos150", "point_sigma_mm": 7.0,
+            "targets": [[1.5, 0, 1], [1.5, -8, 1], [1.5, 8, 1]],
+            "localize": {"sweep_speed": 0.5, "sweep_acceleration": 2.0, "lock_min_range_m": 7.0}}"#,
+    );
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    for w in points(&r["sweep"]["waypoints"]) {
+        let range = (0..3)
+            .map(|i| (w[i] - station[i]).powi(2))
+            .sum::<f64>()
+            .sqrt();
+        assert!(range >= 7.0, "{w:?} at {range} m");
+    }
+    assert!(r["sweep"]["nearest_range_m"].as_f64().unwrap() >= 7.0);
+}
+
+#[test]
+fn a_sweep_that_cannot_be_planned_names_the_reason() {
+    let site = |localize: &str| {
+        format!(
+            r#"{{"station": [-5.6, -0.1, 1.5], "instrument": "pos150", "targets": [[1.5, 0, 1]], "point_sigma_mm": 7, "localize": {localize}}}"#
+        )
+    };
+    for (localize, expected) in [
+        (
+            r#"{"sweep_acceleration": 1.0}"#,
+            "localize.sweep_speed: required",
+        ),
+        (
+            r#"{"sweep_speed": 0.5}"#,
+            "localize.sweep_acceleration: required",
+        ),
+        (
+            r#"{"sweep_speed": 0.5, "sweep_acceleration": 1.0, "rate_hz": 0}"#,
+            "localize.rate_hz",
+        ),
+        (
+            r#"{"sweep_speed": 0.5, "sweep_acceleration": 1.0, "lock_min_range_m": 9}"#,
+            "feasible",
+        ),
+        (
+            r#"{"sweep_speed": 0.5, "sweep_acceleration": 1.0, "sweep_hz": 10}"#,
+            "sweep_hz",
+        ),
+        (
+            r#"{"sweep_speed": 0.5, "sweep_acceleration": 1.0, "sweep_points": 2}"#,
+            "n: 2",
+        ),
+    ] {
+        let (out, r) = plan_str(&site(localize));
+        assert_eq!(out.status.code(), Some(1), "{localize}");
+        let msg = r["error"].as_str().unwrap();
+        assert!(
+            msg.contains(expected),
+            "{msg:?} should mention {expected:?}"
+        );
+    }
+    // Without the arm's error a line shares, its samples would count as independent points.
+    let (out, r) = plan_str(
+        r#"{"station": [-5.6, -0.1, 1.5], "instrument": "pos150", "targets": [[1.5, 0, 1]],
+            "localize": {"sweep_speed": 0.5, "sweep_acceleration": 1.0}}"#,
+    );
+    assert_eq!(out.status.code(), Some(1));
+    let msg = r["error"].as_str().unwrap();
+    assert!(msg.contains("localize.line_sigma_mm: required"), "{msg}");
 }
 
 #[test]

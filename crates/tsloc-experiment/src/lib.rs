@@ -15,7 +15,7 @@ use tsloc_robot::stop::StopRequest;
 use tsloc_sim::live::{LiveSite, LiveSiteConfig, SimRobot, SiteController};
 use tsloc_sim::site::{ExperimentSite, SiteParams};
 use tsloc_solver::nalgebra::Vector3;
-use tsloc_solver::plan::{Aabb, PlanMethod, Workspace};
+use tsloc_solver::plan::{self, Aabb, PlanMethod, SweepDesign, Workspace};
 use tsloc_solver::{
     Base, Method, NoiseModel, Pose, PoseWithCovariance, Site, SolverConfig, Station,
     horizontal_sigma,
@@ -197,9 +197,12 @@ impl Registered {
     }
 }
 
-/// Prism positions a tracking sweep passes through (the first measured statically): the
-/// static design's first points, in its order.
+/// Prism positions a tracking sweep passes through (the first measured statically).
 const SWEEP_WAYPOINTS: usize = 4;
+
+/// The nearest a demo sweep comes to where the last method put the instrument, m: LOCK's
+/// minimum range to a 360° prism and 0.5 m besides, as the site file's default.
+const SWEEP_MIN_RANGE: f64 = tsloc_sim::station::instrument::LOCK_MIN_RANGE + 0.5;
 
 /// The robot's reach for the demo: the paper's In-Situ Fabricator (h = 1 m, r = 2.55 m).
 pub const WORKSPACE: Workspace = Workspace {
@@ -251,6 +254,22 @@ pub fn sweep_settings(waypoints: Vec<Vector3<f64>>, settings: &DemoSettings) -> 
             ..KinematicConfig::default()
         },
         readings_at_rest: 5,
+    }
+}
+
+/// What the demo's sweep planner plans for: four waypoints, the sweep's motion, rate and fit
+/// ([`sweep_settings`]), every line 5.5 m or more from the instrument (LOCK's minimum range and
+/// 0.5 m) and the site file's default clearance of the base's column.
+pub fn sweep_design(settings: &DemoSettings) -> SweepDesign {
+    let sweep = sweep_settings(Vec::new(), settings);
+    SweepDesign {
+        waypoints: SWEEP_WAYPOINTS,
+        speed: sweep.motion.speed,
+        acceleration: sweep.motion.acceleration,
+        rate_hz: sweep.rate_hz,
+        min_range: SWEEP_MIN_RANGE,
+        column_radius: tsloc::site::LocalizeSection::default().column_radius_m,
+        kinematic: sweep.kinematic,
     }
 }
 
@@ -343,12 +362,6 @@ pub fn live_config(params: &SiteParams, s: &DemoSettings) -> LiveSiteConfig {
         primary_port: 0,
         robot: s.robot,
         station_timing: s.station_timing,
-        // The demo's sweep goes through the static design's first points, some of them 4 m from
-        // the instrument at some setups: nearer than LOCK holds a 360° prism. Until the sweep is
-        // planned beyond LOCK's minimum range, every site started here (the demo, its tests,
-        // the hardware-in-the-loop site) holds LOCK at any range (`tsloc sim site`'s keeps
-        // the 5 m).
-        lock_min_range: 0.0,
         ..LiveSiteConfig::new((s.instrument.virtual_name().into(), s.instrument.model()))
     }
 }
@@ -579,26 +592,33 @@ pub fn run_demo(
         if !tracking {
             return Ok(out);
         }
-        // Continuous tracking: a sweep through the first points of tsloc's design (or the
-        // ones it swept at this stop from the setup before, in the same order), as a
-        // nearest-neighbour tour from where the arm is, locked onto the first.
+        // Continuous tracking: a sweep planned for its path (or the one swept at this stop
+        // from the setup before, in the same order), toured around the base from the end
+        // nearer the arm, locked onto the first, every line beyond LOCK's range from where the
+        // last method put the instrument.
         let waypoints: Vec<Vector3<f64>> = match reuse.get(2) {
             Some(w) if !w.is_empty() => w.clone(),
             _ => {
-                let design: Vec<Vector3<f64>> = out[1]
-                    .commanded
-                    .iter()
-                    .take(SWEEP_WAYPOINTS)
-                    .copied()
-                    .collect();
-                // Unreadable, the tour starts at the design's first (the sweep's first move
-                // then tells what is wrong with the arm).
+                // Unreadable, the tour starts at either end (the sweep's first move then tells
+                // what is wrong with the arm).
                 let at = dev
                     .robot
                     .tcp_pose()
                     .ok()
                     .map(|p| Vector3::from(p.pose.translation));
-                tsloc::procedures::route(&design, at, usize::from(at.is_none()))
+                let targets = task_targets(&q);
+                let plan_site = plan::Site {
+                    workspace: WORKSPACE,
+                    station: guess.inverse().transform_point(&Vector3::zeros()),
+                    noise,
+                    targets: &targets,
+                    obstacles: &obstacles,
+                    end_effector: None,
+                };
+                plan::plan_sweep(&plan_site, &sweep_design(settings), at)
+                    .map_err(ProcedureError::Plan)?
+                    .waypoints
+                    .to_vec()
             }
         };
         let sweep = sweep_settings(waypoints.clone(), settings);

@@ -69,12 +69,7 @@ impl Instrument {
     /// distance of 3 mm + 1.5 ppm (tracking programmes trade accuracy for rate: a few mm + 1.5
     /// ppm on the data sheets, against the static programme's 1–2 mm).
     pub const fn tracking_model(self) -> InstrumentModel {
-        let model = self.model();
-        InstrumentModel {
-            distance_sigma_constant: 0.003,
-            distance_sigma_ppm: 1.5,
-            ..model
-        }
+        tracking_of(self.model())
     }
 
     /// The name a virtual instrument of this kind reports (CSV_GetInstrumentName).
@@ -83,6 +78,16 @@ impl Instrument {
             Instrument::Pos150 => "Virtual POS 150 5\"",
             Instrument::Ts16 => "Virtual TS16 1\"",
         }
+    }
+}
+
+/// The tracking distance programme's noise of an instrument whose static noise is `model`: its
+/// angles, a distance of 3 mm + 1.5 ppm (see [`Instrument::tracking_model`]).
+pub const fn tracking_of(model: InstrumentModel) -> InstrumentModel {
+    InstrumentModel {
+        distance_sigma_constant: 0.003,
+        distance_sigma_ppm: 1.5,
+        ..model
     }
 }
 

@@ -5,9 +5,14 @@ use serde::Deserialize;
 use serde_json::{Value, json};
 use tsloc_solver::NoiseModel;
 use tsloc_solver::nalgebra::Vector3;
-use tsloc_solver::plan::{Aabb, Criterion, Plan, PlanMethod, Site, Workspace, plan};
+use tsloc_solver::plan::{
+    Aabb, Criterion, Plan, PlanError, PlanMethod, PredictedTarget, Site, SweepDesign, SweepPlan,
+    Workspace, around_the_base, evaluate_sweep, plan, plan_sweep,
+};
 
+use crate::choice::tracking_of;
 use crate::problem::{ProblemError, parse_instrument, parse_json};
+use crate::site::LocalizeSection;
 
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -42,6 +47,8 @@ struct SiteInput {
     targets: Vec<[f64; 3]>,
     obstacles: Option<Vec<BoxInput>>,
     end_effector: Option<EndEffectorInput>,
+    localize: Option<LocalizeSection>,
+    arm: Option<[f64; 3]>,
 }
 
 /// A parsed site file.
@@ -63,6 +70,12 @@ pub struct SiteFile {
     pub obstacles: Vec<Aabb>,
     /// End-effector half extents.
     pub end_effector: Option<Vector3<f64>>,
+    /// A tracking sweep to plan as well: the site file's `[localize]` keys (`sweep_speed` and
+    /// `sweep_acceleration` given: a plan file has no robot to take them from).
+    pub localize: Option<LocalizeSection>,
+    /// Where the arm holds the prism before the sweep, robot frame (the tour starts at the
+    /// end nearer it).
+    pub arm: Option<Vector3<f64>>,
 }
 
 impl SiteFile {
@@ -89,6 +102,17 @@ impl SiteFile {
                 )
             })?,
         };
+        if let Some(l) = &input.localize
+            && l.line_sigma_mm.is_none()
+            && input.point_sigma_mm.is_none()
+        {
+            // A sweep's lines share the arm's error: taken as 0, a line's samples would count
+            // as independent points.
+            return Err(ProblemError::in_field(
+                "localize.line_sigma_mm",
+                "required for a sweep when point_sigma_mm is not given",
+            ));
+        }
         let point_sigma_mm = input.point_sigma_mm.unwrap_or(0.0);
         Ok(Self {
             workspace,
@@ -104,7 +128,29 @@ impl SiteFile {
                 .map(|b| Aabb::new(Vector3::from(b.min), Vector3::from(b.max)))
                 .collect(),
             end_effector: input.end_effector.map(|e| Vector3::from(e.half_extents)),
+            localize: input.localize,
+            arm: input.arm.map(Vector3::from),
         })
+    }
+
+    /// The sweep planner's design from `localize` (`None` when the file plans no sweep).
+    pub fn sweep_design(&self) -> Result<Option<SweepDesign>, ProblemError> {
+        let Some(l) = self.localize else {
+            return Ok(None);
+        };
+        let required = |value: Option<f64>, field: &str| {
+            value.ok_or_else(|| {
+                ProblemError::in_field(
+                    field,
+                    "required for a sweep in a plan file (there is no robot to take it from)",
+                )
+            })
+        };
+        let speed = required(l.sweep_speed, "localize.sweep_speed")?;
+        let acceleration = required(l.sweep_acceleration, "localize.sweep_acceleration")?;
+        let tracking = tracking_of(self.noise.instrument);
+        let kinematic = l.kinematic(tracking, self.noise.point_sigma * 1e3);
+        Ok(Some(l.sweep_design(speed, acceleration, kinematic)))
     }
 
     /// The solver's view of the site.
@@ -127,6 +173,18 @@ pub struct PlanOutcome {
     pub plan: Plan,
     /// The paper's method on the same site.
     pub paper: Option<Plan>,
+    /// The tracking sweep, when the file asks for one.
+    pub sweep: Option<SweepOutcome>,
+}
+
+/// A planned sweep and, for comparison, the plan's static points swept in the same tour.
+#[derive(Debug, Clone)]
+pub struct SweepOutcome {
+    /// The sweep planned for its path.
+    pub plan: SweepPlan,
+    /// The target-optimal static plan of as many points swept around the base, or why that
+    /// is no sweep.
+    pub static_points_swept: Result<SweepPlan, PlanError>,
 }
 
 /// Plans a parsed site.
@@ -140,9 +198,27 @@ pub fn run_plan(file: &SiteFile) -> Result<PlanOutcome, ProblemError> {
     } else {
         plan_of(PlanMethod::Paper).ok()
     };
+    let sweep = match file.sweep_design()? {
+        None => None,
+        Some(design) => {
+            let planned = plan_sweep(&site, &design, file.arm)
+                .map_err(|e| ProblemError::new("plan", format!("the sweep: {e}")))?;
+            // The static plan of as many points as the sweep has, swept in the same tour.
+            let static_points_swept = plan(&site, PlanMethod::TargetOptimal, design.waypoints)
+                .and_then(|points| {
+                    let toured = around_the_base(&points.points, file.arm);
+                    evaluate_sweep(&site, &design, &toured, file.arm)
+                });
+            Some(SweepOutcome {
+                plan: planned,
+                static_points_swept,
+            })
+        }
+    };
     Ok(PlanOutcome {
         plan: result,
         paper,
+        sweep,
     })
 }
 
@@ -162,12 +238,48 @@ pub fn plan_json(outcome: &PlanOutcome) -> Value {
         "ok": true,
         "method": p.method.name(),
         "points": p.points.iter().map(|q| [q.x, q.y, q.z]).collect::<Vec<_>>(),
-        "predicted": p.predicted.iter().map(|t| json!({
-            "target": [t.target.x, t.target.y, t.target.z],
-            "horizontal_sigma_mm": t.horizontal_sigma * 1e3,
-        })).collect::<Vec<_>>(),
+        "predicted": predicted_json(&p.predicted),
         "rms_horizontal_sigma_mm": p.rms_horizontal_sigma * 1e3,
         "paper_rms_horizontal_sigma_mm": outcome.paper.as_ref().map(|q| q.rms_horizontal_sigma * 1e3),
         "rejected": rejections_json(p),
+        "sweep": outcome.sweep.as_ref().map(sweep_json),
+    })
+}
+
+/// Each target with its predicted horizontal 1σ, as JSON.
+fn predicted_json(predicted: &[PredictedTarget]) -> Vec<Value> {
+    predicted
+        .iter()
+        .map(|t| {
+            json!({
+                "target": [t.target.x, t.target.y, t.target.z],
+                "horizontal_sigma_mm": t.horizontal_sigma * 1e3,
+            })
+        })
+        .collect()
+}
+
+/// A planned sweep as JSON.
+fn sweep_json(outcome: &SweepOutcome) -> Value {
+    let p = &outcome.plan;
+    json!({
+        "waypoints": p.waypoints.iter().map(|q| [q.x, q.y, q.z]).collect::<Vec<_>>(),
+        "predicted": predicted_json(&p.predicted),
+        "rms_horizontal_sigma_mm": p.rms_horizontal_sigma * 1e3,
+        "time_offset_sigma_ms": p.time_offset_sigma * 1e3,
+        "angle_lag_sigma_ms": (p.angle_lag_sigma > 0.0).then_some(p.angle_lag_sigma * 1e3),
+        "samples": p.samples,
+        "duration_s": p.duration_s,
+        "nearest_range_m": p.nearest_range,
+        "static_points_swept_rms_horizontal_sigma_mm": outcome
+            .static_points_swept
+            .as_ref()
+            .ok()
+            .map(|q| q.rms_horizontal_sigma * 1e3),
+        "static_points_swept_refused": outcome
+            .static_points_swept
+            .as_ref()
+            .err()
+            .map(ToString::to_string),
     })
 }

@@ -39,6 +39,10 @@ pub struct Report {
 pub struct TrackingReport {
     /// The prism positions swept through, base frame, m (the first measured statically).
     pub waypoints_base_m: Vec<[f64; 3]>,
+    /// What the sweep's path was predicted to give when it was planned (absent in reports
+    /// written before sweeps were planned for their path).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub planned: Option<PlannedSweepReport>,
     /// The time offset left between the two clocks after their mappings (the station's stamps
     /// plus this are the controller's instants), ms.
     pub time_offset_ms: f64,
@@ -65,6 +69,35 @@ pub struct TrackingReport {
     pub station_drift_ppm: [f64; 2],
     /// The controller's clock against the host's: drift, ppm, and its 1σ.
     pub robot_drift_ppm: [f64; 2],
+}
+
+/// What a sweep's path is predicted to give before the arm moves.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PlannedSweepReport {
+    /// RMS over the targets of the predicted horizontal 1σ, mm.
+    pub rms_horizontal_sigma_mm: f64,
+    /// The time offset's predicted 1σ, ms.
+    pub time_offset_sigma_ms: f64,
+    /// The station samples the lines were predicted to give.
+    pub samples: usize,
+    /// The time the lines take in motion, s.
+    pub duration_s: f64,
+    /// The nearest the path comes to where the rough setup put the instrument, m.
+    pub nearest_range_m: f64,
+}
+
+impl PlannedSweepReport {
+    /// The report of `plan`.
+    pub fn of(plan: &tsloc_solver::plan::SweepPlan) -> Self {
+        Self {
+            rms_horizontal_sigma_mm: plan.rms_horizontal_sigma * 1e3,
+            time_offset_sigma_ms: plan.time_offset_sigma * 1e3,
+            samples: plan.samples,
+            duration_s: plan.duration_s,
+            nearest_range_m: plan.nearest_range,
+        }
+    }
 }
 
 /// The pose station ← base with the 1σ of its covariance's diagonal.
@@ -211,6 +244,16 @@ pub fn report_text(r: &Report) -> String {
         );
         if let Some([lag, sigma]) = t.angle_lag_ms {
             s += &format!("angle-distance lag {lag:.2} ms (1σ {sigma:.2} ms)\n");
+        }
+        if let Some(p) = &t.planned {
+            s += &format!(
+                "the sweep as planned: RMS 1σ {:.2} mm at the targets, time offset 1σ {:.2} ms, {} sample(s) in {:.1} s, no nearer than {:.2} m\n",
+                p.rms_horizontal_sigma_mm,
+                p.time_offset_sigma_ms,
+                p.samples,
+                p.duration_s,
+                p.nearest_range_m
+            );
         }
     }
     s

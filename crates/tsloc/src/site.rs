@@ -8,8 +8,8 @@ use tsloc_robot::controller::{Motion, Settle};
 use tsloc_robot::envelope::{EnvelopeError, Limit, SafetyEnvelope};
 use tsloc_solver::kinematic::KinematicConfig;
 use tsloc_solver::nalgebra::{Rotation3, Vector3};
-use tsloc_solver::plan::{Aabb, PlanMethod, Workspace};
-use tsloc_solver::{Base, Method, NoiseModel, Pose, Station};
+use tsloc_solver::plan::{Aabb, PlanMethod, SweepDesign, Workspace};
+use tsloc_solver::{Base, InstrumentModel, Method, NoiseModel, Pose, Station};
 
 use crate::choice::{Instrument, LocalizeMethod, LocalizeMode, Protocol, Vendor};
 use crate::procedures::{LocalizeSettings, MeasureSettings, Overlap, SweepSettings};
@@ -88,6 +88,12 @@ pub struct LocalizeSection {
     /// the arm moves.
     #[serde(default = "default_column_radius_m")]
     pub column_radius_m: f64,
+    /// The nearest to where the rough setup puts the instrument a sweep may bring the prism, m:
+    /// LOCK's minimum range to a 360° prism (about 5 m on TS12P-class data; the instrument lets
+    /// a nearer prism go) with what the rough setup may be off by. The planner keeps every
+    /// line beyond it; 0 for none.
+    #[serde(default = "default_lock_min_range_m")]
+    pub lock_min_range_m: f64,
 }
 
 impl Default for LocalizeSection {
@@ -106,6 +112,44 @@ impl Default for LocalizeSection {
             angle_lag_sigma_ms: 0.0,
             readings_at_rest: default_readings_at_rest(),
             column_radius_m: default_column_radius_m(),
+            lock_min_range_m: default_lock_min_range_m(),
+        }
+    }
+}
+
+impl LocalizeSection {
+    /// The kinematic fit of a sweep: the tracking programme's noise `tracking` with
+    /// `sample_sigma_mm`, each line's shared error (`line_sigma_mm`, else `point_sigma_mm`),
+    /// the priors and the timing term.
+    pub fn kinematic(&self, tracking: InstrumentModel, point_sigma_mm: f64) -> KinematicConfig {
+        let mm = 1e-3;
+        KinematicConfig {
+            noise: NoiseModel::new(tracking, self.sample_sigma_mm * mm),
+            shared_sigma: self.line_sigma_mm.unwrap_or(point_sigma_mm) * mm,
+            prism_cyclic_sigma: self.prism_cyclic_sigma_mm * mm,
+            compliance_sigma: self.compliance_mrad_per_m * mm,
+            timing_sigma: self.timing_sigma_ms * mm,
+            angle_lag_sigma: self.angle_lag_sigma_ms * mm,
+            ..KinematicConfig::default()
+        }
+    }
+
+    /// The sweep planner's design: these waypoints, rate, LOCK range and column, with the
+    /// sweep's `speed` and `acceleration` and its fit `kinematic`.
+    pub fn sweep_design(
+        &self,
+        speed: f64,
+        acceleration: f64,
+        kinematic: KinematicConfig,
+    ) -> SweepDesign {
+        SweepDesign {
+            waypoints: self.sweep_points,
+            speed,
+            acceleration,
+            rate_hz: self.rate_hz,
+            min_range: self.lock_min_range_m,
+            column_radius: self.column_radius_m,
+            kinematic,
         }
     }
 }
@@ -124,6 +168,9 @@ fn default_readings_at_rest() -> usize {
 }
 fn default_column_radius_m() -> f64 {
     0.3
+}
+fn default_lock_min_range_m() -> f64 {
+    5.5
 }
 
 /// `[monitor]`: how `tsloc monitor` watches the base while the robot works.
@@ -903,6 +950,12 @@ impl SessionConfig {
                 100.0,
                 "m"
             ));
+            check!(sigma(
+                "localize.lock_min_range_m",
+                l.lock_min_range_m,
+                1000.0,
+                "m"
+            ));
             if l.readings_at_rest > 1000 {
                 found.push(SiteError::new(
                     OutOfRange,
@@ -998,7 +1051,6 @@ impl SessionConfig {
     /// its defaults): the instrument's tracking noise with the stated errors.
     pub fn sweep_settings(&self, waypoints: Vec<Vector3<f64>>) -> SweepSettings {
         let l = self.localize.unwrap_or_default();
-        let mm = 1e-3;
         let (speed, acceleration) = self.sweep_motion(&l);
         SweepSettings {
             refine: true,
@@ -1009,20 +1061,27 @@ impl SessionConfig {
                 settle: crate::procedures::SWEEP_SETTLE,
             },
             rate_hz: l.rate_hz,
-            kinematic: KinematicConfig {
-                noise: NoiseModel::new(
-                    self.station.instrument.tracking_model(),
-                    l.sample_sigma_mm * mm,
-                ),
-                shared_sigma: l.line_sigma_mm.unwrap_or(self.task.point_sigma_mm) * mm,
-                prism_cyclic_sigma: l.prism_cyclic_sigma_mm * mm,
-                compliance_sigma: l.compliance_mrad_per_m * mm,
-                timing_sigma: l.timing_sigma_ms * mm,
-                angle_lag_sigma: l.angle_lag_sigma_ms * mm,
-                ..KinematicConfig::default()
-            },
+            kinematic: l.kinematic(
+                self.station.instrument.tracking_model(),
+                self.task.point_sigma_mm,
+            ),
             readings_at_rest: l.readings_at_rest,
         }
+    }
+
+    /// What the sweep planner plans for: `[localize]`'s waypoints, the sweep's motion and rate,
+    /// LOCK's range, the column, and the fit [`Self::sweep_settings`] makes.
+    pub fn sweep_design(&self) -> SweepDesign {
+        let l = self.localize.unwrap_or_default();
+        let (speed, acceleration) = self.sweep_motion(&l);
+        l.sweep_design(
+            speed,
+            acceleration,
+            l.kinematic(
+                self.station.instrument.tracking_model(),
+                self.task.point_sigma_mm,
+            ),
+        )
     }
 
     /// The instrument's noise with the task's point error.

@@ -6,7 +6,7 @@
 use tsloc_robot::controller::RobotController;
 use tsloc_robot::stream::PoseStream;
 use tsloc_solver::nalgebra::Vector3;
-use tsloc_solver::plan;
+use tsloc_solver::plan::{self, SweepPlan, distance_from_axis};
 use tsloc_station::tracking::TrackingStation;
 
 use crate::error::SessionError;
@@ -15,7 +15,9 @@ use crate::procedures::{
     DeviceClocks, Gate, PathBlock, ProcedureError, Record, Sink, SweepError, SweepLocalization,
     localize_tracking, sharpened_aim,
 };
-use crate::report::{Chi2Report, Report, TrackingReport, pose_report, target_reports};
+use crate::report::{
+    Chi2Report, PlannedSweepReport, Report, TrackingReport, pose_report, target_reports,
+};
 use crate::session::{
     OpenedJournal, SessionControl, append_head, conclude_tracking, with_host_clock,
 };
@@ -30,75 +32,39 @@ pub struct TrackingLocalization {
     /// The prism positions swept through, base frame, m, in the order swept (the first
     /// measured statically).
     pub waypoints: Vec<Vector3<f64>>,
+    /// The sweep's plan: what its path was predicted to give before the arm moved.
+    pub planned: SweepPlan,
     /// The predicted horizontal 1σ at each target, metres.
     pub target_sigmas: Vec<f64>,
     /// The gate: the fit's χ² test and the worst predicted 1σ against the tolerance.
     pub gate: Gate,
 }
 
-/// Plans the sweep's points for the task's targets (`[localize] sweep_points` of them, seen
-/// from where the rough setup puts the instrument), in a nearest-neighbour tour from where the
-/// arm is (from the plan's first when its pose cannot be read: the first move then says why).
-fn sweep_waypoints<R: RobotController>(
+/// Plans the sweep for the task's targets (`[localize] sweep_points` waypoints, seen from
+/// where the rough setup puts the instrument, every line beyond LOCK's range): the tour from
+/// where the arm is (from the plan's first end when its pose cannot be read: the first move
+/// then says why) predicted to give the smallest error at the targets.
+fn sweep_plan<R: RobotController>(
     config: &SessionConfig,
     robot: &mut R,
     sink: &mut dyn Sink,
-) -> Result<Vec<Vector3<f64>>, ProcedureError> {
+) -> Result<SweepPlan, ProcedureError> {
     let settings = config.localize_settings();
-    let points = config.localize.unwrap_or_default().sweep_points;
     let site = settings.plan_site(&config.guess(), config.noise());
-    let planned = plan::plan(&site, settings.plan_method, points).map_err(ProcedureError::Plan)?;
     let at = robot
         .tcp_pose()
         .ok()
         .map(|p| Vector3::from(p.pose.translation));
-    let waypoints = around_the_base(&planned.points, at);
+    let planned =
+        plan::plan_sweep(&site, &config.sweep_design(), at).map_err(ProcedureError::Plan)?;
     sink.record(Record::Planned {
         round: 1,
         remeasure: false,
-        points: waypoints.iter().map(|p| [p.x, p.y, p.z]).collect(),
+        points: planned.waypoints.iter().map(|p| [p.x, p.y, p.z]).collect(),
     })?;
     let column = config.localize.unwrap_or_default().column_radius_m;
-    check_sweep_path(at, &waypoints, &settings.obstacles, column)?;
-    Ok(waypoints)
-}
-
-/// `points` toured around the base's vertical axis: in azimuth order, from one side of the
-/// widest gap between neighbouring azimuths to the other (no line spans that gap, where a
-/// chord passes nearest the column), in the direction that starts nearer the arm.
-fn around_the_base(points: &[Vector3<f64>], arm: Option<Vector3<f64>>) -> Vec<Vector3<f64>> {
-    let mut sorted: Vec<Vector3<f64>> = points.to_vec();
-    sorted.sort_by(|a, b| a.y.atan2(a.x).total_cmp(&b.y.atan2(b.x)));
-    let n = sorted.len();
-    if n < 2 {
-        return sorted;
-    }
-    let azimuth = |p: &Vector3<f64>| p.y.atan2(p.x);
-    let gap = |i: usize| {
-        let (a, b) = (azimuth(&sorted[i]), azimuth(&sorted[(i + 1) % n]));
-        (b - a).rem_euclid(std::f64::consts::TAU)
-    };
-    // The widest gap is between `widest` and the one after it.
-    let widest = (0..n)
-        .max_by(|&i, &j| gap(i).total_cmp(&gap(j)))
-        .unwrap_or(0);
-    let forward: Vec<Vector3<f64>> = (1..=n).map(|k| sorted[(widest + k) % n]).collect();
-    let backward: Vec<Vector3<f64>> = forward.iter().rev().copied().collect();
-    match arm {
-        Some(at) if (backward[0] - at).norm() < (forward[0] - at).norm() => backward,
-        _ => forward,
-    }
-}
-
-/// The horizontal distance from the base's vertical axis to the segment `a`–`b`, m.
-fn distance_from_axis(a: &Vector3<f64>, b: &Vector3<f64>) -> f64 {
-    let (a, d) = (a.xy(), (b - a).xy());
-    let t = if d.norm_squared() > 0.0 {
-        (-a.dot(&d) / d.norm_squared()).clamp(0.0, 1.0)
-    } else {
-        0.0
-    };
-    (a + t * d).norm()
+    check_sweep_path(at, &planned.waypoints, &settings.obstacles, column)?;
+    Ok(planned)
 }
 
 /// Refuses, before anything moves, a sweep whose lines would pass through an obstacle (the
@@ -175,7 +141,8 @@ fn sweep_and_gate<S: TrackingStation + Send, R: PoseStream>(
     (clock, sink): (&dyn Fn() -> tsloc_time::Instant, &mut dyn Sink),
 ) -> Result<TrackingLocalization, ProcedureError> {
     sink.checkpoint()?;
-    let waypoints = sweep_waypoints(config, robot, sink)?;
+    let planned = sweep_plan(config, robot, sink)?;
+    let waypoints = planned.waypoints.to_vec();
     let aim = sharpened_aim(&config.guess(), done, config.noise());
     let sweep = localize_tracking(
         station,
@@ -193,6 +160,7 @@ fn sweep_and_gate<S: TrackingStation + Send, R: PoseStream>(
     Ok(TrackingLocalization {
         sweep,
         waypoints,
+        planned,
         target_sigmas: sigmas,
         gate,
     })
@@ -218,6 +186,7 @@ pub fn tracking_report(t: &TrackingLocalization, config: &SessionConfig) -> Repo
         rounds: 1,
         tracking: Some(TrackingReport {
             waypoints_base_m: t.waypoints.iter().map(|p| [p.x, p.y, p.z]).collect(),
+            planned: Some(PlannedSweepReport::of(&t.planned)),
             time_offset_ms: fit.time_offset * 1e3,
             time_offset_sigma_ms: fit.time_offset_sigma * 1e3,
             angle_lag_ms: (fit.angle_lag_sigma > 0.0)
@@ -248,10 +217,10 @@ mod tests {
     fn the_tour_goes_around_the_base_never_across_its_widest_gap() {
         // Points on both sides of the base, given in the planner's order (across, and back).
         let points = [at(0.0, 2.0), at(170.0, 2.0), at(20.0, 2.0), at(150.0, 2.0)];
-        let toured = around_the_base(&points, None);
+        let toured = plan::around_the_base(&points, None);
         assert_eq!(
-            toured,
-            vec![at(0.0, 2.0), at(20.0, 2.0), at(150.0, 2.0), at(170.0, 2.0)]
+            toured.as_slice(),
+            [at(0.0, 2.0), at(20.0, 2.0), at(150.0, 2.0), at(170.0, 2.0)]
         );
         // Every line keeps well clear of the axis: the nearest, 20° to 150°, at 2 cos 65°.
         let nearest = toured
@@ -276,7 +245,7 @@ mod tests {
             "{across:?}"
         );
         // From an arm nearer the other end, the same tour the other way round.
-        let back = around_the_base(&points, Some(at(175.0, 1.5)));
+        let back = plan::around_the_base(&points, Some(at(175.0, 1.5)));
         assert_eq!(back[0], at(170.0, 2.0));
         assert_eq!(back[3], at(0.0, 2.0));
     }

@@ -303,6 +303,8 @@ fn a_localize_section_chooses_tracking_and_is_checked_with_the_field_named() {
         (0.0, 0.0)
     );
     assert_eq!(tracking.localize.unwrap().sweep_points, 4);
+    assert_eq!(tracking.localize.unwrap().lock_min_range_m, 5.5);
+    assert_eq!(tracking.sweep_design().min_range, 5.5);
     let max_speed = tracking.robot.max_speed;
     for (section, key, needle) in [
         ("sweep_points = 2", "localize.sweep_points", "3..="),
@@ -335,6 +337,11 @@ fn a_localize_section_chooses_tracking_and_is_checked_with_the_field_named() {
         (
             "angle_lag_sigma_ms = -5.0",
             "localize.angle_lag_sigma_ms",
+            "must be 0 to",
+        ),
+        (
+            "lock_min_range_m = inf",
+            "localize.lock_min_range_m",
             "must be 0 to",
         ),
         (
