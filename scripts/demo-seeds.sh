@@ -79,4 +79,8 @@ offsets = [e for m in tracked for e in (m.get("time_offset_error_ms") or []) if 
 if offsets:
     print(f"tsloc-tracking: time offset against the simulator's truth {rms(offsets):.2f} ms RMS, "
           f"largest {max(abs(e) for e in offsets):.2f} ms over {len(offsets)} localisations")
+losses = [n for m in tracked for n in (m.get("lock_losses") or [])]
+if losses:
+    print(f"tsloc-tracking: {sum(losses)} lost lock(s) over the {len(tracked)} runs' sweeps "
+          f"({sum(1 for n in losses if n)} cycle(s) with one)")
 PY

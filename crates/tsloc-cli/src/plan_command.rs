@@ -108,7 +108,8 @@ fn sweep_text(outcome: &SweepOutcome) -> String {
         Ok(q) => {
             let _ = writeln!(
                 s,
-                "  the static plan's points swept in the same tour: {:.2} mm, the time offset's 1σ {:.2} ms",
+                "  a target-optimal static plan of {} points swept in the same tour: {:.2} mm, the time offset's 1σ {:.2} ms",
+                q.waypoints.len(),
                 q.rms_horizontal_sigma * 1e3,
                 q.time_offset_sigma * 1e3
             );
@@ -116,7 +117,8 @@ fn sweep_text(outcome: &SweepOutcome) -> String {
         Err(e) => {
             let _ = writeln!(
                 s,
-                "  the static plan's points swept in the same tour: refused ({e})"
+                "  a target-optimal static plan of {} points swept in the same tour: refused ({e})",
+                p.waypoints.len()
             );
         }
     }

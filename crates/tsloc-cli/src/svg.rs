@@ -309,6 +309,7 @@ mod tests {
             sigma_mm: sigma_mm.to_vec(),
             device_s: device_s.to_vec(),
             time_offset_error_ms: None,
+            lock_losses: None,
         }
     }
 

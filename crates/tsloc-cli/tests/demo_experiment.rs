@@ -123,7 +123,7 @@ fn procedure_a_drifts_procedure_b_stays_flat_and_tsloc_drifts_less() {
         "{:?}",
         tracking.points
     );
-    // Seed 13 gave 64 mm at cycle 5 against tsloc's 108 (the seeded study over 30 seeds is in
+    // Seed 13 gave 47-58 mm at cycle 5 in five runs against tsloc's 108 (the seeded study over 30 seeds is in
     // docs/demo.md; the host's timing enters a sweep, run to run, and a debug build on a busy
     // host reads the link slower): the bound catches a sweep that fails outright, not the
     // accuracy, which the study states.
@@ -156,4 +156,10 @@ fn procedure_a_drifts_procedure_b_stays_flat_and_tsloc_drifts_less() {
     magnitudes.sort_by(f64::total_cmp);
     assert!(magnitudes[cycles / 2] < 10.0, "{offsets:?}");
     assert!(paper.time_offset_error_ms.is_none());
+    // Every sweep's line beyond LOCK's range from the instrument, the demo's as `tsloc sim
+    // site`'s letting go under 5 m: no lock lost.
+    let losses = tracking.lock_losses.as_ref().expect("lock losses");
+    assert_eq!(losses.len(), cycles);
+    assert!(losses.iter().all(|n| *n == 0), "{losses:?}");
+    assert!(paper.lock_losses.is_none());
 }

@@ -173,7 +173,7 @@ fn a_tracking_sweep_is_planned_for_its_path_beyond_the_lock_range() {
     let text = String::from_utf8(text.stdout).unwrap();
     assert!(text.contains("sweep (tracking), 4 waypoints"), "{text}");
     assert!(
-        text.contains("the static plan's points swept in the same tour"),
+        text.contains("a target-optimal static plan of 4 points swept in the same tour"),
         "{text}"
     );
     // A longer range keeps the sweep on the reach's far side, every waypoint beyond it.
@@ -228,7 +228,7 @@ fn a_sweep_that_cannot_be_planned_names_the_reason() {
         ),
         (
             r#"{"sweep_speed": 0.5, "sweep_acceleration": 1.0, "sweep_points": 2}"#,
-            "n: 2",
+            "localize.sweep_points: 2 waypoints",
         ),
     ] {
         let (out, r) = plan_str(&site(localize));
@@ -239,6 +239,13 @@ fn a_sweep_that_cannot_be_planned_names_the_reason() {
             "{msg:?} should mention {expected:?}"
         );
     }
+    // Where the arm is means nothing without a sweep.
+    let (out, r) = plan_str(
+        r#"{"station": [-5.6, -0.1, 1.5], "instrument": "pos150", "targets": [[1.5, 0, 1]],
+            "arm": [0, 0.4, 1.9]}"#,
+    );
+    assert_eq!(out.status.code(), Some(1));
+    assert!(r["error"].as_str().unwrap().contains("arm: "), "{r}");
     // Without the arm's error a line shares, its samples would count as independent points.
     let (out, r) = plan_str(
         r#"{"station": [-5.6, -0.1, 1.5], "instrument": "pos150", "targets": [[1.5, 0, 1]],

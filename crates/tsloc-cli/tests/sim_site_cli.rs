@@ -790,6 +790,18 @@ fn a_tracking_localisation_killed_mid_sweep_resumes_with_a_new_sweep_to_the_trut
     );
     assert_near_truth(&report, site.truth, "tracking");
     let tracking = &report["tracking"];
+    // What the planned path was predicted to give, every line beyond LOCK's range.
+    let planned = &tracking["planned"];
+    assert!(
+        planned["rms_horizontal_sigma_mm"].as_f64().unwrap() > 0.0,
+        "{report}"
+    );
+    assert!(
+        planned["nearest_range_m"].as_f64().unwrap() >= 5.5,
+        "{report}"
+    );
+    assert!(planned["samples"].as_u64().unwrap() > 10, "{report}");
+    assert_eq!(tracking["lock_losses"], 0, "{report}");
     let entries = journal::read(&journal_path).unwrap().entries;
     assert_eq!(entries.last().unwrap().kind(), "result");
     for (i, e) in entries.iter().enumerate() {

@@ -95,6 +95,10 @@ pub struct MethodSeries {
     /// simulator's truth, per cycle (the localisation after the move), ms.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub time_offset_error_ms: Option<Vec<f64>>,
+    /// For continuous tracking: the times the lock was lost, per cycle (both localisations,
+    /// before and after the move).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub lock_losses: Option<Vec<usize>>,
 }
 
 /// The demo's result.
@@ -174,6 +178,8 @@ struct Registered {
     device_s: f64,
     /// A sweep's time offset error against the simulator's truth, ms.
     time_offset_error_ms: Option<f64>,
+    /// A sweep's lost locks.
+    lock_losses: Option<usize>,
 }
 
 impl Registered {
@@ -193,6 +199,7 @@ impl Registered {
             commanded,
             device_s,
             time_offset_error_ms: None,
+            lock_losses: None,
         }
     }
 }
@@ -592,34 +599,38 @@ pub fn run_demo(
         if !tracking {
             return Ok(out);
         }
-        // Continuous tracking: a sweep planned for its path (or the one swept at this stop
-        // from the setup before, in the same order), toured around the base from the end
-        // nearer the arm, locked onto the first, every line beyond LOCK's range from where the
-        // last method put the instrument.
+        // Continuous tracking: a sweep planned for its path, toured around the base, locked
+        // onto the first waypoint, every line beyond LOCK's range from where the last method
+        // put the instrument — or the one swept at this stop from the setup before, in the
+        // same order, where its path is still clear from this setup (the arm's errors at its
+        // waypoints then cancel in the chain, as tsloc's points' do).
+        // Unreadable, the tour starts at either end (the sweep's first move then tells what is
+        // wrong with the arm).
+        let at = dev
+            .robot
+            .tcp_pose()
+            .ok()
+            .map(|p| Vector3::from(p.pose.translation));
+        let targets = task_targets(&q);
+        let plan_site = plan::Site {
+            workspace: WORKSPACE,
+            station: guess.inverse().transform_point(&Vector3::zeros()),
+            noise,
+            targets: &targets,
+            obstacles: &obstacles,
+            end_effector: None,
+        };
+        let design = sweep_design(settings);
         let waypoints: Vec<Vector3<f64>> = match reuse.get(2) {
-            Some(w) if !w.is_empty() => w.clone(),
-            _ => {
-                // Unreadable, the tour starts at either end (the sweep's first move then tells
-                // what is wrong with the arm).
-                let at = dev
-                    .robot
-                    .tcp_pose()
-                    .ok()
-                    .map(|p| Vector3::from(p.pose.translation));
-                let targets = task_targets(&q);
-                let plan_site = plan::Site {
-                    workspace: WORKSPACE,
-                    station: guess.inverse().transform_point(&Vector3::zeros()),
-                    noise,
-                    targets: &targets,
-                    obstacles: &obstacles,
-                    end_effector: None,
-                };
-                plan::plan_sweep(&plan_site, &sweep_design(settings), at)
-                    .map_err(ProcedureError::Plan)?
-                    .waypoints
-                    .to_vec()
+            Some(w)
+                if !w.is_empty() && plan::evaluate_sweep(&plan_site, &design, w, at).is_ok() =>
+            {
+                w.clone()
             }
+            _ => plan::plan_sweep(&plan_site, &design, at)
+                .map_err(ProcedureError::Plan)?
+                .waypoints
+                .to_vec(),
         };
         let sweep = sweep_settings(waypoints.clone(), settings);
         let started = dev.site.device_seconds();
@@ -657,6 +668,7 @@ pub fn run_demo(
             commanded: waypoints,
             device_s: dev.site.device_seconds() - started,
             time_offset_error_ms,
+            lock_losses: Some(tracked.lock_losses),
         });
         Ok(out)
     };
@@ -738,12 +750,13 @@ pub fn run_demo(
         .chain(tracking.then(|| (
             "tsloc-tracking".to_string(),
             format!(
-                "continuous tracking: the first of tsloc's points measured and locked onto, a sweep through {} of them with the station's stream (LOCK, rapid tracking) and the controller's pose stream, both clocks mapped onto the host's, kinematic registration with the time offset",
+                "continuous tracking: a sweep planned for its path through {} waypoints, the first measured and locked onto, the others swept to with the station's stream (LOCK, rapid tracking) and the controller's pose stream, both clocks mapped onto the host's, kinematic registration with the time offset",
                 SWEEP_WAYPOINTS
             ),
         )))
         .map(|(name, description)| MethodSeries {
             time_offset_error_ms: (name == "tsloc-tracking").then(Vec::new),
+            lock_losses: (name == "tsloc-tracking").then(Vec::new),
             name,
             description,
             cycles_mm: Vec::new(),
@@ -833,6 +846,11 @@ pub fn run_demo(
                 .push((before[own].device_s + after[own].device_s + ties_s) / 2.0);
             if let Some(errors) = s.time_offset_error_ms.as_mut() {
                 errors.push(after[own].time_offset_error_ms.unwrap_or(f64::NAN));
+            }
+            if let Some(losses) = s.lock_losses.as_mut() {
+                losses.push(
+                    before[own].lock_losses.unwrap_or(0) + after[own].lock_losses.unwrap_or(0),
+                );
             }
         }
         progress(DemoStep::CycleDone(&format!(

@@ -71,7 +71,8 @@ pub struct SiteFile {
     /// End-effector half extents.
     pub end_effector: Option<Vector3<f64>>,
     /// A tracking sweep to plan as well: the site file's `[localize]` keys (`sweep_speed` and
-    /// `sweep_acceleration` given: a plan file has no robot to take them from).
+    /// `sweep_acceleration` given: a plan file has no robot to take them from; `mode` and
+    /// `readings_at_rest` play no part in a plan).
     pub localize: Option<LocalizeSection>,
     /// Where the arm holds the prism before the sweep, robot frame (the tour starts at the
     /// end nearer it).
@@ -102,6 +103,24 @@ impl SiteFile {
                 )
             })?,
         };
+        if input.arm.is_some() && input.localize.is_none() {
+            return Err(ProblemError::in_field(
+                "arm",
+                "is where the arm holds the prism before a sweep: give localize too",
+            ));
+        }
+        if let Some(l) = &input.localize
+            && !(3..=tsloc_solver::plan::MAX_PLAN_POINTS).contains(&l.sweep_points)
+        {
+            return Err(ProblemError::in_field(
+                "localize.sweep_points",
+                format!(
+                    "{} waypoints cannot be swept (3 to {})",
+                    l.sweep_points,
+                    tsloc_solver::plan::MAX_PLAN_POINTS
+                ),
+            ));
+        }
         if let Some(l) = &input.localize
             && l.line_sigma_mm.is_none()
             && input.point_sigma_mm.is_none()
@@ -177,13 +196,14 @@ pub struct PlanOutcome {
     pub sweep: Option<SweepOutcome>,
 }
 
-/// A planned sweep and, for comparison, the plan's static points swept in the same tour.
+/// A planned sweep and, for comparison, a target-optimal static plan of as many points swept
+/// in the same tour.
 #[derive(Debug, Clone)]
 pub struct SweepOutcome {
     /// The sweep planned for its path.
     pub plan: SweepPlan,
-    /// The target-optimal static plan of as many points swept around the base, or why that
-    /// is no sweep.
+    /// The target-optimal static plan of as many points (not necessarily the file's plan:
+    /// its `n` and `method` are its own) swept around the base, or why that is no sweep.
     pub static_points_swept: Result<SweepPlan, PlanError>,
 }
 

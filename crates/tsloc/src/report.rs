@@ -403,3 +403,49 @@ pub fn network_report_text(r: &NetworkReport) -> String {
     }
     s
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A tracking report as JSON, with or without what its sweep was planned to give.
+    fn tracking_json(planned: bool) -> String {
+        let planned = if planned {
+            r#""planned": {"rms_horizontal_sigma_mm": 3.84, "time_offset_sigma_ms": 0.6,
+                "samples": 169, "duration_s": 16.7, "nearest_range_m": 5.84},"#
+        } else {
+            ""
+        };
+        format!(
+            r#"{{"pose_station_from_base": {{"translation_m": [1, 2, 3], "rotation_rpy_rad": [0, 0, 0],
+                "sigma_rotation_mrad": [0.1, 0.1, 0.1], "sigma_translation_mm": [1, 1, 1]}},
+              "targets": [], "points": 150, "rejected": [],
+              "chi2": {{"value": 440.0, "dof": 443, "p": 0.5, "passed": true}},
+              "gate": {{"chi2_passed": true, "worst_sigma_m": 0.004, "tolerance_m": 0.0095, "passed": true}},
+              "rounds": 1,
+              "tracking": {{"waypoints_base_m": [[0, 1, 1]], {planned} "time_offset_ms": -8.9,
+                "time_offset_sigma_ms": 0.6, "samples": 150, "outside": 0, "repeats": 0, "gaps": [],
+                "lock_losses": 0, "robot_samples": 2000, "station_drift_ppm": [50, 1],
+                "robot_drift_ppm": [0, 1]}}}}"#
+        )
+    }
+
+    #[test]
+    fn a_tracking_report_says_what_its_sweep_was_planned_to_give_and_older_ones_still_read() {
+        let older: Report = serde_json::from_str(&tracking_json(false)).unwrap();
+        assert_eq!(older.tracking.as_ref().unwrap().planned, None);
+        assert!(!report_text(&older).contains("the sweep as planned"));
+        let planned: Report = serde_json::from_str(&tracking_json(true)).unwrap();
+        let text = report_text(&planned);
+        assert!(
+            text.contains(
+                "the sweep as planned: RMS 1σ 3.84 mm at the targets, time offset 1σ 0.60 ms, \
+                 169 sample(s) in 16.7 s, no nearer than 5.84 m"
+            ),
+            "{text}"
+        );
+        // And back: the field written as it was read.
+        let again = serde_json::to_value(&planned).unwrap();
+        assert_eq!(again["tracking"]["planned"]["samples"], 169);
+    }
+}

@@ -305,6 +305,11 @@ fn a_localize_section_chooses_tracking_and_is_checked_with_the_field_named() {
     assert_eq!(tracking.localize.unwrap().sweep_points, 4);
     assert_eq!(tracking.localize.unwrap().lock_min_range_m, 5.5);
     assert_eq!(tracking.sweep_design().min_range, 5.5);
+    // The planner predicts the fit the sweep will have.
+    assert_eq!(
+        tracking.sweep_design().kinematic,
+        tracking.sweep_settings(Vec::new()).kinematic
+    );
     let max_speed = tracking.robot.max_speed;
     for (section, key, needle) in [
         ("sweep_points = 2", "localize.sweep_points", "3..="),
