@@ -5,7 +5,7 @@
 use libfuzzer_sys::fuzz_target;
 
 fuzz_target!(|data: &[u8]| {
-    let _ = tsloc_cli::solve_command::solve_stream(data, |outcome| {
+    let _ = tsloc::problem_stream::solve_stream(data, |outcome| {
         let _ = tsloc::outcome::outcome_json(outcome);
         Ok(())
     });

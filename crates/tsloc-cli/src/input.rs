@@ -7,7 +7,7 @@ use anyhow::{Context, Result};
 
 /// Largest input file read whole (GSI files, traces, site files, a single solve problem),
 /// bytes; larger inputs are refused before more is read. `tsloc solve` streams JSON Lines of
-/// any length, each line at most [`crate::solve_command::MAX_PROBLEM_BYTES`].
+/// any length, each line at most [`tsloc::problem_stream::MAX_PROBLEM_BYTES`].
 pub const MAX_INPUT_BYTES: u64 = 32 * 1024 * 1024;
 
 /// Opens `file` (stdin when absent or "-") with the name messages give it.

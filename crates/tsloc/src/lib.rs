@@ -14,6 +14,7 @@ pub mod network_localize;
 pub mod outcome;
 pub mod plan_file;
 pub mod problem;
+pub mod problem_stream;
 pub mod procedures;
 pub mod report;
 pub mod robot;
