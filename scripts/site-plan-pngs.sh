@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # The site plans in docs/site-plans.md, drawn by tsloc and rendered to PNG: `tsloc plan --svg`
-# on examples/plan/wall-and-columns.json, and `tsloc localize --tracking` on `tsloc sim site`
+# on examples/plan/wall-and-columns.json and on examples/plan/tracking-sweep.json (a planned
+# sweep), and `tsloc localize --tracking` on `tsloc sim site`
 # (its default JOURNAL.svg). The PNGs are rendered by resvg 0.47 with the system's fonts (a
 # throwaway crate built here; DejaVu Sans on Debian): tsloc's own resvg is built without text.
 #   bash scripts/site-plan-pngs.sh [OUT_DIR]   (default: docs)
@@ -43,6 +44,8 @@ render=$dir/render/target/release/svg-to-png
 
 "$bin" plan examples/plan/wall-and-columns.json --svg "$dir/plan.svg" >/dev/null
 "$render" "$dir/plan.svg" "$out/site-plan-plan.png"
+"$bin" plan examples/plan/tracking-sweep.json --svg "$dir/sweep.svg" >/dev/null
+"$render" "$dir/sweep.svg" "$out/site-plan-sweep.png"
 
 mkfifo "$dir/control"
 "$bin" sim site --rtde-port 0 --primary-port 0 --json --link "$dir/station" \
@@ -56,4 +59,4 @@ port() { python3 -c 'import json,sys; print(json.loads(sys.argv[1])["listening"]
   --station-port "$dir/station" --rtde-port "$(port rtde)" --primary-port "$(port primary)" \
   --journal "$dir/tracking.jsonl" >/dev/null 2>&1
 "$render" "$dir/tracking.svg" "$out/site-plan-tracking.png"
-ls -l "$out/site-plan-plan.png" "$out/site-plan-tracking.png"
+ls -l "$out/site-plan-plan.png" "$out/site-plan-sweep.png" "$out/site-plan-tracking.png"

@@ -91,9 +91,12 @@ fn sweep_text(outcome: &SweepOutcome) -> String {
         p.waypoints.len()
     );
     s += &points_text(&p.waypoints);
+    let budget = outcome
+        .time_budget_s
+        .map_or_else(String::new, |b| format!(" (the budget {b:.1} s)"));
     let _ = writeln!(
         s,
-        "  {} samples in {:.1} s of motion, no nearer the station than {:.2} m",
+        "  {} samples in {:.1} s of motion{budget}, no nearer the station than {:.2} m",
         p.samples, p.duration_s, p.nearest_range
     );
     let _ = writeln!(s, "predicted horizontal 1σ at the targets after the sweep:");
@@ -108,10 +111,11 @@ fn sweep_text(outcome: &SweepOutcome) -> String {
         Ok(q) => {
             let _ = writeln!(
                 s,
-                "  a target-optimal static plan of {} points swept in the same tour: {:.2} mm, the time offset's 1σ {:.2} ms",
+                "  a target-optimal static plan of {} points swept in the same tour: {:.2} mm, the time offset's 1σ {:.2} ms, {:.1} s of motion",
                 q.waypoints.len(),
                 q.rms_horizontal_sigma * 1e3,
-                q.time_offset_sigma * 1e3
+                q.time_offset_sigma * 1e3,
+                q.duration_s
             );
         }
         Err(e) => {

@@ -317,6 +317,20 @@ pub fn site_plan_svg(plan: &SitePlan) -> String {
             view.points(&plan.sweep),
             hex(SWEEP_COLOUR)
         );
+        // Its waypoints: the first, locked onto, filled; the others ringed.
+        for (i, w) in plan.sweep.iter().enumerate() {
+            let (x, y) = view.px(w);
+            let fill = if i == 0 {
+                hex(SWEEP_COLOUR)
+            } else {
+                "white".into()
+            };
+            let _ = writeln!(
+                s,
+                r#"<circle cx="{x:.2}" cy="{y:.2}" r="4" fill="{fill}" stroke="{}" stroke-width="2"/>"#,
+                hex(SWEEP_COLOUR)
+            );
+        }
     }
     for (i, p) in plan.points.iter().enumerate() {
         let (x, y) = view.px(&p.at);
@@ -478,8 +492,14 @@ fn legend(s: &mut String, plan: &SitePlan, view: &View) {
                 String::new()
             }
         ),
-        "grey lines: lines of sight · shaded: obstacles · dashed circle: the arm's reach"
-            .to_string(),
+        format!(
+            "grey lines: lines of sight · shaded: obstacles · dashed circle: the arm's reach{}",
+            if plan.sweep.len() >= 2 {
+                " · rings: the sweep's waypoints, the first filled"
+            } else {
+                ""
+            }
+        ),
     ];
     lines.extend(plan.notes.iter().cloned());
     for (i, line) in lines.iter().enumerate() {
@@ -570,11 +590,44 @@ pub fn plan_site_plan(outcome: &PlanOutcome, site: &tsloc::plan_file::SiteFile) 
                 covariance: horizontal(&design.transform_point(q).1),
             })
             .collect(),
-        sweep: Vec::new(),
+        sweep: outcome.sweep.as_ref().map_or_else(Vec::new, |swept| {
+            swept.plan.waypoints.iter().map(|q| q.xy()).collect()
+        }),
         earlier_stops: Vec::new(),
         ties: Vec::new(),
-        notes: Vec::new(),
+        notes: outcome.sweep.as_ref().map_or_else(Vec::new, sweep_notes),
     }
+}
+
+/// A planned sweep's lines under the legend: what it takes and gives, against the static
+/// points swept; the targets' ellipses are the static plan's.
+fn sweep_notes(swept: &tsloc::plan_file::SweepOutcome) -> Vec<String> {
+    let p = &swept.plan;
+    let against = match &swept.static_points_swept {
+        Ok(q) => format!(
+            " (the static plan's {} points swept: {:.2} mm, {:.2} ms, {:.1} s)",
+            q.waypoints.len(),
+            q.rms_horizontal_sigma * 1e3,
+            q.time_offset_sigma * 1e3,
+            q.duration_s
+        ),
+        Err(_) => String::new(),
+    };
+    vec![
+        format!(
+            "tracking sweep: {} waypoints, {} samples in {:.1} s, no nearer the station than {:.2} m",
+            p.waypoints.len(),
+            p.samples,
+            p.duration_s,
+            p.nearest_range
+        ),
+        format!(
+            "its predicted RMS 1σ at the targets {:.2} mm, the time offset's {:.2} ms{against}",
+            p.rms_horizontal_sigma * 1e3,
+            p.time_offset_sigma * 1e3
+        ),
+        "the targets' ellipses: the static plan's".into(),
+    ]
 }
 
 /// What `tsloc localize`'s picture is drawn from besides the site file.
@@ -946,5 +999,34 @@ mod tests {
                 predicted.horizontal_sigma
             );
         }
+    }
+
+    #[test]
+    fn a_planned_sweep_is_drawn_through_its_waypoints_with_its_figures_under_the_legend() {
+        let file =
+            tsloc::plan_file::SiteFile::from_json(&example("plan/tracking-sweep.json")).unwrap();
+        let outcome = tsloc::plan_file::run_plan(&file).unwrap();
+        let swept = outcome.sweep.as_ref().expect("the file plans a sweep");
+        let drawn = plan_site_plan(&outcome, &file);
+        let waypoints: Vec<Vector2<f64>> = swept.plan.waypoints.iter().map(|q| q.xy()).collect();
+        assert_eq!(drawn.sweep, waypoints);
+        let rms = format!("{:.2} mm", swept.plan.rms_horizontal_sigma * 1e3);
+        assert!(
+            drawn.notes.iter().any(|n| n.contains(&rms)),
+            "{:?}",
+            drawn.notes
+        );
+        // The path's colour halfway along each line.
+        let view = View::of(&drawn);
+        let pixmap = render(&site_plan_svg(&drawn));
+        for w in waypoints.windows(2) {
+            let mid = view.px(&((w[0] + w[1]) / 2.0));
+            assert!(shows(&pixmap, mid, SWEEP_COLOUR), "{w:?}");
+        }
+        // Without a sweep in the file, no path and no notes.
+        let plain =
+            tsloc::plan_file::SiteFile::from_json(&example("plan/wall-and-columns.json")).unwrap();
+        let drawn = plan_site_plan(&tsloc::plan_file::run_plan(&plain).unwrap(), &plain);
+        assert!(drawn.sweep.is_empty() && drawn.notes.is_empty());
     }
 }

@@ -196,6 +196,27 @@ fn a_tracking_sweep_is_planned_for_its_path_beyond_the_lock_range() {
         assert!(range >= 7.0, "{w:?} at {range} m");
     }
     assert!(r["sweep"]["nearest_range_m"].as_f64().unwrap() >= 7.0);
+    // Within a time budget: the sweep keeps to it and is predicted to give a larger error; the
+    // static points swept are shown whatever time they take.
+    let file = std::fs::read_to_string(examples().join("tracking-sweep.json")).unwrap();
+    let mut file: Value = serde_json::from_str(&file).unwrap();
+    file["localize"]["sweep_time_budget_s"] = 8.0.into();
+    let (out, bounded) = plan_str(&file.to_string());
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let bounded = &bounded["sweep"];
+    assert_eq!(bounded["time_budget_s"], 8.0);
+    assert!(bounded["duration_s"].as_f64().unwrap() <= 8.0);
+    assert!(sweep["duration_s"].as_f64().unwrap() > 8.0);
+    assert!(bounded["rms_horizontal_sigma_mm"].as_f64().unwrap() > planned);
+    assert_eq!(
+        bounded["static_points_swept_rms_horizontal_sigma_mm"],
+        sweep["static_points_swept_rms_horizontal_sigma_mm"]
+    );
+    assert_eq!(sweep["time_budget_s"], Value::Null);
 }
 
 #[test]
@@ -221,6 +242,14 @@ fn a_sweep_that_cannot_be_planned_names_the_reason() {
         (
             r#"{"sweep_speed": 0.5, "sweep_acceleration": 1.0, "lock_min_range_m": 9}"#,
             "feasible",
+        ),
+        (
+            r#"{"sweep_speed": 0.5, "sweep_acceleration": 1.0, "sweep_time_budget_s": 0}"#,
+            "localize.sweep_time_budget_s: not finite or out of range",
+        ),
+        (
+            r#"{"sweep_speed": 0.5, "sweep_acceleration": 1.0, "sweep_time_budget_s": 0.5}"#,
+            "more than localize.sweep_time_budget_s = 0.5 s",
         ),
         (
             r#"{"sweep_speed": 0.5, "sweep_acceleration": 1.0, "sweep_hz": 10}"#,

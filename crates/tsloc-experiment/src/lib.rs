@@ -276,6 +276,7 @@ pub fn sweep_design(settings: &DemoSettings) -> SweepDesign {
         rate_hz: sweep.rate_hz,
         min_range: SWEEP_MIN_RANGE,
         column_radius: tsloc::site::LocalizeSection::default().column_radius_m,
+        time_budget_s: None,
         kinematic: sweep.kinematic,
     }
 }

@@ -5,9 +5,9 @@ use proptest::prelude::*;
 use tsloc_solver::kinematic::KinematicConfig;
 use tsloc_solver::nalgebra::Vector3;
 use tsloc_solver::plan::{
-    Aabb, Criterion, PATH_STEP, PlanError, PlanField, PlanMethod, Site, SweepDesign, Workspace,
-    around_the_base, distance_from_axis, evaluate_points, evaluate_sweep, paper_design,
-    paper_objective, plan, plan_sweep,
+    Aabb, Criterion, PATH_STEP, PathBlock, PlanError, PlanField, PlanMethod, Site, SweepDesign,
+    Workspace, around_the_base, distance_from_axis, evaluate_points, evaluate_sweep,
+    first_blocked_line, line_block, paper_design, paper_objective, plan, plan_sweep, sweep_lines,
 };
 use tsloc_solver::{InstrumentModel, NoiseModel};
 
@@ -312,6 +312,7 @@ fn sweep_design() -> SweepDesign {
         rate_hz: 10.0,
         min_range: 5.5,
         column_radius: 0.25,
+        time_budget_s: None,
         kinematic: KinematicConfig {
             noise: NoiseModel::new(InstrumentModel::from_datasheet(1.0, 3.0, 1.5), 0.0002),
             shared_sigma: 0.0003,
@@ -443,6 +444,13 @@ fn a_sweep_that_cannot_be_planned_says_why() {
         ),
         (
             SweepDesign {
+                time_budget_s: Some(0.0),
+                ..design
+            },
+            PlanField::SweepTimeBudget,
+        ),
+        (
+            SweepDesign {
                 kinematic: KinematicConfig {
                     timing_sigma: f64::NAN,
                     ..design.kinematic
@@ -561,4 +569,130 @@ fn a_thin_wall_across_a_line_or_the_arms_move_to_its_start_blocks_the_sweep() {
         evaluate_sweep(&blocked, &design, &path, Some(arm)).unwrap_err(),
         PlanError::NoFeasibleSweep
     );
+}
+
+#[test]
+fn the_first_blocked_line_is_named_with_what_blocks_it() {
+    let path = [
+        Vector3::new(0.8, -0.5, 1.2),
+        Vector3::new(0.8, 0.5, 1.2),
+        Vector3::new(-0.1, 0.5, 1.2),
+        Vector3::new(0.1, -0.6, 1.2),
+    ];
+    let none = Vector3::zeros();
+    // Line 3 (from (-0.1, 0.5) to (0.1, -0.6)) passes 0.081 m from the base's axis.
+    let across = first_blocked_line(None, &path, &[], &none, 0.25);
+    let Some((3, PathBlock::Column { closest_m, min_m })) = across else {
+        panic!("{across:?}")
+    };
+    assert!(closest_m < min_m && min_m == 0.25, "{closest_m}");
+    assert_eq!(
+        closest_m,
+        distance_from_axis(&path[2], &path[3]),
+        "the column's distance as the planner measures it"
+    );
+    // A wall 6 cm beside line 1: the prism alone passes, a tool 0.1 m across does not.
+    let wall = [Aabb::new(
+        Vector3::new(0.86, -0.1, 1.0),
+        Vector3::new(0.9, 0.1, 1.4),
+    )];
+    let tool = Vector3::new(0.1, 0.1, 0.15);
+    assert_eq!(line_block(&path[0], &path[1], &wall, &none, None), None);
+    assert_eq!(
+        line_block(&path[0], &path[1], &wall, &tool, None),
+        Some(PathBlock::Obstacle(0))
+    );
+    assert_eq!(
+        first_blocked_line(None, &path[..3], &wall, &tool, 0.25),
+        Some((1, PathBlock::Obstacle(0)))
+    );
+    // The arm's move is line 0, tested for the prism alone and not against the column: an arm at
+    // rest above the base leaves it, and the wall 6 cm beside its way does not stop it.
+    let above = Vector3::new(0.0, 0.0, 1.5);
+    assert_eq!(
+        first_blocked_line(Some(above), &path[..3], &[], &tool, 0.25),
+        None
+    );
+    let beside = Vector3::new(0.8, -0.3, 1.2);
+    let lines: Vec<usize> = sweep_lines(Some(beside), &path[..2])
+        .map(|(i, _, _)| i)
+        .collect();
+    assert_eq!(lines, [0, 1]);
+    let through = [Aabb::new(
+        Vector3::new(0.75, -0.45, 1.1),
+        Vector3::new(0.85, -0.4, 1.3),
+    )];
+    assert_eq!(
+        first_blocked_line(Some(beside), &path[..2], &through, &none, 0.25),
+        Some((0, PathBlock::Obstacle(0)))
+    );
+}
+
+#[test]
+fn a_time_budget_bounds_the_sweep_and_costs_what_the_prediction_says() {
+    let targets = ring(20.0, 8);
+    let site = site(Vector3::new(10.0, 0.0, 1.5), 0.0003, &targets, &[]);
+    let arm = Some(Vector3::new(0.3, -0.4, 1.2));
+    let design = sweep_design();
+    let free = plan_sweep(&site, &design, arm).unwrap();
+    let mut last = free.rms_horizontal_sigma;
+    let mut durations = Vec::new();
+    // Budgets from 90 % of the free plan's time down: each plan keeps within its budget, and
+    // a tighter budget never buys a smaller predicted error than the free plan's.
+    for fraction in [0.9, 0.7, 0.5] {
+        let budget = fraction * free.duration_s;
+        let bounded = SweepDesign {
+            time_budget_s: Some(budget),
+            ..design
+        };
+        let planned = plan_sweep(&site, &bounded, arm).unwrap();
+        println!(
+            "budget {budget:.1} s: {:.1} s, RMS 1σ {:.3} mm, δ 1σ {:.3} ms (free {:.1} s, {:.3} mm)",
+            planned.duration_s,
+            planned.rms_horizontal_sigma * 1e3,
+            planned.time_offset_sigma * 1e3,
+            free.duration_s,
+            free.rms_horizontal_sigma * 1e3
+        );
+        assert!(planned.duration_s <= budget, "{} s", planned.duration_s);
+        assert!(planned.rms_horizontal_sigma >= free.rms_horizontal_sigma * (1.0 - 1e-9));
+        assert_path_clear(&site, &bounded, &planned.waypoints);
+        // The plan is what evaluate_sweep predicts for it, within the budget.
+        let again = evaluate_sweep(&site, &bounded, &planned.waypoints, arm).unwrap();
+        assert_eq!(again.rms_horizontal_sigma, planned.rms_horizontal_sigma);
+        last = last.max(planned.rms_horizontal_sigma);
+        durations.push(planned.duration_s);
+    }
+    assert!(
+        last > free.rms_horizontal_sigma,
+        "a budget that binds costs accuracy"
+    );
+    // The free plan itself is refused under a budget it exceeds.
+    let tight = SweepDesign {
+        time_budget_s: Some(0.5 * free.duration_s),
+        ..design
+    };
+    assert!(matches!(
+        evaluate_sweep(&site, &tight, &free.waypoints, arm),
+        Err(PlanError::SweepOverBudget { .. })
+    ));
+    // A budget no tour of four waypoints 0.1 m apart at least can keep: refused, the shortest
+    // clear sweep found named.
+    let impossible = SweepDesign {
+        time_budget_s: Some(0.2),
+        ..design
+    };
+    match plan_sweep(&site, &impossible, arm) {
+        Err(PlanError::SweepOverBudget {
+            duration_s,
+            budget_s,
+        }) => {
+            assert_eq!(budget_s, 0.2);
+            assert!(
+                duration_s > 0.2 && duration_s < free.duration_s,
+                "{duration_s}"
+            );
+        }
+        other => panic!("{other:?}"),
+    }
 }

@@ -203,8 +203,11 @@ pub struct SweepOutcome {
     /// The sweep planned for its path.
     pub plan: SweepPlan,
     /// The target-optimal static plan of as many points (not necessarily the file's plan:
-    /// its `n` and `method` are its own) swept around the base, or why that is no sweep.
+    /// its `n` and `method` are its own) swept around the base (whatever time it takes), or why
+    /// that is no sweep.
     pub static_points_swept: Result<SweepPlan, PlanError>,
+    /// The time budget the sweep was planned within, s (`localize.sweep_time_budget_s`).
+    pub time_budget_s: Option<f64>,
 }
 
 /// Plans a parsed site.
@@ -223,15 +226,26 @@ pub fn run_plan(file: &SiteFile) -> Result<PlanOutcome, ProblemError> {
         Some(design) => {
             let planned = plan_sweep(&site, &design, file.arm)
                 .map_err(|e| ProblemError::new("plan", format!("the sweep: {e}")))?;
-            // The static plan of as many points as the sweep has, swept in the same tour.
-            let static_points_swept = plan(&site, PlanMethod::TargetOptimal, design.waypoints)
-                .and_then(|points| {
-                    let toured = around_the_base(&points.points, file.arm);
-                    evaluate_sweep(&site, &design, &toured, file.arm)
-                });
+            // The static plan of as many points as the sweep has (the file's own plan where it
+            // is that one), swept in the same tour whatever time it takes.
+            let same = file.method == PlanMethod::TargetOptimal && file.n == design.waypoints;
+            let static_points = if same {
+                Ok(result.clone())
+            } else {
+                plan(&site, PlanMethod::TargetOptimal, design.waypoints)
+            };
+            let static_points_swept = static_points.and_then(|points| {
+                let toured = around_the_base(&points.points, file.arm);
+                let unbounded = SweepDesign {
+                    time_budget_s: None,
+                    ..design
+                };
+                evaluate_sweep(&site, &unbounded, &toured, file.arm)
+            });
             Some(SweepOutcome {
                 plan: planned,
                 static_points_swept,
+                time_budget_s: design.time_budget_s,
             })
         }
     };
@@ -296,6 +310,12 @@ fn sweep_json(outcome: &SweepOutcome) -> Value {
             .as_ref()
             .ok()
             .map(|q| q.rms_horizontal_sigma * 1e3),
+        "static_points_swept_duration_s": outcome
+            .static_points_swept
+            .as_ref()
+            .ok()
+            .map(|q| q.duration_s),
+        "time_budget_s": outcome.time_budget_s,
         "static_points_swept_refused": outcome
             .static_points_swept
             .as_ref()

@@ -94,6 +94,11 @@ pub struct LocalizeSection {
     /// line beyond it; 0 for none.
     #[serde(default = "default_lock_min_range_m")]
     pub lock_min_range_m: f64,
+    /// The most time the sweep's lines may take in motion, s (the rests at the waypoints and
+    /// the lock-on not counted): the planner seeks the smallest predicted error within it.
+    /// None for no limit.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub sweep_time_budget_s: Option<f64>,
 }
 
 impl Default for LocalizeSection {
@@ -113,6 +118,7 @@ impl Default for LocalizeSection {
             readings_at_rest: default_readings_at_rest(),
             column_radius_m: default_column_radius_m(),
             lock_min_range_m: default_lock_min_range_m(),
+            sweep_time_budget_s: None,
         }
     }
 }
@@ -134,7 +140,7 @@ impl LocalizeSection {
         }
     }
 
-    /// The sweep planner's design: these waypoints, rate, LOCK range and column, with the
+    /// The sweep planner's design: these waypoints, rate, LOCK range, column and time budget, with the
     /// sweep's `speed` and `acceleration` and its fit `kinematic`.
     pub fn sweep_design(
         &self,
@@ -149,6 +155,7 @@ impl LocalizeSection {
             rate_hz: self.rate_hz,
             min_range: self.lock_min_range_m,
             column_radius: self.column_radius_m,
+            time_budget_s: self.sweep_time_budget_s,
             kinematic,
         }
     }
@@ -956,6 +963,17 @@ impl SessionConfig {
                 1000.0,
                 "m"
             ));
+            if let Some(budget) = l.sweep_time_budget_s
+                && !(budget.is_finite() && budget > 0.0 && budget <= 3600.0)
+            {
+                found.push(SiteError::new(
+                    OutOfRange,
+                    "localize.sweep_time_budget_s",
+                    format!(
+                        "localize.sweep_time_budget_s {budget} must be more than 0 and at most 3600 s"
+                    ),
+                ));
+            }
             if l.readings_at_rest > 1000 {
                 found.push(SiteError::new(
                     OutOfRange,

@@ -6,13 +6,13 @@
 use tsloc_robot::controller::RobotController;
 use tsloc_robot::stream::PoseStream;
 use tsloc_solver::nalgebra::Vector3;
-use tsloc_solver::plan::{self, SweepPlan, distance_from_axis};
+use tsloc_solver::plan::{self, SweepPlan};
 use tsloc_station::tracking::TrackingStation;
 
 use crate::error::SessionError;
 use crate::journal::SessionRecord;
 use crate::procedures::{
-    DeviceClocks, Gate, PathBlock, ProcedureError, Record, Sink, SweepError, SweepLocalization,
+    DeviceClocks, Gate, ProcedureError, Record, Sink, SweepError, SweepLocalization,
     localize_tracking, sharpened_aim,
 };
 use crate::report::{
@@ -63,40 +63,27 @@ fn sweep_plan<R: RobotController>(
         points: planned.waypoints.iter().map(|p| [p.x, p.y, p.z]).collect(),
     })?;
     let column = config.localize.unwrap_or_default().column_radius_m;
-    check_sweep_path(at, &planned.waypoints, &settings.obstacles, column)?;
+    let tool = settings.end_effector.unwrap_or_else(Vector3::zeros);
+    check_sweep_path(at, &planned.waypoints, &settings.obstacles, &tool, column)?;
     Ok(planned)
 }
 
 /// Refuses, before anything moves, a sweep whose lines would pass through an obstacle (the
-/// move from where the arm is, `arm`, to the first point included, as line 0) or come closer
-/// than `column_m` to the base's vertical axis (the lines between the points).
+/// end-effector's box `tool` along the lines between the points; the prism alone on the move
+/// from where the arm is, `arm`, to the first point, line 0) or come closer than `column_m` to
+/// the base's vertical axis (the lines between the points): the planner's own test
+/// ([`plan::first_blocked_line`]), made again on what is about to move.
 fn check_sweep_path(
     arm: Option<Vector3<f64>>,
     waypoints: &[Vector3<f64>],
     obstacles: &[tsloc_solver::plan::Aabb],
+    tool: &Vector3<f64>,
     column_m: f64,
 ) -> Result<(), ProcedureError> {
-    let blocked = |line, blocked| ProcedureError::Sweep(SweepError::Path { line, blocked });
-    let first = arm.into_iter().zip(waypoints.first().copied());
-    let lines = first
-        .map(|line| (0, line))
-        .chain((1..).zip(waypoints.windows(2).map(|w| (w[0], w[1]))));
-    for (line, (a, b)) in lines {
-        if let Some(i) = obstacles.iter().position(|o| o.intersects_segment(&a, &b)) {
-            return Err(blocked(line, PathBlock::Obstacle(i)));
-        }
-        let closest_m = distance_from_axis(&a, &b);
-        if line > 0 && closest_m < column_m {
-            return Err(blocked(
-                line,
-                PathBlock::Column {
-                    closest_m,
-                    min_m: column_m,
-                },
-            ));
-        }
+    match plan::first_blocked_line(arm, waypoints, obstacles, tool, column_m) {
+        Some((line, blocked)) => Err(ProcedureError::Sweep(SweepError::Path { line, blocked })),
+        None => Ok(()),
     }
-    Ok(())
 }
 
 /// One tracking localisation into an opened journal: the sweep planned and made, its fit gated
@@ -206,7 +193,8 @@ pub fn tracking_report(t: &TrackingLocalization, config: &SessionConfig) -> Repo
 #[cfg(test)]
 mod tests {
     use super::*;
-    use tsloc_solver::plan::Aabb;
+    use crate::procedures::PathBlock;
+    use tsloc_solver::plan::{Aabb, distance_from_axis};
 
     fn at(azimuth_deg: f64, r: f64) -> Vector3<f64> {
         let a = azimuth_deg.to_radians();
@@ -231,9 +219,9 @@ mod tests {
             (nearest - 2.0 * 65f64.to_radians().cos()).abs() < 1e-9,
             "{nearest}"
         );
-        assert!(check_sweep_path(None, &toured, &[], 0.3).is_ok());
+        assert!(check_sweep_path(None, &toured, &[], &Vector3::zeros(), 0.3).is_ok());
         // The planner's order crosses the column (0° to 170° passes 0.17 m from the axis).
-        let across = check_sweep_path(None, &points, &[], 0.3);
+        let across = check_sweep_path(None, &points, &[], &Vector3::zeros(), 0.3);
         assert!(
             matches!(
                 across,
@@ -254,7 +242,7 @@ mod tests {
     fn a_sweep_through_an_obstacle_is_refused_before_anything_moves() {
         let wall = Aabb::new(Vector3::new(1.8, -0.1, 0.0), Vector3::new(2.1, 0.1, 2.0));
         let points = [at(-20.0, 2.0), at(20.0, 2.0)];
-        let refused = check_sweep_path(None, &points, &[wall], 0.3);
+        let refused = check_sweep_path(None, &points, &[wall], &Vector3::zeros(), 0.3);
         assert!(
             matches!(
                 refused,
@@ -267,7 +255,13 @@ mod tests {
         );
         // The move from where the arm is to the first point is line 0.
         let from = Some(Vector3::new(2.0, -1.0, 1.0));
-        let refused = check_sweep_path(from, &[Vector3::new(2.0, 1.0, 1.0)], &[wall], 0.3);
+        let refused = check_sweep_path(
+            from,
+            &[Vector3::new(2.0, 1.0, 1.0)],
+            &[wall],
+            &Vector3::zeros(),
+            0.3,
+        );
         assert!(
             matches!(
                 refused,
@@ -277,6 +271,6 @@ mod tests {
         );
         // An arm at rest above the base (inside the column's radius) may leave it.
         let home = Some(Vector3::new(0.0, 0.1, 1.5));
-        assert!(check_sweep_path(home, &points, &[], 0.3).is_ok());
+        assert!(check_sweep_path(home, &points, &[], &Vector3::zeros(), 0.3).is_ok());
     }
 }

@@ -350,6 +350,11 @@ fn a_localize_section_chooses_tracking_and_is_checked_with_the_field_named() {
             "must be 0 to",
         ),
         (
+            "sweep_time_budget_s = 0.0",
+            "localize.sweep_time_budget_s",
+            "more than 0",
+        ),
+        (
             "readings_at_rest = 5000",
             "localize.readings_at_rest",
             "0 to 1000",

@@ -25,8 +25,8 @@ pub use site::{
     Site,
 };
 pub use sweep::{
-    EXCHANGE_PASSES, PATH_STEP, SAMPLE_BUDGET, SweepDesign, SweepPlan, around_the_base,
-    distance_from_axis, evaluate_sweep, plan_sweep,
+    EXCHANGE_PASSES, PATH_STEP, PathBlock, SAMPLE_BUDGET, SweepDesign, SweepPlan, around_the_base,
+    distance_from_axis, evaluate_sweep, first_blocked_line, line_block, plan_sweep, sweep_lines,
 };
 pub use target_optimal::MIN_SEPARATION;
 

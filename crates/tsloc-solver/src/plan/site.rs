@@ -126,6 +126,8 @@ pub enum PlanField {
     LockMinRange,
     /// The clearance a sweep keeps from the base's vertical axis.
     ColumnRadius,
+    /// The most time a sweep's lines may take in motion.
+    SweepTimeBudget,
     /// The kinematic fit's model (its noise, sigmas and test level).
     Kinematic,
 }
@@ -148,6 +150,7 @@ impl PlanField {
             PlanField::SweepRate => "localize.rate_hz",
             PlanField::LockMinRange => "localize.lock_min_range_m",
             PlanField::ColumnRadius => "localize.column_radius_m",
+            PlanField::SweepTimeBudget => "localize.sweep_time_budget_s",
             PlanField::Kinematic => "localize (the tracking fit's model)",
         }
     }
@@ -200,6 +203,14 @@ pub enum PlanError {
         /// Its samples.
         samples: usize,
     },
+    /// The sweep (when planned, every clear one found) takes longer in motion than the time
+    /// budget.
+    SweepOverBudget {
+        /// The shortest of them, seconds.
+        duration_s: f64,
+        /// The budget, seconds.
+        budget_s: f64,
+    },
 }
 
 impl fmt::Display for PlanError {
@@ -247,6 +258,15 @@ impl fmt::Display for PlanError {
                 "the sweep's line {line} would give {samples} station samples, more than the \
                  prediction's {MAX_LINE_SAMPLES}: a faster sweep, a lower rate or nearer \
                  waypoints"
+            ),
+            PlanError::SweepOverBudget {
+                duration_s,
+                budget_s,
+            } => write!(
+                f,
+                "the sweep takes {duration_s:.1} s in motion (when planned, the shortest clear \
+                 one found), more than localize.sweep_time_budget_s = {budget_s:.1} s: a larger \
+                 budget, a faster sweep or fewer waypoints"
             ),
         }
     }

@@ -15,7 +15,8 @@
 //! Deterministic: the static planner's candidate grid beyond the LOCK range; a greedy start
 //! on the static criterion; then an exchange of one waypoint at a time against every candidate,
 //! each trial toured and predicted — a set with blocked lines gives way to one with fewer —
-//! until no exchange lowers the predicted error, at most [`EXCHANGE_PASSES`] passes and
+//! until no exchange lowers the predicted error (with a time budget, a tour over it gives way
+//! to a shorter one, and only tours within it are predicted), at most [`EXCHANGE_PASSES`] passes and
 //! [`SAMPLE_BUDGET`] predicted samples in all (a bound on the work, not on the time: the same
 //! input gives the same plan). The prediction assumes the instrument levelled where the site
 //! puts it, facing the robot's axes (a yaw changes no horizontal error), and ignores the time
@@ -64,6 +65,10 @@ pub struct SweepDesign {
     pub min_range: f64,
     /// The horizontal distance from the base's vertical axis every line keeps, metres.
     pub column_radius: f64,
+    /// The most time the lines may take in motion, seconds (the rests at the waypoints and the
+    /// lock-on not counted); `None` for no limit. Within it the planner still seeks the
+    /// smallest predicted error.
+    pub time_budget_s: Option<f64>,
     /// The kinematic fit the samples will have: the tracking programme's noise, the errors a
     /// line's samples share, the timing term, the priors.
     pub kinematic: KinematicConfig,
@@ -85,6 +90,10 @@ impl SweepDesign {
             (positive(self.rate_hz), PlanField::SweepRate),
             (non_negative(self.min_range), PlanField::LockMinRange),
             (non_negative(self.column_radius), PlanField::ColumnRadius),
+            (
+                self.time_budget_s.is_none_or(positive),
+                PlanField::SweepTimeBudget,
+            ),
         ] {
             if !ok {
                 return bad(field);
@@ -175,6 +184,82 @@ pub fn distance_from_axis(a: &Vector3<f64>, b: &Vector3<f64>) -> f64 {
     (a + t * d).norm()
 }
 
+/// What a sweep's straight line would pass through.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum PathBlock {
+    /// The base's column: the line comes this close to the base's vertical axis, m, closer
+    /// than allowed.
+    Column {
+        /// Its closest horizontal distance from the axis, m.
+        closest_m: f64,
+        /// The distance it must keep, m.
+        min_m: f64,
+    },
+    /// The obstacle of this index.
+    Obstacle(usize),
+}
+
+/// The straight lines of a sweep from `arm` (where the arm holds the prism before it, when
+/// known) through `waypoints`, numbered: 0 the arm's move to the first waypoint, then 1, 2, …
+/// between the waypoints in order.
+pub fn sweep_lines<'w>(
+    arm: Option<Vector3<f64>>,
+    waypoints: &'w [Vector3<f64>],
+) -> impl Iterator<Item = (usize, Vector3<f64>, Vector3<f64>)> + 'w {
+    let first = arm
+        .into_iter()
+        .zip(waypoints.first().copied())
+        .map(|(a, b)| (0, a, b));
+    let between = (1..)
+        .zip(waypoints.windows(2))
+        .map(|(i, w)| (i, w[0], w[1]));
+    first.chain(between)
+}
+
+/// What blocks the line `a`–`b`: the first of `obstacles` that a box of half extents `tool`
+/// centred on the line meets anywhere along it (exactly: the line against each obstacle grown
+/// by the box), else, when `column_radius` is given, the column when the line comes nearer the
+/// base's vertical axis.
+pub fn line_block(
+    a: &Vector3<f64>,
+    b: &Vector3<f64>,
+    obstacles: &[Aabb],
+    tool: &Vector3<f64>,
+    column_radius: Option<f64>,
+) -> Option<PathBlock> {
+    let grown = |o: &Aabb| Aabb::new(o.min - tool, o.max + tool);
+    if let Some(i) = obstacles
+        .iter()
+        .position(|o| grown(o).intersects_segment(a, b))
+    {
+        return Some(PathBlock::Obstacle(i));
+    }
+    let min_m = column_radius?;
+    let closest_m = distance_from_axis(a, b);
+    (closest_m < min_m).then_some(PathBlock::Column { closest_m, min_m })
+}
+
+/// The first blocked line of the sweep from `arm` through `waypoints` ([`sweep_lines`]'s
+/// numbers) and what blocks it ([`line_block`]): the lines between waypoints with the tool's box
+/// `tool` and the column's `column_radius`; the arm's move for the prism alone and without the
+/// column (an arm at rest above the base may leave it).
+pub fn first_blocked_line(
+    arm: Option<Vector3<f64>>,
+    waypoints: &[Vector3<f64>],
+    obstacles: &[Aabb],
+    tool: &Vector3<f64>,
+    column_radius: f64,
+) -> Option<(usize, PathBlock)> {
+    sweep_lines(arm, waypoints).find_map(|(line, a, b)| {
+        let blocked = if line == 0 {
+            line_block(&a, &b, obstacles, &Vector3::zeros(), None)
+        } else {
+            line_block(&a, &b, obstacles, tool, Some(column_radius))
+        };
+        blocked.map(|what| (line, what))
+    })
+}
+
 /// `points` toured around the base's vertical axis: in azimuth order, from one side of the
 /// widest gap between neighbouring azimuths to the other (no line spans that gap, where a
 /// chord passes nearest the column), in the direction that starts nearer the arm. At most
@@ -219,6 +304,8 @@ fn aligned_station(site: &Site<'_>) -> Pose<Base, Station> {
 enum Infeasible {
     /// This many of its lines (the arm's move to the first waypoint included) are blocked.
     Blocked(usize),
+    /// Its lines are clear and take this long in motion, seconds, more than the budget.
+    OverBudget { duration_s: f64, budget_s: f64 },
     /// A line would give more samples than the prediction holds.
     TooLong { line: usize, samples: usize },
     /// The path cannot show the pose and δ.
@@ -230,6 +317,13 @@ impl Infeasible {
     fn error(self) -> PlanError {
         match self {
             Infeasible::Blocked(_) => PlanError::NoFeasibleSweep,
+            Infeasible::OverBudget {
+                duration_s,
+                budget_s,
+            } => PlanError::SweepOverBudget {
+                duration_s,
+                budget_s,
+            },
             Infeasible::TooLong { line, samples } => PlanError::SweepTooLong { line, samples },
             Infeasible::Unobservable => PlanError::Degenerate,
         }
@@ -255,23 +349,13 @@ impl<'s, 'a> Planner<'s, 'a> {
         })
     }
 
-    /// Whether every checked point of the line `a`–`b` keeps the static criteria and the range,
-    /// the end-effector's box clears the obstacles all along it, and the line keeps the column's
-    /// clearance; the nearest range on it.
+    /// Whether the line `a`–`b` is clear ([`line_block`]: the end-effector's box along all of
+    /// it, the column) and every checked point of it keeps the static criteria and the range;
+    /// the nearest range on it.
     fn line_feasible(&self, a: &Vector3<f64>, b: &Vector3<f64>) -> Option<f64> {
         let (site, design) = (self.site, self.design);
-        if distance_from_axis(a, b) < design.column_radius {
-            return None;
-        }
-        // The tool's box overlaps an obstacle where its centre is inside the obstacle grown by the
-        // box's half extents: exactly, along the whole line.
-        let half = site.end_effector.unwrap_or_else(Vector3::zeros);
-        let grown = |o: &Aabb| Aabb::new(o.min - half, o.max + half);
-        if site
-            .obstacles
-            .iter()
-            .any(|o| grown(o).intersects_segment(a, b))
-        {
+        let tool = site.end_effector.unwrap_or_else(Vector3::zeros);
+        if line_block(a, b, site.obstacles, &tool, Some(design.column_radius)).is_some() {
             return None;
         }
         let steps = libm::ceil((b - a).norm() / PATH_STEP).max(1.0) as usize;
@@ -287,18 +371,28 @@ impl<'s, 'a> Planner<'s, 'a> {
         Some(nearest)
     }
 
-    /// The prediction of the sweep through `waypoints` in that order and its duration.
+    /// The time the lines through `waypoints` take in motion, seconds.
+    fn duration(&self, waypoints: &[Vector3<f64>]) -> f64 {
+        let design = self.design;
+        waypoints
+            .windows(2)
+            .map(|pair| (pair[1] - pair[0]).norm())
+            .filter(|length| *length > 0.0)
+            .map(|length| Profile::new(length, design.speed, design.acceleration).duration)
+            .sum()
+    }
+
+    /// The prediction of the sweep through `waypoints` in that order.
     fn predict(
         &self,
         waypoints: &[Vector3<f64>],
-    ) -> Result<(crate::kinematic::PredictedFit, f64), Infeasible> {
+    ) -> Result<crate::kinematic::PredictedFit, Infeasible> {
         let (site, design) = (self.site, self.design);
         let centre = waypoints.iter().sum::<Vector3<f64>>() / waypoints.len().max(1) as f64;
         let mut prediction =
             KinematicPrediction::new(aligned_station(site), centre, &design.kinematic)
                 .map_err(|_| Infeasible::Unobservable)?;
         let period = 1.0 / design.rate_hz;
-        let mut duration = 0.0;
         for (line, pair) in waypoints.windows(2).enumerate() {
             let (a, b) = (pair[0], pair[1]);
             let length = (b - a).norm();
@@ -338,28 +432,26 @@ impl<'s, 'a> Planner<'s, 'a> {
             prediction
                 .add_group::<MAX_LINE_SAMPLES>(&track, &times)
                 .map_err(|_| Infeasible::Unobservable)?;
-            duration += profile.duration;
         }
-        let fit = prediction.finish().map_err(|_| Infeasible::Unobservable)?;
-        Ok((fit, duration))
+        prediction.finish().map_err(|_| Infeasible::Unobservable)
     }
 
-    /// The lines of `waypoints` that are blocked (the arm's move from `arm` to the first, against
-    /// the obstacles, as the session checks it), and the nearest range of the others.
+    /// How many lines of the sweep from `arm` through `waypoints` are blocked (the arm's move as
+    /// [`first_blocked_line`] tests it, the others by [`Self::line_feasible`]), and the nearest
+    /// range of the others.
     fn blocked_lines(&self, waypoints: &[Vector3<f64>], arm: Option<Vector3<f64>>) -> (usize, f64) {
-        let site = self.site;
+        let obstacles = self.site.obstacles;
         let mut blocked = 0;
         let mut nearest_range = f64::INFINITY;
-        if let (Some(arm), Some(first)) = (arm, waypoints.first())
-            && site
-                .obstacles
-                .iter()
-                .any(|o| o.intersects_segment(&arm, first))
-        {
-            blocked += 1;
-        }
-        for pair in waypoints.windows(2) {
-            match self.line_feasible(&pair[0], &pair[1]) {
+        for (line, a, b) in sweep_lines(arm, waypoints) {
+            let nearest = if line == 0 {
+                line_block(&a, &b, obstacles, &Vector3::zeros(), None)
+                    .is_none()
+                    .then_some(f64::INFINITY)
+            } else {
+                self.line_feasible(&a, &b)
+            };
+            match nearest {
                 Some(nearest) => nearest_range = libm::fmin(nearest_range, nearest),
                 None => blocked += 1,
             }
@@ -373,7 +465,16 @@ impl<'s, 'a> Planner<'s, 'a> {
         if blocked > 0 {
             return Err(Infeasible::Blocked(blocked));
         }
-        let (fit, duration_s) = self.predict(waypoints)?;
+        let duration_s = self.duration(waypoints);
+        if let Some(budget_s) = self.design.time_budget_s
+            && duration_s > budget_s
+        {
+            return Err(Infeasible::OverBudget {
+                duration_s,
+                budget_s,
+            });
+        }
+        let fit = self.predict(waypoints)?;
         let covariance = fit.pose.covariance;
         let (predicted, rms_horizontal_sigma) = predicted_at(&covariance, self.site.targets);
         let value = self.crit.of_covariance(&covariance);
@@ -411,6 +512,7 @@ impl<'s, 'a> Planner<'s, 'a> {
         }
         let score = match &outcome {
             Ok((value, _)) => Score::Sweep(*value),
+            Err(Infeasible::OverBudget { duration_s, .. }) => Score::OverBudget(*duration_s),
             Err(Infeasible::Blocked(lines)) => Score::Blocked(*lines),
             Err(_) => Score::Refused,
         };
@@ -443,11 +545,13 @@ pub fn evaluate_sweep(
 /// A tour's assessment: its criterion's value and plan, or why it is no sweep.
 type Assessed = Result<(f64, SweepPlan), Infeasible>;
 
-/// How good a trial is: a sweep by its predicted value, below any set with blocked lines, which
-/// rank by how many; a set that is no sweep for another reason ranks last.
+/// How good a trial is: a sweep by its predicted value, below any clear one over the time
+/// budget, which rank by their time in motion, below any set with blocked lines, which rank by
+/// how many; a set that is no sweep for another reason ranks last.
 #[derive(Debug, Clone, Copy, PartialEq, PartialOrd)]
 enum Score {
     Sweep(f64),
+    OverBudget(f64),
     Blocked(usize),
     Refused,
 }
@@ -516,6 +620,7 @@ pub fn plan_sweep(
             plan.rejections = rejections;
             Ok(plan)
         }
+        Err(over @ Infeasible::OverBudget { .. }) => Err(over.error()),
         Err(_) => Err(long_line.map_or(PlanError::NoFeasibleSweep, Infeasible::error)),
     }
 }

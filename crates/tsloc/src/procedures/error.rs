@@ -6,6 +6,7 @@ use std::fmt;
 use tsloc_robot::controller::{RobotError, RobotFailureKind};
 use tsloc_solver::SolveError;
 use tsloc_solver::kinematic::KinematicError;
+pub use tsloc_solver::plan::PathBlock;
 use tsloc_solver::plan::PlanError;
 use tsloc_solver::shift::ShiftError;
 use tsloc_station::tracking::TrackingError;
@@ -136,29 +137,15 @@ pub enum SweepError {
     },
     /// The kinematic registration refused.
     Kinematic(KinematicError),
-    /// A straight line of the sweep (1 from where the arm is to the first point, when that is
-    /// known) would pass through the base's column or an obstacle: refused before the arm moves.
+    /// A straight line of the sweep (0 the move from where the arm is to the first point, then 1,
+    /// 2, … between the points) would pass through the base's column or an obstacle: refused
+    /// before the arm moves.
     Path {
         /// The line.
         line: usize,
         /// What it would pass through.
         blocked: PathBlock,
     },
-}
-
-/// What a sweep's line would pass through.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub enum PathBlock {
-    /// The base's column: the line comes this close to the base's vertical axis, m, closer
-    /// than allowed.
-    Column {
-        /// Its closest horizontal distance from the axis, m.
-        closest_m: f64,
-        /// The distance it must keep, m.
-        min_m: f64,
-    },
-    /// The site file's obstacle of this index.
-    Obstacle(usize),
 }
 
 impl fmt::Display for SweepError {
