@@ -5,9 +5,10 @@
 # site's truth (horizontal, mm) with its reported 1σ there. ROBOT=abb runs the ABB arm of the
 # same site (RWS 1.0, its pose streamed over EGM) instead of the UR one. SIM_ARGS are added to
 # `tsloc sim site`'s (e.g. "--station-angle-lag-ms 15"), LOCALIZE_EXTRA lines to the site
-# file's [localize] section (e.g. "angle_lag_sigma_ms = 20"); MODES picks the runs; JOURNALS, a
-# folder, keeps each run's journal there.
-#   [ROBOT=ur|abb] [SIM_ARGS=...] [LOCALIZE_EXTRA=...] [MODES="static tracking"] \
+# file's [localize] section (e.g. "angle_lag_sigma_ms = 20"), TOLERANCE_MM replaces the task's
+# tolerance (e.g. 3.5: a failed gate's second round); MODES picks the runs; JOURNALS, a folder,
+# keeps each run's journal there.
+#   [ROBOT=ur|abb] [SIM_ARGS=...] [LOCALIZE_EXTRA=...] [TOLERANCE_MM=...] [MODES="static tracking"] \
 #     bash scripts/tracking-cli.sh [FIRST_SEED [LAST_SEED]]
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -49,12 +50,14 @@ for seed in $(seq "$first" "$last"); do
     devices=(--rtde-port "$rtde" --primary-port "$primary")
   fi
   # The site file with this site's rough setup, as `status` prints it.
-  python3 - "$ready" "$example" "${egm_port:-}" "${LOCALIZE_EXTRA:-}" >"$dir/site.toml" <<'PY'
+  python3 - "$ready" "$example" "${egm_port:-}" "${LOCALIZE_EXTRA:-}" "${TOLERANCE_MM:-}" >"$dir/site.toml" <<'PY'
 import json, sys
 rough = json.loads(sys.argv[1])["status"]["site_file"]
 for line in open(sys.argv[2]):
     if line.startswith("[localize]") and sys.argv[4]:
         line += sys.argv[4] + "\n"
+    if line.startswith("tolerance_mm") and sys.argv[5]:
+        line = f"tolerance_mm = {sys.argv[5]}\n"
     if line.startswith("# egm_port") and sys.argv[3]:
         line = f"egm_port = {sys.argv[3]}\n"
     elif line.startswith("position_in_base"):
@@ -105,8 +108,11 @@ if r.get("tracking"):
         extra += f", planned {t['planned']['rms_horizontal_sigma_mm']:.2f} mm RMS at the targets, {t['planned']['duration_s']:.1f} s of motion"
     if t.get("angle_lag_ms"):
         extra += f", angle lag {t['angle_lag_ms'][0]:.2f} ± {t['angle_lag_ms'][1]:.2f} ms"
+rounds = f", {r['rounds']} rounds" if r.get("rounds", 1) > 1 else ""
+if r.get("tracking", {}).get("sweeps", 1) > 1:
+    rounds += f" ({r['tracking']['sweeps']} sweeps fitted)"
 print(f"seed {seed:>2} {mode:>8}: {float(end) - float(start):5.1f} s wall-clock, exit {status}, "
-      f"{r['points']} points, gate {'passed' if r['gate']['passed'] else 'FAILED'}; error at "
+      f"{r['points']} points{rounds}, gate {'passed' if r['gate']['passed'] else 'FAILED'}; error at "
       f"target 0 {error:5.1f} mm (reported 1σ {target['horizontal_sigma_mm']:.1f} mm){extra}")
 PY
   done

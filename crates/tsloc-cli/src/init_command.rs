@@ -75,6 +75,7 @@ const TRACKING: &str = r#"
 # angle_lag_sigma_ms = 0.0     # a tracking measurement's angles after its distance, prior 1σ
 # lock_min_range_m = 5.5       # every line beyond LOCK's minimum range (5 m) and the setup's error
 # sweep_time_budget_s = 15.0   # the most the sweep's lines may take in motion (none: no limit)
+# max_sweeps = 2               # a failed gate sweeps again (two more waypoints), up to this many
 "#;
 
 /// The starter site file for `station` and `robot`.

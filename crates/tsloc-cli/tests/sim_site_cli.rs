@@ -839,3 +839,77 @@ fn a_tracking_localisation_killed_mid_sweep_resumes_with_a_new_sweep_to_the_trut
     );
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn a_tracking_gate_that_fails_sweeps_again_and_fits_both_sweeps_together() {
+    let dir = temp_dir("sim-site-tracking-rounds");
+    // Real time: the host's clock and the devices' run at one pace, as on a site.
+    let site = SimSite::start(&dir, "1", &[]);
+    // A tolerance no sweep of this site meets (its 1σ at the targets is about 4 mm), and three
+    // waypoints for a shorter test: the first sweep's χ² test passes and its gate fails, so a
+    // second sweep of five waypoints is planned from its pose and fitted with it.
+    let text = std::fs::read_to_string(example())
+        .unwrap()
+        .replace("tolerance_mm = 9.5", "tolerance_mm = 1.0")
+        .replace("[localize]\n", "[localize]\nsweep_points = 3\n");
+    let site_file = dir.join("rounds.toml");
+    std::fs::write(&site_file, text).unwrap();
+    let journal_path = dir.join("rounds.jsonl");
+    let out = site
+        .localize(&[
+            "--config",
+            site_file.to_str().unwrap(),
+            "--json",
+            "--tracking",
+        ])
+        .arg("--journal")
+        .arg(&journal_path)
+        .output()
+        .expect("run tsloc localize");
+    assert_eq!(
+        out.status.code(),
+        Some(3),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let report: Value = serde_json::from_slice(&out.stdout).expect("the JSON report");
+    assert_eq!(report["rounds"], 2, "{report}");
+    let tracking = &report["tracking"];
+    assert_eq!(tracking["sweeps"], 2, "{tracking}");
+    assert_eq!(tracking["waypoints_base_m"].as_array().unwrap().len(), 5);
+    assert_near_truth(&report, site.truth, "two sweeps");
+    let entries = journal::read(&journal_path).unwrap().entries;
+    let procedure = || {
+        entries.iter().filter_map(|e| match &e.record {
+            JournalRecord::Procedure(r) => Some(r),
+            _ => None,
+        })
+    };
+    let planned: Vec<(usize, usize)> = procedure()
+        .filter_map(|r| match r {
+            Record::Planned { round, points, .. } => Some((*round, points.len())),
+            _ => None,
+        })
+        .collect();
+    assert_eq!(planned, [(1, 3), (2, 5)]);
+    let gates: Vec<_> = procedure()
+        .filter_map(|r| match r {
+            Record::Gate(g) => Some(g.clone()),
+            _ => None,
+        })
+        .collect();
+    assert_eq!(gates.len(), 2, "{gates:?}");
+    assert!(gates[0].chi2_passed && !gates[0].passed, "{gates:?}");
+    // Both sweeps' samples in the second fit: more than the second sweep read, and a smaller
+    // predicted error than the first sweep's alone.
+    let used = report["points"].as_u64().unwrap();
+    let read = tracking["samples"].as_u64().unwrap();
+    assert!(
+        used > read,
+        "{used} samples fitted, {read} read by the second sweep"
+    );
+    assert!(gates[1].worst_sigma_m < gates[0].worst_sigma_m, "{gates:?}");
+    // One point measured at rest per sweep, every sample of both journalled.
+    assert_eq!(count_after(&entries, None, "observed"), 2);
+    let _ = std::fs::remove_dir_all(&dir);
+}

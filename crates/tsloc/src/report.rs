@@ -52,7 +52,13 @@ pub struct TrackingReport {
     /// (`localize.angle_lag_sigma_ms`).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub angle_lag_ms: Option<[f64; 2]>,
-    /// Station samples read (new measurements).
+    /// The sweeps the fit is of: the last and those before it fitted with it (a second round's
+    /// sweep with the first's when that one's χ² test passed); 1 in reports written before
+    /// second rounds.
+    #[serde(default = "one_sweep")]
+    pub sweeps: usize,
+    /// Station samples the last sweep read (new measurements); with [`Self::gaps`],
+    /// [`Self::lock_losses`] and [`Self::robot_samples`], its own.
     pub samples: usize,
     /// Samples left out because the offset (or the lag) put them past an end of the pose
     /// stream.
@@ -402,6 +408,11 @@ pub fn network_report_text(r: &NetworkReport) -> String {
         s += &format!("warning: {w}\n");
     }
     s
+}
+
+/// A report written before second rounds fitted one sweep.
+fn one_sweep() -> usize {
+    1
 }
 
 #[cfg(test)]

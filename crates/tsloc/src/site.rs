@@ -99,6 +99,10 @@ pub struct LocalizeSection {
     /// None for no limit.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub sweep_time_budget_s: Option<f64>,
+    /// Sweeps at most in one localisation: a failed gate sweeps again (planned from the last
+    /// fit, two more waypoints each round), up to this many in all; 1 for none again.
+    #[serde(default = "default_max_sweeps")]
+    pub max_sweeps: usize,
 }
 
 impl Default for LocalizeSection {
@@ -119,6 +123,7 @@ impl Default for LocalizeSection {
             column_radius_m: default_column_radius_m(),
             lock_min_range_m: default_lock_min_range_m(),
             sweep_time_budget_s: None,
+            max_sweeps: default_max_sweeps(),
         }
     }
 }
@@ -178,6 +183,9 @@ fn default_column_radius_m() -> f64 {
 }
 fn default_lock_min_range_m() -> f64 {
     5.5
+}
+fn default_max_sweeps() -> usize {
+    2
 }
 
 /// `[monitor]`: how `tsloc monitor` watches the base while the robot works.
@@ -433,6 +441,10 @@ pub const MAX_TIES: usize = 64;
 
 /// Most earlier runs a network run names.
 pub const MAX_RUNS: usize = 256;
+
+/// Most sweeps one tracking localisation makes (`[localize] max_sweeps`): the kinematic fit
+/// thins a longer record to its capacity.
+pub const MAX_SWEEPS: usize = 4;
 
 /// Largest site file, bytes (the shipped ones are a few kB): larger is refused before it
 /// is parsed.
@@ -971,6 +983,16 @@ impl SessionConfig {
                     "localize.sweep_time_budget_s",
                     format!(
                         "localize.sweep_time_budget_s {budget} must be more than 0 and at most 3600 s"
+                    ),
+                ));
+            }
+            if !(1..=MAX_SWEEPS).contains(&l.max_sweeps) {
+                found.push(SiteError::new(
+                    OutOfRange,
+                    "localize.max_sweeps",
+                    format!(
+                        "localize.max_sweeps {} must be 1 to {MAX_SWEEPS}",
+                        l.max_sweeps
                     ),
                 ));
             }

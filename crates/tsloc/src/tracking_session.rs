@@ -13,7 +13,7 @@ use crate::error::SessionError;
 use crate::journal::SessionRecord;
 use crate::procedures::{
     DeviceClocks, Gate, ProcedureError, Record, Sink, SweepError, SweepLocalization,
-    localize_tracking, sharpened_aim,
+    SweepRecordings, localize_tracking_after, sharpened_aim,
 };
 use crate::report::{
     Chi2Report, PlannedSweepReport, Report, TrackingReport, pose_report, target_reports,
@@ -38,27 +38,36 @@ pub struct TrackingLocalization {
     pub target_sigmas: Vec<f64>,
     /// The gate: the fit's χ² test and the worst predicted 1σ against the tolerance.
     pub gate: Gate,
+    /// The sweeps made (a failed gate sweeps again, up to `[localize] max_sweeps`).
+    pub rounds: usize,
 }
 
-/// Plans the sweep for the task's targets (`[localize] sweep_points` waypoints, seen from
-/// where the rough setup puts the instrument, every line beyond LOCK's range): the tour from
-/// where the arm is (from the plan's first end when its pose cannot be read: the first move
-/// then says why) predicted to give the smallest error at the targets.
+/// Plans round `round`'s sweep for the task's targets (`[localize] sweep_points` waypoints and
+/// two more each round after the first, seen from where `aim` puts the instrument, every line
+/// beyond LOCK's range): the tour from where the arm is (from the plan's first end when its
+/// pose cannot be read: the first move then says why) predicted to give the smallest error at
+/// the targets.
 fn sweep_plan<R: RobotController>(
     config: &SessionConfig,
+    aim: &tsloc_solver::Pose<tsloc_solver::Base, tsloc_solver::Station>,
+    round: usize,
     robot: &mut R,
     sink: &mut dyn Sink,
 ) -> Result<SweepPlan, ProcedureError> {
     let settings = config.localize_settings();
-    let site = settings.plan_site(&config.guess(), config.noise());
+    let site = settings.plan_site(aim, config.noise());
     let at = robot
         .tcp_pose()
         .ok()
         .map(|p| Vector3::from(p.pose.translation));
-    let planned =
-        plan::plan_sweep(&site, &config.sweep_design(), at).map_err(ProcedureError::Plan)?;
+    let design = config.sweep_design();
+    let design = plan::SweepDesign {
+        waypoints: (design.waypoints + 2 * round.saturating_sub(1)).min(plan::MAX_PLAN_POINTS),
+        ..design
+    };
+    let planned = plan::plan_sweep(&site, &design, at).map_err(ProcedureError::Plan)?;
     sink.record(Record::Planned {
-        round: 1,
+        round,
         remeasure: false,
         points: planned.waypoints.iter().map(|p| [p.x, p.y, p.z]).collect(),
     })?;
@@ -119,7 +128,10 @@ where
 }
 
 /// The sweep through the planned points and its gate; `done`, the points a resumed journal
-/// holds, sharpen the aim.
+/// holds, sharpen the aim. A failed gate sweeps again, up to `[localize] max_sweeps` in all,
+/// planned from the pose the last sweep gave with two more waypoints each time: fitted with the
+/// sweeps before when their fit passed its χ² test (only the predicted error was too large:
+/// more of the same data), alone when it did not.
 fn sweep_and_gate<S: TrackingStation + Send, R: PoseStream>(
     config: &SessionConfig,
     station: &mut S,
@@ -127,30 +139,51 @@ fn sweep_and_gate<S: TrackingStation + Send, R: PoseStream>(
     done: &[crate::procedures::Measured],
     (clock, sink): (&dyn Fn() -> tsloc_time::Instant, &mut dyn Sink),
 ) -> Result<TrackingLocalization, ProcedureError> {
-    sink.checkpoint()?;
-    let planned = sweep_plan(config, robot, sink)?;
-    let waypoints = planned.waypoints.to_vec();
-    let aim = sharpened_aim(&config.guess(), done, config.noise());
-    let sweep = localize_tracking(
-        station,
-        robot,
-        &aim,
-        &config.sweep_settings(waypoints.clone()),
-        &config.measure_settings(),
-        (clock, &mut DeviceClocks::new()),
-        sink,
-    )?;
-    let (sigmas, gate) = config
-        .localize_settings()
-        .gate(&sweep.fit.pose, sweep.chi2_passed);
-    sink.record(Record::Gate(gate.clone()))?;
-    Ok(TrackingLocalization {
-        sweep,
-        waypoints,
-        planned,
-        target_sigmas: sigmas,
-        gate,
-    })
+    let settings = config.localize_settings();
+    let max_sweeps = config.localize.unwrap_or_default().max_sweeps;
+    // The first round plans from the rough setup (a resumed one as the interrupted one did)
+    // and aims from what the journal holds; later rounds plan and aim from the last fit.
+    let mut plan_from = config.guess();
+    let mut aim = sharpened_aim(&plan_from, done, config.noise());
+    // One mapping of each clock for the whole session: the sweeps fitted together share it.
+    let mut clocks = DeviceClocks::new();
+    let mut earlier: Vec<SweepRecordings> = Vec::new();
+    let mut round = 0;
+    loop {
+        round += 1;
+        sink.checkpoint()?;
+        let planned = sweep_plan(config, &plan_from, round, robot, sink)?;
+        let waypoints = planned.waypoints.to_vec();
+        let sweep = localize_tracking_after(
+            &earlier,
+            station,
+            robot,
+            &aim,
+            &config.sweep_settings(waypoints.clone()),
+            &config.measure_settings(),
+            (clock, &mut clocks),
+            sink,
+        )?;
+        let (target_sigmas, gate) = settings.gate(&sweep.fit.pose, sweep.chi2_passed);
+        sink.record(Record::Gate(gate.clone()))?;
+        if gate.passed || round >= max_sweeps {
+            return Ok(TrackingLocalization {
+                sweep,
+                waypoints,
+                planned,
+                target_sigmas,
+                gate,
+                rounds: round,
+            });
+        }
+        aim = sweep.fit.pose.pose;
+        plan_from = aim;
+        if sweep.chi2_passed {
+            earlier.push(sweep.recordings);
+        } else {
+            earlier.clear();
+        }
+    }
 }
 
 /// The result of a tracking localisation for `config`'s targets.
@@ -170,7 +203,7 @@ pub fn tracking_report(t: &TrackingLocalization, config: &SessionConfig) -> Repo
             passed: s.chi2_passed,
         },
         gate: t.gate.clone(),
-        rounds: 1,
+        rounds: t.rounds,
         tracking: Some(TrackingReport {
             waypoints_base_m: t.waypoints.iter().map(|p| [p.x, p.y, p.z]).collect(),
             planned: Some(PlannedSweepReport::of(&t.planned)),
@@ -178,6 +211,7 @@ pub fn tracking_report(t: &TrackingLocalization, config: &SessionConfig) -> Repo
             time_offset_sigma_ms: fit.time_offset_sigma * 1e3,
             angle_lag_ms: (fit.angle_lag_sigma > 0.0)
                 .then_some([fit.angle_lag * 1e3, fit.angle_lag_sigma * 1e3]),
+            sweeps: s.sweeps,
             samples: s.samples,
             outside: fit.outside.len(),
             repeats: s.repeats,

@@ -349,6 +349,7 @@ fn a_localize_section_chooses_tracking_and_is_checked_with_the_field_named() {
             "localize.lock_min_range_m",
             "must be 0 to",
         ),
+        ("max_sweeps = 0", "localize.max_sweeps", "1 to 4"),
         (
             "sweep_time_budget_s = 0.0",
             "localize.sweep_time_budget_s",

@@ -35,4 +35,7 @@ pub use measure::{
 pub use monitor::{MonitorEnd, MonitorOutcome, MonitorSettings, OnShift, monitor};
 pub use record::{Gate, Measured, Record, ShiftReport, Sink, StoppableSink, check_stop};
 pub use setup::{chain_step, free_station, register, robot_in_site};
-pub use sweep::{DeviceClocks, SWEEP_SETTLE, SweepLocalization, SweepSettings, localize_tracking};
+pub use sweep::{
+    DeviceClocks, SWEEP_SETTLE, SweepLocalization, SweepRecordings, SweepSettings,
+    localize_tracking, localize_tracking_after,
+};

@@ -85,6 +85,28 @@ pub struct SweepLocalization {
     /// The time mapping the fit settled on, at the sweep's middle sample: its station stamp
     /// (ms) and the controller time it was paired with (s).
     pub pairing: (f64, f64),
+    /// The sweeps fitted together: this one and the earlier ones given to
+    /// [`localize_tracking_after`].
+    pub sweeps: usize,
+    /// What this sweep read, for a later sweep's fit with it.
+    pub recordings: SweepRecordings,
+}
+
+/// What one sweep read — the station's samples, the controller's pose samples and the straight
+/// line each came in — kept so that a later sweep of the same session (a second round) can be
+/// fitted with it, on the clock mappings both share.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct SweepRecordings {
+    kept: Vec<Kept>,
+    robot: Vec<MotionSample>,
+    robot_lines: Vec<u32>,
+}
+
+impl SweepRecordings {
+    /// The station samples read.
+    pub fn station_samples(&self) -> usize {
+        self.kept.len()
+    }
 }
 
 /// Both device clocks mapped onto the host's, kept from one sweep to the next for a whole
@@ -136,6 +158,7 @@ impl Default for DeviceClocks {
 }
 
 /// One station sample kept for the fit.
+#[derive(Debug, Clone, Copy, PartialEq)]
 struct Kept {
     device_ms: f64,
     polar: PolarObservation,
@@ -146,6 +169,8 @@ struct Kept {
 struct Streams<'c> {
     stream: TrackingStream,
     clocks: &'c mut DeviceClocks,
+    /// Earlier sweeps of the session, fitted with this one.
+    earlier: &'c [SweepRecordings],
     kept: Vec<Kept>,
     robot: Vec<MotionSample>,
     /// The straight line under way when each pose sample was drained (0 before the first).
@@ -274,6 +299,24 @@ pub fn localize_tracking<S: TrackingStation + Send, R: PoseStream>(
     guess: &Pose<Base, Station>,
     sweep: &SweepSettings,
     measure: &MeasureSettings,
+    clocks: (&dyn Fn() -> Instant, &mut DeviceClocks),
+    sink: &mut dyn Sink,
+) -> Result<SweepLocalization, ProcedureError> {
+    localize_tracking_after(&[], station, robot, guess, sweep, measure, clocks, sink)
+}
+
+/// [`localize_tracking`] fitted with the samples of `earlier` sweeps of the same session (made
+/// with the same `clocks`, the robot's base unmoved): a second round's sweep adds its lines to
+/// the first's, one time offset and one set of the model's nuisances for all. Each sweep's
+/// station samples are paired only with its own pose stream.
+#[allow(clippy::too_many_arguments)]
+pub fn localize_tracking_after<S: TrackingStation + Send, R: PoseStream>(
+    earlier: &[SweepRecordings],
+    station: &mut S,
+    robot: &mut R,
+    guess: &Pose<Base, Station>,
+    sweep: &SweepSettings,
+    measure: &MeasureSettings,
     (clock, clocks): (&dyn Fn() -> Instant, &mut DeviceClocks),
     sink: &mut dyn Sink,
 ) -> Result<SweepLocalization, ProcedureError> {
@@ -311,6 +354,7 @@ pub fn localize_tracking<S: TrackingStation + Send, R: PoseStream>(
         stream: TrackingStream::new(1e3 / sweep.rate_hz)
             .map_err(|e| ProcedureError::Sweep(SweepError::Stream(e)))?,
         clocks,
+        earlier,
         kept: Vec::new(),
         robot: Vec::new(),
         robot_lines: Vec::new(),
@@ -465,8 +509,8 @@ struct FitSoFar {
     robot_clock: Mapping,
 }
 
-/// Both clocks mapped, the pose stream and the samples put on the host clock, the kinematic
-/// registration.
+/// Both clocks mapped, each sweep's pose stream and samples put on the host clock (the earlier
+/// sweeps' first), the kinematic registration of them all.
 fn fit_so_far(streams: &Streams<'_>, sweep: &SweepSettings) -> Result<FitSoFar, ProcedureError> {
     let unmapped = |device| ProcedureError::Sweep(SweepError::Unmapped { device });
     let station_clock = streams
@@ -479,58 +523,20 @@ fn fit_so_far(streams: &Streams<'_>, sweep: &SweepSettings) -> Result<FitSoFar, 
         .robot
         .mapping()
         .ok_or_else(|| unmapped("robot"))?;
-    let mut track: Vec<TrackSample> = Vec::with_capacity(streams.robot.len());
-    let mut timed: Vec<(f64, u32, bool)> = Vec::with_capacity(streams.robot.len());
-    for (s, line) in streams.robot.iter().zip(&streams.robot_lines) {
-        let t = streams
-            .clocks
-            .robot
-            .to_host(s.controller_time * 1e3)
-            .map_err(clock_error("robot"))?
-            .host_ms
-            * 1e-3;
-        let velocity = Vector3::new(s.velocity[0], s.velocity[1], s.velocity[2]);
-        timed.push((t, *line, velocity.norm() > MOVING_SPEED));
-        // The controller's own order; a repeated stamp adds nothing.
-        if track.last().is_some_and(|last| t <= last.t) {
-            continue;
-        }
-        let [x, y, z] = s.pose.translation;
-        track.push(TrackSample {
-            t,
-            position: Vector3::new(x, y, z),
-            velocity,
-        });
-    }
-    let span = match (track.first(), track.last()) {
-        (Some(a), Some(b)) => a.t..=b.t,
-        _ => return Err(unmapped("robot")),
+    let this = Recorded {
+        kept: &streams.kept,
+        robot: &streams.robot,
+        robot_lines: &streams.robot_lines,
     };
-    let starts = line_starts(&timed);
+    let recorded = streams.earlier.iter().map(Recorded::of).chain([this]);
+    let mut track: Vec<TrackSample> = Vec::new();
     let mut samples: Vec<(f64, TrackedObservation)> = Vec::new();
-    for k in &streams.kept {
-        let t = streams
-            .clocks
-            .station
-            .to_host(k.device_ms)
-            .map_err(clock_error("station"))?
-            .host_ms
-            * 1e-3;
-        // Samples before the pose stream began (at rest, before the first line) or after it
-        // ended have no prism position to pair with.
-        if span.contains(&t) && k.polar.sd.is_finite() {
-            samples.push((
-                k.device_ms,
-                TrackedObservation {
-                    t,
-                    polar: k.polar,
-                    // The line whose move had begun when it was measured: its samples share
-                    // the arm's error of that move (one at rest at a waypoint, read after
-                    // the next line was commanded, still has the line's before).
-                    group: starts.partition_point(|&start| start <= t) as u32,
-                },
-            ));
-        }
+    let mut first_group = 0u32;
+    for one in recorded {
+        first_group = one.put_on_host(streams.clocks, first_group, &mut track, &mut samples)?;
+    }
+    if track.is_empty() {
+        return Err(unmapped("robot"));
     }
     let step = samples.len().div_ceil(MAX_FIT_SAMPLES).max(1);
     let samples: Vec<(f64, TrackedObservation)> = samples.into_iter().step_by(step).collect();
@@ -546,6 +552,88 @@ fn fit_so_far(streams: &Streams<'_>, sweep: &SweepSettings) -> Result<FitSoFar, 
         station_clock,
         robot_clock,
     })
+}
+
+/// One sweep's recordings, borrowed.
+#[derive(Clone, Copy)]
+struct Recorded<'r> {
+    kept: &'r [Kept],
+    robot: &'r [MotionSample],
+    robot_lines: &'r [u32],
+}
+
+impl<'r> Recorded<'r> {
+    fn of(r: &'r SweepRecordings) -> Self {
+        Self {
+            kept: &r.kept,
+            robot: &r.robot,
+            robot_lines: &r.robot_lines,
+        }
+    }
+
+    /// This sweep's pose samples onto `track` and its station samples within their span onto
+    /// `samples`, on the host clock, its lines numbered from `first_group` on; the number after
+    /// its last.
+    fn put_on_host(
+        self,
+        clocks: &DeviceClocks,
+        first_group: u32,
+        track: &mut Vec<TrackSample>,
+        samples: &mut Vec<(f64, TrackedObservation)>,
+    ) -> Result<u32, ProcedureError> {
+        let mut timed: Vec<(f64, u32, bool)> = Vec::with_capacity(self.robot.len());
+        let mut span: Option<(f64, f64)> = None;
+        for (s, line) in self.robot.iter().zip(self.robot_lines) {
+            let t = clocks
+                .robot
+                .to_host(s.controller_time * 1e3)
+                .map_err(clock_error("robot"))?
+                .host_ms
+                * 1e-3;
+            let velocity = Vector3::new(s.velocity[0], s.velocity[1], s.velocity[2]);
+            timed.push((t, *line, velocity.norm() > MOVING_SPEED));
+            // The controller's own order; a repeated stamp adds nothing.
+            if track.last().is_some_and(|last| t <= last.t) {
+                continue;
+            }
+            let [x, y, z] = s.pose.translation;
+            track.push(TrackSample {
+                t,
+                position: Vector3::new(x, y, z),
+                velocity,
+            });
+            span = Some((span.map_or(t, |(first, _)| first), t));
+        }
+        let lines = self.robot_lines.iter().copied().max().unwrap_or(0);
+        let Some((first, last)) = span else {
+            return Ok(first_group + lines + 1);
+        };
+        let starts = line_starts(&timed);
+        for k in self.kept {
+            let t = clocks
+                .station
+                .to_host(k.device_ms)
+                .map_err(clock_error("station"))?
+                .host_ms
+                * 1e-3;
+            // Samples before this sweep's pose stream began (at rest, before the first line)
+            // or after it ended have no prism position to pair with.
+            if (first..=last).contains(&t) && k.polar.sd.is_finite() {
+                samples.push((
+                    k.device_ms,
+                    TrackedObservation {
+                        t,
+                        polar: k.polar,
+                        // The line whose move had begun when it was measured: its samples
+                        // share the arm's error of that move (one at rest at a waypoint, read
+                        // after the next line was commanded, still has the line's before).
+                        group: first_group + starts.partition_point(|&start| start <= t) as u32,
+                    },
+                ));
+            }
+        }
+        Ok(first_group + lines + 1)
+    }
 }
 
 /// The kinematic registration of the whole sweep and its record.
@@ -587,5 +675,11 @@ fn finish(
         station_clock,
         robot_clock,
         pairing,
+        sweeps: streams.earlier.len() + 1,
+        recordings: SweepRecordings {
+            kept: streams.kept,
+            robot: streams.robot,
+            robot_lines: streams.robot_lines,
+        },
     })
 }
