@@ -917,16 +917,39 @@ impl SessionConfig {
                     ))
                 }
             };
-            if !(3..=MAX_PLAN_POINTS).contains(&l.sweep_points) {
-                found.push(SiteError::new(
-                    OutOfRange,
-                    "localize.sweep_points",
-                    format!(
-                        "localize.sweep_points {} must be 3..={MAX_PLAN_POINTS} (the planner's range)",
-                        l.sweep_points
-                    ),
-                ));
-            }
+            // A count in `lo..=hi`, its reason for the bounds said.
+            let counted = |name: &str, n: usize, lo: usize, hi: usize, why: &str| {
+                if (lo..=hi).contains(&n) {
+                    Ok(())
+                } else {
+                    Err(SiteError::new(
+                        OutOfRange,
+                        name,
+                        format!("{name} {n} must be {lo} to {hi}{why}"),
+                    ))
+                }
+            };
+            check!(counted(
+                "localize.sweep_points",
+                l.sweep_points,
+                3,
+                MAX_PLAN_POINTS,
+                " (the planner's range)"
+            ));
+            check!(counted(
+                "localize.max_sweeps",
+                l.max_sweeps,
+                1,
+                MAX_SWEEPS,
+                ""
+            ));
+            check!(counted(
+                "localize.readings_at_rest",
+                l.readings_at_rest,
+                0,
+                1000,
+                ""
+            ));
             check!(ranged("localize.rate_hz", l.rate_hz, 0.0, 100.0, "Hz"));
             check!(ranged(
                 "localize.sample_sigma_mm",
@@ -975,35 +998,13 @@ impl SessionConfig {
                 1000.0,
                 "m"
             ));
-            if let Some(budget) = l.sweep_time_budget_s
-                && !(budget.is_finite() && budget > 0.0 && budget <= 3600.0)
-            {
-                found.push(SiteError::new(
-                    OutOfRange,
+            if let Some(budget) = l.sweep_time_budget_s {
+                check!(ranged(
                     "localize.sweep_time_budget_s",
-                    format!(
-                        "localize.sweep_time_budget_s {budget} must be more than 0 and at most 3600 s"
-                    ),
-                ));
-            }
-            if !(1..=MAX_SWEEPS).contains(&l.max_sweeps) {
-                found.push(SiteError::new(
-                    OutOfRange,
-                    "localize.max_sweeps",
-                    format!(
-                        "localize.max_sweeps {} must be 1 to {MAX_SWEEPS}",
-                        l.max_sweeps
-                    ),
-                ));
-            }
-            if l.readings_at_rest > 1000 {
-                found.push(SiteError::new(
-                    OutOfRange,
-                    "localize.readings_at_rest",
-                    format!(
-                        "localize.readings_at_rest {} must be 0 to 1000",
-                        l.readings_at_rest
-                    ),
+                    budget,
+                    0.0,
+                    3600.0,
+                    "s"
                 ));
             }
             if l.mode == LocalizeMode::Tracking {

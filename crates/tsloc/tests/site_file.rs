@@ -312,7 +312,7 @@ fn a_localize_section_chooses_tracking_and_is_checked_with_the_field_named() {
     );
     let max_speed = tracking.robot.max_speed;
     for (section, key, needle) in [
-        ("sweep_points = 2", "localize.sweep_points", "3..="),
+        ("sweep_points = 2", "localize.sweep_points", "3 to"),
         (
             &format!("mode = \"tracking\"\nsweep_speed = {}", max_speed * 2.0) as &str,
             "localize.sweep_speed",
@@ -353,7 +353,7 @@ fn a_localize_section_chooses_tracking_and_is_checked_with_the_field_named() {
         (
             "sweep_time_budget_s = 0.0",
             "localize.sweep_time_budget_s",
-            "more than 0",
+            "above 0",
         ),
         (
             "readings_at_rest = 5000",
