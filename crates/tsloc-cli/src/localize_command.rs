@@ -208,9 +208,13 @@ impl Localized {
                 vec![(t.sweep.start.observation, false)],
                 t.waypoints.iter().map(|p| [p.x, p.y, p.z]).collect(),
                 format!(
-                    "tsloc localize --tracking: a sweep through {} points, {} samples used",
+                    "tsloc localize --tracking: a sweep through {} points, {} samples used{}",
                     t.waypoints.len(),
-                    t.sweep.fit.used
+                    t.sweep.fit.used,
+                    match t.sweep.sweeps {
+                        1 => String::new(),
+                        k => format!(" of {k} sweeps (the last drawn)"),
+                    }
                 ),
                 vec![
                     gate(&t.gate),

@@ -284,6 +284,7 @@ pub fn refined_localisation(
         lines,
         pose,
         points,
+        sweeps,
         chi2_passed,
         time_offset_ms,
         time_offset_sigma_ms,
@@ -296,6 +297,7 @@ pub fn refined_localisation(
     let mut values = vec![
         ("method".to_string(), "kinematic".to_string()),
         ("refining".into(), format!("line {line} of {lines}")),
+        ("sweeps".into(), sweeps.to_string()),
         ("points".into(), points.to_string()),
         (
             "time_offset_ms".into(),

@@ -909,7 +909,16 @@ fn a_tracking_gate_that_fails_sweeps_again_and_fits_both_sweeps_together() {
         "{used} samples fitted, {read} read by the second sweep"
     );
     assert!(gates[1].worst_sigma_m < gates[0].worst_sigma_m, "{gates:?}");
-    // One point measured at rest per sweep, every sample of both journalled.
+    // The second sweep's refined poses (after its lines 2 and 3 of 4) say they are of both
+    // sweeps; the first, of two lines, has none.
+    let refined: Vec<usize> = procedure()
+        .filter_map(|r| match r {
+            Record::Refined { sweeps, .. } => Some(*sweeps),
+            _ => None,
+        })
+        .collect();
+    assert_eq!(refined, [2, 2]);
+    // One point measured at rest per sweep.
     assert_eq!(count_after(&entries, None, "observed"), 2);
     let _ = std::fs::remove_dir_all(&dir);
 }

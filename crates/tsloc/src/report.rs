@@ -238,10 +238,17 @@ pub fn report_text(r: &Report) -> String {
         if r.gate.passed { "PASSED" } else { "FAILED" }
     );
     if let Some(t) = &r.tracking {
+        let fitted = if t.sweeps > 1 {
+            format!(
+                "; {} used of {} sweeps fitted together (round {})",
+                r.points, t.sweeps, r.rounds
+            )
+        } else {
+            format!(", {} used", r.points)
+        };
         s += &format!(
-            "tracking: {} sample(s) read, {} used, {} gap(s), {} lost lock(s), {} pose sample(s); time offset {:.2} ms (1σ {:.2} ms)\n",
+            "tracking: {} sample(s) read{fitted}, {} gap(s), {} lost lock(s), {} pose sample(s); time offset {:.2} ms (1σ {:.2} ms)\n",
             t.samples,
-            r.points,
             t.gaps.len(),
             t.lock_losses,
             t.robot_samples,
@@ -336,12 +343,17 @@ pub fn progress_line(record: &Record) -> Option<String> {
             lines,
             pose,
             points,
+            sweeps,
             ..
         } => {
             let c = &pose.covariance;
             let sigma = |i: usize| c[(i, i)].max(0.0).sqrt() * 1e3;
+            let with = match sweeps.saturating_sub(1) {
+                0 => String::new(),
+                earlier => format!(" (with {earlier} sweep(s) before)"),
+            };
             Some(format!(
-                "  refined after line {line} of {lines}: {points} sample(s), 1σ [{:.2}, {:.2}, {:.2}] mm",
+                "  refined after line {line} of {lines}{with}: {points} sample(s), 1σ [{:.2}, {:.2}, {:.2}] mm",
                 sigma(3),
                 sigma(4),
                 sigma(5)

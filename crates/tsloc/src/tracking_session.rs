@@ -129,9 +129,10 @@ where
 
 /// The sweep through the planned points and its gate; `done`, the points a resumed journal
 /// holds, sharpen the aim. A failed gate sweeps again, up to `[localize] max_sweeps` in all,
-/// planned from the pose the last sweep gave with two more waypoints each time: fitted with the
-/// sweeps before when their fit passed its χ² test (only the predicted error was too large:
-/// more of the same data), alone when it did not.
+/// with two more waypoints each time (up to the planner's 16): planned from the pose the last
+/// sweep gave and fitted with the sweeps before when their fit passed its χ² test (only the
+/// predicted error was too large: more of the same data); planned as before, aimed with its
+/// point measured at rest and fitted alone when it did not.
 fn sweep_and_gate<S: TrackingStation + Send, R: PoseStream>(
     config: &SessionConfig,
     station: &mut S,
@@ -141,8 +142,9 @@ fn sweep_and_gate<S: TrackingStation + Send, R: PoseStream>(
 ) -> Result<TrackingLocalization, ProcedureError> {
     let settings = config.localize_settings();
     let max_sweeps = config.localize.unwrap_or_default().max_sweeps;
-    // The first round plans from the rough setup (a resumed one as the interrupted one did)
-    // and aims from what the journal holds; later rounds plan and aim from the last fit.
+    // The first round plans from the rough setup and aims from what the journal holds (a
+    // resumed session starts again at round 1, its rounds counted afresh); later rounds plan
+    // and aim from the last fit that passed its χ² test.
     let mut plan_from = config.guess();
     let mut aim = sharpened_aim(&plan_from, done, config.noise());
     // One mapping of each clock for the whole session: the sweeps fitted together share it.
@@ -176,11 +178,14 @@ fn sweep_and_gate<S: TrackingStation + Send, R: PoseStream>(
                 rounds: round,
             });
         }
-        aim = sweep.fit.pose.pose;
-        plan_from = aim;
         if sweep.chi2_passed {
+            aim = sweep.fit.pose.pose;
+            plan_from = aim;
             earlier.push(sweep.recordings);
         } else {
+            // A fit that failed its test is trusted for nothing: the next sweep is planned as
+            // this one was, aimed with its point measured at rest, and fitted alone.
+            aim = sharpened_aim(&aim, core::slice::from_ref(&sweep.start), config.noise());
             earlier.clear();
         }
     }

@@ -29,6 +29,11 @@ impl Measured {
     }
 }
 
+/// A record written before the field counted anything but one.
+fn one() -> usize {
+    1
+}
+
 /// What a procedure did, in order: the journal's records and the progress shown.
 #[derive(Debug, Clone, PartialEq, Serialize, serde::Deserialize)]
 #[serde(tag = "record", rename_all = "snake_case", deny_unknown_fields)]
@@ -141,6 +146,10 @@ pub enum Record {
         pose: Box<PoseWithCovariance<Base, Station>>,
         /// Samples used.
         points: usize,
+        /// The sweeps fitted: this one and the earlier ones of a failed gate's rounds fitted
+        /// with it (1 in journals written before second rounds).
+        #[serde(default = "one")]
+        sweeps: usize,
         /// Its global χ² test passed.
         chi2_passed: bool,
         /// The time offset between the clocks the fit found, ms, and its 1σ.

@@ -82,8 +82,9 @@ pub struct SweepLocalization {
     pub station_clock: Mapping,
     /// The controller's clock on the host's.
     pub robot_clock: Mapping,
-    /// The time mapping the fit settled on, at the sweep's middle sample: its station stamp
-    /// (ms) and the controller time it was paired with (s).
+    /// The time mapping the fit settled on, at the middle sample it fitted (an earlier sweep's
+    /// in a fit with those): its station stamp (ms) and the controller time it was paired with
+    /// (s).
     pub pairing: (f64, f64),
     /// The sweeps fitted together: this one and the earlier ones given to
     /// [`localize_tracking_after`].
@@ -455,6 +456,7 @@ fn sweep_path<S: TrackingStation, R: PoseStream>(
                 lines,
                 pose: Box::new(fit.pose),
                 points: fit.used,
+                sweeps: streams.earlier.len() + 1,
                 chi2_passed: so_far.chi2_passed,
                 time_offset_ms: fit.time_offset * 1e3,
                 time_offset_sigma_ms: fit.time_offset_sigma * 1e3,
@@ -496,6 +498,12 @@ fn line_starts(timed: &[(f64, u32, bool)]) -> Vec<f64> {
         .collect()
 }
 
+/// How near the junction of two sweeps' pose streams a station sample is left out of their
+/// joint fit, seconds: more than any time offset and lag the fit could find (tens of ms), so
+/// that none is paired across the gap between the sweeps (each sweep ends and begins at rest:
+/// a few samples at rest are lost).
+const JUNCTION_GUARD_S: f64 = 0.25;
+
 /// Station samples a fit takes at most; a longer sweep is thinned evenly.
 const MAX_FIT_SAMPLES: usize = tsloc_solver::kinematic::MAX_KINEMATIC_SAMPLES;
 
@@ -532,8 +540,14 @@ fn fit_so_far(streams: &Streams<'_>, sweep: &SweepSettings) -> Result<FitSoFar, 
     let mut track: Vec<TrackSample> = Vec::new();
     let mut samples: Vec<(f64, TrackedObservation)> = Vec::new();
     let mut first_group = 0u32;
-    for one in recorded {
-        first_group = one.put_on_host(streams.clocks, first_group, &mut track, &mut samples)?;
+    let sweeps = streams.earlier.len() + 1;
+    for (k, one) in recorded.enumerate() {
+        // Where one sweep's pose stream ends and the next one's begins, the station samples
+        // within JUNCTION_GUARD_S of the junction are left out: shifted by the time offset
+        // (or the lag) they would be paired across the gap between the sweeps.
+        let guard = (k > 0, k + 1 < sweeps);
+        first_group =
+            one.put_on_host(streams.clocks, first_group, guard, &mut track, &mut samples)?;
     }
     if track.is_empty() {
         return Err(unmapped("robot"));
@@ -573,11 +587,13 @@ impl<'r> Recorded<'r> {
 
     /// This sweep's pose samples onto `track` and its station samples within their span onto
     /// `samples`, on the host clock, its lines numbered from `first_group` on; the number after
-    /// its last.
+    /// its last. `(after, before)`: another sweep's pose stream comes before this one's, after
+    /// it — the samples within [`JUNCTION_GUARD_S`] of that end are left out.
     fn put_on_host(
         self,
         clocks: &DeviceClocks,
         first_group: u32,
+        (after, before): (bool, bool),
         track: &mut Vec<TrackSample>,
         samples: &mut Vec<(f64, TrackedObservation)>,
     ) -> Result<u32, ProcedureError> {
@@ -608,6 +624,8 @@ impl<'r> Recorded<'r> {
         let Some((first, last)) = span else {
             return Ok(first_group + lines + 1);
         };
+        let guard = |joined: bool| if joined { JUNCTION_GUARD_S } else { 0.0 };
+        let (first, last) = (first + guard(after), last - guard(before));
         let starts = line_starts(&timed);
         for k in self.kept {
             let t = clocks
