@@ -603,29 +603,33 @@ pub fn plan_site_plan(outcome: &PlanOutcome, site: &tsloc::plan_file::SiteFile) 
 /// points swept; the targets' ellipses are the static plan's.
 fn sweep_notes(swept: &tsloc::plan_file::SweepOutcome) -> Vec<String> {
     let p = &swept.plan;
+    let budget = swept
+        .time_budget_s
+        .map_or_else(String::new, |b| format!(" (the budget {b:.1} s)"));
     let against = match &swept.static_points_swept {
         Ok(q) => format!(
-            " (the static plan's {} points swept: {:.2} mm, {:.2} ms, {:.1} s)",
+            "the static plan's {} points swept in the same tour: {:.2} mm, {:.2} ms, in {:.1} s",
             q.waypoints.len(),
             q.rms_horizontal_sigma * 1e3,
             q.time_offset_sigma * 1e3,
             q.duration_s
         ),
-        Err(_) => String::new(),
+        Err(_) => "the static plan's points swept in the same tour: no sweep".into(),
     };
     vec![
         format!(
-            "tracking sweep: {} waypoints, {} samples in {:.1} s, no nearer the station than {:.2} m",
+            "tracking sweep: {} waypoints, {} samples in {:.1} s{budget}, no nearer the station than {:.2} m",
             p.waypoints.len(),
             p.samples,
             p.duration_s,
             p.nearest_range
         ),
         format!(
-            "its predicted RMS 1σ at the targets {:.2} mm, the time offset's {:.2} ms{against}",
+            "its predicted RMS 1σ at the targets {:.2} mm, the time offset's {:.2} ms",
             p.rms_horizontal_sigma * 1e3,
             p.time_offset_sigma * 1e3
         ),
+        against,
         "the targets' ellipses: the static plan's".into(),
     ]
 }

@@ -132,7 +132,8 @@ where
 /// with two more waypoints each time (up to the planner's 16): planned from the pose the last
 /// sweep gave and fitted with the sweeps before when their fit passed its χ² test (only the
 /// predicted error was too large: more of the same data); planned as before, aimed with its
-/// point measured at rest and fitted alone when it did not.
+/// point measured at rest and fitted alone when it did not. A later round that cannot be
+/// planned (no clear tour, none within the time budget) leaves the last round's result.
 fn sweep_and_gate<S: TrackingStation + Send, R: PoseStream>(
     config: &SessionConfig,
     station: &mut S,
@@ -151,10 +152,26 @@ fn sweep_and_gate<S: TrackingStation + Send, R: PoseStream>(
     let mut clocks = DeviceClocks::new();
     let mut earlier: Vec<SweepRecordings> = Vec::new();
     let mut round = 0;
+    // The last round's result, for a later round that cannot be planned.
+    let mut last: Option<TrackingLocalization> = None;
     loop {
         round += 1;
         sink.checkpoint()?;
-        let planned = sweep_plan(config, &plan_from, round, robot, sink)?;
+        let planned = match (
+            sweep_plan(config, &plan_from, round, robot, sink),
+            last.take(),
+        ) {
+            (Ok(planned), _) => planned,
+            // A later round that cannot be planned (its waypoints beyond the time budget, a
+            // path refused) leaves the last round's result, its gate failed.
+            (
+                Err(ProcedureError::Plan(_) | ProcedureError::Sweep(SweepError::Path { .. })),
+                Some(done),
+            ) => {
+                return Ok(done);
+            }
+            (Err(e), _) => return Err(e),
+        };
         let waypoints = planned.waypoints.to_vec();
         let sweep = localize_tracking_after(
             &earlier,
@@ -168,26 +185,29 @@ fn sweep_and_gate<S: TrackingStation + Send, R: PoseStream>(
         )?;
         let (target_sigmas, gate) = settings.gate(&sweep.fit.pose, sweep.chi2_passed);
         sink.record(Record::Gate(gate.clone()))?;
-        if gate.passed || round >= max_sweeps {
-            return Ok(TrackingLocalization {
-                sweep,
-                waypoints,
-                planned,
-                target_sigmas,
-                gate,
-                rounds: round,
-            });
-        }
+        let passed = gate.passed;
         if sweep.chi2_passed {
             aim = sweep.fit.pose.pose;
             plan_from = aim;
-            earlier.push(sweep.recordings);
+            earlier.push(sweep.recordings.clone());
         } else {
             // A fit that failed its test is trusted for nothing: the next sweep is planned as
             // this one was, aimed with its point measured at rest, and fitted alone.
             aim = sharpened_aim(&aim, core::slice::from_ref(&sweep.start), config.noise());
             earlier.clear();
         }
+        let this = TrackingLocalization {
+            sweep,
+            waypoints,
+            planned,
+            target_sigmas,
+            gate,
+            rounds: round,
+        };
+        if passed || round >= max_sweeps {
+            return Ok(this);
+        }
+        last = Some(this);
     }
 }
 

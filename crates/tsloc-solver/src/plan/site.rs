@@ -203,8 +203,8 @@ pub enum PlanError {
         /// Its samples.
         samples: usize,
     },
-    /// The sweep (when planned, every clear one found) takes longer in motion than the time
-    /// budget.
+    /// The sweep (when planned, the shortest clear one found) takes longer in motion than the
+    /// time budget.
     SweepOverBudget {
         /// The shortest of them, seconds.
         duration_s: f64,
@@ -264,9 +264,9 @@ impl fmt::Display for PlanError {
                 budget_s,
             } => write!(
                 f,
-                "the sweep takes {duration_s:.1} s in motion (when planned, the shortest clear \
-                 one found), more than localize.sweep_time_budget_s = {budget_s:.1} s: a larger \
-                 budget, a faster sweep or fewer waypoints"
+                "{duration_s:.1} s in motion (when planned, the shortest clear sweep found), \
+                 more than localize.sweep_time_budget_s = {budget_s:.1} s: a larger budget, a \
+                 faster sweep or fewer waypoints"
             ),
         }
     }

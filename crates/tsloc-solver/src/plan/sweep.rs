@@ -467,7 +467,7 @@ impl<'s, 'a> Planner<'s, 'a> {
         }
         let duration_s = self.duration(waypoints);
         if let Some(budget_s) = self.design.time_budget_s
-            && duration_s > budget_s
+            && !(duration_s <= budget_s)
         {
             return Err(Infeasible::OverBudget {
                 duration_s,
@@ -498,24 +498,20 @@ impl<'s, 'a> Planner<'s, 'a> {
         ))
     }
 
-    /// `set` toured from `arm`, or the other way round when only that keeps the arm's move clear,
-    /// assessed.
+    /// `set` toured from `arm`, or the other way round when that scores better with lines
+    /// blocked the first way (the arm's move to its start), assessed.
     fn tour_and_assess(&self, set: &PlanPoints, arm: Option<Vector3<f64>>) -> (Score, Assessed) {
         let toured = around_the_base(set, arm);
-        let mut outcome = self.assess(&toured, arm);
+        let outcome = self.assess(&toured, arm);
+        let score = Score::of(&outcome);
         if matches!(outcome, Err(Infeasible::Blocked(_))) && arm.is_some() {
             let reversed: PlanPoints = toured.iter().rev().copied().collect();
             let other = self.assess(&reversed, arm);
-            if other.is_ok() {
-                outcome = other;
+            let other_score = Score::of(&other);
+            if other_score < score {
+                return (other_score, other);
             }
         }
-        let score = match &outcome {
-            Ok((value, _)) => Score::Sweep(*value),
-            Err(Infeasible::OverBudget { duration_s, .. }) => Score::OverBudget(*duration_s),
-            Err(Infeasible::Blocked(lines)) => Score::Blocked(*lines),
-            Err(_) => Score::Refused,
-        };
         (score, outcome)
     }
 }
@@ -523,8 +519,9 @@ impl<'s, 'a> Planner<'s, 'a> {
 /// What the sweep through `waypoints`, in that order, from `arm` (where the arm holds the
 /// prism before it, when known) is predicted to give at `site`'s targets; a path that breaks a
 /// criterion, the range or the column's clearance is refused ([`PlanError::NoFeasibleSweep`]),
-/// as are one with a line too long to predict ([`PlanError::SweepTooLong`]) and one that
-/// cannot show the pose and δ ([`PlanError::Degenerate`]).
+/// as are one longer in motion than the design's time budget ([`PlanError::SweepOverBudget`]),
+/// one with a line too long to predict ([`PlanError::SweepTooLong`]) and one that cannot show
+/// the pose and δ ([`PlanError::Degenerate`]).
 pub fn evaluate_sweep(
     site: &Site<'_>,
     design: &SweepDesign,
@@ -554,6 +551,18 @@ enum Score {
     OverBudget(f64),
     Blocked(usize),
     Refused,
+}
+
+impl Score {
+    /// The score of an assessment.
+    fn of(outcome: &Assessed) -> Self {
+        match outcome {
+            Ok((value, _)) => Score::Sweep(*value),
+            Err(Infeasible::OverBudget { duration_s, .. }) => Score::OverBudget(*duration_s),
+            Err(Infeasible::Blocked(lines)) => Score::Blocked(*lines),
+            Err(_) => Score::Refused,
+        }
+    }
 }
 
 /// Plans a sweep through `design.waypoints` points for `site`: the set whose tour (from
