@@ -91,9 +91,7 @@ fn sweep_text(outcome: &SweepOutcome) -> String {
         p.waypoints.len()
     );
     s += &points_text(&p.waypoints);
-    let budget = outcome
-        .time_budget_s
-        .map_or_else(String::new, |b| format!(" (the budget {b:.1} s)"));
+    let budget = crate::text::budget_note(outcome);
     let _ = writeln!(
         s,
         "  {} samples in {:.1} s of motion{budget}, no nearer the station than {:.2} m",

@@ -603,9 +603,7 @@ pub fn plan_site_plan(outcome: &PlanOutcome, site: &tsloc::plan_file::SiteFile) 
 /// points swept; the targets' ellipses are the static plan's.
 fn sweep_notes(swept: &tsloc::plan_file::SweepOutcome) -> Vec<String> {
     let p = &swept.plan;
-    let budget = swept
-        .time_budget_s
-        .map_or_else(String::new, |b| format!(" (the budget {b:.1} s)"));
+    let budget = crate::text::budget_note(swept);
     let against = match &swept.static_points_swept {
         Ok(q) => format!(
             "the static plan's {} points swept in the same tour: {:.2} mm, {:.2} ms, in {:.1} s",

@@ -7,6 +7,13 @@ use tsloc_solver::ARCSEC;
 use tsloc::outcome::Outcome;
 use tsloc_solver::horizontal_sigma;
 
+/// " (the budget B s)" when a planned sweep was planned within a time budget, else nothing.
+pub(crate) fn budget_note(outcome: &tsloc::plan_file::SweepOutcome) -> String {
+    outcome
+        .time_budget_s
+        .map_or_else(String::new, |b| format!(" (the budget {b:.1} s)"))
+}
+
 /// A readable block for one `tsloc solve` outcome.
 pub fn outcome_text(index: usize, outcome: &Outcome) -> String {
     let mut s = String::new();

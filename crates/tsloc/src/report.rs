@@ -55,7 +55,7 @@ pub struct TrackingReport {
     /// The sweeps the fit is of: the last and those before it fitted with it (a second round's
     /// sweep with the first's when that one's χ² test passed); 1 in reports written before
     /// second rounds.
-    #[serde(default = "one_sweep")]
+    #[serde(default = "crate::procedures::one_sweep")]
     pub sweeps: usize,
     /// Station samples the last sweep read (new measurements); with [`Self::gaps`],
     /// [`Self::lock_losses`] and [`Self::robot_samples`], its own.
@@ -420,11 +420,6 @@ pub fn network_report_text(r: &NetworkReport) -> String {
         s += &format!("warning: {w}\n");
     }
     s
-}
-
-/// A report written before second rounds fitted one sweep.
-fn one_sweep() -> usize {
-    1
 }
 
 #[cfg(test)]

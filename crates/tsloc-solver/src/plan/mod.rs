@@ -26,7 +26,8 @@ pub use site::{
 };
 pub use sweep::{
     EXCHANGE_PASSES, PATH_STEP, PathBlock, SAMPLE_BUDGET, SweepDesign, SweepPlan, around_the_base,
-    distance_from_axis, evaluate_sweep, first_blocked_line, line_block, plan_sweep, sweep_lines,
+    distance_from_axis, evaluate_sweep, first_blocked_line, line_block, plan_sweep,
+    sweep_line_block, sweep_lines,
 };
 pub use target_optimal::MIN_SEPARATION;
 

@@ -239,10 +239,26 @@ pub fn line_block(
     (closest_m < min_m).then_some(PathBlock::Column { closest_m, min_m })
 }
 
+/// What blocks line `line` ([`sweep_lines`]'s number) from `a` to `b` ([`line_block`]): a line
+/// between waypoints with the tool's box `tool` and the column's `column_radius`; the arm's
+/// move (line 0) for the prism alone and without the column (an arm at rest above the base may
+/// leave it).
+pub fn sweep_line_block(
+    line: usize,
+    (a, b): (&Vector3<f64>, &Vector3<f64>),
+    obstacles: &[Aabb],
+    tool: &Vector3<f64>,
+    column_radius: f64,
+) -> Option<PathBlock> {
+    if line == 0 {
+        line_block(a, b, obstacles, &Vector3::zeros(), None)
+    } else {
+        line_block(a, b, obstacles, tool, Some(column_radius))
+    }
+}
+
 /// The first blocked line of the sweep from `arm` through `waypoints` ([`sweep_lines`]'s
-/// numbers) and what blocks it ([`line_block`]): the lines between waypoints with the tool's box
-/// `tool` and the column's `column_radius`; the arm's move for the prism alone and without the
-/// column (an arm at rest above the base may leave it).
+/// numbers) and what blocks it ([`sweep_line_block`]).
 pub fn first_blocked_line(
     arm: Option<Vector3<f64>>,
     waypoints: &[Vector3<f64>],
@@ -251,12 +267,7 @@ pub fn first_blocked_line(
     column_radius: f64,
 ) -> Option<(usize, PathBlock)> {
     sweep_lines(arm, waypoints).find_map(|(line, a, b)| {
-        let blocked = if line == 0 {
-            line_block(&a, &b, obstacles, &Vector3::zeros(), None)
-        } else {
-            line_block(&a, &b, obstacles, tool, Some(column_radius))
-        };
-        blocked.map(|what| (line, what))
+        sweep_line_block(line, (&a, &b), obstacles, tool, column_radius).map(|what| (line, what))
     })
 }
 
@@ -349,15 +360,10 @@ impl<'s, 'a> Planner<'s, 'a> {
         })
     }
 
-    /// Whether the line `a`–`b` is clear ([`line_block`]: the end-effector's box along all of
-    /// it, the column) and every checked point of it keeps the static criteria and the range;
+    /// Whether every checked point of the line `a`–`b` keeps the static criteria and the range;
     /// the nearest range on it.
-    fn line_feasible(&self, a: &Vector3<f64>, b: &Vector3<f64>) -> Option<f64> {
+    fn points_feasible(&self, a: &Vector3<f64>, b: &Vector3<f64>) -> Option<f64> {
         let (site, design) = (self.site, self.design);
-        let tool = site.end_effector.unwrap_or_else(Vector3::zeros);
-        if line_block(a, b, site.obstacles, &tool, Some(design.column_radius)).is_some() {
-            return None;
-        }
         let steps = libm::ceil((b - a).norm() / PATH_STEP).max(1.0) as usize;
         let mut nearest = f64::INFINITY;
         for k in 0..=steps {
@@ -436,20 +442,25 @@ impl<'s, 'a> Planner<'s, 'a> {
         prediction.finish().map_err(|_| Infeasible::Unobservable)
     }
 
-    /// How many lines of the sweep from `arm` through `waypoints` are blocked (the arm's move as
-    /// [`first_blocked_line`] tests it, the others by [`Self::line_feasible`]), and the nearest
-    /// range of the others.
+    /// How many lines of the sweep from `arm` through `waypoints` are blocked (as
+    /// [`first_blocked_line`] tests them — the end-effector's box along all of each line, the
+    /// column — and, between waypoints, by [`Self::points_feasible`]), and the nearest range of
+    /// the others.
     fn blocked_lines(&self, waypoints: &[Vector3<f64>], arm: Option<Vector3<f64>>) -> (usize, f64) {
-        let obstacles = self.site.obstacles;
+        let (site, design) = (self.site, self.design);
+        let tool = site.end_effector.unwrap_or_else(Vector3::zeros);
         let mut blocked = 0;
         let mut nearest_range = f64::INFINITY;
         for (line, a, b) in sweep_lines(arm, waypoints) {
-            let nearest = if line == 0 {
-                line_block(&a, &b, obstacles, &Vector3::zeros(), None)
-                    .is_none()
-                    .then_some(f64::INFINITY)
+            let blocked_here =
+                sweep_line_block(line, (&a, &b), site.obstacles, &tool, design.column_radius);
+            // The arm's move has no checked points: it only needs to be clear.
+            let nearest = if blocked_here.is_some() {
+                None
+            } else if line == 0 {
+                Some(f64::INFINITY)
             } else {
-                self.line_feasible(&a, &b)
+                self.points_feasible(&a, &b)
             };
             match nearest {
                 Some(nearest) => nearest_range = libm::fmin(nearest_range, nearest),

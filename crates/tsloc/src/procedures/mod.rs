@@ -33,6 +33,7 @@ pub use measure::{
     MeasureSettings, Overlap, measure_robot_points, measure_station_point, sharpened_aim,
 };
 pub use monitor::{MonitorEnd, MonitorOutcome, MonitorSettings, OnShift, monitor};
+pub(crate) use record::one_sweep;
 pub use record::{Gate, Measured, Record, ShiftReport, Sink, StoppableSink, check_stop};
 pub use setup::{chain_step, free_station, register, robot_in_site};
 pub use sweep::{

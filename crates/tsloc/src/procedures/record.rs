@@ -29,8 +29,8 @@ impl Measured {
     }
 }
 
-/// A record written before the field counted anything but one.
-fn one() -> usize {
+/// A report or record written before second rounds: its fit is of one sweep.
+pub(crate) fn one_sweep() -> usize {
     1
 }
 
@@ -148,7 +148,7 @@ pub enum Record {
         points: usize,
         /// The sweeps fitted: this one and the earlier ones of a failed gate's rounds fitted
         /// with it (1 in journals written before second rounds).
-        #[serde(default = "one")]
+        #[serde(default = "one_sweep")]
         sweeps: usize,
         /// Its global χ² test passed.
         chi2_passed: bool,

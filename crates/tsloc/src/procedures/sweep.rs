@@ -100,14 +100,8 @@ pub struct SweepLocalization {
 pub struct SweepRecordings {
     kept: Vec<Kept>,
     robot: Vec<MotionSample>,
+    /// The straight line under way when each pose sample was drained (0 before the first).
     robot_lines: Vec<u32>,
-}
-
-impl SweepRecordings {
-    /// The station samples read.
-    pub fn station_samples(&self) -> usize {
-        self.kept.len()
-    }
 }
 
 /// Both device clocks mapped onto the host's, kept from one sweep to the next for a whole
@@ -172,10 +166,8 @@ struct Streams<'c> {
     clocks: &'c mut DeviceClocks,
     /// Earlier sweeps of the session, fitted with this one.
     earlier: &'c [SweepRecordings],
-    kept: Vec<Kept>,
-    robot: Vec<MotionSample>,
-    /// The straight line under way when each pose sample was drained (0 before the first).
-    robot_lines: Vec<u32>,
+    /// What this sweep has read.
+    recorded: SweepRecordings,
     gaps: Vec<(u32, u32)>,
     lock_losses: usize,
     /// The lock is lost now (no sample since it was).
@@ -192,6 +184,11 @@ fn clock_error(device: &'static str) -> impl Fn(ClockError) -> ProcedureError {
 }
 
 impl Streams<'_> {
+    /// The sweeps a fit of these streams is of: the earlier ones and this.
+    fn sweeps(&self) -> usize {
+        self.earlier.len() + 1
+    }
+
     /// Reads the station's stream once: a new measurement is journalled, kept and given to
     /// the station's clock mapping (as an exchange from the previous reading's request, after
     /// which it was taken, to this reply); a gap or a lost lock is journalled.
@@ -233,7 +230,7 @@ impl Streams<'_> {
                 device_ms,
             })
             .map_err(clock_error("station"))?;
-        self.kept.push(Kept {
+        self.recorded.kept.push(Kept {
             device_ms,
             polar: PolarObservation::new(o.hz, o.v, sd),
         });
@@ -250,13 +247,14 @@ impl Streams<'_> {
         sink: &mut dyn Sink,
     ) -> Result<MotionProgress, ProcedureError> {
         let drained = clock();
-        let before = self.robot.len();
+        let recorded = &mut self.recorded;
+        let before = recorded.robot.len();
         let progress = robot
-            .poll_motion(&mut |s| self.robot.push(s))
+            .poll_motion(&mut |s| recorded.robot.push(s))
             .map_err(robot_failure)?;
         let since = self.last_drain.replace(drained).unwrap_or(drained);
-        self.robot_lines.resize(self.robot.len(), self.line);
-        let fresh = self.robot.get(before..).unwrap_or(&[]);
+        recorded.robot_lines.resize(recorded.robot.len(), self.line);
+        let fresh = recorded.robot.get(before..).unwrap_or(&[]);
         for s in fresh {
             let [x, y, z] = s.pose.translation;
             sink.record(Record::Streamed {
@@ -356,9 +354,7 @@ pub fn localize_tracking_after<S: TrackingStation + Send, R: PoseStream>(
             .map_err(|e| ProcedureError::Sweep(SweepError::Stream(e)))?,
         clocks,
         earlier,
-        kept: Vec::new(),
-        robot: Vec::new(),
-        robot_lines: Vec::new(),
+        recorded: SweepRecordings::default(),
         gaps: Vec::new(),
         lock_losses: 0,
         lost: false,
@@ -456,7 +452,7 @@ fn sweep_path<S: TrackingStation, R: PoseStream>(
                 lines,
                 pose: Box::new(fit.pose),
                 points: fit.used,
-                sweeps: streams.earlier.len() + 1,
+                sweeps: streams.sweeps(),
                 chi2_passed: so_far.chi2_passed,
                 time_offset_ms: fit.time_offset * 1e3,
                 time_offset_sigma_ms: fit.time_offset_sigma * 1e3,
@@ -531,16 +527,11 @@ fn fit_so_far(streams: &Streams<'_>, sweep: &SweepSettings) -> Result<FitSoFar, 
         .robot
         .mapping()
         .ok_or_else(|| unmapped("robot"))?;
-    let this = Recorded {
-        kept: &streams.kept,
-        robot: &streams.robot,
-        robot_lines: &streams.robot_lines,
-    };
-    let recorded = streams.earlier.iter().map(Recorded::of).chain([this]);
+    let recorded = streams.earlier.iter().chain([&streams.recorded]);
     let mut track: Vec<TrackSample> = Vec::new();
     let mut samples: Vec<(f64, TrackedObservation)> = Vec::new();
     let mut first_group = 0u32;
-    let sweeps = streams.earlier.len() + 1;
+    let sweeps = streams.sweeps();
     for (k, one) in recorded.enumerate() {
         // Where one sweep's pose stream ends and the next one's begins, the station samples
         // within JUNCTION_GUARD_S of the junction are left out: shifted by the time offset
@@ -568,29 +559,13 @@ fn fit_so_far(streams: &Streams<'_>, sweep: &SweepSettings) -> Result<FitSoFar, 
     })
 }
 
-/// One sweep's recordings, borrowed.
-#[derive(Clone, Copy)]
-struct Recorded<'r> {
-    kept: &'r [Kept],
-    robot: &'r [MotionSample],
-    robot_lines: &'r [u32],
-}
-
-impl<'r> Recorded<'r> {
-    fn of(r: &'r SweepRecordings) -> Self {
-        Self {
-            kept: &r.kept,
-            robot: &r.robot,
-            robot_lines: &r.robot_lines,
-        }
-    }
-
+impl SweepRecordings {
     /// This sweep's pose samples onto `track` and its station samples within their span onto
     /// `samples`, on the host clock, its lines numbered from `first_group` on; the number after
     /// its last. `(after, before)`: another sweep's pose stream comes before this one's, after
     /// it — the samples within [`JUNCTION_GUARD_S`] of that end are left out.
     fn put_on_host(
-        self,
+        &self,
         clocks: &DeviceClocks,
         first_group: u32,
         (after, before): (bool, bool),
@@ -598,8 +573,8 @@ impl<'r> Recorded<'r> {
         samples: &mut Vec<(f64, TrackedObservation)>,
     ) -> Result<u32, ProcedureError> {
         let mut timed: Vec<(f64, u32, bool)> = Vec::with_capacity(self.robot.len());
-        let mut span: Option<(f64, f64)> = None;
-        for (s, line) in self.robot.iter().zip(self.robot_lines) {
+        let from = track.len();
+        for (s, line) in self.robot.iter().zip(&self.robot_lines) {
             let t = clocks
                 .robot
                 .to_host(s.controller_time * 1e3)
@@ -618,16 +593,16 @@ impl<'r> Recorded<'r> {
                 position: Vector3::new(x, y, z),
                 velocity,
             });
-            span = Some((span.map_or(t, |(first, _)| first), t));
         }
         let lines = self.robot_lines.iter().copied().max().unwrap_or(0);
-        let Some((first, last)) = span else {
+        let (Some(first), Some(last)) = (track.get(from), track.last()) else {
             return Ok(first_group + lines + 1);
         };
+        let (first, last) = (first.t, last.t);
         let guard = |joined: bool| if joined { JUNCTION_GUARD_S } else { 0.0 };
         let (first, last) = (first + guard(after), last - guard(before));
         let starts = line_starts(&timed);
-        for k in self.kept {
+        for k in &self.kept {
             let t = clocks
                 .station
                 .to_host(k.device_ms)
@@ -668,6 +643,7 @@ fn finish(
         station_clock,
         robot_clock,
     } = fit_so_far(&streams, sweep)?;
+    let sweeps = streams.sweeps();
     sink.record(Record::Solved {
         method: "kinematic".into(),
         points: fit.used,
@@ -685,19 +661,15 @@ fn finish(
         fit,
         chi2_passed,
         start,
-        samples: streams.kept.len(),
+        samples: streams.recorded.kept.len(),
         repeats: streams.stream.repeats(),
         gaps: streams.gaps,
         lock_losses: streams.lock_losses,
-        robot_samples: streams.robot.len(),
+        robot_samples: streams.recorded.robot.len(),
         station_clock,
         robot_clock,
         pairing,
-        sweeps: streams.earlier.len() + 1,
-        recordings: SweepRecordings {
-            kept: streams.kept,
-            robot: streams.robot,
-            robot_lines: streams.robot_lines,
-        },
+        sweeps,
+        recordings: streams.recorded,
     })
 }
